@@ -1,0 +1,25 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ductbot_bringup</name>
+  <version>0.1.0</version>
+  <description>Bringup of the ductbot graph (a Python script, no launch files), the MCAP recorder, scenario files and the ductbot command-line tool.</description>
+  <maintainer email="dev@ductbot.example.com">ductbot developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>ductbot_control</exec_depend>
+  <exec_depend>ductbot_sim</exec_depend>
+  <exec_depend>ductbot_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

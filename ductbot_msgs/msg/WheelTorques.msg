@@ -1,0 +1,12 @@
+# Left/right motor torque command for a skid-steered platform (REP 103, SI units).
+# The left motor drives wheels 1 (front-left) and 4 (rear-left) through a belt, the right motor
+# wheels 2 (front-right) and 3 (rear-right). Positive torque drives the platform forward.
+
+std_msgs/Header header   # stamp: time of the odometry sample this command answers; frame_id: base_link
+
+float64 left_nm          # commanded left motor torque after saturation [N*m]
+float64 right_nm         # commanded right motor torque after saturation [N*m]
+float64 left_requested_nm    # torque the controller asked for before saturation [N*m]
+float64 right_requested_nm   # torque the controller asked for before saturation [N*m]
+bool left_saturated      # true if left_requested_nm was clipped to the torque limit
+bool right_saturated     # true if right_requested_nm was clipped to the torque limit

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# The full test suite: set up (idempotent), lint (ruff), type-check the ROS-free core (mypy),
+# then pytest (unit tests of the core and integration tests with real nodes over DDS on
+# loopback). Extra arguments go to pytest, e.g. scripts/test.sh -k plant.
+set -euo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$root"
+scripts/setup.sh
+# shellcheck disable=SC1091
+source scripts/env.sh
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+
+echo "== ruff"
+ruff check .
+echo "== mypy (ROS-free modules)"
+mapfile -t ros_free < <(grep -L -E '^\s*(import rclpy|from rclpy)' \
+  ductbot_control/ductbot_control/*.py ductbot_sim/ductbot_sim/*.py \
+  ductbot_bringup/ductbot_bringup/*.py)
+mypy "${ros_free[@]}"
+echo "== pytest"
+python -m pytest -p no:cacheprovider "$@"

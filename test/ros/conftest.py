@@ -1,0 +1,64 @@
+"""Fixtures for tests that run real ROS processes over DDS on loopback.
+
+Each test gets its own ROS_DOMAIN_ID (a machine-wide lease), LOCALHOST discovery, a ProcessGroup
+whose processes are stopped by PID at teardown, and an rclpy node in its own context.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from ductbot_bringup.processes import DomainLease, ProcessGroup, ros_environment
+
+HERE = Path(__file__).resolve().parent
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if Path(str(item.fspath)).is_relative_to(HERE):
+            item.add_marker(pytest.mark.ros)
+
+
+@pytest.fixture
+def ros_domain() -> Iterator[int]:
+    lease = DomainLease()
+    yield lease.domain_id
+    lease.release()
+
+
+@pytest.fixture
+def ros_env(ros_domain: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
+    """Environment for child ROS processes; the test process itself uses the same settings."""
+    env = ros_environment(ros_domain, log_dir=tmp_path / "ros_log")
+    env["PYTHONPATH"] = os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")])
+    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOG_DIR"):
+        monkeypatch.setenv(key, env[key])
+    return env
+
+
+@pytest.fixture
+def processes() -> Iterator[ProcessGroup]:
+    group = ProcessGroup()
+    yield group
+    group.stop_all(grace_s=5.0)
+
+
+@pytest.fixture
+def ros_node(ros_env: dict[str, str]) -> Iterator[object]:
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("test_probe", context=context)
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
+def python_argv(script: Path, *args: str) -> list[str]:
+    return [sys.executable, str(script), *args]

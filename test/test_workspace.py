@@ -1,0 +1,55 @@
+"""The workspace layout users and `ros2 run` rely on."""
+
+from __future__ import annotations
+
+import ast
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PYTHON_PACKAGES = ("ductbot_control", "ductbot_sim", "ductbot_bringup")
+
+
+def console_scripts(package: str) -> list[str]:
+    """Executable names declared in a package's setup.py entry_points."""
+    tree = ast.parse((ROOT / package / "setup.py").read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Dict):
+            for key, value in zip(node.keys, node.values, strict=True):
+                if isinstance(key, ast.Constant) and key.value == "console_scripts":
+                    assert isinstance(value, ast.List)
+                    return [str(ast.literal_eval(e)).split("=")[0].strip() for e in value.elts]
+    return []
+
+
+@pytest.mark.parametrize("package", PYTHON_PACKAGES)
+def test_every_declared_executable_is_in_the_ros2_run_layout(package: str) -> None:
+    lib = ROOT / "install" / package / "lib" / package
+    for exe in console_scripts(package):
+        path = lib / exe
+        assert path.is_file() and os.access(path, os.X_OK), f"{path} missing or not executable"
+
+
+@pytest.mark.parametrize("package", (*PYTHON_PACKAGES, "ductbot_msgs"))
+def test_package_manifest_is_valid_format_3(package: str) -> None:
+    from catkin_pkg.package import parse_package
+
+    manifest = parse_package(str(ROOT / package / "package.xml"))
+    assert manifest.package_format == 3
+    assert manifest.name == package
+
+
+def test_ros_free_core_imports_without_rclpy() -> None:
+    core = ["ductbot_control.params", "ductbot_control.model", "ductbot_control.controller",
+            "ductbot_control.references", "ductbot_sim.plant", "ductbot_sim.brush",
+            "ductbot_sim.duct", "ductbot_bringup.scenario", "ductbot_bringup.runner",
+            "ductbot_bringup.metrics"]
+    code = ("import sys\nsys.modules['rclpy'] = None\n"  # any rclpy import now raises
+            + "".join(f"import {m}\n" for m in core))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(str(ROOT / p) for p in PYTHON_PACKAGES))
+    result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
