@@ -1,0 +1,18 @@
+"""rclpy QoS profiles for the topics of ductbot_control.topics."""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ductbot_control.topics import Topic
+
+
+def qos_for(topic: Topic) -> QoSProfile:
+    """Reliable for every topic (lockstep must lose nothing); transient local for latched ones."""
+    if topic.latched:
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topic.depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)

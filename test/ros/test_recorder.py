@@ -1,0 +1,88 @@
+"""The recorder: every message lands in a finalised, readable MCAP bag; SIGKILL loss is bounded."""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+from pathlib import Path
+from typing import Any
+
+from mcap.stream_reader import StreamReader
+from mcap_ros2.reader import read_ros2_messages
+from rosbags.highlevel import AnyReader
+
+from ductbot_bringup.processes import ProcessGroup, wait_until
+from ductbot_bringup.recorder import report_path
+from ductbot_bringup.typestore import ductbot_typestore
+
+from conftest import python_argv
+
+HERE = Path(__file__).resolve().parent
+N = 3000
+
+
+def start_recorder(processes: ProcessGroup, env: dict[str, str], bag: Path,
+                   *extra: str) -> Any:
+    argv = [sys.executable, "-m", "ductbot_bringup.recorder", "--out", str(bag),
+            "--topics", "/wheel_torques", *extra]
+    return processes.start("recorder", argv, env, log_path=bag.parent / "recorder.log")
+
+
+def start_burst(processes: ProcessGroup, env: dict[str, str], log: Path) -> Any:
+    return processes.start("burst", python_argv(HERE / "burst_publisher.py", "/wheel_torques",
+                                                str(N)), env, log_path=log)
+
+
+def test_sigint_finalises_a_bag_with_every_message(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    recorder = start_recorder(processes, ros_env, bag)
+    log = tmp_path / "burst.log"
+    start_burst(processes, ros_env, log)
+    assert wait_until(lambda: log.exists() and "ACKED" in log.read_text(), 60.0), log.read_text()
+    assert f"ACKED {N}" in log.read_text()
+    recorder.popen.send_signal(signal.SIGINT)
+    assert processes.stop(recorder, grace_s=20.0) == 0, (tmp_path / "recorder.log").read_text()
+
+    assert (bag / "metadata.yaml").is_file()
+    with AnyReader([bag], default_typestore=ductbot_typestore()) as reader:
+        rows = [(c.topic, t, reader.deserialize(raw, c.msgtype))
+                for c, t, raw in reader.messages()]
+        qos = reader.connections[0].ext.offered_qos_profiles
+    assert len(rows) == N
+    assert [round(m.left_nm / 0.001) for _, _, m in rows] == list(range(N))
+    # log time = header stamp (k ms)
+    assert [t for _, t, _ in rows] == [k * 1_000_000 for k in range(N)]
+    assert qos and qos[0].reliability.name == "RELIABLE"
+    with open(next(bag.glob("*.mcap")), "rb") as f:
+        assert sum(1 for _ in read_ros2_messages(f)) == N
+    report = json.loads(report_path(bag).read_text())
+    assert report["messages"]["/wheel_torques"] == N
+    assert report["lost_total"] == 0
+
+
+def test_sigkill_loses_at_most_the_open_chunk(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    recorder = start_recorder(processes, ros_env, bag, "--flush-period-s", "0.2")
+    log = tmp_path / "burst.log"
+    start_burst(processes, ros_env, log)
+    assert wait_until(lambda: log.exists() and "ACKED" in log.read_text(), 60.0)
+    mcap_file = next(bag.glob("*.mcap"))
+    # Readiness by observation: wait until a flush made the messages durable, then SIGKILL.
+    def flushed_messages() -> int:
+        count = 0
+        with open(mcap_file, "rb") as f:
+            try:
+                for record in StreamReader(f, skip_magic=False).records:
+                    count += type(record).__name__ == "Message"
+            except Exception:  # the file ends mid-record (no footer yet): count what came before
+                pass
+        return count
+
+    assert wait_until(lambda: flushed_messages() == N, 30.0)
+    recorder.popen.send_signal(signal.SIGKILL)
+    processes.stop(recorder)
+    assert not (bag / "metadata.yaml").exists()
+    assert flushed_messages() == N
