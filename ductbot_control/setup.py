@@ -22,6 +22,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "reference_publisher = ductbot_control.reference_publisher_node:main",
+            "tracking_controller = ductbot_control.tracking_controller_node:main",
         ],
     },
 )

@@ -22,6 +22,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "platform_sim = ductbot_sim.platform_sim_node:main",
         ],
     },
 )

@@ -13,7 +13,6 @@ messages lost by publisher sequence number) goes into each bag's metadata custom
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import signal
 import sys
@@ -38,15 +37,10 @@ from rosbags.interfaces import (
 )
 
 from ductbot_bringup.bag_writer import BagWriter
-from ductbot_control.qos import qos_for
+from ductbot_control.qos import message_class, qos_for
 from ductbot_control.topics import BY_NAME, GRAPH_TOPICS, Topic
 
 INFINITE = QosTime(2147483647, 4294967295)  # rosbag2's spelling of an infinite duration
-
-
-def message_class(type_name: str) -> Any:
-    pkg, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
 def to_bag_qos(profile: QoSProfile) -> Qos:
@@ -191,9 +185,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 recorder.refresh_publisher_counts()
                 recorder.maybe_split()
                 next_flush = time.monotonic() + args.flush_period_s
-        # Take what is still queued before closing.
-        for _ in range(100):
-            rclpy.spin_once(recorder, timeout_sec=0.0)
+        # Take what is still in flight: spin until 0.3 s pass without a message (at most 5 s).
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:
+            before = sum(s.received for s in recorder.writer.stats.values())
+            rclpy.spin_once(recorder, timeout_sec=0.3)
+            if sum(s.received for s in recorder.writer.stats.values()) == before:
+                break
     finally:
         report = recorder.finish()
         report_path(args.out).write_text(json.dumps(report, indent=2, sort_keys=True))

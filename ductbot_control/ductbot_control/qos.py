@@ -1,6 +1,9 @@
-"""rclpy QoS profiles for the topics of ductbot_control.topics."""
+"""rclpy QoS profiles and message classes for the topics of ductbot_control.topics."""
 
 from __future__ import annotations
+
+import importlib
+from typing import Any
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -16,3 +19,9 @@ def qos_for(topic: Topic) -> QoSProfile:
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topic.depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+
+
+def message_class(type_name: str) -> Any:
+    """'pkg/msg/Type' -> the generated Python message class."""
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)

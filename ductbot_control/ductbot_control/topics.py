@@ -10,10 +10,11 @@ class Topic:
     name: str
     type_name: str          # 'pkg/msg/Type'
     latched: bool = False   # reliable + transient local, depth 1 (published once / on change)
-    depth: int = 100        # history depth of streams (reliable, volatile)
+    depth: int = 1000       # history depth of streams (reliable, volatile): a slow reader
+                            # (the recorder) may lag this many samples before any is lost
 
 
-CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", depth=10)
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock")
 ODOM = Topic("/odom", "nav_msgs/msg/Odometry")
 JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState")
 ULTRASONIC_LEFT = Topic("/ultrasonic/left", "sensor_msgs/msg/Range")

@@ -1,0 +1,13 @@
+# Defaults of the tracking_controller node (ros2 run ductbot_control tracking_controller).
+# Gains (gains.*) default to config/controller.yaml and the nominal model (platform.*) to the
+# `default` set of config/platform.yaml; `ductbot run` sets them from a scenario file.
+tracking_controller:
+  ros__parameters:
+    controller: pd_backstepping   # pd_backstepping | backstepping; switchable at runtime
+    icr_x_mode: fixed             # fixed | estimated (online, from odometry, Eq. 8)
+    icr_x_m: 0.0                  # ICR_x of the nominal model in fixed mode
+    control_rate_hz: 100.0        # expected odometry rate: dt of the first sample
+    odom_timeout_s: 0.5           # no odometry for this long -> zero torque, ERROR status
+    required_subscribers:         # subscribe /odom only once the outputs have this many matched
+      torques: 1                  #   subscribers: the plant (+1 for a recorder)
+      errors: 0                   #   a recorder

@@ -1,0 +1,215 @@
+"""tracking_controller: backstepping / PD-backstepping (ductbot_control.controller) as a node.
+
+Subscribes /reference/trajectory (rebuilds the exact reference from its spec) and /odom;
+answers every odometry sample with /wheel_torques and /controller/tracking_error stamped
+with the odometry's stamp; publishes /diagnostics at 1 Hz. Setting ``controller`` switches
+law at runtime (bumpless where the laws allow). Non-finite odometry is rejected (answered with
+zero torque, counted); no odometry for ``odom_timeout_s`` -> zero torque and an ERROR status.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from typing import Any
+
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from ductbot_control import control_messages as cm
+from ductbot_control import topics
+from ductbot_control.controller import (
+    CONTROLLER_NAMES,
+    TrackingController,
+    load_controller_config,
+    make_controller,
+)
+from ductbot_control.params import PlatformParams, load_platform_params
+from ductbot_control.qos import qos_for
+from ductbot_control.references import Reference, make_reference
+from ductbot_control.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
+from ductbot_control.ros_params import (
+    DeclaredParameters,
+    ParameterError,
+    dataclass_docs,
+    flatten,
+    node_defaults,
+)
+from ductbot_msgs.msg import ReferenceTrajectory, TrackingError, WheelTorques
+
+DOCS = {
+    "controller": f"tracking law, one of {CONTROLLER_NAMES}",
+    "icr_x_mode": "fixed (icr_x_m) or estimated online from odometry (Eq. 8)",
+    "icr_x_m": "ICR_x of the nominal model in fixed mode",
+    "control_rate_hz": "expected odometry rate (dt of the first sample)",
+    "odom_timeout_s": "no odometry for this long -> zero torque and ERROR status",
+    "required_subscribers.torques": "subscribe /odom only once /wheel_torques has this many "
+                                    "matched subscribers (the plant, a recorder)",
+    "required_subscribers.errors": "... and /controller/tracking_error this many",
+    **dataclass_docs("platform", PlatformParams),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class ControlConfig:
+    name: str
+    platform: PlatformParams
+    gains: dict[str, Any]
+    icr_x_mode: str
+    icr_x_m: float
+    first_dt_s: float
+    odom_timeout_s: float
+    required_torque_subscribers: int
+    required_error_subscribers: int
+
+
+def build_config(c: dict[str, Any]) -> ControlConfig:
+    platform = PlatformParams(**c["platform"])
+    if not c["control_rate_hz"] > 0.0 or not c["odom_timeout_s"] > 0.0:
+        raise ValueError("control_rate_hz and odom_timeout_s must be > 0")
+    cfg = ControlConfig(c["controller"], platform, c["gains"], c["icr_x_mode"],
+                        float(c["icr_x_m"]), 1.0 / float(c["control_rate_hz"]),
+                        float(c["odom_timeout_s"]), int(c["required_subscribers"]["torques"]),
+                        int(c["required_subscribers"]["errors"]))
+    make_controller(cfg.name, platform, cfg.gains, cfg.icr_x_mode, cfg.icr_x_m)  # validates
+    return cfg
+
+
+def default_parameters() -> dict[str, Any]:
+    defaults = node_defaults("ductbot_control", "tracking_controller.yaml", "tracking_controller")
+    defaults.update(flatten({"platform": dataclasses.asdict(load_platform_params()),
+                             "gains": load_controller_config()}))
+    return defaults
+
+
+class TrackingControllerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("tracking_controller")
+        self.params = DeclaredParameters(self, default_parameters(), DOCS, build_config,
+                                         on_change=self._on_params)
+        self.cfg: ControlConfig = self.params.built
+        self.law: TrackingController = self._make_law(None)
+        self.reference: Reference | None = None
+        self.last_stamp_ns: int | None = None
+        self.last_odom_wall: float | None = None
+        self.stale = False
+        self.counts = {"answered": 0, "rejected_nonfinite": 0, "rejected_stale": 0,
+                       "saturated": 0, "stale_odom_events": 0}
+        self.torque_pub = self.create_publisher(
+            WheelTorques, topics.WHEEL_TORQUES.name, qos_for(topics.WHEEL_TORQUES))
+        self.error_pub = self.create_publisher(
+            TrackingError, topics.TRACKING_ERROR.name, qos_for(topics.TRACKING_ERROR))
+        self.diag_pub = self.create_publisher(
+            DiagnosticArray, topics.DIAGNOSTICS.name, qos_for(topics.DIAGNOSTICS))
+        self.create_subscription(ReferenceTrajectory, topics.REFERENCE_TRAJECTORY.name,
+                                 self._on_trajectory, qos_for(topics.REFERENCE_TRAJECTORY))
+        self.odom_sub: Any = None
+        # Wall-clock (steady) timers: under use_sim_time a stopped /clock must not stop them.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.05, self._on_watchdog, clock=steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+
+    def _make_law(self, previous: TrackingController | None) -> TrackingController:
+        c = self.cfg
+        return make_controller(c.name, c.platform, c.gains, c.icr_x_mode, c.icr_x_m, previous)
+
+    def _on_params(self, cfg: ControlConfig) -> None:
+        switched = cfg.name != self.cfg.name
+        self.cfg = cfg
+        self.law = self._make_law(self.law)
+        if switched:
+            self.get_logger().info(f"switched to {cfg.name}")
+
+    def _on_trajectory(self, msg: ReferenceTrajectory) -> None:
+        try:
+            self.reference = make_reference(yaml.safe_load(msg.spec_yaml))
+        except (ValueError, TypeError, yaml.YAMLError) as exc:
+            self.get_logger().error(f"unusable reference trajectory: {exc}")
+            return
+        self.get_logger().info(f"reference {msg.kind!r} received")
+
+    def _on_watchdog(self) -> None:
+        outputs_ready = (
+            self._matched(self.torque_pub, self.cfg.required_torque_subscribers)
+            and self._matched(self.error_pub, self.cfg.required_error_subscribers))
+        if self.odom_sub is None and self.reference is not None and outputs_ready:
+            # Subscribing only now makes "/odom has a subscriber" mean "controller ready".
+            self.odom_sub = self.create_subscription(Odometry, topics.ODOM.name, self._on_odom,
+                                                     qos_for(topics.ODOM))
+        if self.last_odom_wall is None or self.stale:
+            return
+        if time.monotonic() - self.last_odom_wall > self.cfg.odom_timeout_s:
+            self.stale = True
+            self.counts["stale_odom_events"] += 1
+            self.get_logger().error("odometry stale: commanding zero torque")
+            self.torque_pub.publish(cm.wheel_torques(self.get_clock().now().nanoseconds, None))
+            self._publish_diagnostics()
+
+    def _matched(self, pub: Any, required: int) -> bool:
+        """``required`` subscribers in the graph, and every discovered one matched."""
+        in_graph = self.count_subscribers(pub.topic_name)
+        return in_graph >= required and pub.get_subscription_count() >= in_graph
+
+    def _on_odom(self, msg: Odometry) -> None:
+        t_ns = cm.stamp_ns(msg.header.stamp)
+        self.last_odom_wall = time.monotonic()
+        self.stale = False
+        state = cm.controller_input(msg)
+        if state is None:
+            self.counts["rejected_nonfinite"] += 1
+            self.torque_pub.publish(cm.wheel_torques(t_ns, None))
+            return
+        if self.last_stamp_ns is not None and t_ns <= self.last_stamp_ns:
+            self.counts["rejected_stale"] += 1
+            return
+        dt_s = self.cfg.first_dt_s if self.last_stamp_ns is None else (
+            (t_ns - self.last_stamp_ns) * 1e-9)
+        self.last_stamp_ns = t_ns
+        assert self.reference is not None  # /odom is subscribed only after the reference
+        _, diag = self.law.compute(state, self.reference.sample(t_ns * 1e-9), dt_s)
+        self.torque_pub.publish(cm.wheel_torques(t_ns, diag))
+        self.error_pub.publish(cm.tracking_error(t_ns, diag))
+        self.counts["answered"] += 1
+        self.counts["saturated"] += bool(diag.saturated.any())
+
+    def _publish_diagnostics(self) -> None:
+        if self.stale:
+            level, message = ERROR, "odometry stale: zero torque"
+        elif self.odom_sub is None:
+            level, message = WARN, "waiting for the reference trajectory and subscribers"
+        elif self.counts["rejected_nonfinite"] or self.counts["rejected_stale"]:
+            level, message = WARN, "odometry samples were rejected (see values)"
+        else:
+            level, message = OK, "tracking"
+        values = {"controller": self.cfg.name, "icr_x_mode": self.cfg.icr_x_mode, **self.counts}
+        self.diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(),
+                                               "tracking_controller", "ductbot_control", level,
+                                               message, values))
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = TrackingControllerNode()
+        rclpy.spin(node)
+    except ParameterError as exc:
+        print(f"tracking_controller: refused parameters: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,319 @@
+"""platform_sim: the ductbot plant (ductbot_sim.plant) as a ROS 2 node.
+
+Subscribes /wheel_torques; publishes /clock, /odom, /joint_states, /ultrasonic/{left,right},
+/brush/state, /sim/truth, /diagnostics and /duct/markers (docs/interfaces.md).
+
+time_mode ``lockstep``: the node owns /clock and advances one control period only when the
+torque command answering its latest odometry (same stamp) has arrived, or after
+``lockstep_timeout_s`` of wall time (then zero torque, counted as a miss).
+time_mode ``realtime``: a wall-clock timer steps at the control rate with the newest valid
+command; none for ``command_timeout_s`` -> zero torque (watchdog).
+Every command is checked: non-finite, beyond the torque limit or stale -> rejected, counted,
+never applied.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from ductbot_control import topics
+from ductbot_control.params import PlatformParams, load_platform_params
+from ductbot_control.qos import message_class, qos_for
+from ductbot_control.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
+from ductbot_control.ros_params import (
+    DeclaredParameters,
+    ParameterError,
+    dataclass_docs,
+    flatten,
+    node_defaults,
+)
+from ductbot_msgs.msg import WheelTorques
+from ductbot_sim import sim_messages as sm
+from ductbot_sim.brush import BrushParams
+from ductbot_sim.duct import Duct, default_sensors, footprint_contact, ranges
+from ductbot_sim.plant import PlantInputs, PlantParams, PlantState, initial_state, observe, step
+
+TIME_MODES = ("lockstep", "realtime")
+READ_ONLY = ("time_mode", "control_rate_hz", "physics_rate_hz", "seed", "initial_pose.x_m",
+             "initial_pose.y_m", "initial_pose.yaw_rad", "plant.fidelity")
+DOCS = {
+    "time_mode": "lockstep (advance on each answered command) or realtime (wall-clock timer)",
+    "control_rate_hz": "control (and publication) rate", "physics_rate_hz": "RK4 physics rate",
+    "lockstep_timeout_s": "lockstep: wall time to wait for the answering command",
+    "command_timeout_s": "realtime watchdog: zero torque after no valid command for",
+    "seed": "seed of the brush r_n and sensor-noise generators",
+    "duration_s": "stop stepping at this sim time (0: never)",
+    "required_subscribers.odom": "subscribers /odom must have before stepping starts",
+    "required_subscribers.outputs": "subscribers every other output must have before start",
+    "plant.fidelity": "rigid or slip", "plant.icr_x_m": "ICR_x of the rigid fidelity",
+    "duct.walls_xy": "duct wall segments, flattened x0 y0 x1 y1 ... in odom [m]",
+    **dataclass_docs("platform", PlatformParams), **dataclass_docs("brush", BrushParams),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class SimConfig:
+    """Everything the node runs with, built (and validated) from its parameters."""
+
+    time_mode: str
+    dt_s: float
+    period_ns: int
+    lockstep_timeout_s: float
+    command_timeout_s: float
+    seed: int
+    duration_s: float
+    required_odom: int
+    required_outputs: int
+    plant: PlantParams
+    initial_pose: tuple[float, float, float]
+    duct: Duct | None
+    sensor_noise: tuple[float, float, float]
+
+
+def build_config(c: dict[str, Any]) -> SimConfig:
+    if c["time_mode"] not in TIME_MODES:
+        raise ValueError(f"time_mode must be one of {TIME_MODES}, got {c['time_mode']!r}")
+    rate, physics = float(c["control_rate_hz"]), float(c["physics_rate_hz"])
+    if not (0.0 < rate <= physics):
+        raise ValueError(f"need 0 < control_rate_hz <= physics_rate_hz, got {rate}, {physics}")
+    period_ns = round(1e9 / rate)
+    for key in ("lockstep_timeout_s", "command_timeout_s"):
+        if not c[key] > 0.0:
+            raise ValueError(f"{key} must be > 0, got {c[key]!r}")
+    if c["duration_s"] < 0.0:
+        raise ValueError(f"duration_s must be >= 0, got {c['duration_s']!r}")
+    platform = PlatformParams(**c["platform"])
+    plant = PlantParams(platform=platform, brush=BrushParams(**c["brush"]),
+                        fidelity=c["plant"]["fidelity"], icr_x_m=float(c["plant"]["icr_x_m"]),
+                        physics_dt_s=1.0 / physics)
+    duct = None
+    if c["duct"]["enabled"]:
+        walls = np.asarray(c["duct"]["walls_xy"], float)
+        if walls.size == 0 or walls.size % 4:
+            raise ValueError(f"duct.walls_xy needs 4 numbers per segment, got {walls.size}")
+        duct = Duct(walls_m=walls.reshape(-1, 2, 2), width_m=float(c["duct"]["width_m"]))
+    s = c["sensors"]
+    for key in ("ultrasonic_noise_std_m", "ultrasonic_dropout_prob"):
+        if not s[key] >= 0.0:
+            raise ValueError(f"sensors.{key} must be >= 0, got {s[key]!r}")
+    p = c["initial_pose"]
+    return SimConfig(
+        time_mode=c["time_mode"], dt_s=period_ns * 1e-9, period_ns=period_ns,
+        lockstep_timeout_s=float(c["lockstep_timeout_s"]),
+        command_timeout_s=float(c["command_timeout_s"]), seed=int(c["seed"]),
+        duration_s=float(c["duration_s"]), required_odom=int(c["required_subscribers"]["odom"]),
+        required_outputs=int(c["required_subscribers"]["outputs"]), plant=plant,
+        initial_pose=(float(p["x_m"]), float(p["y_m"]), float(p["yaw_rad"])), duct=duct,
+        sensor_noise=(float(s["ultrasonic_noise_std_m"]), float(s["ultrasonic_dropout_prob"]),
+                      float(s["ultrasonic_max_range_m"])))
+
+
+def default_parameters() -> dict[str, Any]:
+    defaults = node_defaults("ductbot_sim", "platform_sim.yaml", "platform_sim")
+    defaults.update(flatten({"platform": dataclasses.asdict(load_platform_params()),
+                             "brush": dataclasses.asdict(BrushParams())}))
+    return defaults
+
+
+class PlatformSim(Node):
+    def __init__(self) -> None:
+        super().__init__("platform_sim")
+        self.params = DeclaredParameters(self, default_parameters(), DOCS, build_config,
+                                         on_change=self._on_params, read_only=READ_ONLY)
+        cfg: SimConfig = self.params.built
+        self.cfg = cfg
+        brush_seq, sensor_seq = np.random.SeedSequence(cfg.seed).spawn(2)
+        self.brush_rng = np.random.default_rng(brush_seq)
+        self.sensor_rng = np.random.default_rng(sensor_seq)
+        self.sensors = self._sensors(cfg)
+        self.state: PlantState = initial_state(*cfg.initial_pose, params=cfg.plant)
+        self.k = 0
+        self.applied_nm = (0.0, 0.0)
+        self.counts = {"steps": 0, "lockstep_misses": 0, "rejected_nonfinite": 0,
+                       "rejected_out_of_range": 0, "rejected_stale": 0, "watchdog_trips": 0}
+        self.last_cmd: tuple[tuple[float, float], int, float] | None = None  # tau, stamp, wall
+        self.watchdog_active = False
+        self.started = self.finished = False
+        self.waiting_since: float | None = None
+        self.pubs = {t.name: self.create_publisher(message_class(t.type_name), t.name, qos_for(t))
+                     for t in (topics.CLOCK, topics.ODOM, topics.JOINT_STATES,
+                               topics.ULTRASONIC_LEFT, topics.ULTRASONIC_RIGHT,
+                               topics.BRUSH_STATE, topics.SIM_TRUTH, topics.DIAGNOSTICS,
+                               topics.DUCT_MARKERS)}
+        self.cmd_sub = self.create_subscription(
+            WheelTorques, topics.WHEEL_TORQUES.name, self._on_command,
+            qos_for(topics.WHEEL_TORQUES))
+        if cfg.duct is not None:
+            self.pubs[topics.DUCT_MARKERS.name].publish(sm.duct_markers(cfg.duct, 0))
+        period = cfg.dt_s if cfg.time_mode == "realtime" else 0.002
+        self.timer = self.create_timer(period, self._on_timer)
+
+    @staticmethod
+    def _sensors(cfg: SimConfig) -> tuple[Any, ...]:
+        noise, dropout, max_range = cfg.sensor_noise
+        return tuple(dataclasses.replace(s, noise_std_m=noise, dropout_prob=dropout,
+                                         max_range_m=max_range)
+                     for s in default_sensors(cfg.plant.platform))
+
+    def _on_params(self, cfg: SimConfig) -> None:
+        self.cfg = cfg
+        self.sensors = self._sensors(cfg)
+
+    # --- readiness and stepping ---------------------------------------------------------------
+    def _matched(self, name: str, required: int) -> bool:
+        """``required`` subscribers in the graph, and every discovered one matched."""
+        in_graph = self.count_subscribers(name)
+        return in_graph >= required and self.pubs[name].get_subscription_count() >= in_graph
+
+    def _ready(self) -> bool:
+        return (self.cmd_sub.get_publisher_count() >= 1
+                and self._matched(topics.ODOM.name, self.cfg.required_odom)
+                and all(self._matched(name, self.cfg.required_outputs)
+                        for name in self.pubs if name != topics.ODOM.name))
+
+    def _on_timer(self) -> None:
+        if self.finished:
+            return
+        if not self.started:
+            if self.cfg.time_mode == "realtime" or self._ready():
+                self.started = True
+                self.get_logger().info(f"starting ({self.cfg.time_mode})")
+                self._publish_outputs()
+            return
+        now = time.monotonic()
+        if self.cfg.time_mode == "realtime":
+            self._advance(self._realtime_command(now))
+        elif (self.waiting_since is not None
+              and now - self.waiting_since > self.cfg.lockstep_timeout_s):
+            self.counts["lockstep_misses"] += 1
+            self._set_watchdog(True)
+            self._advance((0.0, 0.0))
+
+    def _realtime_command(self, now: float) -> tuple[float, float]:
+        fresh = self.last_cmd is not None and now - self.last_cmd[2] <= self.cfg.command_timeout_s
+        self._set_watchdog(not fresh)
+        return self.last_cmd[0] if fresh and self.last_cmd is not None else (0.0, 0.0)
+
+    def _set_watchdog(self, active: bool) -> None:
+        if active != self.watchdog_active:
+            self.watchdog_active = active
+            self.counts["watchdog_trips"] += active
+            (self.get_logger().warn if active else self.get_logger().info)(
+                "no valid command: applying zero torque" if active else "commands resumed")
+            self._publish_diagnostics()
+
+    def _stamp_ns(self) -> int:
+        return self.k * self.cfg.period_ns
+
+    def _on_command(self, msg: WheelTorques) -> None:
+        tau = (msg.left_nm, msg.right_nm)
+        if not all(math.isfinite(x) for x in tau):
+            self.counts["rejected_nonfinite"] += 1
+            return
+        limit = self.cfg.plant.platform.tau_max_nm * (1.0 + 1e-9)
+        if any(abs(x) > limit for x in tau):
+            self.counts["rejected_out_of_range"] += 1
+            return
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self.cfg.time_mode == "lockstep":
+            if stamp_ns != self._stamp_ns() or self.waiting_since is None:
+                self.counts["rejected_stale"] += 1
+                return
+            self._set_watchdog(False)
+            self._advance(tau)
+            return
+        if self._stamp_ns() - stamp_ns > self.cfg.command_timeout_s * 1e9:
+            self.counts["rejected_stale"] += 1
+            return
+        self.last_cmd = (tau, stamp_ns, time.monotonic())
+
+    def _advance(self, tau: tuple[float, float]) -> None:
+        """Hold ``tau`` over one control period, then publish the new state."""
+        self.waiting_since = None
+        r_n = self.brush_rng.uniform()
+        inputs = PlantInputs(tau_cmd_nm=np.asarray(tau, float), r_n=r_n)
+        self.state = step(self.state, inputs, self.cfg.dt_s, self.cfg.plant, self.brush_rng)
+        self.applied_nm = tau
+        self.k += 1
+        self.counts["steps"] += 1
+        if self.cfg.duration_s > 0.0 and self._stamp_ns() >= round(self.cfg.duration_s * 1e9):
+            self.finished = True
+            self._publish_outputs()
+            self.get_logger().info(f"duration reached after {self.k} steps: {self.counts}")
+            return
+        self._publish_outputs()
+
+    # --- outputs ------------------------------------------------------------------------------
+    def _publish_outputs(self) -> None:
+        cfg, state, stamp_ns = self.cfg, self.state, self._stamp_ns()
+        t = sm.stamp(stamp_ns)
+        self.pubs[topics.CLOCK.name].publish(Clock(clock=t))
+        truth = observe(state, PlantInputs(tau_cmd_nm=np.asarray(self.applied_nm)), cfg.plant)
+        contact = False
+        if cfg.duct is not None:
+            pose = state.pose
+            readings = ranges(cfg.duct, pose, self.sensors, self.sensor_rng)
+            contact = bool(footprint_contact(cfg.duct, pose, cfg.plant.platform))
+            for sensor, topic, reading in zip(self.sensors, (topics.ULTRASONIC_LEFT,
+                                              topics.ULTRASONIC_RIGHT), readings, strict=True):
+                self.pubs[topic.name].publish(sm.range_message(sensor, reading, stamp_ns))
+        self.pubs[topics.JOINT_STATES.name].publish(sm.joint_states(state, stamp_ns))
+        self.pubs[topics.BRUSH_STATE.name].publish(sm.brush_state(
+            truth, cfg.plant.brush, cfg.plant.platform.static_wheel_loads_n, stamp_ns))
+        self.pubs[topics.SIM_TRUTH.name].publish(
+            sm.plant_truth(state, truth, self.applied_nm, contact, stamp_ns))
+        steps_per_s = max(1, round(1e9 / cfg.period_ns))
+        if self.k % steps_per_s == 0 or self.finished:
+            self._publish_diagnostics()
+        # /odom last: it is what the controller answers, so everything else is out first.
+        self.pubs[topics.ODOM.name].publish(sm.odometry(state, stamp_ns))
+        if cfg.time_mode == "lockstep" and not self.finished:
+            self.waiting_since = time.monotonic()
+
+    def _publish_diagnostics(self) -> None:
+        rejected = sum(v for k, v in self.counts.items() if k.startswith("rejected"))
+        if self.watchdog_active:
+            level, message = ERROR, "no valid command: zero torque applied"
+        elif rejected or self.counts["lockstep_misses"]:
+            level, message = WARN, "commands were rejected or missed (see values)"
+        else:
+            level, message = OK, "finished" if self.finished else "running"
+        values = {"sim_time_s": f"{self._stamp_ns() * 1e-9:.3f}", "time_mode": self.cfg.time_mode,
+                  "watchdog_active": self.watchdog_active, "finished": self.finished,
+                  **self.counts}
+        self.pubs[topics.DIAGNOSTICS.name].publish(diagnostic_array(
+            sm.stamp(self._stamp_ns()), "platform_sim: command", "ductbot_sim", level, message,
+            values))
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlatformSim()
+        rclpy.spin(node)
+    except ParameterError as exc:
+        print(f"platform_sim: refused parameters: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.get_logger().info(f"stopped: {node.counts}")
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,100 @@
+"""Plant state and truth -> ROS messages (REP 103 / REP 105 frames, SI units)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState, Range
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ductbot_msgs.msg import BrushState, PlantTruth
+from ductbot_sim.brush import BrushParams
+from ductbot_sim.duct import Duct, UltrasonicSensor
+from ductbot_sim.plant import PlantOutputs, PlantState
+
+ODOM_FRAME = "odom"
+BASE_FRAME = "base_link"
+WHEEL_JOINTS = ("wheel_front_left_joint", "wheel_front_right_joint",
+                "wheel_rear_right_joint", "wheel_rear_left_joint")
+
+
+def stamp(stamp_ns: int) -> Time:
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def header(stamp_ns: int, frame_id: str) -> Header:
+    return Header(stamp=stamp(stamp_ns), frame_id=frame_id)
+
+
+def yaw_quaternion(yaw_rad: float) -> Quaternion:
+    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw_rad), w=math.cos(0.5 * yaw_rad))
+
+
+def odometry(state: PlantState, stamp_ns: int) -> Odometry:
+    """Ideal odometry: true CM pose in odom, twist in base_link (v_x, v_y, omega)."""
+    msg = Odometry(header=header(stamp_ns, ODOM_FRAME), child_frame_id=BASE_FRAME)
+    msg.pose.pose = Pose(position=Point(x=float(state.X_m), y=float(state.Y_m), z=0.0),
+                         orientation=yaw_quaternion(float(state.phi_rad)))
+    msg.twist.twist.linear = Vector3(x=float(state.v_x_mps), y=float(state.v_y_mps), z=0.0)
+    msg.twist.twist.angular = Vector3(x=0.0, y=0.0, z=float(state.omega_radps))
+    return msg
+
+
+def joint_states(state: PlantState, stamp_ns: int) -> JointState:
+    """Four wheels; front and rear of a side share the belt, so their angle and speed."""
+    left = (float(state.theta_L_rad), float(state.omega_L_radps))
+    right = (float(state.theta_R_rad), float(state.omega_R_radps))
+    sides = (left, right, right, left)
+    return JointState(header=header(stamp_ns, BASE_FRAME), name=list(WHEEL_JOINTS),
+                      position=[s[0] for s in sides], velocity=[s[1] for s in sides], effort=[])
+
+
+def range_message(sensor: UltrasonicSensor, reading_m: float, stamp_ns: int) -> Range:
+    """sensor_msgs/Range; +inf beyond max range or dropped, -inf below min range (REP 117)."""
+    return Range(header=header(stamp_ns, f"ultrasonic_{sensor.name}_link"),
+                 radiation_type=Range.ULTRASOUND, field_of_view=float(sensor.fov_rad),
+                 min_range=float(sensor.min_range_m), max_range=float(sensor.max_range_m),
+                 range=float(reading_m))
+
+
+def brush_state(truth: PlantOutputs, brush: BrushParams, static_loads_n: np.ndarray,
+                stamp_ns: int) -> BrushState:
+    b = truth.brush
+    return BrushState(
+        header=header(stamp_ns, BASE_FRAME), arm_angle_rad=float(b.theta_rad),
+        arm_rate_radps=float(b.theta_dot_radps), normal_force_n=float(b.F_s_n),
+        nominal_force_n=float(b.F_p_n), arm_period_s=float(brush.arm_period_s),
+        wheel_vertical_load_change_n=np.asarray(b.F_z_n, float) - static_loads_n,
+        wheel_lateral_load_n=np.asarray(b.F_y_n, float),
+        # BrushLoads.f_y_n pushes toward -y; the message reports it along body +y.
+        lateral_push_n=-float(b.f_y_n), cm_lateral_offset_m=float(b.W_L_m))
+
+
+def plant_truth(state: PlantState, truth: PlantOutputs, applied_nm: Sequence[float],
+                wall_contact: bool, stamp_ns: int) -> PlantTruth:
+    """Truth at ``stamp_ns``; ``applied_nm`` is the torque held over the period ending here."""
+    return PlantTruth(
+        header=header(stamp_ns, BASE_FRAME), v_x_mps=float(state.v_x_mps),
+        v_y_mps=float(state.v_y_mps), omega_radps=float(state.omega_radps),
+        slip_ratio=np.asarray(truth.slip_ratio, float), icr_x_m=float(truth.icr_x_m),
+        icr_y_m=float(truth.icr_y_m), left_applied_nm=float(applied_nm[0]),
+        right_applied_nm=float(applied_nm[1]), wall_contact=bool(wall_contact))
+
+
+def duct_markers(duct: Duct, stamp_ns: int) -> MarkerArray:
+    """The duct walls as one LINE_LIST marker in odom (for Foxglove / RViz)."""
+    marker = Marker(header=header(stamp_ns, ODOM_FRAME), ns="duct", id=0,
+                    type=Marker.LINE_LIST, action=Marker.ADD)
+    marker.pose.orientation.w = 1.0
+    marker.scale.x = 0.01
+    marker.color = ColorRGBA(r=0.6, g=0.6, b=0.6, a=1.0)
+    marker.points = [Point(x=float(p[0]), y=float(p[1]), z=0.0)
+                     for segment in duct.walls_m for p in segment]
+    return MarkerArray(markers=[marker])
