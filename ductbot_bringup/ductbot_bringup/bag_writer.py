@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, cast
@@ -45,13 +45,18 @@ class TopicStats:
     lost: int = 0
     last_sequence: int | None = None
 
-    def account(self, sequence: int | None, single_publisher: bool) -> None:
-        """Counts a message; a jump in a single publisher's sequence number counts as loss."""
+    def account(self, sequence: int | None, single_publisher: Callable[[], bool]) -> None:
+        """Counts a message; a jump in a single publisher's sequence number counts as loss.
+
+        Messages carry no publisher id, so with several publishers on a topic their sequence
+        numbers interleave: ``single_publisher()`` is asked when a jump is seen, and the jump
+        counts only if the topic has one publisher (else loss on that topic is not measured).
+        """
         self.received += 1
         if sequence is None:
             return
         last = self.last_sequence
-        if last is not None and single_publisher and sequence > last + 1:
+        if last is not None and sequence > last + 1 and single_publisher():
             self.lost += sequence - last - 1
         self.last_sequence = sequence
 
@@ -84,8 +89,8 @@ class BagWriter:
     def has_topic(self, topic: str) -> bool:
         return topic in self._connections
 
-    def write(self, topic: str, data: bytes, receive_time_ns: int,
-              sequence: int | None = None, single_publisher: bool = True) -> None:
+    def write(self, topic: str, data: bytes, receive_time_ns: int, sequence: int | None = None,
+              single_publisher: Callable[[], bool] = lambda: True) -> None:
         """Writes one serialized message of a registered topic."""
         log_time_ns = header_stamp_ns(data) if self._stamped[topic] else receive_time_ns
         self._writer.write(self._connections[topic], log_time_ns, data)

@@ -83,10 +83,11 @@ class Probe:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
+        from diagnostic_msgs.msg import DiagnosticArray
         from rosgraph_msgs.msg import Clock
 
         from ductbot_control.qos import qos_for
-        from ductbot_control.topics import CLOCK
+        from ductbot_control.topics import CLOCK, DIAGNOSTICS
 
         self.rclpy = rclpy
         self.context = rclpy.Context()
@@ -105,6 +106,16 @@ class Probe:
                 self.last_progress = time.monotonic()
 
         self.node.create_subscription(Clock, CLOCK.name, on_clock, qos_for(CLOCK))
+        self.plant_finished = False
+
+        def on_diagnostics(msg: DiagnosticArray) -> None:
+            for status in msg.status:
+                if status.name.startswith("platform_sim") and any(
+                        kv.key == "finished" and kv.value == "True" for kv in status.values):
+                    self.plant_finished = True
+
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS.name, on_diagnostics,
+                                      qos_for(DIAGNOSTICS))
 
     def spin(self, timeout_s: float) -> None:
         self.executor.spin_once(timeout_sec=timeout_s)
@@ -129,9 +140,15 @@ class Bringup:
         self.env = ros_environment(domain_id, log_dir=run.directory / "ros_log")
         self.env["RCUTILS_COLORIZED_OUTPUT"] = "0"
 
+    def _start(self, name: str, argv: list[str]) -> ManagedProcess:
+        proc = self.group.start(name, argv, self.env, self.run.log(name))
+        pids = {p.name: p.pid for p in self.group.processes}
+        (self.run.directory / "pids.json").write_text(json.dumps(pids, indent=2))
+        return proc
+
     def _start_node(self, package: str, name: str, params_file: Path) -> ManagedProcess:
         argv = [str(executable(package, name)), "--ros-args", "--params-file", str(params_file)]
-        return self.group.start(name, argv, self.env, self.run.log(name))
+        return self._start(name, argv)
 
     def _check_alive(self) -> None:
         dead = self.group.first_dead()
@@ -158,7 +175,7 @@ class Bringup:
         try:
             if run.record:
                 argv = [str(executable("ductbot_bringup", "recorder")), "--out", str(run.bag)]
-                self.group.start("recorder", argv, self.env, run.log("recorder"))
+                self._start("recorder", argv)
                 names = [t.name for t in GRAPH_TOPICS]
                 self._wait(probe, "the recorder's subscriptions", lambda: probe.subscribed(names),
                            60.0)
@@ -175,7 +192,9 @@ class Bringup:
                 if run.external_plant and probe.sim_time_s < 0.0:
                     done = now - started >= duration  # no /clock from the real plant: wall time
                 else:
-                    done = probe.sim_time_s >= duration - 1e-9
+                    # the simulator says when it finished (its outputs acknowledged by then)
+                    done = probe.plant_finished if not run.external_plant else (
+                        probe.sim_time_s >= duration - 1e-9)
                     if now - probe.last_progress > STALL_TIMEOUT_S:
                         raise RunFailed(f"no sim-time progress for {STALL_TIMEOUT_S:.0f} s "
                                         f"(logs in {run.directory / 'logs'})")
@@ -190,8 +209,8 @@ class Bringup:
                 if done:
                     break
         finally:
+            codes = self.stop()  # the probe stays until the nodes flushed their last messages
             probe.close()
-            codes = self.stop()
         return codes
 
     def stop(self) -> dict[str, int]:

@@ -20,6 +20,7 @@ TIME_MODES = ("lockstep", "realtime")
 # Integer parameters; every other number is a double (a YAML "40" must not become an int
 # parameter that the node declared as a double).
 INTEGER_PARAMETERS = ("seed", "required_subscribers.odom", "required_subscribers.outputs",
+                      "required_subscribers.clock", "required_subscribers.diagnostics",
                       "required_subscribers.torques", "required_subscribers.errors")
 
 
@@ -39,8 +40,12 @@ def _flatten(config: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
-                    external_plant: bool = False) -> dict[str, dict[str, Any]]:
-    """``{node_name: {dotted.parameter: value}}`` for the graph running ``scenario``."""
+                    external_plant: bool = False, clock_watchers: int = 1,
+                    ) -> dict[str, dict[str, Any]]:
+    """``{node_name: {dotted.parameter: value}}`` for the graph running ``scenario``.
+
+    ``clock_watchers``: subscribers of /clock outside the graph (the bringup's own probe).
+    """
     if time_mode not in TIME_MODES:
         raise ValueError(f"time_mode must be one of {TIME_MODES}, got {time_mode!r}")
     recorders = 1 if recording else 0
@@ -55,7 +60,11 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "physics_rate_hz": scenario.physics_rate_hz,
         "seed": scenario.seed,
         "duration_s": scenario.duration_s,
-        "required_subscribers": {"odom": 1 + recorders, "outputs": recorders},
+        "required_subscribers": {
+            "odom": 1 + recorders, "outputs": recorders,
+            # the recorder, the probe, and the controller and reference on sim time
+            "clock": recorders + clock_watchers + (2 if sim_time else 0),
+            "diagnostics": recorders + clock_watchers},
         "plant": {"fidelity": scenario.plant.fidelity, "icr_x_m": scenario.plant.icr_x_m},
         "initial_pose": dataclasses.asdict(scenario.initial_pose),
         "platform": platform,

@@ -74,7 +74,6 @@ class Recorder(Node):
         self.parts: list[dict[str, object]] = []
         self._part_started_ns = time.monotonic_ns()
         self.writer = self._new_writer()
-        self._publisher_counts: dict[str, int] = {}
         self.topics = list(topics)
         for topic in self.topics:
             self._subscribe(topic)
@@ -109,16 +108,11 @@ class Recorder(Node):
     def _record(self, topic: Topic, data: bytes, info: dict[str, Any]) -> None:
         if not self.writer.has_topic(topic.name):
             infos = self.get_publishers_info_by_topic(topic.name)
-            self._publisher_counts[topic.name] = len(infos)
             self.writer.add_topic(topic.name, topic.type_name,
                                   [to_bag_qos(i.qos_profile) for i in infos])
-        single = self._publisher_counts.get(topic.name, 1) <= 1
         self.writer.write(topic.name, data, time.time_ns(),
-                          info.get("publication_sequence_number"), single)
-
-    def refresh_publisher_counts(self) -> None:
-        for name in list(self._publisher_counts):
-            self._publisher_counts[name] = self.count_publishers(name)
+                          info.get("publication_sequence_number"),
+                          lambda: self.count_publishers(topic.name) <= 1)
 
     def maybe_split(self) -> None:
         if not self.split:
@@ -182,7 +176,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             rclpy.spin_once(recorder, timeout_sec=0.05)
             if time.monotonic() >= next_flush:
                 recorder.writer.flush()
-                recorder.refresh_publisher_counts()
                 recorder.maybe_split()
                 next_flush = time.monotonic() + args.flush_period_s
         # Take what is still in flight: spin until 0.3 s pass without a message (at most 5 s).

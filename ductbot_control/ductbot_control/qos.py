@@ -25,3 +25,4 @@ def message_class(type_name: str) -> Any:
     """'pkg/msg/Type' -> the generated Python message class."""
     pkg, _, name = type_name.split("/")
     return getattr(importlib.import_module(f"{pkg}.msg"), name)
+

@@ -16,9 +16,15 @@ import rclpy
 import yaml
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from ductbot_control import control_messages as cm
 from ductbot_control import topics
+from ductbot_control.node_lifecycle import (
+    raise_keyboard_interrupt_on_stop_signals,
+    spin,
+    wait_for_acks,
+)
 from ductbot_control.qos import message_class, qos_for
 from ductbot_control.references import Reference, make_reference
 from ductbot_control.ros_params import DeclaredParameters, ParameterError, node_defaults
@@ -83,11 +89,12 @@ class ReferencePublisher(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    raise_keyboard_interrupt_on_stop_signals()
     node = None
     try:
         node = ReferencePublisher()
-        rclpy.spin(node)
+        spin(node)
     except ParameterError as exc:
         print(f"reference_publisher: refused parameters: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
@@ -96,6 +103,7 @@ def main(args: list[str] | None = None) -> None:
         pass
     finally:
         if node is not None:
+            wait_for_acks(node.pubs.values())
             node.destroy_node()
         rclpy.try_shutdown()
 

@@ -21,6 +21,7 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from ductbot_control import control_messages as cm
 from ductbot_control import topics
@@ -29,6 +30,11 @@ from ductbot_control.controller import (
     TrackingController,
     load_controller_config,
     make_controller,
+)
+from ductbot_control.node_lifecycle import (
+    raise_keyboard_interrupt_on_stop_signals,
+    spin,
+    wait_for_acks,
 )
 from ductbot_control.params import PlatformParams, load_platform_params
 from ductbot_control.qos import qos_for
@@ -148,7 +154,11 @@ class TrackingControllerNode(Node):
             self.stale = True
             self.counts["stale_odom_events"] += 1
             self.get_logger().error("odometry stale: commanding zero torque")
-            self.torque_pub.publish(cm.wheel_torques(self.get_clock().now().nanoseconds, None))
+            # Stamped with the node clock, but never with an answered odometry stamp (under a
+            # stopped sim clock "now" equals the last one).
+            now_ns = self.get_clock().now().nanoseconds
+            t_ns = max(now_ns, (self.last_stamp_ns or 0) + 1)
+            self.torque_pub.publish(cm.wheel_torques(t_ns, None))
             self._publish_diagnostics()
 
     def _matched(self, pub: Any, required: int) -> bool:
@@ -194,11 +204,12 @@ class TrackingControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    raise_keyboard_interrupt_on_stop_signals()
     node = None
     try:
         node = TrackingControllerNode()
-        rclpy.spin(node)
+        spin(node)
     except ParameterError as exc:
         print(f"tracking_controller: refused parameters: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
@@ -207,6 +218,7 @@ def main(args: list[str] | None = None) -> None:
         pass
     finally:
         if node is not None:
+            wait_for_acks((node.torque_pub, node.error_pub, node.diag_pub))
             node.destroy_node()
         rclpy.try_shutdown()
 

@@ -13,6 +13,8 @@ platform_sim:
     duration_s: 0.0              # stop stepping at this sim time; 0: run until stopped
     required_subscribers:
       odom: 1                    # start stepping once /odom has this many subscribers
+      clock: 0                   # ... /clock this many (nodes on sim time, bringup, recorder)
+      diagnostics: 0             # ... /diagnostics this many (bringup, recorder)
       outputs: 0                 # ... and every other output this many (the recorder)
     plant:
       fidelity: slip             # rigid | slip

@@ -24,9 +24,15 @@ import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from ductbot_control import topics
+from ductbot_control.node_lifecycle import (
+    raise_keyboard_interrupt_on_stop_signals,
+    spin,
+    wait_for_acks,
+)
 from ductbot_control.params import PlatformParams, load_platform_params
 from ductbot_control.qos import message_class, qos_for
 from ductbot_control.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
@@ -54,6 +60,9 @@ DOCS = {
     "seed": "seed of the brush r_n and sensor-noise generators",
     "duration_s": "stop stepping at this sim time (0: never)",
     "required_subscribers.odom": "subscribers /odom must have before stepping starts",
+    "required_subscribers.clock": "subscribers /clock must have before stepping starts "
+                                  "(every node on sim time, the bringup, a recorder)",
+    "required_subscribers.diagnostics": "subscribers /diagnostics must have before start",
     "required_subscribers.outputs": "subscribers every other output must have before start",
     "plant.fidelity": "rigid or slip", "plant.icr_x_m": "ICR_x of the rigid fidelity",
     "duct.walls_xy": "duct wall segments, flattened x0 y0 x1 y1 ... in odom [m]",
@@ -73,6 +82,8 @@ class SimConfig:
     seed: int
     duration_s: float
     required_odom: int
+    required_clock: int
+    required_diagnostics: int
     required_outputs: int
     plant: PlantParams
     initial_pose: tuple[float, float, float]
@@ -112,6 +123,8 @@ def build_config(c: dict[str, Any]) -> SimConfig:
         lockstep_timeout_s=float(c["lockstep_timeout_s"]),
         command_timeout_s=float(c["command_timeout_s"]), seed=int(c["seed"]),
         duration_s=float(c["duration_s"]), required_odom=int(c["required_subscribers"]["odom"]),
+        required_clock=int(c["required_subscribers"]["clock"]),
+        required_diagnostics=int(c["required_subscribers"]["diagnostics"]),
         required_outputs=int(c["required_subscribers"]["outputs"]), plant=plant,
         initial_pose=(float(p["x_m"]), float(p["y_m"]), float(p["yaw_rad"])), duct=duct,
         sensor_noise=(float(s["ultrasonic_noise_std_m"]), float(s["ultrasonic_dropout_prob"]),
@@ -178,8 +191,11 @@ class PlatformSim(Node):
     def _ready(self) -> bool:
         return (self.cmd_sub.get_publisher_count() >= 1
                 and self._matched(topics.ODOM.name, self.cfg.required_odom)
-                and all(self._matched(name, self.cfg.required_outputs)
-                        for name in self.pubs if name != topics.ODOM.name))
+                and self._matched(topics.CLOCK.name, self.cfg.required_clock)
+                and self._matched(topics.DIAGNOSTICS.name, self.cfg.required_diagnostics)
+                and all(self._matched(name, self.cfg.required_outputs) for name in self.pubs
+                        if name not in (topics.ODOM.name, topics.CLOCK.name,
+                                        topics.DIAGNOSTICS.name)))
 
     def _on_timer(self) -> None:
         if self.finished:
@@ -249,6 +265,9 @@ class PlatformSim(Node):
         if self.cfg.duration_s > 0.0 and self._stamp_ns() >= round(self.cfg.duration_s * 1e9):
             self.finished = True
             self._publish_outputs()
+            # Everything delivered first; then the final status says so (bringup waits for it).
+            wait_for_acks(self.pubs.values(), timeout_s=5.0)
+            self._publish_diagnostics()
             self.get_logger().info(f"duration reached after {self.k} steps: {self.counts}")
             return
         self._publish_outputs()
@@ -258,6 +277,10 @@ class PlatformSim(Node):
         cfg, state, stamp_ns = self.cfg, self.state, self._stamp_ns()
         t = sm.stamp(stamp_ns)
         self.pubs[topics.CLOCK.name].publish(Clock(clock=t))
+        # /odom right after /clock: the controller computes its answer while we publish the rest.
+        self.pubs[topics.ODOM.name].publish(sm.odometry(state, stamp_ns))
+        if cfg.time_mode == "lockstep" and not self.finished:
+            self.waiting_since = time.monotonic()
         truth = observe(state, PlantInputs(tau_cmd_nm=np.asarray(self.applied_nm)), cfg.plant)
         contact = False
         if cfg.duct is not None:
@@ -273,12 +296,8 @@ class PlatformSim(Node):
         self.pubs[topics.SIM_TRUTH.name].publish(
             sm.plant_truth(state, truth, self.applied_nm, contact, stamp_ns))
         steps_per_s = max(1, round(1e9 / cfg.period_ns))
-        if self.k % steps_per_s == 0 or self.finished:
+        if self.k % steps_per_s == 0 and not self.finished:
             self._publish_diagnostics()
-        # /odom last: it is what the controller answers, so everything else is out first.
-        self.pubs[topics.ODOM.name].publish(sm.odometry(state, stamp_ns))
-        if cfg.time_mode == "lockstep" and not self.finished:
-            self.waiting_since = time.monotonic()
 
     def _publish_diagnostics(self) -> None:
         rejected = sum(v for k, v in self.counts.items() if k.startswith("rejected"))
@@ -297,11 +316,12 @@ class PlatformSim(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    raise_keyboard_interrupt_on_stop_signals()
     node = None
     try:
         node = PlatformSim()
-        rclpy.spin(node)
+        spin(node)
     except ParameterError as exc:
         print(f"platform_sim: refused parameters: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
@@ -310,6 +330,7 @@ def main(args: list[str] | None = None) -> None:
         pass
     finally:
         if node is not None:
+            wait_for_acks(node.pubs.values())
             node.get_logger().info(f"stopped: {node.counts}")
             node.destroy_node()
         rclpy.try_shutdown()

@@ -1,0 +1,172 @@
+"""The whole node graph through `ductbot run` (bringup): real processes, real DDS on loopback."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from mcap_ros2.reader import read_ros2_messages
+from rosbags.highlevel import AnyReader
+
+from ductbot_bringup.processes import ProcessGroup, wait_until
+from ductbot_bringup.recorder import report_path
+from ductbot_bringup.runner import run_scenario
+from ductbot_bringup.scenario import load_scenario
+from ductbot_bringup.typestore import ductbot_typestore
+from ductbot_control.topics import GRAPH_TOPICS
+
+DURATION_S = 3.0
+TAU_MAX_NM = 0.95
+
+
+def bringup_argv(out: Path, domain_id: int, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "ductbot_bringup.bringup", "default", "--out", str(out),
+            "--domain-id", str(domain_id), "--quiet", *extra]
+
+
+def run_bringup(processes: ProcessGroup, env: dict[str, str], out: Path, *extra: str,
+                timeout_s: float = 180.0) -> tuple[int, str]:
+    log = out.parent / f"{out.name}.log"
+    proc = processes.start("bringup", bringup_argv(out, int(env["ROS_DOMAIN_ID"]), *extra),
+                           env, log_path=log)
+    code = proc.popen.wait(timeout=timeout_s)
+    proc.close_log()
+    return code, log.read_text()
+
+
+def read_bag(bag: Path) -> dict[str, list[tuple[int, Any]]]:
+    by_topic: dict[str, list[tuple[int, Any]]] = {}
+    with AnyReader([bag], default_typestore=ductbot_typestore()) as reader:
+        for conn, t_ns, raw in reader.messages():
+            by_topic.setdefault(conn.topic, []).append((t_ns, reader.deserialize(raw, conn.msgtype)))
+    return by_topic
+
+
+@pytest.fixture(scope="module")
+def lockstep_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """One short lockstep run of the default scenario, shared by the checks below."""
+    from ductbot_bringup.processes import DomainLease, ros_environment
+
+    lease = DomainLease()
+    group = ProcessGroup()
+    try:
+        out = tmp_path_factory.mktemp("graph") / "run"
+        env = ros_environment(lease.domain_id)
+        code, log = run_bringup(group, env, out, "--duration", str(DURATION_S))
+    finally:
+        group.stop_all()
+        lease.release()
+    return {"code": code, "log": log, "out": out, "bag": out / "bag"}
+
+
+def test_lockstep_run_exits_cleanly_with_a_summary(lockstep_run: dict[str, Any]) -> None:
+    assert lockstep_run["code"] == 0, lockstep_run["log"]
+    assert "peak|e_y|" in lockstep_run["log"]  # the summary table of the recorded run
+    assert json.loads((lockstep_run["out"] / "exit_codes.json").read_text()) == {
+        "platform_sim": 0, "tracking_controller": 0, "reference_publisher": 0, "recorder": 0}
+
+
+def test_bag_holds_every_topic_with_sane_values(lockstep_run: dict[str, Any]) -> None:
+    bag = lockstep_run["bag"]
+    msgs = read_bag(bag)
+    assert set(msgs) == {t.name for t in GRAPH_TOPICS}
+    steps = round(DURATION_S * 100)
+    # every per-step stream holds exactly one message per step (k = 0..steps): nothing lost
+    for topic in ("/clock", "/odom", "/joint_states", "/ultrasonic/left", "/ultrasonic/right",
+                  "/brush/state", "/sim/truth", "/controller/tracking_error"):
+        assert len(msgs[topic]) == steps + 1, topic
+    # one command answers each odometry sample; after the plant stopped, the controller's
+    # stale-odometry watchdog may add zero-torque commands
+    odom_stamps = {t for t, _ in msgs["/odom"]}
+    answers = [m for t, m in msgs["/wheel_torques"] if t in odom_stamps]
+    assert len(answers) == steps + 1
+    assert all(m.left_nm == m.right_nm == 0.0
+               for t, m in msgs["/wheel_torques"] if t not in odom_stamps)
+    report = json.loads(report_path(bag).read_text())
+    assert report["lost_total"] == 0
+    stamps = [t for t, _ in msgs["/odom"]]
+    assert stamps == [k * 10_000_000 for k in range(steps + 1)]
+    for _, m in msgs["/wheel_torques"]:
+        assert abs(m.left_nm) <= TAU_MAX_NM and abs(m.right_nm) <= TAU_MAX_NM
+    for _, m in msgs["/sim/truth"]:
+        assert abs(m.left_applied_nm) <= TAU_MAX_NM and abs(m.right_applied_nm) <= TAU_MAX_NM
+    for topic in ("/ultrasonic/left", "/ultrasonic/right"):
+        for _, m in msgs[topic]:
+            assert math.isinf(m.range) or m.min_range <= m.range <= m.max_range
+    xs = np.array([m.pose.pose.position.x for _, m in msgs["/odom"]])
+    assert xs[-1] > xs[0]  # the platform drove forward along the duct
+    assert msgs["/reference/trajectory"][0][1].samples
+    with open(next(bag.glob("*.mcap")), "rb") as f:
+        assert sum(1 for _ in read_ros2_messages(f)) == sum(len(v) for v in msgs.values())
+
+
+def test_graph_matches_the_offline_simulator(lockstep_run: dict[str, Any]) -> None:
+    """Same scenario through `ductbot simulate` and through the lockstep graph."""
+    offline = run_scenario(load_scenario("default", [f"duration_s={DURATION_S}"])).series
+    odom = read_bag(lockstep_run["bag"])["/odom"]
+    n = len(offline["t_s"])
+    x = np.array([m.pose.pose.position.x for _, m in odom[:n]])
+    y = np.array([m.pose.pose.position.y for _, m in odom[:n]])
+    np.testing.assert_allclose(x, offline["x_m"], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(y, offline["y_m"], rtol=0, atol=1e-6)
+    tau = np.array([m.left_nm for _, m in read_bag(lockstep_run["bag"])["/wheel_torques"][:n]])
+    # the commands answering odometry 0..n-1 come first (log time = the odometry stamp)
+    np.testing.assert_allclose(tau, offline["tau_L_nm"], rtol=0, atol=1e-6)
+
+
+def test_two_lockstep_runs_are_identical(
+        lockstep_run: dict[str, Any], ros_env: dict[str, str], processes: ProcessGroup,
+        tmp_path: Path) -> None:
+    code, log = run_bringup(processes, ros_env, tmp_path / "again", "--duration",
+                            str(DURATION_S), "--no-record")
+    assert code == 0, log
+    # The second run was not recorded: compare what a second recorded run gives instead.
+    code, log = run_bringup(processes, ros_env, tmp_path / "third", "--duration",
+                            str(DURATION_S))
+    assert code == 0, log
+    first = [m for _, m in read_bag(lockstep_run["bag"])["/odom"]]
+    third = [m for _, m in read_bag(tmp_path / "third" / "bag")["/odom"]]
+    assert len(first) == len(third)
+    for a, b in zip(first, third, strict=True):
+        assert (a.pose.pose.position.x, a.pose.pose.position.y, a.twist.twist.angular.z) == (
+            b.pose.pose.position.x, b.pose.pose.position.y, b.twist.twist.angular.z)
+
+
+def test_sigint_of_bringup_leaves_a_finalised_bag(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = processes.start("bringup", bringup_argv(out, int(ros_env["ROS_DOMAIN_ID"]),
+                                                   "--duration", "600"),
+                           ros_env, log_path=tmp_path / "bringup.log")
+    sim_log = out / "logs" / "platform_sim.log"
+    assert wait_until(lambda: sim_log.exists() and "starting" in sim_log.read_text(), 90.0), (
+        (tmp_path / "bringup.log").read_text())
+    proc.popen.send_signal(signal.SIGINT)
+    assert proc.popen.wait(timeout=60) == 130
+    assert (out / "bag" / "metadata.yaml").is_file()
+    assert len(read_bag(out / "bag")["/odom"]) > 0
+
+
+def test_a_crashing_node_fails_the_run_and_names_it(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    log = tmp_path / "bringup.log"
+    proc = processes.start("bringup", bringup_argv(out, int(ros_env["ROS_DOMAIN_ID"]),
+                                                   "--duration", "600"), ros_env, log_path=log)
+    sim_log = out / "logs" / "platform_sim.log"
+    assert wait_until(lambda: sim_log.exists() and "starting" in sim_log.read_text(), 90.0)
+    pid = json.loads((out / "pids.json").read_text())["tracking_controller"]
+    import os
+
+    os.kill(pid, signal.SIGKILL)
+    assert proc.popen.wait(timeout=60) == 1
+    text = log.read_text()
+    assert "tracking_controller" in text and "tracking_controller.log" in text
+    assert (out / "bag" / "metadata.yaml").is_file()
+    assert len(read_bag(out / "bag")["/odom"]) > 0
