@@ -44,7 +44,8 @@ def read_bag(bag: Path) -> dict[str, list[tuple[int, Any]]]:
     by_topic: dict[str, list[tuple[int, Any]]] = {}
     with AnyReader([bag], default_typestore=ductbot_typestore()) as reader:
         for conn, t_ns, raw in reader.messages():
-            by_topic.setdefault(conn.topic, []).append((t_ns, reader.deserialize(raw, conn.msgtype)))
+            message = reader.deserialize(raw, conn.msgtype)
+            by_topic.setdefault(conn.topic, []).append((t_ns, message))
     return by_topic
 
 
