@@ -13,7 +13,8 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 echo "== ruff"
 ruff check .
 echo "== mypy (ROS-free modules)"
-mapfile -t ros_free < <(grep -L -E '^\s*(import rclpy|from rclpy)' \
+# ROS-free = imports neither rclpy nor generated message packages
+mapfile -t ros_free < <(grep -L -E '^\s*(import|from) (rclpy|[a-z_]+_msgs|builtin_interfaces|rcl_interfaces)\b' \
   ductbot_control/ductbot_control/*.py ductbot_sim/ductbot_sim/*.py \
   ductbot_bringup/ductbot_bringup/*.py)
 mypy "${ros_free[@]}"

@@ -81,9 +81,9 @@ class Probe:
 
     def __init__(self, domain_id: int) -> None:
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
-        from diagnostic_msgs.msg import DiagnosticArray
         from rosgraph_msgs.msg import Clock
 
         from ductbot_control.qos import qos_for
@@ -98,9 +98,13 @@ class Probe:
         self.executor.add_node(self.node)
         self.sim_time_s = -1.0
         self.last_progress = time.monotonic()
+        self.first_clock_wall: float | None = None  # wall time of the first /clock (step 0)
+        self.finished_wall: float | None = None  # wall time the plant reported its finish
 
         def on_clock(msg: Clock) -> None:
             t = msg.clock.sec + msg.clock.nanosec * 1e-9
+            if self.first_clock_wall is None:
+                self.first_clock_wall = time.monotonic()
             if t > self.sim_time_s:
                 self.sim_time_s = t
                 self.last_progress = time.monotonic()
@@ -112,6 +116,8 @@ class Probe:
             for status in msg.status:
                 if status.name.startswith("platform_sim") and any(
                         kv.key == "finished" and kv.value == "True" for kv in status.values):
+                    if not self.plant_finished:
+                        self.finished_wall = time.monotonic()
                     self.plant_finished = True
 
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS.name, on_diagnostics,
@@ -172,6 +178,7 @@ class Bringup:
         params = node_parameters(run.scenario, run.time_mode, run.record, run.external_plant)
         files = write_params_files(params, run.directory / "params")
         probe = Probe(self.domain_id)
+        self.probe = probe
         try:
             if run.record:
                 argv = [str(executable("ductbot_bringup", "recorder")), "--out", str(run.bag)]

@@ -20,7 +20,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import Any, cast
 
 import rclpy
 from rclpy.node import Node
@@ -103,7 +103,9 @@ class Recorder(Node):
             # Keep all: a reliable reader that falls behind then holds back acknowledgements
             # instead of overwriting samples it has not taken yet.
             qos.history = HistoryPolicy.KEEP_ALL
-        holder["sub"] = self.create_subscription(cls, topic.name, on_message, qos, raw=True)
+        # rclpy types raw callbacks as taking only the bytes; a second parameter gets the info
+        holder["sub"] = self.create_subscription(cls, topic.name, cast(Any, on_message), qos,
+                                                 raw=True)
 
     def _record(self, topic: Topic, data: bytes, info: dict[str, Any]) -> None:
         if not self.writer.has_topic(topic.name):

@@ -59,6 +59,18 @@ def dataclass_docs(prefix: str, cls: type) -> dict[str, str]:
             for f in dataclasses.fields(cls)}
 
 
+def build_section(prefix: str, cls: Callable[..., Any], values: Mapping[str, Any]) -> Any:
+    """``cls(**values)``; a refusal names the ROS parameter (``brush.F_p_n must be ...``).
+
+    The core dataclasses' messages start with the field name; prefixing the section gives
+    the full parameter name.
+    """
+    try:
+        return cls(**values)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{prefix}.{exc}") from exc
+
+
 def flatten(config: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     """``{"a": {"b": 1}}`` -> ``{"a.b": 1}`` (lists and scalars are leaves)."""
     flat: dict[str, Any] = {}

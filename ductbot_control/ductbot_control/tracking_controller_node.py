@@ -43,6 +43,7 @@ from ductbot_control.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
 from ductbot_control.ros_params import (
     DeclaredParameters,
     ParameterError,
+    build_section,
     dataclass_docs,
     flatten,
     node_defaults,
@@ -76,7 +77,7 @@ class ControlConfig:
 
 
 def build_config(c: dict[str, Any]) -> ControlConfig:
-    platform = PlatformParams(**c["platform"])
+    platform = build_section("platform", PlatformParams, c["platform"])
     if not c["control_rate_hz"] > 0.0 or not c["odom_timeout_s"] > 0.0:
         raise ValueError("control_rate_hz and odom_timeout_s must be > 0")
     cfg = ControlConfig(c["controller"], platform, c["gains"], c["icr_x_mode"],

@@ -14,6 +14,7 @@ never applied.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 import sys
@@ -39,6 +40,7 @@ from ductbot_control.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
 from ductbot_control.ros_params import (
     DeclaredParameters,
     ParameterError,
+    build_section,
     dataclass_docs,
     flatten,
     node_defaults,
@@ -103,8 +105,8 @@ def build_config(c: dict[str, Any]) -> SimConfig:
             raise ValueError(f"{key} must be > 0, got {c[key]!r}")
     if c["duration_s"] < 0.0:
         raise ValueError(f"duration_s must be >= 0, got {c['duration_s']!r}")
-    platform = PlatformParams(**c["platform"])
-    plant = PlantParams(platform=platform, brush=BrushParams(**c["brush"]),
+    platform = build_section("platform", PlatformParams, c["platform"])
+    plant = PlantParams(platform=platform, brush=build_section("brush", BrushParams, c["brush"]),
                         fidelity=c["plant"]["fidelity"], icr_x_m=float(c["plant"]["icr_x_m"]),
                         physics_dt_s=1.0 / physics)
     duct = None
@@ -158,6 +160,9 @@ class PlatformSim(Node):
         self.watchdog_active = False
         self.started = self.finished = False
         self.waiting_since: float | None = None
+        # odometry stamp -> wall time it was published; odom-to-command latencies [s]
+        self.odom_wall: dict[int, float] = {}
+        self.latencies_s: collections.deque[float] = collections.deque(maxlen=100_000)
         self.pubs = {t.name: self.create_publisher(message_class(t.type_name), t.name, qos_for(t))
                      for t in (topics.CLOCK, topics.ODOM, topics.JOINT_STATES,
                                topics.ULTRASONIC_LEFT, topics.ULTRASONIC_RIGHT,
@@ -224,8 +229,10 @@ class PlatformSim(Node):
         if active != self.watchdog_active:
             self.watchdog_active = active
             self.counts["watchdog_trips"] += active
-            (self.get_logger().warn if active else self.get_logger().info)(
-                "no valid command: applying zero torque" if active else "commands resumed")
+            if active:
+                self.get_logger().warn("no valid command: applying zero torque")
+            else:
+                self.get_logger().info("commands resumed")
             self._publish_diagnostics()
 
     def _stamp_ns(self) -> int:
@@ -241,6 +248,9 @@ class PlatformSim(Node):
             self.counts["rejected_out_of_range"] += 1
             return
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        published = self.odom_wall.pop(stamp_ns, None)
+        if published is not None:
+            self.latencies_s.append(time.monotonic() - published)
         if self.cfg.time_mode == "lockstep":
             if stamp_ns != self._stamp_ns() or self.waiting_since is None:
                 self.counts["rejected_stale"] += 1
@@ -267,8 +277,8 @@ class PlatformSim(Node):
             self._publish_outputs()
             # Everything delivered first; then the final status says so (bringup waits for it).
             wait_for_acks(self.pubs.values(), timeout_s=5.0)
-            self._publish_diagnostics()
             self.get_logger().info(f"duration reached after {self.k} steps: {self.counts}")
+            self._publish_diagnostics()
             return
         self._publish_outputs()
 
@@ -279,8 +289,12 @@ class PlatformSim(Node):
         self.pubs[topics.CLOCK.name].publish(Clock(clock=t))
         # /odom right after /clock: the controller computes its answer while we publish the rest.
         self.pubs[topics.ODOM.name].publish(sm.odometry(state, stamp_ns))
+        now = time.monotonic()
+        if len(self.odom_wall) > 1000:  # unanswered stamps: forget the oldest
+            self.odom_wall.pop(next(iter(self.odom_wall)))
+        self.odom_wall[stamp_ns] = now
         if cfg.time_mode == "lockstep" and not self.finished:
-            self.waiting_since = time.monotonic()
+            self.waiting_since = now
         truth = observe(state, PlantInputs(tau_cmd_nm=np.asarray(self.applied_nm)), cfg.plant)
         contact = False
         if cfg.duct is not None:
@@ -299,6 +313,14 @@ class PlatformSim(Node):
         if self.k % steps_per_s == 0 and not self.finished:
             self._publish_diagnostics()
 
+    def _latency_values(self) -> dict[str, str]:
+        """Odometry-publish to command-arrival latency over the run so far [ms]."""
+        if not self.latencies_s:
+            return {"latency_samples": "0"}
+        p50, p99 = np.percentile(np.asarray(self.latencies_s), [50.0, 99.0]) * 1e3
+        return {"latency_samples": str(len(self.latencies_s)), "latency_p50_ms": f"{p50:.3f}",
+                "latency_p99_ms": f"{p99:.3f}"}
+
     def _publish_diagnostics(self) -> None:
         rejected = sum(v for k, v in self.counts.items() if k.startswith("rejected"))
         if self.watchdog_active:
@@ -309,7 +331,7 @@ class PlatformSim(Node):
             level, message = OK, "finished" if self.finished else "running"
         values = {"sim_time_s": f"{self._stamp_ns() * 1e-9:.3f}", "time_mode": self.cfg.time_mode,
                   "watchdog_active": self.watchdog_active, "finished": self.finished,
-                  **self.counts}
+                  **self.counts, **self._latency_values()}
         self.pubs[topics.DIAGNOSTICS.name].publish(diagnostic_array(
             sm.stamp(self._stamp_ns()), "platform_sim: command", "ductbot_sim", level, message,
             values))

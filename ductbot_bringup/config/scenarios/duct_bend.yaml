@@ -1,0 +1,17 @@
+# A duct with a 1 m straight, a 90 degree left bend of radius 0.8 m and another straight.
+name: duct_bend
+description: Duct path (line + 90 deg arc + line), PD-backstepping, slip plant, 20 N brush
+duration_s: 80.0
+seed: 1
+initial_pose: {x_m: -0.02, y_m: 0.05, yaw_rad: 0.0}
+plant: {fidelity: slip, parameter_set: default}
+brush: {enabled: true, F_p_n: 20.0, arm_period_s: 2.0}
+duct: {enabled: true, width_m: 0.8}
+controller: {type: pd_backstepping}
+reference:
+  type: duct_path
+  speed_mps: 0.05
+  segments:
+    - line: 1.0
+    - arc: {radius_m: 0.8, angle_rad: 1.5707963267948966}
+    - line: 1.5

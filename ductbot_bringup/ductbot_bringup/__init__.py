@@ -1,0 +1,1 @@
+"""ductbot_bringup: scenario files, the offline runner, metrics and the ``ductbot`` CLI."""

@@ -1,0 +1,36 @@
+"""``ductbot recover BAG [--out DIR]``.
+
+For an MCAP recording whose writer was killed (no footer, no metadata.yaml): copies every intact
+record into a new, finalised rosbag2 bag with metadata.yaml (default ``<BAG>_recovered``) and
+reports how many messages were saved, their time span and what was lost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from ductbot_bringup.recover import recover
+
+
+def add_parser(subparsers: Any) -> None:
+    p = subparsers.add_parser("recover", help="rescue the intact part of a killed recording",
+                              description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("bag", type=Path, metavar="BAG", help="bag directory or .mcap file")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output bag directory (default: BAG_recovered next to BAG)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Recover ``args.bag``; 0 on success, 2 (one line on stderr) on bad input."""
+    try:
+        result = recover(args.bag, args.out)
+    except (ValueError, OSError) as exc:
+        print(f"ductbot: error: {exc}", file=sys.stderr)
+        return 2
+    print(result.summary())
+    return 0

@@ -1,0 +1,1 @@
+"""ductbot_control: nominal model, references and tracking controllers (ROS-free core)."""

@@ -1,0 +1,1 @@
+"""ductbot_sim: plant, brush disturbance and duct/ultrasonic models (ROS-free core)."""

@@ -1,0 +1,127 @@
+"""Recover: a SIGKILLed writer's completed chunks come back in a bag both readers open."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from bag_samples import ALL_TOPICS, synthetic_series, write_bag
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from numpy.testing import assert_array_equal
+from rosbags.highlevel import AnyReader
+from rosbags.interfaces import ConnectionExtRosbag2, QosDurability, QosReliability
+
+from ductbot_bringup import verb_recover
+from ductbot_bringup.bag_reader import BagError, read_bag, resolve_bag
+from ductbot_bringup.recover import recover
+
+HERE = Path(__file__).resolve().parent
+CHUNKS, PER_CHUNK = 4, 50
+
+
+def _x(odometry: Any) -> float:
+    return float(odometry.pose.pose.position.x)
+
+
+def _killed_recording(tmp_path: Path) -> Path:
+    bag = tmp_path / "killed"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), *sys.path])}
+    peer = subprocess.Popen([sys.executable, str(HERE / "bag_writer_peer.py"), str(bag),
+                             str(CHUNKS), str(PER_CHUNK)], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        assert peer.stdout is not None
+        line = peer.stdout.readline()
+        assert line.split() == ["READY", str(CHUNKS * PER_CHUNK)], line
+        peer.send_signal(signal.SIGKILL)
+        peer.wait(timeout=10)
+    finally:
+        if peer.poll() is None:
+            peer.kill()
+            peer.wait()
+    return bag
+
+
+def test_recover_after_sigkill_saves_every_completed_chunk(tmp_path: Path) -> None:
+    bag = _killed_recording(tmp_path)
+    assert not (bag / "metadata.yaml").exists()
+    with pytest.raises(BagError, match="ductbot recover"):
+        resolve_bag(bag)
+
+    result = recover(bag, tmp_path / "rescued")
+    assert result.messages_saved == CHUNKS * PER_CHUNK
+    assert result.per_topic == {"/odom": CHUNKS * PER_CHUNK}
+    assert result.damage  # the open chunk never reached the disk: nothing else to discard
+    assert result.start_ns == 1_000_000 and result.end_ns == CHUNKS * PER_CHUNK * 1_000_000
+    assert result.lost_span_s is None  # synthetic log times are not wall-clock
+
+    with AnyReader([result.output]) as reader:
+        (conn,) = reader.connections
+        xs = [_x(reader.deserialize(raw, conn.msgtype)) for _, _, raw in reader.messages()]
+        assert isinstance(conn.ext, ConnectionExtRosbag2)
+        (qos,) = conn.ext.offered_qos_profiles
+    assert_array_equal(xs, np.arange(CHUNKS * PER_CHUNK))
+    assert qos.reliability == QosReliability.RELIABLE
+    assert qos.durability == QosDurability.VOLATILE
+    (mcap,) = result.output.glob("*.mcap")
+    with mcap.open("rb") as fh:
+        mcap_reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        decoded = [_x(m) for *_, m in mcap_reader.iter_decoded_messages()]
+    assert_array_equal(decoded, np.arange(CHUNKS * PER_CHUNK))
+    meta = yaml.safe_load((result.output / "metadata.yaml").read_text())
+    assert meta["rosbag2_bagfile_information"]["message_count"] == CHUNKS * PER_CHUNK
+
+
+def test_recover_of_an_intact_bag_copies_everything(tmp_path: Path) -> None:
+    series = synthetic_series(40)
+    result = recover(write_bag(tmp_path / "bag", series), tmp_path / "copy")
+    assert result.damage == "" and result.discarded_bytes == 0
+    assert result.messages_saved == len(ALL_TOPICS) * 40
+    copied = read_bag(result.output).series
+    for name, values in series.items():
+        np.testing.assert_allclose(copied[name], values, atol=1e-6, err_msg=name)
+
+
+def test_recovered_messages_of_a_cut_file_are_a_growing_prefix(tmp_path: Path) -> None:
+    bag = write_bag(tmp_path / "bag", synthetic_series(2500), topics=["/odom", "/wheel_torques"])
+    (mcap,) = bag.glob("*.mcap")
+    data = mcap.read_bytes()
+    with AnyReader([bag]) as reader:
+        original = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+    counts = []
+    for k, fraction in enumerate((0.2, 0.6, 0.95)):  # ~2 chunks of 1 MiB in the file
+        cut = tmp_path / f"cut{k}"
+        cut.mkdir()
+        (cut / "cut.mcap").write_bytes(data[: int(len(data) * fraction)])
+        result = recover(cut)
+        assert result.output == tmp_path / f"cut{k}_recovered"
+        with AnyReader([result.output]) as reader:
+            got = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+        assert got == original[: len(got)]
+        counts.append(len(got))
+    assert counts[0] <= counts[1] <= counts[2] < len(original) and counts[1] > 0
+
+
+def test_recover_bad_inputs_exit_2_with_one_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = tmp_path / "x.mcap"
+    text.write_text("not mcap")
+    bag = write_bag(tmp_path / "bag", synthetic_series(3))
+    (tmp_path / "bag_recovered").mkdir()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    cases = {tmp_path / "nope": "no such file", text: "not an MCAP file",
+             bag: "already exists", empty: "no .mcap file"}
+    for path, needle in cases.items():
+        code = verb_recover.run(argparse.Namespace(bag=path, out=None))
+        err = capsys.readouterr().err
+        assert code == 2 and needle in err and err.count("\n") == 1, (path, err)
