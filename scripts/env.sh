@@ -8,8 +8,11 @@ if [ ! -f "$_ductbot_root/install/setup.bash" ]; then
 fi
 export VIRTUAL_ENV="$_ductbot_root/.venv"
 export PATH="$VIRTUAL_ENV/bin:$PATH"
+# colcon's setup scripts read unset variables: relax `set -u` while sourcing them
+case $- in *u*) _ductbot_nounset=1; set +u ;; *) _ductbot_nounset= ;; esac
 # shellcheck disable=SC1091
 source "$_ductbot_root/install/setup.bash"
+[ -n "$_ductbot_nounset" ] && set -u
 export AMENT_PREFIX_PATH="${AMENT_PREFIX_PATH:+$AMENT_PREFIX_PATH:}$VIRTUAL_ENV"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
-unset _ductbot_root
+unset _ductbot_root _ductbot_nounset

@@ -38,14 +38,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from ductbot_bringup import series as series_mod
+from ductbot_control.references import Reference, make_reference
 
 ODOM = "/odom"
 JOINT_STATES = "/joint_states"
 TRACKING_ERROR = "/controller/tracking_error"
 WHEEL_TORQUES = "/wheel_torques"
 REFERENCE_STATE = "/reference/state"
+REFERENCE_TRAJECTORY = "/reference/trajectory"
 REFERENCE_PATH = "/reference/path"
 SIM_TRUTH = "/sim/truth"
 BRUSH_STATE = "/brush/state"
@@ -55,8 +58,8 @@ DUCT_MARKERS = "/duct/markers"
 
 REQUIRED_TOPICS: tuple[str, ...] = (ODOM, TRACKING_ERROR, WHEEL_TORQUES)
 OPTIONAL_TOPICS: tuple[str, ...] = (
-    JOINT_STATES, REFERENCE_STATE, REFERENCE_PATH, SIM_TRUTH, BRUSH_STATE, ULTRASONIC_LEFT,
-    ULTRASONIC_RIGHT, DUCT_MARKERS,
+    JOINT_STATES, REFERENCE_TRAJECTORY, REFERENCE_STATE, REFERENCE_PATH, SIM_TRUTH, BRUSH_STATE,
+    ULTRASONIC_LEFT, ULTRASONIC_RIGHT, DUCT_MARKERS,
 )
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -215,6 +218,17 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
     return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)  # (-pi, pi]
 
 
+def _reference_from_trajectory(messages: Sequence[Any]) -> Reference | None:
+    """The reference rebuilt from the last /reference/trajectory's ``spec_yaml`` (None if the
+    bag has none or its spec is not one ``references.make_reference`` knows)."""
+    if not messages:
+        return None
+    try:
+        return make_reference(yaml.safe_load(messages[-1].spec_yaml))
+    except (ValueError, TypeError, AttributeError, yaml.YAMLError):
+        return None
+
+
 def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
     """Series columns (``series.COLUMNS`` names) from deserialized messages by topic."""
     errors = messages.get(TRACKING_ERROR, [])
@@ -247,7 +261,13 @@ def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
         "sat_L": lambda m: m.left_saturated,
         "sat_R": lambda m: m.right_saturated,
     }))
-    if messages.get(REFERENCE_STATE):
+    reference = _reference_from_trajectory(messages.get(REFERENCE_TRAJECTORY, []))
+    if reference is not None:  # exact: the same reference the controller rebuilt and sampled
+        sample = reference.sample(out["t_s"])
+        out.update({"x_r_m": sample.x_m, "y_r_m": sample.y_m, "yaw_r_rad": sample.yaw_rad,
+                    "v_r_mps": sample.v_mps, "omega_r_radps": sample.omega_radps})
+        out["e_omega_r_radps"] = out["omega_r_radps"] - out["omega_radps"]
+    elif messages.get(REFERENCE_STATE):
         out.update(_held(messages[REFERENCE_STATE], t_ns, {
             "x_r_m": lambda m: m.x_m,
             "y_r_m": lambda m: m.y_m,

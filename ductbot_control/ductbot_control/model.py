@@ -72,8 +72,8 @@ def stack_last(*arrays: ArrayLike) -> Array:
     return out
 
 
-# nominal wheel positions and static loads per params object (identity-keyed: hashing a
-# 25-field dataclass per call would cost as much as computing them)
+# nominal wheel positions and static loads per params object (identity-keyed: hashing the
+# many-field frozen dataclass per call would cost as much as computing them)
 _NOMINAL: dict[int, tuple[PlatformParams, Array, Array]] = {}
 
 

@@ -40,18 +40,18 @@ _NON_NEGATIVE = ("c_rr", "m_b_kg", "m_1_kg")
 class PlatformParams:
     """Physical parameters of the platform (Table 1 defaults, extras not in the paper)."""
 
-    L_m: float = 0.3
-    a_m: float = 0.15
-    w_m: float = 0.23
-    r_m: float = 0.05
-    I_kgm2: float = 0.19
-    m_kg: float = 7.823
-    mu_x: float = 0.5
+    L_m: float = 0.3  # platform length L, front to rear axle [m] (Table 1)
+    a_m: float = 0.15  # CM to front axle a [m] (Table 1)
+    w_m: float = 0.23  # distance between left and right wheels w [m] (Table 1)
+    r_m: float = 0.05  # wheel radius r [m] (Table 1)
+    I_kgm2: float = 0.19  # yaw moment of inertia I about the CM [kg m^2] (Table 1)
+    m_kg: float = 7.823  # overall mass m, arm and brush included [kg] (Table 1)
+    mu_x: float = 0.5  # peak traction coefficient of the slip law [-] (Table 1: 0.5)
     # Table 1 prints 0.1; 0.3 lets the wheels hold the brush's lateral push and still leaves a
     # yaw-moment margin at the torque limit (docs/model.md, "Traction margin").
-    mu_y: float = 0.3
-    tau_max_nm: float = 0.95
-    g_mps2: float = 9.81
+    mu_y: float = 0.3  # lateral friction coefficient [-] (Table 1: 0.1, see docs/model.md)
+    tau_max_nm: float = 0.95  # motor torque limit T_max per side [N m] (Table 1)
+    g_mps2: float = 9.81  # gravitational acceleration g [m/s^2]
     # Not in the paper:
     c_rr: float = 0.025  # rolling-resistance coefficient of a rolling wheel [-]
     C_s: float = 5.0  # slip stiffness dF_x/d(lambda) / F_z at lambda = 0 [-]

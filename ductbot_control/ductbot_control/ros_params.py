@@ -126,7 +126,8 @@ class DeclaredParameters:
         ranges = ranges or {}
         for name, default in defaults.items():
             text = docs.get(name, name.split(".")[-1].replace("_", " "))
-            description = text if "[" in text else f"{text} [{unit_of(name)}]"
+            numeric = not isinstance(default, bool | str)
+            description = text if "[" in text or not numeric else f"{text} [{unit_of(name)}]"
             descriptor = ParameterDescriptor(
                 name=name, description=description, read_only=name in self._read_only)
             if name in ranges and isinstance(default, float):

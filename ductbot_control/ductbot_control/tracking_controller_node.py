@@ -59,6 +59,16 @@ DOCS = {
     "required_subscribers.torques": "subscribe /odom only once /wheel_torques has this many "
                                     "matched subscribers (the plant, a recorder)",
     "required_subscribers.errors": "... and /controller/tracking_error this many",
+    "gains.backstepping.k1": "e_x -> v_c gain, Eq. (16) [1/s]",
+    "gains.backstepping.k2": "e_y -> omega_c gain (times v_r), Eq. (16) [1/m^2]",
+    "gains.backstepping.k3": "sin(e_phi) -> omega_c gain (times v_r), Eq. (16) [1/m]",
+    "gains.backstepping.k4": "velocity-loop gain K4 = k4 I, Eq. (17) [1/s]",
+    "gains.pd_backstepping.kp": "P gains on [e_x, e_y, sin e_phi], Eq. (18) [1/s, 1/m^2, 1/m]",
+    "gains.pd_backstepping.kd": "D gains on the low-passed error rates, Eq. (18) [-, s/m^2, s/m]",
+    "gains.pd_backstepping.k4": "velocity-loop gain K4 = k4 I, Eq. (17) [1/s]",
+    "gains.pd_backstepping.derivative_cutoff_hz": "cut-off of the derivative low-pass [Hz]",
+    "gains.icr_estimator.omega_threshold_radps": "ICR_x updates only above this abs(omega)",
+    "gains.icr_estimator.time_constant_s": "low-pass time constant of the ICR_x estimate",
     **dataclass_docs("platform", PlatformParams),
 }
 

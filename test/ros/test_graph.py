@@ -121,6 +121,21 @@ def test_graph_matches_the_offline_simulator(lockstep_run: dict[str, Any]) -> No
     np.testing.assert_allclose(tau, offline["tau_L_nm"], rtol=0, atol=1e-6)
 
 
+def test_bag_series_equal_the_offline_series(lockstep_run: dict[str, Any]) -> None:
+    """The analyser's bag -> series conversion gives the offline runner's columns, so both
+    feed the one metrics definition the same numbers."""
+    from ductbot_bringup.bag_reader import read_bag as read_bag_series
+
+    offline = run_scenario(load_scenario("default", [f"duration_s={DURATION_S}"])).series
+    recorded = read_bag_series(lockstep_run["bag"]).series
+    n = len(offline["t_s"])
+    for column in ("t_s", "x_m", "yaw_rad", "v_x_mps", "x_r_m", "y_r_m", "v_r_mps", "e_x_m",
+                   "e_y_m", "e_phi_rad", "e_v_c_mps", "tau_req_L_nm", "tau_R_nm", "slip_1",
+                   "icr_x_m", "F_s_n", "theta_rad"):
+        np.testing.assert_allclose(recorded[column][:n], offline[column], rtol=0, atol=1e-6,
+                                   err_msg=column)
+
+
 def test_two_lockstep_runs_are_identical(
         lockstep_run: dict[str, Any], ros_env: dict[str, str], processes: ProcessGroup,
         tmp_path: Path) -> None:
