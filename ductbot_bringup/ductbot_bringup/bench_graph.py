@@ -1,8 +1,8 @@
 """``ductbot bench graph [--json] [--duration-s 60] [--realtime-duration-s 20]``.
 
 1. Lockstep: the default scenario through the whole graph (recorder on) for ``--duration-s``
-   sim seconds at 100 Hz: ``lockstep_steps_per_s`` = steps / wall time from the first /clock
-   to the plant's finish; ``rtf`` = sim s / that wall time.
+   sim seconds at 100 Hz: ``lockstep_steps_per_s`` = steps / wall time from the simulator's
+   step-0 status to its finish; ``rtf`` = sim s / that wall time.
 2. A bare rclpy ping-pong between two processes (Odometry out, WheelTorques back, one at a
    time: the floor of a lockstep step): ``pingpong_exchanges_per_s``; ``ratio`` = 1 / 2.
    Goal: ratio >= 0.5 (RTF >= 10x).
@@ -91,8 +91,8 @@ def run(args: argparse.Namespace) -> int:
             root = Path(tmp)
             lock = _graph(root / "lockstep", lease.domain_id, "lockstep", args.duration_s)
             probe = lock.probe
-            assert probe.first_clock_wall is not None and probe.finished_wall is not None
-            wall = probe.finished_wall - probe.first_clock_wall
+            assert probe.first_status_wall is not None and probe.finished_wall is not None
+            wall = probe.finished_wall - probe.first_status_wall
             steps = round(args.duration_s * lock.run.scenario.control_rate_hz)
             pp = _pingpong(lease.domain_id, args.exchanges, root)
             realtime = _graph(root / "realtime", lease.domain_id, "realtime",

@@ -77,17 +77,18 @@ class GraphRun:
 
 
 class Probe:
-    """The bringup's own rclpy node: discovery checks and sim-time progress from /clock."""
+    """The bringup's own rclpy node: discovery checks, and progress from the simulator's
+    /diagnostics (sim time once per sim second, and its finish). It deliberately does not
+    subscribe /clock: one more process woken at every step would slow the lockstep graph."""
 
     def __init__(self, domain_id: int) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
-        from rosgraph_msgs.msg import Clock
 
         from ductbot_control.qos import qos_for
-        from ductbot_control.topics import CLOCK, DIAGNOSTICS
+        from ductbot_control.topics import DIAGNOSTICS
 
         self.rclpy = rclpy
         self.context = rclpy.Context()
@@ -98,27 +99,23 @@ class Probe:
         self.executor.add_node(self.node)
         self.sim_time_s = -1.0
         self.last_progress = time.monotonic()
-        self.first_clock_wall: float | None = None  # wall time of the first /clock (step 0)
+        self.first_status_wall: float | None = None  # wall time of the simulator's step-0 status
         self.finished_wall: float | None = None  # wall time the plant reported its finish
-
-        def on_clock(msg: Clock) -> None:
-            t = msg.clock.sec + msg.clock.nanosec * 1e-9
-            if self.first_clock_wall is None:
-                self.first_clock_wall = time.monotonic()
-            if t > self.sim_time_s:
-                self.sim_time_s = t
-                self.last_progress = time.monotonic()
-
-        self.node.create_subscription(Clock, CLOCK.name, on_clock, qos_for(CLOCK))
         self.plant_finished = False
 
         def on_diagnostics(msg: DiagnosticArray) -> None:
             for status in msg.status:
-                if status.name.startswith("platform_sim") and any(
-                        kv.key == "finished" and kv.value == "True" for kv in status.values):
-                    if not self.plant_finished:
-                        self.finished_wall = time.monotonic()
-                    self.plant_finished = True
+                if not status.name.startswith("platform_sim"):
+                    continue
+                values = {kv.key: kv.value for kv in status.values}
+                now = time.monotonic()
+                if self.first_status_wall is None:
+                    self.first_status_wall = now
+                t = float(values.get("sim_time_s", "nan"))
+                if t > self.sim_time_s:
+                    self.sim_time_s, self.last_progress = t, now
+                if values.get("finished") == "True" and not self.plant_finished:
+                    self.plant_finished, self.finished_wall = True, now
 
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS.name, on_diagnostics,
                                       qos_for(DIAGNOSTICS))
@@ -196,12 +193,11 @@ class Bringup:
                 self._check_alive()
                 probe.spin(0.05)
                 now = time.monotonic()
-                if run.external_plant and probe.sim_time_s < 0.0:
-                    done = now - started >= duration  # no /clock from the real plant: wall time
+                if run.external_plant:
+                    done = now - started >= duration  # no simulator: wall time
                 else:
                     # the simulator says when it finished (its outputs acknowledged by then)
-                    done = probe.plant_finished if not run.external_plant else (
-                        probe.sim_time_s >= duration - 1e-9)
+                    done = probe.plant_finished
                     if now - probe.last_progress > STALL_TIMEOUT_S:
                         raise RunFailed(f"no sim-time progress for {STALL_TIMEOUT_S:.0f} s "
                                         f"(logs in {run.directory / 'logs'})")

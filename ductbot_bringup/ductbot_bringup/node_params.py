@@ -40,11 +40,11 @@ def _flatten(config: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
-                    external_plant: bool = False, clock_watchers: int = 1,
+                    external_plant: bool = False, watchers: int = 1,
                     ) -> dict[str, dict[str, Any]]:
     """``{node_name: {dotted.parameter: value}}`` for the graph running ``scenario``.
 
-    ``clock_watchers``: subscribers of /clock outside the graph (the bringup's own probe).
+    ``watchers``: subscribers of /diagnostics outside the graph (the bringup's own probe).
     """
     if time_mode not in TIME_MODES:
         raise ValueError(f"time_mode must be one of {TIME_MODES}, got {time_mode!r}")
@@ -62,9 +62,9 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "duration_s": scenario.duration_s,
         "required_subscribers": {
             "odom": 1 + recorders, "outputs": recorders,
-            # the recorder, the probe, and the controller and reference on sim time
-            "clock": recorders + clock_watchers + (2 if sim_time else 0),
-            "diagnostics": recorders + clock_watchers},
+            # the recorder, and the controller and reference on sim time
+            "clock": recorders + (2 if sim_time else 0),
+            "diagnostics": recorders + watchers},
         "plant": {"fidelity": scenario.plant.fidelity, "icr_x_m": scenario.plant.icr_x_m},
         "initial_pose": dataclasses.asdict(scenario.initial_pose),
         "platform": platform,

@@ -15,8 +15,8 @@ from collections.abc import Iterable
 from types import FrameType
 from typing import Any
 
-import rclpy
 from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 
@@ -40,8 +40,14 @@ def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 2.0) -> bool:
 def spin(node: Node, wake_period_s: float = 0.1) -> None:
     """``rclpy.spin`` that returns to Python every ``wake_period_s`` so a signal is handled
     even when no callback is due (a C-level wait never runs Python signal handlers)."""
-    while True:
-        rclpy.spin_once(node, timeout_sec=wake_period_s)
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while True:
+            executor.spin_once(timeout_sec=wake_period_s)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
 
 
 def raise_keyboard_interrupt_on_stop_signals() -> None:

@@ -5,9 +5,15 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ductbot_control.topics import Topic
+
+# For entities on the per-step path: rclpy's default incompatible-QoS/-type handlers are
+# waitables the executor rebuilds into its wait set at every wake-up.
+NO_PUBLISHER_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
+NO_SUBSCRIPTION_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 
 def qos_for(topic: Topic) -> QoSProfile:

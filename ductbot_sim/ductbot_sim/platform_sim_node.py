@@ -35,7 +35,12 @@ from ductbot_control.node_lifecycle import (
     wait_for_acks,
 )
 from ductbot_control.params import PlatformParams, load_platform_params
-from ductbot_control.qos import message_class, qos_for
+from ductbot_control.qos import (
+    NO_PUBLISHER_EVENTS,
+    NO_SUBSCRIPTION_EVENTS,
+    message_class,
+    qos_for,
+)
 from ductbot_control.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
 from ductbot_control.ros_params import (
     DeclaredParameters,
@@ -163,17 +168,22 @@ class PlatformSim(Node):
         # odometry stamp -> wall time it was published; odom-to-command latencies [s]
         self.odom_wall: dict[int, float] = {}
         self.latencies_s: collections.deque[float] = collections.deque(maxlen=100_000)
-        self.pubs = {t.name: self.create_publisher(message_class(t.type_name), t.name, qos_for(t))
+        # No QoS event handlers on these hot entities: each one is re-added to the executor's
+        # wait set on every wake-up (incompatible QoS still shows in the peers' logs).
+        self.pubs = {t.name: self.create_publisher(message_class(t.type_name), t.name, qos_for(t),
+                                                   event_callbacks=NO_PUBLISHER_EVENTS)
                      for t in (topics.CLOCK, topics.ODOM, topics.JOINT_STATES,
                                topics.ULTRASONIC_LEFT, topics.ULTRASONIC_RIGHT,
                                topics.BRUSH_STATE, topics.SIM_TRUTH, topics.DIAGNOSTICS,
                                topics.DUCT_MARKERS)}
         self.cmd_sub = self.create_subscription(
             WheelTorques, topics.WHEEL_TORQUES.name, self._on_command,
-            qos_for(topics.WHEEL_TORQUES))
+            qos_for(topics.WHEEL_TORQUES), event_callbacks=NO_SUBSCRIPTION_EVENTS)
         if cfg.duct is not None:
             self.pubs[topics.DUCT_MARKERS.name].publish(sm.duct_markers(cfg.duct, 0))
-        period = cfg.dt_s if cfg.time_mode == "realtime" else 0.002
+        # lockstep: a slow tick only for readiness and the command timeout (each executor wake-up
+        # costs ~0.5 ms of wait-set rebuilding, so it must not run at kHz)
+        period = cfg.dt_s if cfg.time_mode == "realtime" else 0.02
         self.timer = self.create_timer(period, self._on_timer)
 
     @staticmethod
@@ -284,17 +294,29 @@ class PlatformSim(Node):
 
     # --- outputs ------------------------------------------------------------------------------
     def _publish_outputs(self) -> None:
-        cfg, state, stamp_ns = self.cfg, self.state, self._stamp_ns()
-        t = sm.stamp(stamp_ns)
-        self.pubs[topics.CLOCK.name].publish(Clock(clock=t))
-        # /odom right after /clock: the controller computes its answer while we publish the rest.
-        self.pubs[topics.ODOM.name].publish(sm.odometry(state, stamp_ns))
+        """Publishes step k. Lockstep: /clock and /odom first, so the controller computes its
+        answer while the other outputs go out (throughput). Realtime: /odom last, so this node
+        is idle when the answer arrives (latency)."""
+        stamp_ns = self._stamp_ns()
+        self.pubs[topics.CLOCK.name].publish(Clock(clock=sm.stamp(stamp_ns)))
+        if self.cfg.time_mode == "lockstep":
+            self._publish_odometry(stamp_ns)
+            self._publish_other_outputs(stamp_ns)
+        else:
+            self._publish_other_outputs(stamp_ns)
+            self._publish_odometry(stamp_ns)
+
+    def _publish_odometry(self, stamp_ns: int) -> None:
+        self.pubs[topics.ODOM.name].publish(sm.odometry(self.state, stamp_ns))
         now = time.monotonic()
         if len(self.odom_wall) > 1000:  # unanswered stamps: forget the oldest
             self.odom_wall.pop(next(iter(self.odom_wall)))
         self.odom_wall[stamp_ns] = now
-        if cfg.time_mode == "lockstep" and not self.finished:
+        if self.cfg.time_mode == "lockstep" and not self.finished:
             self.waiting_since = now
+
+    def _publish_other_outputs(self, stamp_ns: int) -> None:
+        cfg, state = self.cfg, self.state
         truth = observe(state, PlantInputs(tau_cmd_nm=np.asarray(self.applied_nm)), cfg.plant)
         contact = False
         if cfg.duct is not None:
