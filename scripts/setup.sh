@@ -50,6 +50,7 @@ req_stamp="$venv/.ductbot-requirements"
 if [ ! -x "$venv/bin/python" ] || [ "$(cat "$req_stamp" 2>/dev/null)" != "$req_hash" ]; then
   say "creating .venv from requirements.txt (about a minute)"
   [ -x "$venv/bin/python" ] || "$python_bin" -m venv "$venv"
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check "pip==26.3"
   "$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements.txt
   # --- 3. CMake path fix (idempotent) ---
   "$venv/bin/python" scripts/fix_wheel_cmake.py >&2

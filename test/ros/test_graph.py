@@ -186,3 +186,23 @@ def test_a_crashing_node_fails_the_run_and_names_it(
     assert "tracking_controller" in text and "tracking_controller.log" in text
     assert (out / "bag" / "metadata.yaml").is_file()
     assert len(read_bag(out / "bag")["/odom"]) > 0
+
+
+def test_external_plant_runs_the_graph_against_a_driver_node(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    """--plant external: no simulator; a driver node meeting the contract gets commands."""
+    from conftest import python_argv
+
+    here = Path(__file__).resolve().parent
+    processes.start("driver", python_argv(here / "fake_driver.py"), ros_env,
+                    log_path=tmp_path / "driver.log")
+    code, log = run_bringup(processes, ros_env, tmp_path / "run", "--plant", "external",
+                            "--duration", "3")
+    assert code == 0, log
+    assert not (tmp_path / "run" / "logs" / "platform_sim.log").exists()
+    msgs = read_bag(tmp_path / "run" / "bag")
+    assert "/sim/truth" not in msgs and "/clock" not in msgs
+    odom_stamps = {t for t, _ in msgs["/odom"]}
+    answers = [m for t, m in msgs["/wheel_torques"] if t in odom_stamps]
+    assert len(answers) >= 50  # 3 s of 50 Hz odometry, the first ones before readiness
+    assert all(abs(m.left_nm) <= TAU_MAX_NM and abs(m.right_nm) <= TAU_MAX_NM for m in answers)

@@ -29,9 +29,10 @@ def start_recorder(processes: ProcessGroup, env: dict[str, str], bag: Path,
     return processes.start("recorder", argv, env, log_path=bag.parent / "recorder.log")
 
 
-def start_burst(processes: ProcessGroup, env: dict[str, str], log: Path) -> Any:
+def start_burst(processes: ProcessGroup, env: dict[str, str], log: Path,
+                period_s: float = 0.0) -> Any:
     return processes.start("burst", python_argv(HERE / "burst_publisher.py", "/wheel_torques",
-                                                str(N)), env, log_path=log)
+                                                str(N), str(period_s)), env, log_path=log)
 
 
 def test_sigint_finalises_a_bag_with_every_message(
@@ -86,3 +87,25 @@ def test_sigkill_loses_at_most_the_open_chunk(
     processes.stop(recorder)
     assert not (bag / "metadata.yaml").exists()
     assert flushed_messages() == N
+
+
+def test_split_by_duration_gives_complete_parts_holding_every_message(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    recorder = start_recorder(processes, ros_env, bag, "--split-duration-s", "0.5",
+                              "--flush-period-s", "0.1")
+    log = tmp_path / "burst.log"
+    start_burst(processes, ros_env, log, period_s=0.0005)  # >= 1.5 s of traffic
+    assert wait_until(lambda: log.exists() and "ACKED" in log.read_text(), 60.0)
+    recorder.popen.send_signal(signal.SIGINT)
+    assert processes.stop(recorder, grace_s=20.0) == 0
+    parts = sorted(bag.glob("part_*"))
+    assert len(parts) >= 2
+    values = []
+    for part in parts:
+        assert (part / "metadata.yaml").is_file()
+        with AnyReader([part], default_typestore=ductbot_typestore()) as reader:
+            values += [round(reader.deserialize(raw, c.msgtype).left_nm / 0.001)
+                       for c, _, raw in reader.messages()]
+    assert values == list(range(N))
+    assert json.loads(report_path(bag).read_text())["lost_total"] == 0
