@@ -32,7 +32,7 @@ import yaml
 from ductbot_bringup.node_params import node_parameters, write_params_files
 from ductbot_bringup.processes import DomainLease, ManagedProcess, ProcessGroup, ros_environment
 from ductbot_bringup.scenario import Scenario, load_scenario
-from ductbot_control.topics import GRAPH_TOPICS
+from ductbot_control.topics import GRAPH_TOPICS, ODOM
 
 NODES = (("ductbot_control", "reference_publisher"), ("ductbot_control", "tracking_controller"),
          ("ductbot_sim", "platform_sim"))
@@ -187,6 +187,11 @@ class Bringup:
                 if name in files:
                     self._start_node(package, name, files[name])
             duration = run.scenario.duration_s
+            if run.external_plant:
+                # The run starts when the controller is ready (it subscribes /odom last).
+                odom_readers = 1 + (1 if run.record else 0)
+                self._wait(probe, "the controller's /odom subscription",
+                           lambda: probe.subscribed([ODOM.name], odom_readers), 60.0)
             started = time.monotonic()
             last_print = 0.0
             while not self.interrupted:
