@@ -38,7 +38,9 @@ class Progress:
         now = time.monotonic()
         if now - self._last >= self.interval_s or (done == total and self._last > self._start):
             self._last = now
-            end = "\n" if done == total else "\r"
+            # a terminal gets one updating line, a log file one line per update
+            tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+            end = "\n" if done == total or not tty else "\r"
             print(f"{self.label}: {100.0 * done / total:5.1f} % sim time", end=end,
                   file=self.stream, flush=True)
 
