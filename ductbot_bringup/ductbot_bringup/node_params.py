@@ -62,8 +62,8 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "duration_s": scenario.duration_s,
         "required_subscribers": {
             "odom": 1 + recorders, "outputs": recorders,
-            # the recorder, and the controller and reference on sim time
-            "clock": recorders + (2 if sim_time else 0),
+            # the recorder, and the reference publisher on sim time
+            "clock": recorders + (1 if sim_time else 0),
             "diagnostics": recorders + watchers},
         "plant": {"fidelity": scenario.plant.fidelity, "icr_x_m": scenario.plant.icr_x_m},
         "initial_pose": dataclasses.asdict(scenario.initial_pose),
@@ -76,7 +76,7 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "sensors": sensors,
     }
     controller = {
-        "use_sim_time": sim_time and not external_plant,
+        "use_sim_time": False,  # it runs on its odometry's stamps (no /clock wake-ups)
         "controller": scenario.controller.type,
         "icr_x_mode": scenario.controller.icr_x_mode,
         "icr_x_m": scenario.controller.icr_x_m,

@@ -20,7 +20,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
-from typing import Any, cast
+from typing import Any
 
 import rclpy
 from rclpy.node import Node
@@ -37,9 +37,10 @@ from rosbags.interfaces import (
 )
 
 from ductbot_bringup.bag_writer import BagWriter
-from ductbot_control.qos import message_class, qos_for
+from ductbot_control.qos import NO_SUBSCRIPTION_EVENTS, message_class, qos_for
 from ductbot_control.topics import BY_NAME, GRAPH_TOPICS, Topic
 
+POLL_PERIOD_S = 0.005  # the recorder takes waiting messages at least this often
 INFINITE = QosTime(2147483647, 4294967295)  # rosbag2's spelling of an infinite duration
 
 
@@ -75,6 +76,7 @@ class Recorder(Node):
         self._part_started_ns = time.monotonic_ns()
         self.writer = self._new_writer()
         self.topics = list(topics)
+        self._takers: list[tuple[Topic, Any, Any]] = []
         for topic in self.topics:
             self._subscribe(topic)
 
@@ -85,27 +87,33 @@ class Recorder(Node):
 
     def _subscribe(self, topic: Topic) -> None:
         cls = message_class(topic.type_name)
-        holder: dict[str, Any] = {}
-
-        def on_message(data: bytes, info: dict[str, Any]) -> None:
-            self._record(topic, data, info)
-            # Drain what else is queued: far cheaper than one executor round per message.
-            sub = holder["sub"]
-            while True:
-                with sub.handle:
-                    taken = sub.handle.take_message(cls, True)
-                if taken is None:
-                    return
-                self._record(topic, taken[0], taken[1])
-
         qos = qos_for(topic)
         if not topic.latched:
             # Keep all: a reliable reader that falls behind then holds back acknowledgements
             # instead of overwriting samples it has not taken yet.
             qos.history = HistoryPolicy.KEEP_ALL
-        # rclpy types raw callbacks as taking only the bytes; a second parameter gets the info
-        holder["sub"] = self.create_subscription(cls, topic.name, cast(Any, on_message), qos,
-                                                 raw=True)
+        # Never executed: poll() takes the messages itself (see there).
+        sub = self.create_subscription(cls, topic.name, lambda _: None, qos, raw=True,
+                                       event_callbacks=NO_SUBSCRIPTION_EVENTS)
+        self._takers.append((topic, sub, cls))
+
+    def poll(self) -> int:
+        """Takes and writes every message waiting on any subscription; returns how many.
+
+        Polled from the main loop instead of an executor: in a lockstep run a dozen messages
+        trickle in per step, and an executor wake-up per message (wait-set rebuild) cost far
+        more than the message itself.
+        """
+        taken_total = 0
+        for topic, sub, cls in self._takers:
+            while True:
+                with sub.handle:
+                    taken = sub.handle.take_message(cls, True)
+                if taken is None:
+                    break
+                self._record(topic, taken[0], taken[1])
+                taken_total += 1
+        return taken_total
 
     def _record(self, topic: Topic, data: bytes, info: dict[str, Any]) -> None:
         if not self.writer.has_topic(topic.name):
@@ -175,18 +183,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     next_flush = time.monotonic() + args.flush_period_s
     try:
         while not stop["requested"]:
-            rclpy.spin_once(recorder, timeout_sec=0.05)
+            if not recorder.poll():
+                time.sleep(POLL_PERIOD_S)  # nothing waiting: the polling period, not a wait
             if time.monotonic() >= next_flush:
                 recorder.writer.flush()
                 recorder.maybe_split()
                 next_flush = time.monotonic() + args.flush_period_s
-        # Take what is still in flight: spin until 0.3 s pass without a message (at most 5 s).
+        # Take what is still in flight: poll until 0.3 s pass without a message (at most 5 s).
         deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline:
-            before = sum(s.received for s in recorder.writer.stats.values())
-            rclpy.spin_once(recorder, timeout_sec=0.3)
-            if sum(s.received for s in recorder.writer.stats.values()) == before:
-                break
+        quiet_since = time.monotonic()
+        while time.monotonic() < deadline and time.monotonic() - quiet_since < 0.3:
+            if recorder.poll():
+                quiet_since = time.monotonic()
+            else:
+                time.sleep(POLL_PERIOD_S)
     finally:
         report = recorder.finish()
         report_path(args.out).write_text(json.dumps(report, indent=2, sort_keys=True))

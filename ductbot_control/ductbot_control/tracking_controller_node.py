@@ -2,9 +2,11 @@
 
 Subscribes /reference/trajectory (rebuilds the exact reference from its spec) and /odom;
 answers every odometry sample with /wheel_torques and /controller/tracking_error stamped
-with the odometry's stamp; publishes /diagnostics at 1 Hz. Setting ``controller`` switches
-law at runtime (bumpless where the laws allow). Non-finite odometry is rejected (answered with
-zero torque, counted); no odometry for ``odom_timeout_s`` -> zero torque and an ERROR status.
+with the odometry's stamp; publishes /diagnostics at 1 Hz (stamped with the latest odometry
+stamp: the controller runs on its plant's clock and needs no /clock). Setting ``controller``
+switches law at runtime (bumpless where the laws allow). Non-finite odometry is rejected
+(answered with zero torque, counted); no odometry for ``odom_timeout_s`` -> zero torque and an
+ERROR status.
 """
 
 from __future__ import annotations
@@ -165,12 +167,15 @@ class TrackingControllerNode(Node):
             self.stale = True
             self.counts["stale_odom_events"] += 1
             self.get_logger().error("odometry stale: commanding zero torque")
-            # Stamped with the node clock, but never with an answered odometry stamp (under a
-            # stopped sim clock "now" equals the last one).
-            now_ns = self.get_clock().now().nanoseconds
-            t_ns = max(now_ns, (self.last_stamp_ns or 0) + 1)
-            self.torque_pub.publish(cm.wheel_torques(t_ns, None))
+            # Just after the last odometry stamp: never equal to an answered one.
+            self.torque_pub.publish(cm.wheel_torques(self._time_ns() + 1, None))
             self._publish_diagnostics()
+
+    def _time_ns(self) -> int:
+        """The controller's time: the stamp of the latest odometry it answered (the plant's
+        clock, sim or wall), so the node needs no /clock subscription: under use_sim_time that
+        subscription would wake it once more at every lockstep step, on the critical path."""
+        return self.last_stamp_ns or 0
 
     def _matched(self, pub: Any, required: int) -> bool:
         """``required`` subscribers in the graph, and every discovered one matched."""
@@ -209,7 +214,7 @@ class TrackingControllerNode(Node):
         else:
             level, message = OK, "tracking"
         values = {"controller": self.cfg.name, "icr_x_mode": self.cfg.icr_x_mode, **self.counts}
-        self.diag_pub.publish(diagnostic_array(self.get_clock().now().to_msg(),
+        self.diag_pub.publish(diagnostic_array(cm.time_msg(self._time_ns()),
                                                "tracking_controller", "ductbot_control", level,
                                                message, values))
 
