@@ -1,23 +1,29 @@
 """Start-up and shutdown of the ductbot nodes: signals, spinning, flushing the last messages.
 
-The nodes' ``main()`` follows ros2/demos ``demo_nodes_py`` (init, spin in try/except
-KeyboardInterrupt / ExternalShutdownException, finally destroy and ``try_shutdown``) with two
-changes so that a stopped node delivers what it published last (the recorder must get the
-answer to the final odometry): SIGINT/SIGTERM raise KeyboardInterrupt instead of rclpy's
-handler shutting the context down first, and ``finally`` waits for acknowledgements.
+:func:`run_node` is the nodes' ``main()``, the ros2/demos ``demo_nodes_py`` pattern (init, spin
+in try/except KeyboardInterrupt / ExternalShutdownException, finally destroy and
+``try_shutdown``) with two changes so that a stopped node delivers what it published last (the
+recorder must get the answer to the final odometry): SIGINT/SIGTERM raise KeyboardInterrupt
+instead of rclpy's handler shutting the context down first, and ``finally`` waits for
+acknowledgements. Refused parameters end the process with exit code 2 and the message.
 """
 
 from __future__ import annotations
 
 import signal
+import sys
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from types import FrameType
 from typing import Any
 
+import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from ductbot_control.ros_params import ParameterError
 
 
 def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 2.0) -> bool:
@@ -64,3 +70,24 @@ def raise_keyboard_interrupt_on_stop_signals() -> None:
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
+
+
+def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
+    """Creates the node with ``factory`` and spins it until SIGINT/SIGTERM (see module doc)."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    raise_keyboard_interrupt_on_stop_signals()
+    node = None
+    try:
+        node = factory()
+        spin(node)
+    except ParameterError as exc:
+        print(f"{name}: refused parameters: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            wait_for_acks(node.publishers)
+            node.destroy_node()
+        rclpy.try_shutdown()

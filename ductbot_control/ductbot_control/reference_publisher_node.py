@@ -8,26 +8,18 @@ whenever the parameters change, and /reference/state at ``publish_rate_hz`` on t
 from __future__ import annotations
 
 import dataclasses
-import sys
 from typing import Any
 
 import numpy as np
-import rclpy
 import yaml
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
 from ductbot_control import control_messages as cm
 from ductbot_control import topics
-from ductbot_control.node_lifecycle import (
-    raise_keyboard_interrupt_on_stop_signals,
-    spin,
-    wait_for_acks,
-)
+from ductbot_control.node_lifecycle import run_node
 from ductbot_control.qos import message_class, qos_for
 from ductbot_control.references import Reference, make_reference
-from ductbot_control.ros_params import DeclaredParameters, ParameterError, node_defaults
+from ductbot_control.ros_params import DeclaredParameters, node_defaults
 
 DOCS = {
     "spec_yaml": "reference as a YAML mapping for references.make_reference [-]",
@@ -89,23 +81,7 @@ class ReferencePublisher(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    raise_keyboard_interrupt_on_stop_signals()
-    node = None
-    try:
-        node = ReferencePublisher()
-        spin(node)
-    except ParameterError as exc:
-        print(f"reference_publisher: refused parameters: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            wait_for_acks(node.pubs.values())
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(ReferencePublisher, "reference_publisher", args)
 
 
 if __name__ == "__main__":

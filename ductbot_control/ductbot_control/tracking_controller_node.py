@@ -12,18 +12,14 @@ ERROR status.
 from __future__ import annotations
 
 import dataclasses
-import sys
 import time
 from typing import Any
 
-import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
 from ductbot_control import control_messages as cm
 from ductbot_control import topics
@@ -33,18 +29,13 @@ from ductbot_control.controller import (
     load_controller_config,
     make_controller,
 )
-from ductbot_control.node_lifecycle import (
-    raise_keyboard_interrupt_on_stop_signals,
-    spin,
-    wait_for_acks,
-)
+from ductbot_control.node_lifecycle import run_node
 from ductbot_control.params import PlatformParams, load_platform_params
 from ductbot_control.qos import qos_for
 from ductbot_control.references import Reference, make_reference
 from ductbot_control.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
 from ductbot_control.ros_params import (
     DeclaredParameters,
-    ParameterError,
     build_section,
     dataclass_docs,
     flatten,
@@ -220,23 +211,7 @@ class TrackingControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    raise_keyboard_interrupt_on_stop_signals()
-    node = None
-    try:
-        node = TrackingControllerNode()
-        spin(node)
-    except ParameterError as exc:
-        print(f"tracking_controller: refused parameters: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            wait_for_acks((node.torque_pub, node.error_pub, node.diag_pub))
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(TrackingControllerNode, "tracking_controller", args)
 
 
 if __name__ == "__main__":

@@ -17,23 +17,15 @@ from __future__ import annotations
 import collections
 import dataclasses
 import math
-import sys
 import time
 from typing import Any
 
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from ductbot_control import topics
-from ductbot_control.node_lifecycle import (
-    raise_keyboard_interrupt_on_stop_signals,
-    spin,
-    wait_for_acks,
-)
+from ductbot_control.node_lifecycle import run_node, wait_for_acks
 from ductbot_control.params import PlatformParams, load_platform_params
 from ductbot_control.qos import (
     NO_PUBLISHER_EVENTS,
@@ -44,7 +36,6 @@ from ductbot_control.qos import (
 from ductbot_control.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
 from ductbot_control.ros_params import (
     DeclaredParameters,
-    ParameterError,
     build_section,
     dataclass_docs,
     flatten,
@@ -360,24 +351,7 @@ class PlatformSim(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    raise_keyboard_interrupt_on_stop_signals()
-    node = None
-    try:
-        node = PlatformSim()
-        spin(node)
-    except ParameterError as exc:
-        print(f"platform_sim: refused parameters: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            wait_for_acks(node.pubs.values())
-            node.get_logger().info(f"stopped: {node.counts}")
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PlatformSim, "platform_sim", args)
 
 
 if __name__ == "__main__":
