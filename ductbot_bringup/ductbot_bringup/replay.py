@@ -209,6 +209,9 @@ def replay(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"ductbot: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # SIGINT while the bag is still being opened
+        print("ductbot replay: interrupted", file=sys.stderr)
+        return 130
     finally:
         if player is not None:
             player.close()
