@@ -132,3 +132,15 @@ def test_icr_from_velocity_and_nan_policy():
     icr_x, icr_y = icr_from_velocity([0.1, 0.1], [-0.02, 0.0], [0.5, 0.0])
     assert icr_x[0] == pytest.approx(0.04) and icr_y[0] == pytest.approx(0.2)
     assert np.isnan(icr_x[1]) and np.isnan(icr_y[1])
+
+
+def test_stack_last_equals_numpy_stack_of_broadcast_arrays():
+    from ductbot_control.model import stack_last
+
+    cases = [(1.0, 2.0), (np.array(1.0), np.array([2.0, 3.0])),
+             (np.arange(6.0).reshape(2, 3), 4.0, np.ones(3))]
+    for arrays in cases:
+        expected = np.stack(np.broadcast_arrays(*(np.asarray(a, float) for a in arrays)), axis=-1)
+        got = stack_last(*arrays)
+        assert got.shape == expected.shape
+        np.testing.assert_array_equal(got, expected)
