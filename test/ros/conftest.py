@@ -62,3 +62,19 @@ def ros_node(ros_env: dict[str, str]) -> Iterator[object]:
 
 def python_argv(script: Path, *args: str) -> list[str]:
     return [sys.executable, str(script), *args]
+
+
+def flushed_messages(mcap_file: Path) -> int:
+    """Messages already on disk in an MCAP file that is still being written (no footer yet)."""
+    from mcap.stream_reader import StreamReader
+
+    count = 0
+    if not mcap_file.is_file():
+        return 0
+    with open(mcap_file, "rb") as f:
+        try:
+            for record in StreamReader(f, skip_magic=False).records:
+                count += type(record).__name__ == "Message"
+        except Exception:  # the file ends mid-record (no footer yet): count what came before
+            pass
+    return count

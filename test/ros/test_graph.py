@@ -21,6 +21,8 @@ from ductbot_bringup.scenario import load_scenario
 from ductbot_bringup.typestore import ductbot_typestore
 from ductbot_control.topics import GRAPH_TOPICS
 
+from conftest import flushed_messages
+
 DURATION_S = 3.0
 TAU_MAX_NM = 0.95
 
@@ -160,8 +162,9 @@ def test_sigint_of_bringup_leaves_a_finalised_bag(
     proc = processes.start("bringup", bringup_argv(out, int(ros_env["ROS_DOMAIN_ID"]),
                                                    "--duration", "600"),
                            ros_env, log_path=tmp_path / "bringup.log")
-    sim_log = out / "logs" / "platform_sim.log"
-    assert wait_until(lambda: sim_log.exists() and "starting" in sim_log.read_text(), 90.0), (
+    # mid-run = the recorder has already flushed odometry to disk
+    mcap_file = out / "bag" / "bag.mcap"
+    assert wait_until(lambda: flushed_messages(mcap_file) > 1000, 90.0), (
         (tmp_path / "bringup.log").read_text())
     proc.popen.send_signal(signal.SIGINT)
     assert proc.popen.wait(timeout=60) == 130
@@ -175,8 +178,8 @@ def test_a_crashing_node_fails_the_run_and_names_it(
     log = tmp_path / "bringup.log"
     proc = processes.start("bringup", bringup_argv(out, int(ros_env["ROS_DOMAIN_ID"]),
                                                    "--duration", "600"), ros_env, log_path=log)
-    sim_log = out / "logs" / "platform_sim.log"
-    assert wait_until(lambda: sim_log.exists() and "starting" in sim_log.read_text(), 90.0)
+    mcap_file = out / "bag" / "bag.mcap"
+    assert wait_until(lambda: flushed_messages(mcap_file) > 1000, 90.0), log.read_text()
     pid = json.loads((out / "pids.json").read_text())["tracking_controller"]
     import os
 

@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mcap.stream_reader import StreamReader
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
@@ -16,7 +15,7 @@ from ductbot_bringup.processes import ProcessGroup, wait_until
 from ductbot_bringup.recorder import report_path
 from ductbot_bringup.typestore import ductbot_typestore
 
-from conftest import python_argv
+from conftest import flushed_messages, python_argv
 
 HERE = Path(__file__).resolve().parent
 N = 3000
@@ -72,21 +71,11 @@ def test_sigkill_loses_at_most_the_open_chunk(
     assert wait_until(lambda: log.exists() and "ACKED" in log.read_text(), 60.0)
     mcap_file = next(bag.glob("*.mcap"))
     # Readiness by observation: wait until a flush made the messages durable, then SIGKILL.
-    def flushed_messages() -> int:
-        count = 0
-        with open(mcap_file, "rb") as f:
-            try:
-                for record in StreamReader(f, skip_magic=False).records:
-                    count += type(record).__name__ == "Message"
-            except Exception:  # the file ends mid-record (no footer yet): count what came before
-                pass
-        return count
-
-    assert wait_until(lambda: flushed_messages() == N, 30.0)
+    assert wait_until(lambda: flushed_messages(mcap_file) == N, 30.0)
     recorder.popen.send_signal(signal.SIGKILL)
     processes.stop(recorder)
     assert not (bag / "metadata.yaml").exists()
-    assert flushed_messages() == N
+    assert flushed_messages(mcap_file) == N
 
 
 def test_split_by_duration_gives_complete_parts_holding_every_message(
