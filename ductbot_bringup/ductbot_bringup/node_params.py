@@ -15,6 +15,7 @@ import numpy as np
 import yaml
 
 from ductbot_bringup.scenario import Scenario
+from ductbot_control.nested import flatten
 
 TIME_MODES = ("lockstep", "realtime")
 # Integer parameters; every other number is a double (a YAML "40" must not become an int
@@ -24,18 +25,16 @@ INTEGER_PARAMETERS = ("seed", "required_subscribers.odom", "required_subscribers
                       "required_subscribers.torques", "required_subscribers.errors")
 
 
-def _flatten(config: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    flat: dict[str, Any] = {}
-    for key, value in config.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            flat.update(_flatten(value, name + "."))
-        elif isinstance(value, list | tuple):
-            flat[name] = [float(v) for v in value]
+def _flatten(config: dict[str, Any]) -> dict[str, Any]:
+    """Flat parameters with the types the nodes declare: lists of doubles, and doubles for
+    every number but the :data:`INTEGER_PARAMETERS`."""
+    flat = {}
+    for name, value in flatten(config).items():
+        if isinstance(value, list):
+            value = [float(v) for v in value]
         elif isinstance(value, int) and not isinstance(value, bool):
-            flat[name] = value if name in INTEGER_PARAMETERS else float(value)
-        else:
-            flat[name] = value
+            value = value if name in INTEGER_PARAMETERS else float(value)
+        flat[name] = value
     return flat
 
 

@@ -24,6 +24,8 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParam
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ductbot_control.nested import flatten, unflatten
+
 UNIT_SUFFIXES = {
     "_m": "m", "_s": "s", "_rad": "rad", "_radps": "rad/s", "_mps": "m/s", "_mps2": "m/s^2",
     "_n": "N", "_nm": "N*m", "_kg": "kg", "_kgm2": "kg*m^2", "_hz": "Hz", "_prob": "1",
@@ -69,30 +71,6 @@ def build_section(prefix: str, cls: Callable[..., Any], values: Mapping[str, Any
         return cls(**values)
     except (ValueError, TypeError) as exc:
         raise ValueError(f"{prefix}.{exc}") from exc
-
-
-def flatten(config: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"a": {"b": 1}}`` -> ``{"a.b": 1}`` (lists and scalars are leaves)."""
-    flat: dict[str, Any] = {}
-    for key, value in config.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            flat.update(flatten(value, name + "."))
-        else:
-            flat[name] = list(value) if isinstance(value, tuple) else value
-    return flat
-
-
-def unflatten(flat: Mapping[str, Any]) -> dict[str, Any]:
-    """Inverse of :func:`flatten`."""
-    nested: dict[str, Any] = {}
-    for name, value in flat.items():
-        node = nested
-        *parents, leaf = name.split(".")
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[leaf] = value
-    return nested
 
 
 def _ros_value(value: Any) -> Any:
