@@ -17,7 +17,6 @@ ROS-free: xml.etree, re, yaml.
 
 from __future__ import annotations
 
-import ast
 import re
 import subprocess
 import xml.etree.ElementTree as ET
@@ -27,6 +26,8 @@ from typing import Any
 
 import pytest
 import yaml
+
+from workspace_files import console_scripts
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCKERFILE = ROOT / "docker" / "Dockerfile"
@@ -165,17 +166,6 @@ def required_by() -> dict[str, list[str]]:
         for key in manifest_keys(manifest):
             needed.setdefault(debian_package(key), []).append(manifest.parent.name)
     return needed
-
-
-def console_scripts(package: str) -> list[str]:
-    """Executable names declared in a package's setup.py entry_points."""
-    for node in ast.walk(ast.parse((ROOT / package / "setup.py").read_text())):
-        if isinstance(node, ast.Dict):
-            for key, value in zip(node.keys, node.values, strict=True):
-                if isinstance(key, ast.Constant) and key.value == "console_scripts":
-                    assert isinstance(value, ast.List)
-                    return [str(ast.literal_eval(e)).split("=")[0].strip() for e in value.elts]
-    return []
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ast
 import os
 import subprocess
 import sys
@@ -10,20 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from workspace_files import console_scripts
+
 ROOT = Path(__file__).resolve().parents[1]
 PYTHON_PACKAGES = ("ductbot_control", "ductbot_sim", "ductbot_bringup")
-
-
-def console_scripts(package: str) -> list[str]:
-    """Executable names declared in a package's setup.py entry_points."""
-    tree = ast.parse((ROOT / package / "setup.py").read_text())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Dict):
-            for key, value in zip(node.keys, node.values, strict=True):
-                if isinstance(key, ast.Constant) and key.value == "console_scripts":
-                    assert isinstance(value, ast.List)
-                    return [str(ast.literal_eval(e)).split("=")[0].strip() for e in value.elts]
-    return []
 
 
 @pytest.mark.parametrize("package", PYTHON_PACKAGES)
