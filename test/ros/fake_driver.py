@@ -6,42 +6,34 @@ Publishes /odom at 50 Hz on wall time (a platform creeping forward at 0.05 m/s) 
 
 from __future__ import annotations
 
-import rclpy
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
 
+from ductbot_control.node_lifecycle import run_node
 from ductbot_control.qos import qos_for
 from ductbot_control.topics import ODOM, WHEEL_TORQUES
 from ductbot_msgs.msg import WheelTorques
 
 
-def main() -> None:
-    rclpy.init()
-    node = rclpy.create_node("fake_driver")
-    pub = node.create_publisher(Odometry, ODOM.name, qos_for(ODOM))
-    node.create_subscription(WheelTorques, WHEEL_TORQUES.name, lambda msg: None,
-                             qos_for(WHEEL_TORQUES))
-    start = node.get_clock().now()
+class FakeDriver(Node):
+    def __init__(self) -> None:
+        super().__init__("fake_driver")
+        self.pub = self.create_publisher(Odometry, ODOM.name, qos_for(ODOM))
+        self.create_subscription(WheelTorques, WHEEL_TORQUES.name, lambda msg: None,
+                                 qos_for(WHEEL_TORQUES))
+        self.start = self.get_clock().now()
+        self.create_timer(0.02, self._tick)
 
-    def tick() -> None:
-        now = node.get_clock().now()
+    def _tick(self) -> None:
+        now = self.get_clock().now()
         msg = Odometry()
         msg.header.stamp = now.to_msg()
         msg.header.frame_id, msg.child_frame_id = "odom", "base_link"
-        msg.pose.pose.position.x = 0.05 * (now - start).nanoseconds * 1e-9
+        msg.pose.pose.position.x = 0.05 * (now - self.start).nanoseconds * 1e-9
         msg.pose.pose.orientation.w = 1.0
         msg.twist.twist.linear.x = 0.05
-        pub.publish(msg)
-
-    node.create_timer(0.02, tick)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        self.pub.publish(msg)
 
 
 if __name__ == "__main__":
-    main()
+    run_node(FakeDriver, "fake_driver")

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from ductbot_control.node_lifecycle import run_node
 
 from msg_samples import message_class, sample_message
 
@@ -19,24 +20,14 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def main() -> None:
-    prefix, type_names = sys.argv[1], sys.argv[2:]
-    rclpy.init()
-    node = rclpy.create_node("peer_publisher")
-    publishers = []
-    for type_name in type_names:
-        cls = message_class(type_name)
-        pub = node.create_publisher(cls, f"{prefix}/{type_name.split('/')[-1]}", LATCHED)
-        pub.publish(sample_message(cls))
-        publishers.append(pub)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+class PeerPublisher(Node):
+    def __init__(self, prefix: str, type_names: list[str]) -> None:
+        super().__init__("peer_publisher")
+        for type_name in type_names:
+            cls = message_class(type_name)
+            pub = self.create_publisher(cls, f"{prefix}/{type_name.split('/')[-1]}", LATCHED)
+            pub.publish(sample_message(cls))
 
 
 if __name__ == "__main__":
-    main()
+    run_node(lambda: PeerPublisher(sys.argv[1], sys.argv[2:]), "peer_publisher")
