@@ -3,15 +3,16 @@
 :func:`run_node` is the nodes' ``main()``, the ros2/demos ``demo_nodes_py`` pattern (init, spin
 in try/except KeyboardInterrupt / ExternalShutdownException, finally destroy and
 ``try_shutdown``) with two changes so that a stopped node delivers what it published last (the
-recorder must get the answer to the final odometry): SIGINT/SIGTERM raise KeyboardInterrupt
-instead of rclpy's handler shutting the context down first, and ``finally`` waits for
-acknowledgements. Refused parameters end the process with exit code 2 and the message.
+recorder must get the answer to the final odometry): SIGINT/SIGTERM set a stop flag that the
+spin loop checks, instead of rclpy's handler shutting the context down first, and ``finally``
+waits for acknowledgements. Refused parameters end the process with exit code 2 and the message.
 """
 
 from __future__ import annotations
 
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable
 from types import FrameType
@@ -43,30 +44,36 @@ def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 2.0) -> bool:
     return ok
 
 
+# Set by SIGINT/SIGTERM; spin() returns when it is set.
+_STOP = threading.Event()
+
+
 def spin(node: Node, wake_period_s: float = 0.1) -> None:
-    """``rclpy.spin`` that returns to Python every ``wake_period_s`` so a signal is handled
-    even when no callback is due (a C-level wait never runs Python signal handlers)."""
+    """``rclpy.spin`` until a stop signal: returns to Python every ``wake_period_s`` to look
+    at the flag (a C-level wait never runs Python signal handlers)."""
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
     try:
-        while True:
+        while not _STOP.is_set():
             executor.spin_once(timeout_sec=wake_period_s)
     finally:
         executor.remove_node(node)
         executor.shutdown()
 
 
-def raise_keyboard_interrupt_on_stop_signals() -> None:
-    """SIGINT and SIGTERM raise KeyboardInterrupt in the spinning main thread.
+def stop_on_signals() -> None:
+    """SIGINT and SIGTERM set the stop flag that :func:`spin` checks between callbacks.
 
     Used with ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``: rclpy's own
     handler would shut the context down first, and a node could no longer flush its last
-    messages (``wait_for_acks``). Installed explicitly because a process started in the
-    background by a non-interactive shell begins with SIGINT ignored.
+    messages (``wait_for_acks``). A flag rather than raising KeyboardInterrupt from the
+    handler: an exception raised while rclpy is inside a C++ call (taking a message) comes
+    out as a RuntimeError, not as the interrupt. Installed explicitly because a process
+    started in the background by a non-interactive shell begins with SIGINT ignored.
     """
 
     def stop(signum: int, frame: FrameType | None) -> None:
-        raise KeyboardInterrupt
+        _STOP.set()
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
@@ -75,7 +82,7 @@ def raise_keyboard_interrupt_on_stop_signals() -> None:
 def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
     """Creates the node with ``factory`` and spins it until SIGINT/SIGTERM (see module doc)."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    raise_keyboard_interrupt_on_stop_signals()
+    stop_on_signals()
     node = None
     try:
         node = factory()
