@@ -22,7 +22,8 @@ TIME_MODES = ("lockstep", "realtime")
 # parameter that the node declared as a double).
 INTEGER_PARAMETERS = ("seed", "required_subscribers.odom", "required_subscribers.outputs",
                       "required_subscribers.clock", "required_subscribers.diagnostics",
-                      "required_subscribers.torques", "required_subscribers.errors")
+                      "required_subscribers.torques", "required_subscribers.errors",
+                      "required_subscribers.state")
 
 
 def _flatten(config: dict[str, Any]) -> dict[str, Any]:
@@ -61,7 +62,7 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "duration_s": scenario.duration_s,
         "required_subscribers": {
             "odom": 1 + recorders, "outputs": recorders,
-            # the recorder, and the reference publisher on sim time
+            # the recorder, and the reference publisher (its /clock trigger in lockstep)
             "clock": recorders + (1 if sim_time else 0),
             "diagnostics": recorders + watchers},
         "plant": {"fidelity": scenario.plant.fidelity, "icr_x_m": scenario.plant.icr_x_m},
@@ -84,8 +85,13 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "platform": platform,
         "gains": scenario.build_controller_gains(),
     }
+    # Lockstep: /reference/state runs on the simulator's /clock messages (one sample per
+    # step, none skipped); otherwise on a wall-clock timer.
+    lockstep = sim_time and not external_plant
     reference = {
-        "use_sim_time": sim_time and not external_plant,
+        "use_sim_time": False,
+        "state_trigger": "clock" if lockstep else "timer",
+        "required_subscribers": {"state": recorders},
         "spec_yaml": yaml.safe_dump(dict(scenario.to_dict()["reference"]),
                                     default_flow_style=True).strip(),
         "duration_s": scenario.duration_s,

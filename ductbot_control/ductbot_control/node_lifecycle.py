@@ -46,16 +46,30 @@ def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 2.0) -> bool:
 
 # Set by SIGINT/SIGTERM; spin() returns when it is set.
 _STOP = threading.Event()
+DRAIN_IDLE_S = 0.1
+DRAIN_MAX_S = 2.0
 
 
 def spin(node: Node, wake_period_s: float = 0.1) -> None:
     """``rclpy.spin`` until a stop signal: returns to Python every ``wake_period_s`` to look
-    at the flag (a C-level wait never runs Python signal handlers)."""
+    at the flag (a C-level wait never runs Python signal handlers).
+
+    A node with ``drain_on_stop = True`` then handles what it had already received (until
+    idle for ``DRAIN_IDLE_S``, at most ``DRAIN_MAX_S``): the reference publisher answers the
+    final /clock of a lockstep run. Only for nodes without fast timers, which never idle.
+    """
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
     try:
         while not _STOP.is_set():
             executor.spin_once(timeout_sec=wake_period_s)
+        if getattr(node, "drain_on_stop", False):
+            deadline = time.monotonic() + DRAIN_MAX_S
+            while time.monotonic() < deadline:
+                started = time.monotonic()
+                executor.spin_once(timeout_sec=DRAIN_IDLE_S)
+                if time.monotonic() - started >= DRAIN_IDLE_S:
+                    break
     finally:
         executor.remove_node(node)
         executor.shutdown()

@@ -2,7 +2,20 @@
 
 Publishes /reference/trajectory (ReferenceTrajectory with the spec that rebuilds it exactly;
 reliable, transient local) and /reference/path (nav_msgs/Path, transient local), both again
-whenever the parameters change, and /reference/state at ``publish_rate_hz`` on the node clock.
+whenever the parameters change, and /reference/state: one sample per period of
+``publish_rate_hz``, stamped at the period boundary k / publish_rate_hz.
+
+``state_trigger`` says what advances /reference/state:
+
+- ``timer``: a timer on the node clock (wall time, or sim time under ``use_sim_time``);
+- ``clock``: each message of a reliable /clock subscription (lockstep): the node runs on the
+  simulator's stamps, as the tracking controller runs on its odometry's.
+
+Either way every period boundary crossed since the previous publication gets its sample
+(a sim-time timer fires once per wake-up however far /clock jumped), so a lockstep run records
+exactly one /reference/state per control period. The trigger starts only once /reference/state
+has ``required_subscribers.state`` matched subscribers (a recorder), so none is published
+into the void.
 """
 
 from __future__ import annotations
@@ -12,7 +25,9 @@ from typing import Any
 
 import numpy as np
 import yaml
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ductbot_control import control_messages as cm
 from ductbot_control import topics
@@ -21,11 +36,20 @@ from ductbot_control.qos import message_class, qos_for
 from ductbot_control.references import Reference, make_reference
 from ductbot_control.ros_params import DeclaredParameters, node_defaults
 
+STATE_TRIGGERS = ("timer", "clock")
+# A jump of more periods than this (a clock reset, a replay starting late) restarts the
+# stream at the current period instead of publishing the whole gap.
+MAX_CATCH_UP_PERIODS = 1000
+
 DOCS = {
     "spec_yaml": "reference as a YAML mapping for references.make_reference [-]",
     "duration_s": "horizon of /reference/trajectory and /reference/path",
     "sample_period_s": "spacing of the trajectory samples",
-    "publish_rate_hz": "rate of /reference/state (node clock)",
+    "publish_rate_hz": "rate of /reference/state: one sample per period",
+    "state_trigger": "what advances /reference/state: timer (node clock) | clock (/clock "
+                     "messages, lockstep) [-]",
+    "required_subscribers.state": "start /reference/state only once it has this many "
+                                  "matched subscribers [-]",
 }
 
 
@@ -37,6 +61,8 @@ class ReferenceConfig:
     duration_s: float
     sample_period_s: float
     publish_rate_hz: float
+    state_trigger: str
+    required_state_subscribers: int
 
 
 def build_config(c: dict[str, Any]) -> ReferenceConfig:
@@ -46,8 +72,26 @@ def build_config(c: dict[str, Any]) -> ReferenceConfig:
     for key in ("duration_s", "sample_period_s", "publish_rate_hz"):
         if not c[key] > 0.0:
             raise ValueError(f"{key} must be > 0, got {c[key]!r}")
+    if c["state_trigger"] not in STATE_TRIGGERS:
+        raise ValueError(f"state_trigger must be one of {STATE_TRIGGERS}, "
+                         f"got {c['state_trigger']!r}")
+    required = c["required_subscribers"]["state"]
+    if not required >= 0:
+        raise ValueError(f"required_subscribers.state must be >= 0, got {required!r}")
     return ReferenceConfig(spec, c["spec_yaml"], make_reference(spec), float(c["duration_s"]),
-                           float(c["sample_period_s"]), float(c["publish_rate_hz"]))
+                           float(c["sample_period_s"]), float(c["publish_rate_hz"]),
+                           c["state_trigger"], int(required))
+
+
+def periods_to_publish(last_k: int | None, k_now: int) -> range:
+    """Period indices whose /reference/state is due at period ``k_now`` after ``last_k``.
+
+    Every boundary crossed since ``last_k``; only ``k_now`` at the start, after time went
+    backwards, or after a jump of more than MAX_CATCH_UP_PERIODS.
+    """
+    if last_k is None or k_now < last_k or k_now - last_k > MAX_CATCH_UP_PERIODS:
+        return range(k_now, k_now + 1)
+    return range(last_k + 1, k_now + 1)
 
 
 class ReferencePublisher(Node):
@@ -56,28 +100,66 @@ class ReferencePublisher(Node):
         self.params = DeclaredParameters(
             self, node_defaults("ductbot_control", "reference_publisher.yaml",
                                 "reference_publisher"), DOCS, build_config,
-            on_change=self._publish_trajectory, read_only=("publish_rate_hz",))
+            on_change=self._publish_trajectory,
+            read_only=("publish_rate_hz", "state_trigger", "required_subscribers.state"))
         self.pubs = {t.name: self.create_publisher(message_class(t.type_name), t.name, qos_for(t))
                      for t in (topics.REFERENCE_TRAJECTORY, topics.REFERENCE_PATH,
                                topics.REFERENCE_STATE)}
         cfg: ReferenceConfig = self.params.built
+        self.period_ns = round(1e9 / cfg.publish_rate_hz)
+        self.clock_ns: int | None = None  # latest /clock (state_trigger clock)
+        self.last_k: int | None = None
+        self.trigger: Any = None
+        # run_node handles the /clock messages already received when a stop signal comes
+        self.drain_on_stop = cfg.state_trigger == "clock"
         self._publish_trajectory(cfg)
-        self.create_timer(1.0 / cfg.publish_rate_hz, self._publish_state)
+        # A steady timer, so that a stopped /clock cannot stop the start check.
+        self.start_check = self.create_timer(
+            0.02, self._start_when_subscribed, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _now_ns(self) -> int:
+        if self.drain_on_stop:  # state_trigger clock: before the first /clock, time 0
+            return self.clock_ns or 0
+        return self.get_clock().now().nanoseconds
+
+    def _start_when_subscribed(self) -> None:
+        cfg: ReferenceConfig = self.params.built
+        pub = self.pubs[topics.REFERENCE_STATE.name]
+        in_graph = self.count_subscribers(pub.topic_name)
+        if in_graph < cfg.required_state_subscribers or pub.get_subscription_count() < in_graph:
+            return
+        self.destroy_timer(self.start_check)
+        if cfg.state_trigger == "clock":
+            self.trigger = self.create_subscription(ClockMsg, topics.CLOCK.name, self._on_clock,
+                                                    qos_for(topics.CLOCK))
+        else:
+            self.trigger = self.create_timer(1.0 / cfg.publish_rate_hz, self._publish_states)
+
+    def _on_clock(self, msg: ClockMsg) -> None:
+        self.clock_ns = cm.stamp_ns(msg.clock)
+        self._publish_states()
 
     def _publish_trajectory(self, cfg: ReferenceConfig) -> None:
         n = int(round(cfg.duration_s / cfg.sample_period_s)) + 1
         sample = cfg.reference.sample(np.arange(n) * cfg.sample_period_s)
-        now = self.get_clock().now().to_msg()
+        now = cm.time_msg(self._now_ns())
         self.pubs[topics.REFERENCE_TRAJECTORY.name].publish(
             cm.trajectory(str(cfg.spec.get("type", "")), cfg.spec_yaml, sample,
                           cfg.sample_period_s, now))
         self.pubs[topics.REFERENCE_PATH.name].publish(cm.path(sample, now))
 
-    def _publish_state(self) -> None:
-        t_s = self.get_clock().now().nanoseconds * 1e-9
+    def _publish_states(self) -> None:
+        k_now = self._now_ns() // self.period_ns
+        ks = periods_to_publish(self.last_k, k_now)
+        if self.last_k is not None and ks.start != self.last_k + 1:
+            self.get_logger().warning(f"time jumped from period {self.last_k} to {k_now}: "
+                                      "restarting /reference/state")
         cfg: ReferenceConfig = self.params.built
-        self.pubs[topics.REFERENCE_STATE.name].publish(
-            cm.reference_state(cfg.reference.sample(t_s)))
+        sample = cfg.reference.sample(np.asarray(ks, dtype=float) * (self.period_ns * 1e-9))
+        pub = self.pubs[topics.REFERENCE_STATE.name]
+        for i in range(len(ks)):
+            pub.publish(cm.reference_state(sample, i))
+        self.last_k = k_now
 
 
 def main(args: list[str] | None = None) -> None:

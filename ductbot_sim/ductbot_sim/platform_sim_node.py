@@ -195,8 +195,12 @@ class PlatformSim(Node):
         return in_graph >= required and self.pubs[name].get_subscription_count() >= in_graph
 
     def _ready(self) -> bool:
-        return (self.cmd_sub.get_publisher_count() >= 1
-                and self._matched(topics.ODOM.name, self.cfg.required_odom)
+        """Stepping starts once the required subscribers are matched (both modes: nothing is
+        published into the void); lockstep also needs a /wheel_torques publisher to wait for.
+        """
+        if self.cfg.time_mode == "lockstep" and self.cmd_sub.get_publisher_count() < 1:
+            return False
+        return (self._matched(topics.ODOM.name, self.cfg.required_odom)
                 and self._matched(topics.CLOCK.name, self.cfg.required_clock)
                 and self._matched(topics.DIAGNOSTICS.name, self.cfg.required_diagnostics)
                 and all(self._matched(name, self.cfg.required_outputs) for name in self.pubs
@@ -207,7 +211,7 @@ class PlatformSim(Node):
         if self.finished:
             return
         if not self.started:
-            if self.cfg.time_mode == "realtime" or self._ready():
+            if self._ready():
                 self.started = True
                 self.get_logger().info(f"starting ({self.cfg.time_mode})")
                 self._publish_outputs()

@@ -84,6 +84,10 @@ def test_bag_holds_every_topic_with_sane_values(lockstep_run: dict[str, Any]) ->
     for topic in ("/clock", "/odom", "/joint_states", "/ultrasonic/left", "/ultrasonic/right",
                   "/brush/state", "/sim/truth", "/controller/tracking_error"):
         assert len(msgs[topic]) == steps + 1, topic
+    # the reference publisher runs on /clock in lockstep: one sample per step, none skipped
+    reference_stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                        for _, m in msgs["/reference/state"]]
+    assert reference_stamps == [k * 10_000_000 for k in range(steps + 1)]
     # one command answers each odometry sample; after the plant stopped, the controller's
     # stale-odometry watchdog may add zero-torque commands
     odom_stamps = {t for t, _ in msgs["/odom"]}

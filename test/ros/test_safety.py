@@ -140,7 +140,8 @@ def realtime_sim(processes: ProcessGroup, env: dict[str, str], tmp_path: Path,
     probe = Probe(ros_node).listen(topics.CLOCK, topics.SIM_TRUTH, topics.DIAGNOSTICS)
     pub = probe.publisher(topics.WHEEL_TORQUES)
     sim = start_node(processes, env, tmp_path, "ductbot_sim", "platform_sim",
-                     "time_mode:=realtime")
+                     "time_mode:=realtime", "required_subscribers.odom:=0",
+                     "required_subscribers.clock:=1")
     # Matched command publisher, and sim time beyond a few command timeouts (stale stamps >= 0).
     assert probe.until(lambda: pub.get_subscription_count() >= 1
                        and probe.clock_ns > 5 * COMMAND_TIMEOUT_S * 1e9, DISCOVERY_S), (
