@@ -10,14 +10,20 @@ lockstep simulation, zero-order hold on a real robot); before a topic's first me
 are NaN. Columns from topics the bag lacks are left out, as ``metrics.compute_metrics`` expects
 (e.g. no ``/sim/truth`` on a real robot: no slip, ICR or wall-contact columns).
 
+``t_s`` is the reference time: stamp minus the ``/reference/trajectory`` header stamp (the
+reference's t = 0: sim time 0 in the simulator, the start time on a robot); in a bag without
+the trajectory, the stamps as recorded.
+
 Column sources (see ``series.COLUMNS``):
     /odom                       x_m, y_m, yaw_rad (from the quaternion), v_x_mps, v_y_mps,
                                 omega_radps (twist in the body frame)
     /controller/tracking_error  e_x_m, e_y_m, e_phi_rad, e_v_r_mps, e_v_c_mps, e_omega_c_radps,
                                 icr_x_used_m
     /wheel_torques              tau_L/R_nm, tau_req_L/R_nm, sat_L/R
-    /reference/state            x_r_m, y_r_m, yaw_r_rad, v_r_mps, omega_r_radps,
+    /reference/trajectory       x_r_m, y_r_m, yaw_r_rad, v_r_mps, omega_r_radps (the
+                                reference rebuilt from spec_yaml, sampled at t_s),
                                 e_omega_r_radps = omega_r - omega
+    /reference/state            the same columns, held, when the bag lacks the trajectory
     /sim/truth                  slip_1..4, icr_x_m, icr_y_m, wall_contact
     /brush/state                F_s_n, theta_rad
     /joint_states               omega_w_L/R_radps (velocity of wheel_front_left/right_joint;
@@ -25,7 +31,7 @@ Column sources (see ``series.COLUMNS``):
                                 on a real robot too)
     /ultrasonic/left|right      range_L_m, range_R_m (NaN outside [min_range, max_range])
 
-Without ``/reference/state`` the reference pose is rebuilt from the errors by inverting
+Without either, the reference pose is rebuilt from the errors by inverting
 Eq. (16): [x_r - x, y_r - y] = R(phi) [e_x, e_y], phi_r = phi + e_phi, and v_r = e_v_r + v_x;
 omega_r (and e_omega_r) then stay absent, TrackingError does not carry it.
 """
@@ -235,7 +241,11 @@ def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
     if not errors:
         raise BagError(f"bag has no messages on {TRACKING_ERROR}")
     t_ns, _ = _timeline(errors)
-    out: dict[str, np.ndarray] = {"t_s": t_ns.astype(float) * 1e-9}
+    # t_s is the reference time: stamps minus the trajectory's start (sim time 0 in the
+    # simulator; a robot's wall-clock start), else the stamps as recorded
+    trajectories = messages.get(REFERENCE_TRAJECTORY, [])
+    origin_ns = _stamp_ns(trajectories[-1]) if trajectories else 0
+    out: dict[str, np.ndarray] = {"t_s": (t_ns - origin_ns).astype(float) * 1e-9}
     out.update(_held(messages[ODOM], t_ns, {
         "x_m": lambda m: m.pose.pose.position.x,
         "y_m": lambda m: m.pose.pose.position.y,

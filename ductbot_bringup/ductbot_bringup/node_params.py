@@ -50,7 +50,6 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         raise ValueError(f"time_mode must be one of {TIME_MODES}, got {time_mode!r}")
     recorders = 1 if recording else 0
     platform = dataclasses.asdict(scenario.build_platform_params())
-    sim_time = time_mode == "lockstep"
     duct = scenario.build_duct()
     sensors = dataclasses.asdict(scenario.sensors)
     sim: dict[str, Any] = {
@@ -62,8 +61,8 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "duration_s": scenario.duration_s,
         "required_subscribers": {
             "odom": 1 + recorders, "outputs": recorders,
-            # the recorder, and the reference publisher (its /clock trigger in lockstep)
-            "clock": recorders + (1 if sim_time else 0),
+            # the recorder, and the reference publisher (its /clock trigger)
+            "clock": recorders + 1,
             "diagnostics": recorders + watchers},
         "plant": {"fidelity": scenario.plant.fidelity, "icr_x_m": scenario.plant.icr_x_m},
         "initial_pose": dataclasses.asdict(scenario.initial_pose),
@@ -85,12 +84,12 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "platform": platform,
         "gains": scenario.build_controller_gains(),
     }
-    # Lockstep: /reference/state runs on the simulator's /clock messages (one sample per
-    # step, none skipped); otherwise on a wall-clock timer.
-    lockstep = sim_time and not external_plant
+    # With the simulator (lockstep or realtime) the reference runs on its /clock messages:
+    # t = 0 is sim time 0 and every step gets its /reference/state. Next to a real driver:
+    # a wall-clock timer, t = 0 when the reference publisher starts.
     reference = {
         "use_sim_time": False,
-        "state_trigger": "clock" if lockstep else "timer",
+        "state_trigger": "timer" if external_plant else "clock",
         "required_subscribers": {"state": recorders},
         "spec_yaml": yaml.safe_dump(dict(scenario.to_dict()["reference"]),
                                     default_flow_style=True).strip(),

@@ -116,6 +116,10 @@ def summary_table(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> str:
     widths = [max(len(r[i]) for r in [header, *body]) for i in range(len(header))]
     lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in
                        enumerate(zip(r, widths, strict=True))) for r in [header, *body]]
+    short = [name for name, m in rows if m["duration_s"] <= m["transient_s"]]
+    if short:
+        lines.append(f"note: error statistics cover t > transient_s = {rows[0][1]['transient_s']:g}"
+                     f" s; shorter runs ({', '.join(short)}) have none (nan)")
     return "\n".join(lines)
 
 

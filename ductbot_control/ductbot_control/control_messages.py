@@ -64,12 +64,14 @@ def tracking_error(t_ns: int, diag: ControllerDiagnostics) -> TrackingError:
         saturated=bool(np.any(diag.saturated)))
 
 
-def reference_state(sample: ReferenceSample, index: int | None = None) -> ReferenceState:
-    """One ReferenceState (element ``index`` of an array sample, or a scalar sample)."""
+def reference_state(sample: ReferenceSample, index: int | None = None,
+                    start_ns: int = 0) -> ReferenceState:
+    """One ReferenceState (element ``index`` of an array sample, or a scalar sample), stamped
+    ``start_ns`` + its reference time t."""
     def at(a: np.ndarray) -> float:
         return float(np.asarray(a) if index is None else np.asarray(a)[index])
 
-    t_ns = round(at(sample.t_s) * 1e9)
+    t_ns = start_ns + round(at(sample.t_s) * 1e9)
     return ReferenceState(
         header=Header(stamp=time_msg(t_ns), frame_id="odom"), x_m=at(sample.x_m),
         y_m=at(sample.y_m), yaw_rad=at(sample.yaw_rad), v_mps=at(sample.v_mps),
@@ -78,17 +80,25 @@ def reference_state(sample: ReferenceSample, index: int | None = None) -> Refere
 
 
 def trajectory(kind: str, spec_yaml: str, sample: ReferenceSample, period_s: float,
-               now: Time) -> ReferenceTrajectory:
+               start_ns: int) -> ReferenceTrajectory:
+    """The whole reference; ``header.stamp`` = ``start_ns``, the plant-clock time of t = 0."""
     n = int(np.size(sample.t_s))
     return ReferenceTrajectory(
-        header=Header(stamp=now, frame_id="odom"), kind=kind, spec_yaml=spec_yaml,
-        sample_period_s=float(period_s), samples=[reference_state(sample, i) for i in range(n)])
+        header=Header(stamp=time_msg(start_ns), frame_id="odom"), kind=kind,
+        spec_yaml=spec_yaml, sample_period_s=float(period_s),
+        samples=[reference_state(sample, i, start_ns) for i in range(n)])
 
 
-def path(sample: ReferenceSample, now: Time) -> Path:
-    msg = Path(header=Header(stamp=now, frame_id="odom"))
+def reference_time_s(stamp_ns_: int, trajectory_start_ns: int) -> float:
+    """The reference time t [s] of a plant-clock stamp: seconds since the trajectory's start."""
+    return (stamp_ns_ - trajectory_start_ns) * 1e-9
+
+
+def path(sample: ReferenceSample, start_ns: int) -> Path:
+    stamp = time_msg(start_ns)
+    msg = Path(header=Header(stamp=stamp, frame_id="odom"))
     for i in range(int(np.size(sample.t_s))):
-        pose = PoseStamped(header=Header(stamp=now, frame_id="odom"))
+        pose = PoseStamped(header=Header(stamp=stamp, frame_id="odom"))
         pose.pose.position.x = float(sample.x_m[i])
         pose.pose.position.y = float(sample.y_m[i])
         yaw = float(sample.yaw_rad[i])

@@ -3,13 +3,19 @@
 Publishes /reference/trajectory (ReferenceTrajectory with the spec that rebuilds it exactly;
 reliable, transient local) and /reference/path (nav_msgs/Path, transient local), both again
 whenever the parameters change, and /reference/state: one sample per period of
-``publish_rate_hz``, stamped at the period boundary k / publish_rate_hz.
+``publish_rate_hz``, at the reference times t = k / publish_rate_hz.
 
 ``state_trigger`` says what advances /reference/state:
 
 - ``timer``: a timer on the node clock (wall time, or sim time under ``use_sim_time``);
 - ``clock``: each message of a reliable /clock subscription (lockstep): the node runs on the
   simulator's stamps, as the tracking controller runs on its odometry's.
+
+Time origin: the reference's t = 0 is ``header.stamp`` of /reference/trajectory, fixed for
+the node's life: sim time 0 with ``clock``; the node clock at start-up with ``timer`` (wall
+time next to a real motor driver, so the reference starts when the graph does). Every
+ReferenceState is stamped origin + t; the controller samples the reference at
+(odometry stamp - origin).
 
 Either way every period boundary crossed since the previous publication gets its sample
 (a sim-time timer fires once per wake-up however far /clock jumped), so a lockstep run records
@@ -112,6 +118,7 @@ class ReferencePublisher(Node):
         self.trigger: Any = None
         # run_node handles the /clock messages already received when a stop signal comes
         self.drain_on_stop = cfg.state_trigger == "clock"
+        self.start_ns = self._now_ns()  # the reference's t = 0
         self._publish_trajectory(cfg)
         # A steady timer, so that a stopped /clock cannot stop the start check.
         self.start_check = self.create_timer(
@@ -142,14 +149,15 @@ class ReferencePublisher(Node):
     def _publish_trajectory(self, cfg: ReferenceConfig) -> None:
         n = int(round(cfg.duration_s / cfg.sample_period_s)) + 1
         sample = cfg.reference.sample(np.arange(n) * cfg.sample_period_s)
-        now = cm.time_msg(self._now_ns())
         self.pubs[topics.REFERENCE_TRAJECTORY.name].publish(
             cm.trajectory(str(cfg.spec.get("type", "")), cfg.spec_yaml, sample,
-                          cfg.sample_period_s, now))
-        self.pubs[topics.REFERENCE_PATH.name].publish(cm.path(sample, now))
+                          cfg.sample_period_s, self.start_ns))
+        self.pubs[topics.REFERENCE_PATH.name].publish(cm.path(sample, self.start_ns))
 
     def _publish_states(self) -> None:
-        k_now = self._now_ns() // self.period_ns
+        k_now = (self._now_ns() - self.start_ns) // self.period_ns  # periods since t = 0
+        if k_now < 0:
+            return
         ks = periods_to_publish(self.last_k, k_now)
         if self.last_k is not None and ks.start != self.last_k + 1:
             self.get_logger().warning(f"time jumped from period {self.last_k} to {k_now}: "
@@ -158,7 +166,7 @@ class ReferencePublisher(Node):
         sample = cfg.reference.sample(np.asarray(ks, dtype=float) * (self.period_ns * 1e-9))
         pub = self.pubs[topics.REFERENCE_STATE.name]
         for i in range(len(ks)):
-            pub.publish(cm.reference_state(sample, i))
+            pub.publish(cm.reference_state(sample, i, self.start_ns))
         self.last_k = k_now
 
 

@@ -106,6 +106,7 @@ class TrackingControllerNode(Node):
         self.cfg: ControlConfig = self.params.built
         self.law: TrackingController = self._make_law(None)
         self.reference: Reference | None = None
+        self.reference_start_ns = 0  # plant-clock time of the reference's t = 0
         self.last_stamp_ns: int | None = None
         self.last_odom_wall: float | None = None
         self.stale = False
@@ -139,6 +140,7 @@ class TrackingControllerNode(Node):
     def _on_trajectory(self, msg: ReferenceTrajectory) -> None:
         try:
             self.reference = make_reference(yaml.safe_load(msg.spec_yaml))
+            self.reference_start_ns = cm.stamp_ns(msg.header.stamp)
         except (ValueError, TypeError, yaml.YAMLError) as exc:
             self.get_logger().error(f"unusable reference trajectory: {exc}")
             return
@@ -189,7 +191,8 @@ class TrackingControllerNode(Node):
             (t_ns - self.last_stamp_ns) * 1e-9)
         self.last_stamp_ns = t_ns
         assert self.reference is not None  # /odom is subscribed only after the reference
-        _, diag = self.law.compute(state, self.reference.sample(t_ns * 1e-9), dt_s)
+        _, diag = self.law.compute(state, self.reference.sample(
+            cm.reference_time_s(t_ns, self.reference_start_ns)), dt_s)
         self.torque_pub.publish(cm.wheel_torques(t_ns, diag))
         self.error_pub.publish(cm.tracking_error(t_ns, diag))
         self.counts["answered"] += 1

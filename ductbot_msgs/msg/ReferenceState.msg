@@ -1,7 +1,7 @@
 # One sample of the time-parameterised reference trajectory (REP 103, SI units, frame odom).
 # Carries what the backstepping law (paper Eq. 16) needs: v_r, omega_r and their derivatives.
 
-std_msgs/Header header   # stamp: the reference time t of this sample; frame_id: odom
+std_msgs/Header header   # stamp: trajectory start + the reference time t; frame_id: odom
 
 float64 x_m              # reference position X_r [m]
 float64 y_m              # reference position Y_r [m]

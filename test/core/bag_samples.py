@@ -178,11 +178,13 @@ def synthetic_series(n: int = 200, dt_s: float = 0.1) -> dict[str, np.ndarray]:
 
 def write_bag(path: Path, series: Mapping[str, np.ndarray], topics: Iterable[str] = ALL_TOPICS,
               storage: StoragePlugin = StoragePlugin.MCAP,
-              every: Mapping[str, int] | None = None) -> Path:
+              every: Mapping[str, int] | None = None,
+              trajectory: tuple[int, str] | None = None) -> Path:
     """Write ``series`` as a rosbag2 bag at ``path`` on ``topics``; log time = stamp.
 
     ``every[topic] = k`` writes that topic only on rows k-1, 2k-1, ... (a slower publisher
-    that starts late).
+    that starts late). ``trajectory = (start_ns, spec_yaml)`` adds one /reference/trajectory
+    (no samples) with that header stamp (the reference's t = 0) and spec.
     """
     every = every or {}
     store = typestore()
@@ -191,6 +193,15 @@ def write_bag(path: Path, series: Mapping[str, np.ndarray], topics: Iterable[str
     with Writer(path, version=9, storage_plugin=storage) as writer:
         conns = {t: writer.add_connection(t, TOPIC_TYPES[t], typestore=store,
                                           offered_qos_profiles=[reliable()]) for t in topics}
+        if trajectory is not None:
+            start_ns, spec_yaml = trajectory
+            kind = "ductbot_msgs/msg/ReferenceTrajectory"
+            latched = reliable(QosDurability.TRANSIENT_LOCAL, 1)
+            conn = writer.add_connection("/reference/trajectory", kind, typestore=store,
+                                         offered_qos_profiles=[latched])
+            msg = make(store, kind, header=header(store, start_ns, "odom"), kind="line",
+                       spec_yaml=spec_yaml, sample_period_s=0.1, samples=[])
+            writer.write(conn, int(t_ns[0]), bytes(store.serialize_cdr(msg, kind)))
         for i, stamp in enumerate(t_ns):
             row = {k: float(v[i]) for k, v in series.items()}
             for topic in topics:

@@ -28,6 +28,22 @@ def test_bag_yields_the_columns_written(tmp_path: Path, storage: StoragePlugin) 
         assert_allclose(run.series[name], values, atol=ATOL, err_msg=name)
 
 
+def test_time_is_counted_from_the_trajectory_start_and_the_reference_rebuilt(
+        tmp_path: Path) -> None:
+    """A robot bag on wall-clock stamps: t_s = stamp - /reference/trajectory's header stamp,
+    and the reference columns are the spec's reference sampled at that t."""
+    series = synthetic_series(30)  # stamps 1.0 .. 3.9 s
+    wall_ns = 1_797_000_000 * 10**9
+    shifted = {**series, "t_s": series["t_s"] + wall_ns * 1e-9}
+    start_ns = wall_ns + 500_000_000  # the reference started 1.5 s before the first sample
+    bag = write_bag(tmp_path / "bag", shifted, topics=REQUIRED,
+                    trajectory=(start_ns, "{type: line, speed_mps: 0.05}"))
+    run = read_bag(bag)
+    assert_allclose(run.series["t_s"], series["t_s"] - 0.5, atol=1e-6)
+    assert_allclose(run.series["x_r_m"], 0.05 * (series["t_s"] - 0.5), atol=1e-9)
+    assert_allclose(run.series["v_r_mps"], 0.05)
+
+
 def test_single_mcap_file_reads_like_its_directory(tmp_path: Path) -> None:
     series = synthetic_series(20)
     bag = write_bag(tmp_path / "bag", series)

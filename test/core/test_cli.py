@@ -30,6 +30,19 @@ def test_simulate_writes_series_metrics_and_resolved_scenario(
     assert resolved == load_scenario("straight_no_brush", ["duration_s=0.5"])
     out = capsys.readouterr().out
     assert "straight_no_brush" in out and "peak|e_y| mm" in out
+    assert "note:" not in out  # 0.5 s run, 0.1 s transient
+
+
+def test_summary_says_why_a_run_shorter_than_the_transient_has_nan(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = cli.main(["simulate", "straight_no_brush", "--set", "duration_s=0.5",
+                     "--transient-s", "1", "--out", str(tmp_path)])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "nan" in out
+    assert "note: error statistics cover t > transient_s = 1 s" in out
+    assert "(straight_no_brush)" in out
 
 
 def test_simulate_grid_runs_the_product(tmp_path: Path) -> None:

@@ -195,6 +195,26 @@ def test_a_crashing_node_fails_the_run_and_names_it(
     assert len(read_bag(out / "bag")["/odom"]) > 0
 
 
+def test_realtime_run_records_every_step_from_the_first(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    """realtime: the simulator steps on a wall-clock timer, but only once the graph is matched,
+    so the bag starts at step 0; the reference runs on the simulator's /clock."""
+    code, log = run_bringup(processes, ros_env, tmp_path / "run", "--time-mode", "realtime",
+                            "--duration", str(DURATION_S))
+    assert code == 0, log
+    msgs = read_bag(tmp_path / "run" / "bag")
+    steps = round(DURATION_S * 100)
+    every_step = [k * 10_000_000 for k in range(steps + 1)]
+    assert [t for t, _ in msgs["/odom"]] == every_step
+    assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+            for _, m in msgs["/reference/state"]] == every_step
+    # the controller answers the odometry in order; only the last samples may still be in
+    # flight when the graph is stopped
+    answered = [t for t, _ in msgs["/controller/tracking_error"]]
+    assert answered == every_step[:len(answered)] and len(answered) >= 0.95 * len(every_step)
+    assert json.loads(report_path(tmp_path / "run" / "bag").read_text())["lost_total"] == 0
+
+
 def test_external_plant_runs_the_graph_against_a_driver_node(
         ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
     """--plant external: no simulator; a driver node meeting the contract gets commands."""
@@ -213,3 +233,15 @@ def test_external_plant_runs_the_graph_against_a_driver_node(
     answers = [m for t, m in msgs["/wheel_torques"] if t in odom_stamps]
     assert len(answers) >= 50  # 3 s of 50 Hz odometry, the first ones before readiness
     assert all(abs(m.left_nm) <= TAU_MAX_NM and abs(m.right_nm) <= TAU_MAX_NM for m in answers)
+    # The reference's t = 0 is the reference publisher's start on the wall clock the driver
+    # stamps with, so the controller tracks a reference near the creeping platform (sampled at
+    # absolute wall time, x_r would be 0.05 m/s * 1.7e9 s away).
+    start = msgs["/reference/trajectory"][-1][1].header.stamp
+    start_ns = start.sec * 10**9 + start.nanosec
+    answered_ns = [t for t, _ in msgs["/controller/tracking_error"]]
+    assert 0 < min(answered_ns) - start_ns < 30 * 10**9
+    errors = [m for _, m in msgs["/controller/tracking_error"]]
+    assert errors and all(abs(m.e_x_m) < 0.5 and abs(m.e_y_m) < 0.5 for m in errors)
+    from ductbot_bringup.bag_reader import read_bag as read_bag_series
+    t_s = read_bag_series(tmp_path / "run" / "bag").series["t_s"]
+    assert 0.0 < t_s[0] < 30.0 and np.all(np.diff(t_s) > 0)  # seconds since t = 0
