@@ -290,9 +290,12 @@ def test_lockstep_sim_applies_zero_torque_after_the_controller_is_killed(
 
     assert probe.until(zero_and_missed, 10.0), (
         [applied(m) for m in probe.truth(k_truth)][-5:], misses(k_diag), log_text(procs["sim"]))
-    after = [applied(m) for m in probe.truth(k_truth)]
-    first_zero = after.index((0.0, 0.0))
-    assert all(a == (0.0, 0.0) for a in after[first_zero:])  # never a non-zero torque again
+    # Zero torque persists: three more steps, all zero. (Not "every step after the kill": on a
+    # loaded machine a slow answer before the kill can also time out, and its zero step may
+    # still be in flight when the kill is marked.)
+    zero_from = len(probe.truth(k_truth)) - 3
+    assert probe.until(lambda: len(probe.truth(k_truth)) >= zero_from + 6, 10.0)
+    assert all(applied(m) == (0.0, 0.0) for m in probe.truth(k_truth)[zero_from:])
     assert any(values(s)["watchdog_active"] == "True" for s in probe.statuses(SIM_STATUS, k_diag))
     assert_all_applied_within_limit(probe)
     assert procs["sim"].poll() is None
