@@ -37,9 +37,11 @@ services:
   reference:
     <<: *node
     depends_on: [sim]
+    # On the simulator's /clock: the reference's t = 0 is sim time 0, as the odometry's stamps.
     command: [ros2, run, ductbot_control, reference_publisher, --ros-args,
               --params-file,
-              /ws/install/ductbot_control/share/ductbot_control/config/reference_publisher.yaml]
+              /ws/install/ductbot_control/share/ductbot_control/config/reference_publisher.yaml,
+              -p, "state_trigger:=clock"]
 
   recorder:
     <<: *node

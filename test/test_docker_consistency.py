@@ -27,6 +27,8 @@ from typing import Any
 import pytest
 import yaml
 
+from ductbot_control.nested import flatten
+
 from workspace_files import console_scripts
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -284,7 +286,24 @@ def test_compose_has_the_node_services_with_subnet_discovery(compose: dict[str, 
     for name, service in services.items():
         assert service["environment"]["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET", name
     assert "time_mode:=realtime" in services["sim"]["command"]
+    # the reference on the simulator's /clock: its t = 0 is the odometry's sim time 0
+    assert "state_trigger:=clock" in services["reference"]["command"]
     assert services["recorder"]["profiles"] == ["record"]
+
+
+def test_compose_parameter_overrides_name_parameters_of_the_params_file(
+        compose: dict[str, Any]) -> None:
+    for name, service in compose["services"].items():
+        words = " ".join(service["command"]).split()
+        files = [words[j + 1] for j, w in enumerate(words) if w == "--params-file"]
+        overrides = [words[j + 1].split(":=")[0] for j, w in enumerate(words) if w == "-p"]
+        declared: set[str] = set()
+        for path in files:
+            package, config = re.fullmatch(r"/ws/install/(\w+)/share/\1/(config/.+\.yaml)",
+                                           path).groups()
+            (params,) = yaml.safe_load((ROOT / package / config).read_text()).values()
+            declared |= set(flatten(params["ros__parameters"]))
+        assert set(overrides) <= declared, f"{name}: {set(overrides) - declared} not declared"
 
 
 def test_compose_runs_declared_executables_with_existing_params_files(
