@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, cast
@@ -39,26 +39,44 @@ def header_stamp_ns(data: bytes | memoryview) -> int:
 
 @dataclass
 class TopicStats:
-    """What arrived on one topic and what the publisher sequence numbers say was lost."""
+    """What arrived on one topic and what the publisher sequence numbers say was lost.
+
+    DDS numbers each publisher's messages from 1, so with one publisher a gap in the numbers
+    is loss, and the first number - 1 is what it sent before the first message recorded (it
+    started before the recorder matched it). Messages carry no publisher id: with several
+    publishers on a topic their numbers interleave and neither figure is measured. The
+    recorder notes the publisher count (:meth:`note_publishers`) at each flush.
+    """
 
     received: int = 0
     lost: int = 0
+    before_first: int | None = None
     last_sequence: int | None = None
+    publishers_seen: int = 0  # most publishers noted at once
 
-    def account(self, sequence: int | None, single_publisher: Callable[[], bool]) -> None:
-        """Counts a message; a jump in a single publisher's sequence number counts as loss.
-
-        Messages carry no publisher id, so with several publishers on a topic their sequence
-        numbers interleave: ``single_publisher()`` is asked when a jump is seen, and the jump
-        counts only if the topic has one publisher (else loss on that topic is not measured).
-        """
+    def account(self, sequence: int | None) -> None:
         self.received += 1
         if sequence is None:
             return
         last = self.last_sequence
-        if last is not None and sequence > last + 1 and single_publisher():
+        if last is None:
+            self.before_first = sequence - 1
+        elif sequence > last + 1:
             self.lost += sequence - last - 1
         self.last_sequence = sequence
+
+    def note_publishers(self, count: int) -> None:
+        self.publishers_seen = max(self.publishers_seen, count)
+
+    @property
+    def measured(self) -> bool:
+        """Loss is measured (a single publisher was ever seen, and numbers came with the data)."""
+        return self.publishers_seen <= 1 and self.last_sequence is not None
+
+    def continued(self) -> TopicStats:
+        """Stats for the next split part: counts from zero, the sequence carried on."""
+        return TopicStats(before_first=self.before_first, last_sequence=self.last_sequence,
+                          publishers_seen=self.publishers_seen)
 
 
 @dataclass
@@ -89,12 +107,18 @@ class BagWriter:
     def has_topic(self, topic: str) -> bool:
         return topic in self._connections
 
-    def write(self, topic: str, data: bytes, receive_time_ns: int, sequence: int | None = None,
-              single_publisher: Callable[[], bool] = lambda: True) -> None:
+    def note_publishers(self, counts: Mapping[str, int]) -> None:
+        """Publisher counts of the recorded topics now (see :class:`TopicStats`)."""
+        for topic, count in counts.items():
+            if topic in self.stats:
+                self.stats[topic].note_publishers(count)
+
+    def write(self, topic: str, data: bytes, receive_time_ns: int,
+              sequence: int | None = None) -> None:
         """Writes one serialized message of a registered topic."""
         log_time_ns = header_stamp_ns(data) if self._stamped[topic] else receive_time_ns
         self._writer.write(self._connections[topic], log_time_ns, data)
-        self.stats[topic].account(sequence, single_publisher)
+        self.stats[topic].account(sequence)
 
     def flush(self) -> None:
         """Makes everything written so far durable (closes the open MCAP chunk, fsyncs)."""
@@ -118,8 +142,11 @@ class BagWriter:
         """Finalises the bag (footer + metadata.yaml); returns and stores the loss report."""
         report: dict[str, object] = {
             "messages": {t: s.received for t, s in self.stats.items()},
-            "lost": {t: s.lost for t, s in self.stats.items()},
-            "lost_total": sum(s.lost for s in self.stats.values()),
+            # None: not measured (several publishers, or no sequence numbers)
+            "lost": {t: s.lost if s.measured else None for t, s in self.stats.items()},
+            "lost_total": sum(s.lost for s in self.stats.values() if s.measured),
+            "before_first": {t: s.before_first if s.measured else None
+                             for t, s in self.stats.items()},
             **(extra or {}),
         }
         if self._closed:

@@ -5,8 +5,9 @@ usage: recorder --out BAG_DIR [--topics T ...] [--flush-period-s S]
 
 SIGINT and SIGTERM finalise the bag (footer + metadata.yaml); a SIGKILL loses at most
 ``--flush-period-s`` (then ``ductbot recover`` rebuilds the rest). With splitting, BAG_DIR holds
-``part_0000``, ``part_0001``, ... each a complete bag. The loss report (messages per topic, and
-messages lost by publisher sequence number) goes into each bag's metadata custom_data
+``part_0000``, ``part_0001``, ... each a complete bag. The loss report (messages per topic, messages
+lost by publisher sequence number, messages published before the first one recorded) goes into
+each bag's metadata custom_data
 (``ductbot.recorder``) and beside the bag as ``BAG_DIR.recorder.json``.
 """
 
@@ -36,7 +37,7 @@ from rosbags.interfaces import (
     QosTime,
 )
 
-from ductbot_bringup.bag_writer import BagWriter
+from ductbot_bringup.bag_writer import BagWriter, TopicStats
 from ductbot_control.qos import NO_SUBSCRIPTION_EVENTS, message_class, qos_for
 from ductbot_control.topics import BY_NAME, GRAPH_TOPICS, Topic
 
@@ -74,16 +75,17 @@ class Recorder(Node):
         self.split_size_bytes = None if split_size_mb is None else int(split_size_mb * 2**20)
         self.parts: list[dict[str, object]] = []
         self._part_started_ns = time.monotonic_ns()
-        self.writer = self._new_writer()
+        self.writer = self._new_writer({})
         self.topics = list(topics)
         self._takers: list[tuple[Topic, Any, Any]] = []
         for topic in self.topics:
             self._subscribe(topic)
 
-    def _new_writer(self) -> BagWriter:
+    def _new_writer(self, carried: dict[str, TopicStats]) -> BagWriter:
+        """The bag (or next split part); ``carried``: the previous part's stats, continued."""
         path = self.out / f"part_{len(self.parts):04d}" if self.split else self.out
         self._part_started_ns = time.monotonic_ns()
-        return BagWriter(path)
+        return BagWriter(path, carried)
 
     def _subscribe(self, topic: Topic) -> None:
         cls = message_class(topic.type_name)
@@ -120,9 +122,14 @@ class Recorder(Node):
             infos = self.get_publishers_info_by_topic(topic.name)
             self.writer.add_topic(topic.name, topic.type_name,
                                   [to_bag_qos(i.qos_profile) for i in infos])
+            self.writer.note_publishers({topic.name: len(infos)})
         self.writer.write(topic.name, data, time.time_ns(),
-                          info.get("publication_sequence_number"),
-                          lambda: self.count_publishers(topic.name) <= 1)
+                          info.get("publication_sequence_number"))
+
+    def flush(self) -> None:
+        """Makes the bag durable so far and notes the publisher counts (loss accounting)."""
+        self.writer.note_publishers({t.name: self.count_publishers(t.name) for t in self.topics})
+        self.writer.flush()
 
     def maybe_split(self) -> None:
         if not self.split:
@@ -133,9 +140,11 @@ class Recorder(Node):
                    and self.writer.size_bytes() >= self.split_size_bytes)
         if too_long or too_big:
             self.parts.append({"path": str(self.writer.path), **self.writer.close()})
-            self.writer = self._new_writer()
+            self.writer = self._new_writer(
+                {t: stats.continued() for t, stats in self.writer.stats.items()})
 
     def finish(self) -> dict[str, object]:
+        self.writer.note_publishers({t.name: self.count_publishers(t.name) for t in self.topics})
         last = self.writer.close()
         if not self.split:
             return last
@@ -186,7 +195,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if not recorder.poll():
                 time.sleep(POLL_PERIOD_S)  # nothing waiting: the polling period, not a wait
             if time.monotonic() >= next_flush:
-                recorder.writer.flush()
+                recorder.flush()
                 recorder.maybe_split()
                 next_flush = time.monotonic() + args.flush_period_s
         # Take what is still in flight: poll until 0.3 s pass without a message (at most 5 s).

@@ -97,6 +97,9 @@ def test_bag_holds_every_topic_with_sane_values(lockstep_run: dict[str, Any]) ->
                for t, m in msgs["/wheel_torques"] if t not in odom_stamps)
     report = json.loads(report_path(bag).read_text())
     assert report["lost_total"] == 0
+    # and nothing was published before the recorder's first message; /diagnostics has
+    # several publishers: not measured
+    assert report["before_first"] == {**{t: 0 for t in msgs}, "/diagnostics": None}
     stamps = [t for t, _ in msgs["/odom"]]
     assert stamps == [k * 10_000_000 for k in range(steps + 1)]
     for _, m in msgs["/wheel_torques"]:
@@ -212,7 +215,9 @@ def test_realtime_run_records_every_step_from_the_first(
     # flight when the graph is stopped
     answered = [t for t, _ in msgs["/controller/tracking_error"]]
     assert answered == every_step[:len(answered)] and len(answered) >= 0.95 * len(every_step)
-    assert json.loads(report_path(tmp_path / "run" / "bag").read_text())["lost_total"] == 0
+    report = json.loads(report_path(tmp_path / "run" / "bag").read_text())
+    assert report["lost_total"] == 0
+    assert report["before_first"] == {**{t: 0 for t in msgs}, "/diagnostics": None}
 
 
 def test_external_plant_runs_the_graph_against_a_driver_node(
