@@ -155,6 +155,7 @@ class PlatformSim(Node):
         self.last_cmd: tuple[tuple[float, float], int, float] | None = None  # tau, stamp, wall
         self.watchdog_active = False
         self.started = self.finished = False
+        self.started_wall = 0.0  # monotonic time of the first step
         self.waiting_since: float | None = None
         # odometry stamp -> wall time it was published; odom-to-command latencies [s]
         self.odom_wall: dict[int, float] = {}
@@ -213,6 +214,7 @@ class PlatformSim(Node):
         if not self.started:
             if self._ready():
                 self.started = True
+                self.started_wall = time.monotonic()
                 self.get_logger().info(f"starting ({self.cfg.time_mode})")
                 self._publish_outputs()
             return
@@ -226,9 +228,13 @@ class PlatformSim(Node):
             self._advance((0.0, 0.0))
 
     def _realtime_command(self, now: float) -> tuple[float, float]:
-        fresh = self.last_cmd is not None and now - self.last_cmd[2] <= self.cfg.command_timeout_s
-        self._set_watchdog(not fresh)
-        return self.last_cmd[0] if fresh and self.last_cmd is not None else (0.0, 0.0)
+        """The newest valid command; zero torque before the first one, and zero with the
+        watchdog active once none came for ``command_timeout_s`` (counted from the start
+        until the first command arrives)."""
+        since = self.last_cmd[2] if self.last_cmd is not None else self.started_wall
+        timed_out = now - since > self.cfg.command_timeout_s
+        self._set_watchdog(timed_out)
+        return self.last_cmd[0] if self.last_cmd is not None and not timed_out else (0.0, 0.0)
 
     def _set_watchdog(self, active: bool) -> None:
         if active != self.watchdog_active:

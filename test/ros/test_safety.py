@@ -141,7 +141,7 @@ def realtime_sim(processes: ProcessGroup, env: dict[str, str], tmp_path: Path,
     pub = probe.publisher(topics.WHEEL_TORQUES)
     sim = start_node(processes, env, tmp_path, "ductbot_sim", "platform_sim",
                      "time_mode:=realtime", "required_subscribers.odom:=0",
-                     "required_subscribers.clock:=1")
+                     "required_subscribers.clock:=1", "required_subscribers.diagnostics:=1")
     # Matched command publisher, and sim time beyond a few command timeouts (stale stamps >= 0).
     assert probe.until(lambda: pub.get_subscription_count() >= 1
                        and probe.clock_ns > 5 * COMMAND_TIMEOUT_S * 1e9, DISCOVERY_S), (
@@ -215,6 +215,24 @@ def test_sim_rejects_nonfinite_out_of_range_and_stale_commands(
 
 
 # --- 2. realtime command watchdog ------------------------------------------------------------
+def test_sim_without_commands_applies_zero_and_trips_the_watchdog_after_the_timeout(
+        ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any, tmp_path: Path) -> None:
+    sim, probe, _ = realtime_sim(processes, ros_env, tmp_path, ros_node)  # sends nothing
+    first = values(probe.statuses(SIM_STATUS)[0])
+    # step 0: no command yet, but none is overdue either
+    assert (first["sim_time_s"], first["watchdog_active"]) == ("0.000", "False")
+    assert probe.until(lambda: any(values(s)["watchdog_active"] == "True"
+                                   for s in probe.statuses(SIM_STATUS)), MARGIN_S)
+    tripped = next(values(s) for s in probe.statuses(SIM_STATUS)
+                   if values(s)["watchdog_active"] == "True")
+    assert tripped["watchdog_trips"] == "1"
+    # not at the first step without a command (sim time lags wall time on a loaded machine,
+    # so the bound is loose: the trip comes command_timeout_s = 0.2 s of wall time later)
+    assert float(tripped["sim_time_s"]) > 0.02
+    assert all(applied(m) == (0.0, 0.0) for m in probe.truth())
+    assert sim.poll() is None
+
+
 def test_sim_watchdog_zeroes_torque_when_commands_stop_and_recovers(
         ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any, tmp_path: Path) -> None:
     from diagnostic_msgs.msg import DiagnosticStatus
