@@ -116,9 +116,9 @@ def check_mcap_file(path: Path) -> None:
 def resolve_bag(path: str | Path) -> Path:
     """The path to hand to ``AnyReader`` for ``path``: a rosbag2 dir, an ``.mcap`` or ``.db3``.
 
-    Raises BagError for a missing path, a path that is not a bag, and a truncated MCAP bag
-    (no footer, or a directory of ``.mcap`` files without ``metadata.yaml``), suggesting
-    ``ductbot recover``.
+    Raises BagError for a missing path, a path that is not a bag, and a truncated bag (an MCAP
+    file without footer, or a directory of ``.mcap`` / ``.db3`` files without
+    ``metadata.yaml``), suggesting ``ductbot recover``.
     """
     path = Path(path)
     if not path.exists():
@@ -132,7 +132,7 @@ def resolve_bag(path: str | Path) -> Path:
         raise BagError(f"{path}: not a bag (expected a rosbag2 directory, .mcap or .db3 file)")
     mcaps = sorted(path.glob("*.mcap"))
     if not (path / "metadata.yaml").is_file():
-        if mcaps:
+        if mcaps or any(path.glob("*.db3")):
             raise BagError(
                 f"{path}: truncated bag (no metadata.yaml; was the recorder killed?); "
                 f"run `ductbot recover {path}`")

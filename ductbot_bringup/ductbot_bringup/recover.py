@@ -1,4 +1,4 @@
-"""Recover a rosbag2 MCAP recording whose writer was killed (no footer, no metadata.yaml).
+"""Recover a rosbag2 recording whose writer was killed (no metadata.yaml; MCAP: no footer).
 
 ROS-free. ``mcap``'s ``StreamReader`` reads the file front to back and yields every record of
 the completed chunks; the chunk that was open when the writer died never reached the disk (or
@@ -13,6 +13,13 @@ and, where the log time is wall-clock time (receive-time stamps), an estimate of
 lost: the file's modification time (the writer's last write) minus the last saved log time.
 With simulation-time log stamps that estimate means nothing and is reported as unknown; the
 loss is then bounded by the recorder's chunk-flush interval.
+
+A sqlite3 bag (``ros2 bag record -s sqlite3``) killed mid-run keeps every committed
+transaction; what was lost is the open one (sqlite rolls it back). The database is read from a
+temporary copy (with its ``-journal`` / ``-wal`` files, so the source is never modified): the
+``topics`` rows give the connections and QoS, the ``message_definitions`` rows (rosbag2 schema
+4, Jazzy) the schemas; without them the types must be known to the ductbot type store (ROS 2
+Jazzy + ductbot_msgs). Rows that can no longer be read end the copy (counted as damage).
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ductbot_bringup.bag_reader import MCAP_MAGIC, BagError
+from ductbot_bringup.bag_reader import MCAP_MAGIC, SQLITE_MAGIC, BagError
 
 _WALL_CLOCK_TOLERANCE_S = 24 * 3600.0  # log times this close to the file's mtime are wall clock
 
@@ -71,11 +78,16 @@ def _source_files(source: Path) -> list[Path]:
     if source.is_file():
         return [source]
     if source.is_dir():
-        files = sorted(source.glob("*.mcap"))
+        files = sorted(source.glob("*.mcap")) or sorted(source.glob("*.db3"))
         if files:
             return files
-        raise BagError(f"{source}: no .mcap file to recover (recover handles MCAP bags only)")
+        raise BagError(f"{source}: no .mcap or .db3 file to recover")
     raise BagError(f"{source}: no such file or directory")
+
+
+def _is_sqlite(path: Path) -> bool:
+    with path.open("rb") as fh:
+        return fh.read(len(SQLITE_MAGIC)) == SQLITE_MAGIC
 
 
 def default_output(source: Path) -> Path:
@@ -98,6 +110,12 @@ class _Copied:
     end_ns: int | None = None
     discarded_bytes: int = 0
     damage: str = ""
+
+
+def _count(done: _Copied, topic: str, t: int) -> None:
+    done.per_topic[topic] = done.per_topic.get(topic, 0) + 1
+    done.start_ns = t if done.start_ns is None else min(done.start_ns, t)
+    done.end_ns = t if done.end_ns is None else max(done.end_ns, t)
 
 
 def _copy_file(path: Path, writer: Any, conns: dict[tuple[str, str], Any], done: _Copied) -> None:
@@ -136,10 +154,7 @@ def _copy_file(path: Path, writer: Any, conns: dict[tuple[str, str], Any], done:
                 elif isinstance(record, Message) and record.channel_id in channels:
                     conn = channels[record.channel_id]
                     writer.write(conn, record.log_time, record.data)
-                    done.per_topic[conn.topic] = done.per_topic.get(conn.topic, 0) + 1
-                    t = record.log_time
-                    done.start_ns = t if done.start_ns is None else min(done.start_ns, t)
-                    done.end_ns = t if done.end_ns is None else max(done.end_ns, t)
+                    _count(done, conn.topic, record.log_time)
         except BagError:
             raise
         except Exception as exc:  # the mcap reader's errors at the cut: keep what came before
@@ -151,9 +166,70 @@ def _copy_file(path: Path, writer: Any, conns: dict[tuple[str, str], Any], done:
         done.discarded_bytes += size - good
 
 
+def _copy_db3(path: Path, writer: Any, conns: dict[tuple[str, str], Any], done: _Copied) -> None:
+    """Copy the committed messages of one rosbag2 sqlite3 file into ``writer``."""
+    import sqlite3
+    import tempfile
+
+    from rosbags.rosbag2.metadata import parse_qos
+
+    from ductbot_bringup.typestore import ductbot_typestore
+
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / path.name
+        for suffix in ("", "-journal", "-wal", "-shm"):  # a hot journal rolls back in the copy
+            if Path(f"{path}{suffix}").is_file():
+                shutil.copyfile(f"{path}{suffix}", f"{copy}{suffix}")
+        db = sqlite3.connect(copy)
+        try:
+            tables = {row[0] for row in db.execute("SELECT name FROM sqlite_master")}
+            if "topics" not in tables or "messages" not in tables:
+                raise BagError(f"{path}: not a rosbag2 sqlite3 file (no topics/messages table)")
+            definitions = {}
+            if "message_definitions" in tables:
+                definitions = {t: (enc, text) for t, enc, text in db.execute(
+                    "SELECT topic_type, encoding, encoded_message_definition "
+                    "FROM message_definitions")}
+            store = None
+            by_id = {}
+            for topic_id, topic, msgtype, fmt, qos in db.execute(
+                    "SELECT id, name, type, serialization_format, offered_qos_profiles "
+                    "FROM topics"):
+                key = (topic, msgtype)
+                if key not in conns:
+                    profiles = parse_qos(qos) if qos else []
+                    encoding, msgdef = definitions.get(msgtype, ("", ""))
+                    if encoding == "ros2msg" and msgdef:
+                        conns[key] = writer.add_connection(
+                            topic, msgtype, msgdef=msgdef, rihs01=_rihs01(msgdef, msgtype),
+                            serialization_format=fmt, offered_qos_profiles=profiles)
+                    else:
+                        store = store or ductbot_typestore()
+                        if msgtype not in store.fielddefs:
+                            raise BagError(f"{path}: no definition of {msgtype} ({topic}) in "
+                                           "the bag or the ductbot type store; cannot recover")
+                        conns[key] = writer.add_connection(
+                            topic, msgtype, typestore=store, serialization_format=fmt,
+                            offered_qos_profiles=profiles)
+                by_id[topic_id] = conns[key]
+            try:
+                for topic_id, t, data in db.execute(
+                        "SELECT topic_id, timestamp, data FROM messages ORDER BY id"):
+                    conn = by_id[topic_id]
+                    writer.write(conn, t, data)
+                    _count(done, conn.topic, t)
+            except sqlite3.DatabaseError as exc:  # a damaged page: keep what came before
+                done.damage = f"sqlite3: {exc}"
+                return
+        finally:
+            db.close()
+    if not (path.parent / "metadata.yaml").is_file():
+        done.damage = done.damage or "no metadata.yaml (the writer did not finish)"
+
+
 def recover(source: str | Path, output: str | Path | None = None) -> RecoverResult:
-    """Copy every intact message of the MCAP bag ``source`` (dir or ``.mcap``) into a new,
-    finalised rosbag2 bag at ``output`` (default :func:`default_output`)."""
+    """Copy every intact message of the bag ``source`` (MCAP or sqlite3; dir or file) into a
+    new, finalised rosbag2 MCAP bag at ``output`` (default :func:`default_output`)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     source = Path(source)
@@ -163,14 +239,15 @@ def recover(source: str | Path, output: str | Path | None = None) -> RecoverResu
         raise BagError(f"{output}: output already exists; remove it or pass --out")
     for path in files:
         with path.open("rb") as fh:
-            if fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-                raise BagError(f"{path}: not an MCAP file (no MCAP magic)")
+            if fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC and not _is_sqlite(path):
+                raise BagError(f"{path}: not an MCAP or sqlite3 file")
     done = _Copied()
     try:
         with Writer(output, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
             conns: dict[tuple[str, str], Any] = {}
             for path in files:
-                _copy_file(path, writer, conns, done)
+                copy = _copy_db3 if _is_sqlite(path) else _copy_file
+                copy(path, writer, conns, done)
     except BaseException:
         shutil.rmtree(output, ignore_errors=True)  # no half-written output bag
         raise

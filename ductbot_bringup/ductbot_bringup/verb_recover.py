@@ -1,8 +1,9 @@
 """``ductbot recover BAG [--out DIR]``.
 
-For an MCAP recording whose writer was killed (no footer, no metadata.yaml): copies every intact
-record into a new, finalised rosbag2 bag with metadata.yaml (default ``<BAG>_recovered``) and
-reports how many messages were saved, their time span and what was lost.
+For a recording whose writer was killed (no metadata.yaml; MCAP: no footer), MCAP or sqlite3:
+copies every intact record (sqlite3: every committed row) into a new, finalised rosbag2 MCAP bag
+with metadata.yaml (default ``<BAG>_recovered``) and reports how many messages were saved,
+their time span and what was lost.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser("recover", help="rescue the intact part of a killed recording",
                               description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("bag", type=Path, metavar="BAG", help="bag directory or .mcap file")
+    p.add_argument("bag", type=Path, metavar="BAG", help="bag directory, .mcap or .db3 file")
     p.add_argument("--out", type=Path, default=None,
                    help="output bag directory (default: BAG_recovered next to BAG)")
     p.set_defaults(run=run)

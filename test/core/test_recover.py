@@ -19,6 +19,7 @@ from mcap_ros2.decoder import DecoderFactory
 from numpy.testing import assert_array_equal
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import ConnectionExtRosbag2, QosDurability, QosReliability
+from rosbags.rosbag2 import StoragePlugin
 
 from ductbot_bringup import verb_recover
 from ductbot_bringup.bag_reader import BagError, read_bag, resolve_bag
@@ -32,11 +33,11 @@ def _x(odometry: Any) -> float:
     return float(odometry.pose.pose.position.x)
 
 
-def _killed_recording(tmp_path: Path) -> Path:
+def _killed_recording(tmp_path: Path, storage: str = "mcap") -> Path:
     bag = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), *sys.path])}
     peer = subprocess.Popen([sys.executable, str(HERE / "bag_writer_peer.py"), str(bag),
-                             str(CHUNKS), str(PER_CHUNK)], stdin=subprocess.PIPE,
+                             str(CHUNKS), str(PER_CHUNK), storage], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, text=True, env=env)
     try:
         assert peer.stdout is not None
@@ -81,6 +82,42 @@ def test_recover_after_sigkill_saves_every_completed_chunk(tmp_path: Path) -> No
     assert meta["rosbag2_bagfile_information"]["message_count"] == CHUNKS * PER_CHUNK
 
 
+def test_recover_of_a_killed_sqlite3_bag_saves_every_committed_transaction(
+        tmp_path: Path) -> None:
+    bag = _killed_recording(tmp_path, "sqlite3")
+    assert not (bag / "metadata.yaml").exists()
+    with pytest.raises(BagError, match="ductbot recover"):
+        resolve_bag(bag)
+    source = {p.name: p.read_bytes() for p in bag.iterdir()}
+
+    result = recover(bag, tmp_path / "rescued")
+    assert result.per_topic == {"/odom": CHUNKS * PER_CHUNK}  # the open transaction is lost
+    assert "metadata.yaml" in result.damage
+    assert result.start_ns == 1_000_000 and result.end_ns == CHUNKS * PER_CHUNK * 1_000_000
+    assert {p.name: p.read_bytes() for p in bag.iterdir()} == source  # source untouched
+    with AnyReader([result.output]) as reader:
+        (conn,) = reader.connections
+        xs = [_x(reader.deserialize(raw, conn.msgtype)) for _, _, raw in reader.messages()]
+        assert isinstance(conn.ext, ConnectionExtRosbag2)
+        (qos,) = conn.ext.offered_qos_profiles
+    assert_array_equal(xs, np.arange(CHUNKS * PER_CHUNK))
+    assert qos.reliability == QosReliability.RELIABLE
+    (mcap,) = result.output.glob("*.mcap")
+    with mcap.open("rb") as fh:
+        mcap_reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        assert len(list(mcap_reader.iter_decoded_messages())) == CHUNKS * PER_CHUNK
+
+
+def test_recover_of_an_intact_sqlite3_bag_copies_everything(tmp_path: Path) -> None:
+    series = synthetic_series(30)
+    bag = write_bag(tmp_path / "bag", series, storage=StoragePlugin.SQLITE3)
+    result = recover(bag, tmp_path / "copy")
+    assert result.damage == "" and result.messages_saved == len(ALL_TOPICS) * 30
+    copied = read_bag(result.output).series
+    for name, values in series.items():
+        np.testing.assert_allclose(copied[name], values, atol=1e-6, err_msg=name)
+
+
 def test_recover_of_an_intact_bag_copies_everything(tmp_path: Path) -> None:
     series = synthetic_series(40)
     result = recover(write_bag(tmp_path / "bag", series), tmp_path / "copy")
@@ -119,8 +156,8 @@ def test_recover_bad_inputs_exit_2_with_one_line(
     (tmp_path / "bag_recovered").mkdir()
     empty = tmp_path / "empty"
     empty.mkdir()
-    cases = {tmp_path / "nope": "no such file", text: "not an MCAP file",
-             bag: "already exists", empty: "no .mcap file"}
+    cases = {tmp_path / "nope": "no such file", text: "not an MCAP or sqlite3 file",
+             bag: "already exists", empty: "no .mcap or .db3 file"}
     for path, needle in cases.items():
         code = verb_recover.run(argparse.Namespace(bag=path, out=None))
         err = capsys.readouterr().err
