@@ -89,9 +89,9 @@ def trajectory(kind: str, spec_yaml: str, sample: ReferenceSample, period_s: flo
         samples=[reference_state(sample, i, start_ns) for i in range(n)])
 
 
-def reference_time_s(stamp_ns_: int, trajectory_start_ns: int) -> float:
-    """The reference time t [s] of a plant-clock stamp: seconds since the trajectory's start."""
-    return (stamp_ns_ - trajectory_start_ns) * 1e-9
+def reference_time_s(t_ns: int, trajectory_start_ns: int) -> float:
+    """The reference time t [s] of a plant-clock time: seconds since the trajectory's start."""
+    return (t_ns - trajectory_start_ns) * 1e-9
 
 
 def path(sample: ReferenceSample, start_ns: int) -> Path:

@@ -113,11 +113,12 @@ class ReferencePublisher(Node):
                                topics.REFERENCE_STATE)}
         cfg: ReferenceConfig = self.params.built
         self.period_ns = round(1e9 / cfg.publish_rate_hz)
-        self.clock_ns: int | None = None  # latest /clock (state_trigger clock)
+        self.on_clock = cfg.state_trigger == "clock"
+        self.clock_ns: int | None = None  # latest /clock message (on_clock)
         self.last_k: int | None = None
         self.trigger: Any = None
         # run_node handles the /clock messages already received when a stop signal comes
-        self.drain_on_stop = cfg.state_trigger == "clock"
+        self.drain_on_stop = self.on_clock
         self.start_ns = self._now_ns()  # the reference's t = 0
         self._publish_trajectory(cfg)
         # A steady timer, so that a stopped /clock cannot stop the start check.
@@ -125,7 +126,7 @@ class ReferencePublisher(Node):
             0.02, self._start_when_subscribed, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _now_ns(self) -> int:
-        if self.drain_on_stop:  # state_trigger clock: before the first /clock, time 0
+        if self.on_clock:  # before the first /clock message: time 0
             return self.clock_ns or 0
         return self.get_clock().now().nanoseconds
 
@@ -136,7 +137,7 @@ class ReferencePublisher(Node):
         if in_graph < cfg.required_state_subscribers or pub.get_subscription_count() < in_graph:
             return
         self.destroy_timer(self.start_check)
-        if cfg.state_trigger == "clock":
+        if self.on_clock:
             self.trigger = self.create_subscription(ClockMsg, topics.CLOCK.name, self._on_clock,
                                                     qos_for(topics.CLOCK))
         else:
