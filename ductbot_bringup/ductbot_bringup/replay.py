@@ -10,7 +10,9 @@ machine without ros2cli / rosbag2.
   (transient local) only if every recorded publisher offered it, else best effort (volatile);
   history depth = the largest recorded depth. A topic recorded without profiles gets the ductbot
   topic contract (``ductbot_control.qos``) if it is one of ours, else reliable, volatile, depth
-  100. Deadline, lifespan and liveliness are left at their defaults.
+  100. Deadline, lifespan and liveliness (with its lease) are offered as recorded when every
+  publisher offered the same value (as ``ros2 bag play`` keeps a uniform profile), else left
+  at their defaults; rosbag2's "infinite" and unspecified durations stay default.
 - Timing: message k is published at wall time ``start + (log_k - log_0) / rate``.
 - ``--clock``: publishes ``/clock`` (rosgraph_msgs/Clock) with each message's log time before
   the first message of that time, and leaves out a recorded ``/clock``.
@@ -34,8 +36,15 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 from rclpy.signals import SignalHandlerOptions
 
 from ductbot_bringup.bag_reader import BagError, open_reader, resolve_bag
@@ -68,6 +77,11 @@ class ReplayOptions:
             raise ValueError(f"min_subscribers must be >= 1, got {self.min_subscribers!r}")
 
 
+# rosbag2's unspecified (0) and infinite spellings of a duration: the rclpy default stands
+_DEFAULT_DURATIONS = {(0, 0), (2147483647, 4294967295), (9223372036, 854775807)}
+_OFFERABLE_LIVELINESS = {int(LivelinessPolicy.AUTOMATIC), int(LivelinessPolicy.MANUAL_BY_TOPIC)}
+
+
 def qos_from_bag(topic: str, profiles: Sequence[Any]) -> QoSProfile:
     """rclpy QoS for republishing ``topic`` from its recorded rosbags ``Qos`` profiles."""
     from rosbags.interfaces import QosDurability, QosReliability
@@ -81,10 +95,18 @@ def qos_from_bag(topic: str, profiles: Sequence[Any]) -> QoSProfile:
     reliable = all(p.reliability == QosReliability.RELIABLE for p in profiles)
     latched = all(p.durability == QosDurability.TRANSIENT_LOCAL for p in profiles)
     depth = max(max(int(p.depth) for p in profiles), 1)
-    return QoSProfile(
+    qos = QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    for policy in ("deadline", "lifespan", "liveliness_lease_duration"):
+        values = {(getattr(p, policy).sec, getattr(p, policy).nsec) for p in profiles}
+        if len(values) == 1 and (value := values.pop()) not in _DEFAULT_DURATIONS:
+            setattr(qos, policy, Duration(seconds=value[0], nanoseconds=value[1]))
+    livelinesses = {p.liveliness.value for p in profiles}
+    if len(livelinesses) == 1 and (liveliness := livelinesses.pop()) in _OFFERABLE_LIVELINESS:
+        qos.liveliness = LivelinessPolicy(liveliness)
+    return qos
 
 
 def publisher_class(msgtype: str) -> Any:

@@ -158,3 +158,42 @@ def test_recover_after_sigkilling_the_recorder_mid_run(
     assert summary is not None and summary.statistics is not None
     assert summary.statistics.message_count == result.messages_saved
 
+
+
+def _profile(deadline: tuple[int, int] = (0, 0), liveliness: int = 1,
+             lease: tuple[int, int] = (2147483647, 4294967295), reliable: bool = True) -> Any:
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+
+    return Qos(QosHistory.KEEP_LAST, 10,
+               QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+               QosDurability.VOLATILE, QosTime(*deadline), QosTime(1, 500_000_000),
+               QosLiveliness(liveliness), QosTime(*lease), False)
+
+
+def test_replay_offers_the_recorded_deadline_lifespan_and_liveliness_when_uniform() -> None:
+    from rclpy.qos import LivelinessPolicy, ReliabilityPolicy
+
+    from ductbot_bringup.replay import qos_from_bag
+
+    uniform = [_profile((0, 100_000_000), 3, (2, 0))] * 2
+    qos = qos_from_bag("/x", uniform)
+    assert qos.deadline.nanoseconds == 100_000_000
+    assert qos.lifespan.nanoseconds == 1_500_000_000
+    assert qos.liveliness == LivelinessPolicy.MANUAL_BY_TOPIC
+    assert qos.liveliness_lease_duration.nanoseconds == 2_000_000_000
+    # mixed offers: the default (unspecified) deadline and liveliness, as ros2 bag play falls
+    # back; reliability is combined as before (best effort if any publisher was)
+    mixed = qos_from_bag("/x", [_profile((0, 100_000_000), 1), _profile((1, 0), 3, reliable=False)])
+    assert mixed.deadline.nanoseconds == 0
+    assert mixed.liveliness == LivelinessPolicy.SYSTEM_DEFAULT
+    assert mixed.lifespan.nanoseconds == 1_500_000_000  # both offered the same
+    assert mixed.reliability == ReliabilityPolicy.BEST_EFFORT
+    # rosbag2's spelling of "infinite" stays the rclpy default
+    assert qos_from_bag("/x", [_profile()]).liveliness_lease_duration.nanoseconds == 0
