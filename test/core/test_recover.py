@@ -52,6 +52,24 @@ def _killed_recording(tmp_path: Path, storage: str = "mcap") -> Path:
     return bag
 
 
+def assert_rescued_odometry(output: Path) -> None:
+    """The durable messages x = 0 .. CHUNKS * PER_CHUNK - 1 of the peer, with their QoS, read
+    back by rosbags and by mcap."""
+    with AnyReader([output]) as reader:
+        (conn,) = reader.connections
+        xs = [_x(reader.deserialize(raw, conn.msgtype)) for _, _, raw in reader.messages()]
+        assert isinstance(conn.ext, ConnectionExtRosbag2)
+        (qos,) = conn.ext.offered_qos_profiles
+    assert_array_equal(xs, np.arange(CHUNKS * PER_CHUNK))
+    assert qos.reliability == QosReliability.RELIABLE
+    assert qos.durability == QosDurability.VOLATILE
+    (mcap,) = output.glob("*.mcap")
+    with mcap.open("rb") as fh:
+        mcap_reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        decoded = [_x(m) for *_, m in mcap_reader.iter_decoded_messages()]
+    assert_array_equal(decoded, np.arange(CHUNKS * PER_CHUNK))
+
+
 def test_recover_after_sigkill_saves_every_completed_chunk(tmp_path: Path) -> None:
     bag = _killed_recording(tmp_path)
     assert not (bag / "metadata.yaml").exists()
@@ -65,19 +83,7 @@ def test_recover_after_sigkill_saves_every_completed_chunk(tmp_path: Path) -> No
     assert result.start_ns == 1_000_000 and result.end_ns == CHUNKS * PER_CHUNK * 1_000_000
     assert result.lost_span_s is None  # synthetic log times are not wall-clock
 
-    with AnyReader([result.output]) as reader:
-        (conn,) = reader.connections
-        xs = [_x(reader.deserialize(raw, conn.msgtype)) for _, _, raw in reader.messages()]
-        assert isinstance(conn.ext, ConnectionExtRosbag2)
-        (qos,) = conn.ext.offered_qos_profiles
-    assert_array_equal(xs, np.arange(CHUNKS * PER_CHUNK))
-    assert qos.reliability == QosReliability.RELIABLE
-    assert qos.durability == QosDurability.VOLATILE
-    (mcap,) = result.output.glob("*.mcap")
-    with mcap.open("rb") as fh:
-        mcap_reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-        decoded = [_x(m) for *_, m in mcap_reader.iter_decoded_messages()]
-    assert_array_equal(decoded, np.arange(CHUNKS * PER_CHUNK))
+    assert_rescued_odometry(result.output)
     meta = yaml.safe_load((result.output / "metadata.yaml").read_text())
     assert meta["rosbag2_bagfile_information"]["message_count"] == CHUNKS * PER_CHUNK
 
@@ -95,17 +101,7 @@ def test_recover_of_a_killed_sqlite3_bag_saves_every_committed_transaction(
     assert "metadata.yaml" in result.damage
     assert result.start_ns == 1_000_000 and result.end_ns == CHUNKS * PER_CHUNK * 1_000_000
     assert {p.name: p.read_bytes() for p in bag.iterdir()} == source  # source untouched
-    with AnyReader([result.output]) as reader:
-        (conn,) = reader.connections
-        xs = [_x(reader.deserialize(raw, conn.msgtype)) for _, _, raw in reader.messages()]
-        assert isinstance(conn.ext, ConnectionExtRosbag2)
-        (qos,) = conn.ext.offered_qos_profiles
-    assert_array_equal(xs, np.arange(CHUNKS * PER_CHUNK))
-    assert qos.reliability == QosReliability.RELIABLE
-    (mcap,) = result.output.glob("*.mcap")
-    with mcap.open("rb") as fh:
-        mcap_reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-        assert len(list(mcap_reader.iter_decoded_messages())) == CHUNKS * PER_CHUNK
+    assert_rescued_odometry(result.output)
 
 
 def test_recover_of_an_intact_sqlite3_bag_copies_everything(tmp_path: Path) -> None:
