@@ -116,7 +116,6 @@ class ReferencePublisher(Node):
         self.on_clock = cfg.state_trigger == "clock"
         self.clock_ns: int | None = None  # latest /clock message (on_clock)
         self.last_k: int | None = None
-        self.trigger: Any = None
         # run_node handles the /clock messages already received when a stop signal comes
         self.drain_on_stop = self.on_clock
         self.start_ns = self._now_ns()  # the reference's t = 0
@@ -138,10 +137,10 @@ class ReferencePublisher(Node):
             return
         self.destroy_timer(self.start_check)
         if self.on_clock:
-            self.trigger = self.create_subscription(ClockMsg, topics.CLOCK.name, self._on_clock,
-                                                    qos_for(topics.CLOCK))
+            self.create_subscription(ClockMsg, topics.CLOCK.name, self._on_clock,
+                                     qos_for(topics.CLOCK))
         else:
-            self.trigger = self.create_timer(1.0 / cfg.publish_rate_hz, self._publish_states)
+            self.create_timer(1.0 / cfg.publish_rate_hz, self._publish_states)
 
     def _on_clock(self, msg: ClockMsg) -> None:
         self.clock_ns = cm.stamp_ns(msg.clock)
