@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -85,9 +86,15 @@ def _source_files(source: Path) -> list[Path]:
     raise BagError(f"{source}: no such file or directory")
 
 
-def _is_sqlite(path: Path) -> bool:
+def _copier(path: Path) -> Callable[[Path, Any, dict[tuple[str, str], Any], _Copied], None]:
+    """The copy function for ``path`` by its magic bytes (BagError if neither format)."""
     with path.open("rb") as fh:
-        return fh.read(len(SQLITE_MAGIC)) == SQLITE_MAGIC
+        head = fh.read(max(len(MCAP_MAGIC), len(SQLITE_MAGIC)))
+    if head.startswith(MCAP_MAGIC):
+        return _copy_file
+    if head.startswith(SQLITE_MAGIC):
+        return _copy_db3
+    raise BagError(f"{path}: not an MCAP or sqlite3 file")
 
 
 def default_output(source: Path) -> Path:
@@ -237,16 +244,12 @@ def recover(source: str | Path, output: str | Path | None = None) -> RecoverResu
     output = Path(output) if output is not None else default_output(source)
     if output.exists():
         raise BagError(f"{output}: output already exists; remove it or pass --out")
-    for path in files:
-        with path.open("rb") as fh:
-            if fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC and not _is_sqlite(path):
-                raise BagError(f"{path}: not an MCAP or sqlite3 file")
+    copiers = [(path, _copier(path)) for path in files]
     done = _Copied()
     try:
         with Writer(output, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
             conns: dict[tuple[str, str], Any] = {}
-            for path in files:
-                copy = _copy_db3 if _is_sqlite(path) else _copy_file
+            for path, copy in copiers:
                 copy(path, writer, conns, done)
     except BaseException:
         shutil.rmtree(output, ignore_errors=True)  # no half-written output bag
