@@ -62,7 +62,7 @@ RUN source /opt/ros/jazzy/setup.bash \
  && colcon build --cmake-args -DBUILD_TESTING=OFF \
  && rm -rf build log \
  && source install/setup.bash \
- && python3 -c "import ductbot_msgs.msg, ductbot_control.controller, ductbot_sim.plant, ductbot_bringup.cli"
+ && python3 -c "import ductbot_msgs.msg, ductbot_control.core.controller, ductbot_sim.core.plant, ductbot_bringup.cli.main"
 
 COPY docker/entrypoint.sh /entrypoint.sh
 RUN chmod 0755 /entrypoint.sh

@@ -22,9 +22,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "bringup = ductbot_bringup.bringup:main",
-            "recorder = ductbot_bringup.recorder:main",
-            "ductbot = ductbot_bringup.cli:main",
+            "bringup = ductbot_bringup.graph.bringup:main",
+            "recorder = ductbot_bringup.bags.recorder:main",
+            "ductbot = ductbot_bringup.cli.main:main",
         ],
     },
 )

@@ -14,9 +14,10 @@ echo "== ruff"
 ruff check .
 echo "== mypy (ROS-free modules)"
 # ROS-free = imports neither rclpy nor generated message packages
+shopt -s globstar
 mapfile -t ros_free < <(grep -L -E '^\s*(import|from) (rclpy|[a-z_]+_msgs|builtin_interfaces|rcl_interfaces)\b' \
-  ductbot_control/ductbot_control/*.py ductbot_sim/ductbot_sim/*.py \
-  ductbot_bringup/ductbot_bringup/*.py)
+  ductbot_control/ductbot_control/**/*.py ductbot_sim/ductbot_sim/**/*.py \
+  ductbot_bringup/ductbot_bringup/**/*.py)
 mypy "${ros_free[@]}"
 echo "== pytest"
 python -m pytest -p no:cacheprovider "$@"

@@ -27,7 +27,7 @@ from typing import Any
 import pytest
 import yaml
 
-from ductbot_control.nested import flatten
+from ductbot_control.core.nested import flatten
 
 from workspace_files import console_scripts
 

@@ -33,10 +33,12 @@ def test_package_manifest_is_valid_format_3(package: str) -> None:
 
 
 def test_ros_free_core_imports_without_rclpy() -> None:
-    core = ["ductbot_control.params", "ductbot_control.model", "ductbot_control.controller",
-            "ductbot_control.references", "ductbot_sim.plant", "ductbot_sim.brush",
-            "ductbot_sim.duct", "ductbot_bringup.scenario", "ductbot_bringup.runner",
-            "ductbot_bringup.metrics"]
+    core = sorted(
+        ".".join(f.relative_to(ROOT / f.parts[len(ROOT.parts)]).with_suffix("").parts)
+        for layer in ("ductbot_control/ductbot_control/core", "ductbot_sim/ductbot_sim/core",
+                      "ductbot_bringup/ductbot_bringup/offline")
+        for f in (ROOT / layer).glob("*.py") if f.name != "__init__.py")
+    assert len(core) >= 10, core
     code = ("import sys\nsys.modules['rclpy'] = None\n"  # any rclpy import now raises
             + "".join(f"import {m}\n" for m in core))
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(str(ROOT / p) for p in PYTHON_PACKAGES))

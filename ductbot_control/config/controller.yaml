@@ -1,4 +1,4 @@
-# Tracking-controller configuration (ductbot_control.controller.make_controller; SI units).
+# Tracking-controller configuration (ductbot_control.core.controller.make_controller; SI units).
 # ONE gain set for every scenario; reasoning, measurements and paper interpretations:
 # docs/control.md. Scenario overrides: controller.gains in the scenario file.
 backstepping:                 # Eqs. (16)-(17)

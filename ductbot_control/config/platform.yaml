@@ -1,4 +1,4 @@
-# Platform parameter sets (ductbot_control.params.PlatformParams; SI units).
+# Platform parameter sets (ductbot_control.core.params.PlatformParams; SI units).
 # A set overrides the dataclass defaults; see docs/model.md for every value and its source.
 
 # Table 1 with a slip-law reading of mu_x and a deliberate mu_y (docs/model.md).

@@ -10,8 +10,8 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Header
 
-from ductbot_control.controller import ControllerDiagnostics, ControllerInput
-from ductbot_control.references import ReferenceSample
+from ductbot_control.core.controller import ControllerDiagnostics, ControllerInput
+from ductbot_control.core.references import ReferenceSample
 from ductbot_msgs.msg import ReferenceState, ReferenceTrajectory, TrackingError, WheelTorques
 
 

@@ -1,4 +1,4 @@
-"""reference_publisher: the reference trajectory (ductbot_control.references) on ROS.
+"""reference_publisher: the reference trajectory (ductbot_control.core.references) on ROS.
 
 Publishes /reference/trajectory (ReferenceTrajectory with the spec that rebuilds it exactly;
 reliable, transient local) and /reference/path (nav_msgs/Path, transient local), both again
@@ -36,11 +36,11 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ductbot_control import control_messages as cm
-from ductbot_control import topics
-from ductbot_control.node_lifecycle import run_node
-from ductbot_control.qos import message_class, qos_for
-from ductbot_control.references import Reference, make_reference
-from ductbot_control.ros_params import DeclaredParameters, node_defaults
+from ductbot_control.core.references import Reference, make_reference
+from ductbot_control.ros import topics
+from ductbot_control.ros.lifecycle import run_node
+from ductbot_control.ros.parameters import DeclaredParameters, node_defaults
+from ductbot_control.ros.qos import message_class, qos_for
 
 STATE_TRIGGERS = ("timer", "clock")
 # A jump of more periods than this (a clock reset, a replay starting late) restarts the

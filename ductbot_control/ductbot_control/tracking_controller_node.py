@@ -1,4 +1,4 @@
-"""tracking_controller: backstepping / PD-backstepping (ductbot_control.controller) as a node.
+"""tracking_controller: backstepping / PD-backstepping (ductbot_control.core.controller) as a node.
 
 Subscribes /reference/trajectory (rebuilds the exact reference from its spec) and /odom;
 answers every odometry sample with /wheel_torques and /controller/tracking_error stamped
@@ -22,25 +22,25 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from ductbot_control import control_messages as cm
-from ductbot_control import topics
-from ductbot_control.controller import (
+from ductbot_control.core.controller import (
     CONTROLLER_NAMES,
     TrackingController,
     load_controller_config,
     make_controller,
 )
-from ductbot_control.node_lifecycle import run_node
-from ductbot_control.params import PlatformParams, load_platform_params
-from ductbot_control.qos import qos_for
-from ductbot_control.references import Reference, make_reference
-from ductbot_control.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
-from ductbot_control.ros_params import (
+from ductbot_control.core.params import PlatformParams, load_platform_params
+from ductbot_control.core.references import Reference, make_reference
+from ductbot_control.ros import topics
+from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
+from ductbot_control.ros.lifecycle import run_node
+from ductbot_control.ros.parameters import (
     DeclaredParameters,
     build_section,
     dataclass_docs,
     flatten,
     node_defaults,
 )
+from ductbot_control.ros.qos import qos_for
 from ductbot_msgs.msg import ReferenceTrajectory, TrackingError, WheelTorques
 
 DOCS = {

@@ -1,6 +1,6 @@
 # Defaults of the platform_sim node (ros2 run ductbot_sim platform_sim). Platform parameters
 # (platform.*) default to the `default` set of ductbot_control/config/platform.yaml and brush
-# parameters (brush.*) to ductbot_sim.brush.BrushParams; `ductbot run` sets all of them from a
+# parameters (brush.*) to ductbot_sim.core.brush.BrushParams; `ductbot run` sets all of them from a
 # scenario file. Units are in the names (SI).
 platform_sim:
   ros__parameters:

@@ -1,1 +1,2 @@
-"""ductbot_sim: plant, brush disturbance and duct/ultrasonic models (ROS-free core)."""
+"""ductbot_sim: the plant simulator: a ROS-free ``core`` (plant dynamics, brush disturbance, duct
+and ultrasonic sensors) and the ``platform_sim`` node with its message conversions."""

@@ -1,4 +1,4 @@
-"""platform_sim: the ductbot plant (ductbot_sim.plant) as a ROS 2 node.
+"""platform_sim: the ductbot plant (ductbot_sim.core.plant) as a ROS 2 node.
 
 Subscribes /wheel_torques; publishes /clock, /odom, /joint_states, /ultrasonic/{left,right},
 /brush/state, /sim/truth, /diagnostics and /duct/markers (docs/interfaces.md).
@@ -24,28 +24,35 @@ import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ductbot_control import topics
-from ductbot_control.node_lifecycle import run_node, wait_for_acks
-from ductbot_control.params import PlatformParams, load_platform_params
-from ductbot_control.qos import (
-    NO_PUBLISHER_EVENTS,
-    NO_SUBSCRIPTION_EVENTS,
-    message_class,
-    qos_for,
-)
-from ductbot_control.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
-from ductbot_control.ros_params import (
+from ductbot_control.core.params import PlatformParams, load_platform_params
+from ductbot_control.ros import topics
+from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
+from ductbot_control.ros.lifecycle import run_node, wait_for_acks
+from ductbot_control.ros.parameters import (
     DeclaredParameters,
     build_section,
     dataclass_docs,
     flatten,
     node_defaults,
 )
+from ductbot_control.ros.qos import (
+    NO_PUBLISHER_EVENTS,
+    NO_SUBSCRIPTION_EVENTS,
+    message_class,
+    qos_for,
+)
 from ductbot_msgs.msg import WheelTorques
 from ductbot_sim import sim_messages as sm
-from ductbot_sim.brush import BrushParams
-from ductbot_sim.duct import Duct, default_sensors, footprint_contact, ranges
-from ductbot_sim.plant import PlantInputs, PlantParams, PlantState, initial_state, observe, step
+from ductbot_sim.core.brush import BrushParams
+from ductbot_sim.core.duct import Duct, default_sensors, footprint_contact, ranges
+from ductbot_sim.core.plant import (
+    PlantInputs,
+    PlantParams,
+    PlantState,
+    initial_state,
+    observe,
+    step,
+)
 
 TIME_MODES = ("lockstep", "realtime")
 READ_ONLY = ("time_mode", "control_rate_hz", "physics_rate_hz", "seed", "initial_pose.x_m",

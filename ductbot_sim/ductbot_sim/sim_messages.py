@@ -14,9 +14,9 @@ from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ductbot_msgs.msg import BrushState, PlantTruth
-from ductbot_sim.brush import BrushParams
-from ductbot_sim.duct import Duct, UltrasonicSensor
-from ductbot_sim.plant import PlantOutputs, PlantState
+from ductbot_sim.core.brush import BrushParams
+from ductbot_sim.core.duct import Duct, UltrasonicSensor
+from ductbot_sim.core.plant import PlantOutputs, PlantState
 
 ODOM_FRAME = "odom"
 BASE_FRAME = "base_link"

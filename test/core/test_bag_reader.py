@@ -11,10 +11,10 @@ from bag_samples import REQUIRED, synthetic_series, write_bag
 from numpy.testing import assert_allclose
 from rosbags.rosbag2 import StoragePlugin
 
-from ductbot_bringup import verb_analyze
-from ductbot_bringup.bag_reader import BagError, load_run, read_bag, resolve_bag
-from ductbot_bringup.metrics import compute_metrics
-from ductbot_bringup.series import TRUTH_COLUMNS, write_csv
+from ductbot_bringup.bags.reader import BagError, load_run, read_bag, resolve_bag
+from ductbot_bringup.cli import analyze as verb_analyze
+from ductbot_bringup.offline.metrics import compute_metrics
+from ductbot_bringup.offline.series import TRUTH_COLUMNS, write_csv
 
 ATOL = 1e-6  # Range is float32
 

@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ductbot_bringup import cli, study
-from ductbot_bringup.scenario import load_scenario
-from ductbot_bringup.series import read_csv
+from ductbot_bringup.cli import main as cli
+from ductbot_bringup.offline.scenario import load_scenario
+from ductbot_bringup.offline.series import read_csv
+from ductbot_bringup.studies import reproduction as study
 
 
 def test_simulate_writes_series_metrics_and_resolved_scenario(

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ductbot_control.backstepping import (
+from ductbot_control.core.backstepping import (
     BacksteppingGains,
     error_rate,
     tracking_error,
@@ -16,28 +16,28 @@ from ductbot_control.backstepping import (
     velocity_command_dot,
     wrap_angle,
 )
-from ductbot_control.controller import (
+from ductbot_control.core.controller import (
     ControllerInput,
     load_controller_config,
     make_controller,
 )
-from ductbot_control.icr_estimator import IcrEstimator, IcrEstimatorConfig
-from ductbot_control.model import S_matrix, computed_torque, rigid_acceleration
-from ductbot_control.params import PlatformParams
-from ductbot_control.pd_backstepping import (
+from ductbot_control.core.icr_estimator import IcrEstimator, IcrEstimatorConfig
+from ductbot_control.core.model import S_matrix, computed_torque, rigid_acceleration
+from ductbot_control.core.params import PlatformParams
+from ductbot_control.core.pd_backstepping import (
     IncrementalPD,
     PDBacksteppingGains,
     filter_coefficient,
     saturation_blocks,
     velocity_command_pd,
 )
-from ductbot_control.references import (
+from ductbot_control.core.references import (
     PaperSineReference,
     ReferenceSample,
     make_reference,
 )
-from ductbot_sim.brush import BrushParams
-from ductbot_sim.plant import PlantInputs, PlantParams, initial_state, step
+from ductbot_sim.core.brush import BrushParams
+from ductbot_sim.core.plant import PlantInputs, PlantParams, initial_state, step
 
 PARAMS = PlatformParams()
 CONFIG = load_controller_config()
@@ -337,7 +337,7 @@ SINE = {"type": "paper_sine", "v_r_mps": 0.05, "amplitude_m": 0.2, "f": 1.0}
 def _closed_loop(
     name: str, x0: np.ndarray, fidelity: str, t_end_s: float, dt_s: float = 0.01
 ) -> tuple[np.ndarray, int, int]:
-    """Run a controller against ductbot_sim.plant (brush off) on the paper sine; returns the
+    """Run a controller against ductbot_sim.core.plant (brush off) on the paper sine; returns the
     final error (..., 3), the number of periods with a saturated motor, and of periods."""
     ref_model = make_reference(SINE)
     pp = PlantParams(fidelity=fidelity, brush=BrushParams(enabled=False))

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ductbot_control.params import PlatformParams
-from ductbot_sim.duct import (
+from ductbot_control.core.params import PlatformParams
+from ductbot_sim.core.duct import (
     UltrasonicSensor,
     default_sensors,
     footprint_contact,

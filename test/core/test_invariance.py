@@ -11,11 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from ductbot_control.controller import ControllerInput, make_controller
-from ductbot_control.params import load_platform_params
-from ductbot_control.references import LineReference
-from ductbot_sim.brush import BrushParams
-from ductbot_sim.plant import PlantInputs, PlantParams, initial_state, step
+from ductbot_control.core.controller import ControllerInput, make_controller
+from ductbot_control.core.params import load_platform_params
+from ductbot_control.core.references import LineReference
+from ductbot_sim.core.brush import BrushParams
+from ductbot_sim.core.plant import PlantInputs, PlantParams, initial_state, step
 
 DT_S = 0.01
 

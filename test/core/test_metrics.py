@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ductbot_bringup.metrics import compute_metrics, settling_time
+from ductbot_bringup.offline.metrics import compute_metrics, settling_time
 
 
 def _base(n: int = 1001, dt: float = 0.01) -> dict[str, np.ndarray]:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ductbot_control.model import (
+from ductbot_control.core.model import (
     A_matrix,
     S_matrix,
     computed_torque,
@@ -17,7 +17,7 @@ from ductbot_control.model import (
     slip_ratio,
     wheel_positions_m,
 )
-from ductbot_control.params import PlatformParams
+from ductbot_control.core.params import PlatformParams
 
 P = PlatformParams()
 RNG = np.random.default_rng(7)
@@ -135,7 +135,7 @@ def test_icr_from_velocity_and_nan_policy():
 
 
 def test_stack_last_equals_numpy_stack_of_broadcast_arrays():
-    from ductbot_control.model import stack_last
+    from ductbot_control.core.model import stack_last
 
     cases = [(1.0, 2.0), (np.array(1.0), np.array([2.0, 3.0])),
              (np.arange(6.0).reshape(2, 3), 4.0, np.ones(3))]

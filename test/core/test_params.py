@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ductbot_control.params import PlatformParams, load_platform_params
+from ductbot_control.core.params import PlatformParams, load_platform_params
 
 
 def test_default_set_equals_dataclass_defaults():

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ductbot_control.model import computed_torque
-from ductbot_control.params import PlatformParams, load_platform_params
-from ductbot_sim.brush import BrushParams
-from ductbot_sim.plant import (
+from ductbot_control.core.model import computed_torque
+from ductbot_control.core.params import PlatformParams, load_platform_params
+from ductbot_sim.core.brush import BrushParams
+from ductbot_sim.core.plant import (
     PlantInputs,
     PlantParams,
     PlantState,

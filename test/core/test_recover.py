@@ -21,9 +21,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.interfaces import ConnectionExtRosbag2, QosDurability, QosReliability
 from rosbags.rosbag2 import StoragePlugin
 
-from ductbot_bringup import verb_recover
-from ductbot_bringup.bag_reader import BagError, read_bag, resolve_bag
-from ductbot_bringup.recover import recover
+from ductbot_bringup.bags.reader import BagError, read_bag, resolve_bag
+from ductbot_bringup.bags.recover import recover
+from ductbot_bringup.cli import recover as verb_recover
 
 HERE = Path(__file__).resolve().parent
 CHUNKS, PER_CHUNK = 4, 50

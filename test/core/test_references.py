@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ductbot_control.references import (
+from ductbot_control.core.references import (
     DuctPathReference,
     LineReference,
     PaperSineReference,

@@ -11,10 +11,15 @@ import pytest
 from bag_samples import REQUIRED, synthetic_series, write_bag
 from numpy.testing import assert_allclose
 
-from ductbot_bringup import verb_analyze
-from ductbot_bringup.bag_reader import read_bag
-from ductbot_bringup.metrics import compute_metrics
-from ductbot_bringup.report import FIGURE_NAMES, format_value, ultrasonic_points, write_report
+from ductbot_bringup.bags.reader import read_bag
+from ductbot_bringup.cli import analyze as verb_analyze
+from ductbot_bringup.offline.metrics import compute_metrics
+from ductbot_bringup.reports.report import (
+    FIGURE_NAMES,
+    format_value,
+    ultrasonic_points,
+    write_report,
+)
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from ductbot_bringup.runner import batch_key, run_batch, run_scenario
-from ductbot_bringup.scenario import Scenario, load_scenario
-from ductbot_bringup.series import (
+from ductbot_bringup.offline.runner import batch_key, run_batch, run_scenario
+from ductbot_bringup.offline.scenario import Scenario, load_scenario
+from ductbot_bringup.offline.series import (
     COLUMN_NAMES,
     read_csv,
     read_npz,

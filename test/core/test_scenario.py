@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ductbot_bringup.scenario import (
+from ductbot_bringup.offline.scenario import (
     expand_grid,
     load_scenario,
     scenario_from_dict,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ductbot_bringup.bag_writer import TopicStats
+from ductbot_bringup.bags.writer import TopicStats
 
 
 def stats_of(sequences: list[int | None], publishers: int = 1) -> TopicStats:

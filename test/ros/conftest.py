@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from ductbot_bringup.processes import DomainLease, ProcessGroup, ros_environment
+from ductbot_bringup.graph.processes import DomainLease, ProcessGroup, ros_environment
 
 HERE = Path(__file__).resolve().parent
 

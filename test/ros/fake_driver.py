@@ -9,9 +9,9 @@ from __future__ import annotations
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
-from ductbot_control.node_lifecycle import run_node
-from ductbot_control.qos import qos_for
-from ductbot_control.topics import ODOM, WHEEL_TORQUES
+from ductbot_control.ros.lifecycle import run_node
+from ductbot_control.ros.qos import qos_for
+from ductbot_control.ros.topics import ODOM, WHEEL_TORQUES
 from ductbot_msgs.msg import WheelTorques
 
 

@@ -12,7 +12,7 @@ import sys
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ductbot_control.node_lifecycle import run_node
+from ductbot_control.ros.lifecycle import run_node
 
 from msg_samples import message_class, sample_message
 

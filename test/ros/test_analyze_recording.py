@@ -6,17 +6,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ductbot_bringup.processes import ProcessGroup, wait_until
+from ductbot_bringup.graph.processes import ProcessGroup, wait_until
 
 
 def test_report_of_a_short_real_recording_has_every_figure_and_the_table(
         ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
-    from ductbot_bringup.bag_reader import load_run
-    from ductbot_bringup.report import FIGURE_NAMES, write_report
+    from ductbot_bringup.bags.reader import load_run
+    from ductbot_bringup.reports.report import FIGURE_NAMES, write_report
 
     run_dir = tmp_path / "run"
     run = processes.start(
-        "bringup", [sys.executable, "-m", "ductbot_bringup.bringup", "default", "--duration",
+        "bringup", [sys.executable, "-m", "ductbot_bringup.graph.bringup", "default", "--duration",
                     "2", "--out", str(run_dir), "--quiet"], ros_env,
         log_path=tmp_path / "bringup.log")  # bringup leases its own ROS_DOMAIN_ID
     assert wait_until(lambda: run.poll() is not None, timeout_s=90.0)

@@ -14,12 +14,12 @@ import pytest
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
-from ductbot_bringup.processes import ProcessGroup, wait_until
-from ductbot_bringup.recorder import report_path
-from ductbot_bringup.runner import run_scenario
-from ductbot_bringup.scenario import load_scenario
-from ductbot_bringup.typestore import ductbot_typestore
-from ductbot_control.topics import GRAPH_TOPICS
+from ductbot_bringup.bags.recorder import report_path
+from ductbot_bringup.bags.typestore import ductbot_typestore
+from ductbot_bringup.graph.processes import ProcessGroup, wait_until
+from ductbot_bringup.offline.runner import run_scenario
+from ductbot_bringup.offline.scenario import load_scenario
+from ductbot_control.ros.topics import GRAPH_TOPICS
 
 from conftest import flushed_messages
 
@@ -28,7 +28,7 @@ TAU_MAX_NM = 0.95
 
 
 def bringup_argv(out: Path, domain_id: int, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "ductbot_bringup.bringup", "default", "--out", str(out),
+    return [sys.executable, "-m", "ductbot_bringup.graph.bringup", "default", "--out", str(out),
             "--domain-id", str(domain_id), "--quiet", *extra]
 
 
@@ -54,7 +54,7 @@ def read_bag(bag: Path) -> dict[str, list[tuple[int, Any]]]:
 @pytest.fixture(scope="module")
 def lockstep_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     """One short lockstep run of the default scenario, shared by the checks below."""
-    from ductbot_bringup.processes import DomainLease, ros_environment
+    from ductbot_bringup.graph.processes import DomainLease, ros_environment
 
     lease = DomainLease()
     group = ProcessGroup()
@@ -133,7 +133,7 @@ def test_graph_matches_the_offline_simulator(lockstep_run: dict[str, Any]) -> No
 def test_bag_series_equal_the_offline_series(lockstep_run: dict[str, Any]) -> None:
     """The analyser's bag -> series conversion gives the offline runner's columns, so both
     feed the one metrics definition the same numbers."""
-    from ductbot_bringup.bag_reader import read_bag as read_bag_series
+    from ductbot_bringup.bags.reader import read_bag as read_bag_series
 
     offline = run_scenario(load_scenario("default", [f"duration_s={DURATION_S}"])).series
     recorded = read_bag_series(lockstep_run["bag"]).series
@@ -247,6 +247,6 @@ def test_external_plant_runs_the_graph_against_a_driver_node(
     assert 0 < min(answered_ns) - start_ns < 30 * 10**9
     errors = [m for _, m in msgs["/controller/tracking_error"]]
     assert errors and all(abs(m.e_x_m) < 0.5 and abs(m.e_y_m) < 0.5 for m in errors)
-    from ductbot_bringup.bag_reader import read_bag as read_bag_series
+    from ductbot_bringup.bags.reader import read_bag as read_bag_series
     t_s = read_bag_series(tmp_path / "run" / "bag").series["t_s"]
     assert 0.0 < t_s[0] < 30.0 and np.all(np.diff(t_s) > 0)  # seconds since t = 0

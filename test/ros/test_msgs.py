@@ -7,10 +7,10 @@ from typing import Any
 
 import pytest
 
-from ductbot_bringup.graph import spin_until, wait_for_publishers
-from ductbot_bringup.processes import ProcessGroup
+from ductbot_bringup.graph.processes import ProcessGroup
 
 from conftest import python_argv
+from discovery import spin_until, wait_for_publishers
 from msg_samples import DUCTBOT_TYPES, message_class, messages_equal, sample_message
 
 HERE = Path(__file__).resolve().parent

@@ -11,9 +11,9 @@ from typing import Any
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
-from ductbot_bringup.processes import ProcessGroup, wait_until
-from ductbot_bringup.recorder import report_path
-from ductbot_bringup.typestore import ductbot_typestore
+from ductbot_bringup.bags.recorder import report_path
+from ductbot_bringup.bags.typestore import ductbot_typestore
+from ductbot_bringup.graph.processes import ProcessGroup, wait_until
 
 from conftest import flushed_messages, python_argv
 
@@ -23,7 +23,7 @@ N = 3000
 
 def start_recorder(processes: ProcessGroup, env: dict[str, str], bag: Path,
                    *extra: str) -> Any:
-    argv = [sys.executable, "-m", "ductbot_bringup.recorder", "--out", str(bag),
+    argv = [sys.executable, "-m", "ductbot_bringup.bags.recorder", "--out", str(bag),
             "--topics", "/wheel_torques", *extra]
     return processes.start("recorder", argv, env, log_path=bag.parent / "recorder.log")
 

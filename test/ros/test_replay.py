@@ -12,8 +12,9 @@ from typing import Any
 import pytest
 from rosbags.highlevel import AnyReader
 
-from ductbot_bringup.graph import spin_until
-from ductbot_bringup.processes import ProcessGroup, wait_until
+from ductbot_bringup.graph.processes import ProcessGroup, wait_until
+
+from discovery import spin_until
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "core"))
@@ -37,7 +38,7 @@ def _bag_messages(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
 
 
 def _replay_argv(bag: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "ductbot_bringup.replay", str(bag), "--rate", "4",
+    return [sys.executable, "-m", "ductbot_bringup.cli.main", "replay", str(bag), "--rate", "4",
             "--wait-for-subscribers", "30", *extra]
 
 
@@ -48,13 +49,13 @@ def test_replay_matches_the_bag_live_and_rerecorded(
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
-    from ductbot_control.qos import message_class
+    from ductbot_control.ros.qos import message_class
 
     bag = write_bag(tmp_path / "bag", synthetic_series(N))
     expected = _bag_messages(bag)
     recorded = tmp_path / "recorded"
     recorder = processes.start(
-        "recorder", [sys.executable, "-m", "ductbot_bringup.recorder", "--out", str(recorded),
+        "recorder", [sys.executable, "-m", "ductbot_bringup.bags.recorder", "--out", str(recorded),
                      "--topics", "/clock", *ALL_TOPICS], ros_env,
         log_path=tmp_path / "recorder.log")
     received: dict[str, list[bytes]] = {t: [] for t in ALL_TOPICS}
@@ -95,12 +96,12 @@ def test_replay_matches_the_bag_live_and_rerecorded(
 
 def test_replay_bad_input_exits_2_with_one_line(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from ductbot_bringup.replay import main
+    from ductbot_bringup.cli.main import main
 
     cases = {"no such file": [str(tmp_path / "nope")],
              "rate must be": [str(tmp_path), "--rate", "0"]}
     for needle, argv in cases.items():
-        assert main(argv) == 2
+        assert main(["replay", *argv]) == 2
         err = capsys.readouterr().err
         assert needle in err and err.count("\n") == 1, err
 
@@ -125,12 +126,12 @@ def _intact_counts(mcap: Path) -> dict[int, int]:
 
 def test_recover_after_sigkilling_the_recorder_mid_run(
         ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any, tmp_path: Path) -> None:
-    from ductbot_bringup.recover import recover
+    from ductbot_bringup.bags.recover import recover
 
     bag = write_bag(tmp_path / "bag", synthetic_series(200))  # 20 s log time, 2.5 s at rate 8
     recorded = tmp_path / "killed"
     recorder = processes.start(
-        "recorder", [sys.executable, "-m", "ductbot_bringup.recorder", "--out", str(recorded),
+        "recorder", [sys.executable, "-m", "ductbot_bringup.bags.recorder", "--out", str(recorded),
                      "--flush-period-s", "0.3", "--topics", *ALL_TOPICS], ros_env,
         log_path=tmp_path / "recorder.log")
     assert spin_until(ros_node, lambda: all(ros_node.count_subscribers(t) >= 1
@@ -180,7 +181,7 @@ def _profile(deadline: tuple[int, int] = (0, 0), liveliness: int = 1,
 def test_replay_offers_the_recorded_deadline_lifespan_and_liveliness_when_uniform() -> None:
     from rclpy.qos import LivelinessPolicy, ReliabilityPolicy
 
-    from ductbot_bringup.replay import qos_from_bag
+    from ductbot_bringup.bags.replay import qos_from_bag
 
     uniform = [_profile((0, 100_000_000), 3, (2, 0))] * 2
     qos = qos_from_bag("/x", uniform)

@@ -20,10 +20,11 @@ from typing import Any
 import pytest
 import yaml
 
-import ductbot_control.topics as topics
-from ductbot_bringup.graph import spin_until
-from ductbot_bringup.processes import ManagedProcess, ProcessGroup
-from ductbot_control.params import load_platform_params
+import ductbot_control.ros.topics as topics
+from ductbot_bringup.graph.processes import ManagedProcess, ProcessGroup
+from ductbot_control.core.params import load_platform_params
+
+from discovery import spin_until
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -73,7 +74,7 @@ class Probe:
     """The test node's view of the graph: subscriptions that record what they receive."""
 
     def __init__(self, node: Any) -> None:
-        from ductbot_control.qos import message_class, qos_for
+        from ductbot_control.ros.qos import message_class, qos_for
 
         self.node = node
         self.clock_ns = -1
@@ -119,7 +120,7 @@ def applied(truth: Any) -> tuple[float, float]:
 def torques(stamp: int, left: float, right: float) -> Any:
     from builtin_interfaces.msg import Time
 
-    from ductbot_control.qos import message_class
+    from ductbot_control.ros.qos import message_class
 
     msg = message_class(topics.WHEEL_TORQUES.type_name)(left_nm=left, right_nm=right)
     msg.header.stamp = Time(sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000)

@@ -1,0 +1,220 @@
+"""Recorder node: raw subscriptions to the graph topics, written to a rosbag2 MCAP bag.
+
+usage: recorder --out BAG_DIR [--topics T ...] [--flush-period-s S]
+                [--split-duration-s S] [--split-size-mb MB]
+
+SIGINT and SIGTERM finalise the bag (footer + metadata.yaml); a SIGKILL loses at most
+``--flush-period-s`` (then ``ductbot recover`` rebuilds the rest). With splitting, BAG_DIR holds
+``part_0000``, ``part_0001``, ... each a complete bag. The loss report (messages per topic, messages
+lost by publisher sequence number, messages published before the first one recorded) goes into
+each bag's metadata custom_data
+(``ductbot.recorder``) and beside the bag as ``BAG_DIR.recorder.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+
+from ductbot_bringup.bags.writer import BagWriter, TopicStats
+from ductbot_control.ros.qos import NO_SUBSCRIPTION_EVENTS, message_class, qos_for
+from ductbot_control.ros.topics import BY_NAME, GRAPH_TOPICS, Topic
+
+POLL_PERIOD_S = 0.005  # the recorder takes waiting messages at least this often
+INFINITE = QosTime(2147483647, 4294967295)  # rosbag2's spelling of an infinite duration
+
+
+def to_bag_qos(profile: QoSProfile) -> Qos:
+    def duration(d: Any) -> QosTime:
+        ns = int(d.nanoseconds)
+        return INFINITE if ns <= 0 or ns >= 2**62 else QosTime(ns // 10**9, ns % 10**9)
+
+    return Qos(QosHistory(int(profile.history)), int(profile.depth),
+               QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
+               duration(profile.deadline), duration(profile.lifespan),
+               QosLiveliness(int(profile.liveliness)),
+               duration(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
+
+
+def report_path(out: Path) -> Path:
+    """Where the loss report goes: beside the bag directory, named after it."""
+    return out.parent / f"{out.name}.recorder.json"
+
+
+class Recorder(Node):
+    """Subscribes raw to ``topics`` and writes every message it takes."""
+
+    def __init__(self, out: Path, topics: Sequence[Topic], split_duration_s: float | None,
+                 split_size_mb: float | None) -> None:
+        super().__init__("recorder")
+        self.out = out
+        self.split = split_duration_s is not None or split_size_mb is not None
+        self.split_duration_ns = None if split_duration_s is None else int(split_duration_s * 1e9)
+        self.split_size_bytes = None if split_size_mb is None else int(split_size_mb * 2**20)
+        self.parts: list[dict[str, object]] = []
+        self._part_started_ns = time.monotonic_ns()
+        self.writer = self._new_writer({})
+        self.topics = list(topics)
+        self._takers: list[tuple[Topic, Any, Any]] = []
+        for topic in self.topics:
+            self._subscribe(topic)
+
+    def _new_writer(self, carried: dict[str, TopicStats]) -> BagWriter:
+        """The bag (or next split part); ``carried``: the previous part's stats, continued."""
+        path = self.out / f"part_{len(self.parts):04d}" if self.split else self.out
+        self._part_started_ns = time.monotonic_ns()
+        return BagWriter(path, carried)
+
+    def _subscribe(self, topic: Topic) -> None:
+        cls = message_class(topic.type_name)
+        qos = qos_for(topic)
+        if not topic.latched:
+            # Keep all: a reliable reader that falls behind then holds back acknowledgements
+            # instead of overwriting samples it has not taken yet.
+            qos.history = HistoryPolicy.KEEP_ALL
+        # Never executed: poll() takes the messages itself (see there).
+        sub = self.create_subscription(cls, topic.name, lambda _: None, qos, raw=True,
+                                       event_callbacks=NO_SUBSCRIPTION_EVENTS)
+        self._takers.append((topic, sub, cls))
+
+    def poll(self) -> int:
+        """Takes and writes every message waiting on any subscription; returns how many.
+
+        Polled from the main loop instead of an executor: in a lockstep run a dozen messages
+        trickle in per step, and an executor wake-up per message (wait-set rebuild) cost far
+        more than the message itself.
+        """
+        taken_total = 0
+        for topic, sub, cls in self._takers:
+            while True:
+                with sub.handle:
+                    taken = sub.handle.take_message(cls, True)
+                if taken is None:
+                    break
+                self._record(topic, taken[0], taken[1])
+                taken_total += 1
+        return taken_total
+
+    def _record(self, topic: Topic, data: bytes, info: dict[str, Any]) -> None:
+        if not self.writer.has_topic(topic.name):
+            infos = self.get_publishers_info_by_topic(topic.name)
+            self.writer.add_topic(topic.name, topic.type_name,
+                                  [to_bag_qos(i.qos_profile) for i in infos])
+            self.writer.note_publishers({topic.name: len(infos)})
+        self.writer.write(topic.name, data, time.time_ns(),
+                          info.get("publication_sequence_number"))
+
+    def flush(self) -> None:
+        """Makes the bag durable so far and notes the publisher counts (loss accounting)."""
+        self.writer.note_publishers({t.name: self.count_publishers(t.name) for t in self.topics})
+        self.writer.flush()
+
+    def maybe_split(self) -> None:
+        if not self.split:
+            return
+        too_long = (self.split_duration_ns is not None
+                    and time.monotonic_ns() - self._part_started_ns >= self.split_duration_ns)
+        too_big = (self.split_size_bytes is not None
+                   and self.writer.size_bytes() >= self.split_size_bytes)
+        if too_long or too_big:
+            self.parts.append({"path": str(self.writer.path), **self.writer.close()})
+            self.writer = self._new_writer(
+                {t: stats.continued() for t, stats in self.writer.stats.items()})
+
+    def finish(self) -> dict[str, object]:
+        self.writer.note_publishers({t.name: self.count_publishers(t.name) for t in self.topics})
+        last = self.writer.close()
+        if not self.split:
+            return last
+        self.parts.append({"path": str(self.writer.path), **last})
+        return {"parts": self.parts,
+                "lost_total": sum(int(str(p["lost_total"])) for p in self.parts)}
+
+
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="recorder", description=__doc__.split("\n")[0])
+    parser.add_argument("--out", type=Path, required=True, help="new bag directory")
+    parser.add_argument("--topics", nargs="+", default=[t.name for t in GRAPH_TOPICS],
+                        help="topics to record (default: every graph topic)")
+    parser.add_argument("--flush-period-s", type=float, default=1.0,
+                        help="close the open chunk and fsync this often [s] (bounds SIGKILL loss)")
+    parser.add_argument("--split-duration-s", type=float, default=None)
+    parser.add_argument("--split-size-mb", type=float, default=None)
+    args = parser.parse_args(argv)
+    unknown = [t for t in args.topics if t not in BY_NAME]
+    if unknown:
+        parser.error(f"unknown topic(s) {unknown}; known: {sorted(BY_NAME)}")
+    if args.flush_period_s <= 0:
+        parser.error("--flush-period-s must be > 0")
+    if args.out.exists():
+        parser.error(f"{args.out} exists already; the recorder never overwrites a bag")
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    raw_argv = list(sys.argv if argv is None else ["recorder", *argv])
+    args = parse_args(remove_ros_args(raw_argv)[1:])
+    stop = {"requested": False}
+
+    def request_stop(signum: int, frame: FrameType | None) -> None:
+        stop["requested"] = True
+
+    # Our own handlers (a background process may start with SIGINT ignored; and rclpy's default
+    # handler would shut the context down before the bag is finalised).
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    rclpy.init(args=raw_argv, signal_handler_options=SignalHandlerOptions.NO)
+    recorder = Recorder(args.out, [BY_NAME[t] for t in args.topics],
+                        args.split_duration_s, args.split_size_mb)
+    recorder.get_logger().info(f"recording {len(args.topics)} topics to {args.out}")
+    next_flush = time.monotonic() + args.flush_period_s
+    try:
+        while not stop["requested"]:
+            if not recorder.poll():
+                time.sleep(POLL_PERIOD_S)  # nothing waiting: the polling period, not a wait
+            if time.monotonic() >= next_flush:
+                recorder.flush()
+                recorder.maybe_split()
+                next_flush = time.monotonic() + args.flush_period_s
+        # Take what is still in flight: poll until 0.3 s pass without a message (at most 5 s).
+        deadline = time.monotonic() + 5.0
+        quiet_since = time.monotonic()
+        while time.monotonic() < deadline and time.monotonic() - quiet_since < 0.3:
+            if recorder.poll():
+                quiet_since = time.monotonic()
+            else:
+                time.sleep(POLL_PERIOD_S)
+    finally:
+        report = recorder.finish()
+        report_path(args.out).write_text(json.dumps(report, indent=2, sort_keys=True))
+        recorder.get_logger().info(
+            f"bag finalised: {args.out} ({report.get('lost_total', 0)} message(s) lost)")
+        recorder.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

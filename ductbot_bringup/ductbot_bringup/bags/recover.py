@@ -1,0 +1,266 @@
+"""Recover a rosbag2 recording whose writer was killed (no metadata.yaml; MCAP: no footer).
+
+ROS-free. ``mcap``'s ``StreamReader`` reads the file front to back and yields every record of
+the completed chunks; the chunk that was open when the writer died never reached the disk (or
+only partly) and is lost. Each Schema / Channel / Message record read before the first damaged
+record is copied into a new bag written by rosbags' ``Writer`` (rosbag2 version 9, MCAP), which
+finalises the file (summary, footer) and writes ``metadata.yaml``. Offered QoS profiles come from
+the channel metadata (``offered_qos_profiles``, as rosbag2 and rosbags store them); the RIHS01
+type hash is recomputed from the stored ``ros2msg`` schema.
+
+What was lost cannot be read back; we report the bytes discarded after the last intact record
+and, where the log time is wall-clock time (receive-time stamps), an estimate of the time span
+lost: the file's modification time (the writer's last write) minus the last saved log time.
+With simulation-time log stamps that estimate means nothing and is reported as unknown; the
+loss is then bounded by the recorder's chunk-flush interval.
+
+A sqlite3 bag (``ros2 bag record -s sqlite3``) killed mid-run keeps every committed
+transaction; what was lost is the open one (sqlite rolls it back). The database is read from a
+temporary copy (with its ``-journal`` / ``-wal`` files, so the source is never modified): the
+``topics`` rows give the connections and QoS, the ``message_definitions`` rows (rosbag2 schema
+4, Jazzy) the schemas; without them the types must be known to the ductbot type store (ROS 2
+Jazzy + ductbot_msgs). Rows that can no longer be read end the copy (counted as damage).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ductbot_bringup.bags.reader import MCAP_MAGIC, SQLITE_MAGIC, BagError
+
+_WALL_CLOCK_TOLERANCE_S = 24 * 3600.0  # log times this close to the file's mtime are wall clock
+
+
+@dataclass(frozen=True)
+class RecoverResult:
+    """What :func:`recover` saved: counts, saved log-time span [ns], bytes discarded."""
+
+    source: Path
+    output: Path
+    messages_saved: int
+    per_topic: dict[str, int] = field(default_factory=dict)
+    start_ns: int | None = None
+    end_ns: int | None = None
+    discarded_bytes: int = 0
+    damage: str = ""  # why reading stopped ("" if the source was intact)
+    lost_span_s: float | None = None  # estimate, see module docstring; None if unknown
+
+    @property
+    def saved_span_s(self) -> float:
+        """Log-time span of the saved messages [s] (0 if none)."""
+        if self.start_ns is None or self.end_ns is None:
+            return 0.0
+        return (self.end_ns - self.start_ns) * 1e-9
+
+    def summary(self) -> str:
+        """One human-readable paragraph for the CLI."""
+        lines = [f"recovered {self.messages_saved} messages into {self.output}"]
+        if self.start_ns is not None and self.end_ns is not None:
+            lines.append(f"saved log time {self.start_ns * 1e-9:.3f} s .. "
+                         f"{self.end_ns * 1e-9:.3f} s ({self.saved_span_s:.3f} s)")
+        for topic, count in sorted(self.per_topic.items()):
+            lines.append(f"  {topic}: {count}")
+        if self.damage:
+            lost = ("unknown (log times are not wall-clock; at most the recorder's flush "
+                    "interval)" if self.lost_span_s is None else f"~{self.lost_span_s:.3f} s")
+            lines.append(f"discarded {self.discarded_bytes} bytes after the last intact record "
+                         f"({self.damage}); time span lost after the last saved message: {lost}")
+        else:
+            lines.append("the source was intact: nothing lost")
+        return "\n".join(lines)
+
+
+def _source_files(source: Path) -> list[Path]:
+    if source.is_file():
+        return [source]
+    if source.is_dir():
+        files = sorted(source.glob("*.mcap")) or sorted(source.glob("*.db3"))
+        if files:
+            return files
+        raise BagError(f"{source}: no .mcap or .db3 file to recover")
+    raise BagError(f"{source}: no such file or directory")
+
+
+def _copier(path: Path) -> Callable[[Path, Any, dict[tuple[str, str], Any], _Copied], None]:
+    """The copy function for ``path`` by its magic bytes (BagError if neither format)."""
+    with path.open("rb") as fh:
+        head = fh.read(max(len(MCAP_MAGIC), len(SQLITE_MAGIC)))
+    if head.startswith(MCAP_MAGIC):
+        return _copy_file
+    if head.startswith(SQLITE_MAGIC):
+        return _copy_db3
+    raise BagError(f"{path}: not an MCAP or sqlite3 file")
+
+
+def default_output(source: Path) -> Path:
+    """``<bag>_recovered`` next to the source (the file's stem for a single ``.mcap``)."""
+    return source.parent / f"{source.stem if source.is_file() else source.name}_recovered"
+
+
+def _rihs01(msgdef: str, msgtype: str) -> str:
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.EMPTY)
+    store.register(get_types_from_msg(msgdef, msgtype))
+    return str(store.hash_rihs01(msgtype))
+
+
+@dataclass
+class _Copied:
+    per_topic: dict[str, int] = field(default_factory=dict)
+    start_ns: int | None = None
+    end_ns: int | None = None
+    discarded_bytes: int = 0
+    damage: str = ""
+
+
+def _count(done: _Copied, topic: str, t: int) -> None:
+    done.per_topic[topic] = done.per_topic.get(topic, 0) + 1
+    done.start_ns = t if done.start_ns is None else min(done.start_ns, t)
+    done.end_ns = t if done.end_ns is None else max(done.end_ns, t)
+
+
+def _copy_file(path: Path, writer: Any, conns: dict[tuple[str, str], Any], done: _Copied) -> None:
+    """Copy the intact records of one MCAP file into ``writer`` (updates ``done``)."""
+    from mcap.records import Channel, Footer, Message, Schema
+    from mcap.stream_reader import StreamReader
+    from rosbags.rosbag2.metadata import parse_qos
+
+    schemas: dict[int, Any] = {}
+    channels: dict[int, Any] = {}
+    size = path.stat().st_size
+    good, finished = 0, False
+    with path.open("rb") as fh:
+        try:
+            for record in StreamReader(fh).records:
+                good = fh.tell()  # end of the last record read whole
+                if isinstance(record, Footer):
+                    finished = True
+                elif isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel) and record.id not in channels:
+                    schema = schemas.get(record.schema_id)
+                    if schema is None or schema.encoding != "ros2msg":
+                        raise BagError(f"{path}: channel {record.topic} has no ros2msg schema; "
+                                       "cannot recover it")
+                    key = (record.topic, schema.name)
+                    if key not in conns:
+                        msgdef = schema.data.decode()
+                        qos = record.metadata.get("offered_qos_profiles", "")
+                        conns[key] = writer.add_connection(
+                            record.topic, schema.name, msgdef=msgdef,
+                            rihs01=_rihs01(msgdef, schema.name),
+                            serialization_format=record.message_encoding,
+                            offered_qos_profiles=parse_qos(qos) if qos else [])
+                    channels[record.id] = conns[key]
+                elif isinstance(record, Message) and record.channel_id in channels:
+                    conn = channels[record.channel_id]
+                    writer.write(conn, record.log_time, record.data)
+                    _count(done, conn.topic, record.log_time)
+        except BagError:
+            raise
+        except Exception as exc:  # the mcap reader's errors at the cut: keep what came before
+            done.damage = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+            done.discarded_bytes += size - good
+            return
+    if not finished:  # the stream ended without a footer
+        done.damage = "no MCAP footer"
+        done.discarded_bytes += size - good
+
+
+def _copy_db3(path: Path, writer: Any, conns: dict[tuple[str, str], Any], done: _Copied) -> None:
+    """Copy the committed messages of one rosbag2 sqlite3 file into ``writer``."""
+    import sqlite3
+    import tempfile
+
+    from rosbags.rosbag2.metadata import parse_qos
+
+    from ductbot_bringup.bags.typestore import ductbot_typestore
+
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / path.name
+        for suffix in ("", "-journal", "-wal", "-shm"):  # a hot journal rolls back in the copy
+            if Path(f"{path}{suffix}").is_file():
+                shutil.copyfile(f"{path}{suffix}", f"{copy}{suffix}")
+        db = sqlite3.connect(copy)
+        try:
+            tables = {row[0] for row in db.execute("SELECT name FROM sqlite_master")}
+            if "topics" not in tables or "messages" not in tables:
+                raise BagError(f"{path}: not a rosbag2 sqlite3 file (no topics/messages table)")
+            definitions = {}
+            if "message_definitions" in tables:
+                definitions = {t: (enc, text) for t, enc, text in db.execute(
+                    "SELECT topic_type, encoding, encoded_message_definition "
+                    "FROM message_definitions")}
+            store = None
+            by_id = {}
+            for topic_id, topic, msgtype, fmt, qos in db.execute(
+                    "SELECT id, name, type, serialization_format, offered_qos_profiles "
+                    "FROM topics"):
+                key = (topic, msgtype)
+                if key not in conns:
+                    profiles = parse_qos(qos) if qos else []
+                    encoding, msgdef = definitions.get(msgtype, ("", ""))
+                    if encoding == "ros2msg" and msgdef:
+                        conns[key] = writer.add_connection(
+                            topic, msgtype, msgdef=msgdef, rihs01=_rihs01(msgdef, msgtype),
+                            serialization_format=fmt, offered_qos_profiles=profiles)
+                    else:
+                        store = store or ductbot_typestore()
+                        if msgtype not in store.fielddefs:
+                            raise BagError(f"{path}: no definition of {msgtype} ({topic}) in "
+                                           "the bag or the ductbot type store; cannot recover")
+                        conns[key] = writer.add_connection(
+                            topic, msgtype, typestore=store, serialization_format=fmt,
+                            offered_qos_profiles=profiles)
+                by_id[topic_id] = conns[key]
+            try:
+                for topic_id, t, data in db.execute(
+                        "SELECT topic_id, timestamp, data FROM messages ORDER BY id"):
+                    conn = by_id[topic_id]
+                    writer.write(conn, t, data)
+                    _count(done, conn.topic, t)
+            except sqlite3.DatabaseError as exc:  # a damaged page: keep what came before
+                done.damage = f"sqlite3: {exc}"
+                return
+        finally:
+            db.close()
+    if not (path.parent / "metadata.yaml").is_file():
+        done.damage = done.damage or "no metadata.yaml (the writer did not finish)"
+
+
+def recover(source: str | Path, output: str | Path | None = None) -> RecoverResult:
+    """Copy every intact message of the bag ``source`` (MCAP or sqlite3; dir or file) into a
+    new, finalised rosbag2 MCAP bag at ``output`` (default :func:`default_output`)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    source = Path(source)
+    files = _source_files(source)
+    output = Path(output) if output is not None else default_output(source)
+    if output.exists():
+        raise BagError(f"{output}: output already exists; remove it or pass --out")
+    copiers = [(path, _copier(path)) for path in files]
+    done = _Copied()
+    try:
+        with Writer(output, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+            conns: dict[tuple[str, str], Any] = {}
+            for path, copy in copiers:
+                copy(path, writer, conns, done)
+    except BaseException:
+        shutil.rmtree(output, ignore_errors=True)  # no half-written output bag
+        raise
+    lost: float | None = None
+    mtime = max(os.stat(p).st_mtime for p in files)
+    if done.damage and done.end_ns is not None and (
+            abs(mtime - done.end_ns * 1e-9) < _WALL_CLOCK_TOLERANCE_S):
+        lost = max(0.0, mtime - done.end_ns * 1e-9)
+    return RecoverResult(source=source, output=output,
+                         messages_saved=sum(done.per_topic.values()), per_topic=done.per_topic,
+                         start_ns=done.start_ns, end_ns=done.end_ns,
+                         discarded_bytes=done.discarded_bytes, damage=done.damage,
+                         lost_span_s=lost)

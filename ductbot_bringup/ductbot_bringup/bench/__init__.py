@@ -1,0 +1,1 @@
+"""Benchmarks (``ductbot bench offline|graph``): scripts that print figures."""

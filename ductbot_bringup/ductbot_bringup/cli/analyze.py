@@ -1,0 +1,70 @@
+"""``ductbot analyze BAG_OR_RUN... [--out DIR] [--format md|html]``.
+
+Reads each bag (rosbag2 dir, ``.mcap`` or ``.db3``; our recorder's or ``ros2 bag record``'s) or
+offline run dir (``timeseries.csv``), computes the offline runner's metrics (one definition,
+``metrics.compute_metrics``) and writes a report with PNG figures; with several inputs, a
+side-by-side comparison and one metrics table. Default ``--out``: ``runs/<timestamp>-analysis``.
+Bad input (not a bag, missing topics, truncated bag) exits with code 2 and one line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from ductbot_bringup.bags.reader import load_run
+from ductbot_bringup.reports.report import format_value, unique_names, write_report
+
+
+def add_parser(subparsers: Any) -> None:
+    from ductbot_control.core.params import PlatformParams
+
+    defaults = PlatformParams()
+    p = subparsers.add_parser("analyze", help="report and metrics of recorded bags",
+                              description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("inputs", nargs="+", metavar="BAG_OR_RUN", type=Path,
+                   help="bag directory, .mcap / .db3 file, or run directory")
+    p.add_argument("--out", type=Path, default=None, help="output directory")
+    p.add_argument("--format", choices=("md", "html"), default="md", help="report format")
+    p.add_argument("--transient-s", type=float, default=10.0,
+                   help="metrics skip this initial transient [s] (default 10)")
+    p.add_argument("--settle-band-m", type=float, default=0.01,
+                   help="settling band of the position error norm [m] (default 0.01)")
+    p.add_argument("--tau-max-nm", type=float, default=defaults.tau_max_nm,
+                   help=f"torque limit drawn on the torque figure (default {defaults.tau_max_nm})")
+    p.add_argument("--sensor-offset-m", type=float, default=defaults.w_m / 2,
+                   help="lateral offset of the ultrasonic sensors from the CM [m] (default w/2)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Analyze ``args.inputs``; 0 on success, 2 (one line on stderr) on bad input."""
+    try:
+        runs = [load_run(path) for path in args.inputs]
+        out = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-analysis"
+        report = write_report(runs, out, args.format, transient_s=args.transient_s,
+                              settle_band_m=args.settle_band_m, tau_max_nm=args.tau_max_nm,
+                              sensor_offset_m=args.sensor_offset_m)
+    except (ValueError, OSError) as exc:
+        print(f"ductbot: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"report: {report}")
+    for name, metrics in zip(unique_names(runs), report_metrics(report), strict=True):
+        if metrics.get("settled") is False:  # JSON null = inf: never settled
+            metrics["settling_time_s"] = float("inf")
+        summary = ", ".join(f"{k}={format_value(metrics.get(k))}" for k in SUMMARY_KEYS)
+        print(f"  {name}: {summary}")
+    return 0
+
+
+SUMMARY_KEYS = ("settling_time_s", "rms_e_y_m", "rms_e_v_r_mps", "saturation_fraction")
+
+
+def report_metrics(report: Path) -> list[dict[str, Any]]:
+    """The per-run metrics written next to ``report`` (``metrics.json``), in run order."""
+    return list(json.loads((report.parent / "metrics.json").read_text()).values())

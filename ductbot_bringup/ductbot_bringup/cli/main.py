@@ -1,0 +1,51 @@
+"""The ``ductbot`` command line: ``python -m ductbot_bringup.cli.main VERB ...``.
+
+Each verb is a module with ``add_parser(subparsers)`` (which sets ``run`` as the parser's default)
+and ``run(args) -> int``; the verbs are registered in :data:`VERBS`. Bad input (ValueError,
+missing files) prints ``ductbot: error: ...`` on stderr and returns exit code 2, no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from types import ModuleType
+
+from ductbot_bringup.bench import offline as bench_offline
+from ductbot_bringup.cli import analyze, recover, replay, simulate
+from ductbot_bringup.graph import bringup
+from ductbot_bringup.studies import reproduction
+
+VERBS: tuple[ModuleType, ...] = (simulate, bringup, analyze, replay, recover, reproduction,
+                                 bench_offline)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with one subcommand per module in :data:`VERBS`."""
+    parser = argparse.ArgumentParser(
+        prog="ductbot", description="ductbot: simulate, study and benchmark the duct robot"
+    )
+    subparsers = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
+    for verb in VERBS:
+        verb.add_parser(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse ``argv`` (default ``sys.argv[1:]``), run the verb, return the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+        return exc.code if isinstance(exc.code, int) else 2
+    try:
+        code: int = args.run(args)
+    except (ValueError, OSError) as exc:
+        print(f"ductbot: error: {exc}", file=sys.stderr)
+        return 2
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The ROS graph of ``ductbot run``: scenario -> node parameters, processes, readiness, shutdown."""

@@ -1,0 +1,368 @@
+"""`ductbot run` / `ros2 run ductbot_bringup bringup`: the node graph of one scenario, recorded.
+
+Starts the recorder, reference_publisher, tracking_controller and (unless ``--plant external``)
+platform_sim as separate processes, each resolved like ``ros2 run`` does (ament index prefix +
+``lib/<pkg>/<exe>``), on a private ROS_DOMAIN_ID with LOCALHOST discovery; waits for readiness
+by discovery; shows sim-time progress; after ``--duration`` sim seconds stops the nodes in
+order (SIGINT, escalating after a grace period) and the recorder last, so the bag is finalised;
+then prints the metrics computed from the bag. A node that dies stops the run: the others are
+stopped, the bag is finalised, and the message names the node and its log.
+
+Exit codes: 0 everything ran and stopped cleanly; 1 a node failed or stalled; 2 bad input;
+130 interrupted (the bag is still finalised).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import yaml
+
+from ductbot_bringup.graph.node_params import node_parameters, write_params_files
+from ductbot_bringup.graph.processes import (
+    DomainLease,
+    ManagedProcess,
+    ProcessGroup,
+    ros_environment,
+)
+from ductbot_bringup.offline.scenario import Scenario, load_scenario
+from ductbot_control.ros.topics import GRAPH_TOPICS, ODOM
+
+NODES = (("ductbot_control", "reference_publisher"), ("ductbot_control", "tracking_controller"),
+         ("ductbot_sim", "platform_sim"))
+STALL_TIMEOUT_S = 30.0  # no sim-time progress for this long (wall) -> the run failed
+
+
+class RunFailed(RuntimeError):
+    """A node died or the graph stalled; the message says which and where its log is."""
+
+
+def executable(package: str, name: str) -> Path:
+    """``<prefix>/lib/<package>/<name>`` from the ament index, as ``ros2 run`` resolves it."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        prefix = Path(get_package_prefix(package))
+    except PackageNotFoundError as exc:
+        raise FileNotFoundError(f"package {package!r} not found in AMENT_PREFIX_PATH "
+                                "(run scripts/setup.sh, or source install/setup.bash)") from exc
+    path = prefix / "lib" / package / name
+    if not os.access(path, os.X_OK):
+        raise FileNotFoundError(f"executable {path} missing: rebuild with scripts/setup.sh")
+    return path
+
+
+@dataclass
+class GraphRun:
+    """One run directory: scenario, params files, per-node logs, the bag."""
+
+    scenario: Scenario
+    directory: Path
+    time_mode: str
+    external_plant: bool
+    record: bool
+
+    @property
+    def bag(self) -> Path:
+        return self.directory / "bag"
+
+    def log(self, name: str) -> Path:
+        return self.directory / "logs" / f"{name}.log"
+
+
+class Probe:
+    """The bringup's own rclpy node: discovery checks, and progress from the simulator's
+    /diagnostics (sim time once per sim second, and its finish). It deliberately does not
+    subscribe /clock: one more process woken at every step would slow the lockstep graph."""
+
+    def __init__(self, domain_id: int) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        from ductbot_control.ros.qos import qos_for
+        from ductbot_control.ros.topics import DIAGNOSTICS
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("ductbot_bringup", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.sim_time_s = -1.0
+        self.last_progress = time.monotonic()
+        self.first_status_wall: float | None = None  # wall time of the simulator's step-0 status
+        self.finished_wall: float | None = None  # wall time the plant reported its finish
+        self.plant_finished = False
+
+        def on_diagnostics(msg: DiagnosticArray) -> None:
+            for status in msg.status:
+                if not status.name.startswith("platform_sim"):
+                    continue
+                values = {kv.key: kv.value for kv in status.values}
+                now = time.monotonic()
+                if self.first_status_wall is None:
+                    self.first_status_wall = now
+                t = float(values.get("sim_time_s", "nan"))
+                if t > self.sim_time_s:
+                    self.sim_time_s, self.last_progress = t, now
+                if values.get("finished") == "True" and not self.plant_finished:
+                    self.plant_finished, self.finished_wall = True, now
+
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS.name, on_diagnostics,
+                                      qos_for(DIAGNOSTICS))
+
+    def spin(self, timeout_s: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout_s)
+
+    def subscribed(self, topics: Sequence[str], count: int = 1) -> bool:
+        return all(self.node.count_subscribers(t) >= count for t in topics)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+
+class Bringup:
+    def __init__(self, run: GraphRun, domain_id: int, progress: bool = True) -> None:
+        self.run = run
+        self.domain_id = domain_id
+        self.progress = progress
+        self.group = ProcessGroup()
+        self.interrupted = False
+        (run.directory / "logs").mkdir(parents=True, exist_ok=True)
+        self.env = ros_environment(domain_id, log_dir=run.directory / "ros_log")
+        self.env["RCUTILS_COLORIZED_OUTPUT"] = "0"
+
+    def _start(self, name: str, argv: list[str]) -> ManagedProcess:
+        proc = self.group.start(name, argv, self.env, self.run.log(name))
+        pids = {p.name: p.pid for p in self.group.processes}
+        (self.run.directory / "pids.json").write_text(json.dumps(pids, indent=2))
+        return proc
+
+    def _start_node(self, package: str, name: str, params_file: Path) -> ManagedProcess:
+        argv = [str(executable(package, name)), "--ros-args", "--params-file", str(params_file)]
+        return self._start(name, argv)
+
+    def _check_alive(self) -> None:
+        dead = self.group.first_dead()
+        if dead is not None:
+            raise RunFailed(f"node {dead.name!r} exited with code {dead.poll()} "
+                            f"(log: {dead.log_path})")
+
+    def _wait(self, probe: Probe, what: str, condition: Any, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            self._check_alive()
+            if self.interrupted:
+                return
+            if time.monotonic() > deadline:
+                raise RunFailed(f"timed out after {timeout_s:.0f} s waiting for {what}")
+            probe.spin(0.02)
+
+    def execute(self) -> dict[str, int]:
+        """Runs the graph to the end (or failure/interruption); returns exit codes by node."""
+        run = self.run
+        params = node_parameters(run.scenario, run.time_mode, run.record, run.external_plant)
+        files = write_params_files(params, run.directory / "params")
+        probe = Probe(self.domain_id)
+        self.probe = probe
+        try:
+            if run.record:
+                argv = [str(executable("ductbot_bringup", "recorder")), "--out", str(run.bag)]
+                self._start("recorder", argv)
+                names = [t.name for t in GRAPH_TOPICS]
+                self._wait(probe, "the recorder's subscriptions", lambda: probe.subscribed(names),
+                           60.0)
+            for package, name in NODES:
+                if name in files:
+                    self._start_node(package, name, files[name])
+            duration = run.scenario.duration_s
+            if run.external_plant:
+                # The run starts when the controller is ready (it subscribes /odom last).
+                odom_readers = 1 + (1 if run.record else 0)
+                self._wait(probe, "the controller's /odom subscription",
+                           lambda: probe.subscribed([ODOM.name], odom_readers), 60.0)
+            started = time.monotonic()
+            last_print = 0.0
+            while not self.interrupted:
+                self._check_alive()
+                probe.spin(0.05)
+                now = time.monotonic()
+                if run.external_plant:
+                    done = now - started >= duration  # no simulator: wall time
+                else:
+                    # the simulator says when it finished (its outputs acknowledged by then)
+                    done = probe.plant_finished
+                    if now - probe.last_progress > STALL_TIMEOUT_S:
+                        raise RunFailed(f"no sim-time progress for {STALL_TIMEOUT_S:.0f} s "
+                                        f"(logs in {run.directory / 'logs'})")
+                if self.progress and (done or now - last_print > 2.0):
+                    last_print = now
+                    t = max(probe.sim_time_s, 0.0)
+                    line = f"sim time {t:6.1f} / {duration:.1f} s ({100 * t / duration:3.0f} %)"
+                    if sys.stderr.isatty():
+                        print(f"\r{line}", end="\n" if done else "", file=sys.stderr, flush=True)
+                    else:
+                        print(line, file=sys.stderr, flush=True)
+                if done:
+                    break
+        finally:
+            codes = self.stop()  # the probe stays until the nodes flushed their last messages
+            probe.close()
+        return codes
+
+    def stop(self) -> dict[str, int]:
+        """Stops the nodes in order (plant, controller, reference), the recorder last."""
+        codes: dict[str, int] = {}
+        order = ["platform_sim", "tracking_controller", "reference_publisher", "recorder"]
+        for name in order:
+            for proc in self.group.processes:
+                if proc.name == name:
+                    codes[name] = self.group.stop(proc, grace_s=10.0)
+        return codes
+
+
+def new_run_directory(scenario: Scenario, out: Path | None) -> Path:
+    if out is None:
+        stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+        out = Path("runs") / f"{stamp}-{scenario.name}-graph"
+    if out.exists() and any(out.iterdir()):
+        raise ValueError(f"output directory {out} exists and is not empty")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def add_parser(subparsers: Any) -> None:
+    p = subparsers.add_parser("run", help="run a scenario through the ROS 2 node graph",
+                              description=__doc__.split("\n\n")[0])
+    add_arguments(p)
+    p.set_defaults(run=run)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", nargs="?", default="default",
+                   help="scenario name or YAML file (default: default)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key (repeatable)")
+    p.add_argument("--controller", choices=("pd_backstepping", "backstepping"))
+    p.add_argument("--brush-force", type=float, metavar="N", help="brush F_p [N]")
+    p.add_argument("--duration", type=float, metavar="S", help="sim seconds to run")
+    p.add_argument("--plant", choices=("sim", "external"), default="sim",
+                   help="external: start no simulator (a motor-driver node takes its place)")
+    p.add_argument("--time-mode", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--no-record", action="store_true", help="start no recorder")
+    p.add_argument("--domain-id", type=int, default=None,
+                   help="ROS_DOMAIN_ID (default: a free one, leased machine-wide)")
+    p.add_argument("--out", type=Path, default=None, help="run directory (default runs/...)")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    overrides = list(args.overrides)
+    if args.controller:
+        overrides.append(f"controller.type={args.controller}")
+    if args.brush_force is not None:
+        overrides.append(f"brush.F_p_n={args.brush_force}")
+    if args.duration is not None:
+        overrides.append(f"duration_s={args.duration}")
+    return load_scenario(args.scenario, overrides)
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = scenario_from_args(args)
+    external = args.plant == "external"
+    time_mode = "realtime" if external else args.time_mode
+    directory = new_run_directory(scenario, args.out)
+    graph = GraphRun(scenario, directory, time_mode, external, not args.no_record)
+    (directory / "scenario.yaml").write_text(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
+    lease = DomainLease() if args.domain_id is None else None
+    domain_id = lease.domain_id if lease is not None else args.domain_id
+    bringup = Bringup(graph, domain_id, progress=not args.quiet)
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        bringup.interrupted = True
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    failure: str | None = None
+    try:
+        codes = bringup.execute()
+    except RunFailed as exc:
+        failure = str(exc)
+        codes = bringup.stop()
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if lease is not None:
+            lease.release()
+    print(f"run directory: {directory}", file=sys.stderr)
+    (directory / "exit_codes.json").write_text(json.dumps(codes, indent=2))
+    if graph.record:
+        print_summary(graph)
+    if failure is not None:
+        print(f"ductbot run: FAILED: {failure}", file=sys.stderr)
+        return 1
+    if bringup.interrupted:
+        print("ductbot run: interrupted; the bag was finalised", file=sys.stderr)
+        return 130
+    bad = {name: code for name, code in codes.items() if code != 0}
+    if bad:
+        logs = ", ".join(f"{n} (code {c}, log {graph.log(n)})" for n, c in bad.items())
+        print(f"ductbot run: FAILED: node(s) did not stop cleanly: {logs}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def print_summary(graph: GraphRun) -> None:
+    """Metrics of the recording (same definitions as `ductbot simulate`) and its loss report."""
+    from ductbot_bringup.bags.reader import read_bag
+    from ductbot_bringup.bags.recorder import report_path
+    from ductbot_bringup.cli.simulate import summary_table
+    from ductbot_bringup.offline.metrics import compute_metrics, to_json_safe
+
+    report_file = report_path(graph.bag)
+    if report_file.is_file():
+        report = json.loads(report_file.read_text())
+        total = sum(report.get("messages", {}).values())
+        print(f"bag: {graph.bag} ({total} messages, {report.get('lost_total', 0)} lost)")
+    try:
+        recorded = read_bag(graph.bag, name=graph.scenario.name)
+    except (ValueError, OSError) as exc:
+        print(f"summary unavailable: {exc}", file=sys.stderr)
+        return
+    metrics = compute_metrics(recorded.series)
+    (graph.directory / "metrics.json").write_text(
+        json.dumps(to_json_safe(metrics), indent=2, sort_keys=True))
+    print(summary_table([(graph.scenario.name, metrics)]))
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Entry point of ``ros2 run ductbot_bringup bringup`` (same arguments as ``ductbot run``)."""
+    from rclpy.utilities import remove_ros_args
+
+    parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
+    add_arguments(parser)
+    args = parser.parse_args(remove_ros_args(list(sys.argv[1:] if argv is None else argv)))
+    try:
+        sys.exit(run(args))
+    except (ValueError, OSError) as exc:
+        print(f"bringup: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""The offline engine (ROS-free): scenario files, the closed-loop runner, series and metrics."""

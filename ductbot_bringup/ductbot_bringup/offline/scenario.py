@@ -1,0 +1,500 @@
+"""Scenario files: one plain YAML schema for the offline runner and the ROS graph.
+
+A scenario is a YAML mapping with the top-level keys of :class:`Scenario` and the sections
+``initial_pose``, ``plant``, ``brush``, ``duct``, ``sensors``, ``controller``, ``reference``
+(every key, unit and default: docs/scenarios.md). :func:`load_scenario` reads a file or a shipped
+scenario name, applies ``key.path=value`` overrides (values parsed as YAML scalars) and validates
+everything: unknown keys, wrong types and out-of-range values raise ValueError naming the key.
+The result is a tree of frozen dataclasses; the builder methods (``plant_params()``,
+``controller()``, ``reference()``, ``initial_state()``, ...) make the core objects from it, so the
+ROS nodes and the offline runner share one interpretation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, get_type_hints
+
+import numpy as np
+import yaml
+
+from ductbot_control.core.controller import (
+    CONTROLLER_NAMES,
+    TrackingController,
+    load_controller_config,
+    make_controller,
+)
+from ductbot_control.core.params import PlatformParams, load_platform_params
+from ductbot_control.core.references import Reference, make_reference
+from ductbot_sim.core.brush import BrushParams
+from ductbot_sim.core.duct import (
+    Duct,
+    UltrasonicSensor,
+    default_sensors,
+    polyline_duct,
+    straight_duct,
+)
+from ductbot_sim.core.plant import FIDELITIES, PlantParams, PlantState, initial_state
+
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "config" / "scenarios"
+ICR_X_MODES = ("fixed", "estimated")
+
+
+def _frozen(value: Any) -> Any:
+    """Deep-freeze YAML data: mappings -> MappingProxyType, lists -> tuples."""
+    if isinstance(value, Mapping):
+        return MappingProxyType({str(k): _frozen(v) for k, v in value.items()})
+    if isinstance(value, list | tuple):
+        return tuple(_frozen(v) for v in value)
+    return value
+
+
+def _thawed(value: Any) -> Any:
+    """Inverse of :func:`_frozen`: plain dicts and lists (for YAML output)."""
+    if isinstance(value, Mapping):
+        return {k: _thawed(v) for k, v in value.items()}
+    if isinstance(value, tuple):
+        return [_thawed(v) for v in value]
+    return value
+
+
+def _empty() -> Mapping[str, Any]:
+    return MappingProxyType({})
+
+
+def _require(ok: bool, key: str, value: Any, what: str) -> None:
+    if not ok:
+        raise ValueError(f"scenario key {key!r}: {what}, got {value!r}")
+
+
+def _choice(key: str, value: str, choices: Sequence[str]) -> None:
+    _require(value in choices, key, value, f"must be one of {list(choices)}")
+
+
+@dataclass(frozen=True)
+class InitialPose:
+    """Initial CM pose in odom; default Table 1 (X0, Y0) = (-0.02 m, 0.05 m)."""
+
+    x_m: float = -0.02
+    y_m: float = 0.05
+    yaw_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class PlantSection:
+    """Plant fidelity, platform parameter set (+ overrides) and the rigid plant's ICR_x."""
+
+    fidelity: str = "slip"
+    parameter_set: str = "default"
+    overrides: Mapping[str, Any] = field(default_factory=_empty)
+    icr_x_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        _choice("plant.fidelity", self.fidelity, FIDELITIES)
+        # parameter_set: checked against platform.yaml by load_platform_params
+
+
+@dataclass(frozen=True)
+class BrushSection:
+    """Brush disturbance, Eqs. (10)-(14): F_p, arm period 1/f, k_s, random fraction (0.05)."""
+
+    enabled: bool = True
+    F_p_n: float = 30.0
+    arm_period_s: float = 2.0
+    k_s: float = 10.0
+    noise_fraction: float = 0.05
+
+    def __post_init__(self) -> None:
+        _require(self.F_p_n >= 0.0, "brush.F_p_n", self.F_p_n, "must be >= 0")
+        _require(self.arm_period_s > 0.0, "brush.arm_period_s", self.arm_period_s, "must be > 0")
+        _require(self.k_s > 1.0, "brush.k_s", self.k_s, "must be > 1 (paper, Eq. (12))")
+        _require(
+            0.0 <= self.noise_fraction <= 1.0,
+            "brush.noise_fraction",
+            self.noise_fraction,
+            "must be in [0, 1]",
+        )
+
+
+@dataclass(frozen=True)
+class DuctSection:
+    """Duct walls: a corridor of ``width_m`` around the reference path (if enabled)."""
+
+    enabled: bool = True
+    width_m: float = 0.8
+
+    def __post_init__(self) -> None:
+        _require(self.width_m > 0.0, "duct.width_m", self.width_m, "must be > 0")
+
+
+@dataclass(frozen=True)
+class SensorsSection:
+    """Ultrasonic side rangers: Gaussian noise, dropout probability, maximum range."""
+
+    ultrasonic_noise_std_m: float = 0.003
+    ultrasonic_dropout_prob: float = 0.0
+    ultrasonic_max_range_m: float = 2.0
+
+    def __post_init__(self) -> None:
+        _require(
+            self.ultrasonic_noise_std_m >= 0.0,
+            "sensors.ultrasonic_noise_std_m",
+            self.ultrasonic_noise_std_m,
+            "must be >= 0",
+        )
+        _require(
+            0.0 <= self.ultrasonic_dropout_prob <= 1.0,
+            "sensors.ultrasonic_dropout_prob",
+            self.ultrasonic_dropout_prob,
+            "must be in [0, 1]",
+        )
+        _require(
+            self.ultrasonic_max_range_m > 0.0,
+            "sensors.ultrasonic_max_range_m",
+            self.ultrasonic_max_range_m,
+            "must be > 0",
+        )
+
+
+@dataclass(frozen=True)
+class ControllerSection:
+    """Controller type, gain overrides (over controller.yaml) and the ICR_x it assumes."""
+
+    type: str = "pd_backstepping"
+    gains: Mapping[str, Any] = field(default_factory=_empty)
+    icr_x_mode: str = "fixed"
+    icr_x_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        _choice("controller.type", self.type, CONTROLLER_NAMES)
+        _choice("controller.icr_x_mode", self.icr_x_mode, ICR_X_MODES)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One resolved, validated scenario (see module docstring and docs/scenarios.md)."""
+
+    name: str
+    description: str = ""
+    duration_s: float = 60.0
+    seed: int = 1
+    control_rate_hz: float = 100.0
+    physics_rate_hz: float = 1000.0
+    initial_pose: InitialPose = field(default_factory=InitialPose)
+    plant: PlantSection = field(default_factory=PlantSection)
+    brush: BrushSection = field(default_factory=BrushSection)
+    duct: DuctSection = field(default_factory=DuctSection)
+    sensors: SensorsSection = field(default_factory=SensorsSection)
+    controller: ControllerSection = field(default_factory=ControllerSection)
+    reference: Mapping[str, Any] = field(
+        default_factory=lambda: MappingProxyType({"type": "paper_sine"})
+    )
+
+    def __post_init__(self) -> None:
+        _require(bool(self.name), "name", self.name, "must be a non-empty string")
+        _require(self.duration_s > 0.0, "duration_s", self.duration_s, "must be > 0")
+        _require(self.seed >= 0, "seed", self.seed, "must be >= 0")
+        _require(self.control_rate_hz > 0.0, "control_rate_hz", self.control_rate_hz, "must be > 0")
+        ratio = self.physics_rate_hz / self.control_rate_hz
+        _require(
+            ratio >= 1.0 and abs(ratio - round(ratio)) < 1e-9,
+            "physics_rate_hz",
+            self.physics_rate_hz,
+            f"must be an integer multiple of control_rate_hz={self.control_rate_hz}",
+        )
+        for key, build in (
+            ("reference", self.build_reference),
+            ("plant", self.build_platform_params),
+            ("controller.gains", self.build_controller_gains),
+            ("controller", self.build_controller),
+            ("brush", self.build_brush_params),
+            ("plant", self.build_plant_params),
+            ("duct", self.build_duct),
+            ("sensors", self.build_sensors),
+        ):
+            try:
+                build()
+            except (ValueError, TypeError) as exc:
+                raise ValueError(f"scenario key {key!r}: {exc}") from None
+
+    @property
+    def dt_s(self) -> float:
+        """Control period [s]."""
+        return 1.0 / self.control_rate_hz
+
+    @property
+    def substeps(self) -> int:
+        """Physics substeps per control period."""
+        return round(self.physics_rate_hz / self.control_rate_hz)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of control periods in ``duration_s`` (rounded to the nearest period)."""
+        return max(1, round(self.duration_s * self.control_rate_hz))
+
+    def build_reference(self) -> Reference:
+        """The reference trajectory, ``references.make_reference(self.reference)``."""
+        return make_reference(_thawed(self.reference))
+
+    def build_platform_params(self) -> PlatformParams:
+        """``load_platform_params(set_name=plant.parameter_set, overrides=plant.overrides)``."""
+        return load_platform_params(
+            set_name=self.plant.parameter_set, overrides=dict(self.plant.overrides)
+        )
+
+    def build_controller_gains(self) -> dict[str, Any]:
+        """controller.yaml with ``controller.gains`` merged in: plain keys override the section
+        of ``controller.type``, an ``icr_estimator`` mapping overrides that section."""
+        config = load_controller_config()
+        merged = {k: dict(v or {}) for k, v in config.items()}
+        for key, value in _thawed(self.controller.gains).items():
+            if key == "icr_estimator":
+                if not isinstance(value, dict):
+                    raise ValueError(f"icr_estimator must be a mapping, got {value!r}")
+                merged.setdefault("icr_estimator", {}).update(value)
+            else:
+                merged.setdefault(self.controller.type, {})[key] = value
+        return merged
+
+    def build_controller(self, params: PlatformParams | None = None) -> TrackingController:
+        """A fresh controller of ``controller.type`` with the merged gains."""
+        return make_controller(
+            self.controller.type,
+            params or self.build_platform_params(),
+            self.build_controller_gains(),
+            icr_x_mode=self.controller.icr_x_mode,
+            icr_x_m=self.controller.icr_x_m,
+        )
+
+    def build_brush_params(self) -> BrushParams:
+        """The ``brush`` section as ``ductbot_sim.core.brush.BrushParams``."""
+        b = self.brush
+        return BrushParams(
+            F_p_n=b.F_p_n,
+            arm_period_s=b.arm_period_s,
+            k_s=b.k_s,
+            noise_fraction=b.noise_fraction,
+            enabled=b.enabled,
+        )
+
+    def build_plant_params(self, platform: PlatformParams | None = None) -> PlantParams:
+        """Plant configuration: platform, brush, fidelity, rigid ICR_x, physics step."""
+        return PlantParams(
+            platform=platform or self.build_platform_params(),
+            brush=self.build_brush_params(),
+            fidelity=self.plant.fidelity,
+            icr_x_m=self.plant.icr_x_m,
+            physics_dt_s=1.0 / self.physics_rate_hz,
+        )
+
+    def build_initial_state(self, params: PlantParams | None = None) -> PlantState:
+        """Plant state at ``initial_pose``, at rest, t = 0."""
+        p = self.initial_pose
+        return initial_state(p.x_m, p.y_m, p.yaw_rad, params=params or self.build_plant_params())
+
+    def build_duct(self) -> Duct | None:
+        """Duct walls of ``duct.width_m`` (None if disabled).
+
+        The paper gives no duct geometry. ``paper_sine``: a straight duct along +X centred on
+        the sine's axis y0 (the platform weaves inside it). ``line`` / ``duct_path``: the duct
+        centre line follows the reference path (sampled every second, mitred polyline). Both
+        extend 2 m beyond the path ends so the start pose and overruns stay inside.
+        """
+        if not self.duct.enabled:
+            return None
+        ext = 2.0
+        ref = self.build_reference()
+        if self.reference["type"] == "paper_sine":
+            x0 = float(self.reference.get("x0_m", 0.0))
+            y0 = float(self.reference.get("y0_m", 0.0))
+            length = float(ref.sample(self.duration_s).x_m) - x0 + 2.0 * ext
+            return straight_duct(self.duct.width_m, length, x0_m=x0 - ext, y0_m=y0)
+        smp = ref.sample(np.linspace(0.0, self.duration_s, max(2, round(self.duration_s) + 1)))
+        pts = np.stack([smp.x_m, smp.y_m], axis=-1)
+        pts = pts[np.r_[True, np.hypot(*np.diff(pts, axis=0).T) > 1e-6]]
+        yaw0, yaw1 = float(smp.yaw_rad[0]), float(smp.yaw_rad[-1])
+        start = pts[0] - ext * np.array([math.cos(yaw0), math.sin(yaw0)])
+        end = pts[-1] + ext * np.array([math.cos(yaw1), math.sin(yaw1)])
+        return polyline_duct(np.vstack([start, pts, end]), self.duct.width_m)
+
+    def build_sensors(self, platform: PlatformParams | None = None) -> tuple[UltrasonicSensor, ...]:
+        """Left/right ultrasonic sensors (``duct.default_sensors``) with the ``sensors`` noise,
+        dropout and maximum range."""
+        sec = self.sensors
+        return tuple(
+            dataclasses.replace(
+                s,
+                noise_std_m=sec.ultrasonic_noise_std_m,
+                dropout_prob=sec.ultrasonic_dropout_prob,
+                max_range_m=sec.ultrasonic_max_range_m,
+            )
+            for s in default_sensors(platform or self.build_platform_params())
+        )
+
+    def rngs(self) -> tuple[np.random.Generator, np.random.Generator]:
+        """Independent generators (brush r_n, sensor noise) spawned from ``seed``."""
+        brush_seq, sensor_seq = np.random.SeedSequence(self.seed).spawn(2)
+        return np.random.default_rng(brush_seq), np.random.default_rng(sensor_seq)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved scenario as plain YAML-able data (loads back to an equal Scenario)."""
+        return {
+            f.name: _thawed(_section_dict(getattr(self, f.name)))
+            for f in dataclasses.fields(Scenario)
+        }
+
+    def with_overrides(self, overrides: Iterable[str]) -> Scenario:
+        """A new scenario with ``key.path=value`` overrides applied (validated)."""
+        return scenario_from_dict(apply_overrides(self.to_dict(), overrides))
+
+
+def _section_dict(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
+    return value
+
+
+def _coerce(key: str, value: Any, hint: Any) -> Any:
+    """Check ``value`` against the annotation ``hint``; return the (frozen) value."""
+    if hint is float:
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        _require(ok and math.isfinite(value), key, value, "must be a finite number")
+        return float(value)
+    if hint is int:
+        _require(isinstance(value, int) and not isinstance(value, bool), key, value, "must be int")
+        return value
+    if hint is bool:
+        _require(isinstance(value, bool), key, value, "must be true or false")
+        return value
+    if hint is str:
+        _require(isinstance(value, str), key, value, "must be a string")
+        return value
+    if dataclasses.is_dataclass(hint):
+        _require(isinstance(value, Mapping), key, value, "must be a mapping")
+        return _build(hint, value, key + ".")
+    # Mapping[str, Any]: free-form parameters, checked by the module that consumes them.
+    _require(isinstance(value, Mapping), key, value, "must be a mapping")
+    return _frozen(value)
+
+
+def _build(cls: Any, data: Mapping[str, Any], prefix: str = "") -> Any:
+    hints = get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in data:
+        if key not in names:
+            raise ValueError(
+                f"scenario key {prefix + str(key)!r}: unknown key (known: {sorted(names)})"
+            )
+    kwargs = {k: _coerce(prefix + k, v, hints[k]) for k, v in data.items()}
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:  # a required key is missing
+        raise ValueError(f"scenario section {prefix.rstrip('.') or '<top>'!r}: {exc}") from None
+
+
+def scenario_from_dict(data: Mapping[str, Any], default_name: str = "scenario") -> Scenario:
+    """Validate plain data (as read from YAML) into a :class:`Scenario`."""
+    if not isinstance(data, Mapping):
+        raise ValueError(f"scenario must be a mapping, got {type(data).__name__}")
+    data = dict(data)
+    data.setdefault("name", default_name)
+    scenario: Scenario = _build(Scenario, data)
+    return scenario
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """Split ``'a.b.c=value'`` into (['a', 'b', 'c'], value parsed as a YAML scalar)."""
+    key, sep, raw = text.partition("=")
+    path = key.strip().split(".")
+    if not sep or not all(path):
+        raise ValueError(f"override {text!r}: expected key.path=value")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError as exc:
+        raise ValueError(f"override {text!r}: value is not valid YAML ({exc})") from None
+    return path, value
+
+
+def apply_overrides(data: Mapping[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
+    """Return a deep copy of ``data`` with each ``key.path=value`` override set."""
+    out: dict[str, Any] = _thawed(data)
+    for text in overrides:
+        path, value = parse_override(text)
+        node = out
+        for i, part in enumerate(path[:-1]):
+            child = node.setdefault(part, {})
+            if not isinstance(child, dict):
+                raise ValueError(
+                    f"override {text!r}: {'.'.join(path[: i + 1])!r} is not a section"
+                )
+            node = child
+        node[path[-1]] = value
+    return out
+
+
+def scenario_dirs() -> list[Path]:
+    """Where shipped scenarios live: the source tree, then (if ``ament_index_python`` is
+    importable and the package installed) ``share/ductbot_bringup/config/scenarios``."""
+    dirs = [SCENARIO_DIR] if SCENARIO_DIR.is_dir() else []
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        dirs.append(Path(get_package_share_directory("ductbot_bringup")) / "config" / "scenarios")
+    except (ImportError, LookupError, OSError):  # not importable, not sourced or not installed
+        pass
+    return dirs
+
+
+def resolve_path(path_or_name: str | Path) -> Path:
+    """A file path, or a bare name -> the shipped ``config/scenarios/<name>.yaml``."""
+    candidate = Path(path_or_name)
+    if candidate.suffix in (".yaml", ".yml") or len(candidate.parts) > 1:
+        if not candidate.is_file():
+            raise ValueError(f"scenario file {str(candidate)!r} does not exist")
+        return candidate
+    for d in scenario_dirs():
+        if (d / f"{candidate}.yaml").is_file():
+            return d / f"{candidate}.yaml"
+    raise ValueError(
+        f"scenario {str(path_or_name)!r}: no such file and no shipped scenario of that name "
+        f"(shipped: {shipped_scenarios()})"
+    )
+
+
+def shipped_scenarios() -> list[str]:
+    """Names of the shipped scenarios (all of :func:`scenario_dirs`)."""
+    return sorted({p.stem for d in scenario_dirs() for p in d.glob("*.yaml")})
+
+
+def load_scenario(path_or_name: str | Path, overrides: Sequence[str] = ()) -> Scenario:
+    """Load, override and validate a scenario (see module docstring)."""
+    path = resolve_path(path_or_name)
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ValueError(f"scenario file {str(path)!r}: invalid YAML ({exc})") from None
+    if not isinstance(data, Mapping):
+        raise ValueError(f"scenario file {str(path)!r}: top level must be a mapping")
+    return scenario_from_dict(apply_overrides(data, overrides), default_name=path.stem)
+
+
+def expand_grid(scenario: Scenario, grid: Sequence[str]) -> list[Scenario]:
+    """Cartesian product of ``key=v1,v2,...`` specs; names get ``-key=value`` suffixes."""
+    axes: list[list[str]] = []
+    for spec in grid:
+        key, sep, values = spec.partition("=")
+        if not sep or not key.strip() or not values.strip():
+            raise ValueError(f"grid {spec!r}: expected key.path=v1,v2,...")
+        axes.append([f"{key.strip()}={v.strip()}" for v in values.split(",")])
+    out = []
+    for combo in itertools.product(*axes):
+        suffix = "".join(f"-{c}" for c in combo)
+        varied = scenario.with_overrides(combo)
+        out.append(dataclasses.replace(varied, name=scenario.name + suffix))
+    return out

@@ -1,0 +1,1 @@
+"""Analysis reports (Markdown / HTML with figures) from recorded or offline runs."""

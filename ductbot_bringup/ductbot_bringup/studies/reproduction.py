@@ -1,0 +1,490 @@
+"""``ductbot study reproduction [--out docs] [--duration S]``: the paper's Sec. 4.1 study.
+
+Runs both controllers x F_p in {20, 30, 40} N (arm period 2 s) and x arm period in
+{2, 1.5, 1} s (F_p = 20 N), on both plant fidelities, with ONE gain set for all runs (the
+defaults of ``ductbot_control/config/controller.yaml``), as vectorised batches. Writes figures
+analogous to the paper's Figs. 7-12 to ``<out>/figures/`` and ``<out>/reproduction.md`` with a
+metrics table and a claims table (each Sec. 4.1 claim, our number, verdict and reason).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ductbot_bringup.cli.simulate import Progress
+from ductbot_bringup.offline.metrics import compute_metrics
+from ductbot_bringup.offline.runner import RunResult, batch_key, run_batch
+from ductbot_bringup.offline.scenario import Scenario, load_scenario
+
+CONTROLLERS = ("backstepping", "pd_backstepping")
+FIDELITIES = ("slip", "rigid")
+FORCES_N = (20.0, 30.0, 40.0)
+PERIODS_S = (2.0, 1.5, 1.0)
+FORCE_PERIOD_S = 2.0
+PERIOD_FORCE_N = 20.0
+TRANSIENT_S = 10.0
+SETTLE_BAND_M = 0.01
+LABEL = {"backstepping": "backstepping", "pd_backstepping": "PD-backstepping"}
+COLOR = {"backstepping": "tab:red", "pd_backstepping": "tab:blue"}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One study run: plant fidelity, controller, brush force F_p [N], arm period [s]."""
+
+    fidelity: str
+    controller: str
+    F_p_n: float
+    arm_period_s: float
+
+    @property
+    def name(self) -> str:
+        return (f"{self.fidelity}-{self.controller}-F{self.F_p_n:g}N-"
+                f"T{self.arm_period_s:g}s")
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """A finished case: its series, metrics and the study-only overshoot figure."""
+
+    case: Case
+    result: RunResult
+    metrics: Mapping[str, Any]
+    overshoot_m: float
+
+
+def cases() -> list[Case]:
+    """Force sweep and period sweep, both controllers and fidelities, without duplicates."""
+    out: dict[Case, None] = {}
+    for fid in FIDELITIES:
+        for ctrl in CONTROLLERS:
+            for f in FORCES_N:
+                out[Case(fid, ctrl, f, FORCE_PERIOD_S)] = None
+            for p in PERIODS_S:
+                out[Case(fid, ctrl, PERIOD_FORCE_N, p)] = None
+    return list(out)
+
+
+def scenario_for(case: Case, duration_s: float) -> Scenario:
+    """The default scenario with the case's fidelity, controller, F_p and arm period."""
+    s = load_scenario("default", [
+        f"plant.fidelity={case.fidelity}",
+        f"controller.type={case.controller}",
+        f"brush.F_p_n={case.F_p_n}",
+        f"brush.arm_period_s={case.arm_period_s}",
+        f"duration_s={duration_s}",
+    ])
+    return s.with_overrides([f"name={case.name}"])
+
+
+def overshoot(series: Mapping[str, np.ndarray]) -> float:
+    """Study-only reading of the paper's "overshoot": max |e_y| after e_y first changes sign
+    (the lateral error crosses the reference once the initial offset is corrected). NaN if
+    e_y never crosses zero."""
+    e_y = np.asarray(series["e_y_m"])
+    sign0 = np.sign(e_y[0])
+    crossed = np.flatnonzero(np.sign(e_y) == -sign0) if sign0 != 0 else np.arange(e_y.size)
+    return float(np.max(np.abs(e_y[crossed[0]:]))) if crossed.size else float("nan")
+
+
+def run_study(duration_s: float) -> dict[Case, Outcome]:
+    """Run every case (batched by the runner) and compute metrics."""
+    all_cases = cases()
+    scenarios = [scenario_for(c, duration_s) for c in all_cases]
+    results = run_batch(scenarios, progress=Progress("study reproduction"))
+    transient = min(TRANSIENT_S, 0.5 * duration_s)
+    return {
+        c: Outcome(c, r, compute_metrics(r.series, transient_s=transient,
+                                         settle_band_m=SETTLE_BAND_M), overshoot(r.series))
+        for c, r in zip(all_cases, results, strict=True)
+    }
+
+
+# ----------------------------------------------------------------------------- figures
+def _figure_grid(
+    outcomes: Mapping[Case, Outcome],
+    fidelity: str,
+    sweep: str,
+    panels: Sequence[Panel],
+    title: str,
+    path: Path,
+    hline: float | None = None,
+) -> Path:
+    """One row per sweep value (F_p or period), one column per panel; both controllers."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    values = FORCES_N if sweep == "force" else PERIODS_S
+    fig, axes = plt.subplots(len(values), len(panels), figsize=(max(4.2 * len(panels), 7.0), 6.6),
+                             sharex=True, squeeze=False)
+    for row, value in enumerate(values):
+        for ctrl in CONTROLLERS:
+            case = (Case(fidelity, ctrl, value, FORCE_PERIOD_S) if sweep == "force"
+                    else Case(fidelity, ctrl, PERIOD_FORCE_N, value))
+            series = outcomes[case].result.series
+            t = series["t_s"]
+            for col, (_, extract, styles) in enumerate(panels):
+                for y, style in zip(extract(series), styles, strict=True):
+                    axes[row, col].plot(t, y, style, color=COLOR[ctrl], lw=0.8,
+                                        label=LABEL[ctrl] if style == styles[0] else None)
+        tag = f"F_p = {value:g} N" if sweep == "force" else f"period = {value:g} s"
+        for col, (ylabel, _, _) in enumerate(panels):
+            ax = axes[row, col]
+            ax.set_ylabel(f"{ylabel}\n({tag})", fontsize=8)
+            ax.grid(alpha=0.3)
+            ax.tick_params(labelsize=7)
+            if hline is not None:
+                for sgn in (1, -1):
+                    ax.axhline(sgn * hline, color="k", ls=":", lw=0.8)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]", fontsize=8)
+    axes[0, 0].legend(fontsize=7, loc="best")
+    fig.suptitle(f"{title} ({fidelity} plant)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+Extract = Callable[[Mapping[str, np.ndarray]], Sequence[np.ndarray]]
+Panel = tuple[str, Extract, Sequence[str]]
+
+
+def _mm(name: str) -> Extract:
+    return lambda s: [1e3 * s[name]]
+
+
+def write_figures(outcomes: Mapping[Case, Outcome], fig_dir: Path) -> list[Path]:
+    """Figs. 7-12 analogues for each fidelity; returns the PNG paths."""
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for fid in FIDELITIES:
+        tau: Panel = ("τ_L solid, τ_R dashed [N m]",
+               lambda s: [s["tau_L_nm"], s["tau_R_nm"]], ("-", "--"))
+        pos: list[Panel] = [("e_x [mm]", _mm("e_x_m"), ("-",)), ("e_y [mm]", _mm("e_y_m"), ("-",))]
+        vel: list[Panel] = [("v_r - v_x [mm/s]", _mm("e_v_r_mps"), ("-",)),
+               ("omega_r - omega [rad/s]", lambda s: [s["e_omega_r_radps"]], ("-",))]
+        icr: list[Panel] = [("ICR_x [m]", lambda s: [s["icr_x_m"]], ("-",)),
+               ("slip ratio wheel 1 (FL)", lambda s: [s["slip_1"]], ("-",))]
+        specs: list[tuple[str, str, list[Panel], str, float | None]] = [
+            ("fig7_torques", "force", [tau], "Motor torques vs brush force (cf. Fig. 7)", 0.95),
+            ("fig8_position_errors", "force", pos, "Position errors vs brush force (cf. Fig. 8)",
+             None),
+            ("fig9_velocity_errors", "force", vel, "Velocity errors vs brush force (cf. Fig. 9)",
+             None),
+            ("fig10_icr_slip", "force", icr, "ICR_x and front-left slip (cf. Fig. 10)", None),
+            ("fig11_position_errors_period", "period", pos,
+             "Position errors vs arm period, 20 N (cf. Fig. 11)", None),
+            ("fig12_velocity_errors_period", "period", vel,
+             "Velocity errors vs arm period, 20 N (cf. Fig. 12)", None),
+        ]
+        for stem, sweep, panels, title, hline in specs:
+            paths.append(_figure_grid(outcomes, fid, sweep, panels, title,
+                                      fig_dir / f"{stem}_{fid}.png", hline))
+    return paths
+
+
+# ----------------------------------------------------------------------------- tables
+def _f(value: Any, scale: float = 1.0, spec: str = ".1f") -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    v = float(value) * scale
+    if math.isinf(v):
+        return "never"
+    if math.isnan(v):
+        return "n/a"
+    return format(v, spec)
+
+
+def metrics_table(outcomes: Mapping[Case, Outcome]) -> str:
+    """Markdown table, one row per case."""
+    head = ["plant", "controller", "F_p [N]", "period [s]", "peak \\|e_y\\| [mm]",
+            "overshoot [mm]", "rms e_y [mm]", "settling [s]", "rms v_r−v_x [mm/s]",
+            "rms ω_r−ω [rad/s]", "sat, whole run [%]", "rms τ_R−τ_L [N m]", "mean \\|slip\\|",
+            "max \\|slip\\|", "ICR_x median (range) [m]", "wall"]
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for c, o in outcomes.items():
+        m = o.metrics
+        icr = (f"{_f(m['icr_x_median_m'], 1, '.3f')} ({_f(m['icr_x_min_m'], 1, '.3f')} … "
+               f"{_f(m['icr_x_max_m'], 1, '.3f')})")
+        cells = [c.fidelity, LABEL[c.controller], f"{c.F_p_n:g}", f"{c.arm_period_s:g}",
+                 _f(m["peak_abs_e_y_m"], 1e3), _f(o.overshoot_m, 1e3),
+                 _f(m["rms_e_y_m"], 1e3, ".2f"), _f(m["settling_time_s"]),
+                 _f(m["rms_e_v_r_mps"], 1e3, ".2f"), _f(m["rms_e_omega_r_radps"], 1, ".4f"),
+                 _f(m["saturation_fraction"], 100), f"{_dtau_rms(o):.3f}",
+                 _f(m["mean_abs_slip"], 1, ".3f"), _f(m["max_abs_slip"], 1, ".3f"), icr,
+                 _f(m["wall_contact_any"])]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- claims
+@dataclass(frozen=True)
+class Claim:
+    """One Sec. 4.1 claim, where the paper shows it, our number and the verdict."""
+
+    text: str
+    figure: str
+    ours: str
+    verdict: str  # reproduced / partly / not reproduced
+    reason: str
+
+
+def _get(outcomes: Mapping[Case, Outcome], fid: str, ctrl: str, F: float, T: float) -> Outcome:
+    return outcomes[Case(fid, ctrl, F, T)]
+
+
+def _m(o: Outcome, key: str) -> float:
+    value = o.metrics[key]
+    return float("nan") if value is None else float(value)
+
+
+def _dtau_rms(o: Outcome) -> float:
+    s = o.result.series
+    return float(np.sqrt(np.mean((s["tau_R_nm"] - s["tau_L_nm"]) ** 2)))
+
+
+def _seconds(value: Any) -> str:
+    text = _f(value)
+    return text if text in ("never", "n/a", "–") else f"{text} s"
+
+
+def _steady_saturation(o: Outcome) -> float:
+    """Fraction of samples after the transient with either motor saturated (the start-up
+    from the Table 1 offset saturates at any F_p; the claim is about the brush)."""
+    s = o.result.series
+    steady = s["t_s"] >= s["t_s"][0] + float(o.metrics["transient_s"])
+    sat = (s["sat_L"] > 0.5) | (s["sat_R"] > 0.5)
+    return float(np.mean(sat[steady])) if np.any(steady) else float("nan")
+
+
+def _peak_tau(o: Outcome) -> float:
+    s = o.result.series
+    return float(np.max(np.abs(np.concatenate([s["tau_req_L_nm"], s["tau_req_R_nm"]]))))
+
+
+def _why_unsettled(*outs: Outcome) -> str:
+    unsettled = [o for o in outs if o.metrics["settled"] is False]
+    if not unsettled:
+        return ""
+    return "; never settled: steady peak |e_y| " + ", ".join(
+        f"{LABEL[o.case.controller]} {_f(o.metrics['peak_abs_e_y_m'], 1e3)} mm"
+        for o in unsettled) + f" vs the {1e3 * SETTLE_BAND_M:g} mm band (the periodic brush " \
+        "push keeps the error oscillating outside it)"
+
+
+def _stability(o: Outcome) -> str:
+    m = o.metrics
+    return (f"settled: {_f(m['settled'])}, peak |e_y| {_f(m['peak_abs_e_y_m'], 1e3)} mm, "
+            f"settling {_seconds(m['settling_time_s'])}")
+
+
+def _increasing(values: Sequence[float]) -> bool:
+    return all(b > a for a, b in zip(values, values[1:], strict=False))
+
+
+def evaluate_claims(outcomes: Mapping[Case, Outcome], fid: str) -> list[Claim]:
+    """The claims of Sec. 4.1 checked on plant fidelity ``fid`` (thresholds stated inline)."""
+    T2, F20 = FORCE_PERIOD_S, PERIOD_FORCE_N
+    bs, pd = "backstepping", "pd_backstepping"
+    claims: list[Claim] = []
+
+    sat = {(c, F): _steady_saturation(_get(outcomes, fid, c, F, T2))
+           for c in CONTROLLERS for F in FORCES_N}
+    ours = "; ".join(f"{LABEL[c]}: " + ", ".join(f"{F:g} N {100 * sat[c, F]:.1f} %"
+                                                 for F in FORCES_N) for c in CONTROLLERS)
+    hit_high = all(sat[c, F] > 0.0 for c in CONTROLLERS for F in (30.0, 40.0))
+    free_low = all(sat[c, 20.0] < 0.01 for c in CONTROLLERS)
+    claims.append(Claim(
+        "Above 30 N the torques reach the 0.95 N·m limit (not at 20 N)", "Fig. 7b,c", ours,
+        "reproduced" if hit_high and free_low else "partly" if hit_high else "not reproduced",
+        "saturated samples (either motor) after the start-up transient; 20 N counted free "
+        "below 1 %. "
+        "Peak requested |τ| at 30 / 40 N: " + ", ".join(
+            f"{LABEL[c]} " + "/".join(f"{_peak_tau(_get(outcomes, fid, c, F, T2)):.2f}"
+                                      for F in (30.0, 40.0)) for c in CONTROLLERS) + " N·m"))
+
+    dtau = [_dtau_rms(_get(outcomes, fid, pd, F, T2)) for F in FORCES_N]
+    claims.append(Claim(
+        "The left/right torque difference grows with F_p", "Fig. 7",
+        "RMS(τ_R − τ_L), PD-backstepping: " + ", ".join(f"{F:g} N {d:.3f} N·m"
+                                                         for F, d in zip(FORCES_N, dtau,
+                                                                         strict=True)),
+        "reproduced" if _increasing(dtau) else "not reproduced", "monotone in F_p"))
+
+    ov = _get(outcomes, fid, bs, 30.0, T2).overshoot_m
+    claims.append(Claim(
+        "Backstepping overshoots by about 20 mm at 30 N", "Fig. 8b",
+        f"{1e3 * ov:.1f} mm (max |e_y| after the first zero crossing)",
+        "reproduced" if 0.010 <= ov <= 0.030 else "partly" if 0.005 <= ov <= 0.060
+        else "not reproduced", "reproduced within 10-30 mm, partly within 5-60 mm"))
+
+    bs40 = _get(outcomes, fid, bs, 40.0, T2)
+    pd40 = _get(outcomes, fid, pd, 40.0, T2)
+    claims.append(Claim(
+        "Backstepping becomes unstable at 40 N", "Fig. 8c",
+        _stability(bs40),
+        "reproduced" if not bs40.metrics["settled"] else "not reproduced",
+        "unstable read as: never settles into the 10 mm band within the run"))
+    claims.append(Claim(
+        "PD-backstepping still tracks at 40 N", "Fig. 8c",
+        _stability(pd40),
+        "reproduced" if pd40.metrics["settled"] else "not reproduced",
+        "settles into the 10 mm band" + _why_unsettled(pd40)))
+
+    ts_bs = _m(_get(outcomes, fid, bs, F20, T2), "settling_time_s")
+    ts_pd = _m(_get(outcomes, fid, pd, F20, T2), "settling_time_s")
+    near = (math.isfinite(ts_bs) and math.isfinite(ts_pd) and abs(ts_bs - 25.0) <= 12.5
+            and abs(ts_pd - 8.0) <= 4.0)
+    faster = ts_pd < ts_bs
+    claims.append(Claim(
+        "Settling time drops from 25 s (backstepping) to 8 s (PD-backstepping)", "Figs. 8, 11",
+        f"20 N, 2 s: backstepping {_seconds(ts_bs)}, PD-backstepping {_seconds(ts_pd)}",
+        "reproduced" if near and faster else "partly" if faster else "not reproduced",
+        "reproduced if within ±50 % of 25 s and 8 s; partly if only PD is faster"
+        + _why_unsettled(_get(outcomes, fid, bs, F20, T2), _get(outcomes, fid, pd, F20, T2))))
+
+    ratios = []
+    for F in FORCES_N:
+        e_bs = _m(_get(outcomes, fid, bs, F, T2), "rms_e_v_r_mps")
+        e_pd = _m(_get(outcomes, fid, pd, F, T2), "rms_e_v_r_mps")
+        ratios.append(e_pd / e_bs if e_bs > 0 else float("nan"))
+    claims.append(Claim(
+        "PD-backstepping halves the velocity error at 0.05 m/s", "Fig. 9",
+        "RMS(v_r − v_x) PD/backstepping: " + ", ".join(f"{F:g} N {r:.2f}"
+                                                       for F, r in zip(FORCES_N, ratios,
+                                                                       strict=True)),
+        "reproduced" if all(0.3 <= r <= 0.7 for r in ratios) else
+        "partly" if all(r < 1.0 for r in ratios) else "not reproduced",
+        "reproduced if every ratio is in 0.3-0.7; partly if PD is always lower"))
+
+    slip = [_m(_get(outcomes, fid, pd, F, T2), "mean_abs_slip") for F in FORCES_N]
+    span = [abs(_m(_get(outcomes, fid, pd, F, T2), "icr_x_median_m")) for F in FORCES_N]
+    claims.append(Claim(
+        "Higher F_p gives more wheel slip and shifts ICR_x", "Fig. 10",
+        "PD-backstepping, mean |slip| " + ", ".join(f"{v:.3f}" for v in slip)
+        + "; |median ICR_x| " + ", ".join(f"{v:.3f} m" for v in span) + " (20/30/40 N)",
+        "n/a" if fid == "rigid" else
+        "reproduced" if _increasing(slip) and _increasing(span) else
+        "partly" if _increasing(slip) or _increasing(span) else "not reproduced",
+        "rigid plant: no slip and a fixed ICR_x by construction" if fid == "rigid"
+        else "mean |slip| and the ICR_x offset from the CM both grow with F_p"))
+
+    ovs = {c: [_get(outcomes, fid, c, F20, T).overshoot_m for T in PERIODS_S]
+           for c in CONTROLLERS}
+    fl = {c: [_m(_get(outcomes, fid, c, F20, T), "rms_e_y_m") for T in PERIODS_S]
+          for c in CONTROLLERS}
+    dec = all(_increasing(ovs[c][::-1]) and _increasing(fl[c][::-1]) for c in CONTROLLERS)
+    part = any(_increasing(ovs[c][::-1]) or _increasing(fl[c][::-1]) for c in CONTROLLERS)
+    claims.append(Claim(
+        "A shorter arm period reduces overshoot and fluctuation of the position error",
+        "Fig. 11",
+        "; ".join(f"{LABEL[c]}: overshoot " + "/".join(f"{1e3 * v:.1f}" for v in ovs[c])
+                  + " mm, RMS e_y " + "/".join(f"{1e3 * v:.2f}" for v in fl[c]) + " mm"
+                  for c in CONTROLLERS) + " (periods 2/1.5/1 s, 20 N)",
+        "reproduced" if dec else "partly" if part else "not reproduced",
+        "both quantities decrease as the period shortens, for both controllers"))
+
+    ov_bs = ovs[bs]
+    claims.append(Claim(
+        "Backstepping: 10-20 mm overshoot over the arm periods", "Fig. 11",
+        "/".join(f"{1e3 * v:.1f}" for v in ov_bs) + " mm (2/1.5/1 s)",
+        "reproduced" if all(0.010 <= v <= 0.020 for v in ov_bs) else
+        "partly" if all(0.005 <= v <= 0.040 for v in ov_bs) else "not reproduced",
+        "reproduced within 10-20 mm, partly within 5-40 mm"))
+
+    ev = [_m(_get(outcomes, fid, pd, F20, T), "rms_e_v_r_mps") for T in PERIODS_S]
+    claims.append(Claim(
+        "PD-backstepping's velocity error grows as the arm period shortens", "Fig. 12",
+        "RMS(v_r − v_x) " + "/".join(f"{1e3 * v:.2f}" for v in ev) + " mm/s (2/1.5/1 s)",
+        "reproduced" if _increasing(ev) else "not reproduced", "monotone in 1/period"))
+    return claims
+
+
+def claims_table(claims: Sequence[Claim]) -> str:
+    """Markdown table of claims."""
+    lines = ["| claim (Sec. 4.1) | paper | ours | verdict | criterion / reason |",
+             "| --- | --- | --- | --- | --- |"]
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|")
+
+    lines += [f"| {cell(c.text)} | {c.figure} | {cell(c.ours)} | **{c.verdict}** "
+              f"| {cell(c.reason)} |" for c in claims]
+    return "\n".join(lines)
+
+
+def write_report(outcomes: Mapping[Case, Outcome], out_dir: Path, duration_s: float,
+                 wall_s: float, figures: Sequence[Path]) -> Path:
+    """``<out>/reproduction.md``: setup, claims per fidelity, metrics table, figure links."""
+    gains = load_scenario("default").build_controller_gains()
+    groups = len({batch_key(o.result.scenario) for o in outcomes.values()})
+    parts = [
+        "# Reproduction of the paper's numerical study (Sec. 4.1)",
+        "",
+        "Generated by `ductbot study reproduction` — do not edit by hand; rerun it.",
+        "",
+        "## Setup",
+        f"- Scenario `default` (paper sine X_r = v_r t, Y_r = 0.2 sin(2π t / 60), v_r = 0.05 m/s, "
+        f"start (−0.02 m, 0.05 m)), {duration_s:g} s per run, 100 Hz control, 1 kHz physics.",
+        "- Both controllers × F_p ∈ {20, 30, 40} N (arm period 2 s) and × arm period ∈ "
+        "{2, 1.5, 1} s (F_p = 20 N), on both plant fidelities (`slip`, `rigid`).",
+        "- **One gain set for every run**: the defaults of "
+        "`ductbot_control/config/controller.yaml`, ICR_x fixed at 0 in the controller:",
+        *(f"  - `{name}`: `{json.dumps(section)}`" for name, section in gains.items()
+          if name in CONTROLLERS),
+        "- Platform parameter set `default` (`ductbot_control/config/platform.yaml`); nothing "
+        "was tuned to match the paper.",
+        f"- Metrics: docs/metrics.md (transient {min(TRANSIENT_S, 0.5 * duration_s):g} s, "
+        f"settling band {1e3 * SETTLE_BAND_M:g} mm). *Overshoot* (study only): max |e_y| after "
+        "e_y first crosses zero (the paper never defines it).",
+        f"- {len(outcomes)} runs in {groups} vectorised group(s) (`runner.run_batch`; the cases "
+        "differ in parameters the core takes as scalars, so each case is its own group), "
+        f"{wall_s:.0f} s wall time.",
+        "",
+    ]
+    for fid in FIDELITIES:
+        parts += [f"## Claims — {fid} plant", "", claims_table(evaluate_claims(outcomes, fid)),
+                  ""]
+    parts += ["## Metrics", "", metrics_table(outcomes), "", "## Figures", ""]
+    parts += [f"![{p.stem}](figures/{p.name})" for p in figures]
+    path = out_dir / "reproduction.md"
+    path.write_text("\n".join(parts) + "\n")
+    return path
+
+
+# ----------------------------------------------------------------------------- CLI
+def add_parser(subparsers: Any) -> None:
+    p = subparsers.add_parser("study", help="paper studies", description="paper studies")
+    kinds = p.add_subparsers(dest="study_kind", metavar="STUDY", required=True)
+    q = kinds.add_parser("reproduction", help="reproduce the paper's Sec. 4.1 study",
+                         description=__doc__,
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    q.add_argument("--out", type=Path, default=Path("docs"),
+                   help="directory for reproduction.md and figures/ (default docs)")
+    q.add_argument("--duration", type=float, default=60.0, help="seconds per run (default 60)")
+    q.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.duration > 0.0:
+        raise ValueError(f"--duration must be > 0, got {args.duration}")
+    start = time.perf_counter()
+    outcomes = run_study(args.duration)
+    wall = time.perf_counter() - start
+    figures = write_figures(outcomes, args.out / "figures")
+    report = write_report(outcomes, args.out, args.duration, wall, figures)
+    print(f"wrote {report} and {len(figures)} figures ({len(outcomes)} runs, {wall:.0f} s)")
+    return 0

@@ -1,0 +1,114 @@
+"""Start-up and shutdown of the ductbot nodes: signals, spinning, flushing the last messages.
+
+:func:`run_node` is the nodes' ``main()``, the ros2/demos ``demo_nodes_py`` pattern (init, spin
+in try/except KeyboardInterrupt / ExternalShutdownException, finally destroy and
+``try_shutdown``) with two changes so that a stopped node delivers what it published last (the
+recorder must get the answer to the final odometry): SIGINT/SIGTERM set a stop flag that the
+spin loop checks, instead of rclpy's handler shutting the context down first, and ``finally``
+waits for acknowledgements. Refused parameters end the process with exit code 2 and the message.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable
+from types import FrameType
+from typing import Any
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from ductbot_control.ros.parameters import ParameterError
+
+
+def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 2.0) -> bool:
+    """Blocks until every reliable subscriber acknowledged everything published (or timeout).
+
+    Called before a node is destroyed so its last messages (the answer to the final odometry,
+    the final state) reach the recorder instead of dying with the process.
+    """
+    deadline = time.monotonic() + timeout_s
+    ok = True
+    for pub in publishers:
+        remaining = max(0.0, deadline - time.monotonic())
+        try:
+            ok = pub.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))) and ok
+        except RuntimeError:  # context already shut down: nothing left to flush
+            return False
+    return ok
+
+
+# Set by SIGINT/SIGTERM; spin() returns when it is set.
+_STOP = threading.Event()
+DRAIN_IDLE_S = 0.1
+DRAIN_MAX_S = 2.0
+
+
+def spin(node: Node, wake_period_s: float = 0.1) -> None:
+    """``rclpy.spin`` until a stop signal: returns to Python every ``wake_period_s`` to look
+    at the flag (a C-level wait never runs Python signal handlers).
+
+    A node with ``drain_on_stop = True`` then handles what it had already received (until
+    idle for ``DRAIN_IDLE_S``, at most ``DRAIN_MAX_S``): the reference publisher answers the
+    final /clock of a lockstep run. Only for nodes without fast timers, which never idle.
+    """
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while not _STOP.is_set():
+            executor.spin_once(timeout_sec=wake_period_s)
+        if getattr(node, "drain_on_stop", False):
+            deadline = time.monotonic() + DRAIN_MAX_S
+            while time.monotonic() < deadline:
+                started = time.monotonic()
+                executor.spin_once(timeout_sec=DRAIN_IDLE_S)
+                if time.monotonic() - started >= DRAIN_IDLE_S:
+                    break
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+
+
+def stop_on_signals() -> None:
+    """SIGINT and SIGTERM set the stop flag that :func:`spin` checks between callbacks.
+
+    Used with ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``: rclpy's own
+    handler would shut the context down first, and a node could no longer flush its last
+    messages (``wait_for_acks``). A flag rather than raising KeyboardInterrupt from the
+    handler: an exception raised while rclpy is inside a C++ call (taking a message) comes
+    out as a RuntimeError, not as the interrupt. Installed explicitly because a process
+    started in the background by a non-interactive shell begins with SIGINT ignored.
+    """
+
+    def stop(signum: int, frame: FrameType | None) -> None:
+        _STOP.set()
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+
+
+def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
+    """Creates the node with ``factory`` and spins it until SIGINT/SIGTERM (see module doc)."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop_on_signals()
+    node = None
+    try:
+        node = factory()
+        spin(node)
+    except ParameterError as exc:
+        print(f"{name}: refused parameters: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            wait_for_acks(node.publishers)
+            node.destroy_node()
+        rclpy.try_shutdown()

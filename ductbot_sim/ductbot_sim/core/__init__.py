@@ -1,0 +1,1 @@
+"""The ROS-free simulator core: plant step, brush loads, duct geometry and sensors."""
