@@ -37,7 +37,7 @@ def controller_input(odom: Odometry) -> ControllerInput | None:
               p.orientation.w, tw.linear.x, tw.linear.y, tw.angular.z)
     if not all(math.isfinite(v) for v in values):
         return None
-    return ControllerInput(x_m=p.position.x, y_m=p.position.y, phi_rad=yaw_of(p.orientation),
+    return ControllerInput(x_m=p.position.x, y_m=p.position.y, yaw_rad=yaw_of(p.orientation),
                            v_x_mps=tw.linear.x, v_y_mps=tw.linear.y, omega_radps=tw.angular.z)
 
 
@@ -57,10 +57,10 @@ def tracking_error(t_ns: int, diag: ControllerDiagnostics) -> TrackingError:
     v_c, v_c_err = np.asarray(diag.v_c), np.asarray(diag.v_c_error)
     return TrackingError(
         header=Header(stamp=time_msg(t_ns), frame_id="base_link"),
-        e_x_m=float(diag.e_x_m), e_y_m=float(diag.e_y_m), e_yaw_rad=float(diag.e_phi_rad),
-        v_ref_error_mps=float(diag.v_error_mps), v_cmd_error_mps=float(v_c_err[0]),
-        omega_cmd_error_radps=float(v_c_err[1]), v_cmd_mps=float(v_c[0]),
-        omega_cmd_radps=float(v_c[1]), icr_x_m=float(diag.icr_x_m), controller=diag.controller,
+        e_x_m=float(diag.e_x_m), e_y_m=float(diag.e_y_m), e_yaw_rad=float(diag.e_yaw_rad),
+        e_v_r_mps=float(diag.e_v_r_mps), e_v_c_mps=float(v_c_err[0]),
+        e_omega_c_radps=float(v_c_err[1]), v_c_mps=float(v_c[0]),
+        omega_c_radps=float(v_c[1]), icr_x_m=float(diag.icr_x_m), controller=diag.controller,
         saturated=bool(np.any(diag.saturated)))
 
 

@@ -40,8 +40,8 @@ def yaw_quaternion(yaw_rad: float) -> Quaternion:
 def odometry(state: PlantState, stamp_ns: int) -> Odometry:
     """Ideal odometry: true CM pose in odom, twist in base_link (v_x, v_y, omega)."""
     msg = Odometry(header=header(stamp_ns, ODOM_FRAME), child_frame_id=BASE_FRAME)
-    msg.pose.pose = Pose(position=Point(x=float(state.X_m), y=float(state.Y_m), z=0.0),
-                         orientation=yaw_quaternion(float(state.phi_rad)))
+    msg.pose.pose = Pose(position=Point(x=float(state.x_m), y=float(state.y_m), z=0.0),
+                         orientation=yaw_quaternion(float(state.yaw_rad)))
     msg.twist.twist.linear = Vector3(x=float(state.v_x_mps), y=float(state.v_y_mps), z=0.0)
     msg.twist.twist.angular = Vector3(x=0.0, y=0.0, z=float(state.omega_radps))
     return msg

@@ -98,9 +98,9 @@ def _messages(store: Any, topic: str, t_ns: int, row: Mapping[str, float]) -> An
         return odom(store, t_ns, row)
     if topic == "/controller/tracking_error":
         return make(store, "ductbot_msgs/msg/TrackingError", header=h, e_x_m=row["e_x_m"],
-                    e_y_m=row["e_y_m"], e_yaw_rad=row["e_phi_rad"],
-                    v_ref_error_mps=row["e_v_r_mps"], v_cmd_error_mps=row["e_v_c_mps"],
-                    omega_cmd_error_radps=row["e_omega_c_radps"],
+                    e_y_m=row["e_y_m"], e_yaw_rad=row["e_yaw_rad"],
+                    e_v_r_mps=row["e_v_r_mps"], e_v_c_mps=row["e_v_c_mps"],
+                    e_omega_c_radps=row["e_omega_c_radps"],
                     icr_x_m=row["icr_x_used_m"], controller="pd_backstepping",
                     saturated=bool(row["sat_L"] or row["sat_R"]))
     if topic == "/wheel_torques":
@@ -158,7 +158,7 @@ def synthetic_series(n: int = 200, dt_s: float = 0.1) -> dict[str, np.ndarray]:
         "x_r_m": 0.05 * (t - 1.0) + 0.01, "y_r_m": 0.2 * np.sin(t / 10.0) + 0.002,
         "yaw_r_rad": 0.3 * np.sin(t / 7.0) + 0.01, "v_r_mps": np.full(n, 0.05),
         "omega_r_radps": 0.01 * np.cos(t) + 0.002,
-        "e_x_m": 0.01 * np.sin(t), "e_y_m": np.full(n, 0.02), "e_phi_rad": np.full(n, -0.03),
+        "e_x_m": 0.01 * np.sin(t), "e_y_m": np.full(n, 0.02), "e_yaw_rad": np.full(n, -0.03),
         "e_v_r_mps": np.full(n, 0.004), "e_v_c_mps": np.full(n, 0.003),
         "e_omega_c_radps": np.full(n, 0.005), "icr_x_used_m": np.full(n, 0.01),
         "tau_req_L_nm": np.where(k % 4 == 0, 1.2, 0.4), "tau_req_R_nm": np.full(n, -0.3),

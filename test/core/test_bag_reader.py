@@ -56,7 +56,7 @@ def test_metrics_from_a_bag_have_the_known_answers(tmp_path: Path) -> None:
     series = synthetic_series(n)  # e_y = 0.02, e_phi = -0.03, sat_L every 4th, contact last 10
     metrics = compute_metrics(read_bag(write_bag(tmp_path / "bag", series)).series)
     assert metrics["rms_e_y_m"] == pytest.approx(0.02)
-    assert metrics["peak_abs_e_phi_rad"] == pytest.approx(0.03)
+    assert metrics["peak_abs_e_yaw_rad"] == pytest.approx(0.03)
     assert metrics["rms_e_v_r_mps"] == pytest.approx(0.004)
     assert metrics["rms_e_omega_r_radps"] == pytest.approx(0.002)
     assert metrics["saturation_fraction"] == pytest.approx(0.25)
@@ -80,7 +80,7 @@ def test_reference_pose_without_reference_topic_inverts_eq16(tmp_path: Path) -> 
     c, s = np.cos(series["yaw_rad"]), np.sin(series["yaw_rad"])
     dx, dy = series["x_r_m"] - series["x_m"], series["y_r_m"] - series["y_m"]
     series["e_x_m"], series["e_y_m"] = c * dx + s * dy, -s * dx + c * dy  # Eq. (16)
-    series["e_phi_rad"] = series["yaw_r_rad"] - series["yaw_rad"]
+    series["e_yaw_rad"] = series["yaw_r_rad"] - series["yaw_rad"]
     series["e_v_r_mps"] = series["v_r_mps"] - series["v_x_mps"]
     run = read_bag(write_bag(tmp_path / "bag", series, topics=REQUIRED))
     for name in ("x_r_m", "y_r_m", "yaw_r_rad", "v_r_mps"):

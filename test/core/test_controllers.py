@@ -348,7 +348,7 @@ def _closed_loop(
     for _ in range(n_steps):
         ref = ref_model.sample(state.t_s)
         obs = ControllerInput(
-            state.X_m, state.Y_m, state.phi_rad, state.v_x_mps, state.v_y_mps, state.omega_radps
+            state.x_m, state.y_m, state.yaw_rad, state.v_x_mps, state.v_y_mps, state.omega_radps
         )
         tau, diag = ctrl.compute(obs, ref, dt_s)
         n_sat += int(diag.saturated.any())
@@ -390,7 +390,7 @@ def test_resistance_at_commanded_velocity_lets_the_yaw_rate_follow(mode: str) ->
     for k in range(100):  # 1 s, 10 explicit-Euler substeps per period
         ref = ref_model.sample(k * dt)
         tau, diag = ctrl.compute(ControllerInput(q[0], q[1], q[2], v[0], 0.0, v[1]), ref, dt)
-        e_phi_max = max(e_phi_max, abs(float(diag.e_phi_rad)))
+        e_phi_max = max(e_phi_max, abs(float(diag.e_yaw_rad)))
         for _ in range(10):
             a = rigid_acceleration(PARAMS, v, tau, 0.0, PARAMS.static_wheel_loads_n)
             q = q + dt / 10 * (S_matrix(q[2], 0.0) @ v)

@@ -38,10 +38,10 @@ def closed_loop(controller_name: str, fidelity: str, shift: tuple[float, float, 
     rng = np.random.default_rng(7)
     poses = []
     for k in range(steps):
-        odom = ControllerInput(state.X_m, state.Y_m, state.phi_rad, state.v_x_mps,
+        odom = ControllerInput(state.x_m, state.y_m, state.yaw_rad, state.v_x_mps,
                                state.v_y_mps, state.omega_radps)
         tau, _ = controller.compute(odom, reference.sample(k * DT_S), DT_S)
-        poses.append((float(state.X_m), float(state.Y_m), float(state.phi_rad)))
+        poses.append((float(state.x_m), float(state.y_m), float(state.yaw_rad)))
         state = step(state, PlantInputs(tau_cmd_nm=tau), DT_S, params, rng)
     return np.array(poses)
 

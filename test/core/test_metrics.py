@@ -21,13 +21,13 @@ def test_peak_and_rms_skip_the_transient() -> None:
     t = s["t_s"]
     s["e_x_m"] = np.where(t < 2.0, 5.0, 0.003)  # huge during the transient only
     s["e_y_m"] = np.where(t < 2.0, 5.0, np.where(np.arange(t.size) % 2 == 0, 0.004, -0.004))
-    s["e_phi_rad"] = np.where(t < 2.0, 1.0, -0.02)
+    s["e_yaw_rad"] = np.where(t < 2.0, 1.0, -0.02)
     m = compute_metrics(s, transient_s=2.0)
     assert_allclose(m["peak_abs_e_x_m"], 0.003)
     assert_allclose(m["rms_e_x_m"], 0.003)
     assert_allclose(m["peak_abs_e_y_m"], 0.004)
     assert_allclose(m["rms_e_y_m"], 0.004)
-    assert_allclose(m["peak_abs_e_phi_rad"], 0.02)
+    assert_allclose(m["peak_abs_e_yaw_rad"], 0.02)
 
 
 def test_settling_time_is_when_the_norm_enters_the_band_for_good() -> None:
@@ -103,7 +103,7 @@ def test_real_robot_series_without_truth_columns_gives_none() -> None:
     s = _base(n=200)
     s["e_x_m"] = np.zeros(200)
     s["e_y_m"] = np.zeros(200)
-    s["e_phi_rad"] = np.zeros(200)
+    s["e_yaw_rad"] = np.zeros(200)
     m = compute_metrics(s, transient_s=0.5)
     for key in ("max_abs_slip", "icr_x_min_m", "icr_x_max_m", "wall_contact_any",
                 "wall_contact_fraction", "saturation_fraction", "rms_e_v_c_mps"):

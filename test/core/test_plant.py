@@ -33,7 +33,7 @@ def run(params, state, taus, seed=0, r_n=None):
 
 
 def pose(state):
-    return np.array([state.X_m, state.Y_m, state.phi_rad], float)
+    return np.array([state.x_m, state.y_m, state.yaw_rad], float)
 
 
 @pytest.mark.parametrize("fidelity", FIDELITIES)
@@ -54,8 +54,8 @@ def test_rigid_stays_at_rest_under_brush():
 def test_symmetric_torque_drives_straight(fidelity):
     params = PlantParams(fidelity=fidelity, brush=NO_BRUSH)
     end = run(params, initial_state(0.0, 0.0, 0.0), [[0.2, 0.2]] * 300)
-    assert end.X_m > 1.0
-    assert_allclose([end.Y_m, end.phi_rad, end.omega_radps, end.v_y_mps], 0.0, atol=1e-12)
+    assert end.x_m > 1.0
+    assert_allclose([end.y_m, end.yaw_rad, end.omega_radps, end.v_y_mps], 0.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("fidelity", FIDELITIES)
@@ -96,8 +96,8 @@ def test_rigid_motion_of_initial_pose_moves_trajectory(fidelity):
     x0, y0, yaw0 = 1.5, -0.7, 2.0
     moved = run(params, initial_state(x0, y0, yaw0), taus)
     c, s = math.cos(yaw0), math.sin(yaw0)
-    expected = [x0 + c * base.X_m - s * base.Y_m, y0 + s * base.X_m + c * base.Y_m,
-                base.phi_rad + yaw0]
+    expected = [x0 + c * base.x_m - s * base.y_m, y0 + s * base.x_m + c * base.y_m,
+                base.yaw_rad + yaw0]
     assert_allclose(pose(moved), expected, atol=1e-9)
     assert_allclose([moved.v_x_mps, moved.v_y_mps, moved.omega_radps],
                     [base.v_x_mps, base.v_y_mps, base.omega_radps], atol=1e-9)
@@ -106,7 +106,7 @@ def test_rigid_motion_of_initial_pose_moves_trajectory(fidelity):
 def tracking_torque(state, t_s):
     """A fixed smooth P law (speed 0.05 m/s, weaving heading): a deterministic test input."""
     e_v = 0.05 - float(state.v_x_mps)
-    e_phi = 0.2 * math.sin(0.3 * t_s) - float(state.phi_rad)
+    e_phi = 0.2 * math.sin(0.3 * t_s) - float(state.yaw_rad)
     yaw = 3.0 * e_phi - 0.5 * float(state.omega_radps)
     return [20.0 * e_v - yaw, 20.0 * e_v + yaw]
 
@@ -122,9 +122,9 @@ def test_halving_physics_step_changes_20s_run_below_1mm(fidelity):
             state = step(state, PlantInputs(tracking_torque(state, k * DT)), DT, params, rng)
         ends.append(state)
     a, b = ends
-    assert a.X_m > 0.8  # it did move
-    assert np.hypot(a.X_m - b.X_m, a.Y_m - b.Y_m) < 1e-3
-    assert abs(a.phi_rad - b.phi_rad) < 1e-3
+    assert a.x_m > 0.8  # it did move
+    assert np.hypot(a.x_m - b.x_m, a.y_m - b.y_m) < 1e-3
+    assert abs(a.yaw_rad - b.yaw_rad) < 1e-3
 
 
 def test_same_seed_same_run_other_seed_other_brush_force():
@@ -138,7 +138,7 @@ def test_same_seed_same_run_other_seed_other_brush_force():
     assert a.r_n != c.r_n
     zero = PlantInputs(tau_cmd_nm=[0.0, 0.0])
     assert observe(a, zero, params).brush.F_s_n != observe(c, zero, params).brush.F_s_n
-    assert a.Y_m != c.Y_m
+    assert a.y_m != c.y_m
 
 
 @pytest.mark.parametrize("fidelity", FIDELITIES)
@@ -150,7 +150,7 @@ def test_batch_equals_single_runs(fidelity):
     r_n = np.array([0.1, 0.5, 0.9])
     taus = [np.array([[0.3, 0.5], [0.9, -0.9], [0.1, 0.2]])] * 80
     batch = run(params, initial_state(x0, 0.1, yaw0, (3,), v_x_mps=v0), taus, r_n=r_n)
-    assert batch.X_m.shape == (3,)
+    assert batch.x_m.shape == (3,)
     for i in range(3):
         one = run(params, initial_state(x0[i], 0.1, yaw0[i], v_x_mps=v0[i]),
                   [tau[i] for tau in taus], r_n=r_n[i])
@@ -244,7 +244,7 @@ def test_slip_lateral_margin_of_mu_y():
     for mu_y in (0.1, 0.3):
         params = PlantParams(platform=PlatformParams(mu_y=mu_y), brush=BrushParams(F_p_n=20.0))
         end = run(params, initial_state(0.0, 0.0, 0.0), [[0.0, 0.0]] * 1000)
-        drift[mu_y] = -float(end.Y_m)  # the push is toward -y
+        drift[mu_y] = -float(end.y_m)  # the push is toward -y
     assert drift[0.1] > 0.5
     assert 0.0 < drift[0.3] < 0.05  # regularisation creep only
 
@@ -255,6 +255,6 @@ def test_heading_is_unwrapped_while_spinning(fidelity):
     state, rng, phis = initial_state(0.0, 0.0, 0.0), np.random.default_rng(0), []
     for _ in range(400):
         state = step(state, PlantInputs([-0.95, 0.95]), DT, params, rng)
-        phis.append(float(state.phi_rad))
+        phis.append(float(state.yaw_rad))
     assert np.all(np.diff(phis) > 0.0) and phis[-1] > 4 * math.pi
-    assert_allclose([state.X_m, state.Y_m], 0.0, atol=1e-9)
+    assert_allclose([state.x_m, state.y_m], 0.0, atol=1e-9)

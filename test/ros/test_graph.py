@@ -139,7 +139,7 @@ def test_bag_series_equal_the_offline_series(lockstep_run: dict[str, Any]) -> No
     recorded = read_bag_series(lockstep_run["bag"]).series
     n = len(offline["t_s"])
     for column in ("t_s", "x_m", "yaw_rad", "v_x_mps", "x_r_m", "y_r_m", "v_r_mps", "e_x_m",
-                   "e_y_m", "e_phi_rad", "e_v_c_mps", "tau_req_L_nm", "tau_R_nm", "slip_1",
+                   "e_y_m", "e_yaw_rad", "e_v_c_mps", "tau_req_L_nm", "tau_R_nm", "slip_1",
                    "icr_x_m", "F_s_n", "theta_rad"):
         np.testing.assert_allclose(recorded[column][:n], offline[column], rtol=0, atol=1e-6,
                                    err_msg=column)

@@ -17,7 +17,7 @@ the trajectory, the stamps as recorded.
 Column sources (see ``series.COLUMNS``):
     /odom                       x_m, y_m, yaw_rad (from the quaternion), v_x_mps, v_y_mps,
                                 omega_radps (twist in the body frame)
-    /controller/tracking_error  e_x_m, e_y_m, e_phi_rad, e_v_r_mps, e_v_c_mps, e_omega_c_radps,
+    /controller/tracking_error  e_x_m, e_y_m, e_yaw_rad, e_v_r_mps, e_v_c_mps, e_omega_c_radps,
                                 icr_x_used_m
     /wheel_torques              tau_L/R_nm, tau_req_L/R_nm, sat_L/R
     /reference/trajectory       x_r_m, y_r_m, yaw_r_rad, v_r_mps, omega_r_radps (the
@@ -257,10 +257,10 @@ def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
     out.update(_held(errors, t_ns, {
         "e_x_m": lambda m: m.e_x_m,
         "e_y_m": lambda m: m.e_y_m,
-        "e_phi_rad": lambda m: m.e_yaw_rad,
-        "e_v_r_mps": lambda m: m.v_ref_error_mps,
-        "e_v_c_mps": lambda m: m.v_cmd_error_mps,
-        "e_omega_c_radps": lambda m: m.omega_cmd_error_radps,
+        "e_yaw_rad": lambda m: m.e_yaw_rad,
+        "e_v_r_mps": lambda m: m.e_v_r_mps,
+        "e_v_c_mps": lambda m: m.e_v_c_mps,
+        "e_omega_c_radps": lambda m: m.e_omega_c_radps,
         "icr_x_used_m": lambda m: m.icr_x_m,
     }))
     out.update(_held(messages[WHEEL_TORQUES], t_ns, {
@@ -290,7 +290,7 @@ def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
         c, s = np.cos(out["yaw_rad"]), np.sin(out["yaw_rad"])
         out["x_r_m"] = out["x_m"] + c * out["e_x_m"] - s * out["e_y_m"]
         out["y_r_m"] = out["y_m"] + s * out["e_x_m"] + c * out["e_y_m"]
-        out["yaw_r_rad"] = _wrap(out["yaw_rad"] + out["e_phi_rad"])
+        out["yaw_r_rad"] = _wrap(out["yaw_rad"] + out["e_yaw_rad"])
         out["v_r_mps"] = out["e_v_r_mps"] + out["v_x_mps"]
     if messages.get(SIM_TRUTH):
         truth: dict[str, Any] = {f"slip_{i + 1}": (lambda m, i=i: m.slip_ratio[i])

@@ -7,8 +7,8 @@ with ``t_s >= t0 + transient_s``.
 Each metric is ``None`` when a column it needs is absent (e.g. the truth columns of a bag
 recorded on a real robot) and ``NaN`` when its window holds no samples. Definitions:
 
-- ``peak_abs_e_x_m``, ``peak_abs_e_y_m``, ``peak_abs_e_phi_rad``: max |e| over the steady window.
-- ``rms_e_x_m``, ``rms_e_y_m``, ``rms_e_phi_rad``: sqrt(mean(e²)) over the steady window.
+- ``peak_abs_e_x_m``, ``peak_abs_e_y_m``, ``peak_abs_e_yaw_rad``: max |e| over the steady window.
+- ``rms_e_x_m``, ``rms_e_y_m``, ``rms_e_yaw_rad``: sqrt(mean(e²)) over the steady window.
 - ``settling_time_s``: with the position error norm rho = sqrt(e_x² + e_y²) over the *whole run*,
   the time from ``t0`` to the first sample after the last sample with rho > ``settle_band_m``
   (the moment rho enters the band for good). 0.0 if rho never leaves the band. ``inf`` if the last
@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 SLIP_COLUMNS: tuple[str, ...] = ("slip_1", "slip_2", "slip_3", "slip_4")
-_ERRORS: tuple[str, ...] = ("e_x_m", "e_y_m", "e_phi_rad")
+_ERRORS: tuple[str, ...] = ("e_x_m", "e_y_m", "e_yaw_rad")
 _VELOCITY_ERRORS: tuple[str, ...] = (
     "e_v_r_mps",
     "e_omega_r_radps",

@@ -39,7 +39,7 @@ from ductbot_sim.core.duct import footprint_contact, ranges
 from ductbot_sim.core.plant import PlantInputs, PlantState, initial_state, observe, step
 
 Progress = Callable[[int, int], None]
-_CONTROLLER_COLUMNS = ("e_x_m", "e_y_m", "e_phi_rad", "e_v_r_mps", "e_v_c_mps", "e_omega_c_radps",
+_CONTROLLER_COLUMNS = ("e_x_m", "e_y_m", "e_yaw_rad", "e_v_r_mps", "e_v_c_mps", "e_omega_c_radps",
                        "sat_L", "sat_R", "icr_x_used_m")
 
 
@@ -125,14 +125,14 @@ def _run_group(
         ref_k = ReferenceSample(t_s=t_grid[k], **{f: v[k] for f, v in ref.items()})
         for name, values in hist.items():
             values[k] = getattr(state, name)
-        odom = ControllerInput(state.X_m, state.Y_m, state.phi_rad, state.v_x_mps,
+        odom = ControllerInput(state.x_m, state.y_m, state.yaw_rad, state.v_x_mps,
                                state.v_y_mps, state.omega_radps)
         _, diag = controller.compute(odom, ref_k, dt)
         tau_req = diag.tau_requested_nm
         tau_req_hist[k] = tau_req
-        rec["e_x_m"][k], rec["e_y_m"][k], rec["e_phi_rad"][k] = (
-            diag.e_x_m, diag.e_y_m, diag.e_phi_rad)
-        rec["e_v_r_mps"][k] = diag.v_error_mps
+        rec["e_x_m"][k], rec["e_y_m"][k], rec["e_yaw_rad"][k] = (
+            diag.e_x_m, diag.e_y_m, diag.e_yaw_rad)
+        rec["e_v_r_mps"][k] = diag.e_v_r_mps
         rec["e_v_c_mps"][k], rec["e_omega_c_radps"][k] = (
             diag.v_c_error[..., 0], diag.v_c_error[..., 1])
         rec["sat_L"][k], rec["sat_R"][k] = diag.saturated[..., 0], diag.saturated[..., 1]
@@ -146,7 +146,7 @@ def _run_group(
     truth = observe(states, PlantInputs(tau_cmd_nm=tau_req_hist), params)
     out: dict[str, np.ndarray] = {
         "t_s": np.broadcast_to(t_grid.reshape((n,) + (1,) * (len(shape) - 1)), shape),
-        "x_m": hist["X_m"], "y_m": hist["Y_m"], "yaw_rad": hist["phi_rad"],
+        "x_m": hist["x_m"], "y_m": hist["y_m"], "yaw_rad": hist["yaw_rad"],
         "v_x_mps": hist["v_x_mps"], "v_y_mps": hist["v_y_mps"],
         "omega_radps": hist["omega_radps"],
         "omega_w_L_radps": hist["omega_L_radps"], "omega_w_R_radps": hist["omega_R_radps"],

@@ -49,7 +49,7 @@ COLUMNS: tuple[Column, ...] = (
     # tracking errors, body frame, Eq. (16)
     Column("e_x_m", "longitudinal error e_x", "/controller/tracking_error"),
     Column("e_y_m", "lateral error e_y", "/controller/tracking_error"),
-    Column("e_phi_rad", "heading error e_phi (wrapped)", "/controller/tracking_error"),
+    Column("e_yaw_rad", "heading error e_phi (wrapped)", "/controller/tracking_error"),
     # velocity errors: to the reference and to the controller's object velocity v_c
     Column("e_v_r_mps", "v_r - v_x", "/controller/tracking_error"),
     Column("e_omega_r_radps", "omega_r - omega", "/controller/tracking_error"),

@@ -50,7 +50,7 @@ FIGURE_NAMES: tuple[str, ...] = (
 # (column, label) rows of the time-series figures; a row is drawn if any run has its columns
 _ROWS: dict[str, tuple[tuple[tuple[str, ...], str], ...]] = {
     "tracking_errors": ((("e_x_m",), "e_x [m]"), (("e_y_m",), "e_y [m]"),
-                        (("e_phi_rad",), "e_phi [rad]")),
+                        (("e_yaw_rad",), "e_phi [rad]")),
     "velocity_errors": ((("e_v_r_mps",), "v_r - v_x [m/s]"),
                         (("e_omega_r_radps",), "omega_r - omega [rad/s]"),
                         (("e_v_c_mps",), "v_c - v_x [m/s]"),

@@ -94,7 +94,7 @@ class ControllerInput:
 
     x_m: ArrayLike
     y_m: ArrayLike
-    phi_rad: ArrayLike
+    yaw_rad: ArrayLike
     v_x_mps: ArrayLike
     v_y_mps: ArrayLike
     omega_radps: ArrayLike
@@ -102,7 +102,7 @@ class ControllerInput:
     @property
     def pose(self) -> FloatArray:
         """[x, y, φ], ``(..., 3)``."""
-        return stack_last(self.x_m, self.y_m, self.phi_rad)
+        return stack_last(self.x_m, self.y_m, self.yaw_rad)
 
     @property
     def v(self) -> FloatArray:
@@ -117,8 +117,8 @@ class ControllerDiagnostics:
     controller: str
     e_x_m: FloatArray
     e_y_m: FloatArray
-    e_phi_rad: FloatArray
-    v_error_mps: FloatArray  # v_r - v_x
+    e_yaw_rad: FloatArray
+    e_v_r_mps: FloatArray  # v_r - v_x
     v_c_error: FloatArray  # v_c - v, [m/s, rad/s]
     v_c: FloatArray  # [v_xc, ω_c]
     u: FloatArray  # Eq. (17) control input [m/s², rad/s²]
@@ -230,8 +230,8 @@ class _ControllerBase(ABC):
             controller=self.name,
             e_x_m=e[..., 0],
             e_y_m=e[..., 1],
-            e_phi_rad=e[..., 2],
-            v_error_mps=v_r - v[..., 0],
+            e_yaw_rad=e[..., 2],
+            e_v_r_mps=v_r - v[..., 0],
             v_c_error=v_c - v,
             v_c=v_c,
             u=u,

@@ -79,9 +79,9 @@ class PlantParams:
 class PlantState:
     """Plant state, every field an array of the batch shape (...,) (0-d for one platform)."""
 
-    X_m: Array
-    Y_m: Array
-    phi_rad: Array
+    x_m: Array
+    y_m: Array
+    yaw_rad: Array
     v_x_mps: Array  # body forward speed of the CM
     v_y_mps: Array  # body lateral speed of the CM
     omega_radps: Array
@@ -100,7 +100,7 @@ class PlantState:
     @property
     def pose(self) -> Array:
         """(..., 3) [X, Y, phi]."""
-        return np.stack(np.broadcast_arrays(self.X_m, self.Y_m, self.phi_rad), axis=-1)
+        return np.stack(np.broadcast_arrays(self.x_m, self.y_m, self.yaw_rad), axis=-1)
 
     @property
     def velocity(self) -> Array:
@@ -151,7 +151,7 @@ def initial_state(
         return np.array(np.broadcast_to(np.asarray(value, float), shape))
 
     w_wheel = np.asarray(v_x_mps, float) / r_m
-    return PlantState(X_m=full(x_m), Y_m=full(y_m), phi_rad=full(yaw_rad), v_x_mps=full(v_x_mps),
+    return PlantState(x_m=full(x_m), y_m=full(y_m), yaw_rad=full(yaw_rad), v_x_mps=full(v_x_mps),
                       v_y_mps=full(0.0), omega_radps=full(0.0), omega_L_radps=full(w_wheel),
                       omega_R_radps=full(w_wheel), theta_L_rad=full(0.0), theta_R_rad=full(0.0),
                       t_s=full(t_s), r_n=full(0.0))
@@ -270,8 +270,8 @@ def step(
     shape = state.batch_shape
     rigid = params.fidelity == "rigid"
     # integrated: X, Y, the heading as (cos phi, sin phi) (no trig per RK stage), velocities
-    names = (["X_m", "Y_m", "v_x_mps", "omega_radps"] if rigid else
-             ["X_m", "Y_m", "v_x_mps", "v_y_mps", "omega_radps", "omega_L_radps",
+    names = (["x_m", "y_m", "v_x_mps", "omega_radps"] if rigid else
+             ["x_m", "y_m", "v_x_mps", "v_y_mps", "omega_radps", "omega_L_radps",
               "omega_R_radps"])
     y: list[Any]
     tau_cmd = np.asarray(inputs.tau_cmd_nm, float)
@@ -282,7 +282,7 @@ def step(
         r_n: Any = rng.uniform() if inputs.r_n is None else float(inputs.r_n)  # type: ignore[arg-type]
         t: Any = float(state.t_s)
         y = [float(getattr(state, n)) for n in names]
-        phi0: Any = float(state.phi_rad)
+        phi0: Any = float(state.yaw_rad)
         th_L: Any = float(state.theta_L_rad)
         th_R: Any = float(state.theta_R_rad)
     else:
@@ -293,7 +293,7 @@ def step(
                else np.broadcast_to(np.asarray(inputs.r_n, float), shape))
         t = np.broadcast_to(np.asarray(state.t_s, float), shape)
         y = [np.broadcast_to(np.asarray(getattr(state, n), float), shape) for n in names]
-        phi0 = np.broadcast_to(np.asarray(state.phi_rad, float), shape)
+        phi0 = np.broadcast_to(np.asarray(state.yaw_rad, float), shape)
         th_L = np.broadcast_to(np.asarray(state.theta_L_rad, float), shape)
         th_R = np.broadcast_to(np.asarray(state.theta_R_rad, float), shape)
     held = _period_loads(params, np.asarray(t), np.asarray(r_n), n_sub)
@@ -328,7 +328,7 @@ def step(
     del y[2:4]
     out = dict(zip(names, y, strict=True))
     # unwrapped yaw: phi0 + the period's rotation angle (|omega dt_s| < pi assumed)
-    out["phi_rad"] = phi0 + xp.atan2(c0 * s1 - s0 * c1, c0 * c1 + s0 * s1)
+    out["yaw_rad"] = phi0 + xp.atan2(c0 * s1 - s0 * c1, c0 * c1 + s0 * s1)
     out["theta_L_rad"], out["theta_R_rad"] = th_L, th_R
     if rigid:
         out["v_y_mps"] = -icr * out["omega_radps"]
