@@ -1,0 +1,54 @@
+"""Golden closed-loop series of the shipped scenarios (regression of the compiled core).
+
+``CASES`` names each golden run: a shipped scenario shortened to ``DURATION_S`` plus overrides,
+so both plant fidelities and both controllers (and the estimated ICR_x) are covered. The
+series were recorded with the numpy/Python-float core that the compiled kernels replaced
+(commit 5916e7e); ``python test/core/golden_cases.py`` records them again with the current
+core (only do that after an intended change of the equations, and say why in the commit).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+GOLDEN_DIR = Path(__file__).resolve().parent / "golden"
+DURATION_S = 5.0
+CASES: dict[str, tuple[str, tuple[str, ...]]] = {
+    "default": ("default", ()),
+    "duct_bend": ("duct_bend", ()),
+    "paper_backstepping_40n": ("paper_backstepping_40n", ()),
+    "paper_pd_backstepping_40n": ("paper_pd_backstepping_40n", ()),
+    "rigid_default": ("rigid_default", ()),
+    "straight_no_brush": ("straight_no_brush", ()),
+    "rigid_backstepping": ("rigid_default", ("controller.type=backstepping",)),
+    "default_icr_estimated": ("default", ("controller.icr_x_mode=estimated",
+                                          "reference.amplitude_m=0.4", "reference.f=6.0")),
+}
+
+
+def golden_path(case: str) -> Path:
+    return GOLDEN_DIR / f"{case}.npz"
+
+
+def scenario_of(case: str):  # type: ignore[no-untyped-def]
+    from ductbot_bringup.offline.scenario import load_scenario
+
+    name, overrides = CASES[case]
+    return load_scenario(name, [f"duration_s={DURATION_S}", *overrides])
+
+
+def record() -> None:
+    from ductbot_bringup.offline.runner import run_scenario
+
+    GOLDEN_DIR.mkdir(exist_ok=True)
+    for case in CASES:
+        series = run_scenario(scenario_of(case)).series
+        np.savez_compressed(golden_path(case), **series)
+        print(f"{golden_path(case)}: {len(series['t_s'])} rows, {len(series)} columns")
+
+
+if __name__ == "__main__":
+    sys.exit(record())
