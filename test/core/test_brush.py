@@ -7,16 +7,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from ductbot_control.core.params import PlatformParams
-from ductbot_sim.core.brush import (
-    MATH_BACKEND,
-    NUMPY_BACKEND,
-    BrushParams,
-    arm_angle,
-    brush_components,
-    brush_force,
-    brush_loads,
-    smooth_sign,
-)
+from ductbot_sim.core.brush import BrushParams, brush_loads
 
 P = PlatformParams()
 B = BrushParams(F_p_n=30.0, arm_period_s=1.5)
@@ -24,22 +15,22 @@ T = np.linspace(0.0, 6.0, 1201)
 R_N = np.random.default_rng(3).uniform(0.0, 1.0, T.shape)
 
 
-def test_smooth_sign_tends_to_sign():
-    sigma = np.array([-2.0, -0.1, 0.0, 0.1, 2.0])
-    assert_allclose(smooth_sign(sigma, 1e6), np.sign(sigma), atol=1e-4)
-    assert np.all(np.abs(smooth_sign(sigma, 10.0)) < 1.0)
-
-
 def test_brush_force_bounded_and_zero_at_reversal():
-    F_s = brush_force(B, T, R_N)
+    F_s = brush_loads(B, P, T, R_N).F_s_n
     assert np.all(F_s >= 0.0) and np.all(F_s <= 1.05 * B.F_p_n)
-    assert brush_force(B, 0.75, 1.0) == pytest.approx(0.0, abs=1e-12)  # sin(2 pi f t) = 0
-    peak = brush_force(B, 1.5 / 4, 1.0)
+    assert brush_loads(B, P, 0.75, 1.0).F_s_n == pytest.approx(0.0, abs=1e-12)  # sin(2 pi f t) = 0
+    peak = brush_loads(B, P, 1.5 / 4, 1.0).F_s_n
     assert peak == pytest.approx(B.F_p_n * 2 / math.pi * math.atan(B.k_s) * 1.05)
+    # Eq. (12)'s smooth sign tends to sgn: a steep k_s gives a square wave of amplitude F_p
+    steep = brush_loads(BrushParams(F_p_n=30.0, arm_period_s=1.5, k_s=1e6, noise_fraction=0.0),
+                        P, T, 0.0).F_s_n
+    away = np.abs(np.sin(2 * np.pi * T / 1.5)) > 1e-3
+    assert_allclose(steep[away], 30.0, rtol=1e-3)
 
 
 def test_arm_rate_is_derivative_and_reverses_with_F_s_sign():
-    theta, theta_dot = arm_angle(B, T)
+    loads = brush_loads(B, P, T, 0.0)
+    theta, theta_dot = loads.theta_rad, loads.theta_dot_radps
     assert_allclose(np.gradient(theta, T)[1:-1], theta_dot[1:-1], atol=2e-3)
     wt = 2 * np.pi * B.f_hz * T
     away = np.abs(np.sin(wt)) > 1e-6
@@ -96,13 +87,6 @@ def test_body_force_is_lateral_push_at_the_joint():
     loads = brush_loads(B, p, T, R_N)
     assert_allclose(loads.body_force_n[:, 1], -loads.f_y_n)
     assert_allclose(loads.body_force_n[:, 2], -0.05 * loads.f_y_n)
-
-
-def test_math_backend_matches_numpy_backend():
-    for t, r_n in ((0.3, 0.2), (1.1, 0.9)):
-        a = brush_components(B, P, t, r_n, MATH_BACKEND)
-        b = brush_components(B, P, np.array(t), np.array(r_n), NUMPY_BACKEND)
-        assert_allclose(a, b, rtol=1e-14)
 
 
 def test_invalid_brush_params():

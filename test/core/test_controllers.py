@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from ductbot_bringup.offline.closed_loop import closed_loop
 from ductbot_control.core.backstepping import (
     BacksteppingGains,
     error_rate,
@@ -17,18 +18,27 @@ from ductbot_control.core.backstepping import (
     wrap_angle,
 )
 from ductbot_control.core.controller import (
+    D_SAT_L,
+    D_SAT_R,
     ControllerInput,
     load_controller_config,
     make_controller,
 )
 from ductbot_control.core.icr_estimator import IcrEstimator, IcrEstimatorConfig
-from ductbot_control.core.model import S_matrix, computed_torque, rigid_acceleration
-from ductbot_control.core.params import PlatformParams
+from ductbot_control.core.model import (
+    computed_torque,
+    reduced_resistance,
+    rigid_acceleration,
+    static_side_loads,
+)
+from ductbot_control.core.params import PlatformParams, platform_row
 from ductbot_control.core.pd_backstepping import (
-    IncrementalPD,
+    CS_D,
+    CS_U,
     PDBacksteppingGains,
     filter_coefficient,
-    saturation_blocks,
+    pd_channels,
+    saturation_block,
     velocity_command_pd,
 )
 from ductbot_control.core.references import (
@@ -37,9 +47,10 @@ from ductbot_control.core.references import (
     make_reference,
 )
 from ductbot_sim.core.brush import BrushParams
-from ductbot_sim.core.plant import PlantInputs, PlantParams, initial_state, step
+from ductbot_sim.core.plant import PlantParams, initial_state
 
 PARAMS = PlatformParams()
+ROW = platform_row(PARAMS)
 CONFIG = load_controller_config()
 GAINS = BacksteppingGains(k1=1.3, k2=40.0, k3=7.0, k4=4.0)
 NAMES = ("backstepping", "pd_backstepping")
@@ -53,18 +64,22 @@ def _ref_at(x: float, y: float, yaw: float, v: float = 0.05, w: float = 0.0) -> 
 # --- Eq. (16) -------------------------------------------------------------------------------
 
 
+def _error(pose: np.ndarray, ref: ReferenceSample) -> np.ndarray:
+    return np.array(tracking_error(*pose, float(ref.x_m), float(ref.y_m), float(ref.yaw_rad)))
+
+
 def test_tracking_error_is_in_the_body_frame() -> None:
     pose = np.array([1.0, 1.0, math.pi / 2])  # at (1, 1) facing +y
-    ahead = tracking_error(pose, _ref_at(1.0, 2.0, math.pi / 2))
+    ahead = _error(pose, _ref_at(1.0, 2.0, math.pi / 2))
     assert_allclose(ahead, [1.0, 0.0, 0.0], atol=1e-12)
-    left = tracking_error(pose, _ref_at(0.0, 1.0, math.pi / 2))  # -x is the robot's left
+    left = _error(pose, _ref_at(0.0, 1.0, math.pi / 2))  # -x is the robot's left
     assert_allclose(left, [0.0, 1.0, 0.0], atol=1e-12)
-    turned = tracking_error(pose, _ref_at(1.0, 1.0, -math.pi / 2 + 0.1))
+    turned = _error(pose, _ref_at(1.0, 1.0, -math.pi / 2 + 0.1))
     assert_allclose(turned[2], -math.pi + 0.1)  # wrapped into (-π, π]
 
 
 def test_wrap_angle_range() -> None:
-    a = wrap_angle(np.array([math.pi, -math.pi, 3 * math.pi, 0.5, -7.0]))
+    a = [wrap_angle(x) for x in (math.pi, -math.pi, 3 * math.pi, 0.5, -7.0)]
     assert_allclose(a, [math.pi, math.pi, math.pi, 0.5, -7.0 + 2 * math.pi])
 
 
@@ -89,13 +104,22 @@ def test_error_rate_and_velocity_command_dot_match_finite_differences() -> None:
     for i in (40_000, 120_000, 180_000):
         def at(j: int) -> tuple[np.ndarray, ReferenceSample]:
             ref = ref_model.sample(t[j])
-            return tracking_error(traj[j, :3], ref), ref
+            return _error(traj[j, :3], ref), ref
+
+        def v_c(e: np.ndarray, ref: ReferenceSample) -> np.ndarray:
+            return np.array(velocity_command(GAINS.k1, GAINS.k2, GAINS.k3, *e,
+                                             float(ref.v_mps), float(ref.omega_radps)))
 
         (e, ref), (ep, refp), (em, refm) = at(i), at(i + 1), at(i - 1)
-        e_dot = error_rate(e, traj[i, 3:5], ref, traj[i, 5])
+        v_x, omega, v_y = traj[i, 3:6]
+        e_dot = np.array(error_rate(*e, v_x, omega, v_y, float(ref.v_mps),
+                                    float(ref.omega_radps)))
         assert_allclose(e_dot, (ep - em) / (2 * dt), atol=1e-6)
-        vc_fd = (velocity_command(ep, refp, GAINS) - velocity_command(em, refm, GAINS)) / (2 * dt)
-        assert_allclose(velocity_command_dot(e, e_dot, ref, GAINS), vc_fd, atol=1e-6)
+        vc_fd = (v_c(ep, refp) - v_c(em, refm)) / (2 * dt)
+        vc_dot = velocity_command_dot(GAINS.k1, GAINS.k2, GAINS.k3, e[1], e[2], *e_dot,
+                                      float(ref.v_mps), float(ref.v_dot_mps2),
+                                      float(ref.omega_dot_radps2))
+        assert_allclose(vc_dot, vc_fd, atol=1e-6)
 
 
 # --- Eq. (18) -------------------------------------------------------------------------------
@@ -114,8 +138,11 @@ def test_pd_velocity_command_reduces_to_backstepping() -> None:
     rng = np.random.default_rng(1)
     e = rng.normal(scale=[0.05, 0.05, 0.3], size=(20, 3))
     ref = PaperSineReference().sample(rng.uniform(0, 60, 20))
-    u = np.stack([GAINS.k1 * e[:, 0], GAINS.k2 * e[:, 1], GAINS.k3 * np.sin(e[:, 2])], -1)
-    assert_allclose(velocity_command_pd(e, ref, u), velocity_command(e, ref, GAINS))
+    for i in range(20):
+        v_r, w_r = ref.v_mps[i], ref.omega_radps[i]
+        u = (GAINS.k1 * e[i, 0], GAINS.k2 * e[i, 1], GAINS.k3 * np.sin(e[i, 2]))
+        assert_allclose(velocity_command_pd(e[i, 2], v_r, w_r, *u),
+                        velocity_command(GAINS.k1, GAINS.k2, GAINS.k3, *e[i], v_r, w_r))
 
 
 def _gains_config(kd: tuple[float, float, float]) -> dict[str, object]:
@@ -148,11 +175,26 @@ def test_pd_controller_with_zero_d_gain_equals_backstepping_over_a_run() -> None
         assert_allclose(tau_pd, tau_bs, atol=1e-9)
 
 
+class _PD:
+    """The three PD channels of a controller state row, stepped by the kernel."""
+
+    def __init__(self, gains: PDBacksteppingGains) -> None:
+        self.gains, self.cs = gains, np.zeros(10)
+
+    def step(self, s: np.ndarray, s_dot: np.ndarray, dt: float,
+             sat: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+        u_dot = np.empty(3)
+        g = self.gains
+        pd_channels(np.array(g.kp), np.array(g.kd), g.derivative_cutoff_hz, self.cs,
+                    np.asarray(s, float), np.asarray(s_dot, float), dt, *sat, 0.05, u_dot)
+        return self.cs[CS_U:CS_U + 3].copy(), u_dot
+
+
 def test_derivative_filter_is_a_first_order_low_pass() -> None:
     dt, fc = 0.01, 0.5
     eta = filter_coefficient(fc, dt)
     assert_allclose(eta, 1 - math.exp(-2 * math.pi * fc * dt))
-    pd = IncrementalPD(_pd_gains(kd=(1.0, 0.0, 0.0), cutoff_hz=fc))
+    pd = _PD(_pd_gains(kd=(1.0, 0.0, 0.0), cutoff_hz=fc))
     slope = 0.2  # s = slope t from rest: the filtered derivative rises to the slope with τ_f
     tau_f = 1 / (2 * math.pi * fc)
     pd.step(np.zeros(3), np.zeros(3), dt)
@@ -165,39 +207,44 @@ def test_derivative_filter_is_a_first_order_low_pass() -> None:
         filter_coefficient(0.0, dt)
 
 
+def _blocks(sat_L: float, sat_R: float, v_r: float) -> tuple[list[bool], list[bool]]:
+    pairs = [saturation_block(sat_L, sat_R, v_r, j) for j in range(3)]
+    return [bool(p[0]) for p in pairs], [bool(p[1]) for p in pairs]
+
+
 def test_saturation_blocks_follow_the_torque_signs() -> None:
     # both motors at +T_max: u_1 raises both -> its positive increments are useless
-    up, down = saturation_blocks(np.array([1.0, 1.0]), 0.05)
-    assert up.tolist() == [True, False, False] and down.tolist() == [False, False, False]
+    up, down = _blocks(1.0, 1.0, 0.05)
+    assert up == [True, False, False] and down == [False, False, False]
     # τ_L at -T_max, τ_R at +T_max: raising u_2/u_3 (more left turn) pushes both further
-    up, down = saturation_blocks(np.array([-1.0, 1.0]), 0.05)
-    assert up.tolist() == [False, True, True] and down.tolist() == [False, False, False]
+    up, down = _blocks(-1.0, 1.0, 0.05)
+    assert up == [False, True, True] and down == [False, False, False]
     # reversing (v_r < 0) flips the yaw channels' effect
-    up, down = saturation_blocks(np.array([-1.0, 1.0]), -0.05)
-    assert up.tolist() == [False, False, False] and down.tolist() == [False, True, True]
+    up, down = _blocks(-1.0, 1.0, -0.05)
+    assert up == [False, False, False] and down == [False, True, True]
     # one free motor: every increment still changes the applied torque
-    up, down = saturation_blocks(np.array([0.0, 1.0]), 0.05)
-    assert not up.any() and not down.any()
+    up, down = _blocks(0.0, 1.0, 0.05)
+    assert not any(up) and not any(down)
 
 
 def test_anti_windup_holds_while_saturated_and_recovers_at_once() -> None:
     dt = 0.02
-    pd = IncrementalPD(_pd_gains(kd=(0.5, 0.0, 0.0)))
+    pd = _PD(_pd_gains(kd=(0.5, 0.0, 0.0)))
     kp = GAINS.k1
     s = np.array([0.5, 0.0, 0.0])
     u_entry, _ = pd.step(s, np.zeros(3), dt)
-    blocked = np.array([True, True, True])
+    both_up = (1.0, 1.0)  # both motors at +T_max: u_1's rises are blocked
     # 20 s of saturation while the error keeps growing to 1.5: increments are dropped
     for k in range(1, 1001):
         s = np.array([0.5 + 0.001 * k, 0.0, 0.0])
-        u, u_dot = pd.step(s, np.array([0.05, 0, 0]), dt, blocked, False)
+        u, u_dot = pd.step(s, np.array([0.05, 0, 0]), dt, both_up)
         assert_allclose(u, u_entry)  # no wind-up
         assert_allclose(u_dot, 0.0)  # a held channel feeds no derivative through
     # the error falls below the entry level while still saturated: the output follows the
     # positional value on the first sample -- no unwinding delay, no undershoot
     s_rev = np.array([0.3, 0.0, 0.0])
-    u, _ = pd.step(s_rev, np.zeros(3), dt, blocked, False)
-    d = pd._d[0]
+    u, _ = pd.step(s_rev, np.zeros(3), dt, both_up)
+    d = pd.cs[CS_D]
     assert_allclose(u[0], kp * 0.3 + 0.5 * d)
     # saturation clears: u stays the positional PD value (no permanent offset)
     for _ in range(200):
@@ -230,8 +277,10 @@ def test_zero_error_gives_feed_forward_torque(name: str, icr_x: float) -> None:
     ctrl = make_controller(name, PARAMS, CONFIG, icr_x_m=icr_x)
     state = ControllerInput(ref.x_m, ref.y_m, ref.yaw_rad, ref.v_mps, 0.0, ref.omega_radps)
     tau, diag = ctrl.compute(state, ref, 0.02)
-    v_r = np.stack([ref.v_mps, ref.omega_radps], -1)
-    ff = computed_torque(PARAMS, v_r, np.stack([ref.v_dot_mps2, ref.omega_dot_radps2], -1), icr_x)
+    ff = np.array([computed_torque(ROW, v, w, v_dot, w_dot, icr_x,
+                                   *reduced_resistance(ROW, v, w, icr_x))
+                   for v, w, v_dot, w_dot in zip(ref.v_mps, ref.omega_radps, ref.v_dot_mps2,
+                                                 ref.omega_dot_radps2, strict=True)])
     assert_allclose(diag.tau_requested_nm, ff, atol=1e-12)
     assert_allclose(tau, ff, atol=1e-12)
     assert_allclose(diag.icr_x_m, icr_x)
@@ -337,29 +386,30 @@ SINE = {"type": "paper_sine", "v_r_mps": 0.05, "amplitude_m": 0.2, "f": 1.0}
 def _closed_loop(
     name: str, x0: np.ndarray, fidelity: str, t_end_s: float, dt_s: float = 0.01
 ) -> tuple[np.ndarray, int, int]:
-    """Run a controller against ductbot_sim.core.plant (brush off) on the paper sine; returns the
-    final error (..., 3), the number of periods with a saturated motor, and of periods."""
+    """Run a controller against the plant (brush off) on the paper sine in the one closed loop;
+    returns the final error (B, 3), the number of periods with a saturated motor (summed over
+    the batch), and of periods."""
     ref_model = make_reference(SINE)
+    x0 = np.atleast_2d(x0)
+    n_el, n_steps = len(x0), round(t_end_s / dt_s)
     pp = PlantParams(fidelity=fidelity, brush=BrushParams(enabled=False))
     ctrl = make_controller(name, pp.platform, CONFIG)
-    state = initial_state(x0[..., 0], x0[..., 1], x0[..., 2], params=pp)
-    rng = np.random.default_rng(0)
-    n_steps, n_sat = round(t_end_s / dt_s), 0
-    for _ in range(n_steps):
-        ref = ref_model.sample(state.t_s)
-        obs = ControllerInput(
-            state.x_m, state.y_m, state.yaw_rad, state.v_x_mps, state.v_y_mps, state.omega_radps
-        )
-        tau, diag = ctrl.compute(obs, ref, dt_s)
-        n_sat += int(diag.saturated.any())
-        state = step(state, PlantInputs(tau), dt_s, pp, rng)
-    return tracking_error(state.pose, ref_model.sample(state.t_s)), n_sat, n_steps
+    state = initial_state(x0[:, 0], x0[:, 1], x0[:, 2], params=pp)
+    rec = closed_loop([pp] * n_el, [ctrl] * n_el, [ref_model] * n_el, state,
+                      np.zeros((n_el, n_steps)), n_steps, dt_s)
+    final = rec.final
+    ref = ref_model.sample(final[:, 10])
+    e = np.array([tracking_error(*final[b, :3], ref.x_m[b], ref.y_m[b], ref.yaw_rad[b])
+                  for b in range(n_el)])
+    n_sat = int(np.any(rec.diag[:, :, D_SAT_L:D_SAT_R + 1] > 0.5, axis=-1).sum())
+    return e, n_sat, n_steps
 
 
 @pytest.mark.parametrize("fidelity", ["rigid", "slip"])
 @pytest.mark.parametrize("name", NAMES)
 def test_converges_from_the_paper_offset_on_the_paper_sine(name: str, fidelity: str) -> None:
     e, n_sat, n = _closed_loop(name, np.array([-0.02, 0.05, 0.0]), fidelity, 30.0)
+    e = e[0]
     assert np.hypot(e[0], e[1]) < 2e-3  # 2 mm after 30 s from a 54 mm offset
     assert abs(e[2]) < 0.01
     assert n_sat < 0.02 * n  # torques mostly within the limit
@@ -370,7 +420,7 @@ def test_batch_of_runs_equals_single_runs() -> None:
     batch, _, _ = _closed_loop("pd_backstepping", x0, "rigid", 3.0)
     for i in range(3):
         single, _, _ = _closed_loop("pd_backstepping", x0[i], "rigid", 3.0)
-        assert_allclose(batch[i], single, atol=1e-10)
+        np.testing.assert_array_equal(batch[i], single[0])
 
 
 @pytest.mark.parametrize("mode", ["commanded", "measured"])
@@ -387,14 +437,16 @@ def test_resistance_at_commanded_velocity_lets_the_yaw_rate_follow(mode: str) ->
     )
     q, v, dt = np.zeros(3), np.array([0.05, 0.0]), 0.01
     omega_02, e_phi_max = 0.0, 0.0
+    loads = static_side_loads(ROW)
     for k in range(100):  # 1 s, 10 explicit-Euler substeps per period
         ref = ref_model.sample(k * dt)
         tau, diag = ctrl.compute(ControllerInput(q[0], q[1], q[2], v[0], 0.0, v[1]), ref, dt)
         e_phi_max = max(e_phi_max, abs(float(diag.e_yaw_rad)))
         for _ in range(10):
-            a = rigid_acceleration(PARAMS, v, tau, 0.0, PARAMS.static_wheel_loads_n)
-            q = q + dt / 10 * (S_matrix(q[2], 0.0) @ v)
-            v = v + dt / 10 * a
+            a = rigid_acceleration(ROW, PARAMS.c_rr, v[0], v[1], tau[0], tau[1], 0.0, *loads,
+                                   PARAMS.t_m, 0.0, 0.0)
+            q = q + dt / 10 * np.array([np.cos(q[2]) * v[0], np.sin(q[2]) * v[0], v[1]])
+            v = v + dt / 10 * np.array(a)
         if k == 19:
             omega_02 = float(v[1])
     if mode == "commanded":

@@ -11,17 +11,18 @@ import math
 import numpy as np
 import pytest
 
-from ductbot_control.core.controller import ControllerInput, make_controller
+from ductbot_bringup.offline.closed_loop import closed_loop
+from ductbot_control.core.controller import make_controller
 from ductbot_control.core.params import load_platform_params
 from ductbot_control.core.references import LineReference
 from ductbot_sim.core.brush import BrushParams
-from ductbot_sim.core.plant import PlantInputs, PlantParams, initial_state, step
+from ductbot_sim.core.plant import PlantParams, initial_state
 
 DT_S = 0.01
 
 
-def closed_loop(controller_name: str, fidelity: str, shift: tuple[float, float, float],
-                steps: int = 500) -> np.ndarray:
+def moved_run(controller_name: str, fidelity: str, shift: tuple[float, float, float],
+              steps: int = 500) -> np.ndarray:
     """(steps, 3) poses of a 5 s run whose start pose and line reference are moved by
     ``shift`` = (dx, dy, rotation)."""
     dx, dy, rot = shift
@@ -35,15 +36,9 @@ def closed_loop(controller_name: str, fidelity: str, shift: tuple[float, float, 
     reference = LineReference(*moved(0.0, 0.0), yaw_rad=rot, speed_mps=0.05)
     state = initial_state(*moved(-0.02, 0.05), rot + 0.1, params=params)
     controller = make_controller(controller_name, platform)
-    rng = np.random.default_rng(7)
-    poses = []
-    for k in range(steps):
-        odom = ControllerInput(state.x_m, state.y_m, state.yaw_rad, state.v_x_mps,
-                               state.v_y_mps, state.omega_radps)
-        tau, _ = controller.compute(odom, reference.sample(k * DT_S), DT_S)
-        poses.append((float(state.x_m), float(state.y_m), float(state.yaw_rad)))
-        state = step(state, PlantInputs(tau_cmd_nm=tau), DT_S, params, rng)
-    return np.array(poses)
+    r_n = np.random.default_rng(7).uniform(size=(1, steps))
+    rec = closed_loop([params], [controller], [reference], state, r_n, steps, DT_S)
+    return rec.x[0, :, :3]
 
 
 @pytest.mark.parametrize("fidelity", ["rigid", "slip"])
@@ -51,8 +46,8 @@ def closed_loop(controller_name: str, fidelity: str, shift: tuple[float, float, 
 def test_rigid_motion_of_problem_moves_closed_loop_trajectory(
         controller_name: str, fidelity: str) -> None:
     dx, dy, rot = 1.5, -0.7, 2.0
-    base = closed_loop(controller_name, fidelity, (0.0, 0.0, 0.0))
-    moved = closed_loop(controller_name, fidelity, (dx, dy, rot))
+    base = moved_run(controller_name, fidelity, (0.0, 0.0, 0.0))
+    moved = moved_run(controller_name, fidelity, (dx, dy, rot))
     c, s = math.cos(rot), math.sin(rot)
     expected_x = c * base[:, 0] - s * base[:, 1] + dx
     expected_y = s * base[:, 0] + c * base[:, 1] + dy

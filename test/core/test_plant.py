@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ductbot_control.core.model import computed_torque
-from ductbot_control.core.params import PlatformParams, load_platform_params
+from ductbot_control.core.model import computed_torque, reduced_resistance
+from ductbot_control.core.params import PlatformParams, load_platform_params, platform_row
 from ductbot_sim.core.brush import BrushParams
 from ductbot_sim.core.plant import (
     PlantInputs,
@@ -195,17 +195,24 @@ def test_r_n_held_over_period_substeps():
         assert getattr(forced, f.name) == getattr(drawn, f.name)
 
 
+def _torque(platform, v, u, icr):
+    """Eq. (7) at v (the rigid plant's own resistance), [tau_L, tau_R]."""
+    row = platform_row(platform)
+    return np.array(computed_torque(row, v[0], v[1], u[0], u[1], icr,
+                                    *reduced_resistance(row, v[0], v[1], icr)))
+
+
 def test_rigid_plant_realises_computed_torque():
     platform = PlatformParams()
     params = PlantParams(fidelity="rigid", brush=NO_BRUSH, icr_x_m=0.02)
     v = np.array([0.05, 0.1])
     state = dataclasses.replace(initial_state(0.0, 0.0, 0.0, v_x_mps=v[0]),
                                 omega_radps=np.array(v[1]), v_y_mps=np.array(-0.02 * v[1]))
-    hold = computed_torque(platform, v, [0.0, 0.0], 0.02)
+    hold = _torque(platform, v, [0.0, 0.0], 0.02)
     end = run(params, state, [hold] * 10)
     assert_allclose([end.v_x_mps, end.omega_radps], v, atol=1e-9)
     u = np.array([0.2, -0.5])
-    nxt = step(state, PlantInputs(computed_torque(platform, v, u, 0.02)), 0.002,
+    nxt = step(state, PlantInputs(_torque(platform, v, u, 0.02)), 0.002,
                dataclasses.replace(params, physics_dt_s=1e-3), np.random.default_rng(0))
     assert_allclose((np.array([nxt.v_x_mps, nxt.omega_radps]) - v) / 0.002, u, rtol=0.02)
 

@@ -63,20 +63,22 @@ def test_batch_equals_single_runs() -> None:
     for s, rb in zip(scenarios, batch, strict=True):
         single = run_scenario(s).series
         assert rb.scenario == s
-        for name in single:
-            # one platform runs on Python floats, a batch on numpy: rounding differs; the
-            # regularised slip ratio near omega_wheel = 0 amplifies it
-            atol = 1e-4 if name.startswith("slip_") else 1e-8
-            assert_allclose(rb.series[name], single[name], rtol=1e-7, atol=atol, err_msg=name)
+        for name in single:  # the same kernels on the same rows: bit-identical
+            assert_array_equal(rb.series[name], single[name], err_msg=name)
 
 
-def test_incompatible_scenarios_are_grouped_and_keep_input_order() -> None:
+def test_scenarios_group_by_duration_and_rate_and_keep_input_order() -> None:
     a = load_scenario("default", [*SHORT, "name=a"])
-    b = load_scenario("default", [*SHORT, "name=b", "brush.F_p_n=20"])
-    c = load_scenario("default", [*SHORT, "name=c", "seed=5"])
+    b = load_scenario("default", [*SHORT, "name=b", "brush.F_p_n=20", "plant.fidelity=rigid",
+                                  "controller.type=backstepping"])
+    c = load_scenario("default", ["duration_s=0.5", "name=c", "seed=5"])
     results = run_batch([a, b, c])
     assert [r.scenario.name for r in results] == ["a", "b", "c"]
-    assert [r.batch_size for r in results] == [2, 1, 2]
+    assert [r.batch_size for r in results] == [2, 2, 1]
+    for r in results:  # every parameter may differ inside a batch: each equals its single run
+        single = run_scenario(r.scenario).series
+        for name in single:
+            assert_array_equal(r.series[name], single[name], err_msg=name)
 
 
 def test_seed_reproducibility() -> None:
@@ -93,7 +95,7 @@ def test_no_duct_leaves_the_duct_columns_out_and_progress_reaches_the_end() -> N
     series = run_scenario(s, progress=lambda done, total: calls.append((done, total))).series
     assert not {"range_L_m", "range_R_m", "wall_contact"} & set(series)
     assert calls[-1] == (s.n_steps, s.n_steps)
-    assert len(calls) == s.n_steps
+    assert len(calls) >= 2 and [c[0] for c in calls] == sorted({c[0] for c in calls})
 
 
 @pytest.mark.parametrize("name", ["straight_no_brush", "rigid_default"])

@@ -18,7 +18,8 @@ Eq. (16):
     v_c = [v_r cos e_φ + k1 e_x,  ω_r + k2 v_r e_y + k3 v_r sin e_φ]
 
 Eq. (17): u = v̇_c + k4 (v_c - v); the torque then follows from the nominal model,
-τ = computed_torque(params, v, u, ICR_x) (Eq. 7, :mod:`ductbot_control.core.model`).
+τ = computed_torque(...) (Eq. 7, :mod:`ductbot_control.core.model`); the per-period pipeline is
+``controller.control_period``. Every function here is a numba kernel on float64 scalars.
 
 Deviations from the print (see docs/control.md):
 
@@ -26,6 +27,11 @@ Deviations from the print (see docs/control.md):
   (skid-steer: v_y = -ICR_x ω). The paper's ė (a unicycle) has v_y = 0; pass ``v_y=0`` for it.
 * v̇_c: the paper prints v̈_r cos e_φ and φ̇_r in the feed-forward term; the derivative of v_c
   has v̇_r cos e_φ and ω̇_r (:func:`velocity_command_dot`).
+
+References
+----------
+.. [1] "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
+   Platforms" (skid-steering PD-backstepping paper), Eqs. (16)-(17).
 """
 
 from __future__ import annotations
@@ -34,16 +40,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
 
-from ductbot_control.core.model import stack_last
-from ductbot_control.core.references import ReferenceSample
-
-FloatArray = NDArray[np.float64]
+from ductbot_control.core.jit import kernel
 
 __all__ = [
     "BacksteppingGains",
-    "control_input",
     "error_rate",
     "tracking_error",
     "velocity_command",
@@ -68,72 +69,50 @@ class BacksteppingGains:
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
 
 
-def wrap_angle(angle_rad: ArrayLike) -> FloatArray:
-    """Wrap to (-π, π]."""
-    a = np.asarray(angle_rad, dtype=float)
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+@kernel
+def wrap_angle(angle_rad):
+    """Wrap to (-π, π] [rad]."""
+    return np.pi - np.mod(np.pi - angle_rad, 2.0 * np.pi)
 
 
-def tracking_error(pose: ArrayLike, ref: ReferenceSample) -> FloatArray:
-    """Body-frame tracking error e = [e_x, e_y, e_φ] (Eq. 16), e_φ wrapped to (-π, π]."""
-    p = np.asarray(pose, dtype=float)
-    x, y, phi = p[..., 0], p[..., 1], p[..., 2]
-    dx, dy = ref.x_m - x, ref.y_m - y
-    c, s = np.cos(phi), np.sin(phi)
-    return stack_last(c * dx + s * dy, -s * dx + c * dy, wrap_angle(ref.yaw_rad - phi))
+@kernel
+def tracking_error(x_m, y_m, yaw_rad, x_r_m, y_r_m, yaw_r_rad):
+    """Body-frame tracking error (e_x [m], e_y [m], e_φ [rad]) of Eq. (16), e_φ wrapped."""
+    dx, dy = x_r_m - x_m, y_r_m - y_m
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    return c * dx + s * dy, -s * dx + c * dy, wrap_angle(yaw_r_rad - yaw_rad)
 
 
-def error_rate(
-    e: ArrayLike, v: ArrayLike, ref: ReferenceSample, v_y: ArrayLike = 0.0
-) -> FloatArray:
-    """ė of Eq. (16) with the lateral-slip term: ė_y = -ω e_x + v_r sin e_φ - v_y."""
-    e_ = np.asarray(e, dtype=float)
-    v_ = np.asarray(v, dtype=float)
-    e_x, e_y, e_phi = e_[..., 0], e_[..., 1], e_[..., 2]
-    v_x, omega = v_[..., 0], v_[..., 1]
-    v_r = ref.v_mps
-    return stack_last(
-        -v_x + omega * e_y + v_r * np.cos(e_phi),
-        -omega * e_x + v_r * np.sin(e_phi) - np.asarray(v_y, dtype=float),
-        ref.omega_radps - omega,
-    )
+@kernel
+def error_rate(e_x, e_y, e_yaw, v_x, omega, v_y, v_r, omega_r):
+    """ė of Eq. (16) with the lateral-slip term ė_y = -ω e_x + v_r sin e_φ - v_y
+    [m/s, m/s, rad/s]."""
+    return (-v_x + omega * e_y + v_r * np.cos(e_yaw),
+            -omega * e_x + v_r * np.sin(e_yaw) - v_y,
+            omega_r - omega)
 
 
-def velocity_command(e: ArrayLike, ref: ReferenceSample, gains: BacksteppingGains) -> FloatArray:
-    """v_c = [v_r cos e_φ + k1 e_x, ω_r + k2 v_r e_y + k3 v_r sin e_φ] (Eq. 16)."""
-    e_ = np.asarray(e, dtype=float)
-    e_x, e_y, e_phi = e_[..., 0], e_[..., 1], e_[..., 2]
-    v_r = ref.v_mps
-    return stack_last(
-        v_r * np.cos(e_phi) + gains.k1 * e_x,
-        ref.omega_radps + gains.k2 * v_r * e_y + gains.k3 * v_r * np.sin(e_phi),
-    )
+@kernel
+def velocity_command(k1, k2, k3, e_x, e_y, e_yaw, v_r, omega_r):
+    """v_c = [v_r cos e_φ + k1 e_x, ω_r + k2 v_r e_y + k3 v_r sin e_φ] (Eq. 16) [m/s, rad/s]."""
+    return (v_r * np.cos(e_yaw) + k1 * e_x,
+            omega_r + k2 * v_r * e_y + k3 * v_r * np.sin(e_yaw))
 
 
-def velocity_command_dot(
-    e: ArrayLike, e_dot: ArrayLike, ref: ReferenceSample, gains: BacksteppingGains
-) -> FloatArray:
-    """Time derivative of v_c (Eq. 16, corrected):
+@kernel
+def velocity_command_dot(k1, k2, k3, e_y, e_yaw, e_x_dot, e_y_dot, e_yaw_dot, v_r, v_r_dot,
+                         omega_r_dot):
+    """Time derivative of v_c (Eq. 16, corrected) [m/s², rad/s²]:
 
-        v̇_xc = v̇_r cos e_φ - v_r sin e_φ ė_φ + k1 ė_x
-        ω̇_c  = ω̇_r + k2 (v̇_r e_y + v_r ė_y) + k3 (v̇_r sin e_φ + v_r cos e_φ ė_φ)
+    .. math::
+
+        \\dot v_{xc} = \\dot v_r \\cos e_\\varphi - v_r \\sin e_\\varphi \\dot e_\\varphi
+            + k_1 \\dot e_x, \\quad
+        \\dot\\omega_c = \\dot\\omega_r + k_2 (\\dot v_r e_y + v_r \\dot e_y)
+            + k_3 (\\dot v_r \\sin e_\\varphi + v_r \\cos e_\\varphi \\dot e_\\varphi)
 
     (the print has v̈_r for v̇_r and φ̇_r for ω̇_r in the first column)."""
-    e_ = np.asarray(e, dtype=float)
-    ed = np.asarray(e_dot, dtype=float)
-    e_y, e_phi = e_[..., 1], e_[..., 2]
-    v_r, v_r_dot = ref.v_mps, ref.v_dot_mps2
-    s, c = np.sin(e_phi), np.cos(e_phi)
-    return stack_last(
-        v_r_dot * c - v_r * s * ed[..., 2] + gains.k1 * ed[..., 0],
-        ref.omega_dot_radps2
-        + gains.k2 * (v_r_dot * e_y + v_r * ed[..., 1])
-        + gains.k3 * (v_r_dot * s + v_r * c * ed[..., 2]),
-    )
-
-
-def control_input(v_c: ArrayLike, v_c_dot: ArrayLike, v: ArrayLike, k4: float) -> FloatArray:
-    """u = v̇_c + K4 (v_c - v), K4 = k4 I (Eq. 17)."""
-    return np.asarray(v_c_dot, dtype=float) + k4 * (
-        np.asarray(v_c, dtype=float) - np.asarray(v, dtype=float)
-    )
+    s, c = np.sin(e_yaw), np.cos(e_yaw)
+    return (v_r_dot * c - v_r * s * e_yaw_dot + k1 * e_x_dot,
+            omega_r_dot + k2 * (v_r_dot * e_y + v_r * e_y_dot)
+            + k3 * (v_r_dot * s + v_r * c * e_yaw_dot))

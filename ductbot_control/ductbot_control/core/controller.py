@@ -19,18 +19,30 @@ resistance balances it and v hardly follows v_c (docs/control.md, "Resistance at
 ICR_x is fixed (``icr_x_mode="fixed"``) or estimated online from odometry
 (``"estimated"``, :mod:`ductbot_control.core.icr_estimator`).
 
+Kernel: :func:`control_period` is the whole pipeline for one element, compiled. It takes the
+controller row (:func:`controller_row`: the nominal platform row, then the ``C_*`` entries:
+type, gains, resistance velocity, ICR_x mode and the estimator's settings) and updates the
+element's controller state row in place (``CS_*``: the PD channels, the last saturation signs,
+the ICR_x estimate; an extension, e.g. an integral state, appends entries after ``N_CS`` and
+reads them in :func:`control_period`). Its outputs are the ``D_*`` entries of one diagnostics
+row. The classes below wrap it for the ROS node and for batches of any shape.
+
 Switching at runtime: :func:`make_controller` is cheap (no precomputation); pass
 ``previous=`` to carry over the ICR estimate and the last saturation state. Backstepping
 -> PD-backstepping is bumpless in v_c (the PD starts at u = kp s, d = 0; with the default
 kp = (k1, k2, k3) v'_c = v_c at the switch); PD -> backstepping drops the PD's D-term and
 any held anti-wind-up value in one step.
+
+References
+----------
+.. [1] "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
+   Platforms" (skid-steering PD-backstepping paper), Eqs. (7), (16)-(18).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,26 +54,19 @@ from numpy.typing import ArrayLike, NDArray
 
 from ductbot_control.core.backstepping import (
     BacksteppingGains,
-    control_input,
     error_rate,
     tracking_error,
     velocity_command,
     velocity_command_dot,
 )
-from ductbot_control.core.icr_estimator import IcrEstimator, IcrEstimatorConfig
-from ductbot_control.core.model import (
-    computed_torque_from_resistance,
-    input_matrix,
-    reduced_resistance,
-    stack_last,
-)
-from ductbot_control.core.params import PlatformParams
+from ductbot_control.core.icr_estimator import IcrEstimator, IcrEstimatorConfig, icr_update
+from ductbot_control.core.jit import kernel
+from ductbot_control.core.model import computed_torque, reduced_resistance
+from ductbot_control.core.params import N_PLATFORM, P_tau_max, PlatformParams, platform_row
 from ductbot_control.core.pd_backstepping import (
-    IncrementalPD,
+    CS_U,
     PDBacksteppingGains,
-    pd_signal,
-    pd_signal_rate,
-    saturation_blocks,
+    pd_channels,
     velocity_command_pd,
     velocity_command_pd_dot,
 )
@@ -72,13 +77,19 @@ BoolArray = NDArray[np.bool_]
 
 __all__ = [
     "CONTROLLER_NAMES",
+    "N_CONTROLLER",
+    "N_CS",
+    "N_DIAG",
+    "RESISTANCE_VELOCITIES",
     "BacksteppingController",
     "ControllerDiagnostics",
     "ControllerInput",
     "PDBacksteppingController",
-    "RESISTANCE_VELOCITIES",
     "TrackingController",
+    "control_period",
+    "controller_row",
     "default_controller_config_path",
+    "initial_controller_state",
     "load_controller_config",
     "make_controller",
 ]
@@ -86,6 +97,95 @@ __all__ = [
 CONTROLLER_NAMES = ("backstepping", "pd_backstepping")
 # where the nominal model's resistance R̄ is evaluated (docs/control.md, "Resistance at v_c")
 RESISTANCE_VELOCITIES = ("commanded", "measured")
+
+# controller row: the nominal platform row, then
+(C_TYPE, C_KP, C_KD, C_K4, C_CUTOFF, C_COMMANDED, C_ESTIMATED, C_ICR_X, C_EST_THRESHOLD,
+ C_EST_TIME_CONSTANT, C_EST_LIMIT) = (N_PLATFORM + i for i in (0, 1, 4, 7, 8, 9, 10, 11, 12,
+                                                               13, 14))
+N_CONTROLLER = N_PLATFORM + 15
+# controller state row: the PD channels (pd_backstepping.CS_*: 0-9), then
+CS_SAT_L, CS_SAT_R, CS_ICR_X = 10, 11, 12
+N_CS = 13
+# diagnostics row
+(D_E_X, D_E_Y, D_E_YAW, D_E_V_R, D_VC_ERR_X, D_VC_ERR_W, D_VC_X, D_VC_W, D_U_X, D_U_W,
+ D_TAU_REQ_L, D_TAU_REQ_R, D_TAU_L, D_TAU_R, D_SAT_L, D_SAT_R, D_ICR_X) = range(17)
+N_DIAG = 17
+
+
+@kernel
+def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, dt_s, out):
+    """One control period of one element (module docstring): torque and diagnostics.
+
+    Parameters
+    ----------
+    cr : (N_CONTROLLER,) float64
+        Controller row (:func:`controller_row`).
+    cs : (N_CS,) float64
+        Controller state row, updated in place.
+    x_m, y_m, yaw_rad, v_x, v_y, omega : float
+        Measured odometry: CM pose [m, m, rad], body velocity [m/s, m/s, rad/s].
+    ref : (references.N_SAMPLE,) float64
+        Reference sample (``references.reference_sample``).
+    dt_s : float
+        Control period [s] (> 0, checked by the caller).
+    out : (N_DIAG,) float64
+        Diagnostics row (``D_*``); D_TAU_L/R is the saturated torque [N m].
+    """
+    x_r, y_r, yaw_r, v_r, omega_r, v_r_dot, omega_r_dot = (ref[0], ref[1], ref[2], ref[3],
+                                                           ref[4], ref[5], ref[6])
+    e_x, e_y, e_yaw = tracking_error(x_m, y_m, yaw_rad, x_r, y_r, yaw_r)
+    ex_dot, ey_dot, eyaw_dot = error_rate(e_x, e_y, e_yaw, v_x, omega, v_y, v_r, omega_r)
+    if cr[C_ESTIMATED] != 0.0:
+        cs[CS_ICR_X] = icr_update(cr[C_EST_THRESHOLD], cr[C_EST_TIME_CONSTANT], cr[C_EST_LIMIT],
+                                  cs[CS_ICR_X], v_y, omega, dt_s)
+        icr = cs[CS_ICR_X]
+    else:
+        icr = cr[C_ICR_X]
+    k1, k2, k3 = cr[C_KP], cr[C_KP + 1], cr[C_KP + 2]
+    if cr[C_TYPE] == 0.0:  # backstepping, Eq. (16)
+        vc_x, vc_w = velocity_command(k1, k2, k3, e_x, e_y, e_yaw, v_r, omega_r)
+        vcd_x, vcd_w = velocity_command_dot(k1, k2, k3, e_y, e_yaw, ex_dot, ey_dot, eyaw_dot,
+                                            v_r, v_r_dot, omega_r_dot)
+    else:  # PD-backstepping, Eq. (18')
+        sig = np.empty(3)
+        sig_dot = np.empty(3)
+        u_dot = np.empty(3)
+        sig[0], sig[1], sig[2] = e_x, e_y, np.sin(e_yaw)
+        sig_dot[0], sig_dot[1], sig_dot[2] = ex_dot, ey_dot, np.cos(e_yaw) * eyaw_dot
+        pd_channels(cr[C_KP:C_KP + 3], cr[C_KD:C_KD + 3], cr[C_CUTOFF], cs, sig, sig_dot, dt_s,
+                    cs[CS_SAT_L], cs[CS_SAT_R], v_r, u_dot)
+        vc_x, vc_w = velocity_command_pd(e_yaw, v_r, omega_r, cs[CS_U], cs[CS_U + 1],
+                                         cs[CS_U + 2])
+        vcd_x, vcd_w = velocity_command_pd_dot(e_yaw, eyaw_dot, v_r, v_r_dot, omega_r_dot,
+                                               u_dot[0], cs[CS_U + 1], cs[CS_U + 2], u_dot[1],
+                                               u_dot[2])
+    k4 = cr[C_K4]
+    u_x, u_w = vcd_x + k4 * (vc_x - v_x), vcd_w + k4 * (vc_w - omega)  # Eq. (17)
+    if cr[C_COMMANDED] != 0.0:  # R̄ at v_c instead of v (docs/control.md)
+        R_x, R_w = reduced_resistance(cr, vc_x, vc_w, icr)
+    else:
+        R_x, R_w = reduced_resistance(cr, v_x, omega, icr)
+    tau_max = cr[P_tau_max]
+    tau_L, tau_R = computed_torque(cr, v_x, omega, u_x, u_w, icr, R_x, R_w)  # Eq. (7)
+    out[D_TAU_REQ_L], out[D_TAU_REQ_R] = tau_L, tau_R
+    for j in range(2):
+        tau = out[D_TAU_REQ_L + j]
+        # never emit a non-finite torque (the node checks its inputs; this guards the maths)
+        out[D_TAU_L + j] = min(max(tau, -tau_max), tau_max) if np.isfinite(tau) else 0.0
+        saturated = abs(tau) >= tau_max  # NaN -> False, ±inf -> True
+        out[D_SAT_L + j] = 1.0 if saturated else 0.0
+        cs[CS_SAT_L + j] = np.sign(tau) if saturated else 0.0
+    out[D_E_X], out[D_E_Y], out[D_E_YAW], out[D_E_V_R] = e_x, e_y, e_yaw, v_r - v_x
+    out[D_VC_ERR_X], out[D_VC_ERR_W] = vc_x - v_x, vc_w - omega
+    out[D_VC_X], out[D_VC_W], out[D_U_X], out[D_U_W] = vc_x, vc_w, u_x, u_w
+    out[D_ICR_X] = icr
+
+
+@kernel
+def _control_all(cr, cs, odom, ref, dt_s, out):
+    for b in range(cs.shape[0]):
+        control_period(cr, cs[b], odom[b, 0], odom[b, 1], odom[b, 2], odom[b, 3], odom[b, 4],
+                       odom[b, 5], ref[b], dt_s, out[b])
 
 
 @dataclass(frozen=True)
@@ -102,12 +202,14 @@ class ControllerInput:
     @property
     def pose(self) -> FloatArray:
         """[x, y, φ], ``(..., 3)``."""
-        return stack_last(self.x_m, self.y_m, self.yaw_rad)
+        return np.stack(np.broadcast_arrays(*(np.asarray(a, float) for a in (
+            self.x_m, self.y_m, self.yaw_rad))), axis=-1)
 
     @property
     def v(self) -> FloatArray:
         """[v_x, ω], ``(..., 2)``."""
-        return stack_last(self.v_x_mps, self.omega_radps)
+        return np.stack(np.broadcast_arrays(np.asarray(self.v_x_mps, float),
+                                            np.asarray(self.omega_radps, float)), axis=-1)
 
 
 @dataclass(frozen=True)
@@ -128,12 +230,6 @@ class ControllerDiagnostics:
     icr_x_m: FloatArray
 
 
-def _broadcast(a: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
-    """``np.broadcast_to`` that skips the view when ``a`` has the shape already (hot path)."""
-    arr = np.asarray(a, dtype=float)
-    return arr if arr.shape == shape else np.broadcast_to(arr, shape)
-
-
 class TrackingController(Protocol):
     """What the offline runner and the ROS node call."""
 
@@ -147,48 +243,71 @@ class TrackingController(Protocol):
     def reset(self) -> None: ...
 
 
-class _ControllerBase(ABC):
-    """Shared pipeline; subclasses provide the velocity command and its derivative."""
+def controller_row(
+    name: str,
+    params: PlatformParams,
+    gains: BacksteppingGains | PDBacksteppingGains,
+    icr_x_mode: str = "fixed",
+    icr_x_m: float = 0.0,
+    icr_config: IcrEstimatorConfig | None = None,
+    resistance_velocity: str = "commanded",
+) -> FloatArray:
+    """The controller as the kernel takes it: (N_CONTROLLER,) float64 (module docstring)."""
+    if icr_x_mode not in ("fixed", "estimated"):
+        raise ValueError(f"icr_x_mode must be 'fixed' or 'estimated', got {icr_x_mode!r}")
+    if not math.isfinite(icr_x_m):
+        raise ValueError(f"icr_x_m must be finite, got {icr_x_m!r}")
+    if resistance_velocity not in RESISTANCE_VELOCITIES:
+        raise ValueError(f"resistance_velocity must be one of {RESISTANCE_VELOCITIES}, "
+                         f"got {resistance_velocity!r}")
+    est = icr_config or IcrEstimatorConfig()
+    if isinstance(gains, BacksteppingGains):
+        kp, kd, cutoff = (gains.k1, gains.k2, gains.k3), (0.0, 0.0, 0.0), 1.0
+    else:
+        kp, kd, cutoff = gains.kp, gains.kd, gains.derivative_cutoff_hz
+    ctrl = [0.0 if name == "backstepping" else 1.0, *kp, *kd, gains.k4, cutoff,
+            float(resistance_velocity == "commanded"), float(icr_x_mode == "estimated"),
+            icr_x_m, est.omega_threshold_radps, est.time_constant_s, est.limit_m]
+    return np.concatenate([platform_row(params), ctrl])
+
+
+def initial_controller_state(n: int, icr_x_m: ArrayLike = 0.0) -> FloatArray:
+    """(n, N_CS) state rows of controllers that have not run: PD at rest, no saturation."""
+    cs = np.zeros((n, N_CS))
+    cs[:, CS_ICR_X] = icr_x_m
+    return cs
+
+
+class _Controller:
+    """One tracking controller (a kernel row) and its state rows for a batch of any shape."""
 
     name = ""
 
     def __init__(
         self,
         params: PlatformParams,
-        k4: float,
-        icr_x_mode: str,
-        icr_x_m: float,
-        icr_estimator: IcrEstimator,
-        resistance_velocity: str,
+        gains: Any,
+        icr_x_mode: str = "fixed",
+        icr_x_m: float = 0.0,
+        icr_estimator: IcrEstimator | None = None,
+        resistance_velocity: str = "commanded",
     ) -> None:
-        if icr_x_mode not in ("fixed", "estimated"):
-            raise ValueError(f"icr_x_mode must be 'fixed' or 'estimated', got {icr_x_mode!r}")
-        if not math.isfinite(icr_x_m):
-            raise ValueError(f"icr_x_m must be finite, got {icr_x_m!r}")
         self.params = params
-        self.k4 = k4
+        self.gains = gains
         self.icr_x_mode = icr_x_mode
         self.icr_x_m = icr_x_m
-        self.icr_estimator = icr_estimator
-        if resistance_velocity not in RESISTANCE_VELOCITIES:
-            raise ValueError(
-                f"resistance_velocity must be one of {RESISTANCE_VELOCITIES}, "
-                f"got {resistance_velocity!r}"
-            )
         self.resistance_velocity = resistance_velocity
-        self._B_inv = np.linalg.inv(input_matrix(params))
-        self._sat_sign: FloatArray = np.zeros(2)
+        self.icr_estimator = icr_estimator or IcrEstimator()
+        self.row = controller_row(self.name, params, gains, icr_x_mode, icr_x_m,
+                                  self.icr_estimator.config, resistance_velocity)
+        self._sat: FloatArray = np.zeros(2)  # the last saturation signs (..., 2)
+        self._cs: FloatArray | None = None
 
     def reset(self) -> None:
         """Forget all internal state (filters, ICR estimate, saturation)."""
         self.icr_estimator.reset()
-        self._sat_sign = np.zeros(2)
-
-    @abstractmethod
-    def _command(
-        self, e: FloatArray, e_dot: FloatArray, ref: ReferenceSample, dt_s: float
-    ) -> tuple[FloatArray, FloatArray]:
-        """(v_c, v̇_c), each ``(..., 2)``."""
+        self._sat = np.zeros(2)
+        self._cs = None
 
     def compute(
         self, state: ControllerInput, reference: ReferenceSample, dt_s: float
@@ -196,116 +315,55 @@ class _ControllerBase(ABC):
         """Torque [τ_L, τ_R] ``(..., 2)`` for one control period of ``dt_s`` and diagnostics."""
         if not (math.isfinite(dt_s) and dt_s > 0.0):
             raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
-        # huge finite inputs may overflow; the result is guarded below, so stay quiet
-        with np.errstate(over="ignore", invalid="ignore"):
-            return self._compute(state, reference, dt_s)
-
-    def _compute(
-        self, state: ControllerInput, reference: ReferenceSample, dt_s: float
-    ) -> tuple[FloatArray, ControllerDiagnostics]:
-        pose, v = state.pose, state.v
-        v_y = np.asarray(state.v_y_mps, dtype=float)
-        e = tracking_error(pose, reference)
-        e_dot = error_rate(e, v, reference, v_y)
+        odom_in = [np.asarray(getattr(state, f.name), float)
+                   for f in dataclasses.fields(ControllerInput)]
+        ref_in = [np.asarray(getattr(reference, f), float) for f in (
+            "x_m", "y_m", "yaw_rad", "v_mps", "omega_radps", "v_dot_mps2", "omega_dot_radps2")]
+        shape = np.broadcast_shapes(*(a.shape for a in odom_in + ref_in))
+        n = math.prod(shape)
+        odom = np.stack([np.broadcast_to(a, shape).ravel() for a in odom_in], axis=-1)
+        ref = np.stack([np.broadcast_to(a, shape).ravel() for a in ref_in], axis=-1)
+        if self._cs is None or self._cs.shape[0] != n:
+            if self._cs is not None and self._cs.shape[0] != 1:
+                raise ValueError(f"batch size changed from {self._cs.shape[0]} to {n}; "
+                                 "call reset()")
+            cs = initial_controller_state(
+                n, np.broadcast_to(self.icr_estimator.icr_x_m, shape).ravel())
+            cs[:, CS_SAT_L:CS_SAT_R + 1] = np.broadcast_to(self._sat, shape + (2,)).reshape(-1, 2)
+            self._cs = cs
+        elif self.icr_x_mode == "estimated":  # the estimator may have been handed over
+            self._cs[:, CS_ICR_X] = np.broadcast_to(self.icr_estimator.icr_x_m, shape).ravel()
+        out = np.empty((n, N_DIAG))
+        _control_all(self.row, self._cs, odom, np.ascontiguousarray(ref), float(dt_s), out)
         if self.icr_x_mode == "estimated":
-            icr_x = self.icr_estimator.update(v_y, v[..., 1], dt_s)
-        else:
-            icr_x = np.full(e.shape[:-1], self.icr_x_m)
-        v_c, v_c_dot = self._command(e, e_dot, reference, dt_s)
-        u = control_input(v_c, v_c_dot, v, self.k4)
-        R_v = reduced_resistance(self.params, v, icr_x)  # once: Eq. (7) and the v_c correction
-        tau_req = computed_torque_from_resistance(self.params, v, u, icr_x, R_v)
-        if self.resistance_velocity == "commanded":
-            # R̄ at v_c instead of the measured v (docs/control.md, "Resistance at v_c")
-            dR = reduced_resistance(self.params, v_c, icr_x) - R_v
-            tau_req = tau_req + np.einsum("ij,...j->...i", self._B_inv, dR)
-        tau_max = self.params.tau_max_nm
-        # never emit a non-finite torque (the node checks its inputs; this guards the maths)
-        tau = np.where(np.isfinite(tau_req), np.clip(tau_req, -tau_max, tau_max), 0.0)
-        saturated = np.abs(tau_req) >= tau_max  # NaN -> False, ±inf -> True
-        self._sat_sign = np.where(saturated, np.sign(tau_req), 0.0)
-        shape = e.shape[:-1]
-        v_r = _broadcast(reference.v_mps, shape)
+            self.icr_estimator.set(self._cs[:, CS_ICR_X].reshape(shape))
+        self._sat = self._cs[:, CS_SAT_L:CS_SAT_R + 1].reshape(shape + (2,)).copy()
+
+        def col(j: int) -> FloatArray:
+            return out[:, j].reshape(shape)
+
+        def pair(j: int) -> FloatArray:
+            return out[:, j:j + 2].reshape(shape + (2,))
+
+        tau = pair(D_TAU_L)
         diag = ControllerDiagnostics(
-            controller=self.name,
-            e_x_m=e[..., 0],
-            e_y_m=e[..., 1],
-            e_yaw_rad=e[..., 2],
-            e_v_r_mps=v_r - v[..., 0],
-            v_c_error=v_c - v,
-            v_c=v_c,
-            u=u,
-            tau_requested_nm=tau_req,
-            tau_nm=tau,
-            saturated=saturated,
-            icr_x_m=np.array(_broadcast(icr_x, shape)),
-        )
+            controller=self.name, e_x_m=col(D_E_X), e_y_m=col(D_E_Y), e_yaw_rad=col(D_E_YAW),
+            e_v_r_mps=col(D_E_V_R), v_c_error=pair(D_VC_ERR_X), v_c=pair(D_VC_X), u=pair(D_U_X),
+            tau_requested_nm=pair(D_TAU_REQ_L), tau_nm=tau, saturated=pair(D_SAT_L) > 0.5,
+            icr_x_m=col(D_ICR_X))
         return tau, diag
 
 
-class BacksteppingController(_ControllerBase):
-    """Eqs. (16)-(17); stateless apart from the ICR estimate."""
+class BacksteppingController(_Controller):
+    """Eqs. (16)-(17); stateless apart from the ICR estimate and the saturation signs."""
 
     name = "backstepping"
 
-    def __init__(
-        self,
-        params: PlatformParams,
-        gains: BacksteppingGains,
-        icr_x_mode: str = "fixed",
-        icr_x_m: float = 0.0,
-        icr_estimator: IcrEstimator | None = None,
-        resistance_velocity: str = "commanded",
-    ) -> None:
-        super().__init__(
-            params, gains.k4, icr_x_mode, icr_x_m, icr_estimator or IcrEstimator(),
-            resistance_velocity,
-        )
-        self.gains = gains
 
-    def _command(
-        self, e: FloatArray, e_dot: FloatArray, ref: ReferenceSample, dt_s: float
-    ) -> tuple[FloatArray, FloatArray]:
-        return velocity_command(e, ref, self.gains), velocity_command_dot(e, e_dot, ref, self.gains)
-
-
-class PDBacksteppingController(_ControllerBase):
+class PDBacksteppingController(_Controller):
     """Eq. (18') with incremental PD channels and anti-wind-up, then Eq. (17)."""
 
     name = "pd_backstepping"
-
-    def __init__(
-        self,
-        params: PlatformParams,
-        gains: PDBacksteppingGains,
-        icr_x_mode: str = "fixed",
-        icr_x_m: float = 0.0,
-        icr_estimator: IcrEstimator | None = None,
-        resistance_velocity: str = "commanded",
-    ) -> None:
-        super().__init__(
-            params, gains.k4, icr_x_mode, icr_x_m, icr_estimator or IcrEstimator(),
-            resistance_velocity,
-        )
-        self.gains = gains
-        self.pd = IncrementalPD(gains)
-
-    def reset(self) -> None:
-        super().reset()
-        self.pd.reset()
-
-    def _command(
-        self, e: FloatArray, e_dot: FloatArray, ref: ReferenceSample, dt_s: float
-    ) -> tuple[FloatArray, FloatArray]:
-        sat = _broadcast(self._sat_sign, e.shape[:-1] + (2,))
-        block_up, block_down = saturation_blocks(sat, ref.v_mps)
-        u_pid, u_pid_dot = self.pd.step(
-            pd_signal(e), pd_signal_rate(e, e_dot), dt_s, block_up, block_down
-        )
-        return (
-            velocity_command_pd(e, ref, u_pid),
-            velocity_command_pd_dot(e, e_dot, ref, u_pid, u_pid_dot),
-        )
 
 
 def default_controller_config_path() -> Path:
@@ -383,7 +441,7 @@ def make_controller(
     gains_cls = BacksteppingGains if name == "backstepping" else PDBacksteppingGains
     section = _section(cfg, name, gains_cls, required=True, extra=frozenset({_RV}))
     resistance_velocity = str(section.pop(_RV, "commanded"))
-    controller: _ControllerBase
+    controller: _Controller
     if name == "backstepping":
         controller = BacksteppingController(
             params, BacksteppingGains(**section), icr_x_mode, icr_x_m, estimator,
@@ -394,6 +452,6 @@ def make_controller(
             params, PDBacksteppingGains(**section), icr_x_mode, icr_x_m, estimator,
             resistance_velocity,
         )
-    if isinstance(previous, _ControllerBase):
-        controller._sat_sign = previous._sat_sign.copy()
+    if isinstance(previous, _Controller):
+        controller._sat = previous._sat.copy()
     return controller

@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-__all__ = ["PlatformParams", "default_config_path", "load_platform_params"]
+__all__ = ["N_PLATFORM", "PlatformParams", "default_config_path", "load_platform_params",
+           "platform_row"]
 
 _POSITIVE = (
     "L_m", "a_m", "w_m", "r_m", "I_kgm2", "m_kg", "mu_x", "mu_y", "tau_max_nm", "g_mps2",
@@ -133,6 +134,19 @@ class PlatformParams:
         """Coulomb lateral-friction moment resisting a turn about the CM, sum mu_y F_zi |x_i|."""
         f = self.static_wheel_loads_n
         return self.mu_y * (self.a_m * (f[0] + f[1]) + (self.L_m - self.a_m) * (f[2] + f[3]))
+
+
+# Kernel row of a PlatformParams (``platform_row``): one float64 per field in field order; the
+# kernels index it with these constants (numba folds module-level ints into the machine code).
+(P_L, P_a, P_w, P_r, P_I, P_m, P_mu_x, P_mu_y, P_tau_max, P_g, P_c_rr, P_C_s, P_v_slip_reg,
+ P_v_sx, P_v_sy, P_J_side, P_l_arm, P_m_b, P_m_1, P_r_b, P_x_joint) = range(21)
+N_PLATFORM = 21
+assert len(dataclasses.fields(PlatformParams)) == N_PLATFORM
+
+
+def platform_row(params: PlatformParams) -> np.ndarray:
+    """The parameters as the kernels take them: (N_PLATFORM,) float64 in field order."""
+    return np.array([getattr(params, f.name) for f in dataclasses.fields(params)], float)
 
 
 def default_config_path() -> Path:

@@ -26,13 +26,22 @@ k3 sin e_φ) and v'_c is exactly Eq. (16)'s v_c.
 Anti-wind-up (conditional freeze): the increment that brings u to the positional PD value
 u_pos = kp s + kd d is dropped where it would push the torques further into saturation while
 both motors are already at that limit (``block_up``/``block_down`` from
-:func:`saturation_blocks`), so u holds while saturated and follows u_pos again as soon as
+:func:`saturation_block`), so u holds while saturated and follows u_pos again as soon as
 u_pos turns back: no wind-up, no undershoot, no permanent offset. Without holds,
 Δu_k = kp Δs_k + kd Δd_k exactly.
 
 Feed-through for Eq. (17): v̇'_c is analytic, u̇_j = kp_j ṡ_j + kd_j (ṡ_j - d_j)/τ_f with
 τ_f = max(1/(2π f_c), dt) (the continuous low-pass ḋ = (ṡ - d)/τ_f), ṡ from ė; a held
 channel contributes u̇_j = 0.
+
+Kernels: :func:`pd_channels` advances the three channels held in a controller state row (the
+``CS_*`` indices of ``ductbot_control.core.controller``); the gains come from the controller
+row (``C_*``). The per-period pipeline is ``controller.control_period``.
+
+References
+----------
+.. [1] "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
+   Platforms" (skid-steering PD-backstepping paper), Eq. (18).
 """
 
 from __future__ import annotations
@@ -41,24 +50,25 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
 
-from ductbot_control.core.model import stack_last
-from ductbot_control.core.references import ReferenceSample
-
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
+from ductbot_control.core.jit import kernel
 
 __all__ = [
-    "IncrementalPD",
+    "CS_D",
+    "CS_S_PREV",
+    "CS_STARTED",
+    "CS_U",
     "PDBacksteppingGains",
     "filter_coefficient",
-    "pd_signal",
-    "pd_signal_rate",
-    "saturation_blocks",
+    "pd_channels",
+    "saturation_block",
     "velocity_command_pd",
     "velocity_command_pd_dot",
 ]
+
+# PD part of a controller state row: previous signal s, filtered derivative d, output u (3
+# channels each), and 1.0 once the first sample has been taken
+CS_S_PREV, CS_D, CS_U, CS_STARTED = 0, 3, 6, 9
 
 
 def _vec3(name: str, value: object, lower: float, strict: bool) -> tuple[float, float, float]:
@@ -99,129 +109,92 @@ class PDBacksteppingGains:
         return 1.0 / (2.0 * math.pi * self.derivative_cutoff_hz)
 
 
+@kernel
+def _eta(cutoff_hz, dt_s):
+    return 1.0 - np.exp(-2.0 * np.pi * cutoff_hz * dt_s)
+
+
 def filter_coefficient(cutoff_hz: float, dt_s: float) -> float:
     """η = 1 - exp(-2π f_c dt) of the first-order derivative low-pass, in (0, 1)."""
     if not (math.isfinite(cutoff_hz) and cutoff_hz > 0.0):
         raise ValueError(f"cutoff_hz must be finite and > 0, got {cutoff_hz!r}")
     if not (math.isfinite(dt_s) and dt_s > 0.0):
         raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
-    return 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * dt_s)
+    return float(_eta(cutoff_hz, dt_s))
 
 
-def pd_signal(e: ArrayLike) -> FloatArray:
-    """s = [e_x, e_y, sin e_φ], ``(..., 3)``."""
-    e_ = np.asarray(e, dtype=float)
-    return stack_last(e_[..., 0], e_[..., 1], np.sin(e_[..., 2]))
-
-
-def pd_signal_rate(e: ArrayLike, e_dot: ArrayLike) -> FloatArray:
-    """ṡ = [ė_x, ė_y, cos e_φ ė_φ], ``(..., 3)``."""
-    e_ = np.asarray(e, dtype=float)
-    ed = np.asarray(e_dot, dtype=float)
-    return stack_last(ed[..., 0], ed[..., 1], np.cos(e_[..., 2]) * ed[..., 2])
-
-
-def velocity_command_pd(e: ArrayLike, ref: ReferenceSample, u_pid: ArrayLike) -> FloatArray:
-    """v'_c = [v_r cos e_φ + u_1, ω_r + v_r (u_2 + u_3)] (Eq. 18')."""
-    e_phi = np.asarray(e, dtype=float)[..., 2]
-    u = np.asarray(u_pid, dtype=float)
-    v_r = ref.v_mps
-    return stack_last(
-        v_r * np.cos(e_phi) + u[..., 0], ref.omega_radps + v_r * (u[..., 1] + u[..., 2])
-    )
-
-
-def velocity_command_pd_dot(
-    e: ArrayLike, e_dot: ArrayLike, ref: ReferenceSample, u_pid: ArrayLike, u_pid_dot: ArrayLike
-) -> FloatArray:
-    """d/dt of Eq. (18'): [v̇_r cos e_φ - v_r sin e_φ ė_φ + u̇_1,
-    ω̇_r + v̇_r (u_2 + u_3) + v_r (u̇_2 + u̇_3)]."""
-    e_phi = np.asarray(e, dtype=float)[..., 2]
-    e_phi_dot = np.asarray(e_dot, dtype=float)[..., 2]
-    u = np.asarray(u_pid, dtype=float)
-    ud = np.asarray(u_pid_dot, dtype=float)
-    v_r, v_r_dot = ref.v_mps, ref.v_dot_mps2
-    return stack_last(
-        v_r_dot * np.cos(e_phi) - v_r * np.sin(e_phi) * e_phi_dot + ud[..., 0],
-        ref.omega_dot_radps2 + v_r_dot * (u[..., 1] + u[..., 2]) + v_r * (ud[..., 1] + ud[..., 2]),
-    )
-
-
-def saturation_blocks(sat_sign: ArrayLike, v_r: ArrayLike) -> tuple[BoolArray, BoolArray]:
-    """Channel increments to drop given the motor saturation ``sat_sign`` ``(..., 2)``
-    ([τ_L, τ_R], +1 at +τ_max, -1 at -τ_max, 0 free) and the reference speed v_r ``(...,)``.
+@kernel
+def saturation_block(sat_L, sat_R, v_r, j):
+    """Whether channel ``j``'s positive (first) and negative (second) increments are dropped,
+    given the motor saturation signs ``sat_L``, ``sat_R`` (+1 at +τ_max, -1 at -τ_max, 0 free)
+    and the reference speed v_r.
 
     With τ_L = (r/2)(F - M/t), τ_R = (r/2)(F + M/t) (Eq. 7) a rise of u_1 raises both
     torques, a rise of u_2 or u_3 (scaled by v_r in Eq. 18') lowers τ_L and raises τ_R. A
-    direction is blocked only where both motors are at the limit that it pushes towards.
-    Returns ``(block_up, block_down)``, each ``(..., 3)``."""
-    sat = np.sign(np.asarray(sat_sign, dtype=float))
-    sigma_l, sigma_r = sat[..., 0], sat[..., 1]
-    w = np.sign(np.asarray(v_r, dtype=float))  # sign of ∂ω_c/∂u_2,3
-    # sign of ∂τ/∂u_j per side, shape (..., 3) each
-    g_l = stack_last(1.0, -w, -w)
-    g_r = stack_last(1.0, w, w)
-    push_l = sigma_l[..., None] * g_l  # > 0: a positive increment pushes τ_L further in
-    push_r = sigma_r[..., None] * g_r
-    # block only where *both* motors are already at the limit in the pushed direction: while
-    # one side is free an increment still changes the applied torque
-    block_up = (push_l > 0) & (push_r > 0)
-    block_down = (push_l < 0) & (push_r < 0)
-    return block_up, block_down
+    direction is blocked only where both motors are at the limit that it pushes towards: while
+    one side is free an increment still changes the applied torque."""
+    w = np.sign(v_r)  # sign of ∂ω_c/∂u_2,3
+    g_l, g_r = (1.0, 1.0) if j == 0 else (-w, w)
+    push_l = np.sign(sat_L) * g_l  # > 0: a positive increment pushes τ_L further in
+    push_r = np.sign(sat_R) * g_r
+    return (push_l > 0.0) and (push_r > 0.0), (push_l < 0.0) and (push_r < 0.0)
 
 
-class IncrementalPD:
-    """Three incremental PD channels with a low-passed derivative and anti-wind-up.
+@kernel
+def pd_channels(kp, kd, cutoff_hz, cs, s, s_dot, dt_s, sat_L, sat_R, v_r, u_dot):
+    """One sample of the three incremental PD channels held in ``cs`` (updated in place).
 
-    State (per batch element): previous signal, filtered derivative d, output u. The first
-    :meth:`step` after construction or :meth:`reset` starts at u = kp s with d = 0, so
-    engaging the controller (or switching from backstepping with kp = (k1, k2, k3)) is
-    bumpless in v'_c; v̇'_c sees the D term's start-up kd ṡ/τ_f, decaying with τ_f."""
-
-    def __init__(self, gains: PDBacksteppingGains) -> None:
-        self.gains = gains
-        self._kp = np.asarray(gains.kp)
-        self._kd = np.asarray(gains.kd)
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget all history."""
-        self._s_prev: FloatArray | None = None
-        self._d = np.zeros(3)
-        self._u = np.zeros(3)
-
-    def step(
-        self,
-        s: ArrayLike,
-        s_dot: ArrayLike,
-        dt_s: float,
-        block_up: ArrayLike = False,
-        block_down: ArrayLike = False,
-    ) -> tuple[FloatArray, FloatArray]:
-        """Advance one sample. ``s``, ``s_dot`` ``(..., 3)``; ``block_up/down`` ``(..., 3)``
-        drop positive/negative increments. Returns ``(u, u_dot)``, each ``(..., 3)``."""
-        eta = filter_coefficient(self.gains.derivative_cutoff_hz, dt_s)
-        s_k = np.asarray(s, dtype=float)
-        s_dot_k = np.asarray(s_dot, dtype=float)
-        if self._s_prev is None:
-            d_k = np.zeros_like(s_k)
-            u_k = self._kp * s_k
-            held = np.zeros(s_k.shape, dtype=bool)
+    Parameters
+    ----------
+    kp, kd : (3,) float64
+        P and D gains.
+    cutoff_hz : float
+        Derivative low-pass cut-off f_c [Hz].
+    cs : (>= 10,) float64
+        Controller state row (``CS_S_PREV``, ``CS_D``, ``CS_U``, ``CS_STARTED``).
+    s, s_dot : (3,) float64
+        Signal [e_x, e_y, sin e_φ] and its rate.
+    dt_s : float
+        Sampling period [s].
+    sat_L, sat_R, v_r : float
+        Last saturation signs and the reference speed (:func:`saturation_block`).
+    u_dot : (3,) float64
+        Output: u̇ of the sample; u is left in ``cs[CS_U:CS_U + 3]``.
+    """
+    eta = _eta(cutoff_hz, dt_s)
+    tau_f = max(1.0 / (2.0 * np.pi * cutoff_hz), dt_s)
+    started = cs[CS_STARTED] != 0.0
+    for j in range(3):
+        if not started:
+            d, u, held = 0.0, kp[j] * s[j], False
         else:
-            if self._s_prev.shape != s_k.shape:
-                raise ValueError(
-                    f"s shape changed from {self._s_prev.shape} to {s_k.shape}; call reset()"
-                )
-            d_k = (1.0 - eta) * self._d + eta * (s_k - self._s_prev) / dt_s
+            u_prev = cs[CS_U + j]
+            d = (1.0 - eta) * cs[CS_D + j] + eta * (s[j] - cs[CS_S_PREV + j]) / dt_s
             # increment to the positional value: kp Δs + kd Δd unless a hold is pending
-            du = self._kp * s_k + self._kd * d_k - self._u
-            held = (np.asarray(block_up) & (du > 0)) | (np.asarray(block_down) & (du < 0))
-            u_k = np.where(held, self._u, self._u + du)
-        tau_f = max(self.gains.filter_time_constant_s, dt_s)
-        u_dot = np.where(held, 0.0, self._kp * s_dot_k + self._kd * (s_dot_k - d_k) / tau_f)
+            du = kp[j] * s[j] + kd[j] * d - u_prev
+            block_up, block_down = saturation_block(sat_L, sat_R, v_r, j)
+            held = (block_up and du > 0.0) or (block_down and du < 0.0)
+            u = u_prev if held else u_prev + du
+        ud = 0.0 if held else kp[j] * s_dot[j] + kd[j] * (s_dot[j] - d) / tau_f
+        s_j = s[j]
         # an overflow must not poison the history: restart such channels from rest
-        bad = ~(np.isfinite(s_k) & np.isfinite(d_k) & np.isfinite(u_k) & np.isfinite(u_dot))
-        if bad.any():
-            s_k, d_k, u_k, u_dot = (np.where(bad, 0.0, a) for a in (s_k, d_k, u_k, u_dot))
-        self._s_prev, self._d, self._u = s_k.copy(), d_k, u_k
-        return u_k.copy(), u_dot
+        if not (np.isfinite(s_j) and np.isfinite(d) and np.isfinite(u) and np.isfinite(ud)):
+            s_j = d = u = ud = 0.0
+        cs[CS_S_PREV + j], cs[CS_D + j], cs[CS_U + j] = s_j, d, u
+        u_dot[j] = ud
+    cs[CS_STARTED] = 1.0
+
+
+@kernel
+def velocity_command_pd(e_yaw, v_r, omega_r, u_1, u_2, u_3):
+    """v'_c = [v_r cos e_φ + u_1, ω_r + v_r (u_2 + u_3)] (Eq. 18') [m/s, rad/s]."""
+    return v_r * np.cos(e_yaw) + u_1, omega_r + v_r * (u_2 + u_3)
+
+
+@kernel
+def velocity_command_pd_dot(e_yaw, e_yaw_dot, v_r, v_r_dot, omega_r_dot, u_1_dot, u_2, u_3,
+                            u_2_dot, u_3_dot):
+    """d/dt of Eq. (18'): [v̇_r cos e_φ - v_r sin e_φ ė_φ + u̇_1,
+    ω̇_r + v̇_r (u_2 + u_3) + v_r (u̇_2 + u̇_3)] [m/s², rad/s²]."""
+    return (v_r_dot * np.cos(e_yaw) - v_r * np.sin(e_yaw) * e_yaw_dot + u_1_dot,
+            omega_r_dot + v_r_dot * (u_2 + u_3) + v_r * (u_2_dot + u_3_dot))

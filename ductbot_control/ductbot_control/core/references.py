@@ -20,6 +20,15 @@ Implementations:
 * :class:`DuctPathReference` -- line and arc segments at constant speed.
 
 :func:`make_reference` builds one from a scenario mapping.
+
+Kernel: every reference is also a flat row (``Reference.row()``: ``REF_TYPE`` then its
+parameters, a duct path's segment starts after ``N_REF_HEAD``) that :func:`reference_sample`
+evaluates in compiled code; ``sample`` is that kernel over an array of times.
+
+References
+----------
+.. [1] "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
+   Platforms" (skid-steering PD-backstepping paper), Sec. 4.1 (the sine test trajectory).
 """
 
 from __future__ import annotations
@@ -32,16 +41,29 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ductbot_control.core.jit import kernel
+
 FloatArray = NDArray[np.float64]
 
 __all__ = [
+    "N_REF_HEAD",
+    "N_SAMPLE",
     "DuctPathReference",
     "LineReference",
     "PaperSineReference",
     "Reference",
     "ReferenceSample",
     "make_reference",
+    "reference_sample",
 ]
+
+# reference row: type code, parameters (see each class's ``row``), duct segments from N_REF_HEAD
+REF_TYPE, N_REF_HEAD = 0, 6
+SINE, LINE, DUCT_PATH = 0.0, 1.0, 2.0
+# reference_sample's outputs (ReferenceSample fields after t_s)
+SAMPLE_FIELDS = ("x_m", "y_m", "yaw_rad", "v_mps", "omega_radps", "v_dot_mps2",
+                 "omega_dot_radps2")
+N_SAMPLE = 7
 
 
 @dataclass(frozen=True)
@@ -59,9 +81,11 @@ class ReferenceSample:
 
 
 class Reference(Protocol):
-    """Anything that can be sampled at times ``t_s`` (scalar or array)."""
+    """Anything that can be sampled at times ``t_s`` (scalar or array) and has a kernel row."""
 
     def sample(self, t_s: ArrayLike) -> ReferenceSample: ...
+
+    def row(self) -> FloatArray: ...
 
 
 def _finite(name: str, value: float) -> float:
@@ -78,17 +102,10 @@ def _times(t_s: ArrayLike) -> FloatArray:
     return t
 
 
-def _from_curve(
-    t: FloatArray,
-    x: FloatArray,
-    y: FloatArray,
-    d1: tuple[FloatArray, FloatArray],
-    d2: tuple[FloatArray, FloatArray],
-    d3: tuple[FloatArray, FloatArray],
-) -> ReferenceSample:
-    """Heading, speed, curvature rate and their derivatives from the first three
-    time derivatives (Ẋ, Ẏ), (Ẍ, Ÿ), (X⃛, Y⃛) of a regular planar curve (speed > 0)."""
-    (xd, yd), (xdd, ydd), (xddd, yddd) = d1, d2, d3
+@kernel
+def _from_curve(x, y, xd, yd, xdd, ydd, xddd, yddd):
+    """Heading, speed, yaw rate and their rates from the first three time derivatives of a
+    regular planar curve (speed > 0): the 7 outputs of :func:`reference_sample`."""
     v2 = xd * xd + yd * yd
     v = np.sqrt(v2)
     v_dot = (xd * xdd + yd * ydd) / v
@@ -96,16 +113,60 @@ def _from_curve(
     n_dot = xd * yddd - yd * xddd
     omega = n / v2
     omega_dot = n_dot / v2 - 2.0 * n * (xd * xdd + yd * ydd) / (v2 * v2)
-    return ReferenceSample(
-        t_s=t,
-        x_m=x,
-        y_m=y,
-        yaw_rad=np.arctan2(yd, xd),
-        v_mps=v,
-        omega_radps=omega,
-        v_dot_mps2=v_dot,
-        omega_dot_radps2=omega_dot,
-    )
+    return x, y, np.arctan2(yd, xd), v, omega, v_dot, omega_dot
+
+
+@kernel
+def advance(kappa, d, x, y, yaw):
+    """Pose after arc length ``d`` [m] along constant curvature ``kappa`` [1/m] (0 = straight)."""
+    yaw_end = yaw + kappa * d
+    if abs(kappa) < 1e-12:
+        return x + d * np.cos(yaw), y + d * np.sin(yaw), yaw_end
+    return (x + (np.sin(yaw_end) - np.sin(yaw)) / kappa,
+            y + (np.cos(yaw) - np.cos(yaw_end)) / kappa, yaw_end)
+
+
+@kernel
+def reference_sample(rr, t_s):
+    """The reference of row ``rr`` at time ``t_s`` [s]: (x [m], y [m], φ_r [rad], v_r [m/s],
+    ω_r [rad/s], v̇_r [m/s²], ω̇_r [rad/s²]); see the classes for each type's equations."""
+    kind = rr[REF_TYPE]
+    if kind == SINE:
+        v_r, a, x0, y0 = rr[1], rr[2], rr[4], rr[5]
+        w = 2.0 * np.pi * rr[3] / 60.0
+        s, c = np.sin(w * t_s), np.cos(w * t_s)
+        return _from_curve(x0 + v_r * t_s, y0 + a * s, v_r, a * w * c, 0.0, -a * w * w * s,
+                           0.0, -a * w * w * w * c)
+    if kind == LINE:
+        x0, y0, yaw, speed, t0 = rr[1], rr[2], rr[3], rr[4], rr[5]
+        d = speed * max(t_s - t0, 0.0)
+        return (x0 + d * np.cos(yaw), y0 + d * np.sin(yaw), yaw,
+                speed if t_s >= t0 else 0.0, 0.0, 0.0, 0.0)
+    speed, t0, total, n_seg, duration = rr[1], rr[2], rr[3], int(rr[4]), rr[5]
+    s = min(max(speed * (t_s - t0), 0.0), total)
+    moving = t_s >= t0 and t_s < t0 + duration
+    i = 0
+    while i + 1 < n_seg and rr[N_REF_HEAD + 5 * (i + 1)] <= s:
+        i += 1
+    k = N_REF_HEAD + 5 * i
+    kappa = rr[k + 4]
+    x, y, yaw = advance(kappa, s - rr[k], rr[k + 1], rr[k + 2], rr[k + 3])
+    return (x, y, yaw, speed if moving else 0.0, speed * kappa if moving else 0.0, 0.0, 0.0)
+
+
+@kernel
+def _sample_all(rr, t_s, out):
+    for i in range(t_s.shape[0]):
+        (out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4], out[i, 5],
+         out[i, 6]) = reference_sample(rr, t_s[i])
+
+
+def _sample(rr: FloatArray, t_s: ArrayLike) -> ReferenceSample:
+    t = _times(t_s)
+    out = np.empty((t.size, N_SAMPLE))
+    _sample_all(rr, np.ascontiguousarray(t).reshape(-1), out)
+    fields = {name: out[:, j].reshape(t.shape) for j, name in enumerate(SAMPLE_FIELDS)}
+    return ReferenceSample(t_s=t, **fields)
 
 
 @dataclass(frozen=True)
@@ -143,20 +204,12 @@ class PaperSineReference:
         """Ω = 2π f / 60 [rad/s]."""
         return 2.0 * math.pi * self.f / 60.0
 
+    def row(self) -> FloatArray:
+        """Kernel row: [SINE, v_r, A, f, x0, y0]."""
+        return np.array([SINE, self.v_r_mps, self.amplitude_m, self.f, self.x0_m, self.y0_m])
+
     def sample(self, t_s: ArrayLike) -> ReferenceSample:
-        t = _times(t_s)
-        w = self.angular_frequency_radps
-        a = self.amplitude_m
-        s, c = np.sin(w * t), np.cos(w * t)
-        zero = np.zeros_like(t)
-        return _from_curve(
-            t,
-            self.x0_m + self.v_r_mps * t,
-            self.y0_m + a * s,
-            (np.full_like(t, self.v_r_mps), a * w * c),
-            (zero, -a * w**2 * s),
-            (zero, -a * w**3 * c),
-        )
+        return _sample(self.row(), t_s)
 
 
 @dataclass(frozen=True)
@@ -178,21 +231,12 @@ class LineReference:
         if self.speed_mps < 0.0:
             raise ValueError(f"speed_mps must be >= 0, got {self.speed_mps!r}")
 
+    def row(self) -> FloatArray:
+        """Kernel row: [LINE, x0, y0, yaw, speed, t0]."""
+        return np.array([LINE, self.x0_m, self.y0_m, self.yaw_rad, self.speed_mps, self.t0_s])
+
     def sample(self, t_s: ArrayLike) -> ReferenceSample:
-        t = _times(t_s)
-        moving = t >= self.t0_s
-        s = self.speed_mps * np.maximum(t - self.t0_s, 0.0)
-        zero = np.zeros_like(t)
-        return ReferenceSample(
-            t_s=t,
-            x_m=self.x0_m + s * math.cos(self.yaw_rad),
-            y_m=self.y0_m + s * math.sin(self.yaw_rad),
-            yaw_rad=np.full_like(t, self.yaw_rad),
-            v_mps=np.where(moving, self.speed_mps, 0.0),
-            omega_radps=zero,
-            v_dot_mps2=zero,
-            omega_dot_radps2=zero.copy(),
-        )
+        return _sample(self.row(), t_s)
 
 
 @dataclass(frozen=True)
@@ -252,7 +296,7 @@ class DuctPathReference:
     y0_m: float = 0.0
     yaw0_rad: float = 0.0
     t0_s: float = 0.0
-    _starts: tuple[FloatArray, ...] = field(init=False, repr=False, compare=False)
+    _starts: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("speed_mps", "x0_m", "y0_m", "yaw0_rad", "t0_s"):
@@ -274,47 +318,25 @@ class DuctPathReference:
         """Time to traverse the whole path [s]."""
         return self.length_m / self.speed_mps
 
-    def _segment_starts(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-        """Arc length, x, y, yaw at the start of each segment and its curvature."""
-        n = len(self.segments)
-        s0, x0, y0, yaw0 = (np.zeros(n) for _ in range(4))
+    def _segment_starts(self) -> FloatArray:
+        """(n, 5): arc length, x, y, yaw at the start of each segment and its curvature."""
+        out = np.empty((len(self.segments), 5))
         s, x, y, yaw = 0.0, self.x0_m, self.y0_m, self.yaw0_rad
         for i, seg in enumerate(self.segments):
-            s0[i], x0[i], y0[i], yaw0[i] = s, x, y, yaw
-            x, y, yaw = _advance(seg.curvature_1pm, seg.length_m, x, y, yaw)
+            out[i] = s, x, y, yaw, seg.curvature_1pm
+            x, y, yaw = advance(seg.curvature_1pm, seg.length_m, x, y, yaw)
             s += seg.length_m
-        return s0, x0, y0, yaw0, np.array([seg.curvature_1pm for seg in self.segments])
+        return out
+
+    def row(self) -> FloatArray:
+        """Kernel row: [DUCT_PATH, speed, t0, length, n_segments, duration], then per segment
+        (s0, x0, y0, yaw0, kappa)."""
+        head = [DUCT_PATH, self.speed_mps, self.t0_s, self.length_m, len(self.segments),
+                self.duration_s]
+        return np.concatenate([head, self._starts.ravel()])
 
     def sample(self, t_s: ArrayLike) -> ReferenceSample:
-        t = _times(t_s)
-        total = self.length_m
-        s = np.clip(self.speed_mps * (t - self.t0_s), 0.0, total)
-        moving = (t >= self.t0_s) & (t < self.t0_s + self.duration_s)
-        s0, x0, y0, yaw0, kappa = self._starts
-        idx = np.clip(np.searchsorted(s0, s, side="right") - 1, 0, len(self.segments) - 1)
-        x, y, yaw = _advance(kappa[idx], s - s0[idx], x0[idx], y0[idx], yaw0[idx])
-        zero = np.zeros_like(t)
-        return ReferenceSample(
-            t_s=t,
-            x_m=x,
-            y_m=y,
-            yaw_rad=yaw,
-            v_mps=np.where(moving, self.speed_mps, 0.0),
-            omega_radps=np.where(moving, self.speed_mps * kappa[idx], 0.0),
-            v_dot_mps2=zero,
-            omega_dot_radps2=zero.copy(),
-        )
-
-
-def _advance(kappa: Any, d: Any, x: Any, y: Any, yaw: Any) -> tuple[Any, Any, Any]:
-    """Pose after arc length ``d`` along constant curvature ``kappa`` (0 = straight)."""
-    kappa, d = np.asarray(kappa, dtype=float), np.asarray(d, dtype=float)
-    yaw_end = yaw + kappa * d
-    straight = np.abs(kappa) < 1e-12
-    k = np.where(straight, 1.0, kappa)
-    dx = np.where(straight, d * np.cos(yaw), (np.sin(yaw_end) - np.sin(yaw)) / k)
-    dy = np.where(straight, d * np.sin(yaw), (np.cos(yaw) - np.cos(yaw_end)) / k)
-    return x + dx, y + dy, yaw_end
+        return _sample(self.row(), t_s)
 
 
 def _check_keys(kind: str, spec: Mapping[str, Any], allowed: set[str]) -> None:

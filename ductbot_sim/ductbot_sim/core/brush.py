@@ -24,17 +24,26 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ductbot_control.core.model import stack_last
-from ductbot_control.core.params import PlatformParams
+from ductbot_control.core.jit import kernel
+from ductbot_control.core.params import (
+    N_PLATFORM,
+    P_g,
+    P_l_arm,
+    P_m,
+    P_m_1,
+    P_m_b,
+    P_r_b,
+    P_w,
+    PlatformParams,
+    platform_row,
+)
 
-__all__ = ["MATH_BACKEND", "NUMPY_BACKEND", "BrushLoads", "BrushParams", "arm_angle",
-           "brush_components", "brush_force",
-           "brush_loads", "smooth_sign"]
+__all__ = ["N_BRUSH", "BrushLoads", "BrushParams", "brush_components", "brush_loads",
+           "brush_row"]
 
 Array = NDArray[np.float64]
 
@@ -93,144 +102,104 @@ class BrushLoads:
     body_force_n: Array  # (..., 3) (F_x, F_y, M_z) on the body, body frame, about the CM
 
 
-def smooth_sign(sigma: ArrayLike, k_s: float) -> Array:
-    """Eq. (12): (2/pi) atan(k_s sigma) -> sgn(sigma) as k_s -> inf."""
-    return (2.0 / np.pi) * np.arctan(k_s * np.asarray(sigma, float))
+# Kernel row of a BrushParams, stored right after the platform row in the plant's row
+# (ductbot_sim.core.plant.plant_row): absolute indices into that row.
+(B_F_p, B_f, B_k_s, B_noise, B_theta_0, B_dtheta, B_enabled) = range(N_PLATFORM, N_PLATFORM + 7)
+N_BRUSH = 7
 
 
-def arm_angle(brush: BrushParams, t_s: ArrayLike) -> tuple[Array, Array]:
-    """Arm angle theta(t) = theta_0 - dtheta cos(2 pi f t) and its rate [rad, rad/s].
+def brush_row(brush: BrushParams) -> np.ndarray:
+    """(N_BRUSH,) float64: F_p, f = 1/arm_period, k_s, noise fraction, theta_0, dtheta,
+    enabled (1.0 / 0.0)."""
+    return np.array([brush.F_p_n, brush.f_hz, brush.k_s, brush.noise_fraction,
+                     brush.theta_0_rad, brush.delta_theta_rad, float(brush.enabled)])
 
-    The paper gives no profile; this one reverses (theta_dot = 0) where sin(2 pi f t) = 0, i.e.
-    where Eq. (14)'s F'_s changes sign, so F_s vanishes at the reversal points.
+
+@kernel
+def brush_components(row, t_s, r_n):
+    """Eqs. (10)-(14) at time ``t_s`` with the period's ``r_n``.
+
+    .. math::
+
+        \\theta = \\theta_0 - \\Delta\\theta \\cos(2\\pi f t), \\quad
+        F_s = |F_p \\tfrac{2}{\\pi} \\arctan(k_s \\sin 2\\pi f t) (1 + 0.05 r_n)|
+
+        z_{l,r} = \\tfrac{m g}{2} + \\tfrac{F_s \\sin\\theta}{2}
+                 \\mp \\tfrac{\\cos\\theta}{2t}(F_s r_b - (m_b + m_1/2) g l), \\quad
+        f_y = F_s \\cos\\theta, \\quad
+        W_L = t - (m_b + m_1/2) l \\cos\\theta / m
+
+    Parameters
+    ----------
+    row : (N_PLATFORM + N_BRUSH + ...,) float64
+        Plant kernel row (platform, then brush).
+    t_s : float
+        Time [s].
+    r_n : float
+        Eq. (13)'s uniform draw of the period, in [0, 1].
+
+    Returns
+    -------
+    theta, theta_dot, F_s, z_l, z_r, f_y, W_L : float
+        Arm angle [rad] and rate [rad/s], wall force [N], side loads [N] (clipped at 0: a
+        lifted side carries nothing), lateral push toward -y [N], left side to CM [m].
+
+    References
+    ----------
+    .. [1] "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
+       Platforms" (skid-steering PD-backstepping paper), Eqs. (10)-(15).
     """
-    wt = 2.0 * np.pi * brush.f_hz * np.asarray(t_s, float)
-    theta = brush.theta_0_rad - brush.delta_theta_rad * np.cos(wt)
-    theta_dot = 2.0 * np.pi * brush.f_hz * brush.delta_theta_rad * np.sin(wt)
-    return theta, theta_dot
-
-
-def brush_force(brush: BrushParams, t_s: ArrayLike, r_n: ArrayLike) -> Array:
-    """Eqs. (13)-(14): F_s = |F'_s (1 + noise_fraction r_n)|, in [0, (1 + noise) F_p] [N]."""
-    F_s_prime = brush.F_p_n * smooth_sign(np.sin(2.0 * np.pi * brush.f_hz * np.asarray(t_s)),
-                                          brush.k_s)
-    return np.abs(F_s_prime * (1.0 + brush.noise_fraction * np.asarray(r_n, float)))
-
-
-def brush_components(
-    brush: BrushParams, platform: PlatformParams, t_s: Any, r_n: Any, xp: Any = np
-) -> tuple[Any, ...]:
-    """Eqs. (10)-(14) on plain components, for the plant's inner loop.
-
-    ``xp`` provides sin, cos, atan (``math`` for floats, a numpy shim for arrays). Returns
-    (theta, F_s, z_l, z_r, f_y, W_L); wheel loads follow as in :func:`brush_loads`.
-    """
-    p = platform
-    t = p.t_m
-    g_l = p.g_mps2 * p.l_arm_m
-    if not brush.enabled:
-        return (0.5 * math.pi + 0.0 * t_s, 0.0 * t_s, 0.5 * p.weight_n + 0.0 * t_s,
-                0.5 * p.weight_n + 0.0 * t_s, 0.0 * t_s, t + 0.0 * t_s)
-    wt = (2.0 * math.pi * brush.f_hz) * t_s
-    theta = brush.theta_0_rad - brush.delta_theta_rad * xp.cos(wt)
-    F_s = abs(brush.F_p_n * (2.0 / math.pi) * xp.atan(brush.k_s * xp.sin(wt))
-              * (1.0 + brush.noise_fraction * r_n))
-    c, s = xp.cos(theta), xp.sin(theta)
-    common = 0.5 * p.weight_n + 0.5 * F_s * s
+    t = 0.5 * row[P_w]
+    half_weight = 0.5 * row[P_m] * row[P_g]
+    if row[B_enabled] == 0.0:
+        return 0.5 * math.pi, 0.0, 0.0, half_weight, half_weight, 0.0, t
+    arm = row[P_m_b] + 0.5 * row[P_m_1]
+    wt = (2.0 * math.pi * row[B_f]) * t_s
+    theta = row[B_theta_0] - row[B_dtheta] * np.cos(wt)
+    theta_dot = 2.0 * math.pi * row[B_f] * row[B_dtheta] * np.sin(wt)
+    F_s = abs(row[B_F_p] * (2.0 / math.pi) * np.arctan(row[B_k_s] * np.sin(wt))
+              * (1.0 + row[B_noise] * r_n))
+    c, s = np.cos(theta), np.sin(theta)
+    common = half_weight + 0.5 * F_s * s
     # Paper's z_r prints +m_1 g l/2: the arm weight's roll moment loads the left side (like the
     # brush weight), so it enters z_r with a minus; then z_l + z_r = m g + F_s sin(theta).
-    roll = (c / (2.0 * t)) * (F_s * p.r_b_m - (p.m_b_kg + 0.5 * p.m_1_kg) * g_l)
-    f_y = F_s * c
-    W_L = t - (p.m_b_kg + 0.5 * p.m_1_kg) * p.l_arm_m * c / p.m_kg
-    return theta, F_s, common - roll, common + roll, f_y, W_L
+    roll = (c / (2.0 * t)) * (F_s * row[P_r_b] - arm * (row[P_g] * row[P_l_arm]))
+    W_L = t - arm * row[P_l_arm] * c / row[P_m]
+    return (theta, theta_dot, F_s, max(common - roll, 0.0), max(common + roll, 0.0), F_s * c,
+            W_L)
+
+
+@kernel
+def _brush_series(row, t_s, r_n, out):
+    for i in range(t_s.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4], out[i, 5], out[i, 6] = (
+            brush_components(row, t_s[i], r_n[i]))
 
 
 def brush_loads(
     brush: BrushParams, platform: PlatformParams, t_s: ArrayLike, r_n: ArrayLike
 ) -> BrushLoads:
-    """Brush state and platform loads at time ``t_s`` with the period's ``r_n`` (Eqs. (10)-(14)).
+    """Brush state and platform loads at times ``t_s`` with the periods' ``r_n`` (arrays of one
+    shape (...,)), from :func:`brush_components`.
 
-    Lateral loads per wheel (Eq. (11)) split f_y between the sides in proportion to the side
-    loads (the paper gives only y_l + y_r = f_y). Negative side loads (lift-off) are clipped to 0.
+    Wheel loads F_zi = [(L-a)/L z_l, (L-a)/L z_r, a/L z_r, a/L z_l]; the lateral load per wheel
+    (Eq. (11)) splits f_y between the sides in proportion to the side loads (the paper gives
+    only y_l + y_r = f_y).
     """
-    t_arr = np.asarray(t_s, float)
-    r_arr = np.asarray(r_n, float)
-    theta, F_s, z_l, z_r, f_y, W_L = brush_components(brush, platform, t_arr, r_arr, NUMPY_BACKEND)
-    shape = np.broadcast_shapes(t_arr.shape, r_arr.shape)
-    # fresh arrays: broadcast only those that do not have the batch shape already
-    theta, F_s, z_l, z_r, f_y, W_L = (
-        a if (a := np.asarray(x, float)).shape == shape else np.broadcast_to(a, shape)
-        for x in (theta, F_s, z_l, z_r, f_y, W_L))
-    z_l, z_r = np.maximum(z_l, 0.0), np.maximum(z_r, 0.0)
-    theta_dot = (np.broadcast_to(arm_angle(brush, t_arr)[1], shape) if brush.enabled
-                 else np.zeros(shape))
+    t_arr, r_arr = np.broadcast_arrays(np.asarray(t_s, float), np.asarray(r_n, float))
+    shape = t_arr.shape
+    row = np.concatenate([platform_row(platform), brush_row(brush)])
+    out = np.empty((t_arr.size, 7))
+    _brush_series(row, np.ascontiguousarray(t_arr).reshape(-1),
+                  np.ascontiguousarray(r_arr).reshape(-1), out)
+    theta, theta_dot, F_s, z_l, z_r, f_y, W_L = (out[:, j].reshape(shape) for j in range(7))
     front = (platform.L_m - platform.a_m) / platform.L_m
     rear = platform.a_m / platform.L_m
-    F_z = stack_last(front * z_l, front * z_r, rear * z_r, rear * z_l)
+    F_z = np.stack([front * z_l, front * z_r, rear * z_r, rear * z_l], axis=-1)
     share_l = z_l / (z_l + z_r)
     y_l, y_r = f_y * share_l, f_y * (1.0 - share_l)
-    F_y = stack_last(front * y_l, front * y_r, rear * y_r, rear * y_l)
-    body = stack_last(0.0, -f_y, -platform.x_joint_m * f_y)
+    F_y = np.stack([front * y_l, front * y_r, rear * y_r, rear * y_l], axis=-1)
+    body = np.stack([np.zeros(shape), -f_y, -platform.x_joint_m * f_y], axis=-1)
     return BrushLoads(theta_rad=theta, theta_dot_radps=theta_dot, F_s_n=F_s, F_p_n=brush.F_p_n,
-                      r_n=np.broadcast_to(r_arr, shape), F_z_n=F_z, F_y_n=F_y, f_y_n=f_y,
-                      W_L_m=W_L, body_force_n=body)
-
-
-class _NumpyFunctions:
-    """The few math functions the plant's inner loop uses, numpy (array) versions."""
-
-    sin = staticmethod(np.sin)
-    cos = staticmethod(np.cos)
-    atan = staticmethod(np.arctan)
-    atan2 = staticmethod(np.arctan2)
-    tanh = staticmethod(np.tanh)
-    maximum = staticmethod(np.maximum)
-
-    @staticmethod
-    def max3(a: Any, b: Any, c: Any) -> Any:
-        return np.maximum(np.maximum(a, b), c)
-
-    # state vectors of the plant's RK4: one (n, ...) array, one ufunc call per operation
-    pack = staticmethod(np.array)
-
-    @staticmethod
-    def axpy(y: Any, h: float, k: list[Any]) -> Any:
-        """y + h k for a packed state ``y`` and a derivative list ``k``."""
-        return y + h * np.array(k)
-
-    @staticmethod
-    def rk4(y: Any, h6: float, k1: list[Any], k2: list[Any], k3: list[Any], k4: list[Any]) -> Any:
-        """y + h/6 (k1 + 2 (k2 + k3) + k4)."""
-        K2, K3 = np.array(k2), np.array(k3)
-        return y + h6 * (np.array(k1) + 2.0 * (K2 + K3) + np.array(k4))
-
-
-class _MathFunctions:
-    """The same functions for Python floats (an order of magnitude faster than 0-d arrays)."""
-
-    sin = staticmethod(math.sin)
-    cos = staticmethod(math.cos)
-    atan = staticmethod(math.atan)
-    atan2 = staticmethod(math.atan2)
-    tanh = staticmethod(math.tanh)
-    maximum = staticmethod(max)
-    max3 = staticmethod(max)
-
-    @staticmethod
-    def pack(y: list[Any]) -> list[Any]:
-        return y
-
-    @staticmethod
-    def axpy(y: list[Any], h: float, k: list[Any]) -> list[Any]:
-        return [a + h * d for a, d in zip(y, k, strict=True)]
-
-    @staticmethod
-    def rk4(
-        y: list[Any], h6: float, k1: list[Any], k2: list[Any], k3: list[Any], k4: list[Any]
-    ) -> list[Any]:
-        return [a + h6 * (d1 + 2.0 * (d2 + d3) + d4)
-                for a, d1, d2, d3, d4 in zip(y, k1, k2, k3, k4, strict=True)]
-
-
-NUMPY_BACKEND = _NumpyFunctions()
-MATH_BACKEND = _MathFunctions()
+                      r_n=np.array(r_arr), F_z_n=F_z, F_y_n=F_y, f_y_n=f_y, W_L_m=W_L,
+                      body_force_n=body)

@@ -18,39 +18,84 @@ Per control period: torques are saturated to +-tau_max (NaN -> 0) and held; r_n 
 from ``rng`` (one value per batch element) and held; the brush loads are evaluated at the start
 of each physics substep and held over its RK4 stages (zero-order hold at physics_dt_s). The
 heading is integrated as (cos phi, sin phi), so RK stages need no trigonometry.
-Batched states (shape (...,)) use numpy; unbatched states run on Python floats (same equations,
-``math`` functions) because 0-d numpy calls cost microseconds each.
+
+Kernels (numba, ``ductbot_control.core.jit``): :func:`plant_period` advances one element's state
+row (``X_*`` indices: the PlantState fields in order) given its plant row (:func:`plant_row`:
+platform, brush, then ``K_FIDELITY``, ``K_ICR_X``, ``K_PHYSICS_DT``); the rigid fidelity's
+right-hand side is the nominal model's ``model.rigid_acceleration`` and both fidelities take
+their rolling and lateral resistances from ``model.resistances``. ``step``/``observe`` wrap
+them for PlantState batches of any shape (0-d for one platform).
+
+References
+----------
+.. [1] "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
+   Platforms" (skid-steering PD-backstepping paper), Eqs. (1)-(15).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ductbot_control.core.model import icr_from_velocity, slip_ratio, stack_last
-from ductbot_control.core.params import PlatformParams
+from ductbot_control.core.jit import kernel
+from ductbot_control.core.model import (
+    icr_from_velocity,
+    resistances,
+    rigid_acceleration,
+    slip_ratio,
+)
+from ductbot_control.core.params import (
+    P_I,
+    P_L,
+    P_a,
+    P_c_rr,
+    P_C_s,
+    P_J_side,
+    P_m,
+    P_mu_x,
+    P_mu_y,
+    P_r,
+    P_tau_max,
+    P_v_slip_reg,
+    P_v_sx,
+    P_v_sy,
+    P_w,
+    P_x_joint,
+    PlatformParams,
+    platform_row,
+)
 from ductbot_sim.core.brush import (
-    MATH_BACKEND,
-    NUMPY_BACKEND,
+    N_BRUSH,
+    N_PLATFORM,
     BrushLoads,
     BrushParams,
     brush_components,
     brush_loads,
+    brush_row,
 )
 
-__all__ = ["FIDELITIES", "PlantInputs", "PlantOutputs", "PlantParams", "PlantState",
-           "initial_state", "observe", "saturate_torque", "step"]
+__all__ = ["FIDELITIES", "N_PLANT", "N_STATE", "PlantInputs", "PlantOutputs", "PlantParams",
+           "PlantState", "initial_state", "observe", "plant_period", "plant_row",
+           "saturate_torque", "state_array", "step"]
 
 Array = NDArray[np.float64]
 FIDELITIES = ("rigid", "slip")
 _INTEGRATORS = ("rk4",)
 # Eq. (9) slip ratio reported as truth: regularised only in a +-1 mm/s band around r omega = 0.
 _SLIP_REPORT_REG_MPS = 1e-3
+# plant row: platform, brush, then these (fidelity 0 rigid / 1 slip)
+K_FIDELITY, K_ICR_X, K_PHYSICS_DT = range(N_PLATFORM + N_BRUSH, N_PLATFORM + N_BRUSH + 3)
+N_PLANT = N_PLATFORM + N_BRUSH + 3
+# state row: the PlantState fields in order
+(X_X, X_Y, X_YAW, X_VX, X_VY, X_W, X_WL, X_WR, X_THL, X_THR, X_T, X_RN) = range(12)
+N_STATE = 12
+# integrated vector of the RK4: x, y, cos yaw, sin yaw, v_x, v_y, omega, omega_L, omega_R
+N_Y = 9
 
 
 @dataclass(frozen=True)
@@ -127,8 +172,16 @@ class PlantOutputs:
     brush: BrushLoads
 
 
+@kernel
+def saturate(tau_nm, tau_max_nm):
+    """Applied motor torque: clip to +-tau_max_nm; NaN (no valid command) -> 0 [N m]."""
+    if tau_nm != tau_nm:
+        return 0.0
+    return min(max(tau_nm, -tau_max_nm), tau_max_nm)
+
+
 def saturate_torque(tau_nm: ArrayLike, tau_max_nm: float) -> Array:
-    """Applied motor torque: clip to +-tau_max_nm; NaN (no valid command) -> 0."""
+    """:func:`saturate` on an array of any shape."""
     tau = np.asarray(tau_nm, float)
     return np.where(np.isnan(tau), 0.0, np.clip(tau, -tau_max_nm, tau_max_nm))
 
@@ -166,95 +219,165 @@ def _substeps(dt_s: float, physics_dt_s: float) -> int:
     return n
 
 
-def _period_loads(params: PlantParams, t0: Array, r_n: Array, n_sub: int) -> list[tuple[Any, ...]]:
-    """Held inputs of each substep of a period: side loads z_l, z_r, axle loads, brush body
-    force (F_y, M_z) and the left-wheel line y_L = W_L. One vectorised numpy evaluation per
-    period; Python floats for an unbatched state."""
-    p, b = params.platform, params.brush
-    front, rear = (p.L_m - p.a_m) / p.L_m, p.a_m / p.L_m
-    k = np.arange(n_sub, dtype=float).reshape((n_sub,) + (1,) * t0.ndim)
-    t = t0 + params.physics_dt_s * k
-    _, _, z_l, z_r, f_y, W_L = brush_components(b, p, t, r_n, NUMPY_BACKEND)
-    z_l, z_r = np.maximum(z_l, 0.0), np.maximum(z_r, 0.0)  # a lifted side carries nothing
+@functools.lru_cache(maxsize=64)
+def _plant_row(params: PlantParams) -> Array:
+    row = np.concatenate([platform_row(params.platform), brush_row(params.brush),
+                          [0.0 if params.fidelity == "rigid" else 1.0, params.icr_x_m,
+                           params.physics_dt_s]])
+    row.flags.writeable = False
+    return row
+
+
+def plant_row(params: PlantParams) -> Array:
+    """The plant configuration as the kernels take it: (N_PLANT,) float64 (read-only)."""
+    return _plant_row(params)
+
+
+@kernel
+def substep_loads(row, t_s, r_n):
+    """Held inputs of one physics substep: side loads z_l, z_r, axle loads z_f, z_b [N], the
+    brush body force F_y [N] and yaw moment M_z [N m], the left wheel line y_L = W_L [m]."""
+    _, _, _, z_l, z_r, f_y, W_L = brush_components(row, t_s, r_n)
     z = z_l + z_r
-    cols = (z_l, z_r, front * z, rear * z, -f_y, -p.x_joint_m * f_y, W_L)  # all t.shape
-    if t0.ndim == 0:
-        return list(zip(*(c.tolist() for c in cols), strict=True))
-    return list(zip(*cols, strict=True))
+    L, a = row[P_L], row[P_a]
+    return z_l, z_r, (L - a) / L * z, a / L * z, -f_y, -row[P_x_joint] * f_y, W_L
 
 
-# Each fidelity: hold(u, tau_L, tau_R) -> the products of the substep's held inputs (computed
-# once, not in each of the 4 RK stages) and rhs(y, held) -> y_dot. Same expressions and
-# evaluation order as written out in one line (``c_rr * z_l * tanh(.)`` = ``(c_rr z_l) tanh(.)``).
-Hold = Callable[[tuple[Any, ...], Any, Any], tuple[Any, ...]]
-Rhs = Callable[[Any, tuple[Any, ...]], list[Any]]
+@kernel
+def rhs(row, y, loads, tau_L, tau_R, out):
+    """Right-hand side ẏ of the integrated vector y (N_Y,) for the row's fidelity.
+
+    Slip: per side s the slip ratio lambda_s = (r w_s - v_cs) / max(|r w_s|, |v_cs|, v_reg),
+    traction T_s = mu_x z_s tanh(C_s lambda_s / mu_x), the wheels' resistances from
+    ``model.resistances`` (actual v_y), Newton-Euler in the body frame (see module docstring)
+    and J_side w_s_dot = tau_s - r T_s. Rigid: ``model.rigid_acceleration`` at the row's ICR_x.
+    """
+    z_l, z_r, z_f, z_b, F_y, M_z, y_l = loads
+    c, s, v_x, v_y, w = y[2], y[3], y[4], y[5], y[6]
+    a, r, m = row[P_a], row[P_r], row[P_m]
+    if row[K_FIDELITY] == 0.0:
+        icr = row[K_ICR_X]
+        v_y = -icr * w
+        out[4], out[6] = rigid_acceleration(row, row[P_c_rr], v_x, w, tau_L, tau_R, icr, z_l,
+                                            z_r, z_f, z_b, y_l, F_y, M_z)
+        out[5] = out[7] = out[8] = 0.0
+    else:
+        y_r = y_l - row[P_w]
+        mu_x, v_reg = row[P_mu_x], row[P_v_slip_reg]
+        cs_mu = row[P_C_s] / mu_x
+        v_cl, v_cr = v_x - w * y_l, v_x - w * y_r
+        rw_l, rw_r = r * y[7], r * y[8]
+        T_L = mu_x * z_l * np.tanh(cs_mu * (rw_l - v_cl) / max(abs(rw_l), abs(v_cl), v_reg))
+        T_R = mu_x * z_r * np.tanh(cs_mu * (rw_r - v_cr) / max(abs(rw_r), abs(v_cr), v_reg))
+        R_x, R_y, M_r = resistances(row[P_c_rr], row[P_mu_y], row[P_v_sx], row[P_v_sy], a,
+                                    row[P_L] - a, v_x, v_y, w, z_l, z_r, z_f, z_b, y_l, y_r)
+        out[4] = (T_L + T_R - R_x) / m + w * v_y
+        out[5] = (F_y - R_y) / m - w * v_x
+        out[6] = (M_z - M_r - y_l * T_L - y_r * T_R) / row[P_I]
+        out[7] = (tau_L - r * T_L) / row[P_J_side]
+        out[8] = (tau_R - r * T_R) / row[P_J_side]
+    out[0], out[1] = c * v_x - s * v_y, s * v_x + c * v_y
+    out[2], out[3] = -s * w, c * w
 
 
-def _slip_rhs(params: PlantParams, xp: Any) -> tuple[Hold, Rhs]:
-    p = params.platform
-    a, b, w_m, r, m = p.a_m, p.L_m - p.a_m, p.w_m, p.r_m, p.m_kg
-    inv_I, inv_J = 1.0 / p.I_kgm2, 1.0 / p.J_side_kgm2
-    mu_x, cs_mu, c_rr, mu_y = p.mu_x, p.C_s / p.mu_x, p.c_rr, p.mu_y
-    inv_vsx, inv_vsy, v_reg = 1.0 / p.v_sx_mps, 1.0 / p.v_sy_mps, p.v_slip_reg_mps
-    tanh, max3 = xp.tanh, xp.max3
-
-    def hold(u: tuple[Any, ...], tau_L: Any, tau_R: Any) -> tuple[Any, ...]:
-        z_l, z_r, z_f, z_b, Fb_y, Mb_z, y_l = u
-        return (mu_x * z_l, mu_x * z_r, c_rr * z_l, c_rr * z_r, -mu_y * z_f, -mu_y * z_b,
-                Fb_y, Mb_z, y_l, y_l - w_m, tau_L, tau_R)
-
-    def rhs(y: Any, held: tuple[Any, ...]) -> list[Any]:
-        _, _, c, s, vx, vy, w, wL, wR = y
-        mz_l, mz_r, cz_l, cz_r, mz_f, mz_b, Fb_y, Mb_z, y_l, y_r, tau_L, tau_R = held
-        v_cl, v_cr = vx - w * y_l, vx - w * y_r
-        rwl, rwr = r * wL, r * wR
-        T_L = mz_l * tanh(cs_mu * (rwl - v_cl) / max3(abs(rwl), abs(v_cl), v_reg))
-        T_R = mz_r * tanh(cs_mu * (rwr - v_cr) / max3(abs(rwr), abs(v_cr), v_reg))
-        F_L = T_L - cz_l * tanh(v_cl * inv_vsx)
-        F_R = T_R - cz_r * tanh(v_cr * inv_vsx)
-        F_f = mz_f * tanh((vy + w * a) * inv_vsy)
-        F_b = mz_b * tanh((vy - w * b) * inv_vsy)
-        return [c * vx - s * vy, s * vx + c * vy, -s * w, c * w,
-                (F_L + F_R) / m + w * vy,
-                (F_f + F_b + Fb_y) / m - w * vx,
-                (a * F_f - b * F_b - y_l * F_L - y_r * F_R + Mb_z) * inv_I,
-                (tau_L - r * T_L) * inv_J, (tau_R - r * T_R) * inv_J]
-
-    return hold, rhs
+@kernel
+def _wheel_speeds(row, y):
+    """Wheel speeds [rad/s]: integrated (slip) or rolling on the nominal lines y = +-w/2."""
+    if row[K_FIDELITY] == 0.0:
+        half_w, r = 0.5 * row[P_w], row[P_r]
+        return (y[4] - half_w * y[6]) / r, (y[4] + half_w * y[6]) / r
+    return y[7], y[8]
 
 
-def _rigid_rhs(params: PlantParams, xp: Any) -> tuple[Hold, Rhs]:
-    p = params.platform
-    a, b, w_m, r, m = p.a_m, p.L_m - p.a_m, p.w_m, p.r_m, p.m_kg
-    icr = params.icr_x_m
-    inv_Mw = 1.0 / (p.I_kgm2 + m * icr * icr)
-    c_rr, mu_y, inv_vsx, inv_vsy = p.c_rr, p.mu_y, 1.0 / p.v_sx_mps, 1.0 / p.v_sy_mps
-    a_icr, b_icr, m_icr = a - icr, b + icr, m * icr
-    tanh = xp.tanh
+@kernel
+def plant_period(row, xs, tau_L_cmd, tau_R_cmd, r_n, n_sub, work):
+    """Advance one element's state row ``xs`` (N_STATE,) in place by ``n_sub`` RK4 substeps of
+    the row's physics_dt_s, torques saturated and held, ``r_n`` held (Eq. (13)); ``work`` is a
+    (6, N_Y) scratch array."""
+    tau_max = row[P_tau_max]
+    tau_L, tau_R = saturate(tau_L_cmd, tau_max), saturate(tau_R_cmd, tau_max)
+    h = row[K_PHYSICS_DT]
+    h2, h6 = 0.5 * h, h / 6.0
+    y, tmp, k1, k2, k3, k4 = work[0], work[1], work[2], work[3], work[4], work[5]
+    phi0, t0 = xs[X_YAW], xs[X_T]
+    c0, s0 = np.cos(phi0), np.sin(phi0)
+    y[0], y[1], y[2], y[3] = xs[X_X], xs[X_Y], c0, s0
+    y[4], y[5], y[6], y[7], y[8] = xs[X_VX], xs[X_VY], xs[X_W], xs[X_WL], xs[X_WR]
+    th_L, th_R = xs[X_THL], xs[X_THR]
+    w_L, w_R = _wheel_speeds(row, y)
+    for k in range(n_sub):
+        loads = substep_loads(row, t0 + h * k, r_n)
+        rhs(row, y, loads, tau_L, tau_R, k1)
+        for i in range(N_Y):
+            tmp[i] = y[i] + h2 * k1[i]
+        rhs(row, tmp, loads, tau_L, tau_R, k2)
+        for i in range(N_Y):
+            tmp[i] = y[i] + h2 * k2[i]
+        rhs(row, tmp, loads, tau_L, tau_R, k3)
+        for i in range(N_Y):
+            tmp[i] = y[i] + h * k3[i]
+        rhs(row, tmp, loads, tau_L, tau_R, k4)
+        for i in range(N_Y):
+            y[i] = y[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+        # wheel angles (display only): trapezoidal rule on the wheel speeds
+        w_L0, w_R0 = w_L, w_R
+        w_L, w_R = _wheel_speeds(row, y)
+        th_L, th_R = th_L + h2 * (w_L0 + w_L), th_R + h2 * (w_R0 + w_R)
+    c1, s1 = y[2], y[3]
+    xs[X_X], xs[X_Y], xs[X_VX], xs[X_W] = y[0], y[1], y[4], y[6]
+    # unwrapped yaw: phi0 + the period's rotation angle (|omega dt_s| < pi assumed)
+    xs[X_YAW] = phi0 + np.arctan2(c0 * s1 - s0 * c1, c0 * c1 + s0 * s1)
+    if row[K_FIDELITY] == 0.0:
+        xs[X_VY] = -row[K_ICR_X] * y[6]
+    else:
+        xs[X_VY] = y[5]
+    xs[X_WL], xs[X_WR] = w_L, w_R
+    xs[X_THL], xs[X_THR] = th_L, th_R
+    xs[X_T] = t0 + n_sub * h
+    xs[X_RN] = r_n
 
-    def hold(u: tuple[Any, ...], tau_L: Any, tau_R: Any) -> tuple[Any, ...]:
-        z_l, z_r, z_f, z_b, Fb_y, Mb_z, y_l = u
-        y_r = y_l - w_m
-        # S^T of the brush force = [0, M_b - ICR_x F_b_y]
-        Q_x0 = (tau_L + tau_R) / r
-        Q_w0 = (-y_l * tau_L - y_r * tau_R) / r + Mb_z - icr * Fb_y
-        return c_rr * z_l, c_rr * z_r, mu_y * z_f, mu_y * z_b, y_l, y_r, Q_x0, Q_w0
 
-    def rhs(y: Any, held: tuple[Any, ...]) -> list[Any]:
-        _, _, c, s, vx, w = y
-        cz_l, cz_r, mz_f, mz_b, y_l, y_r, Q_x0, Q_w0 = held
-        vy = -icr * w
-        R_L = cz_l * tanh((vx - w * y_l) * inv_vsx)
-        R_R = cz_r * tanh((vx - w * y_r) * inv_vsx)
-        R_f = mz_f * tanh(w * a_icr * inv_vsy)
-        R_b = mz_b * tanh(-w * b_icr * inv_vsy)
-        # Rbar = [R_x, M_r - ICR_x R_y]
-        Q_x = Q_x0 - R_L - R_R - m_icr * w * w
-        Q_w = (Q_w0 - (a * R_f - b * R_b - y_l * R_L - y_r * R_R) + icr * (R_f + R_b)
-               + m_icr * w * vx)
-        return [c * vx - s * vy, s * vx + c * vy, -s * w, c * w, Q_x / m, Q_w * inv_Mw]
+@kernel
+def _step_all(row, xs, tau, r_n, n_sub):
+    work = np.empty((6, N_Y))
+    for b in range(xs.shape[0]):
+        plant_period(row, xs[b], tau[b, 0], tau[b, 1], r_n[b], n_sub, work)
 
-    return hold, rhs
+
+@kernel
+def truth(row, xs, out):
+    """Eq. (9) slip ratios (wheels 1-4) and Eq. (8) ICR (x, y) at a state row, into out (6,)."""
+    v_x, w = xs[X_VX], xs[X_W]
+    if row[K_FIDELITY] == 0.0:
+        icr = row[K_ICR_X]
+        out[0] = out[1] = out[2] = out[3] = 0.0
+        _, out[5] = icr_from_velocity(v_x, -icr * w, w, 1e-6)
+        out[4] = icr if out[5] == out[5] else np.nan
+        return
+    y_l = brush_components(row, xs[X_T], xs[X_RN])[6]
+    r = row[P_r]
+    lam_L = slip_ratio(r, xs[X_WL], v_x - w * y_l, _SLIP_REPORT_REG_MPS)
+    lam_R = slip_ratio(r, xs[X_WR], v_x - w * (y_l - row[P_w]), _SLIP_REPORT_REG_MPS)
+    out[0], out[1], out[2], out[3] = lam_L, lam_R, lam_R, lam_L
+    out[4], out[5] = icr_from_velocity(v_x, xs[X_VY], w, 1e-6)
+
+
+@kernel
+def _truth_all(row, xs, out):
+    for b in range(xs.shape[0]):
+        truth(row, xs[b], out[b])
+
+
+def state_array(state: PlantState) -> Array:
+    """(N, N_STATE) float64 rows of a PlantState of batch shape (...,), N = its size."""
+    shape = state.batch_shape
+    return np.stack([np.broadcast_to(np.asarray(getattr(state, f.name), float), shape).ravel()
+                     for f in dataclasses.fields(PlantState)], axis=-1)
+
+
+def _state_of(xs: Array, shape: tuple[int, ...]) -> PlantState:
+    return PlantState(**{f.name: xs[:, j].reshape(shape).copy()
+                         for j, f in enumerate(dataclasses.fields(PlantState))})
 
 
 def step(
@@ -264,78 +387,20 @@ def step(
     params: PlantParams,
     rng: np.random.Generator,
 ) -> PlantState:
-    """Advance one control period ``dt_s`` (an integer multiple of physics_dt_s) with RK4."""
+    """Advance one control period ``dt_s`` (an integer multiple of physics_dt_s) with RK4
+    (:func:`plant_period` per element). Without ``inputs.r_n`` one r_n per element is drawn from
+    ``rng`` (a scalar draw for one platform)."""
     n_sub = _substeps(dt_s, params.physics_dt_s)
-    p = params.platform
     shape = state.batch_shape
-    rigid = params.fidelity == "rigid"
-    # integrated: X, Y, the heading as (cos phi, sin phi) (no trig per RK stage), velocities
-    names = (["x_m", "y_m", "v_x_mps", "omega_radps"] if rigid else
-             ["x_m", "y_m", "v_x_mps", "v_y_mps", "omega_radps", "omega_L_radps",
-              "omega_R_radps"])
-    y: list[Any]
-    tau_cmd = np.asarray(inputs.tau_cmd_nm, float)
-    if shape == () and tau_cmd.shape == (2,):  # one platform: plain floats (fast path)
-        xp: Any = MATH_BACKEND
-        lim = p.tau_max_nm
-        tau_L, tau_R = (0.0 if x != x else min(max(x, -lim), lim) for x in tau_cmd.tolist())
-        r_n: Any = rng.uniform() if inputs.r_n is None else float(inputs.r_n)  # type: ignore[arg-type]
-        t: Any = float(state.t_s)
-        y = [float(getattr(state, n)) for n in names]
-        phi0: Any = float(state.yaw_rad)
-        th_L: Any = float(state.theta_L_rad)
-        th_R: Any = float(state.theta_R_rad)
+    tau = np.ascontiguousarray(np.broadcast_to(np.asarray(inputs.tau_cmd_nm, float),
+                                               shape + (2,))).reshape(-1, 2)
+    if inputs.r_n is not None:
+        r_n = np.broadcast_to(np.asarray(inputs.r_n, float), shape)
     else:
-        xp = NUMPY_BACKEND
-        tau = np.broadcast_to(saturate_torque(tau_cmd, p.tau_max_nm), shape + (2,))
-        tau_L, tau_R = tau[..., 0], tau[..., 1]
-        r_n = (rng.uniform(0.0, 1.0, size=shape) if inputs.r_n is None
-               else np.broadcast_to(np.asarray(inputs.r_n, float), shape))
-        t = np.broadcast_to(np.asarray(state.t_s, float), shape)
-        y = [np.broadcast_to(np.asarray(getattr(state, n), float), shape) for n in names]
-        phi0 = np.broadcast_to(np.asarray(state.yaw_rad, float), shape)
-        th_L = np.broadcast_to(np.asarray(state.theta_L_rad, float), shape)
-        th_R = np.broadcast_to(np.asarray(state.theta_R_rad, float), shape)
-    held = _period_loads(params, np.asarray(t), np.asarray(r_n), n_sub)
-    hold, rhs = _rigid_rhs(params, xp) if rigid else _slip_rhs(params, xp)
-    h = params.physics_dt_s
-    h2, h6 = 0.5 * h, h / 6.0
-    t_m, r_m, icr = p.t_m, p.r_m, params.icr_x_m
-    c0, s0 = xp.cos(phi0), xp.sin(phi0)
-    y[2:2] = [c0, s0]
-    if rigid:
-        w_L, w_R = (y[4] - t_m * y[5]) / r_m, (y[4] + t_m * y[5]) / r_m
-    else:
-        w_L, w_R = y[7], y[8]
-    # the state as one vector (a list of floats, or one (n, ...) array for a batch)
-    y = xp.pack(y)
-    for u in held:
-        c = hold(u, tau_L, tau_R)
-        k1 = rhs(y, c)
-        k2 = rhs(xp.axpy(y, h2, k1), c)
-        k3 = rhs(xp.axpy(y, h2, k2), c)
-        k4 = rhs(xp.axpy(y, h, k3), c)
-        y = xp.rk4(y, h6, k1, k2, k3, k4)
-        # wheel angles (display only): trapezoidal rule on the wheel speeds
-        w_L0, w_R0 = w_L, w_R
-        if rigid:  # rolling without slip on the nominal wheel lines y = +-t
-            w_L, w_R = (y[4] - t_m * y[5]) / r_m, (y[4] + t_m * y[5]) / r_m
-        else:
-            w_L, w_R = y[7], y[8]
-        th_L, th_R = th_L + h2 * (w_L0 + w_L), th_R + h2 * (w_R0 + w_R)
-    y = list(y)
-    c1, s1 = y[2], y[3]
-    del y[2:4]
-    out = dict(zip(names, y, strict=True))
-    # unwrapped yaw: phi0 + the period's rotation angle (|omega dt_s| < pi assumed)
-    out["yaw_rad"] = phi0 + xp.atan2(c0 * s1 - s0 * c1, c0 * c1 + s0 * s1)
-    out["theta_L_rad"], out["theta_R_rad"] = th_L, th_R
-    if rigid:
-        out["v_y_mps"] = -icr * out["omega_radps"]
-        out["omega_L_radps"], out["omega_R_radps"] = w_L, w_R
-    out["t_s"] = t + n_sub * h
-    out["r_n"] = r_n
-    return PlantState(**{n: np.asarray(v, float) for n, v in out.items()})
+        r_n = np.asarray(rng.uniform() if shape == () else rng.uniform(0.0, 1.0, size=shape))
+    xs = state_array(state)
+    _step_all(plant_row(params), xs, tau, np.ascontiguousarray(r_n, float).reshape(-1), n_sub)
+    return _state_of(xs, shape)
 
 
 def observe(state: PlantState, inputs: PlantInputs, params: PlantParams) -> PlantOutputs:
@@ -343,21 +408,14 @@ def observe(state: PlantState, inputs: PlantInputs, params: PlantParams) -> Plan
 
     The brush is evaluated at ``state.t_s`` with ``state.r_n`` (the last period's draw).
     """
-    p = params.platform
     shape = state.batch_shape
-    tau = np.broadcast_to(saturate_torque(inputs.tau_cmd_nm, p.tau_max_nm), shape + (2,))
-    brush = brush_loads(params.brush, p, state.t_s, state.r_n)
-    v_x, omega = np.asarray(state.v_x_mps, float), np.asarray(state.omega_radps, float)
-    if params.fidelity == "rigid":
-        slip = np.zeros(shape + (4,))
-        _, icr_y = icr_from_velocity(v_x, -params.icr_x_m * omega, omega)
-        icr_x = np.where(np.isfinite(icr_y), params.icr_x_m, np.nan)
-    else:
-        y_l = brush.W_L_m
-        lam_L = slip_ratio(p.r_m, state.omega_L_radps, v_x - omega * y_l, _SLIP_REPORT_REG_MPS)
-        lam_R = slip_ratio(p.r_m, state.omega_R_radps, v_x - omega * (y_l - p.w_m),
-                           _SLIP_REPORT_REG_MPS)
-        slip = stack_last(lam_L, lam_R, lam_R, lam_L)
-        icr_x, icr_y = icr_from_velocity(v_x, state.v_y_mps, omega)
-    return PlantOutputs(tau_applied_nm=np.array(tau), slip_ratio=slip, icr_x_m=icr_x,
-                        icr_y_m=icr_y, brush=brush)
+    tau = np.broadcast_to(saturate_torque(inputs.tau_cmd_nm, params.platform.tau_max_nm),
+                          shape + (2,))
+    xs = state_array(state)
+    out = np.empty((xs.shape[0], 6))
+    _truth_all(plant_row(params), xs, out)
+    brush = brush_loads(params.brush, params.platform, np.broadcast_to(state.t_s, shape),
+                        np.broadcast_to(state.r_n, shape))
+    return PlantOutputs(tau_applied_nm=np.array(tau), slip_ratio=out[:, :4].reshape(shape + (4,)),
+                        icr_x_m=out[:, 4].reshape(shape), icr_y_m=out[:, 5].reshape(shape),
+                        brush=brush)

@@ -1,0 +1,88 @@
+"""Numba set-up of the compiled core: one decorator, one cache, one compile message.
+
+Every kernel of the core (``ductbot_control.core`` and ``ductbot_sim.core``, the closed loop in
+``ductbot_bringup.offline.closed_loop``) is decorated with :func:`kernel` (``@njit(cache=True,
+error_model="numpy")``: a float division by zero gives inf/NaN as in numpy instead of raising)
+or :func:`parallel_kernel` (``parallel=True`` for the ``prange`` loops over a batch).
+
+Cache: compiled machine code is written to ``NUMBA_CACHE_DIR``; unless the user set that
+variable, this module sets it to ``~/.cache/ductbot/numba`` before numba is imported, so every
+process of a user (tests, ``ductbot simulate``, the nodes) finds the same cache. Numba keys
+each entry by the source file's modification time and the CPU, so an edited kernel recompiles.
+
+Compile message: :func:`announce_compile` prints one line to stderr the first time a process
+finds no stamp for the current kernel sources in the cache ("compiling the ductbot core (once,
+~20 s)..."); it is silent with ``NUMBA_DISABLE_JIT=1`` (the kernels then run as plain Python,
+for tests and coverage).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any, TypeVar
+
+if "NUMBA_CACHE_DIR" not in os.environ:
+    os.environ["NUMBA_CACHE_DIR"] = str(Path.home() / ".cache" / "ductbot" / "numba")
+
+import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
+
+__all__ = ["JIT_DISABLED", "announce_compile", "cache_dir", "kernel", "parallel_kernel", "prange"]
+
+F = TypeVar("F", bound=Callable[..., Any])
+JIT_DISABLED = bool(numba.config.DISABLE_JIT)  # type: ignore[attr-defined]
+prange = numba.prange
+# the figure the message quotes: measured cold compile of the closed loop on a 2-core machine
+_COMPILE_ESTIMATE_S = 20
+
+
+def kernel(fn: F) -> F:
+    """``numba.njit(cache=True, error_model="numpy")``: a scalar or per-element kernel."""
+    return numba.njit(cache=True, error_model="numpy")(fn)  # type: ignore[return-value]
+
+
+def parallel_kernel(fn: F) -> F:
+    """``numba.njit(cache=True, error_model="numpy", parallel=True)``: a batch loop (prange)."""
+    return numba.njit(cache=True, error_model="numpy", parallel=True)(fn)  # type: ignore
+
+
+def cache_dir() -> Path:
+    """Where numba writes the compiled kernels (``NUMBA_CACHE_DIR``)."""
+    return Path(os.environ["NUMBA_CACHE_DIR"])
+
+
+def _stamp(sources: Iterable[str]) -> str:
+    h = hashlib.sha256(f"{numba.__version__} {sys.version}".encode())
+    for src in sorted(sources):
+        h.update(Path(src).read_bytes())
+    return h.hexdigest()[:16]
+
+
+_announced: set[str] = set()
+
+
+def announce_compile(sources: Iterable[str], what: str = "the ductbot core") -> Callable[[], None]:
+    """Print the one-line compile message if the cache holds no build of ``sources`` (module
+    files) yet; returns the function to call once the compiled call has returned (it writes the
+    stamp). Nothing is printed with the JIT disabled or after the first call in a process."""
+    sources = list(sources)
+    stamp = _stamp(sources)
+    path = cache_dir() / f"ductbot-{stamp}.stamp"
+    if JIT_DISABLED or stamp in _announced or path.is_file():
+        _announced.add(stamp)
+        return lambda: None
+    _announced.add(stamp)
+    print(f"compiling {what} (once, ~{_COMPILE_ESTIMATE_S} s; cached in {cache_dir()})...",
+          file=sys.stderr, flush=True)
+
+    def done() -> None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(stamp + "\n")
+        except OSError:  # a read-only home: the message shows again next time, nothing breaks
+            pass
+
+    return done
