@@ -184,7 +184,8 @@ def closed_loop(
     rec_x = np.empty((n_el, n_steps, N_STATE))
     rec_ref = np.empty((n_el, n_steps, N_SAMPLE))
     rec_d = np.empty((n_el, n_steps, N_DIAG))
-    done = jit.announce_compile([*(str(m.__file__) for m in _KERNEL_MODULES), __file__])
+    done = jit.announce_compile([*(str(m.__file__) for m in _KERNEL_MODULES), __file__],
+                                "the ductbot closed loop", 15.0)
     chunk = n_steps if progress is None else max(1, n_steps // 20)
     for k0 in range(0, n_steps, chunk):
         k1 = min(n_steps, k0 + chunk)

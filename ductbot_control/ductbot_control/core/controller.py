@@ -52,6 +52,14 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
+from ductbot_control.core import (
+    backstepping,
+    icr_estimator,
+    jit,
+    model,
+    pd_backstepping,
+    references,
+)
 from ductbot_control.core.backstepping import (
     BacksteppingGains,
     error_rate,
@@ -70,7 +78,7 @@ from ductbot_control.core.pd_backstepping import (
     velocity_command_pd,
     velocity_command_pd_dot,
 )
-from ductbot_control.core.references import ReferenceSample
+from ductbot_control.core.references import LineReference, ReferenceSample
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -188,6 +196,20 @@ def _control_all(cr, cs, odom, ref, dt_s, out):
                        odom[b, 5], ref[b], dt_s, out[b])
 
 
+_SOURCES = [str(m.__file__) for m in (backstepping, icr_estimator, jit, model, pd_backstepping,
+                                      references)] + [__file__]
+
+
+def _warm_up() -> None:
+    """Load (or compile) the kernels a controller and a reference run (``jit.warm_up``)."""
+    ref = LineReference().sample(np.zeros(1))
+    row = controller_row("pd_backstepping", PlatformParams(),
+                         PDBacksteppingGains((1.0, 1.0, 1.0), (0.0, 0.0, 0.0), 1.0, 1.0))
+    odom = np.zeros((1, 6))
+    refs = np.stack([getattr(ref, f) for f in references.SAMPLE_FIELDS], axis=-1)
+    _control_all(row, initial_controller_state(1), odom, refs, 0.01, np.empty((1, N_DIAG)))
+
+
 @dataclass(frozen=True)
 class ControllerInput:
     """Measured odometry: CM pose in ``odom`` and body velocities, arrays ``(...,)``."""
@@ -302,6 +324,7 @@ class _Controller:
                                   self.icr_estimator.config, resistance_velocity)
         self._sat: FloatArray = np.zeros(2)  # the last saturation signs (..., 2)
         self._cs: FloatArray | None = None
+        jit.warm_up("controller", _SOURCES, _warm_up, 3.0)
 
     def reset(self) -> None:
         """Forget all internal state (filters, ICR estimate, saturation)."""

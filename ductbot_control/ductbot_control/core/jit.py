@@ -10,6 +10,10 @@ variable, this module sets it to ``~/.cache/ductbot/numba`` before numba is impo
 process of a user (tests, ``ductbot simulate``, the nodes) finds the same cache. Numba keys
 each entry by the source file's modification time and the CPU, so an edited kernel recompiles.
 
+Warm-up: the Python entry points the nodes use (``plant.initial_state``, ``Duct``, the
+controllers of ``make_controller``) call :func:`warm_up` when they are built, so their kernels
+are loaded from the cache (or compiled) at start-up, never on a node's first control period.
+
 Compile message: :func:`announce_compile` prints one line to stderr the first time a process
 finds no stamp for the current kernel sources in the cache ("compiling the ductbot core (once,
 ~20 s)..."); it is silent with ``NUMBA_DISABLE_JIT=1`` (the kernels then run as plain Python,
@@ -30,13 +34,12 @@ if "NUMBA_CACHE_DIR" not in os.environ:
 
 import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
 
-__all__ = ["JIT_DISABLED", "announce_compile", "cache_dir", "kernel", "parallel_kernel", "prange"]
+__all__ = ["JIT_DISABLED", "announce_compile", "cache_dir", "kernel", "parallel_kernel", "prange",
+           "warm_up"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 JIT_DISABLED = bool(numba.config.DISABLE_JIT)  # type: ignore[attr-defined]
 prange = numba.prange
-# the figure the message quotes: measured cold compile of the closed loop on a 2-core machine
-_COMPILE_ESTIMATE_S = 20
 
 
 def kernel(fn: F) -> F:
@@ -64,10 +67,13 @@ def _stamp(sources: Iterable[str]) -> str:
 _announced: set[str] = set()
 
 
-def announce_compile(sources: Iterable[str], what: str = "the ductbot core") -> Callable[[], None]:
+def announce_compile(
+    sources: Iterable[str], what: str = "the ductbot core", estimate_s: float = 20.0
+) -> Callable[[], None]:
     """Print the one-line compile message if the cache holds no build of ``sources`` (module
-    files) yet; returns the function to call once the compiled call has returned (it writes the
-    stamp). Nothing is printed with the JIT disabled or after the first call in a process."""
+    files) yet (``estimate_s``: the cold compile time measured on a 2-core machine); returns the
+    function to call once the compiled call has returned (it writes the stamp). Nothing is
+    printed with the JIT disabled or after the first call in a process."""
     sources = list(sources)
     stamp = _stamp(sources)
     path = cache_dir() / f"ductbot-{stamp}.stamp"
@@ -75,7 +81,7 @@ def announce_compile(sources: Iterable[str], what: str = "the ductbot core") -> 
         _announced.add(stamp)
         return lambda: None
     _announced.add(stamp)
-    print(f"compiling {what} (once, ~{_COMPILE_ESTIMATE_S} s; cached in {cache_dir()})...",
+    print(f"compiling {what} (once, ~{estimate_s:.0f} s; cached in {cache_dir()})...",
           file=sys.stderr, flush=True)
 
     def done() -> None:
@@ -86,3 +92,19 @@ def announce_compile(sources: Iterable[str], what: str = "the ductbot core") -> 
             pass
 
     return done
+
+
+_warmed: set[str] = set()
+
+
+def warm_up(
+    name: str, sources: Iterable[str], run: Callable[[], Any], estimate_s: float
+) -> None:
+    """Once per process: ``run()`` (the kernels of ``sources`` called on tiny inputs of the
+    real argument types) under the compile message of :func:`announce_compile`."""
+    if name in _warmed:
+        return
+    _warmed.add(name)
+    done = announce_compile(sources, f"the ductbot {name} kernels", estimate_s)
+    run()
+    done()

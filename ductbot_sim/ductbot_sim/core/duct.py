@@ -8,6 +8,11 @@ Ultrasonic model (sensor_msgs/Range, REP 117): the beam is a cone of ``fov_rad``
 ``n_rays`` rays (edges and centre); the reading is the nearest wall hit by any ray (the first
 echo), plus Gaussian noise N(0, noise_std_m). Readings above max_range_m are +inf, below
 min_range_m -inf; a dropout (probability dropout_prob: no echo received) reads +inf.
+
+Kernels: :func:`ray_distance` (one ray against every wall) and :func:`footprint_touches` (one
+pose's rectangle against every wall); ``ranges`` and ``footprint_contact`` run them over poses
+of any batch shape. Noise and dropout draws are taken from the caller's generator before the
+kernel runs (one normal and one uniform per reading), so they never depend on the scene.
 """
 
 from __future__ import annotations
@@ -20,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ductbot_control.core import jit
+from ductbot_control.core.jit import kernel
 from ductbot_control.core.params import PlatformParams
 
 __all__ = ["Duct", "UltrasonicSensor", "default_sensors", "footprint_contact", "polyline_duct",
@@ -44,6 +51,7 @@ class Duct:
         if not (math.isfinite(self.width_m) and self.width_m > 0.0):
             raise ValueError(f"width_m must be finite and > 0, got {self.width_m!r}")
         object.__setattr__(self, "walls_m", walls)
+        jit.warm_up("duct", [__file__], _warm_up, 1.0)  # kernels loaded before the first reading
 
 
 def polyline_duct(centreline_m: ArrayLike, width_m: float) -> Duct:
@@ -121,26 +129,70 @@ def default_sensors(params: PlatformParams | None = None) -> tuple[UltrasonicSen
             UltrasonicSensor("right", 0.0, -t, -0.5 * math.pi))
 
 
-def _cross(ax: Array, ay: Array, bx: Array, by: Array) -> Array:
-    return ax * by - ay * bx
+@kernel
+def ray_distance(walls_m, ox_m, oy_m, angle_rad):
+    """Distance [m] from (ox, oy) along the world direction ``angle_rad`` to the nearest wall
+    segment of ``walls_m`` (n, 2, 2); +inf if no wall is hit (parallel walls never are)."""
+    dx, dy = np.cos(angle_rad), np.sin(angle_rad)
+    best = np.inf
+    for i in range(walls_m.shape[0]):
+        px, py = walls_m[i, 0, 0], walls_m[i, 0, 1]
+        ex, ey = walls_m[i, 1, 0] - px, walls_m[i, 1, 1] - py
+        qx, qy = px - ox_m, py - oy_m
+        den = dx * ey - dy * ex
+        if abs(den) > 1e-12:
+            dist = (qx * ey - qy * ex) / den
+            u = (qx * dy - qy * dx) / den
+            if dist >= 0.0 and 0.0 <= u <= 1.0 and dist < best:
+                best = dist
+    return best
+
+
+@kernel
+def _ranges_all(walls_m, poses, ang, mount, noise, dropped, out):
+    """Noisy readings out (N, S) of poses (N, 3) for sensors with ray angles ang (S, R), mounts
+    (S, 5) = (x, y, noise std, min, max) and the pre-drawn noise / dropout flags (N, S)."""
+    for n in range(poses.shape[0]):
+        X, Y, phi = poses[n, 0], poses[n, 1], poses[n, 2]
+        c, s = np.cos(phi), np.sin(phi)
+        for j in range(ang.shape[0]):
+            sx, sy = mount[j, 0], mount[j, 1]
+            ox, oy = X + c * sx - s * sy, Y + s * sx + c * sy
+            r = np.inf
+            for k in range(ang.shape[1]):
+                r = min(r, ray_distance(walls_m, ox, oy, phi + ang[j, k]))
+            r = r + mount[j, 2] * noise[n, j]
+            if r > mount[j, 4]:
+                r = np.inf
+            elif r < mount[j, 3]:
+                r = -np.inf
+            out[n, j] = np.inf if dropped[n, j] else r
 
 
 @functools.lru_cache(maxsize=16)
-def _sensor_arrays(sensors: tuple[UltrasonicSensor, ...]) -> tuple[Array, ...]:
-    """Per-sensor constants of :func:`ranges` (read-only): ray angles in the body frame
-    (S, R, 1), mount x, y (S, 1, 1), noise std, dropout probability, min and max range (S,)."""
+def _sensor_arrays(sensors: tuple[UltrasonicSensor, ...]) -> tuple[Array, Array, Array]:
+    """Per-sensor constants of :func:`ranges` (read-only): ray angles in the body frame (S, R)
+    (shorter fans repeat their rays), mounts (S, 5) = (x, y, noise std, min, max range), the
+    dropout probabilities (S,)."""
     offs = [np.linspace(-0.5 * s.fov_rad, 0.5 * s.fov_rad, s.n_rays) if s.n_rays > 1
             else np.zeros(1) for s in sensors]
     n_r = max(len(o) for o in offs)
     ang = np.array([np.resize(s.yaw_rad + o, n_r) for s, o in zip(sensors, offs, strict=True)])
-    out = (ang[:, :, None],
-           np.array([s.x_m for s in sensors])[:, None, None],
-           np.array([s.y_m for s in sensors])[:, None, None],
-           *(np.array([getattr(s, f) for s in sensors]) for f in (
-               "noise_std_m", "dropout_prob", "min_range_m", "max_range_m")))
-    for a in out:
+    mount = np.array([(s.x_m, s.y_m, s.noise_std_m, s.min_range_m, s.max_range_m)
+                      for s in sensors])
+    p_drop = np.array([s.dropout_prob for s in sensors])
+    for a in (ang, mount, p_drop):
         a.flags.writeable = False
-    return out
+    return ang, mount, p_drop
+
+
+def _warm_up() -> None:
+    """Load (or compile) the kernels of :func:`ranges` and :func:`footprint_contact`."""
+    walls = np.array([[[0.0, 1.0], [1.0, 1.0]]])
+    ang, mount, _ = _sensor_arrays(default_sensors())
+    _ranges_all(walls, np.zeros((1, 3)), ang, mount, np.zeros((1, 2)), np.zeros((1, 2), bool),
+                np.empty((1, 2)))
+    _contact_all(walls, np.zeros((1, 3)), np.zeros(4), np.empty(1, bool))
 
 
 def ranges(
@@ -157,28 +209,49 @@ def ranges(
     pose = np.asarray(pose, float)
     if pose.shape[-1:] != (3,):
         raise ValueError(f"pose must have shape (..., 3), got {pose.shape}")
-    X, Y, phi = (pose[..., i, None, None, None] for i in range(3))  # (..., 1, 1, 1)
-    ang, sx, sy, std, p_drop, r_min, r_max = _sensor_arrays(tuple(sensors))
-    c, s_ = np.cos(phi), np.sin(phi)
-    ox, oy = X + c * sx - s_ * sy, Y + s_ * sx + c * sy  # (..., S, 1, 1)
-    beam = phi + ang  # (..., S, R, 1)
-    dx, dy = np.cos(beam), np.sin(beam)
-    P = duct.walls_m[:, 0]
-    E = duct.walls_m[:, 1] - P
-    qx, qy = P[:, 0] - ox, P[:, 1] - oy  # (..., S, 1, W)
-    den = _cross(dx, dy, E[:, 0], E[:, 1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dist = _cross(qx, qy, E[:, 0], E[:, 1]) / den
-        u = _cross(qx, qy, dx, dy) / den
-    hit = (np.abs(den) > 1e-12) & (dist >= 0.0) & (u >= 0.0) & (u <= 1.0)
-    out = np.min(np.where(hit, dist, np.inf), axis=(-2, -1))  # (..., S)
+    ang, mount, p_drop = _sensor_arrays(tuple(sensors))
+    shape = pose.shape[:-1] + (len(sensors),)
     if rng is not None:
-        out = out + std * rng.standard_normal(out.shape)
-        dropped = rng.random(out.shape) < p_drop
+        noise = rng.standard_normal(shape)
+        dropped = rng.random(shape) < p_drop
     else:
-        dropped = np.zeros(out.shape, bool)
-    out = np.where(out > r_max, np.inf, np.where(out < r_min, -np.inf, out))
-    return np.where(dropped, np.inf, out)
+        noise, dropped = np.zeros(shape), np.zeros(shape, bool)
+    out = np.empty(shape)
+    _ranges_all(duct.walls_m, np.ascontiguousarray(pose).reshape(-1, 3), ang, mount,
+                noise.reshape(-1, len(sensors)), dropped.reshape(-1, len(sensors)),
+                out.reshape(-1, len(sensors)))
+    return out
+
+
+@kernel
+def footprint_touches(walls_m, X_m, Y_m, yaw_rad, x_min, x_max, y_min, y_max):
+    """Whether the body rectangle [x_min, x_max] x [y_min, y_max] [m] at pose (X, Y, yaw)
+    touches or crosses a wall segment (Liang-Barsky clipping of each segment, body frame)."""
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    for i in range(walls_m.shape[0]):
+        d0x, d0y = walls_m[i, 0, 0] - X_m, walls_m[i, 0, 1] - Y_m
+        d1x, d1y = walls_m[i, 1, 0] - X_m, walls_m[i, 1, 1] - Y_m
+        x0, y0 = c * d0x + s * d0y, -s * d0x + c * d0y
+        x1, y1 = c * d1x + s * d1y, -s * d1x + c * d1y
+        dx, dy = x1 - x0, y1 - y0
+        lo, hi, inside = 0.0, 1.0, True
+        for p, q in ((-dx, x0 - x_min), (dx, x_max - x0), (-dy, y0 - y_min), (dy, y_max - y0)):
+            if p < 0.0:
+                lo = max(lo, q / p)
+            elif p > 0.0:
+                hi = min(hi, q / p)
+            elif q < 0.0:
+                inside = False
+        if inside and lo <= hi:
+            return True
+    return False
+
+
+@kernel
+def _contact_all(walls_m, poses, box, out):
+    for n in range(poses.shape[0]):
+        out[n] = footprint_touches(walls_m, poses[n, 0], poses[n, 1], poses[n, 2], box[0],
+                                   box[1], box[2], box[3])
 
 
 def footprint_contact(
@@ -187,28 +260,13 @@ def footprint_contact(
     """True where the platform rectangle touches or crosses a wall, shape (...,).
 
     The rectangle spans x in [-(L - a), a], y in [-t, t] about the CM, grown by ``margin_m``
-    (wheel width, bumpers); segment-rectangle test by Liang-Barsky clipping.
+    (wheel width, bumpers); :func:`footprint_touches` per pose.
     """
     pose = np.asarray(pose, float)
     if pose.shape[-1:] != (3,):
         raise ValueError(f"pose must have shape (..., 3), got {pose.shape}")
-    X, Y, phi = (pose[..., i, None] for i in range(3))
-    c, s = np.cos(phi), np.sin(phi)
-    w = duct.walls_m
-    d0x, d0y, d1x, d1y = w[:, 0, 0] - X, w[:, 0, 1] - Y, w[:, 1, 0] - X, w[:, 1, 1] - Y
-    x0 = c * d0x + s * d0y  # body frame, (..., W)
-    y0 = -s * d0x + c * d0y
-    x1 = c * d1x + s * d1y
-    y1 = -s * d1x + c * d1y
-    dx, dy = x1 - x0, y1 - y0
-    x_min, x_max = -(params.L_m - params.a_m) - margin_m, params.a_m + margin_m
-    y_min, y_max = -params.t_m - margin_m, params.t_m + margin_m
-    lo, hi = np.zeros(x0.shape), np.ones(x0.shape)
-    inside = np.ones(x0.shape, bool)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for p, q in ((-dx, x0 - x_min), (dx, x_max - x0), (-dy, y0 - y_min), (dy, y_max - y0)):
-            ratio = q / p
-            lo = np.where(p < 0.0, np.maximum(lo, ratio), lo)
-            hi = np.where(p > 0.0, np.minimum(hi, ratio), hi)
-            inside &= (p != 0.0) | (q >= 0.0)
-    return np.any(inside & (lo <= hi), axis=-1)
+    box = np.array([-(params.L_m - params.a_m) - margin_m, params.a_m + margin_m,
+                    -params.t_m - margin_m, params.t_m + margin_m])
+    out = np.empty(pose.shape[:-1], bool)
+    _contact_all(duct.walls_m, np.ascontiguousarray(pose).reshape(-1, 3), box, out.reshape(-1))
+    return out

@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ductbot_control.core import jit, model
 from ductbot_control.core.jit import kernel
 from ductbot_control.core.model import (
     icr_from_velocity,
@@ -69,6 +70,7 @@ from ductbot_control.core.params import (
     PlatformParams,
     platform_row,
 )
+from ductbot_sim.core import brush
 from ductbot_sim.core.brush import (
     N_BRUSH,
     N_PLATFORM,
@@ -196,7 +198,11 @@ def initial_state(
     t_s: float = 0.0,
     params: PlantParams | None = None,
 ) -> PlantState:
-    """State at pose (x, y, yaw) moving straight at ``v_x_mps`` with rolling wheels."""
+    """State at pose (x, y, yaw) moving straight at ``v_x_mps`` with rolling wheels.
+
+    The first call in a process also loads (or compiles) the plant's kernels (``jit.warm_up``),
+    so a simulator's first period does not."""
+    jit.warm_up("plant", [model.__file__, brush.__file__, __file__], _warm_up, 3.0)
     r_m = (params.platform if params is not None else PlatformParams()).r_m
     shape = np.broadcast_shapes(batch_shape, *(np.shape(a) for a in (x_m, y_m, yaw_rad, v_x_mps)))
 
@@ -378,6 +384,15 @@ def state_array(state: PlantState) -> Array:
 def _state_of(xs: Array, shape: tuple[int, ...]) -> PlantState:
     return PlantState(**{f.name: xs[:, j].reshape(shape).copy()
                          for j, f in enumerate(dataclasses.fields(PlantState))})
+
+
+def _warm_up() -> None:
+    """Load (or compile) the kernels :func:`step` and :func:`observe` run."""
+    row = plant_row(PlantParams())
+    xs = np.zeros((1, N_STATE))
+    _step_all(row, xs, np.zeros((1, 2)), np.zeros(1), 1)
+    _truth_all(row, xs, np.empty((1, 6)))
+    brush_loads(BrushParams(), PlatformParams(), np.zeros(1), np.zeros(1))
 
 
 def step(
