@@ -14,7 +14,7 @@ from rosbags.rosbag2 import StoragePlugin
 from ductbot_bringup.bags.reader import BagError, load_run, read_bag, resolve_bag
 from ductbot_bringup.cli import analyze as verb_analyze
 from ductbot_bringup.offline.metrics import compute_metrics
-from ductbot_bringup.offline.series import TRUTH_COLUMNS, write_csv
+from ductbot_bringup.offline.series import COLUMNS, TRUTH_COLUMNS, write_csv
 
 ATOL = 1e-6  # Range is float32
 
@@ -167,3 +167,15 @@ def test_resolve_bag_accepts_dir_mcap_and_db3(tmp_path: Path) -> None:
     assert resolve_bag(mcap_bag) == mcap_bag
     for file in (next(mcap_bag.glob("*.mcap")), next(db3_bag.glob("*.db3"))):
         assert resolve_bag(file) == file
+
+
+@pytest.mark.parametrize("topic", ["/sim/truth", "/brush/state", "/joint_states",
+                                   "/ultrasonic/left", "/ultrasonic/right"])
+def test_each_column_comes_from_the_topic_series_declares(tmp_path: Path, topic: str) -> None:
+    declared = {c.name for c in COLUMNS if c.topic == topic}
+    assert declared
+    with_topic = read_bag(write_bag(tmp_path / "with", synthetic_series(60),
+                                    topics=(*REQUIRED, topic)))
+    without = read_bag(write_bag(tmp_path / "without", synthetic_series(60), topics=REQUIRED))
+    assert declared <= set(with_topic.series)
+    assert not declared & set(without.series)

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ductbot_control.ros import topics
+
 Series = Mapping[str, np.ndarray]
 
 
@@ -25,57 +27,57 @@ class Column:
 
     name: str
     description: str
-    topic: str
+    topic: str  # where a bag holds it (ductbot_control.ros.topics); "header.stamp" for t_s
     truth: bool = False
 
 
 COLUMNS: tuple[Column, ...] = (
     Column("t_s", "simulation / stamp time", "header.stamp"),
     # plant state (odometry; the simulator publishes the truth as odometry)
-    Column("x_m", "CM position X in odom", "/odom"),
-    Column("y_m", "CM position Y in odom", "/odom"),
-    Column("yaw_rad", "heading phi", "/odom"),
-    Column("v_x_mps", "body forward velocity", "/odom"),
-    Column("v_y_mps", "body lateral velocity", "/odom"),
-    Column("omega_radps", "yaw rate", "/odom"),
-    Column("omega_w_L_radps", "left wheel angular speed", "/sim/truth", truth=True),
-    Column("omega_w_R_radps", "right wheel angular speed", "/sim/truth", truth=True),
+    Column("x_m", "CM position X in odom", topics.ODOM.name),
+    Column("y_m", "CM position Y in odom", topics.ODOM.name),
+    Column("yaw_rad", "heading (yaw) phi", topics.ODOM.name),
+    Column("v_x_mps", "body forward velocity", topics.ODOM.name),
+    Column("v_y_mps", "body lateral velocity", topics.ODOM.name),
+    Column("omega_radps", "yaw rate", topics.ODOM.name),
+    Column("omega_w_L_radps", "left wheel angular speed", topics.JOINT_STATES.name),
+    Column("omega_w_R_radps", "right wheel angular speed", topics.JOINT_STATES.name),
     # reference sample
-    Column("x_r_m", "reference X", "/controller/tracking_error"),
-    Column("y_r_m", "reference Y", "/controller/tracking_error"),
-    Column("yaw_r_rad", "reference heading phi_r", "/controller/tracking_error"),
-    Column("v_r_mps", "reference forward velocity v_r", "/controller/tracking_error"),
-    Column("omega_r_radps", "reference yaw rate phi_r_dot", "/controller/tracking_error"),
+    Column("x_r_m", "reference X", topics.REFERENCE_TRAJECTORY.name),
+    Column("y_r_m", "reference Y", topics.REFERENCE_TRAJECTORY.name),
+    Column("yaw_r_rad", "reference heading phi_r", topics.REFERENCE_TRAJECTORY.name),
+    Column("v_r_mps", "reference forward velocity v_r", topics.REFERENCE_TRAJECTORY.name),
+    Column("omega_r_radps", "reference yaw rate phi_r_dot", topics.REFERENCE_TRAJECTORY.name),
     # tracking errors, body frame, Eq. (16)
-    Column("e_x_m", "longitudinal error e_x", "/controller/tracking_error"),
-    Column("e_y_m", "lateral error e_y", "/controller/tracking_error"),
-    Column("e_yaw_rad", "heading error e_phi (wrapped)", "/controller/tracking_error"),
+    Column("e_x_m", "longitudinal error e_x", topics.TRACKING_ERROR.name),
+    Column("e_y_m", "lateral error e_y", topics.TRACKING_ERROR.name),
+    Column("e_yaw_rad", "heading error e_yaw = yaw_r - yaw (wrapped)", topics.TRACKING_ERROR.name),
     # velocity errors: to the reference and to the controller's object velocity v_c
-    Column("e_v_r_mps", "v_r - v_x", "/controller/tracking_error"),
-    Column("e_omega_r_radps", "omega_r - omega", "/controller/tracking_error"),
-    Column("e_v_c_mps", "v_c[0] - v_x", "/controller/tracking_error"),
-    Column("e_omega_c_radps", "v_c[1] - omega", "/controller/tracking_error"),
+    Column("e_v_r_mps", "v_r - v_x", topics.TRACKING_ERROR.name),
+    Column("e_omega_r_radps", "omega_r - omega", topics.ODOM.name),
+    Column("e_v_c_mps", "v_c[0] - v_x", topics.TRACKING_ERROR.name),
+    Column("e_omega_c_radps", "v_c[1] - omega", topics.TRACKING_ERROR.name),
     # torques
-    Column("tau_req_L_nm", "requested left torque", "/controller/tracking_error"),
-    Column("tau_req_R_nm", "requested right torque", "/controller/tracking_error"),
-    Column("tau_L_nm", "applied left torque (after saturation)", "/wheel_torques"),
-    Column("tau_R_nm", "applied right torque (after saturation)", "/wheel_torques"),
-    Column("sat_L", "left torque saturated (0/1)", "/wheel_torques"),
-    Column("sat_R", "right torque saturated (0/1)", "/wheel_torques"),
+    Column("tau_req_L_nm", "requested left torque", topics.WHEEL_TORQUES.name),
+    Column("tau_req_R_nm", "requested right torque", topics.WHEEL_TORQUES.name),
+    Column("tau_L_nm", "applied left torque (after saturation)", topics.WHEEL_TORQUES.name),
+    Column("tau_R_nm", "applied right torque (after saturation)", topics.WHEEL_TORQUES.name),
+    Column("sat_L", "left torque saturated (0/1)", topics.WHEEL_TORQUES.name),
+    Column("sat_R", "right torque saturated (0/1)", topics.WHEEL_TORQUES.name),
     # slip and ICR (truth)
-    Column("slip_1", "slip ratio wheel 1 (front-left)", "/sim/truth", truth=True),
-    Column("slip_2", "slip ratio wheel 2 (front-right)", "/sim/truth", truth=True),
-    Column("slip_3", "slip ratio wheel 3 (rear-right)", "/sim/truth", truth=True),
-    Column("slip_4", "slip ratio wheel 4 (rear-left)", "/sim/truth", truth=True),
-    Column("icr_x_m", "true ICR_x = -v_y / omega, Eq. (8)", "/sim/truth", truth=True),
-    Column("icr_y_m", "true ICR_y = v_x / omega, Eq. (8)", "/sim/truth", truth=True),
-    Column("icr_x_used_m", "ICR_x used by the controller", "/controller/tracking_error"),
+    Column("slip_1", "slip ratio wheel 1 (front-left)", topics.SIM_TRUTH.name, truth=True),
+    Column("slip_2", "slip ratio wheel 2 (front-right)", topics.SIM_TRUTH.name, truth=True),
+    Column("slip_3", "slip ratio wheel 3 (rear-right)", topics.SIM_TRUTH.name, truth=True),
+    Column("slip_4", "slip ratio wheel 4 (rear-left)", topics.SIM_TRUTH.name, truth=True),
+    Column("icr_x_m", "true ICR_x = -v_y / omega, Eq. (8)", topics.SIM_TRUTH.name, truth=True),
+    Column("icr_y_m", "true ICR_y = v_x / omega, Eq. (8)", topics.SIM_TRUTH.name, truth=True),
+    Column("icr_x_used_m", "ICR_x used by the controller", topics.TRACKING_ERROR.name),
     # brush (truth) and duct sensing
-    Column("F_s_n", "brush normal force F_s, Eq. (13)", "/brush/state", truth=True),
-    Column("theta_rad", "upper-arm angle theta", "/brush/state", truth=True),
-    Column("range_L_m", "left ultrasonic range (+inf: no echo)", "/ultrasonic/left"),
-    Column("range_R_m", "right ultrasonic range (+inf: no echo)", "/ultrasonic/right"),
-    Column("wall_contact", "footprint touches a duct wall (0/1)", "/sim/truth", truth=True),
+    Column("F_s_n", "brush normal force F_s, Eq. (13)", topics.BRUSH_STATE.name, truth=True),
+    Column("theta_rad", "upper-arm angle theta", topics.BRUSH_STATE.name, truth=True),
+    Column("range_L_m", "left ultrasonic range (+inf: no echo)", topics.ULTRASONIC_LEFT.name),
+    Column("range_R_m", "right ultrasonic range (+inf: no echo)", topics.ULTRASONIC_RIGHT.name),
+    Column("wall_contact", "footprint touches a wall (0/1)", topics.SIM_TRUTH.name, truth=True),
 )
 
 COLUMN_NAMES: tuple[str, ...] = tuple(c.name for c in COLUMNS)
