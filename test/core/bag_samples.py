@@ -123,7 +123,7 @@ def _messages(store: Any, topic: str, t_ns: int, row: Mapping[str, float]) -> An
                     normal_force_n=row["F_s_n"], wheel_vertical_load_change_n=np.zeros(4),
                     wheel_lateral_load_n=np.zeros(4))
     if topic == "/joint_states":
-        left, right = row["omega_w_L_radps"], row["omega_w_R_radps"]
+        left, right = row["omega_L_radps"], row["omega_R_radps"]
         return make(store, "sensor_msgs/msg/JointState", header=h, name=list(WHEEL_JOINTS),
                     position=np.zeros(4), velocity=np.array([left, right, right, left]),
                     effort=np.zeros(0))
@@ -167,7 +167,7 @@ def synthetic_series(n: int = 200, dt_s: float = 0.1) -> dict[str, np.ndarray]:
         "slip_4": np.zeros(n), "icr_x_m": 0.02 + 0.01 * np.sin(t), "icr_y_m": np.full(n, 3.0),
         "wall_contact": (k >= n - 10).astype(float),
         "F_s_n": 40.0 + np.sin(t), "theta_rad": 0.5 * np.sin(2 * np.pi * t / 2.0),
-        "omega_w_L_radps": 1.0 + 0.1 * np.sin(t), "omega_w_R_radps": np.full(n, 1.05),
+        "omega_L_radps": 1.0 + 0.1 * np.sin(t), "omega_R_radps": np.full(n, 1.05),
         "range_L_m": np.where(k % 10 == 5, np.nan, 0.12), "range_R_m": np.full(n, 0.15),
     }
     out["tau_L_nm"] = np.clip(out["tau_req_L_nm"], -0.95, 0.95)

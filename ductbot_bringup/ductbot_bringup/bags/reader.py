@@ -310,8 +310,8 @@ def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
               if {WHEEL_JOINT_L, WHEEL_JOINT_R} <= set(m.name) and len(m.velocity) == len(m.name)]
     if joints:
         out.update(_held(joints, t_ns, {
-            "omega_w_L_radps": lambda m: m.velocity[list(m.name).index(WHEEL_JOINT_L)],
-            "omega_w_R_radps": lambda m: m.velocity[list(m.name).index(WHEEL_JOINT_R)],
+            "omega_L_radps": lambda m: m.velocity[list(m.name).index(WHEEL_JOINT_L)],
+            "omega_R_radps": lambda m: m.velocity[list(m.name).index(WHEEL_JOINT_R)],
         }))
     for topic, name in ((ULTRASONIC_LEFT, "range_L_m"), (ULTRASONIC_RIGHT, "range_R_m")):
         if messages.get(topic):

@@ -149,7 +149,7 @@ def _run_group(
         "x_m": hist["x_m"], "y_m": hist["y_m"], "yaw_rad": hist["yaw_rad"],
         "v_x_mps": hist["v_x_mps"], "v_y_mps": hist["v_y_mps"],
         "omega_radps": hist["omega_radps"],
-        "omega_w_L_radps": hist["omega_L_radps"], "omega_w_R_radps": hist["omega_R_radps"],
+        "omega_L_radps": hist["omega_L_radps"], "omega_R_radps": hist["omega_R_radps"],
         "x_r_m": ref["x_m"], "y_r_m": ref["y_m"], "yaw_r_rad": ref["yaw_rad"],
         "v_r_mps": ref["v_mps"], "omega_r_radps": ref["omega_radps"],
         "e_omega_r_radps": ref["omega_radps"] - hist["omega_radps"],

@@ -40,8 +40,8 @@ COLUMNS: tuple[Column, ...] = (
     Column("v_x_mps", "body forward velocity", topics.ODOM.name),
     Column("v_y_mps", "body lateral velocity", topics.ODOM.name),
     Column("omega_radps", "yaw rate", topics.ODOM.name),
-    Column("omega_w_L_radps", "left wheel angular speed", topics.JOINT_STATES.name),
-    Column("omega_w_R_radps", "right wheel angular speed", topics.JOINT_STATES.name),
+    Column("omega_L_radps", "left wheel angular speed", topics.JOINT_STATES.name),
+    Column("omega_R_radps", "right wheel angular speed", topics.JOINT_STATES.name),
     # reference sample
     Column("x_r_m", "reference X", topics.REFERENCE_TRAJECTORY.name),
     Column("y_r_m", "reference Y", topics.REFERENCE_TRAJECTORY.name),
