@@ -101,28 +101,6 @@ class PlantSection:
 
 
 @dataclass(frozen=True)
-class BrushSection:
-    """Brush disturbance, Eqs. (10)-(14): F_p, arm period 1/f, k_s, random fraction (0.05)."""
-
-    enabled: bool = True
-    F_p_n: float = 30.0
-    arm_period_s: float = 2.0
-    k_s: float = 10.0
-    noise_fraction: float = 0.05
-
-    def __post_init__(self) -> None:
-        _require(self.F_p_n >= 0.0, "brush.F_p_n", self.F_p_n, "must be >= 0")
-        _require(self.arm_period_s > 0.0, "brush.arm_period_s", self.arm_period_s, "must be > 0")
-        _require(self.k_s > 1.0, "brush.k_s", self.k_s, "must be > 1 (paper, Eq. (12))")
-        _require(
-            0.0 <= self.noise_fraction <= 1.0,
-            "brush.noise_fraction",
-            self.noise_fraction,
-            "must be in [0, 1]",
-        )
-
-
-@dataclass(frozen=True)
 class DuctSection:
     """Duct walls: a corridor of ``width_m`` around the reference path (if enabled)."""
 
@@ -139,7 +117,7 @@ class SensorsSection:
 
     ultrasonic_noise_std_m: float = 0.003
     ultrasonic_dropout_prob: float = 0.0
-    ultrasonic_max_range_m: float = 2.0
+    ultrasonic_max_range_m: float = UltrasonicSensor.max_range_m
 
     def __post_init__(self) -> None:
         _require(
@@ -188,7 +166,7 @@ class Scenario:
     physics_rate_hz: float = 1000.0
     initial_pose: InitialPose = field(default_factory=InitialPose)
     plant: PlantSection = field(default_factory=PlantSection)
-    brush: BrushSection = field(default_factory=BrushSection)
+    brush: BrushParams = field(default_factory=BrushParams)
     duct: DuctSection = field(default_factory=DuctSection)
     sensors: SensorsSection = field(default_factory=SensorsSection)
     controller: ControllerSection = field(default_factory=ControllerSection)
@@ -273,15 +251,8 @@ class Scenario:
         )
 
     def build_brush_params(self) -> BrushParams:
-        """The ``brush`` section as ``ductbot_sim.core.brush.BrushParams``."""
-        b = self.brush
-        return BrushParams(
-            F_p_n=b.F_p_n,
-            arm_period_s=b.arm_period_s,
-            k_s=b.k_s,
-            noise_fraction=b.noise_fraction,
-            enabled=b.enabled,
-        )
+        """The ``brush`` section: it is a ``ductbot_sim.core.brush.BrushParams``."""
+        return self.brush
 
     def build_plant_params(self, platform: PlatformParams | None = None) -> PlantParams:
         """Plant configuration: platform, brush, fidelity, rigid ICR_x, physics step."""
@@ -396,6 +367,13 @@ def _build(cls: Any, data: Mapping[str, Any], prefix: str = "") -> Any:
         return cls(**kwargs)
     except TypeError as exc:  # a required key is missing
         raise ValueError(f"scenario section {prefix.rstrip('.') or '<top>'!r}: {exc}") from None
+    except ValueError as exc:
+        if not prefix:  # Scenario's own checks name their keys already
+            raise
+        # a core dataclass's own validation (e.g. BrushParams): its messages start with the field
+        name = str(exc).split(" ", 1)[0]
+        key = prefix + name if name in names else prefix.rstrip(".")
+        raise ValueError(f"scenario key {key!r}: {exc}") from None
 
 
 def scenario_from_dict(data: Mapping[str, Any], default_name: str = "scenario") -> Scenario:

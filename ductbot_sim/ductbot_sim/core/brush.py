@@ -43,7 +43,7 @@ Array = NDArray[np.float64]
 class BrushParams:
     """Brush force and arm-motion parameters (geometry and masses live in PlatformParams)."""
 
-    F_p_n: float = 20.0  # nominal reactive normal force F_p [N] (paper: 20-40 N)
+    F_p_n: float = 30.0  # nominal reactive normal force F_p [N] (paper: 20-40 N; 30 N mid-range)
     arm_period_s: float = 2.0  # reciprocating period 1/f [s] (paper: 1-2 s)
     k_s: float = 10.0  # smooth-sign gain of Eqs. (12), (14), > 1
     noise_fraction: float = 0.05  # the 0.05 of Eq. (13)
