@@ -44,3 +44,18 @@ def test_ros_free_core_imports_without_rclpy() -> None:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(str(ROOT / p) for p in PYTHON_PACKAGES))
     result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+def test_config_files_are_found_from_the_source_tree_without_ros() -> None:
+    code = ("from ductbot_control.core.params import default_config_path\n"
+            "from ductbot_control.core.controller import default_controller_config_path\n"
+            "from ductbot_bringup.offline.scenario import scenario_dirs\n"
+            "print(default_config_path(), default_controller_config_path(), *scenario_dirs())")
+    env = {"PATH": "/usr/bin:/bin",
+           "PYTHONPATH": os.pathsep.join(str(ROOT / p) for p in PYTHON_PACKAGES)}
+    result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == [
+        str(ROOT / "ductbot_control/config/platform.yaml"),
+        str(ROOT / "ductbot_control/config/controller.yaml"),
+        str(ROOT / "ductbot_bringup/config/scenarios")]

@@ -24,6 +24,7 @@ from typing import Any, get_type_hints
 import numpy as np
 import yaml
 
+from ductbot_control.core.config_files import config_path
 from ductbot_control.core.controller import (
     CONTROLLER_NAMES,
     TrackingController,
@@ -42,7 +43,6 @@ from ductbot_sim.core.duct import (
 )
 from ductbot_sim.core.plant import FIDELITIES, PlantParams, PlantState, initial_state
 
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / "config" / "scenarios"
 ICR_X_MODES = ("fixed", "estimated")
 
 
@@ -417,16 +417,10 @@ def apply_overrides(data: Mapping[str, Any], overrides: Iterable[str]) -> dict[s
 
 
 def scenario_dirs() -> list[Path]:
-    """Where shipped scenarios live: the source tree, then (if ``ament_index_python`` is
-    importable and the package installed) ``share/ductbot_bringup/config/scenarios``."""
-    dirs = [SCENARIO_DIR] if SCENARIO_DIR.is_dir() else []
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        dirs.append(Path(get_package_share_directory("ductbot_bringup")) / "config" / "scenarios")
-    except (ImportError, LookupError, OSError):  # not importable, not sourced or not installed
-        pass
-    return dirs
+    """Where shipped scenarios live: ``ductbot_bringup/config/scenarios`` (source tree, else
+    installed)."""
+    path = config_path("ductbot_bringup", "scenarios")
+    return [path] if path.is_dir() else []
 
 
 def resolve_path(path_or_name: str | Path) -> Path:

@@ -48,6 +48,7 @@ from ductbot_control.core.backstepping import (
     velocity_command,
     velocity_command_dot,
 )
+from ductbot_control.core.config_files import config_path
 from ductbot_control.core.icr_estimator import IcrEstimator, IcrEstimatorConfig
 from ductbot_control.core.model import (
     computed_torque_from_resistance,
@@ -309,15 +310,8 @@ class PDBacksteppingController(_ControllerBase):
 
 
 def default_controller_config_path() -> Path:
-    """controller.yaml of the source tree, else the colcon-installed share/ copy."""
-    source = Path(__file__).resolve().parents[1] / "config" / "controller.yaml"
-    if source.is_file():
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-    except ImportError:
-        return source
-    return Path(get_package_share_directory("ductbot_control")) / "config" / "controller.yaml"
+    """The package's config/controller.yaml (source tree, else installed)."""
+    return config_path("ductbot_control", "controller.yaml")
 
 
 def load_controller_config(path: str | Path | None = None) -> dict[str, Any]:

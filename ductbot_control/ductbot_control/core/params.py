@@ -27,6 +27,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from ductbot_control.core.config_files import config_path
+
 __all__ = ["PlatformParams", "default_config_path", "load_platform_params"]
 
 _POSITIVE = (
@@ -136,15 +138,8 @@ class PlatformParams:
 
 
 def default_config_path() -> Path:
-    """The platform.yaml of the source tree, else the colcon-installed share/ copy."""
-    source = Path(__file__).resolve().parents[1] / "config" / "platform.yaml"
-    if source.is_file():
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-    except ImportError:
-        return source
-    return Path(get_package_share_directory("ductbot_control")) / "config" / "platform.yaml"
+    """The package's config/platform.yaml (source tree, else installed)."""
+    return config_path("ductbot_control", "platform.yaml")
 
 
 def load_platform_params(

@@ -16,7 +16,6 @@ import math
 import re
 from collections.abc import Callable, Mapping
 from functools import cache
-from pathlib import Path
 from typing import Any
 
 import yaml
@@ -24,6 +23,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParam
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ductbot_control.core.config_files import config_path
 from ductbot_control.core.nested import flatten, unflatten
 
 UNIT_SUFFIXES = {
@@ -151,14 +151,7 @@ class DeclaredParameters:
 
 def package_config(package: str, filename: str) -> Any:
     """A package's config/<filename> (source tree first, then the installed share/ copy)."""
-    module = __import__(package)
-    source = Path(module.__file__).resolve().parents[1] / "config" / filename
-    path = source
-    if not source.is_file():
-        from ament_index_python.packages import get_package_share_directory
-
-        path = Path(get_package_share_directory(package)) / "config" / filename
-    with path.open(encoding="utf-8") as handle:
+    with config_path(package, filename).open(encoding="utf-8") as handle:
         return yaml.safe_load(handle)
 
 
