@@ -62,7 +62,9 @@ def test_metrics_from_a_bag_have_the_known_answers(tmp_path: Path) -> None:
     assert metrics["saturation_fraction"] == pytest.approx(0.25)
     assert metrics["max_abs_slip"] == pytest.approx(0.2)
     assert metrics["wall_contact_fraction"] == pytest.approx(10 / n)
-    assert metrics["settled"] is False  # e_y = 0.02 stays outside the 0.01 band
+    assert metrics["mean_e_y_m"] == pytest.approx(0.02)
+    # e_x = 0.01 sin t swings about its mean beyond the 5 mm band: never settles
+    assert metrics["settled"] is False
 
 
 def test_bag_without_truth_has_no_truth_columns_and_none_metrics(tmp_path: Path) -> None:

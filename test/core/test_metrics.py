@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ductbot_bringup.offline.metrics import compute_metrics, settling_time
+from ductbot_bringup.offline.metrics import compute_metrics, fold_periodic, settling_time
 
 
 def _base(n: int = 1001, dt: float = 0.01) -> dict[str, np.ndarray]:
@@ -30,18 +30,102 @@ def test_peak_and_rms_skip_the_transient() -> None:
     assert_allclose(m["peak_abs_e_yaw_rad"], 0.02)
 
 
-def test_settling_time_is_when_the_norm_enters_the_band_for_good() -> None:
+def test_settling_time_is_when_the_error_enters_the_band_about_e_ss_for_good() -> None:
     s = _base()
     t = s["t_s"]
-    # leaves the 0.01 m band until t = 3 s, comes back at 3 s, pops out again at 5 s for
-    # one sample, inside for good from t = 5.01 s
+    # leaves the band until t = 3 s, comes back at 3 s, pops out again at 5 s for one sample,
+    # inside for good from t = 5.01 s; e_ss = 0 given by a run that starts on the reference
     rho = np.where(t < 3.0, 0.05, 0.001)
     rho[np.argmin(np.abs(t - 5.0))] = 0.02
     s["e_x_m"] = rho * 0.6
     s["e_y_m"] = rho * 0.8  # hypot = rho
-    m = compute_metrics(s, transient_s=0.0, settle_band_m=0.01)
+    zero = {"t_s": t, "e_x_m": np.zeros(t.size), "e_y_m": np.zeros(t.size)}
+    m = compute_metrics(s, transient_s=0.0, settle_band_m=0.01, steady_state=zero)
     assert_allclose(m["settling_time_s"], 5.01, atol=1e-9)
     assert m["settled"] is True
+    assert m["settling_reference"] == "run"
+
+
+def _biased_periodic(t: np.ndarray, tau_s: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+    """e_y = e_ss + 0.05 exp(-t / tau): a 15 mm bias with a +-10 mm wave of period 2 s (always
+    outside a 10 mm band around zero) plus a decaying start-up offset."""
+    e_ss = 0.015 + 0.010 * np.sin(2.0 * np.pi * t / 2.0)
+    return e_ss, e_ss + 0.05 * np.exp(-t / tau_s)
+
+
+def test_bias_and_fluctuation_are_reported_separately() -> None:
+    s = _base(n=6001)  # 60 s
+    t = s["t_s"]
+    s["e_x_m"] = np.full(t.size, -0.004)
+    s["e_y_m"] = _biased_periodic(t)[0]
+    m = compute_metrics(s, transient_s=10.0)
+    assert_allclose(m["mean_e_y_m"], 0.015, atol=1e-5)
+    assert_allclose(m["std_e_y_m"], 0.010 / np.sqrt(2.0), rtol=1e-3)
+    assert_allclose(m["rms_e_y_m"], np.hypot(0.015, 0.010 / np.sqrt(2.0)), rtol=1e-3)
+    assert_allclose(m["mean_e_x_m"], -0.004)
+    assert_allclose(m["std_e_x_m"], 0.0, atol=1e-12)
+
+
+def test_settling_against_the_periodic_steady_state_not_a_fixed_band() -> None:
+    s = _base(n=6001)
+    t = s["t_s"]
+    e_ss, e_y = _biased_periodic(t)
+    s["e_x_m"], s["e_y_m"] = np.zeros(t.size), e_y
+    expected = 2.0 * np.log(0.05 / 0.005)  # 0.05 exp(-t / 2) = 5 mm at t = 4.61 s
+    # the old definition (|e| <= 10 mm for good) never settles: the wave leaves the band
+    assert math.isinf(settling_time(t, np.abs(e_y), 0.01))
+    twin = {"t_s": t, "e_x_m": np.zeros(t.size), "e_y_m": e_ss}
+    by_run = compute_metrics(s, steady_state=twin, settle_band_m=0.005)
+    assert_allclose(by_run["settling_time_s"], expected, atol=0.011)
+    folded = compute_metrics(s, period_s=2.0, fold_periods=3, settle_band_m=0.005)
+    assert folded["settling_reference"] == "folded"
+    assert_allclose(folded["settling_time_s"], expected, atol=0.011)
+    # a constant-bias reference cannot absorb the 10 mm wave: "settles" only at the last
+    # zero crossing of the wave, which says nothing about the start-up transient
+    assert compute_metrics(s, settle_band_m=0.005)["settling_time_s"] > 59.0
+
+
+def test_settling_against_the_mean_when_nothing_else_is_known() -> None:
+    s = _base(n=3001)
+    t = s["t_s"]
+    s["e_x_m"], s["e_y_m"] = np.zeros(t.size), 0.02 + 0.05 * np.exp(-t / 1.0)
+    m = compute_metrics(s, settle_band_m=0.005)
+    assert m["settling_reference"] == "mean"
+    assert_allclose(m["settling_time_s"], np.log(10.0), atol=0.011)
+
+
+def test_a_steady_state_run_shorter_than_the_run_never_settles_beyond_it() -> None:
+    s = _base(n=1001)
+    t = s["t_s"]
+    s["e_x_m"] = s["e_y_m"] = np.zeros(t.size)
+    short = {"t_s": t[:500], "e_x_m": np.zeros(500), "e_y_m": np.zeros(500)}
+    assert compute_metrics(s, transient_s=1.0, steady_state=short)["settled"] is False
+
+
+def test_fold_periodic_recovers_a_periodic_profile() -> None:
+    t = np.arange(4000) * 0.01
+    e = 0.01 * np.sin(2.0 * np.pi * t / 1.5) + 0.002
+    assert_allclose(fold_periodic(t, e, 1.5, 4), e, atol=3e-4)  # one bin = one sample period
+
+
+def test_a_bounded_error_is_not_unstable_growth_is() -> None:
+    s = _base(n=6001)
+    t = s["t_s"]
+    s["e_x_m"] = np.zeros(t.size)
+    s["e_y_m"] = 0.03 + 0.01 * np.sin(2.0 * np.pi * t / 2.0)  # large but bounded
+    bounded = compute_metrics(s)
+    assert bounded["unstable"] is False and bounded["diverged"] is False
+    assert_allclose(bounded["envelope_ratio"], 1.0, atol=1e-3)
+    s["e_y_m"] = 0.002 * np.exp(t / 15.0) * np.sin(2.0 * np.pi * t / 2.0)  # growing envelope
+    growing = compute_metrics(s)
+    assert growing["error_growing"] is True and growing["unstable"] is True
+    assert growing["diverged"] is False
+    s["e_y_m"] = 1e-5 * np.exp(t / 15.0)  # grows, but stays far inside the band
+    assert compute_metrics(s)["unstable"] is False
+    s["e_y_m"] = np.where(t > 50.0, np.nan, 0.0)  # the run blew up
+    assert compute_metrics(s)["diverged"] is True
+    s["e_y_m"] = np.where(t > 50.0, 0.8, 0.0)  # left the duct
+    assert compute_metrics(s)["unstable"] is True
 
 
 def test_never_leaving_the_band_is_zero_and_never_settling_is_inf() -> None:
@@ -118,3 +202,13 @@ def test_bad_input() -> None:
         compute_metrics({"t_s": np.zeros(3), "e_x_m": np.zeros(4)})
     with pytest.raises(ValueError, match="transient_s"):
         compute_metrics({"t_s": np.zeros(3)}, transient_s=-1.0)
+    s = {"t_s": np.arange(10.0), "e_x_m": np.zeros(10), "e_y_m": np.zeros(10)}
+    with pytest.raises(ValueError, match="period_s"):
+        compute_metrics(s, period_s=0.0)
+    with pytest.raises(ValueError, match="missing column 'e_y_m'"):
+        compute_metrics(s, steady_state={"t_s": np.arange(10.0), "e_x_m": np.zeros(10)})
+    with pytest.raises(ValueError, match="increasing"):
+        compute_metrics(s, steady_state={"t_s": np.zeros(10), "e_x_m": np.zeros(10),
+                                         "e_y_m": np.zeros(10)})
+    with pytest.raises(ValueError, match="growth_ratio"):
+        compute_metrics(s, growth_ratio=0.0)

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ductbot_bringup.bags.reader import load_run
+from ductbot_bringup.offline.metrics import SETTLE_BAND_M
 from ductbot_bringup.reports.report import format_value, unique_names, write_report
 
 
@@ -33,8 +34,8 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--format", choices=("md", "html"), default="md", help="report format")
     p.add_argument("--transient-s", type=float, default=10.0,
                    help="metrics skip this initial transient [s] (default 10)")
-    p.add_argument("--settle-band-m", type=float, default=0.01,
-                   help="settling band of the position error norm [m] (default 0.01)")
+    p.add_argument("--settle-band-m", type=float, default=SETTLE_BAND_M,
+                   help="settling band of |e - e_ss| [m] (default %(default)s)")
     p.add_argument("--tau-max-nm", type=float, default=defaults.tau_max_nm,
                    help=f"torque limit drawn on the torque figure (default {defaults.tau_max_nm})")
     p.add_argument("--sensor-offset-m", type=float, default=defaults.w_m / 2,

@@ -17,7 +17,7 @@ from typing import Any
 
 import yaml
 
-from ductbot_bringup.offline.metrics import compute_metrics, to_json_safe
+from ductbot_bringup.offline.metrics import SETTLE_BAND_M, compute_metrics, to_json_safe
 from ductbot_bringup.offline.runner import RunResult, run_batch
 from ductbot_bringup.offline.scenario import Scenario, expand_grid, load_scenario
 from ductbot_bringup.offline.series import write_csv
@@ -58,8 +58,8 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--out", type=Path, default=None, help="output directory")
     p.add_argument("--transient-s", type=float, default=10.0,
                    help="metrics skip this initial transient [s] (default 10)")
-    p.add_argument("--settle-band-m", type=float, default=0.01,
-                   help="settling band of the position error norm [m] (default 0.01)")
+    p.add_argument("--settle-band-m", type=float, default=SETTLE_BAND_M,
+                   help="settling band of |e - e_ss| [m] (default %(default)s)")
     p.set_defaults(run=run)
 
 
@@ -130,8 +130,10 @@ def run(args: argparse.Namespace) -> int:
     results = run_batch(scenarios, progress=Progress(f"simulate {label}"))
     rows = []
     for result in results:
+        brush = result.scenario.brush  # e_ss folded by the arm period (docs/metrics.md)
         metrics = compute_metrics(result.series, transient_s=args.transient_s,
-                                  settle_band_m=args.settle_band_m)
+                                  settle_band_m=args.settle_band_m,
+                                  period_s=brush.arm_period_s if brush.enabled else None)
         write_run(result, metrics, out / result.scenario.name)
         rows.append((result.scenario.name, metrics))
     print(summary_table(rows))

@@ -1,38 +1,24 @@
-"""Run metrics, defined once for the offline runner and the bag analyser.
+"""Run metrics, defined once for the offline runner, the studies and the bag analyser.
 
-``compute_metrics(series, transient_s=10.0, settle_band_m=0.01, icr_omega_min_radps=0.02)``
-takes a series (see ``series.py``: equal-length 1-D arrays keyed by column name, ``t_s``
-required) and returns a flat dict. Let ``t0 = t_s[0]``; the *steady window* is the samples
-with ``t_s >= t0 + transient_s``.
-Each metric is ``None`` when a column it needs is absent (e.g. the truth columns of a bag
-recorded on a real robot) and ``NaN`` when its window holds no samples. Definitions:
+``compute_metrics(series, *, transient_s=10.0, settle_band_m=0.005, ...)`` takes a series (see
+``series.py``: equal-length 1-D arrays keyed by column name, ``t_s`` required) and returns a flat
+dict; docs/metrics.md is the reference (every key, its window and why). Let ``t0 = t_s[0]``;
+the *steady window* is the samples with ``t_s >= t0 + transient_s``. A metric is ``None`` when a
+column it needs is absent (e.g. the truth columns of a bag recorded on a real robot) and ``NaN``
+when its window holds no samples. In short:
 
-- ``peak_abs_e_x_m``, ``peak_abs_e_y_m``, ``peak_abs_e_yaw_rad``: max |e| over the steady window.
-- ``rms_e_x_m``, ``rms_e_y_m``, ``rms_e_yaw_rad``: sqrt(mean(e²)) over the steady window.
-- ``settling_time_s``: with the position error norm rho = sqrt(e_x² + e_y²) over the *whole run*,
-  the time from ``t0`` to the first sample after the last sample with rho > ``settle_band_m``
-  (the moment rho enters the band for good). 0.0 if rho never leaves the band. ``inf`` if the last
-  sample is still outside the band (never settles within the run); ``settled`` is then False.
-- ``rms_e_v_r_mps`` (v_r - v_x), ``rms_e_omega_r_radps`` (omega_r - omega): RMS velocity error
-  to the reference; ``rms_e_v_c_mps`` (v_c - v_x), ``rms_e_omega_c_radps`` (omega_c - omega): RMS
-  error to the controller's object velocity v_c, Eq. (17). Steady window.
-- ``saturation_fraction``: fraction of *all* samples with ``sat_L`` or ``sat_R`` set.
-- ``max_abs_slip``: max |slip_i| over the steady window and the wheel columns ``slip_1..slip_4``
-  present (NaN samples ignored). Steady window because Eq. (9)'s ratio is ill-conditioned while
-  the wheels spin up from rest (r omega -> 0).
-- ``mean_abs_slip``: mean |slip_i| over the same samples and wheels (robust to the rare huge
-  ratios of a wheel passing through r omega = 0).
-- ``icr_x_min_m``, ``icr_x_max_m``, ``icr_x_median_m``: range and median of the true ``icr_x_m``
-  over the steady-window samples with |omega| >= ``icr_omega_min_radps`` (all finite samples if
-  the series has no ``omega_radps``). ICR_x = -v_y / omega is ill-conditioned near omega = 0
-  (the paper's sine needs only |omega_r| <= 0.003 rad/s), so near-straight samples are dropped.
-- ``wall_contact_any`` (bool), ``wall_contact_fraction``: whether / which fraction of *all* samples
-  have ``wall_contact`` set.
-
-Tracking and velocity errors and the ICR range are steady-state quantities, so they skip the
-start-up transient (the initial offset -0.02 m, 0.05 m of Table 1 dominates otherwise); so does
-the slip ratio (see above). Settling, saturation and wall contact are events that matter whenever
-they happen: whole run.
+- ``mean_e_*`` (signed **steady bias**), ``std_e_*`` (**fluctuation**: rms about the mean),
+  ``rms_e_*`` (total: rms² = mean² + std²), ``peak_abs_e_*``: steady window.
+- ``settling_time_s``: time from ``t0`` until |e - e_ss| (position norm) enters
+  ``settle_band_m`` for good, where e_ss(t) is the **periodic steady state**: from a run that
+  starts on the reference (``steady_state=``, interpolated in time), else the last
+  ``fold_periods`` periods of this run folded by ``period_s`` (the arm period), else the
+  steady-window mean (a constant bias). ``settling_reference`` says which one was used.
+- ``unstable`` means **growth**: ``diverged`` (a non-finite error or |e| > ``divergence_m``) or
+  the error envelope growing (peak |e| of the last third of the steady window more than
+  ``growth_ratio`` times that of the first third, and above the band). A bounded error, however
+  large, is not unstable.
+- velocity errors, saturation, slip, ICR range and wall contact as before (docs/metrics.md).
 """
 
 from __future__ import annotations
@@ -50,6 +36,8 @@ _VELOCITY_ERRORS: tuple[str, ...] = (
     "e_v_c_mps",
     "e_omega_c_radps",
 )
+SETTLING_REFERENCES: tuple[str, ...] = ("run", "folded", "mean")
+SETTLE_BAND_M = 0.005  # default settling band about e_ss [m]: ~10 % of the paper's start offset
 
 
 def _rms(x: np.ndarray) -> float:
@@ -60,12 +48,20 @@ def _peak(x: np.ndarray) -> float:
     return float(np.max(np.abs(x))) if x.size else float("nan")
 
 
-def settling_time(t_s: np.ndarray, rho_m: np.ndarray, band_m: float) -> float:
-    """Time from ``t_s[0]`` until ``rho_m`` enters ``[0, band_m]`` for good (see module doc).
+def _mean(x: np.ndarray) -> float:
+    return float(np.mean(x)) if x.size else float("nan")
 
-    0.0 if it never leaves the band, ``inf`` if the last sample is outside the band.
-    """
-    outside = np.flatnonzero(~(rho_m <= band_m))  # NaN counts as outside
+
+def _std(x: np.ndarray) -> float:
+    return float(np.std(x)) if x.size else float("nan")
+
+
+def settling_time(t_s: np.ndarray, rho_m: np.ndarray, band_m: float) -> float:
+    """Time from ``t_s[0]`` until ``rho_m`` enters ``[0, band_m]`` for good.
+
+    0.0 if it never leaves the band, ``inf`` if the last sample is outside the band; NaN
+    counts as outside."""
+    outside = np.flatnonzero(~(rho_m <= band_m))
     if outside.size == 0:
         return 0.0
     last = int(outside[-1])
@@ -74,20 +70,115 @@ def settling_time(t_s: np.ndarray, rho_m: np.ndarray, band_m: float) -> float:
     return float(t_s[last + 1] - t_s[0])
 
 
+def fold_periodic(t_s: np.ndarray, e: np.ndarray, period_s: float, n_periods: int) -> np.ndarray:
+    """Periodic steady state e_ss(t) of ``e`` estimated from its last ``n_periods`` periods.
+
+    The samples of ``[t_end - n_periods P, t_end]`` are binned by phase ``(t - t0) mod P``
+    (one bin per sample period) and averaged; e_ss at every sample of the run is the mean of
+    its phase bin. Requires uniform-enough sampling that every bin holds a sample (else the
+    empty bins are NaN, i.e. never settled there)."""
+    if not (np.isfinite(period_s) and period_s > 0.0):
+        raise ValueError(f"period_s must be finite and > 0, got {period_s!r}")
+    if n_periods < 1:
+        raise ValueError(f"fold_periods must be >= 1, got {n_periods!r}")
+    dt = float(np.median(np.diff(t_s))) if t_s.size > 1 else period_s
+    n_bins = max(1, int(round(period_s / dt)))
+    phase = np.mod(t_s - t_s[0], period_s) / period_s
+    bins = np.minimum((phase * n_bins + 0.5).astype(int) % n_bins, n_bins - 1)
+    tail = (t_s >= t_s[-1] - n_periods * period_s + 0.5 * dt) & np.isfinite(e)
+    sums = np.bincount(bins[tail], weights=e[tail], minlength=n_bins)
+    counts = np.bincount(bins[tail], minlength=n_bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        profile = sums / counts
+    return profile[bins]
+
+
+def _steady_state_reference(
+    t: np.ndarray,
+    e: dict[str, np.ndarray],
+    steady: np.ndarray,
+    steady_state: Mapping[str, np.ndarray] | None,
+    period_s: float | None,
+    fold_periods: int,
+) -> tuple[str, dict[str, np.ndarray]]:
+    if steady_state is not None:
+        t_ss = np.asarray(steady_state["t_s"], dtype=float)
+        if t_ss.ndim != 1 or t_ss.size < 2 or np.any(np.diff(t_ss) <= 0.0):
+            raise ValueError("steady_state: 't_s' must be an increasing 1-D array of >= 2 samples")
+        out = {}
+        for name in e:
+            if name not in steady_state:
+                raise ValueError(f"steady_state: missing column {name!r}")
+            ref = np.asarray(steady_state[name], dtype=float)
+            if ref.shape != t_ss.shape:
+                raise ValueError(f"steady_state: column {name!r} has shape {ref.shape}, "
+                                 f"expected {t_ss.shape}")
+            rel = t - t[0]
+            interp = np.interp(rel, t_ss - t_ss[0], ref)
+            out[name] = np.where(rel <= t_ss[-1] - t_ss[0] + 1e-9, interp, np.nan)
+        return "run", out
+    if period_s is not None:
+        return "folded", {n: fold_periodic(t, v, period_s, fold_periods) for n, v in e.items()}
+    return "mean", {n: np.full(t.shape, _mean(v[steady & np.isfinite(v)])) for n, v in e.items()}
+
+
+def envelope_ratio(rho_m: np.ndarray) -> tuple[float, float, float]:
+    """(ratio, first, last): peak of ``rho_m`` over its last third / over its first third.
+
+    NaN for fewer than 3 samples; ``inf`` if the first third is exactly zero and the last not."""
+    n = rho_m.size // 3
+    if n == 0:
+        return float("nan"), float("nan"), float("nan")
+    first, last = float(np.max(rho_m[:n])), float(np.max(rho_m[-n:]))
+    if first == 0.0:
+        return (0.0 if last == 0.0 else float("inf")), first, last
+    return last / first, first, last
+
+
+def _stability(
+    e_x: np.ndarray, e_y: np.ndarray, steady: np.ndarray, band_m: float,
+    growth_ratio: float, divergence_m: float,
+) -> dict[str, Any]:
+    rho = np.hypot(e_x, e_y)
+    finite = np.isfinite(rho)
+    diverged = bool(not np.all(finite) or np.max(rho, initial=0.0) > divergence_m)
+    ratio, first, last = envelope_ratio(rho[steady & finite])
+    growing = bool(np.isfinite(last) and ratio > growth_ratio and last > band_m)
+    return {"envelope_ratio": ratio, "envelope_first_m": first, "envelope_last_m": last,
+            "diverged": diverged, "error_growing": growing, "unstable": diverged or growing}
+
+
+def _check_settings(transient_s: float, settle_band_m: float, icr_omega_min_radps: float,
+                    growth_ratio: float, divergence_m: float) -> None:
+    if transient_s < 0.0 or not np.isfinite(transient_s):
+        raise ValueError(f"transient_s must be finite and >= 0, got {transient_s!r}")
+    for name, value in (("settle_band_m", settle_band_m), ("growth_ratio", growth_ratio),
+                        ("divergence_m", divergence_m)):
+        if not value > 0.0:
+            raise ValueError(f"{name} must be > 0, got {value!r}")
+    if not icr_omega_min_radps >= 0.0:
+        raise ValueError(f"icr_omega_min_radps must be >= 0, got {icr_omega_min_radps!r}")
+
+
 def compute_metrics(
     series: Mapping[str, np.ndarray],
     *,
     transient_s: float = 10.0,
-    settle_band_m: float = 0.01,
+    settle_band_m: float = SETTLE_BAND_M,
     icr_omega_min_radps: float = 0.02,
+    steady_state: Mapping[str, np.ndarray] | None = None,
+    period_s: float | None = None,
+    fold_periods: int = 3,
+    growth_ratio: float = 2.0,
+    divergence_m: float = 0.5,
 ) -> dict[str, Any]:
-    """Metrics of one run (definitions in the module docstring)."""
-    if transient_s < 0.0 or not np.isfinite(transient_s):
-        raise ValueError(f"transient_s must be finite and >= 0, got {transient_s!r}")
-    if not settle_band_m > 0.0:
-        raise ValueError(f"settle_band_m must be > 0, got {settle_band_m!r}")
-    if not icr_omega_min_radps >= 0.0:
-        raise ValueError(f"icr_omega_min_radps must be >= 0, got {icr_omega_min_radps!r}")
+    """Metrics of one run (definitions in the module docstring and docs/metrics.md).
+
+    ``steady_state``: the series (``t_s``, ``e_x_m``, ``e_y_m``) of the same scenario started on
+    the reference, the periodic steady state e_ss for ``settling_time_s``; without it,
+    ``period_s`` folds the last ``fold_periods`` periods of this run; without both, e_ss is the
+    steady-window mean."""
+    _check_settings(transient_s, settle_band_m, icr_omega_min_radps, growth_ratio, divergence_m)
     if "t_s" not in series:
         raise ValueError("series: missing column 't_s'")
     t = np.asarray(series["t_s"], dtype=float)
@@ -109,18 +200,25 @@ def compute_metrics(
 
     for name in _ERRORS:
         e = col(name)
-        out[f"peak_abs_{name}"] = None if e is None else _peak(e[steady])
-        out[f"rms_{name}"] = None if e is None else _rms(e[steady])
+        w = None if e is None else e[steady]
+        for stat, fn in (("peak_abs", _peak), ("rms", _rms), ("mean", _mean), ("std", _std)):
+            out[f"{stat}_{name}"] = None if w is None else fn(w)
 
     e_x, e_y = col("e_x_m"), col("e_y_m")
+    out["settle_band_m"] = float(settle_band_m)
     if e_x is None or e_y is None:
-        out["settling_time_s"] = None
-        out["settled"] = None
+        for key in ("settling_time_s", "settled", "settling_reference", "envelope_ratio",
+                    "envelope_first_m", "envelope_last_m", "diverged", "error_growing",
+                    "unstable"):
+            out[key] = None
     else:
-        ts = settling_time(t, np.hypot(e_x, e_y), settle_band_m)
+        kind, e_ss = _steady_state_reference(t, {"e_x_m": e_x, "e_y_m": e_y}, steady,
+                                             steady_state, period_s, fold_periods)
+        ts = settling_time(t, np.hypot(e_x - e_ss["e_x_m"], e_y - e_ss["e_y_m"]), settle_band_m)
         out["settling_time_s"] = ts
         out["settled"] = bool(np.isfinite(ts))
-    out["settle_band_m"] = float(settle_band_m)
+        out["settling_reference"] = kind
+        out.update(_stability(e_x, e_y, steady, settle_band_m, growth_ratio, divergence_m))
 
     for name in _VELOCITY_ERRORS:
         e = col(name)

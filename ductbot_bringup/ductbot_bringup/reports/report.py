@@ -42,7 +42,11 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from ductbot_bringup.bags.reader import BagRun  # noqa: E402
-from ductbot_bringup.offline.metrics import compute_metrics, to_json_safe  # noqa: E402
+from ductbot_bringup.offline.metrics import (  # noqa: E402
+    SETTLE_BAND_M,
+    compute_metrics,
+    to_json_safe,
+)
 
 FIGURE_NAMES: tuple[str, ...] = (
     "path", "tracking_errors", "velocity_errors", "torques", "brush", "slip_icr",
@@ -268,7 +272,7 @@ def _html(names: Sequence[str], metrics: Sequence[Mapping[str, Any]],
 
 
 def write_report(runs: Sequence[BagRun], out_dir: str | Path, fmt: str = "md", *,
-                 transient_s: float = 10.0, settle_band_m: float = 0.01,
+                 transient_s: float = 10.0, settle_band_m: float = SETTLE_BAND_M,
                  tau_max_nm: float = 0.95, sensor_offset_m: float = 0.115) -> Path:
     """Write figures, ``metrics.json`` and ``report.<fmt>`` into ``out_dir``; return the report."""
     if fmt not in ("md", "html"):
