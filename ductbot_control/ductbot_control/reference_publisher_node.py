@@ -41,6 +41,7 @@ from ductbot_control.ros import topics
 from ductbot_control.ros.lifecycle import run_node
 from ductbot_control.ros.parameters import DeclaredParameters, node_defaults
 from ductbot_control.ros.qos import message_class, qos_for
+from ductbot_control.ros.readiness import matched
 
 STATE_TRIGGERS = ("timer", "clock")
 # A jump of more periods than this (a clock reset, a replay starting late) restarts the
@@ -106,7 +107,7 @@ class ReferencePublisher(Node):
         self.params = DeclaredParameters(
             self, node_defaults("ductbot_control", "reference_publisher.yaml",
                                 "reference_publisher"), DOCS, build_config,
-            on_change=self._publish_trajectory,
+            on_change=lambda old, new: self._publish_trajectory(new),
             read_only=("publish_rate_hz", "state_trigger", "required_subscribers.state"))
         self.pubs = {t.name: self.create_publisher(message_class(t.type_name), t.name, qos_for(t))
                      for t in (topics.REFERENCE_TRAJECTORY, topics.REFERENCE_PATH,
@@ -131,9 +132,8 @@ class ReferencePublisher(Node):
 
     def _start_when_subscribed(self) -> None:
         cfg: ReferenceConfig = self.params.built
-        pub = self.pubs[topics.REFERENCE_STATE.name]
-        in_graph = self.count_subscribers(pub.topic_name)
-        if in_graph < cfg.required_state_subscribers or pub.get_subscription_count() < in_graph:
+        if not matched(self, self.pubs[topics.REFERENCE_STATE.name],
+                       cfg.required_state_subscribers):
             return
         self.destroy_timer(self.start_check)
         if self.on_clock:

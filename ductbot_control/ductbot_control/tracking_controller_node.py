@@ -4,9 +4,11 @@ Subscribes /reference/trajectory (rebuilds the exact reference from its spec) an
 answers every odometry sample with /wheel_torques and /controller/tracking_error stamped
 with the odometry's stamp; publishes /diagnostics at 1 Hz (stamped with the latest odometry
 stamp: the controller runs on its plant's clock and needs no /clock). Setting ``controller``
-switches law at runtime (bumpless where the laws allow). Non-finite odometry is rejected
-(answered with zero torque, counted); no odometry for ``odom_timeout_s`` -> zero torque and an
-ERROR status.
+switches law at runtime (bumpless where the laws allow); a change of a parameter the law does
+not use (``odom_timeout_s``, ``required_subscribers.*``) keeps the law and its PD state.
+Which odometry the law computes on is decided by ductbot_control.core.odometry_gate (non-finite,
+stale, future or before the reference: rejected and counted); no accepted odometry for
+``odom_timeout_s`` -> zero torque and an ERROR status.
 """
 
 from __future__ import annotations
@@ -28,6 +30,11 @@ from ductbot_control.core.controller import (
     load_controller_config,
     make_controller,
 )
+from ductbot_control.core.odometry_gate import (
+    ANSWER,
+    ANSWERED_WITH_ZERO,
+    OdometryGate,
+)
 from ductbot_control.core.params import PlatformParams, load_platform_params
 from ductbot_control.core.references import Reference, make_reference
 from ductbot_control.ros import topics
@@ -41,6 +48,7 @@ from ductbot_control.ros.parameters import (
     node_defaults,
 )
 from ductbot_control.ros.qos import qos_for
+from ductbot_control.ros.readiness import matched
 from ductbot_msgs.msg import ReferenceTrajectory, TrackingError, WheelTorques
 
 DOCS = {
@@ -48,7 +56,8 @@ DOCS = {
     "icr_x_mode": "fixed (icr_x_m) or estimated online from odometry (Eq. 8)",
     "icr_x_m": "ICR_x of the nominal model in fixed mode",
     "control_rate_hz": "expected odometry rate (dt of the first sample)",
-    "odom_timeout_s": "no odometry for this long -> zero torque and ERROR status",
+    "odom_timeout_s": "no accepted odometry for this long -> zero torque and ERROR status; "
+                      "also the largest stamp step accepted (a larger one: rejected_future)",
     "required_subscribers.torques": "subscribe /odom only once /wheel_torques has this many "
                                     "matched subscribers (the plant, a recorder)",
     "required_subscribers.errors": "... and /controller/tracking_error this many",
@@ -77,6 +86,10 @@ class ControlConfig:
     odom_timeout_s: float
     required_torque_subscribers: int
     required_error_subscribers: int
+
+    def law_key(self) -> tuple[object, ...]:
+        """What the control law is built from: a change of anything else keeps the law."""
+        return (self.name, self.platform, repr(self.gains), self.icr_x_mode, self.icr_x_m)
 
 
 def build_config(c: dict[str, Any]) -> ControlConfig:
@@ -107,11 +120,9 @@ class TrackingControllerNode(Node):
         self.law: TrackingController = self._make_law(None)
         self.reference: Reference | None = None
         self.reference_start_ns = 0  # plant-clock time of the reference's t = 0
-        self.last_stamp_ns: int | None = None
-        self.last_odom_wall: float | None = None
-        self.stale = False
-        self.counts = {"answered": 0, "rejected_nonfinite": 0, "rejected_stale": 0,
-                       "saturated": 0, "stale_odom_events": 0}
+        self.gate = OdometryGate(self.cfg.first_dt_s, self.cfg.odom_timeout_s,
+                                 self.cfg.odom_timeout_s)
+        self.saturated = 0
         self.torque_pub = self.create_publisher(
             WheelTorques, topics.WHEEL_TORQUES.name, qos_for(topics.WHEEL_TORQUES))
         self.error_pub = self.create_publisher(
@@ -130,11 +141,14 @@ class TrackingControllerNode(Node):
         c = self.cfg
         return make_controller(c.name, c.platform, c.gains, c.icr_x_mode, c.icr_x_m, previous)
 
-    def _on_params(self, cfg: ControlConfig) -> None:
-        switched = cfg.name != self.cfg.name
+    def _on_params(self, old: ControlConfig, cfg: ControlConfig) -> None:
+        """Post-set: rebuild the law only when what it is built from changed."""
         self.cfg = cfg
-        self.law = self._make_law(self.law)
-        if switched:
+        self.gate.first_dt_s = cfg.first_dt_s
+        self.gate.timeout_s = self.gate.future_tolerance_s = cfg.odom_timeout_s
+        if cfg.law_key() != old.law_key():
+            self.law = self._make_law(self.law)
+        if cfg.name != old.name:
             self.get_logger().info(f"switched to {cfg.name}")
 
     def _on_trajectory(self, msg: ReferenceTrajectory) -> None:
@@ -148,17 +162,13 @@ class TrackingControllerNode(Node):
 
     def _on_watchdog(self) -> None:
         outputs_ready = (
-            self._matched(self.torque_pub, self.cfg.required_torque_subscribers)
-            and self._matched(self.error_pub, self.cfg.required_error_subscribers))
+            matched(self, self.torque_pub, self.cfg.required_torque_subscribers)
+            and matched(self, self.error_pub, self.cfg.required_error_subscribers))
         if self.odom_sub is None and self.reference is not None and outputs_ready:
             # Subscribing only now makes "/odom has a subscriber" mean "controller ready".
             self.odom_sub = self.create_subscription(Odometry, topics.ODOM.name, self._on_odom,
                                                      qos_for(topics.ODOM))
-        if self.last_odom_wall is None or self.stale:
-            return
-        if time.monotonic() - self.last_odom_wall > self.cfg.odom_timeout_s:
-            self.stale = True
-            self.counts["stale_odom_events"] += 1
+        if self.gate.poll(time.monotonic()):
             self.get_logger().error("odometry stale: commanding zero torque")
             # Just after the last odometry stamp: never equal to an answered one.
             self.torque_pub.publish(cm.wheel_torques(self._time_ns() + 1, None))
@@ -168,46 +178,34 @@ class TrackingControllerNode(Node):
         """The controller's time: the stamp of the latest odometry it answered (the plant's
         clock, sim or wall), so the node needs no /clock subscription: under use_sim_time that
         subscription would wake it once more at every lockstep step, on the critical path."""
-        return self.last_stamp_ns or 0
-
-    def _matched(self, pub: Any, required: int) -> bool:
-        """``required`` subscribers in the graph, and every discovered one matched."""
-        in_graph = self.count_subscribers(pub.topic_name)
-        return in_graph >= required and pub.get_subscription_count() >= in_graph
+        return self.gate.last_stamp_ns or 0
 
     def _on_odom(self, msg: Odometry) -> None:
         t_ns = cm.stamp_ns(msg.header.stamp)
-        self.last_odom_wall = time.monotonic()
-        self.stale = False
         state = cm.controller_input(msg)
-        if state is None:
-            self.counts["rejected_nonfinite"] += 1
+        verdict, dt_s = self.gate.offer(t_ns, state is not None, self.reference is not None,
+                                        time.monotonic())
+        if verdict in ANSWERED_WITH_ZERO:
             self.torque_pub.publish(cm.wheel_torques(t_ns, None))
+        if verdict != ANSWER or state is None or self.reference is None:
             return
-        if self.last_stamp_ns is not None and t_ns <= self.last_stamp_ns:
-            self.counts["rejected_stale"] += 1
-            return
-        dt_s = self.cfg.first_dt_s if self.last_stamp_ns is None else (
-            (t_ns - self.last_stamp_ns) * 1e-9)
-        self.last_stamp_ns = t_ns
-        assert self.reference is not None  # /odom is subscribed only after the reference
         _, diag = self.law.compute(state, self.reference.sample(
             cm.reference_time_s(t_ns, self.reference_start_ns)), dt_s)
         self.torque_pub.publish(cm.wheel_torques(t_ns, diag))
         self.error_pub.publish(cm.tracking_error(t_ns, diag))
-        self.counts["answered"] += 1
-        self.counts["saturated"] += bool(diag.saturated.any())
+        self.saturated += bool(diag.saturated.any())
 
     def _publish_diagnostics(self) -> None:
-        if self.stale:
+        if self.gate.stale:
             level, message = ERROR, "odometry stale: zero torque"
         elif self.odom_sub is None:
             level, message = WARN, "waiting for the reference trajectory and subscribers"
-        elif self.counts["rejected_nonfinite"] or self.counts["rejected_stale"]:
+        elif self.gate.rejected:
             level, message = WARN, "odometry samples were rejected (see values)"
         else:
             level, message = OK, "tracking"
-        values = {"controller": self.cfg.name, "icr_x_mode": self.cfg.icr_x_mode, **self.counts}
+        values = {"controller": self.cfg.name, "icr_x_mode": self.cfg.icr_x_mode,
+                  **self.gate.counts, "saturated": self.saturated}
         self.diag_pub.publish(diagnostic_array(cm.time_msg(self._time_ns()),
                                                "tracking_controller", "ductbot_control", level,
                                                message, values))

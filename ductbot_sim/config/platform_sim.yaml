@@ -8,7 +8,9 @@ platform_sim:
     control_rate_hz: 100.0
     physics_rate_hz: 1000.0
     lockstep_timeout_s: 1.0      # lockstep: wall time to wait for a command, then zero torque
-    command_timeout_s: 0.2       # realtime watchdog: no valid command for this long -> zero torque
+    command_timeout_s: 0.2       # realtime watchdog: no valid command for this long -> zero torque;
+                                 # also the stale bound: a command stamped this much before now
+    command_future_tolerance_s: 0.05  # a command stamped more than this after now: rejected
     seed: 1
     duration_s: 0.0              # stop stepping at this sim time; 0: run until stopped
     required_subscribers:

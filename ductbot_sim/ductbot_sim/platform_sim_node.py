@@ -8,15 +8,16 @@ torque command answering its latest odometry (same stamp) has arrived, or after
 ``lockstep_timeout_s`` of wall time (then zero torque, counted as a miss).
 time_mode ``realtime``: a wall-clock timer steps at the control rate with the newest valid
 command; none for ``command_timeout_s`` -> zero torque (watchdog).
-Every command is checked: non-finite, beyond the torque limit or stale -> rejected, counted,
-never applied.
+Every command is checked (ductbot_sim.core.command_gate, where the state machines live):
+non-finite, beyond the torque limit, stale or from the future (against the node's own clock,
+tolerance ``command_future_tolerance_s``) -> rejected, counted, never applied. This module
+only converts messages and wires them to those classes.
 """
 
 from __future__ import annotations
 
 import collections
 import dataclasses
-import math
 import time
 from typing import Any
 
@@ -41,9 +42,19 @@ from ductbot_control.ros.qos import (
     message_class,
     qos_for,
 )
+from ductbot_control.ros.readiness import matched
 from ductbot_msgs.msg import WheelTorques
 from ductbot_sim import sim_messages as sm
 from ductbot_sim.core.brush import BrushParams
+from ductbot_sim.core.command_gate import (
+    ACCEPTED,
+    ADVANCE,
+    FINAL_ANSWER,
+    CommandChecker,
+    DeadlineCounter,
+    LockstepGate,
+    Watchdog,
+)
 from ductbot_sim.core.duct import Duct, default_sensors, footprint_contact, ranges
 from ductbot_sim.core.plant import (
     PlantInputs,
@@ -61,7 +72,10 @@ DOCS = {
     "time_mode": "lockstep (advance on each answered command) or realtime (wall-clock timer)",
     "control_rate_hz": "control (and publication) rate", "physics_rate_hz": "RK4 physics rate",
     "lockstep_timeout_s": "lockstep: wall time to wait for the answering command",
-    "command_timeout_s": "realtime watchdog: zero torque after no valid command for",
+    "command_timeout_s": "realtime watchdog: zero torque after no valid command for; also "
+                         "the stale bound: a command stamped this much before now is stale",
+    "command_future_tolerance_s": "a command stamped more than this after now (the latest "
+                                  "odometry stamp) is rejected as from the future",
     "seed": "seed of the brush r_n and sensor-noise generators",
     "duration_s": "stop stepping at this sim time (0: never)",
     "required_subscribers.odom": "subscribers /odom must have before stepping starts",
@@ -84,6 +98,7 @@ class SimConfig:
     period_ns: int
     lockstep_timeout_s: float
     command_timeout_s: float
+    future_tolerance_s: float
     seed: int
     duration_s: float
     required_odom: int
@@ -106,6 +121,9 @@ def build_config(c: dict[str, Any]) -> SimConfig:
     for key in ("lockstep_timeout_s", "command_timeout_s"):
         if not c[key] > 0.0:
             raise ValueError(f"{key} must be > 0, got {c[key]!r}")
+    if not c["command_future_tolerance_s"] >= 0.0:
+        raise ValueError("command_future_tolerance_s must be >= 0, "
+                         f"got {c['command_future_tolerance_s']!r}")
     if c["duration_s"] < 0.0:
         raise ValueError(f"duration_s must be >= 0, got {c['duration_s']!r}")
     platform = build_section("platform", PlatformParams, c["platform"])
@@ -126,7 +144,8 @@ def build_config(c: dict[str, Any]) -> SimConfig:
     return SimConfig(
         time_mode=c["time_mode"], dt_s=period_ns * 1e-9, period_ns=period_ns,
         lockstep_timeout_s=float(c["lockstep_timeout_s"]),
-        command_timeout_s=float(c["command_timeout_s"]), seed=int(c["seed"]),
+        command_timeout_s=float(c["command_timeout_s"]),
+        future_tolerance_s=float(c["command_future_tolerance_s"]), seed=int(c["seed"]),
         duration_s=float(c["duration_s"]), required_odom=int(c["required_subscribers"]["odom"]),
         required_clock=int(c["required_subscribers"]["clock"]),
         required_diagnostics=int(c["required_subscribers"]["diagnostics"]),
@@ -157,13 +176,14 @@ class PlatformSim(Node):
         self.state: PlantState = initial_state(*cfg.initial_pose, params=cfg.plant)
         self.k = 0
         self.applied_nm = (0.0, 0.0)
-        self.counts = {"steps": 0, "lockstep_misses": 0, "rejected_nonfinite": 0,
-                       "rejected_out_of_range": 0, "rejected_stale": 0, "watchdog_trips": 0}
-        self.last_cmd: tuple[tuple[float, float], int, float] | None = None  # tau, stamp, wall
-        self.watchdog_active = False
+        self.checker = CommandChecker(cfg.plant.platform.tau_max_nm,
+                                      round(cfg.command_timeout_s * 1e9),
+                                      round(cfg.future_tolerance_s * 1e9))
+        self.gate = LockstepGate(cfg.lockstep_timeout_s)
+        self.watchdog = Watchdog(cfg.command_timeout_s)
+        self.deadlines = DeadlineCounter(cfg.dt_s)
+        self.last_tau: tuple[float, float] | None = None  # newest valid command (realtime)
         self.started = self.finished = False
-        self.started_wall = 0.0  # monotonic time of the first step
-        self.waiting_since: float | None = None
         # odometry stamp -> wall time it was published; odom-to-command latencies [s]
         self.odom_wall: dict[int, float] = {}
         self.latencies_s: collections.deque[float] = collections.deque(maxlen=100_000)
@@ -192,15 +212,20 @@ class PlatformSim(Node):
                                          max_range_m=max_range)
                      for s in default_sensors(cfg.plant.platform))
 
-    def _on_params(self, cfg: SimConfig) -> None:
+    def _on_params(self, old: SimConfig, cfg: SimConfig) -> None:
+        """Post-set: rebuild only what the change touches (the plant state is kept)."""
         self.cfg = cfg
-        self.sensors = self._sensors(cfg)
+        if cfg.sensor_noise != old.sensor_noise or cfg.plant.platform != old.plant.platform:
+            self.sensors = self._sensors(cfg)
+        self.checker.tau_max_nm = cfg.plant.platform.tau_max_nm
+        self.checker.stale_after_ns = round(cfg.command_timeout_s * 1e9)
+        self.checker.future_tolerance_ns = round(cfg.future_tolerance_s * 1e9)
+        self.gate.timeout_s = cfg.lockstep_timeout_s
+        self.watchdog.timeout_s = cfg.command_timeout_s
 
     # --- readiness and stepping ---------------------------------------------------------------
     def _matched(self, name: str, required: int) -> bool:
-        """``required`` subscribers in the graph, and every discovered one matched."""
-        in_graph = self.count_subscribers(name)
-        return in_graph >= required and self.pubs[name].get_subscription_count() >= in_graph
+        return matched(self, self.pubs[name], required)
 
     def _ready(self) -> bool:
         """Stepping starts once the required subscribers are matched (both modes: nothing is
@@ -218,84 +243,75 @@ class PlatformSim(Node):
     def _on_timer(self) -> None:
         if self.finished:
             return
+        now = time.monotonic()
         if not self.started:
             if self._ready():
                 self.started = True
-                self.started_wall = time.monotonic()
+                self.watchdog.start(now)
                 self.get_logger().info(f"starting ({self.cfg.time_mode})")
                 self._publish_outputs()
             return
-        now = time.monotonic()
         if self.cfg.time_mode == "realtime":
+            self.deadlines.step(self.k, now)
             self._advance(self._realtime_command(now))
-        elif (self.waiting_since is not None
-              and now - self.waiting_since > self.cfg.lockstep_timeout_s):
-            self.counts["lockstep_misses"] += 1
-            self._set_watchdog(True)
+        elif self.gate.timed_out(now):
+            self._watchdog_changed(self.watchdog.trip(now))
             self._advance((0.0, 0.0))
 
     def _realtime_command(self, now: float) -> tuple[float, float]:
         """The newest valid command; zero torque before the first one, and zero with the
         watchdog active once none came for ``command_timeout_s`` (counted from the start
         until the first command arrives)."""
-        since = self.last_cmd[2] if self.last_cmd is not None else self.started_wall
-        timed_out = now - since > self.cfg.command_timeout_s
-        self._set_watchdog(timed_out)
-        return self.last_cmd[0] if self.last_cmd is not None and not timed_out else (0.0, 0.0)
+        self._watchdog_changed(self.watchdog.poll(now))
+        if self.last_tau is None or self.watchdog.active:
+            return (0.0, 0.0)
+        return self.last_tau
 
-    def _set_watchdog(self, active: bool) -> None:
-        if active != self.watchdog_active:
-            self.watchdog_active = active
-            self.counts["watchdog_trips"] += active
-            if active:
-                self.get_logger().warn("no valid command: applying zero torque")
-            else:
-                self.get_logger().info("commands resumed")
-            self._publish_diagnostics()
+    def _watchdog_changed(self, changed: bool) -> None:
+        if not changed:
+            return
+        if self.watchdog.active:
+            self.get_logger().warn("no valid command: applying zero torque")
+        else:
+            self.get_logger().info("commands resumed")
+        self._publish_diagnostics()
 
     def _stamp_ns(self) -> int:
         return self.k * self.cfg.period_ns
 
     def _on_command(self, msg: WheelTorques) -> None:
-        tau = (msg.left_nm, msg.right_nm)
-        if not all(math.isfinite(x) for x in tau):
-            self.counts["rejected_nonfinite"] += 1
-            return
-        limit = self.cfg.plant.platform.tau_max_nm * (1.0 + 1e-9)
-        if any(abs(x) > limit for x in tau):
-            self.counts["rejected_out_of_range"] += 1
-            return
+        tau = (float(msg.left_nm), float(msg.right_nm))
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self.checker.check(tau, stamp_ns, self._stamp_ns()) != ACCEPTED:
+            return
+        now = time.monotonic()
         published = self.odom_wall.pop(stamp_ns, None)
         if published is not None:
-            self.latencies_s.append(time.monotonic() - published)
-        if self.cfg.time_mode == "lockstep":
-            if stamp_ns != self._stamp_ns() or self.waiting_since is None:
-                self.counts["rejected_stale"] += 1
-                return
-            self._set_watchdog(False)
+            self.latencies_s.append(now - published)
+        if self.cfg.time_mode == "realtime":
+            self.last_tau = tau
+            self._watchdog_changed(self.watchdog.feed(now))
+            return
+        verdict = self.gate.offer(stamp_ns)
+        if verdict == ADVANCE:
+            self._watchdog_changed(self.watchdog.feed(now))
             self._advance(tau)
-            return
-        if self._stamp_ns() - stamp_ns > self.cfg.command_timeout_s * 1e9:
-            self.counts["rejected_stale"] += 1
-            return
-        self.last_cmd = (tau, stamp_ns, time.monotonic())
+        elif verdict != FINAL_ANSWER:
+            self.checker.reject(verdict)
 
     def _advance(self, tau: tuple[float, float]) -> None:
         """Hold ``tau`` over one control period, then publish the new state."""
-        self.waiting_since = None
         r_n = self.brush_rng.uniform()
         inputs = PlantInputs(tau_cmd_nm=np.asarray(tau, float), r_n=r_n)
         self.state = step(self.state, inputs, self.cfg.dt_s, self.cfg.plant, self.brush_rng)
         self.applied_nm = tau
         self.k += 1
-        self.counts["steps"] += 1
         if self.cfg.duration_s > 0.0 and self._stamp_ns() >= round(self.cfg.duration_s * 1e9):
             self.finished = True
             self._publish_outputs()
             # Everything delivered first; then the final status says so (bringup waits for it).
             wait_for_acks(self.pubs.values(), timeout_s=5.0)
-            self.get_logger().info(f"duration reached after {self.k} steps: {self.counts}")
+            self.get_logger().info(f"duration reached after {self.k} steps: {self._counts()}")
             self._publish_diagnostics()
             return
         self._publish_outputs()
@@ -320,8 +336,11 @@ class PlatformSim(Node):
         if len(self.odom_wall) > 1000:  # unanswered stamps: forget the oldest
             self.odom_wall.pop(next(iter(self.odom_wall)))
         self.odom_wall[stamp_ns] = now
-        if self.cfg.time_mode == "lockstep" and not self.finished:
-            self.waiting_since = now
+        if self.cfg.time_mode == "lockstep":
+            if self.finished:
+                self.gate.finished(stamp_ns)
+            else:
+                self.gate.published(stamp_ns, now)
 
     def _publish_other_outputs(self, stamp_ns: int) -> None:
         cfg, state = self.cfg, self.state
@@ -351,17 +370,25 @@ class PlatformSim(Node):
         return {"latency_samples": str(len(self.latencies_s)), "latency_p50_ms": f"{p50:.3f}",
                 "latency_p99_ms": f"{p99:.3f}"}
 
+    def _counts(self) -> dict[str, object]:
+        """The counters of /diagnostics (docs/interfaces.md lists each one)."""
+        now = time.monotonic()
+        return {"steps": self.k, "lockstep_misses": self.gate.misses, **self.checker.counts,
+                "watchdog_trips": self.watchdog.trips,
+                "watchdog_time_s": f"{self.watchdog.active_time_s(now):.3f}",
+                "deadline_misses": self.deadlines.misses,
+                "worst_lateness_s": f"{self.deadlines.worst_lateness_s:.3f}"}
+
     def _publish_diagnostics(self) -> None:
-        rejected = sum(v for k, v in self.counts.items() if k.startswith("rejected"))
-        if self.watchdog_active:
+        if self.watchdog.active:
             level, message = ERROR, "no valid command: zero torque applied"
-        elif rejected or self.counts["lockstep_misses"]:
+        elif self.checker.rejected or self.gate.misses or self.deadlines.misses:
             level, message = WARN, "commands were rejected or missed (see values)"
         else:
             level, message = OK, "finished" if self.finished else "running"
         values = {"sim_time_s": f"{self._stamp_ns() * 1e-9:.3f}", "time_mode": self.cfg.time_mode,
-                  "watchdog_active": self.watchdog_active, "finished": self.finished,
-                  **self.counts, **self._latency_values()}
+                  "watchdog_active": self.watchdog.active, "finished": self.finished,
+                  **self._counts(), **self._latency_values()}
         self.pubs[topics.DIAGNOSTICS.name].publish(diagnostic_array(
             sm.stamp(self._stamp_ns()), "platform_sim: command", "ductbot_sim", level, message,
             values))

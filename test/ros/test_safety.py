@@ -1,6 +1,6 @@
 """Safety contract of the ductbot nodes: real processes, real DDS on loopback.
 
-platform_sim never applies a non-finite, out-of-range or stale command and zeroes the torque
+platform_sim never applies a non-finite, out-of-range, stale or future command and zeroes the torque
 when commands stop (realtime watchdog) or the controller dies (lockstep misses);
 tracking_controller answers stale or non-finite odometry with zero torque and an ERROR status;
 bad parameters are refused at start (non-zero exit naming the parameter) and at runtime (value
@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import os
 import signal
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -185,22 +186,26 @@ def test_sim_rejects_nonfinite_out_of_range_and_stale_commands(
     nonfinite = [(math.nan, 0.1), (0.1, math.nan), (math.inf, -math.inf)]
     out_of_range = [(TAU_MAX_NM + 1e-3, 0.0), (0.0, -1.5 * TAU_MAX_NM), (100.0, 100.0)]
     stale_stamps = [now - 2 * round(COMMAND_TIMEOUT_S * 1e9), 0, now - round(0.9 * now)]
+    # 1 h ahead on sim time, and the wall clock while the sim runs on sim time
+    future_stamps = [now + 3_600_000_000_000, time.time_ns()]
     for left, right in nonfinite + out_of_range:
         pub.publish(torques(now, left, right))
-    for stamp in stale_stamps:
+    for stamp in stale_stamps + future_stamps:
         pub.publish(torques(stamp, 0.5, 0.5))
 
     def counted() -> bool:
         v = [values(s) for s in probe.statuses(SIM_STATUS)]
         return any(int(x["rejected_nonfinite"]) >= len(nonfinite)
                    and int(x["rejected_out_of_range"]) >= len(out_of_range)
-                   and int(x["rejected_stale"]) >= len(stale_stamps) for x in v)
+                   and int(x["rejected_stale"]) >= len(stale_stamps)
+                   and int(x["rejected_future"]) >= len(future_stamps) for x in v)
 
     assert probe.until(counted, 10.0), [values(s) for s in probe.statuses(SIM_STATUS)]
     last = values(probe.statuses(SIM_STATUS)[-1])
     # Only this test publishes commands: the non-finite and out-of-range counts are exact.
     assert int(last["rejected_nonfinite"]) == len(nonfinite)
     assert int(last["rejected_out_of_range"]) == len(out_of_range)
+    assert int(last["rejected_future"]) == len(future_stamps)
     # No valid command yet: everything applied so far is exactly zero.
     assert probe.truth() and all(applied(m) == (0.0, 0.0) for m in probe.truth())
 

@@ -89,12 +89,15 @@ class DeclaredParameters:
     """Declares ``defaults`` (flat) on ``node`` and keeps a validated configuration.
 
     ``build(config)`` turns the nested configuration into whatever the node uses and raises
-    ValueError for bad values. ``on_change(built)`` is called after an accepted runtime change.
+    ValueError for bad values. A runtime change is validated in the on-set callback (which
+    only builds and refuses, no side effect) and applied in rclpy's post-set callback, which
+    runs once every on-set callback accepted it: there ``built`` is replaced and
+    ``on_change(old_built, new_built)`` is called, so the node can rebuild only what changed.
     """
 
     def __init__(self, node: Node, defaults: Mapping[str, Any], docs: Mapping[str, str],
                  build: Callable[[dict[str, Any]], Any],
-                 on_change: Callable[[Any], None] | None = None,
+                 on_change: Callable[[Any, Any], None] | None = None,
                  ranges: Mapping[str, tuple[float, float]] | None = None,
                  read_only: tuple[str, ...] = ()) -> None:
         self.node = node
@@ -123,7 +126,10 @@ class DeclaredParameters:
             self.built = build(unflatten(self.values))
         except (ValueError, TypeError) as exc:
             raise ParameterError(str(exc)) from exc
+        # (candidate values, built) validated by the last on-set call, applied on post-set
+        self._pending: tuple[dict[str, Any], Any] | None = None
         node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._on_post_set)
 
     @staticmethod
     def _check_finite(values: Mapping[str, Any]) -> None:
@@ -133,20 +139,37 @@ class DeclaredParameters:
                 if isinstance(v, float) and not math.isfinite(v):
                     raise ParameterError(f"parameter {name} must be finite, got {v!r}")
 
-    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+    def _candidate(self, params: list[Parameter]) -> dict[str, Any]:
         candidate = dict(self.values)
         for p in params:
             if p.name in candidate:
                 candidate[p.name] = p.value
+        return candidate
+
+    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        """Validates only: builds the candidate configuration, refuses it with the reason."""
+        candidate = self._candidate(params)
         try:
             self._check_finite(candidate)
             built = self._build(unflatten(candidate))
         except (ValueError, TypeError) as exc:
+            self._pending = None
             return SetParametersResult(successful=False, reason=str(exc))
-        self.values, self.built = candidate, built
-        if self._on_change is not None:
-            self._on_change(built)
+        self._pending = (candidate, built)
         return SetParametersResult(successful=True)
+
+    def _on_post_set(self, params: list[Parameter]) -> None:
+        """Applies an accepted change (the configuration the on-set callback built)."""
+        candidate = self._candidate(params)
+        if candidate == self.values:
+            return
+        if self._pending is not None and self._pending[0] == candidate:
+            built = self._pending[1]
+        else:  # another on-set callback ran in between: build again (validated already)
+            built = self._build(unflatten(candidate))
+        old, self.values, self.built, self._pending = self.built, candidate, built, None
+        if self._on_change is not None:
+            self._on_change(old, built)
 
 
 def package_config(package: str, filename: str) -> Any:

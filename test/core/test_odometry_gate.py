@@ -1,0 +1,66 @@
+"""The tracking controller's pure odometry gating."""
+
+from __future__ import annotations
+
+import pytest
+
+from ductbot_control.core.odometry_gate import (
+    ANSWER,
+    REJECTED_FUTURE,
+    REJECTED_NO_REFERENCE,
+    REJECTED_NONFINITE,
+    REJECTED_STALE,
+    OdometryGate,
+)
+
+PERIOD_NS = 10_000_000
+
+
+def gate() -> OdometryGate:
+    return OdometryGate(first_dt_s=0.01, timeout_s=0.5, future_tolerance_s=0.5)
+
+
+def test_first_sample_uses_the_nominal_period_then_stamp_differences() -> None:
+    g = gate()
+    assert g.offer(PERIOD_NS, True, True, now_s=0.0) == (ANSWER, 0.01)
+    verdict, dt_s = g.offer(3 * PERIOD_NS, True, True, now_s=0.01)
+    assert verdict == ANSWER and dt_s == pytest.approx(0.02)
+    assert g.counts[ANSWER] == 2 and g.rejected == 0
+
+
+@pytest.mark.parametrize("stamp_ns, finite, reference, verdict", [
+    (5 * PERIOD_NS, True, True, REJECTED_STALE),            # same stamp as the last answer
+    (4 * PERIOD_NS, True, True, REJECTED_STALE),            # older
+    (5 * PERIOD_NS + 500_000_001, True, True, REJECTED_FUTURE),
+    (1_797_398_580_881_000_000, True, True, REJECTED_FUTURE),  # wall clock on sim time
+    (6 * PERIOD_NS, False, True, REJECTED_NONFINITE),
+    (6 * PERIOD_NS, True, False, REJECTED_NO_REFERENCE),
+])
+def test_rejections_are_counted_and_keep_the_clock(stamp_ns: int, finite: bool,
+                                                    reference: bool, verdict: str) -> None:
+    g = gate()
+    g.offer(5 * PERIOD_NS, True, True, now_s=0.0)
+    assert g.offer(stamp_ns, finite, reference, now_s=0.01) == (verdict, 0.0)
+    assert g.counts[verdict] == 1 and g.rejected == 1
+    assert g.last_stamp_ns == 5 * PERIOD_NS
+    assert g.offer(6 * PERIOD_NS, True, True, now_s=0.02)[0] == ANSWER  # the true next sample
+
+
+def test_stale_odometry_is_one_event_and_the_gate_restarts() -> None:
+    g = gate()
+    assert not g.poll(now_s=10.0)  # nothing accepted yet: nothing to time out
+    g.offer(5 * PERIOD_NS, True, True, now_s=0.0)
+    assert not g.poll(now_s=0.5)
+    assert g.poll(now_s=0.51) and g.stale
+    assert not g.poll(now_s=2.0)
+    assert g.counts["stale_odom_events"] == 1
+    # a plant restarted on a new clock: taken as a new start with the nominal period
+    assert g.offer(PERIOD_NS, True, True, now_s=3.0) == (ANSWER, 0.01)
+    assert not g.stale
+
+
+def test_rejected_samples_do_not_feed_the_timeout() -> None:
+    g = gate()
+    g.offer(5 * PERIOD_NS, True, True, now_s=0.0)
+    g.offer(6 * PERIOD_NS, False, True, now_s=0.4)  # non-finite
+    assert g.poll(now_s=0.6)
