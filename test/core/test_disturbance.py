@@ -1,0 +1,157 @@
+"""Integral action and observers of ductbot_control.core.disturbance on models built here."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from ductbot_control.core import disturbance as dist
+
+DT = 0.01
+
+
+def _saturating_pi(anti_windup: bool, step: float, n: int = 4000) -> np.ndarray:
+    """x' = clip(u, -0.5, 0.5), u = kp e + ki z, e = step - x: a step that saturates the
+    actuator for ~2 s when ``step`` is 1, never when it is 0.01. Returns x / step over time.
+
+    The increment is blocked while the actuator sits at the limit it pushes towards (as the
+    controller does from the motor saturation flags)."""
+    kp, ki, u_max = 4.0, 4.0, 0.5
+    x = z = 0.0
+    xs = np.empty(n)
+    sat_up = sat_down = False
+    for k in range(n):
+        e = step - x
+        z, _ = dist.integrator_step(z, e, DT, sat_up and anti_windup, sat_down and anti_windup,
+                                    math.inf)
+        u = kp * e + ki * z
+        sat_up, sat_down = u >= u_max, u <= -u_max
+        x += DT * min(max(u, -u_max), u_max)
+        xs[k] = x / step
+    return xs
+
+
+def test_the_integrator_does_not_wind_up_while_saturated() -> None:
+    linear = _saturating_pi(True, 0.01)  # never saturates: the loop's own overshoot
+    with_aw, without = _saturating_pi(True, 1.0), _saturating_pi(False, 1.0)
+    assert_allclose([linear[-1], with_aw[-1], without[-1]], 1.0, atol=1e-3)
+    own = np.max(linear) - 1.0
+    # stated bound: a saturating step overshoots no more than the unsaturated loop + 1 %
+    assert np.max(with_aw) - 1.0 <= own + 0.01
+    # without the block the integrator winds up during the 2 s at the limit
+    assert np.max(without) - 1.0 > own + 0.2
+
+
+def test_integral_separation_and_direction_of_the_block() -> None:
+    z, gate = dist.integrator_step(0.0, 0.03, DT, False, False, 0.02)  # outside the band
+    assert z == 0.0 and gate == 0.0
+    z, gate = dist.integrator_step(0.0, 0.01, DT, False, False, 0.02)
+    assert_allclose(z, 1e-4) and gate == 1.0
+    # a block only stops increments in its own direction
+    z_up, _ = dist.integrator_step(0.0, 0.01, DT, True, False, 0.02)
+    z_down, _ = dist.integrator_step(0.0, -0.01, DT, True, False, 0.02)
+    assert z_up == 0.0 and z_down == pytest.approx(-1e-4)
+    # arrays: element-wise
+    z, gate = dist.integrator_step(np.zeros(3), np.array([0.01, -0.01, 0.5]), DT,
+                                   np.array([True, True, False]), np.zeros(3, bool), 0.02)
+    assert_allclose(z, [0.0, -1e-4, 0.0])
+    assert_allclose(gate, [0.0, 1.0, 0.0])
+
+
+def test_integral_command_rate_is_the_derivative_of_the_command() -> None:
+    t = np.arange(0.0, 2.0, DT)
+    e_x, e_y = 0.01 * np.sin(t), 0.02 * np.cos(3 * t)
+    v_r = 0.05 + 0.01 * np.sin(t)
+    v_r_dot = 0.01 * np.cos(t)
+    z_x = z_y = 0.0
+    cmd, rate = [], []
+    for k in range(t.size):
+        z_x, g_x = dist.integrator_step(z_x, e_x[k], DT, False, False, math.inf)
+        z_y, g_y = dist.integrator_step(z_y, e_y[k], DT, False, False, math.inf)
+        cmd.append(dist.integral_command(z_x, z_y, v_r[k], 1.5, 20.0))
+        rate.append(dist.integral_command_rate(e_x[k], e_y[k], z_y, g_x, g_y, v_r[k],
+                                               v_r_dot[k], 1.5, 20.0))
+    # z_k holds e_k dt: the backward difference is the discrete derivative
+    bd = np.diff(np.asarray(cmd), axis=0) / DT
+    assert_allclose(np.asarray(rate)[1:], bd, rtol=0.01, atol=1e-5)
+
+
+def _creeping_unicycle(v_y_true: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A rigid unicycle on a straight reference along x at v_r, driven by the plain
+    backstepping law of Eq. (16) (v = v_c exactly), sliding sideways at a constant v_y.
+
+    Returns (v_y_hat, e_y) over time; the observer sees only e and omega."""
+    v_r, k1, k2, k3 = 0.05, 2.0, 100.0, 16.0
+    l1, l2 = dist.observer_gains(2.0, 1.0, DT)
+    x, y, phi = -0.02, 0.05, 0.0
+    e_y_hat = v_y_hat = None
+    hats, e_ys = np.empty(n), np.empty(n)
+    for k in range(n):
+        x_r, y_r = v_r * k * DT, 0.0
+        c, s = math.cos(phi), math.sin(phi)
+        e_x = c * (x_r - x) + s * (y_r - y)
+        e_y = -s * (x_r - x) + c * (y_r - y)
+        e_yaw = -phi
+        v = v_r * math.cos(e_yaw) + k1 * e_x
+        omega = k2 * v_r * e_y + k3 * v_r * math.sin(e_yaw)
+        if e_y_hat is None:  # bumpless start: the estimate starts at the measurement, v_y = 0
+            e_y_hat, v_y_hat = e_y, 0.0
+        e_y_hat, v_y_hat, _ = dist.creep_observer_step(e_y_hat, v_y_hat, e_x, e_y, e_yaw,
+                                                       omega, v_r, DT, l1, l2)
+        hats[k], e_ys[k] = v_y_hat, e_y
+        x += DT * (v * c - v_y_true * s)
+        y += DT * (v * s + v_y_true * c)
+        phi += DT * omega
+    return hats, e_ys
+
+
+def test_the_creep_observer_converges_to_a_constant_lateral_push() -> None:
+    v_y_true = -0.004  # the brush pushes the platform to its right at 4 mm/s
+    hats, e_ys = _creeping_unicycle(v_y_true, 3000)
+    assert_allclose(hats[-500:], v_y_true, rtol=0.01)
+    # and it explains the offset the plain law keeps: e_y = -(k3/k2) v_y / v_r
+    assert_allclose(e_ys[-1], -(16.0 / 100.0) * v_y_true / 0.05, rtol=0.02)
+
+
+def test_creep_compensation_cancels_the_offset_it_explains() -> None:
+    assert dist.creep_compensation(-0.004, 16.0) == pytest.approx(0.064)
+    assert_allclose(dist.creep_compensation(np.array([0.0, 0.01]), 4.0), [0.0, -0.04])
+
+
+def test_the_acceleration_observer_finds_an_unknown_constant_resistance() -> None:
+    """v' = a_nom + a_d with a_d = -0.3 m/s² (an unmodelled drag of m * 0.3 N)."""
+    l1, l2 = dist.observer_gains(5.0, 1.0, DT)
+    v = v_hat = 0.0
+    a_hat = 0.0
+    for k in range(1500):
+        a_nom = 0.5 * math.sin(0.5 * k * DT)  # what the nominal model predicts
+        v_hat, a_hat = dist.acceleration_observer_step(v_hat, a_hat, v, a_nom, DT, l1, l2)
+        v += DT * (a_nom - 0.3)
+    assert_allclose(a_hat, -0.3, rtol=1e-3)
+
+
+def test_observer_gains_and_their_bounds() -> None:
+    assert dist.observer_gains(2.0, 0.7, DT) == pytest.approx((2.8, 4.0))
+    with pytest.raises(ValueError, match="too high"):
+        dist.observer_gains(60.0, 1.0, DT)
+    with pytest.raises(ValueError, match="damping"):
+        dist.observer_gains(2.0, -1.0, DT)
+
+
+def test_the_step_functions_compile_with_numba() -> None:
+    numba = pytest.importorskip("numba")
+    integ = numba.njit(dist.integrator_step)
+    z, gate = integ(0.0, 0.01, DT, False, True, 0.02)
+    assert (z, gate) == dist.integrator_step(0.0, 0.01, DT, False, True, 0.02)
+    creep = numba.njit(dist.creep_observer_step)
+    args = (0.001, 0.002, 0.01, 0.004, 0.05, 0.03, 0.05, DT, 4.0, 4.0)
+    assert_allclose(creep(*args), dist.creep_observer_step(*args))
+    acc = numba.njit(dist.acceleration_observer_step)
+    args2 = (0.05, -0.1, 0.051, 0.2, DT, 10.0, 25.0)
+    assert_allclose(acc(*args2), dist.acceleration_observer_step(*args2))
+    rate = numba.njit(dist.integral_command_rate)
+    args3 = (0.01, 0.02, 0.3, 1.0, 0.0, 0.05, 0.0, 1.5, 20.0)
+    assert_allclose(rate(*args3), dist.integral_command_rate(*args3))
