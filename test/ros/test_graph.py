@@ -116,6 +116,22 @@ def test_bag_holds_every_topic_with_sane_values(lockstep_run: dict[str, Any]) ->
         assert sum(1 for _ in read_ros2_messages(f)) == sum(len(v) for v in msgs.values())
 
 
+def test_bag_metadata_has_one_timeline_and_every_topic(lockstep_run: dict[str, Any]) -> None:
+    """starting_time = first log time, duration = the recorded span (sim time, the latched
+    /duct/markers included), every recorded topic listed, ros_distro jazzy."""
+    import yaml
+
+    bag = lockstep_run["bag"]
+    times = [t for msgs in read_bag(bag).values() for t, _ in msgs]
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["starting_time"]["nanoseconds_since_epoch"] == min(times)
+    assert info["duration"]["nanoseconds"] == max(times) - min(times)
+    assert abs(info["duration"]["nanoseconds"] * 1e-9 - DURATION_S) < 1.0
+    assert info["ros_distro"] == "jazzy"
+    assert {t["topic_metadata"]["name"] for t in info["topics_with_message_count"]} == {
+        t.name for t in GRAPH_TOPICS}
+
+
 def test_graph_matches_the_offline_simulator(lockstep_run: dict[str, Any]) -> None:
     """Same scenario through `ductbot simulate` and through the lockstep graph."""
     offline = run_scenario(load_scenario("default", [f"duration_s={DURATION_S}"])).series

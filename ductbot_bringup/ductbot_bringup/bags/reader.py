@@ -38,7 +38,7 @@ omega_r (and e_omega_r) then stay absent, TrackingError does not carry it.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -159,6 +159,18 @@ def open_reader(path: Path) -> Any:
     return reader
 
 
+def bag_messages(reader: Any, bag: Path, connections: Sequence[Any]) -> Iterator[Any]:
+    """``reader.messages(connections=...)``; a damaged record (rosbags and the mcap reader
+    raise assorted errors: OverflowError, struct.error, ReaderError, ...) becomes one
+    BagError naming the bag and suggesting ``ductbot recover``."""
+    try:
+        yield from reader.messages(connections=connections)
+    except Exception as exc:
+        raise BagError(
+            f"{bag}: damaged bag ({type(exc).__name__}: {exc}); run `ductbot recover {bag}`"
+        ) from exc
+
+
 def read_messages(path: str | Path, topics: Iterable[str]) -> dict[str, list[Any]]:
     """Deserialized messages of ``topics`` (those present in the bag), in log-time order.
 
@@ -174,13 +186,8 @@ def read_messages(path: str | Path, topics: Iterable[str]) -> dict[str, list[Any
             raise BagError(f"{bag}: bag lacks required topics: {', '.join(missing)}")
         wanted = [c for c in reader.connections if c.topic in set(topics)]
         out: dict[str, list[Any]] = {c.topic: [] for c in wanted}
-        try:
-            for connection, _, raw in reader.messages(connections=wanted):
-                out[connection.topic].append(reader.deserialize(raw, connection.msgtype))
-        except Exception as exc:  # rosbags raises assorted errors on damaged records
-            raise BagError(
-                f"{bag}: damaged bag ({type(exc).__name__}: {exc}); run `ductbot recover {bag}`"
-            ) from exc
+        for connection, _, raw in bag_messages(reader, bag, wanted):
+            out[connection.topic].append(reader.deserialize(raw, connection.msgtype))
         return out
     finally:
         reader.close()

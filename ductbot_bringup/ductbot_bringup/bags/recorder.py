@@ -9,6 +9,14 @@ SIGINT and SIGTERM finalise the bag (footer + metadata.yaml); a SIGKILL loses at
 lost by publisher sequence number, messages published before the first one recorded) goes into
 each bag's metadata custom_data
 (``ductbot.recorder``) and beside the bag as ``BAG_DIR.recorder.json``.
+
+Hostile input: every message that arrives is recorded (a stamp it cannot use as log time, e.g.
+negative or from another clock, is replaced by the run's clock and counted,
+``log_time_replaced``: see ductbot_bringup.bags.writer); a message that cannot be written for
+another reason is counted (``unwritable``) and skipped, never ending the recording. Every
+subscribed topic is in the metadata, with a count of 0 if nothing arrived (a run stopped during
+start-up). Exit codes: 0 finalised; 1 the bag could not be written (disk full, I/O error: the
+message names the recorder and the bag and suggests ``ductbot recover``); 2 bad arguments.
 """
 
 from __future__ import annotations
@@ -38,6 +46,8 @@ from rosbags.interfaces import (
 )
 
 from ductbot_bringup.bags.writer import BagWriter, TopicStats
+from ductbot_bringup.errors import RUNTIME_FAILURE
+from ductbot_bringup.errors import report as report_error
 from ductbot_control.ros.qos import NO_SUBSCRIPTION_EVENTS, message_class, qos_for
 from ductbot_control.ros.topics import BY_NAME, GRAPH_TOPICS, Topic
 
@@ -77,6 +87,7 @@ class Recorder(Node):
         self._part_started_ns = time.monotonic_ns()
         self.writer = self._new_writer({})
         self.topics = list(topics)
+        self.unwritable: dict[str, int] = {}
         self._takers: list[tuple[Topic, Any, Any]] = []
         for topic in self.topics:
             self._subscribe(topic)
@@ -117,14 +128,28 @@ class Recorder(Node):
                 taken_total += 1
         return taken_total
 
-    def _record(self, topic: Topic, data: bytes, info: dict[str, Any]) -> None:
+    def _register(self, topic: Topic) -> None:
         if not self.writer.has_topic(topic.name):
             infos = self.get_publishers_info_by_topic(topic.name)
             self.writer.add_topic(topic.name, topic.type_name,
                                   [to_bag_qos(i.qos_profile) for i in infos])
             self.writer.note_publishers({topic.name: len(infos)})
-        self.writer.write(topic.name, data, time.time_ns(),
-                          info.get("publication_sequence_number"))
+
+    def _record(self, topic: Topic, data: bytes, info: dict[str, Any]) -> None:
+        """Writes one message; an I/O error (OSError) ends the recording, anything else the
+        message brings (a malformed payload) is counted and the message skipped."""
+        try:
+            self._register(topic)
+            self.writer.write(topic.name, data, time.time_ns(),
+                              info.get("publication_sequence_number"))
+        except OSError:
+            raise
+        except Exception as exc:
+            count = self.unwritable.get(topic.name, 0) + 1
+            self.unwritable[topic.name] = count
+            if count == 1:
+                self.get_logger().error(f"{topic.name}: message not recorded ({exc!r}); "
+                                        "counted as unwritable")
 
     def flush(self) -> None:
         """Makes the bag durable so far and notes the publisher counts (loss accounting)."""
@@ -144,8 +169,10 @@ class Recorder(Node):
                 {t: stats.continued() for t, stats in self.writer.stats.items()})
 
     def finish(self) -> dict[str, object]:
+        for topic in self.topics:  # in the metadata even if nothing arrived
+            self._register(topic)
         self.writer.note_publishers({t.name: self.count_publishers(t.name) for t in self.topics})
-        last = self.writer.close()
+        last = self.writer.close({"unwritable": dict(self.unwritable)})
         if not self.split:
             return last
         self.parts.append({"path": str(self.writer.path), **last})
@@ -186,34 +213,47 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
     rclpy.init(args=raw_argv, signal_handler_options=SignalHandlerOptions.NO)
-    recorder = Recorder(args.out, [BY_NAME[t] for t in args.topics],
-                        args.split_duration_s, args.split_size_mb)
-    recorder.get_logger().info(f"recording {len(args.topics)} topics to {args.out}")
-    next_flush = time.monotonic() + args.flush_period_s
     try:
-        while not stop["requested"]:
-            if not recorder.poll():
-                time.sleep(POLL_PERIOD_S)  # nothing waiting: the polling period, not a wait
-            if time.monotonic() >= next_flush:
-                recorder.flush()
-                recorder.maybe_split()
-                next_flush = time.monotonic() + args.flush_period_s
-        # Take what is still in flight: poll until 0.3 s pass without a message (at most 5 s).
-        deadline = time.monotonic() + 5.0
-        quiet_since = time.monotonic()
-        while time.monotonic() < deadline and time.monotonic() - quiet_since < 0.3:
-            if recorder.poll():
-                quiet_since = time.monotonic()
-            else:
-                time.sleep(POLL_PERIOD_S)
-    finally:
+        recorder = Recorder(args.out, [BY_NAME[t] for t in args.topics],
+                            args.split_duration_s, args.split_size_mb)
+    except OSError as exc:  # the bag cannot be created there
+        rclpy.try_shutdown()
+        return report_error("recorder", exc)
+    recorder.get_logger().info(f"recording {len(args.topics)} topics to {args.out}")
+    try:
+        record(recorder, stop, args.flush_period_s)
         report = recorder.finish()
         report_path(args.out).write_text(json.dumps(report, indent=2, sort_keys=True))
         recorder.get_logger().info(
             f"bag finalised: {args.out} ({report.get('lost_total', 0)} message(s) lost)")
+    except OSError as exc:  # disk full, I/O error: what was flushed is on disk
+        print(f"recorder: error: cannot write the bag {args.out}: {exc}; the part flushed so "
+              f"far can be rescued with `ductbot recover {args.out}`", file=sys.stderr)
+        return RUNTIME_FAILURE
+    finally:
         recorder.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> None:
+    """Records until ``stop["requested"]``, then takes what is still in flight."""
+    next_flush = time.monotonic() + flush_period_s
+    while not stop["requested"]:
+        if not recorder.poll():
+            time.sleep(POLL_PERIOD_S)  # nothing waiting: the polling period, not a wait
+        if time.monotonic() >= next_flush:
+            recorder.flush()
+            recorder.maybe_split()
+            next_flush = time.monotonic() + flush_period_s
+    # Take what is still in flight: poll until 0.3 s pass without a message (at most 5 s).
+    deadline = time.monotonic() + 5.0
+    quiet_since = time.monotonic()
+    while time.monotonic() < deadline and time.monotonic() - quiet_since < 0.3:
+        if recorder.poll():
+            quiet_since = time.monotonic()
+        else:
+            time.sleep(POLL_PERIOD_S)
 
 
 if __name__ == "__main__":

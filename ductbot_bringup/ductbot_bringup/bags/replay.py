@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import signal
-import sys
 import threading
 import time
 from collections.abc import Sequence
@@ -46,7 +45,8 @@ from rclpy.qos import (
 )
 from rclpy.signals import SignalHandlerOptions
 
-from ductbot_bringup.bags.reader import BagError, open_reader, resolve_bag
+from ductbot_bringup.bags.reader import BagError, bag_messages, open_reader, resolve_bag
+from ductbot_bringup.errors import guarded
 from ductbot_control.ros.qos import message_class, qos_for
 from ductbot_control.ros.topics import BY_NAME
 
@@ -174,7 +174,7 @@ class Player:
     def play_once(self) -> int:
         """Publish the bag once in log-time order; returns the number of messages published."""
         count, t0_ns, start, last_clock = 0, None, time.monotonic(), None
-        for conn, log_ns, raw in self._reader.messages(connections=self.connections):
+        for conn, log_ns, raw in bag_messages(self._reader, self.bag, self.connections):
             if t0_ns is None:
                 t0_ns = log_ns
             delay = start + (log_ns - t0_ns) * 1e-9 / self.options.rate - time.monotonic()
@@ -206,15 +206,16 @@ class Player:
 
 
 def replay(args: argparse.Namespace) -> int:
-    """Run the player for parsed ``args``; 0 on success, 2 (one line on stderr) on bad input."""
-    try:
-        options = ReplayOptions(rate=args.rate, loop=args.loop, topics=tuple(args.topics),
-                                clock=args.clock, wait_for_subscribers_s=args.wait_for_subscribers,
-                                min_subscribers=args.min_subscribers)
-        resolve_bag(args.bag)
-    except ValueError as exc:
-        print(f"ductbot: error: {exc}", file=sys.stderr)
-        return 2
+    """Run the player for parsed ``args``; 0 on success, 2 (one line on stderr) on bad input
+    (a damaged bag too), 130 if interrupted while the bag is being opened."""
+    return guarded("ductbot", lambda: _replay(args))
+
+
+def _replay(args: argparse.Namespace) -> int:
+    options = ReplayOptions(rate=args.rate, loop=args.loop, topics=tuple(args.topics),
+                            clock=args.clock, wait_for_subscribers_s=args.wait_for_subscribers,
+                            min_subscribers=args.min_subscribers)
+    resolve_bag(args.bag)
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("ductbot_replay", context=context)
@@ -226,12 +227,6 @@ def replay(args: argparse.Namespace) -> int:
         count = player.play()
         print(f"replayed {count} messages from {player.bag}")
         return 0
-    except ValueError as exc:
-        print(f"ductbot: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:  # SIGINT while the bag is still being opened
-        print("ductbot replay: interrupted", file=sys.stderr)
-        return 130
     finally:
         if player is not None:
             player.close()

@@ -4,9 +4,17 @@ ROS-free: the recorder node feeds it serialized messages. Bags are rosbag2 direc
 (metadata.yaml version 9 + one .mcap file) with full ``ros2msg`` schemas and the publishers'
 offered QoS.
 
-Log time: for a message whose first field is a ``std_msgs/Header`` or a
-``builtin_interfaces/Time`` (every graph topic but ``/duct/markers``), the bag's log time is that
-stamp, so sim-time runs are laid out in sim time; other messages get their receive time.
+Log time, one clock per bag (the run's clock: sim time with the simulator, wall time next to a
+driver): a message whose first field is a ``std_msgs/Header`` or a ``builtin_interfaces/Time``
+(every graph topic but ``/duct/markers``) is logged at its stamp if the stamp is usable: not
+negative, and at most ``FUTURE_TOLERANCE_NS`` after the run's clock now (the latest recorded
+``/clock``, else the receive time on the wall clock). Any other message (an unstamped one, or
+one with an unusable stamp: counted per topic as ``log_time_replaced``) is logged at the run's
+clock now: the latest recorded ``/clock``, else the latest log time written. A message that
+arrives before anything fixed the timeline (a latched marker published before the first step)
+waits, at most ``MAX_PENDING`` of them, and is logged at the first usable stamp (at its
+receive time if none ever comes). So metadata's ``starting_time`` and ``duration`` are those
+of the recording, and ``ros_distro`` is ``jazzy``.
 
 Crash bound: ``flush()`` closes the pending MCAP chunk and fsyncs the file; the recorder calls it
 every ``flush_period_s``, so a SIGKILL loses at most that interval (plus the unfinished footer,
@@ -28,9 +36,18 @@ from rosbags.rosbag2.storage_mcap import McapWriter
 
 from ductbot_bringup.bags.typestore import ductbot_typestore, starts_with_stamp
 
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+ROS_DISTRO = "jazzy"
+FUTURE_TOLERANCE_NS = 1_000_000_000  # a stamp this far after the run's clock is unusable
+MAX_PENDING = 10_000  # messages held until the timeline is known
+MAX_LOG_TIME_NS = 2**63 - 1  # rosbag2 log times are int64
 
-def header_stamp_ns(data: bytes | memoryview) -> int:
-    """Stamp of a CDR message that starts with a Header/Time (4-byte encapsulation first)."""
+
+def header_stamp_ns(data: bytes | memoryview) -> int | None:
+    """Stamp of a CDR message that starts with a Header/Time (4-byte encapsulation first);
+    None if the message is too short to hold one."""
+    if len(data) < 12:
+        return None
     order: Literal["little", "big"] = "little" if data[1] == 1 else "big"
     sec = int.from_bytes(data[4:8], order, signed=True)
     nanosec = int.from_bytes(data[8:12], order, signed=False)
@@ -50,6 +67,7 @@ class TopicStats:
 
     received: int = 0
     lost: int = 0
+    log_time_replaced: int = 0  # stamped messages logged at the run's clock instead
     before_first: int | None = None
     last_sequence: int | None = None
     publishers_seen: int = 0  # most publishers noted at once
@@ -93,6 +111,10 @@ class BagWriter:
         self._writer.open()
         self._connections: dict[str, Connection] = {}
         self._stamped: dict[str, bool] = {}
+        self._clock_topics: set[str] = set()
+        self.clock_ns: int | None = None  # latest /clock recorded
+        self.latest_log_ns: int | None = None
+        self._pending: list[tuple[str, bytes, int]] = []  # (topic, data, receive time)
         self._closed = False
 
     def add_topic(self, topic: str, type_name: str, offered_qos: Sequence[Qos] = ()) -> None:
@@ -102,6 +124,8 @@ class BagWriter:
         self._connections[topic] = self._writer.add_connection(
             topic, type_name, typestore=self._store, offered_qos_profiles=list(offered_qos))
         self._stamped[topic] = starts_with_stamp(self._store, type_name)
+        if type_name == CLOCK_TYPE:
+            self._clock_topics.add(topic)
         self.stats.setdefault(topic, TopicStats())
 
     def has_topic(self, topic: str) -> bool:
@@ -115,10 +139,47 @@ class BagWriter:
 
     def write(self, topic: str, data: bytes, receive_time_ns: int,
               sequence: int | None = None) -> None:
-        """Writes one serialized message of a registered topic."""
-        log_time_ns = header_stamp_ns(data) if self._stamped[topic] else receive_time_ns
-        self._writer.write(self._connections[topic], log_time_ns, data)
+        """Writes one serialized message of a registered topic (log time: module docstring);
+        ``receive_time_ns`` is on the wall clock."""
         self.stats[topic].account(sequence)
+        stamp_ns = header_stamp_ns(data) if self._stamped[topic] else None
+        if self._stamped[topic] and (stamp_ns is None
+                                     or not self._usable(stamp_ns, receive_time_ns)):
+            self.stats[topic].log_time_replaced += 1
+            stamp_ns = None
+        if stamp_ns is not None:
+            if topic in self._clock_topics:
+                self.clock_ns = stamp_ns if self.clock_ns is None else max(self.clock_ns,
+                                                                            stamp_ns)
+            self._write(topic, stamp_ns, data)
+            self._write_pending(self.run_clock_ns())
+            return
+        now_ns = self.run_clock_ns()
+        if now_ns is not None:
+            self._write(topic, now_ns, data)
+        elif len(self._pending) < MAX_PENDING:
+            self._pending.append((topic, bytes(data), receive_time_ns))
+        else:
+            self._write(topic, receive_time_ns, data)
+
+    def _usable(self, stamp_ns: int, receive_time_ns: int) -> bool:
+        reference = self.clock_ns if self.clock_ns is not None else receive_time_ns
+        return 0 <= stamp_ns <= min(reference + FUTURE_TOLERANCE_NS, MAX_LOG_TIME_NS)
+
+    def run_clock_ns(self) -> int | None:
+        """The run's clock now: the latest /clock recorded, else the latest log time."""
+        return self.clock_ns if self.clock_ns is not None else self.latest_log_ns
+
+    def _write(self, topic: str, log_time_ns: int, data: bytes) -> None:
+        self._writer.write(self._connections[topic], log_time_ns, data)
+        self.latest_log_ns = log_time_ns if self.latest_log_ns is None else max(
+            self.latest_log_ns, log_time_ns)
+
+    def _write_pending(self, log_time_ns: int | None) -> None:
+        """Writes the held messages at ``log_time_ns`` (None: each at its receive time)."""
+        pending, self._pending = self._pending, []
+        for topic, data, receive_time_ns in pending:
+            self._write(topic, receive_time_ns if log_time_ns is None else log_time_ns, data)
 
     def flush(self) -> None:
         """Makes everything written so far durable (closes the open MCAP chunk, fsyncs)."""
@@ -139,7 +200,12 @@ class BagWriter:
         return storage.bio.tell() if storage is not None else 0
 
     def close(self, extra: dict[str, object] | None = None) -> dict[str, object]:
-        """Finalises the bag (footer + metadata.yaml); returns and stores the loss report."""
+        """Finalises the bag (footer + metadata.yaml); returns and stores the loss report.
+
+        Every registered topic is in the metadata, with a count of 0 if nothing arrived.
+        """
+        if not self._closed:
+            self._write_pending(self.run_clock_ns())
         report: dict[str, object] = {
             "messages": {t: s.received for t, s in self.stats.items()},
             # None: not measured (several publishers, or no sequence numbers)
@@ -147,6 +213,8 @@ class BagWriter:
             "lost_total": sum(s.lost for s in self.stats.values() if s.measured),
             "before_first": {t: s.before_first if s.measured else None
                              for t, s in self.stats.items()},
+            "log_time_replaced": {t: s.log_time_replaced for t, s in self.stats.items()
+                                  if s.log_time_replaced},
             **(extra or {}),
         }
         if self._closed:
@@ -154,4 +222,16 @@ class BagWriter:
         self._writer.set_custom_data("ductbot.recorder", json.dumps(report, sort_keys=True))
         self._writer.close()
         self._closed = True
+        _set_ros_distro(self.path / "metadata.yaml")
         return report
+
+
+def _set_ros_distro(metadata: Path) -> None:
+    """rosbags writes ``ros_distro: rosbags``; the recording was made on Jazzy."""
+    import yaml
+
+    data = yaml.safe_load(metadata.read_text(encoding="utf-8"))
+    data["rosbag2_bagfile_information"]["ros_distro"] = ROS_DISTRO
+    tmp = metadata.with_suffix(".yaml.tmp")
+    tmp.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    tmp.replace(metadata)

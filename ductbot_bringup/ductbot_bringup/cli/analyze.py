@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from ductbot_bringup.bags.reader import load_run
+from ductbot_bringup.errors import guarded
 from ductbot_bringup.reports.report import format_value, unique_names, write_report
 
 
@@ -44,15 +44,15 @@ def add_parser(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Analyze ``args.inputs``; 0 on success, 2 (one line on stderr) on bad input."""
-    try:
-        runs = [load_run(path) for path in args.inputs]
-        out = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-analysis"
-        report = write_report(runs, out, args.format, transient_s=args.transient_s,
-                              settle_band_m=args.settle_band_m, tau_max_nm=args.tau_max_nm,
-                              sensor_offset_m=args.sensor_offset_m)
-    except (ValueError, OSError) as exc:
-        print(f"ductbot: error: {exc}", file=sys.stderr)
-        return 2
+    return guarded("ductbot", lambda: _analyze(args))
+
+
+def _analyze(args: argparse.Namespace) -> int:
+    runs = [load_run(path) for path in args.inputs]
+    out = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-analysis"
+    report = write_report(runs, out, args.format, transient_s=args.transient_s,
+                          settle_band_m=args.settle_band_m, tau_max_nm=args.tau_max_nm,
+                          sensor_offset_m=args.sensor_offset_m)
     print(f"report: {report}")
     for name, metrics in zip(unique_names(runs), report_metrics(report), strict=True):
         if metrics.get("settled") is False:  # JSON null = inf: never settled

@@ -1,8 +1,9 @@
 """The ``ductbot`` command line: ``python -m ductbot_bringup.cli.main VERB ...``.
 
 Each verb is a module with ``add_parser(subparsers)`` (which sets ``run`` as the parser's default)
-and ``run(args) -> int``; the verbs are registered in :data:`VERBS`. Bad input (ValueError,
-missing files) prints ``ductbot: error: ...`` on stderr and returns exit code 2, no traceback.
+and ``run(args) -> int``; the verbs are registered in :data:`VERBS`. Errors are reported by
+:func:`ductbot_bringup.errors.guarded`: one line ``ductbot: error: ...`` on stderr and the
+documented exit code (2 bad input, 1 runtime failure, 130 interrupted), no traceback.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from types import ModuleType
 
 from ductbot_bringup.bench import offline as bench_offline
 from ductbot_bringup.cli import analyze, recover, replay, simulate
+from ductbot_bringup.errors import guarded
 from ductbot_bringup.graph import bringup
 from ductbot_bringup.studies import reproduction
 
@@ -39,11 +41,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
         return exc.code if isinstance(exc.code, int) else 2
-    try:
-        code: int = args.run(args)
-    except (ValueError, OSError) as exc:
-        print(f"ductbot: error: {exc}", file=sys.stderr)
-        return 2
+    code: int = guarded("ductbot", lambda: args.run(args))
     return code
 
 

@@ -9,11 +9,11 @@ their time span and what was lost.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
 from ductbot_bringup.bags.recover import recover
+from ductbot_bringup.errors import guarded
 
 
 def add_parser(subparsers: Any) -> None:
@@ -28,10 +28,9 @@ def add_parser(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Recover ``args.bag``; 0 on success, 2 (one line on stderr) on bad input."""
-    try:
-        result = recover(args.bag, args.out)
-    except (ValueError, OSError) as exc:
-        print(f"ductbot: error: {exc}", file=sys.stderr)
-        return 2
-    print(result.summary())
-    return 0
+
+    def body() -> int:
+        print(recover(args.bag, args.out).summary())
+        return 0
+
+    return guarded("ductbot", body)

@@ -29,6 +29,7 @@ from typing import Any
 
 import yaml
 
+from ductbot_bringup.errors import RunFailed, guarded
 from ductbot_bringup.graph.node_params import node_parameters, write_params_files
 from ductbot_bringup.graph.processes import (
     DomainLease,
@@ -42,10 +43,6 @@ from ductbot_control.ros.topics import GRAPH_TOPICS, ODOM
 NODES = (("ductbot_control", "reference_publisher"), ("ductbot_control", "tracking_controller"),
          ("ductbot_sim", "platform_sim"))
 STALL_TIMEOUT_S = 30.0  # no sim-time progress for this long (wall) -> the run failed
-
-
-class RunFailed(RuntimeError):
-    """A node died or the graph stalled; the message says which and where its log is."""
 
 
 def executable(package: str, name: str) -> Path:
@@ -357,11 +354,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
     add_arguments(parser)
     args = parser.parse_args(remove_ros_args(list(sys.argv[1:] if argv is None else argv)))
-    try:
-        sys.exit(run(args))
-    except (ValueError, OSError) as exc:
-        print(f"bringup: error: {exc}", file=sys.stderr)
-        sys.exit(2)
+    sys.exit(guarded("bringup", lambda: run(args)))
 
 
 if __name__ == "__main__":

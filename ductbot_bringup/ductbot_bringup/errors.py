@@ -1,0 +1,55 @@
+"""Exit codes and the one catch-and-print of errors for every ductbot entry point.
+
+Used by the ``ductbot`` verbs (cli/), ``ros2 run ductbot_bringup bringup`` (graph/) and the
+bag player (bags/replay.py): a failure is one line on stderr, ``PROG: error: ...``, and a
+documented exit code, never a traceback (docs/interfaces.md, README "Exit codes"):
+
+====  =====================================================================================
+0     success
+1     runtime failure: a node died or stalled, a disk filled up, an I/O error while writing
+2     bad input: unknown names, bad values, unreadable or damaged input files, busy paths
+130   interrupted (SIGINT / SIGTERM); whatever was recorded is finalised
+====  =====================================================================================
+"""
+
+from __future__ import annotations
+
+import errno
+import sys
+from collections.abc import Callable
+
+OK, RUNTIME_FAILURE, BAD_INPUT, INTERRUPTED = 0, 1, 2, 130
+# I/O errors that are the machine's state, not the input's fault
+RUNTIME_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EROFS}
+
+
+class RunFailed(RuntimeError):
+    """A failure while running (not bad input): the message says what failed and where."""
+
+
+def exit_code(exc: BaseException) -> int:
+    """The documented exit code of an error that ended a verb."""
+    if isinstance(exc, KeyboardInterrupt):
+        return INTERRUPTED
+    if isinstance(exc, RunFailed):
+        return RUNTIME_FAILURE
+    if isinstance(exc, OSError) and exc.errno in RUNTIME_ERRNOS:
+        return RUNTIME_FAILURE
+    return BAD_INPUT
+
+
+def report(prog: str, exc: BaseException) -> int:
+    """Prints ``prog: error: exc`` (``prog: interrupted``) on stderr; returns its exit code."""
+    code = exit_code(exc)
+    text = "interrupted" if code == INTERRUPTED else f"error: {exc}"
+    print(f"{prog}: {text}", file=sys.stderr)
+    return code
+
+
+def guarded(prog: str, body: Callable[[], int]) -> int:
+    """``body()``'s exit code; a ValueError, OSError, RunFailed or interrupt raised by it is
+    reported by :func:`report` instead of a traceback."""
+    try:
+        return body()
+    except (ValueError, OSError, RunFailed, KeyboardInterrupt) as exc:
+        return report(prog, exc)
