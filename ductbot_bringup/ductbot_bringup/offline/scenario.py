@@ -30,16 +30,11 @@ from ductbot_control.core.controller import (
     load_controller_config,
     make_controller,
 )
+from ductbot_control.core.duct_map import DuctMap, make_duct_map
 from ductbot_control.core.params import PlatformParams, load_platform_params
 from ductbot_control.core.references import Reference, make_reference
 from ductbot_sim.core.brush import BrushParams
-from ductbot_sim.core.duct import (
-    Duct,
-    UltrasonicSensor,
-    default_sensors,
-    polyline_duct,
-    straight_duct,
-)
+from ductbot_sim.core.duct import Duct, UltrasonicSensor, default_sensors, polyline_duct
 from ductbot_sim.core.plant import FIDELITIES, PlantParams, PlantState, initial_state
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "config" / "scenarios"
@@ -298,13 +293,14 @@ class Scenario:
         p = self.initial_pose
         return initial_state(p.x_m, p.y_m, p.yaw_rad, params=params or self.build_plant_params())
 
-    def build_duct(self) -> Duct | None:
-        """Duct walls of ``duct.width_m`` (None if disabled).
+    def build_duct_map(self) -> DuctMap | None:
+        """The duct map (centre line + width, shared by the simulator and the localizer);
+        None if the duct is disabled.
 
         The paper gives no duct geometry. ``paper_sine``: a straight duct along +X centred on
         the sine's axis y0 (the platform weaves inside it). ``line`` / ``duct_path``: the duct
-        centre line follows the reference path (sampled every second, mitred polyline). Both
-        extend 2 m beyond the path ends so the start pose and overruns stay inside.
+        centre line follows the reference path (sampled every second). Both extend 2 m beyond
+        the path ends so the start pose and overruns stay inside.
         """
         if not self.duct.enabled:
             return None
@@ -314,14 +310,22 @@ class Scenario:
             x0 = float(self.reference.get("x0_m", 0.0))
             y0 = float(self.reference.get("y0_m", 0.0))
             length = float(ref.sample(self.duration_s).x_m) - x0 + 2.0 * ext
-            return straight_duct(self.duct.width_m, length, x0_m=x0 - ext, y0_m=y0)
+            return make_duct_map([(x0 - ext, y0), (x0 - ext + length, y0)], self.duct.width_m)
         smp = ref.sample(np.linspace(0.0, self.duration_s, max(2, round(self.duration_s) + 1)))
         pts = np.stack([smp.x_m, smp.y_m], axis=-1)
         pts = pts[np.r_[True, np.hypot(*np.diff(pts, axis=0).T) > 1e-6]]
         yaw0, yaw1 = float(smp.yaw_rad[0]), float(smp.yaw_rad[-1])
         start = pts[0] - ext * np.array([math.cos(yaw0), math.sin(yaw0)])
         end = pts[-1] + ext * np.array([math.cos(yaw1), math.sin(yaw1)])
-        return polyline_duct(np.vstack([start, pts, end]), self.duct.width_m)
+        return make_duct_map(np.vstack([start, pts, end]), self.duct.width_m)
+
+    def build_duct(self) -> Duct | None:
+        """Duct walls of the :meth:`build_duct_map` centre line (mitred polyline); None if
+        the duct is disabled."""
+        duct_map = self.build_duct_map()
+        if duct_map is None:
+            return None
+        return polyline_duct(duct_map.centreline_m, duct_map.width_m)
 
     def build_sensors(self, platform: PlatformParams | None = None) -> tuple[UltrasonicSensor, ...]:
         """Left/right ultrasonic sensors (``duct.default_sensors``) with the ``sensors`` noise,

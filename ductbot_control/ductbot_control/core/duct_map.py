@@ -1,0 +1,214 @@
+r"""The duct map: centre line and width in the ``map`` frame, and the duct (Frenet) frame.
+
+One description shared by the simulator (its walls are ``polyline_duct(centreline_m,
+width_m)``) and the localizer (which must not import the simulator). The map is the centre
+polyline (k, 2) and the width W. The duct frame of a pose is (s, y_d, psi_d): arc length
+along the centre line, lateral offset of the CM from it (left +) and heading relative to its
+tangent.
+
+Interpretation (the paper gives no duct geometry): a polyline's tangent jumps at its vertices,
+so the map's centre line is the smooth curve whose tangent angle theta(s) is linear between
+the segment midpoints (a chain of circular arcs: the curvature kappa is constant between two
+midpoints, exactly 1/R for a sampled arc of radius R). It stays within a fraction of a
+millimetre of the polyline for the scenarios' 5 cm samples. The curve is tabulated every
+``GRID_STEP_M``; lookups are linear interpolations (numba-friendly functions on arrays).
+
+.. math::
+
+    \mathbf{p}(s, y_d) = \mathbf{c}(s) + y_d\,\mathbf{n}(\theta(s)),\qquad
+    \varphi = \theta(s) + \psi_d,\qquad \kappa(s) = \mathrm{d}\theta / \mathrm{d}s
+
+References
+----------
+"Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile Platforms"
+(skid-steering PD-backstepping paper, /work/shared/paper): the duct the platform cleans.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["DuctMap", "GRID_STEP_M", "frenet_to_map", "grid_lookup", "make_duct_map",
+           "map_to_frenet", "wrap_angle"]
+
+Array = NDArray[np.float64]
+GRID_STEP_M = 0.005
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to [-pi, pi) [rad]."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class DuctMap:
+    """Centre line (k, 2) [m] in ``map`` and width [m]; the tabulated curve (see module doc)."""
+
+    centreline_m: Array
+    width_m: float
+    step_m: float = GRID_STEP_M
+    # tabulated curve, filled by __post_init__: x, y, theta, kappa at s = i * step_m
+    table: Array = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        c = np.asarray(self.centreline_m, float)
+        if c.ndim != 2 or c.shape[1] != 2 or c.shape[0] < 2:
+            raise ValueError(f"centreline_m must have shape (k >= 2, 2), got {c.shape}")
+        if not np.all(np.isfinite(c)):
+            raise ValueError("centreline_m must be finite")
+        if not (math.isfinite(self.width_m) and self.width_m > 0.0):
+            raise ValueError(f"width_m must be finite and > 0, got {self.width_m!r}")
+        if not (math.isfinite(self.step_m) and self.step_m > 0.0):
+            raise ValueError(f"step_m must be finite and > 0, got {self.step_m!r}")
+        seg = np.diff(c, axis=0)
+        length = np.hypot(seg[:, 0], seg[:, 1])
+        if np.any(length <= 1e-9):
+            raise ValueError("centreline_m has repeated points")
+        object.__setattr__(self, "centreline_m", c)
+        object.__setattr__(self, "table", _tabulate(c, length, np.arctan2(seg[:, 1], seg[:, 0]),
+                                                    self.step_m))
+
+    @property
+    def length_m(self) -> float:
+        """Arc length of the centre line [m]."""
+        return float((self.table.shape[0] - 1) * self.step_m)
+
+    def to_map(self, s_m: float, y_d_m: float, psi_d_rad: float) -> tuple[float, float, float]:
+        """Map pose (x_m, y_m, yaw_rad) of a duct-frame pose."""
+        return frenet_to_map(self.table, self.step_m, s_m, y_d_m, psi_d_rad)
+
+    def to_duct(self, x_m: float, y_m: float, yaw_rad: float) -> tuple[float, float, float]:
+        """Duct-frame pose (s_m, y_d_m, psi_d_rad) of a map pose (nearest centre point)."""
+        return map_to_frenet(self.table, self.step_m, x_m, y_m, yaw_rad)
+
+    def curvature(self, s_m: float) -> float:
+        """kappa(s) [1/m] (0 beyond the ends)."""
+        return grid_lookup(self.table, self.step_m, s_m)[3]
+
+    def walls_xy(self) -> Array:
+        """Left and right wall curves, (2, n, 2) [m]: c(s) +- W/2 n(theta(s))."""
+        x, y, th = self.table[:, 0], self.table[:, 1], self.table[:, 2]
+        h = 0.5 * self.width_m
+        n = np.stack([-np.sin(th), np.cos(th)], axis=-1)
+        centre = np.stack([x, y], axis=-1)
+        return np.stack([centre + h * n, centre - h * n])
+
+
+def make_duct_map(centreline_m: ArrayLike, width_m: float) -> DuctMap:
+    """A :class:`DuctMap` from a centre polyline (k, 2) [m] and a width [m]."""
+    return DuctMap(centreline_m=np.asarray(centreline_m, float), width_m=float(width_m))
+
+
+def _tabulate(c: Array, length: Array, heading: Array, step_m: float) -> Array:
+    """(n, 4) table [x, y, theta, kappa] every ``step_m`` of the smooth centre line."""
+    heading = np.unwrap(heading)
+    s_vertex = np.concatenate([[0.0], np.cumsum(length)])
+    s_mid = s_vertex[:-1] + 0.5 * length
+    n = max(2, math.ceil(s_vertex[-1] / step_m) + 1)
+    s = np.arange(n) * step_m
+    theta = np.interp(s, s_mid, heading)
+    kappa = np.zeros(n)
+    if len(s_mid) > 1:
+        slopes = np.diff(heading) / np.diff(s_mid)
+        j = np.searchsorted(s_mid, s, side="right") - 1
+        inside = (j >= 0) & (j < len(slopes))
+        kappa[inside] = slopes[j[inside]]
+    # positions: exact chord of each step's arc (theta linear over the step, to first order)
+    th0, th1 = theta[:-1], theta[1:]
+    half = 0.5 * (th1 - th0)
+    chord = step_m * np.sinc(half / np.pi)
+    mid = th0 + half
+    x = c[0, 0] + np.concatenate([[0.0], np.cumsum(chord * np.cos(mid))])
+    y = c[0, 1] + np.concatenate([[0.0], np.cumsum(chord * np.sin(mid))])
+    table = np.stack([x, y, theta, kappa], axis=-1)
+    table.flags.writeable = False
+    return table
+
+
+def grid_lookup(table: Array, step_m: float, s_m: float) -> tuple[float, float, float, float]:
+    """(x, y, theta, kappa) of the centre line at ``s_m``; beyond the ends the curve continues
+    straight along its end tangent (kappa = 0)."""
+    n = table.shape[0]
+    u = s_m / step_m
+    if u <= 0.0 or u >= n - 1:
+        i = 0 if u <= 0.0 else n - 1
+        ds = s_m - i * step_m
+        th = table[i, 2]
+        return table[i, 0] + ds * math.cos(th), table[i, 1] + ds * math.sin(th), th, 0.0
+    i = int(u)
+    f = u - i
+    a, b = table[i], table[i + 1]
+    return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2]), a[3])
+
+
+def frenet_to_map(table: Array, step_m: float, s_m: float, y_d_m: float, psi_d_rad: float
+                  ) -> tuple[float, float, float]:
+    r"""Map pose of a duct-frame pose.
+
+    .. math:: (x, y) = \mathbf{c}(s) + y_d (-\sin\theta(s), \cos\theta(s)),\quad
+              \varphi = \theta(s) + \psi_d
+
+    Parameters
+    ----------
+    table : ndarray, shape (n, 4)
+        :attr:`DuctMap.table`.
+    step_m : float
+        Table step [m].
+    s_m, y_d_m, psi_d_rad : float
+        Arc length [m], lateral offset [m] (left +), heading to the duct [rad].
+
+    Returns
+    -------
+    tuple of float
+        ``(x_m, y_m, yaw_rad)`` in ``map``, yaw wrapped to [-pi, pi).
+
+    References
+    ----------
+    "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
+    Platforms" (skid-steering PD-backstepping paper, /work/shared/paper).
+    """
+    x, y, th, _ = grid_lookup(table, step_m, s_m)
+    return x - y_d_m * math.sin(th), y + y_d_m * math.cos(th), wrap_angle(th + psi_d_rad)
+
+
+def map_to_frenet(table: Array, step_m: float, x_m: float, y_m: float, yaw_rad: float
+                  ) -> tuple[float, float, float]:
+    r"""Duct-frame pose of a map pose: nearest table point, refined along its tangent.
+
+    .. math:: s = s_i + \mathbf{t}_i\cdot(\mathbf{p} - \mathbf{c}_i),\quad
+              y_d = \mathbf{n}_i\cdot(\mathbf{p} - \mathbf{c}_i),\quad
+              \psi_d = \varphi - \theta(s)
+
+    (the global nearest point: correct for offsets below the bends' radius, as in a duct).
+
+    Parameters
+    ----------
+    table : ndarray, shape (n, 4)
+        :attr:`DuctMap.table`.
+    step_m : float
+        Table step [m].
+    x_m, y_m, yaw_rad : float
+        Map pose [m, m, rad].
+
+    Returns
+    -------
+    tuple of float
+        ``(s_m, y_d_m, psi_d_rad)``, psi_d wrapped to [-pi, pi).
+
+    References
+    ----------
+    "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
+    Platforms" (skid-steering PD-backstepping paper, /work/shared/paper).
+    """
+    d2 = (table[:, 0] - x_m) ** 2 + (table[:, 1] - y_m) ** 2
+    i = int(np.argmin(d2))
+    th = table[i, 2]
+    dx, dy = x_m - table[i, 0], y_m - table[i, 1]
+    s_m = i * step_m + math.cos(th) * dx + math.sin(th) * dy
+    y_d = -math.sin(th) * dx + math.cos(th) * dy
+    th_s = grid_lookup(table, step_m, s_m)[2]
+    return s_m, y_d, wrap_angle(yaw_rad - th_s)

@@ -1,0 +1,203 @@
+"""Duct map, range model and the duct EKF without ROS: geometry, convergence, observability,
+faults (dead, stuck, dropout, NaN)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ductbot_bringup.offline.feedback_loop import ranger_mounts, run_feedback
+from ductbot_bringup.offline.scenario import load_scenario
+from ductbot_control.core.duct_map import make_duct_map
+from ductbot_control.core.localizer import (
+    ERROR,
+    OK,
+    WARN,
+    DuctLocalizer,
+    LocalizerParams,
+)
+from ductbot_control.core.params import PlatformParams
+from ductbot_control.core.range_model import predicted_range, ray_offsets
+from ductbot_sim.core.duct import polyline_duct, ranges
+from ductbot_sim.core.sensors import RangerParams, ranger_layout
+
+P = PlatformParams()
+SENSORS = ranger_layout(RangerParams(noise_std_m=0.0), P)
+STRAIGHT = make_duct_map([(-1.0, 0.0), (9.0, 0.0)], 0.8)
+
+
+@pytest.fixture(scope="module")
+def bend():
+    sc = load_scenario("duct_bend")
+    return sc.build_duct_map(), sc.build_duct()
+
+
+def _predicted(m, s, y, psi, sensors=SENSORS):
+    k = m.curvature(s)
+    return np.array([predicted_range(y, psi, k, 0.5 * m.width_m, q.x_m, q.y_m, q.yaw_rad,
+                                     ray_offsets(q.fov_rad, q.n_rays))[0] for q in sensors])
+
+
+def test_map_round_trip_and_bend_curvature(bend):
+    m, _ = bend
+    for s, y, psi in [(0.5, 0.1, 0.2), (3.5, -0.15, -0.1), (6.0, 0.05, 0.0)]:
+        back = m.to_duct(*m.to_map(s, y, psi))
+        assert back == pytest.approx((s, y, psi), abs=1e-6)
+    # the 90 deg arc of radius 0.8 m of duct_bend
+    assert m.curvature(3.6) == pytest.approx(1.0 / 0.8, rel=0.01)
+    assert m.curvature(1.0) == 0.0
+    assert m.to_map(0.0, 0.0, 0.0)[:2] == pytest.approx(tuple(m.centreline_m[0]))
+
+
+def test_bad_map_is_refused():
+    with pytest.raises(ValueError):
+        make_duct_map([(0.0, 0.0)], 0.8)
+    with pytest.raises(ValueError):
+        make_duct_map([(0.0, 0.0), (1.0, math.nan)], 0.8)
+    with pytest.raises(ValueError):
+        make_duct_map([(0.0, 0.0), (1.0, 0.0)], -1.0)
+
+
+def test_predicted_ranges_match_ray_casting_straight():
+    duct = polyline_duct(STRAIGHT.centreline_m, STRAIGHT.width_m)
+    rng = np.random.default_rng(1)
+    for s, y, psi in zip(rng.uniform(0.5, 9.0, 50), rng.uniform(-0.2, 0.2, 50),
+                         rng.uniform(-0.3, 0.3, 50), strict=True):
+        cast = ranges(duct, np.array(STRAIGHT.to_map(s, y, psi)), SENSORS)
+        assert _predicted(STRAIGHT, s, y, psi) == pytest.approx(cast, abs=1e-9)
+
+
+def test_predicted_ranges_match_ray_casting_in_the_bend(bend):
+    m, duct = bend
+    errors = []
+    for s in np.linspace(3.1, 4.2, 12):
+        for y in (-0.1, 0.0, 0.1):
+            for psi in (-0.1, 0.0, 0.1):
+                cast = ranges(duct, np.array(m.to_map(s, y, psi)), SENSORS)
+                errors.append(_predicted(m, s, y, psi) - cast)
+    errors = np.abs(np.array(errors))
+    # constant curvature over each sensor's +-0.1 m: worst at the bend's entry and exit
+    assert errors.max() < 0.007
+    assert np.sqrt(np.mean(errors ** 2)) < 0.002
+
+
+@pytest.mark.parametrize("y, psi, kappa, rel", [(0.05, 0.02, 0.0, 1e-4),
+                                                (-0.1, -0.05, 1.25, 1e-4)])
+def test_range_jacobian_matches_finite_differences(y, psi, kappa, rel):
+    for q in SENSORS:
+        alphas = ray_offsets(q.fov_rad, q.n_rays)
+
+        def f(yy, pp, q=q, a=alphas, k=kappa):
+            return predicted_range(yy, pp, k, 0.4, q.x_m, q.y_m, q.yaw_rad, a)[0]
+
+        _, d_y, d_psi = predicted_range(y, psi, kappa, 0.4, q.x_m, q.y_m, q.yaw_rad, alphas)
+        h = 1e-6
+        assert d_y == pytest.approx((f(y + h, psi) - f(y - h, psi)) / (2 * h), rel=rel)
+        assert d_psi == pytest.approx((f(y, psi + h) - f(y, psi - h)) / (2 * h), rel=rel,
+                                      abs=rel * 0.1)
+
+
+def _run_straight(loc, truth_y, truth_psi, seconds, v=0.05, sensors=SENSORS, seed=0):
+    """Drive the true pose straight along the duct; feed the EKF noisy encoder speed, gyro
+    and the simulator's ranges (4 rangers at 20 Hz, staggered)."""
+    duct = polyline_duct(STRAIGHT.centreline_m, STRAIGHT.width_m)
+    noisy = tuple(q.__class__(**{**q.__dict__, "noise_std_m": 0.003}) for q in sensors)
+    rng = np.random.default_rng(seed)
+    s = 1.0
+    for k in range(round(seconds / 0.01)):
+        s += v * math.cos(truth_psi) * 0.01
+        truth_y += v * math.sin(truth_psi) * 0.01
+        loc.predict(0.01, v + 0.002 * rng.standard_normal(), 0.002 * rng.standard_normal())
+        i = k % 5
+        if i < len(noisy):
+            r = ranges(duct, np.array(STRAIGHT.to_map(s, truth_y, truth_psi)), noisy[i:i + 1],
+                       rng)
+            loc.update_range(i, float(r[0]))
+    return truth_y
+
+
+def test_converges_from_a_wrong_initial_offset():
+    mounts = ranger_mounts(SENSORS)
+    # believes it starts on the centre line; it is 6 cm left, turned 0.05 rad
+    loc = DuctLocalizer(STRAIGHT, mounts, LocalizerParams(), STRAIGHT.to_map(1.0, 0.0, 0.0))
+    y_end = _run_straight(loc, 0.06, 0.05, 3.0)
+    assert abs(loc.x[1] - y_end) < 0.005
+    assert abs(loc.x[2] - 0.05) < 0.01
+    assert loc.status()[0] == OK
+    assert loc.counts["accepted"] > 0.9 * sum(loc.counts[k] for k in ("accepted", "gated"))
+
+
+def test_heading_observable_with_two_rangers_per_side_only():
+    """Standing still: dr/dpsi_d = 0 for rangers at the CM station, x_i for the pairs."""
+    results = {}
+    for n in (1, 2):
+        sensors = ranger_layout(RangerParams(n_per_side=n, noise_std_m=0.0), P)
+        loc = DuctLocalizer(STRAIGHT, ranger_mounts(sensors), LocalizerParams(),
+                            STRAIGHT.to_map(1.0, 0.0, 0.0))
+        p0 = loc.P[2, 2]
+        _run_straight(loc, 0.0, 0.0, 2.0, v=0.0, sensors=sensors)
+        results[n] = (p0, loc.P[2, 2], loc.P[1, 1])
+    p0, one, _ = results[1]
+    assert one >= p0  # one per side: the heading variance does not shrink
+    assert results[2][1] < 0.05 * p0  # two per side: it does
+    assert results[1][2] < 1e-4 and results[2][2] < 1e-4  # y_d observable in both
+
+
+# --- faults, in the closed loop on the localizer (straight duct, 40 N) ------------------------
+FAULT_T = (8.0, 10.0)
+
+
+def _dead(k, t, readings):
+    return [(i, math.inf if i == 0 else r) for i, r in readings]
+
+
+def _stuck(k, t, readings):
+    return [(i, 0.25 if i == 1 else r) for i, r in readings]
+
+
+def _dropout(k, t, readings):
+    return [(i, math.inf) for i, _ in readings] if FAULT_T[0] <= t < FAULT_T[1] else readings
+
+
+def _nan(k, t, readings):
+    return [(i, math.nan) for i, _ in readings] if FAULT_T[0] <= t < FAULT_T[1] else readings
+
+
+@pytest.fixture(scope="module")
+def straight_40n():
+    return load_scenario("default", ["brush.F_p_n=40"])
+
+
+@pytest.mark.parametrize("fault", [_dead, _stuck, _dropout, _nan],
+                         ids=["dead", "stuck", "dropout", "nan"])
+def test_faults_flagged_survived_and_recovered(straight_40n, fault):
+    o = run_feedback(straight_40n, "localizer", fault=fault, duration_s=16.0)
+    t = o["t_s"]
+    for key in ("x_est_m", "y_est_m", "yaw_est_rad", "std_y_d_m"):
+        assert np.all(np.isfinite(o[key])), key
+    assert not o["wall_contact"].any()
+    during = (t >= FAULT_T[0]) & (t < FAULT_T[1])
+    if fault in (_dead, _stuck):  # a permanent single-sensor fault: flagged, the rest carry on
+        assert np.any(o["status"][t > 2.0] >= WARN)
+        late = t > 4.0
+    else:  # all rangers lost for 2 s: the covariance grows, WARN/ERROR, then recovery
+        before = o["std_y_d_m"][np.searchsorted(t, FAULT_T[0]) - 1]
+        assert o["std_y_d_m"][during].max() > 2.0 * before
+        assert np.all(o["status"][during][-50:] >= WARN)
+        assert np.all(o["status"][t > FAULT_T[1] + 2.0] <= WARN)
+        assert o["status"][-1] == OK
+        late = t > FAULT_T[1] + 2.0
+    assert np.sqrt(np.mean(o["lateral_est_error_m"][late] ** 2)) < 0.005
+    assert np.max(np.abs(o["lateral_est_error_m"][late])) < 0.015
+
+
+def test_error_level_when_lateral_std_exceeds_the_limit():
+    loc = DuctLocalizer(STRAIGHT, ranger_mounts(SENSORS), LocalizerParams(max_lateral_std_m=0.01),
+                        STRAIGHT.to_map(1.0, 0.0, 0.0))
+    assert loc.status()[0] == ERROR  # initial std 5 cm
+    for _ in range(100):
+        loc.predict(0.01, math.nan, 0.0)  # hostile input: counted, replaced
+    assert loc.counts["rejected_inputs"] == 100
+    assert np.all(np.isfinite(loc.x)) and np.all(np.isfinite(loc.P))
