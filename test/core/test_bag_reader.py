@@ -14,7 +14,7 @@ from rosbags.rosbag2 import StoragePlugin
 from ductbot_bringup.bags.reader import BagError, load_run, read_bag, resolve_bag
 from ductbot_bringup.cli import analyze as verb_analyze
 from ductbot_bringup.offline.metrics import compute_metrics
-from ductbot_bringup.offline.series import TRUTH_COLUMNS, write_csv
+from ductbot_bringup.offline.series import COLUMNS, TRUTH_COLUMNS, write_csv
 
 ATOL = 1e-6  # Range is float32
 
@@ -62,7 +62,9 @@ def test_metrics_from_a_bag_have_the_known_answers(tmp_path: Path) -> None:
     assert metrics["saturation_fraction"] == pytest.approx(0.25)
     assert metrics["max_abs_slip"] == pytest.approx(0.2)
     assert metrics["wall_contact_fraction"] == pytest.approx(10 / n)
-    assert metrics["settled"] is False  # e_y = 0.02 stays outside the 0.01 band
+    assert metrics["mean_e_y_m"] == pytest.approx(0.02)
+    # e_x = 0.01 sin t swings about its mean beyond the 5 mm band: never settles
+    assert metrics["settled"] is False
 
 
 def test_bag_without_truth_has_no_truth_columns_and_none_metrics(tmp_path: Path) -> None:
@@ -167,3 +169,15 @@ def test_resolve_bag_accepts_dir_mcap_and_db3(tmp_path: Path) -> None:
     assert resolve_bag(mcap_bag) == mcap_bag
     for file in (next(mcap_bag.glob("*.mcap")), next(db3_bag.glob("*.db3"))):
         assert resolve_bag(file) == file
+
+
+@pytest.mark.parametrize("topic", ["/sim/truth", "/brush/state", "/joint_states",
+                                   "/ultrasonic/left", "/ultrasonic/right"])
+def test_each_column_comes_from_the_topic_series_declares(tmp_path: Path, topic: str) -> None:
+    declared = {c.name for c in COLUMNS if c.topic == topic}
+    assert declared
+    with_topic = read_bag(write_bag(tmp_path / "with", synthetic_series(60),
+                                    topics=(*REQUIRED, topic)))
+    without = read_bag(write_bag(tmp_path / "without", synthetic_series(60), topics=REQUIRED))
+    assert declared <= set(with_topic.series)
+    assert not declared & set(without.series)
