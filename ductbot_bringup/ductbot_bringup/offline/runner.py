@@ -129,7 +129,7 @@ def _series(scenario: Scenario, params: Any, rec: Any, b: int, t_grid: np.ndarra
     out: dict[str, np.ndarray] = {
         "t_s": t_grid, "x_m": states.x_m, "y_m": states.y_m, "yaw_rad": states.yaw_rad,
         "v_x_mps": states.v_x_mps, "v_y_mps": states.v_y_mps, "omega_radps": states.omega_radps,
-        "omega_w_L_radps": states.omega_L_radps, "omega_w_R_radps": states.omega_R_radps,
+        "omega_L_radps": states.omega_L_radps, "omega_R_radps": states.omega_R_radps,
         **{col: ref[name] for col, name in _REF_COLUMNS.items()},
         "e_omega_r_radps": ref["omega_radps"] - states.omega_radps,
         **{col: diag[:, j] for col, j in _DIAG_COLUMNS.items()},

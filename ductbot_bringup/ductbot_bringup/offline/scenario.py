@@ -24,25 +24,20 @@ from typing import Any, get_type_hints
 import numpy as np
 import yaml
 
+from ductbot_control.core.config_files import config_path
 from ductbot_control.core.controller import (
     CONTROLLER_NAMES,
     TrackingController,
     load_controller_config,
     make_controller,
 )
+from ductbot_control.core.duct_map import DuctMap, make_duct_map
 from ductbot_control.core.params import PlatformParams, load_platform_params
 from ductbot_control.core.references import Reference, make_reference
 from ductbot_sim.core.brush import BrushParams
-from ductbot_sim.core.duct import (
-    Duct,
-    UltrasonicSensor,
-    default_sensors,
-    polyline_duct,
-    straight_duct,
-)
+from ductbot_sim.core.duct import Duct, UltrasonicSensor, default_sensors, polyline_duct
 from ductbot_sim.core.plant import FIDELITIES, PlantParams, PlantState, initial_state
 
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / "config" / "scenarios"
 ICR_X_MODES = ("fixed", "estimated")
 
 
@@ -101,28 +96,6 @@ class PlantSection:
 
 
 @dataclass(frozen=True)
-class BrushSection:
-    """Brush disturbance, Eqs. (10)-(14): F_p, arm period 1/f, k_s, random fraction (0.05)."""
-
-    enabled: bool = True
-    F_p_n: float = 30.0
-    arm_period_s: float = 2.0
-    k_s: float = 10.0
-    noise_fraction: float = 0.05
-
-    def __post_init__(self) -> None:
-        _require(self.F_p_n >= 0.0, "brush.F_p_n", self.F_p_n, "must be >= 0")
-        _require(self.arm_period_s > 0.0, "brush.arm_period_s", self.arm_period_s, "must be > 0")
-        _require(self.k_s > 1.0, "brush.k_s", self.k_s, "must be > 1 (paper, Eq. (12))")
-        _require(
-            0.0 <= self.noise_fraction <= 1.0,
-            "brush.noise_fraction",
-            self.noise_fraction,
-            "must be in [0, 1]",
-        )
-
-
-@dataclass(frozen=True)
 class DuctSection:
     """Duct walls: a corridor of ``width_m`` around the reference path (if enabled)."""
 
@@ -139,7 +112,7 @@ class SensorsSection:
 
     ultrasonic_noise_std_m: float = 0.003
     ultrasonic_dropout_prob: float = 0.0
-    ultrasonic_max_range_m: float = 2.0
+    ultrasonic_max_range_m: float = UltrasonicSensor.max_range_m
 
     def __post_init__(self) -> None:
         _require(
@@ -188,7 +161,7 @@ class Scenario:
     physics_rate_hz: float = 1000.0
     initial_pose: InitialPose = field(default_factory=InitialPose)
     plant: PlantSection = field(default_factory=PlantSection)
-    brush: BrushSection = field(default_factory=BrushSection)
+    brush: BrushParams = field(default_factory=BrushParams)
     duct: DuctSection = field(default_factory=DuctSection)
     sensors: SensorsSection = field(default_factory=SensorsSection)
     controller: ControllerSection = field(default_factory=ControllerSection)
@@ -273,15 +246,8 @@ class Scenario:
         )
 
     def build_brush_params(self) -> BrushParams:
-        """The ``brush`` section as ``ductbot_sim.core.brush.BrushParams``."""
-        b = self.brush
-        return BrushParams(
-            F_p_n=b.F_p_n,
-            arm_period_s=b.arm_period_s,
-            k_s=b.k_s,
-            noise_fraction=b.noise_fraction,
-            enabled=b.enabled,
-        )
+        """The ``brush`` section: it is a ``ductbot_sim.core.brush.BrushParams``."""
+        return self.brush
 
     def build_plant_params(self, platform: PlatformParams | None = None) -> PlantParams:
         """Plant configuration: platform, brush, fidelity, rigid ICR_x, physics step."""
@@ -298,13 +264,14 @@ class Scenario:
         p = self.initial_pose
         return initial_state(p.x_m, p.y_m, p.yaw_rad, params=params or self.build_plant_params())
 
-    def build_duct(self) -> Duct | None:
-        """Duct walls of ``duct.width_m`` (None if disabled).
+    def build_duct_map(self) -> DuctMap | None:
+        """The duct map (centre line + width, shared by the simulator and the localizer);
+        None if the duct is disabled.
 
         The paper gives no duct geometry. ``paper_sine``: a straight duct along +X centred on
         the sine's axis y0 (the platform weaves inside it). ``line`` / ``duct_path``: the duct
-        centre line follows the reference path (sampled every second, mitred polyline). Both
-        extend 2 m beyond the path ends so the start pose and overruns stay inside.
+        centre line follows the reference path (sampled every second). Both extend 2 m beyond
+        the path ends so the start pose and overruns stay inside.
         """
         if not self.duct.enabled:
             return None
@@ -314,14 +281,22 @@ class Scenario:
             x0 = float(self.reference.get("x0_m", 0.0))
             y0 = float(self.reference.get("y0_m", 0.0))
             length = float(ref.sample(self.duration_s).x_m) - x0 + 2.0 * ext
-            return straight_duct(self.duct.width_m, length, x0_m=x0 - ext, y0_m=y0)
+            return make_duct_map([(x0 - ext, y0), (x0 - ext + length, y0)], self.duct.width_m)
         smp = ref.sample(np.linspace(0.0, self.duration_s, max(2, round(self.duration_s) + 1)))
         pts = np.stack([smp.x_m, smp.y_m], axis=-1)
         pts = pts[np.r_[True, np.hypot(*np.diff(pts, axis=0).T) > 1e-6]]
         yaw0, yaw1 = float(smp.yaw_rad[0]), float(smp.yaw_rad[-1])
         start = pts[0] - ext * np.array([math.cos(yaw0), math.sin(yaw0)])
         end = pts[-1] + ext * np.array([math.cos(yaw1), math.sin(yaw1)])
-        return polyline_duct(np.vstack([start, pts, end]), self.duct.width_m)
+        return make_duct_map(np.vstack([start, pts, end]), self.duct.width_m)
+
+    def build_duct(self) -> Duct | None:
+        """Duct walls of the :meth:`build_duct_map` centre line (mitred polyline); None if
+        the duct is disabled."""
+        duct_map = self.build_duct_map()
+        if duct_map is None:
+            return None
+        return polyline_duct(duct_map.centreline_m, duct_map.width_m)
 
     def build_sensors(self, platform: PlatformParams | None = None) -> tuple[UltrasonicSensor, ...]:
         """Left/right ultrasonic sensors (``duct.default_sensors``) with the ``sensors`` noise,
@@ -396,6 +371,13 @@ def _build(cls: Any, data: Mapping[str, Any], prefix: str = "") -> Any:
         return cls(**kwargs)
     except TypeError as exc:  # a required key is missing
         raise ValueError(f"scenario section {prefix.rstrip('.') or '<top>'!r}: {exc}") from None
+    except ValueError as exc:
+        if not prefix:  # Scenario's own checks name their keys already
+            raise
+        # a core dataclass's own validation (e.g. BrushParams): its messages start with the field
+        name = str(exc).split(" ", 1)[0]
+        key = prefix + name if name in names else prefix.rstrip(".")
+        raise ValueError(f"scenario key {key!r}: {exc}") from None
 
 
 def scenario_from_dict(data: Mapping[str, Any], default_name: str = "scenario") -> Scenario:
@@ -439,16 +421,10 @@ def apply_overrides(data: Mapping[str, Any], overrides: Iterable[str]) -> dict[s
 
 
 def scenario_dirs() -> list[Path]:
-    """Where shipped scenarios live: the source tree, then (if ``ament_index_python`` is
-    importable and the package installed) ``share/ductbot_bringup/config/scenarios``."""
-    dirs = [SCENARIO_DIR] if SCENARIO_DIR.is_dir() else []
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        dirs.append(Path(get_package_share_directory("ductbot_bringup")) / "config" / "scenarios")
-    except (ImportError, LookupError, OSError):  # not importable, not sourced or not installed
-        pass
-    return dirs
+    """Where shipped scenarios live: ``ductbot_bringup/config/scenarios`` (source tree, else
+    installed)."""
+    path = config_path("ductbot_bringup", "scenarios")
+    return [path] if path.is_dir() else []
 
 
 def resolve_path(path_or_name: str | Path) -> Path:
