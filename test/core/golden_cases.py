@@ -3,7 +3,8 @@
 ``CASES`` names each golden run: a shipped scenario shortened to ``DURATION_S`` plus overrides,
 so both plant fidelities and both controllers (and the estimated ICR_x) are covered. The
 series were recorded with the numpy/Python-float core that the compiled kernels replaced
-(commit 5916e7e); ``python test/core/golden_cases.py`` records them again with the current
+(commit 5916e7e; the wheel-speed columns were renamed omega_w_L/R_radps -> omega_L/R_radps
+afterwards, values unchanged); ``python test/core/golden_cases.py`` records them again with the current
 core (only do that after an intended change of the equations, and say why in the commit).
 """
 

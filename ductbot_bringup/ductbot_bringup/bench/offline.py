@@ -1,29 +1,52 @@
-"""``ductbot bench offline [--json] [--batch-size N] [--duration-s S] [--profile]``.
+"""``ductbot bench offline [--json] [--batch-size N] [--duration-s S] [--metrics-batch N]``.
 
-Real-time factor of one default scenario (60 s at the default 100 Hz control / 1 kHz physics
-rates): ``single_rtf`` = simulated s / wall s; and batch throughput of ``--batch-size``
-copies of it with different seeds run as one vectorised batch: ``batch_scenario_s_per_s`` =
-N * simulated s / wall s. Goals: single >= 100, batch >= 10,000. ``--profile`` prints the top
-cProfile entries of the single run to stderr.
+Speed of the compiled core (warm cache; the first run of a new build compiles, with a message):
+
+- ``single_rtf``: one default scenario (60 s, slip plant, 100 Hz control / 1 kHz physics)
+  through ``run_scenario`` (loop, truth, sensing, series): simulated s / wall s;
+  ``single_loop_rtf`` the closed loop alone.
+- ``batch_scenario_s_per_s``: ``--batch-size`` copies (own seeds) in one parallel closed loop on
+  all cores (numba threads): N * simulated s / wall s; ``batch_runner_scenario_s_per_s`` the
+  same batch through ``run_batch`` (series of every element).
+- ``rhs_ns``: one slip right-hand-side evaluation (``plant.rhs``) in a compiled loop;
+  ``period_us`` one control period of the loop (10 RK4 substeps = 40 RHS + controller).
+- ``batch_peak_rss_mb``: peak resident memory of this process after a metrics-only batch of
+  ``--metrics-batch`` scenarios (run in chunks of ``--batch-size``, each chunk's series reduced
+  to ``compute_metrics`` and dropped), e.g. ``--metrics-batch 10000`` for 10,000 x 60 s.
+- ``second_process_first_step_s``: a fresh process's import of the core + building the plant
+  and controller + the first compiled closed-loop step, measured inside it (goal <= 1 s);
+  ``second_process_wall_s`` the same process from the outside (interpreter start included).
+- Baseline: the same kernels as plain Python (``NUMBA_DISABLE_JIT=1``, a subprocess, a
+  ``--baseline-duration-s`` scenario): ``python_single_rtf``, ``python_rhs_ns``; the ratios
+  ``single_speedup``, ``rhs_speedup``, ``batch_speedup`` (batch vs one plain-Python core).
+Goals (issue 11): single >= 1,000x, batch >= 10,000 scenario-s/s on 2 cores.
 """
 
 from __future__ import annotations
 
 import argparse
-import cProfile
 import dataclasses
-import io
 import json
-import pstats
+import os
+import resource
+import subprocess
 import sys
 import time
 from typing import Any
 
+import numba
+import numpy as np
+
+from ductbot_bringup.offline.closed_loop import closed_loop
+from ductbot_bringup.offline.metrics import compute_metrics
 from ductbot_bringup.offline.runner import run_batch, run_scenario
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
+from ductbot_control.core.jit import kernel
+from ductbot_sim.core.plant import N_Y, PlantParams, initial_state, plant_row, rhs, substep_loads
 
-SINGLE_GOAL_RTF = 100.0
+SINGLE_GOAL_RTF = 1_000.0
 BATCH_GOAL_SCENARIO_S_PER_S = 10_000.0
+START_GOAL_S = 1.0
 
 
 def add_parser(subparsers: Any) -> None:
@@ -33,64 +56,183 @@ def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser("bench", help="benchmarks", description="benchmarks")
     kinds = p.add_subparsers(dest="bench_kind", metavar="KIND", required=True)
     bench_graph.add_kind(kinds)
-    q = kinds.add_parser("offline", help="offline runner speed (no ROS)", description=__doc__,
+    q = kinds.add_parser("offline", help="offline core speed (no ROS)", description=__doc__,
                          formatter_class=argparse.RawDescriptionHelpFormatter)
     q.add_argument("--json", action="store_true", help="print one JSON object")
     q.add_argument("--scenario", default="default", help="scenario (default: default)")
     q.add_argument("--duration-s", type=float, default=None,
                    help="override the scenario duration [s]")
     q.add_argument("--batch-size", type=int, default=64, help="scenarios in the batch (64)")
-    q.add_argument("--profile", action="store_true", help="cProfile the single run (stderr)")
+    q.add_argument("--metrics-batch", type=int, default=128,
+                   help="scenarios of the metrics-only batch (128; 10000 for the memory goal)")
+    q.add_argument("--baseline-duration-s", type=float, default=1.0,
+                   help="simulated seconds of the plain-Python baseline (1.0)")
     q.set_defaults(run=run)
 
 
-def _timed_single(scenario: Scenario, profile: bool) -> float:
-    profiler = cProfile.Profile() if profile else None
+@kernel
+def _rhs_loop(row, y, n):
+    """n slip RHS evaluations (the state nudged each time so none is hoisted); a checksum."""
+    out = np.empty(N_Y)
+    loads = substep_loads(row, 0.3, 0.5)
+    acc = 0.0
+    for i in range(n):
+        y[4] = 0.05 + 1e-9 * i
+        rhs(row, y, loads, 0.1, 0.12, out)
+        acc += out[4] + out[6] + out[7]
+    return acc
+
+
+def rhs_ns(n: int) -> float:
+    """Wall time of one slip RHS evaluation [ns] (``plant.rhs``; plain Python without JIT)."""
+    row = np.array(plant_row(PlantParams()))
+    y = np.array([0.0, 0.0, 1.0, 0.0, 0.05, 0.001, 0.02, 1.0, 1.1])
+    _rhs_loop(row, y, 10)
     start = time.perf_counter()
-    if profiler is not None:
-        profiler.enable()
-    run_scenario(scenario)
-    if profiler is not None:
-        profiler.disable()
+    _rhs_loop(row, y, n)
+    return (time.perf_counter() - start) / n * 1e9
+
+
+def _copies(scenario: Scenario, n: int) -> list[Scenario]:
+    return [dataclasses.replace(scenario, name=f"{scenario.name}-{i}", seed=scenario.seed + i)
+            for i in range(n)]
+
+
+def _loop_wall(scenarios: list[Scenario]) -> float:
+    """Wall time of the closed loop alone for these scenarios (rows built beforehand)."""
+    s0 = scenarios[0]
+    platform = s0.build_platform_params()
+    plants = [s.build_plant_params(platform) for s in scenarios]
+    ctrls = [s.build_controller(platform) for s in scenarios]
+    refs = [s.build_reference() for s in scenarios]
+    r_n = np.stack([s.rngs()[0].uniform(0.0, 1.0, size=s0.n_steps) for s in scenarios])
+    p = s0.initial_pose
+    n = len(scenarios)
+    init = initial_state(np.full(n, p.x_m), np.full(n, p.y_m), np.full(n, p.yaw_rad))
+    start = time.perf_counter()
+    closed_loop(plants, ctrls, refs, init, r_n, s0.n_steps, s0.dt_s)
+    return time.perf_counter() - start
+
+
+def _metrics_batch(scenario: Scenario, n: int, chunk: int) -> float:
+    """Run n copies in chunks keeping only their metrics; returns the wall time [s]."""
+    start = time.perf_counter()
+    kept = []
+    for i0 in range(0, n, chunk):
+        batch = [dataclasses.replace(scenario, name=f"m{i}", seed=scenario.seed + i)
+                 for i in range(i0, min(n, i0 + chunk))]
+        kept.extend(compute_metrics(r.series) for r in run_batch(batch))
+    assert len(kept) == n
+    return time.perf_counter() - start
+
+
+_SECOND = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+from ductbot_bringup.offline.closed_loop import closed_loop
+from ductbot_bringup.offline.scenario import load_scenario
+from ductbot_sim.core.plant import initial_state
+s = load_scenario("default")
+p = s.build_platform_params()
+closed_loop([s.build_plant_params(p)], [s.build_controller(p)], [s.build_reference()],
+            initial_state(-0.02, 0.05, 0.0), np.zeros((1, 1)), 1, s.dt_s)
+print(time.perf_counter() - t0)
+"""
+
+_BASELINE = """
+import sys, time
+from ductbot_bringup.bench.offline import rhs_ns
+from ductbot_bringup.offline.runner import run_scenario
+from ductbot_bringup.offline.scenario import load_scenario
+s = load_scenario(sys.argv[1], ["duration_s=" + sys.argv[2]])
+t0 = time.perf_counter()
+run_scenario(s)
+print(s.n_steps * s.dt_s / (time.perf_counter() - t0), rhs_ns(2000))
+"""
+
+
+def _child(code: str, *argv: str, env: dict[str, str] | None = None) -> tuple[str, float]:
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True,
+                          env={**os.environ, **(env or {})}, timeout=1800, check=False)
     wall = time.perf_counter() - start
-    if profiler is not None:
-        text = io.StringIO()
-        pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(20)
-        print(text.getvalue(), file=sys.stderr)
-    return wall
+    if proc.returncode != 0:
+        raise RuntimeError(f"benchmark subprocess failed: {proc.stderr.strip()[-500:]}")
+    return proc.stdout.strip(), wall
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.batch_size < 1:
-        raise ValueError(f"--batch-size must be >= 1, got {args.batch_size}")
+    for name in ("batch_size", "metrics_batch"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    if not args.baseline_duration_s > 0.0:
+        raise ValueError(f"--baseline-duration-s must be > 0, got {args.baseline_duration_s}")
     overrides = [] if args.duration_s is None else [f"duration_s={args.duration_s}"]
     scenario = load_scenario(args.scenario, overrides)
     sim_s = scenario.n_steps * scenario.dt_s
-    single_wall = _timed_single(scenario, args.profile)
-    batch = [dataclasses.replace(scenario, name=f"{scenario.name}-{i}", seed=scenario.seed + i)
-             for i in range(args.batch_size)]
+    run_scenario(scenario.with_overrides(["duration_s=0.1"]))  # load (or compile) the kernels
+    start = time.perf_counter()
+    run_scenario(scenario)
+    single_wall = time.perf_counter() - start
+    single_loop_wall = _loop_wall([scenario])
+    batch = _copies(scenario, args.batch_size)
+    batch_wall = _loop_wall(batch)
     start = time.perf_counter()
     run_batch(batch)
-    batch_wall = time.perf_counter() - start
-    result = {
-        "single_rtf": sim_s / single_wall,
-        "batch_scenario_s_per_s": args.batch_size * sim_s / batch_wall,
+    runner_wall = time.perf_counter() - start
+    rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    metrics_wall = _metrics_batch(scenario, args.metrics_batch, args.batch_size)
+    rss_peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    rhs = rhs_ns(2_000_000)
+    second_out, second_wall = _child(_SECOND)
+    base_out, _ = _child(_BASELINE, args.scenario, str(args.baseline_duration_s),
+                         env={"NUMBA_DISABLE_JIT": "1"})
+    py_rtf, py_rhs = (float(v) for v in base_out.split()[-2:])
+    single_rtf = sim_s / single_wall
+    batch_rate = args.batch_size * sim_s / batch_wall
+    result: dict[str, Any] = {
+        "single_rtf": single_rtf,
+        "single_loop_rtf": sim_s / single_loop_wall,
+        "batch_scenario_s_per_s": batch_rate,
+        "batch_runner_scenario_s_per_s": args.batch_size * sim_s / runner_wall,
+        "rhs_ns": rhs,
+        "period_us": single_loop_wall / scenario.n_steps * 1e6,
+        "batch_peak_rss_mb": rss_peak,
+        "rss_before_metrics_batch_mb": rss_before,
+        "metrics_batch_size": args.metrics_batch,
+        "metrics_batch_scenario_s_per_s": args.metrics_batch * sim_s / metrics_wall,
+        "second_process_first_step_s": float(second_out.split()[-1]),
+        "second_process_wall_s": second_wall,
+        "python_single_rtf": py_rtf,
+        "python_rhs_ns": py_rhs,
+        "single_speedup": single_rtf / py_rtf,
+        "rhs_speedup": py_rhs / rhs,
+        "batch_speedup": batch_rate / py_rtf,
+        "threads": numba.get_num_threads(),
         "scenario": scenario.name,
         "sim_duration_s": sim_s,
         "control_rate_hz": scenario.control_rate_hz,
         "physics_rate_hz": scenario.physics_rate_hz,
-        "single_wall_s": single_wall,
         "batch_size": args.batch_size,
-        "batch_wall_s": batch_wall,
         "single_goal_rtf": SINGLE_GOAL_RTF,
         "batch_goal_scenario_s_per_s": BATCH_GOAL_SCENARIO_S_PER_S,
+        "second_process_goal_s": START_GOAL_S,
     }
     if args.json:
         print(json.dumps(result))
-    else:
-        print(f"single: {sim_s:.0f} s simulated in {single_wall:.2f} s wall -> "
-              f"real-time factor {result['single_rtf']:.0f}x (goal {SINGLE_GOAL_RTF:.0f}x)")
-        print(f"batch:  {args.batch_size} x {sim_s:.0f} s in {batch_wall:.2f} s wall -> "
-              f"{result['batch_scenario_s_per_s']:.0f} scenario-s/s "
-              f"(goal {BATCH_GOAL_SCENARIO_S_PER_S:.0f})")
+        return 0
+    r = result
+    print(f"single: {sim_s:.0f} s in {single_wall:.3f} s -> {single_rtf:.0f}x real time "
+          f"(loop alone {r['single_loop_rtf']:.0f}x; plain Python {py_rtf:.1f}x; goal "
+          f"{SINGLE_GOAL_RTF:.0f}x)")
+    print(f"batch:  {args.batch_size} x {sim_s:.0f} s on {r['threads']} threads -> "
+          f"{batch_rate:.0f} scenario-s/s (with series {r['batch_runner_scenario_s_per_s']:.0f}; "
+          f"goal {BATCH_GOAL_SCENARIO_S_PER_S:.0f})")
+    print(f"rhs:    {rhs:.0f} ns per slip RHS (plain Python {py_rhs:.0f} ns); "
+          f"{r['period_us']:.2f} us per control period")
+    print(f"memory: peak RSS {rss_peak:.0f} MB after a metrics-only batch of "
+          f"{args.metrics_batch} ({r['metrics_batch_scenario_s_per_s']:.0f} scenario-s/s)")
+    print(f"start:  second process import + first step {r['second_process_first_step_s']:.2f} s "
+          f"({second_wall:.2f} s with interpreter start; goal {START_GOAL_S:.0f} s)")
     return 0

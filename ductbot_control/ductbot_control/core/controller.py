@@ -49,7 +49,6 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-import yaml
 from numpy.typing import ArrayLike, NDArray
 
 from ductbot_control.core import (
@@ -71,7 +70,13 @@ from ductbot_control.core.config_files import config_path
 from ductbot_control.core.icr_estimator import IcrEstimator, IcrEstimatorConfig, icr_update
 from ductbot_control.core.jit import kernel
 from ductbot_control.core.model import computed_torque, reduced_resistance
-from ductbot_control.core.params import N_PLATFORM, P_tau_max, PlatformParams, platform_row
+from ductbot_control.core.params import (
+    N_PLATFORM,
+    P_tau_max,
+    PlatformParams,
+    platform_row,
+    read_yaml,
+)
 from ductbot_control.core.pd_backstepping import (
     CS_U,
     PDBacksteppingGains,
@@ -399,8 +404,7 @@ def load_controller_config(path: str | Path | None = None) -> dict[str, Any]:
     """The controller configuration mapping (sections ``backstepping``, ``pd_backstepping``,
     ``icr_estimator``) from YAML."""
     config = Path(path) if path is not None else default_controller_config_path()
-    with config.open(encoding="utf-8") as handle:
-        data = yaml.safe_load(handle) or {}
+    data = read_yaml(config) or {}
     if not isinstance(data, dict):
         raise ValueError(f"{config} must hold a mapping, got {type(data).__name__}")
     return data

@@ -18,11 +18,15 @@ inertia and the brush-arm geometry of Eq. (10) (``l_arm_m``, ``m_b_kg``, ``m_1_k
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -151,6 +155,19 @@ def platform_row(params: PlatformParams) -> np.ndarray:
     return np.array([getattr(params, f.name) for f in dataclasses.fields(params)], float)
 
 
+@functools.lru_cache(maxsize=32)
+def _parsed(path: str, mtime_ns: int, size: int) -> Any:
+    with open(path, encoding="utf-8") as handle:
+        return yaml.safe_load(handle)
+
+
+def read_yaml(path: str | Path) -> Any:
+    """``yaml.safe_load`` of a file, parsed once per content version (path, mtime, size) and
+    returned as a fresh copy: scenario validation reads the same configuration many times."""
+    st = os.stat(path)
+    return copy.deepcopy(_parsed(str(path), st.st_mtime_ns, st.st_size))
+
+
 def default_config_path() -> Path:
     """The package's config/platform.yaml (source tree, else installed)."""
     return config_path("ductbot_control", "platform.yaml")
@@ -166,8 +183,7 @@ def load_platform_params(
     Unknown keys in the set or in ``overrides`` raise ValueError naming them.
     """
     config = Path(path) if path is not None else default_config_path()
-    with config.open(encoding="utf-8") as handle:
-        data = yaml.safe_load(handle) or {}
+    data = read_yaml(config) or {}
     if not isinstance(data, dict) or set_name not in data:
         names = sorted(data) if isinstance(data, dict) else []
         raise ValueError(f"set_name {set_name!r} not in {config} (sets: {names})")
