@@ -4,8 +4,9 @@
 so both plant fidelities and both controllers (and the estimated ICR_x) are covered. The
 series were recorded with the numpy/Python-float core that the compiled kernels replaced
 (commit 5916e7e; the wheel-speed columns were renamed omega_w_L/R_radps -> omega_L/R_radps
-afterwards, values unchanged); ``python test/core/golden_cases.py`` records them again with the current
-core (only do that after an intended change of the equations, and say why in the commit).
+afterwards, values unchanged); ``python test/core/golden_cases.py`` records them again with
+the current core (only do that after an intended change of the equations, and say why in the
+commit).
 """
 
 from __future__ import annotations

@@ -117,7 +117,7 @@ def _loop_wall(scenarios: list[Scenario]) -> float:
 def _metrics_batch(scenario: Scenario, n: int, chunk: int) -> float:
     """Run n copies in chunks keeping only their metrics; returns the wall time [s]."""
     start = time.perf_counter()
-    kept = []
+    kept: list[dict[str, Any]] = []
     for i0 in range(0, n, chunk):
         batch = [dataclasses.replace(scenario, name=f"m{i}", seed=scenario.seed + i)
                  for i in range(i0, min(n, i0 + chunk))]
