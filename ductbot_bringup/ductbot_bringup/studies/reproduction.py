@@ -2,7 +2,8 @@
 
 Runs both controllers x F_p in {20, 30, 40} N (arm period 2 s) and x arm period in
 {2, 1.5, 1} s (F_p = 20 N), on both plant fidelities, with ONE gain set for all runs (the
-defaults of ``ductbot_control/config/controller.yaml``), as vectorised batches. Writes figures
+defaults of ``ductbot_control/config/controller.yaml``), as parallel batches of the one
+compiled closed loop (``runner.run_batch``). Writes figures
 analogous to the paper's Figs. 7-12 to ``<out>/figures/`` and ``<out>/reproduction.md`` with a
 metrics table and a claims table (each Sec. 4.1 claim, our number, verdict and reason).
 """
@@ -450,8 +451,8 @@ def write_report(outcomes: Mapping[Case, Outcome], out_dir: Path, duration_s: fl
         f"- Metrics: docs/metrics.md (transient {min(TRANSIENT_S, 0.5 * duration_s):g} s, "
         f"settling band {1e3 * SETTLE_BAND_M:g} mm). *Overshoot* (study only): max |e_y| after "
         "e_y first crosses zero (the paper never defines it).",
-        f"- {len(outcomes)} runs in {groups} vectorised group(s) (`runner.run_batch`; the cases "
-        "differ in parameters the core takes as scalars, so each case is its own group), "
+        f"- {len(outcomes)} runs in {groups} parallel batch(es) of the compiled closed loop "
+        "(`runner.run_batch`: every parameter may differ inside a batch), "
         f"{wall_s:.0f} s wall time.",
         "",
     ]

@@ -169,8 +169,19 @@ def _sample(rr: FloatArray, t_s: ArrayLike) -> ReferenceSample:
     return ReferenceSample(t_s=t, **fields)
 
 
+class _Sampled:
+    """``sample`` of a reference by its kernel row."""
+
+    def row(self) -> FloatArray:
+        raise NotImplementedError
+
+    def sample(self, t_s: ArrayLike) -> ReferenceSample:
+        """The reference at times ``t_s`` (scalar or array): :func:`reference_sample`."""
+        return _sample(self.row(), t_s)
+
+
 @dataclass(frozen=True)
-class PaperSineReference:
+class PaperSineReference(_Sampled):
     """The paper's test trajectory (Sec. 4.1):
 
         X_r(t) = x0 + v_r t,    Y_r(t) = y0 + A sin(Ω t),    Ω = 2π f / 60  [rad/s]
@@ -208,12 +219,10 @@ class PaperSineReference:
         """Kernel row: [SINE, v_r, A, f, x0, y0]."""
         return np.array([SINE, self.v_r_mps, self.amplitude_m, self.f, self.x0_m, self.y0_m])
 
-    def sample(self, t_s: ArrayLike) -> ReferenceSample:
-        return _sample(self.row(), t_s)
 
 
 @dataclass(frozen=True)
-class LineReference:
+class LineReference(_Sampled):
     """Straight line from (x0, y0) with heading ``yaw_rad`` at constant ``speed_mps``.
 
     Before ``t0_s`` the reference waits at the start point with v_r = 0 (it does not
@@ -235,8 +244,6 @@ class LineReference:
         """Kernel row: [LINE, x0, y0, yaw, speed, t0]."""
         return np.array([LINE, self.x0_m, self.y0_m, self.yaw_rad, self.speed_mps, self.t0_s])
 
-    def sample(self, t_s: ArrayLike) -> ReferenceSample:
-        return _sample(self.row(), t_s)
 
 
 @dataclass(frozen=True)
@@ -280,7 +287,7 @@ Segment = LineSegment | ArcSegment
 
 
 @dataclass(frozen=True)
-class DuctPathReference:
+class DuctPathReference(_Sampled):
     """Line and arc segments traversed at constant ``speed_mps`` from pose
     (x0, y0, yaw0) starting at ``t0_s``.
 
@@ -335,8 +342,6 @@ class DuctPathReference:
                 self.duration_s]
         return np.concatenate([head, self._starts.ravel()])
 
-    def sample(self, t_s: ArrayLike) -> ReferenceSample:
-        return _sample(self.row(), t_s)
 
 
 def _check_keys(kind: str, spec: Mapping[str, Any], allowed: set[str]) -> None:
