@@ -26,7 +26,7 @@ Column sources (see ``series.COLUMNS``):
     /reference/state            the same columns, held, when the bag lacks the trajectory
     /sim/truth                  slip_1..4, icr_x_m, icr_y_m, wall_contact
     /brush/state                F_s_n, theta_rad
-    /joint_states               omega_w_L/R_radps (velocity of wheel_front_left/right_joint;
+    /joint_states               omega_L/R_radps (velocity of wheel_front_left/right_joint;
                                 ``series`` files them under /sim/truth, but encoders give them
                                 on a real robot too)
     /ultrasonic/left|right      range_L_m, range_R_m (NaN outside [min_range, max_range])
