@@ -49,6 +49,7 @@ from ductbot_bringup.bags.writer import BagWriter, TopicStats
 from ductbot_bringup.errors import RUNTIME_FAILURE
 from ductbot_bringup.errors import report as report_error
 from ductbot_control.ros.qos import NO_SUBSCRIPTION_EVENTS, message_class, qos_for
+from ductbot_control.ros.supervisor import supervisor_gone
 from ductbot_control.ros.topics import BY_NAME, GRAPH_TOPICS, Topic
 
 POLL_PERIOD_S = 0.005  # the recorder takes waiting messages at least this often
@@ -239,7 +240,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> None:
     """Records until ``stop["requested"]``, then takes what is still in flight."""
     next_flush = time.monotonic() + flush_period_s
-    while not stop["requested"]:
+    while not stop["requested"] and not supervisor_gone():
         if not recorder.poll():
             time.sleep(POLL_PERIOD_S)  # nothing waiting: the polling period, not a wait
         if time.monotonic() >= next_flush:

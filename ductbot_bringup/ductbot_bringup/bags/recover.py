@@ -20,6 +20,9 @@ temporary copy (with its ``-journal`` / ``-wal`` files, so the source is never m
 ``topics`` rows give the connections and QoS, the ``message_definitions`` rows (rosbag2 schema
 4, Jazzy) the schemas; without them the types must be known to the ductbot type store (ROS 2
 Jazzy + ductbot_msgs). Rows that can no longer be read end the copy (counted as damage).
+
+A bag whose writer is still alive (a process has one of its files open for writing, as
+``/proc/<pid>/fdinfo`` shows) is refused: its open chunk is not lost, only not written yet.
 """
 
 from __future__ import annotations
@@ -234,6 +237,28 @@ def _copy_db3(path: Path, writer: Any, conns: dict[tuple[str, str], Any], done: 
         done.damage = done.damage or "no metadata.yaml (the writer did not finish)"
 
 
+def writer_pids(path: Path) -> list[int]:
+    """PIDs of the processes (other than this one) that have ``path`` open for writing."""
+    target = os.path.realpath(path)
+    found = []
+    for fd_dir in Path("/proc").glob("[0-9]*/fd"):
+        pid = int(fd_dir.parent.name)
+        if pid == os.getpid():
+            continue
+        try:
+            for fd in fd_dir.iterdir():
+                if os.readlink(fd) != target:
+                    continue
+                info = (fd_dir.parent / "fdinfo" / fd.name).read_text()
+                flags = int(info.split("flags:", 1)[1].split()[0], 8)
+                if flags & (os.O_WRONLY | os.O_RDWR):
+                    found.append(pid)
+                    break
+        except (OSError, ValueError, IndexError):  # gone meanwhile, or not ours to read
+            continue
+    return sorted(found)
+
+
 def recover(source: str | Path, output: str | Path | None = None) -> RecoverResult:
     """Copy every intact message of the bag ``source`` (MCAP or sqlite3; dir or file) into a
     new, finalised rosbag2 MCAP bag at ``output`` (default :func:`default_output`)."""
@@ -241,6 +266,12 @@ def recover(source: str | Path, output: str | Path | None = None) -> RecoverResu
 
     source = Path(source)
     files = _source_files(source)
+    for path in files:
+        writers = writer_pids(path)
+        if writers:
+            raise BagError(f"{path}: still being written by process {writers[0]} (alive); stop "
+                           "the recorder first (SIGINT finalises the bag), then recover only "
+                           "if it has no metadata.yaml")
     output = Path(output) if output is not None else default_output(source)
     if output.exists():
         raise BagError(f"{output}: output already exists; remove it or pass --out")

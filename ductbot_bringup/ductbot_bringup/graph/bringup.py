@@ -8,8 +8,12 @@ order (SIGINT, escalating after a grace period) and the recorder last, so the ba
 then prints the metrics computed from the bag. A node that dies stops the run: the others are
 stopped, the bag is finalised, and the message names the node and its log.
 
-Exit codes: 0 everything ran and stopped cleanly; 1 a node failed or stalled; 2 bad input;
-130 interrupted (the bag is still finalised).
+Exit codes (ductbot_bringup.errors): 0 everything ran and stopped cleanly; 1 a node failed or
+stalled (the message names it, its log and its last error line); 2 bad input, refused before
+anything is created; 130 interrupted (the bag is still finalised). The nodes die with the
+supervisor (ductbot_bringup.graph.processes), the leased domain stays taken while any of them
+lives, and a run restarted on the same ``--out`` first stops the stale nodes listed in its
+``pids.json``.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import signal
 import sys
 import time
@@ -35,8 +40,12 @@ from ductbot_bringup.graph.processes import (
     DomainLease,
     ManagedProcess,
     ProcessGroup,
+    check_domain_id,
     ros_environment,
+    stop_stale,
+    write_pids,
 )
+from ductbot_bringup.graph.summary import print_summary
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
 from ductbot_control.ros.topics import GRAPH_TOPICS, ODOM
 
@@ -134,12 +143,25 @@ class Probe:
         self.rclpy.try_shutdown(context=self.context)
 
 
+def last_error_line(log: Path | None) -> str:
+    """The last line of a node's log that reports an error (else its last line), or ''."""
+    try:
+        lines = [ln.strip() for ln in log.read_text(errors="replace").splitlines()
+                 if ln.strip()] if log is not None else []
+    except OSError:
+        return ""
+    errors = [ln for ln in lines if "error" in ln.lower()]
+    return (errors or lines or [""])[-1]
+
+
 class Bringup:
-    def __init__(self, run: GraphRun, domain_id: int, progress: bool = True) -> None:
+    def __init__(self, run: GraphRun, domain_id: int, progress: bool = True,
+                 lease: DomainLease | None = None) -> None:
         self.run = run
         self.domain_id = domain_id
         self.progress = progress
-        self.group = ProcessGroup()
+        # the children hold the lease too: the domain stays taken while any of them lives
+        self.group = ProcessGroup(inherit_fds=(lease.fileno(),) if lease is not None else ())
         self.interrupted = False
         (run.directory / "logs").mkdir(parents=True, exist_ok=True)
         self.env = ros_environment(domain_id, log_dir=run.directory / "ros_log")
@@ -147,8 +169,7 @@ class Bringup:
 
     def _start(self, name: str, argv: list[str]) -> ManagedProcess:
         proc = self.group.start(name, argv, self.env, self.run.log(name))
-        pids = {p.name: p.pid for p in self.group.processes}
-        (self.run.directory / "pids.json").write_text(json.dumps(pids, indent=2))
+        write_pids(self.run.directory / "pids.json", self.group.processes)
         return proc
 
     def _start_node(self, package: str, name: str, params_file: Path) -> ManagedProcess:
@@ -158,8 +179,9 @@ class Bringup:
     def _check_alive(self) -> None:
         dead = self.group.first_dead()
         if dead is not None:
+            line = last_error_line(dead.log_path)
             raise RunFailed(f"node {dead.name!r} exited with code {dead.poll()} "
-                            f"(log: {dead.log_path})")
+                            f"(log: {dead.log_path})" + (f": {line}" if line else ""))
 
     def _wait(self, probe: Probe, what: str, condition: Any, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
@@ -234,13 +256,21 @@ class Bringup:
         return codes
 
 
-def new_run_directory(scenario: Scenario, out: Path | None) -> Path:
+def run_directory(scenario: Scenario, out: Path | None) -> Path:
+    """The run directory to create (checked, not created). A directory left by a supervisor
+    that died first has its stale nodes (``pids.json``) stopped; a non-empty one is refused."""
     if out is None:
         stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
         out = Path("runs") / f"{stamp}-{scenario.name}-graph"
-    if out.exists() and any(out.iterdir()):
-        raise ValueError(f"output directory {out} exists and is not empty")
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"output directory {out} exists and is not a directory")
+    if out.is_dir():
+        stale = stop_stale(out / "pids.json", str(out.resolve()))
+        if stale:
+            print(f"ductbot run: stopped stale node(s) of an earlier run in {out}: "
+                  f"{', '.join(stale)}", file=sys.stderr)
+        if any(out.iterdir()):
+            raise ValueError(f"output directory {out} exists and is not empty")
     return out
 
 
@@ -281,15 +311,29 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 
 def run(args: argparse.Namespace) -> int:
+    # The whole input is checked before anything is created (a refusal leaves nothing behind).
     scenario = scenario_from_args(args)
     external = args.plant == "external"
     time_mode = "realtime" if external else args.time_mode
-    directory = new_run_directory(scenario, args.out)
+    if args.domain_id is not None:
+        check_domain_id(args.domain_id)
+    for package, name in (*NODES, ("ductbot_bringup", "recorder")):
+        executable(package, name)
+    directory = run_directory(scenario, args.out)
+    node_parameters(scenario, time_mode, not args.no_record, external)
     graph = GraphRun(scenario, directory, time_mode, external, not args.no_record)
-    (directory / "scenario.yaml").write_text(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
     lease = DomainLease() if args.domain_id is None else None
     domain_id = lease.domain_id if lease is not None else args.domain_id
-    bringup = Bringup(graph, domain_id, progress=not args.quiet)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        (directory / "scenario.yaml").write_text(
+            yaml.safe_dump(scenario.to_dict(), sort_keys=False))
+        bringup = Bringup(graph, domain_id, progress=not args.quiet, lease=lease)
+    except OSError:
+        shutil.rmtree(directory, ignore_errors=True)
+        if lease is not None:
+            lease.release()
+        raise
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
         bringup.interrupted = True
@@ -322,29 +366,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"ductbot run: FAILED: node(s) did not stop cleanly: {logs}", file=sys.stderr)
         return 1
     return 0
-
-
-def print_summary(graph: GraphRun) -> None:
-    """Metrics of the recording (same definitions as `ductbot simulate`) and its loss report."""
-    from ductbot_bringup.bags.reader import read_bag
-    from ductbot_bringup.bags.recorder import report_path
-    from ductbot_bringup.cli.simulate import summary_table
-    from ductbot_bringup.offline.metrics import compute_metrics, to_json_safe
-
-    report_file = report_path(graph.bag)
-    if report_file.is_file():
-        report = json.loads(report_file.read_text())
-        total = sum(report.get("messages", {}).values())
-        print(f"bag: {graph.bag} ({total} messages, {report.get('lost_total', 0)} lost)")
-    try:
-        recorded = read_bag(graph.bag, name=graph.scenario.name)
-    except (ValueError, OSError) as exc:
-        print(f"summary unavailable: {exc}", file=sys.stderr)
-        return
-    metrics = compute_metrics(recorded.series)
-    (graph.directory / "metrics.json").write_text(
-        json.dumps(to_json_safe(metrics), indent=2, sort_keys=True))
-    print(summary_table([(graph.scenario.name, metrics)]))
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -1,11 +1,19 @@
 """Child processes of ductbot: start with a ROS environment, stop in order, by PID.
 
 Used by the bringup script and by the integration tests. ROS-free (no rclpy import).
+
+No orphans: each child asks the kernel for SIGTERM when its supervisor dies (``prctl``
+``PR_SET_PDEATHSIG``, set between fork and exec), and the ductbot nodes also watch their parent
+(ductbot_control.ros.supervisor): a SIGKILLed ``ductbot run`` takes
+its nodes with it, and SIGTERM lets the recorder finalise the bag. A domain lease handed to the
+children (``inherit_fds``) stays locked until the last of them exits.
 """
 
 from __future__ import annotations
 
+import ctypes
 import fcntl
+import json
 import os
 import signal
 import subprocess
@@ -15,7 +23,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
+from ductbot_control.ros.supervisor import SUPERVISOR_ENV
+
 LEASE_DIR = Path("/tmp/ductbot-ros-domains")
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 class DomainLease:
@@ -40,17 +51,44 @@ class DomainLease:
             return
         raise RuntimeError(f"no free ROS_DOMAIN_ID in {first}..{last}")
 
+    def fileno(self) -> int:
+        """The locked file's descriptor: a child that inherits it holds the lease too (flock
+        locks belong to the open file, shared across fork), so the domain stays taken while
+        any such child lives, even after this process released it or died."""
+        if self._handle is None:
+            raise ValueError("lease already released")
+        return self._handle.fileno()
+
     def release(self) -> None:
         if self._handle is not None:
             self._handle.close()
             self._handle = None
 
 
+def die_with_parent(parent_pid: int) -> Callable[[], None]:
+    """A ``preexec_fn``: SIGTERM to the child when its parent dies (and at once if the parent
+    died before the request took effect). The C function is looked up here, in the parent:
+    between fork and exec the child only calls it (no dlopen in a forked threaded process)."""
+    prctl = ctypes.CDLL(None, use_errno=True).prctl
+
+    def preexec() -> None:
+        prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+        if os.getppid() != parent_pid:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    return preexec
+
+
+def check_domain_id(domain_id: int) -> None:
+    """ValueError unless ``domain_id`` is a usable ROS_DOMAIN_ID (0..101 on Linux)."""
+    if not 0 <= domain_id <= 101:
+        raise ValueError(f"ROS_DOMAIN_ID must be in 0..101, got {domain_id}")
+
+
 def ros_environment(domain_id: int, base: Mapping[str, str] | None = None,
                     log_dir: Path | None = None) -> dict[str, str]:
     """Environment for a ROS process: its own domain, discovery on loopback only."""
-    if not 0 <= domain_id <= 101:
-        raise ValueError(f"ROS_DOMAIN_ID must be in 0..101, got {domain_id}")
+    check_domain_id(domain_id)
     env = dict(os.environ if base is None else base)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -84,20 +122,25 @@ class ManagedProcess:
 
 
 class ProcessGroup:
-    """Starts child processes and guarantees each is stopped, by PID, in reverse start order."""
+    """Starts child processes and guarantees each is stopped, by PID, in reverse start order;
+    each child dies with this process (see the module docstring) and inherits ``inherit_fds``
+    (a :meth:`DomainLease.fileno`)."""
 
-    def __init__(self) -> None:
+    def __init__(self, inherit_fds: Sequence[int] = ()) -> None:
         self.processes: list[ManagedProcess] = []
+        self.inherit_fds = tuple(inherit_fds)
 
     def start(self, name: str, argv: Sequence[str], env: Mapping[str, str],
               log_path: Path | None = None, cwd: Path | None = None) -> ManagedProcess:
         log_file = open(log_path, "wb") if log_path is not None else None  # noqa: SIM115
+        child_env = {**env, SUPERVISOR_ENV: str(os.getpid())}
         popen = subprocess.Popen(
-            list(argv), env=dict(env), cwd=cwd, stdin=subprocess.DEVNULL,
+            list(argv), env=child_env, cwd=cwd, stdin=subprocess.DEVNULL,
             stdout=log_file if log_file else subprocess.DEVNULL,
             stderr=subprocess.STDOUT if log_file else subprocess.DEVNULL,
             # Own session: a terminal's Ctrl-C reaches only the parent, which stops us in order.
-            start_new_session=True,
+            start_new_session=True, pass_fds=self.inherit_fds,
+            preexec_fn=die_with_parent(os.getpid()),
         )
         proc = ManagedProcess(name, popen, log_path, log_file)
         self.processes.append(proc)
@@ -130,6 +173,49 @@ class ProcessGroup:
         for proc in reversed(self.processes):
             codes[proc.name] = self.stop(proc, grace_s)
         return codes
+
+
+def write_pids(path: Path, processes: Sequence[ManagedProcess]) -> None:
+    """``{name: pid}`` of the started processes, for a later :func:`stop_stale` (replaced
+    atomically: a reader never sees a half-written file)."""
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps({p.name: p.pid for p in processes}, indent=2))
+    tmp.replace(path)
+
+
+def stop_stale(pids_file: Path, marker: str, grace_s: float = 5.0) -> list[str]:
+    """Stops (SIGTERM, then SIGKILL after ``grace_s``) the processes named in ``pids_file``
+    that still run with ``marker`` (the run directory) in their command line: the children
+    of a supervisor that died without stopping them. Returns their names."""
+    try:
+        pids = json.loads(pids_file.read_text())
+    except (OSError, ValueError):
+        return []
+    stale = {}
+    for name, pid in pids.items() if isinstance(pids, dict) else ():
+        try:
+            cmdline = Path(f"/proc/{int(pid)}/cmdline").read_bytes().replace(b"\0", b" ")
+        except (OSError, ValueError, TypeError):
+            continue
+        if marker.encode() in cmdline:
+            stale[name] = int(pid)
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        for pid in stale.values():
+            try:
+                os.kill(pid, sig)
+            except ProcessLookupError:
+                pass
+        if wait_until(lambda: not any(Path(f"/proc/{p}").exists() and not _zombie(p)
+                                      for p in stale.values()), grace_s):
+            break
+    return sorted(stale)
+
+
+def _zombie(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except (OSError, IndexError):
+        return False
 
 
 def wait_until(predicate: Callable[[], bool], timeout_s: float, poll_s: float = 0.02) -> bool:

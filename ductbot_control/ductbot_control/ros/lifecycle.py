@@ -6,6 +6,8 @@ in try/except KeyboardInterrupt / ExternalShutdownException, finally destroy and
 recorder must get the answer to the final odometry): SIGINT/SIGTERM set a stop flag that the
 spin loop checks, instead of rclpy's handler shutting the context down first, and ``finally``
 waits for acknowledgements. Refused parameters end the process with exit code 2 and the message.
+The spin loop also stops, as on SIGTERM, once the node's supervisor died
+(ductbot_control.ros.supervisor).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from ductbot_control.ros.parameters import ParameterError
+from ductbot_control.ros.supervisor import supervisor_gone
 
 
 def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 2.0) -> bool:
@@ -48,6 +51,7 @@ def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 2.0) -> bool:
 _STOP = threading.Event()
 DRAIN_IDLE_S = 0.1
 DRAIN_MAX_S = 2.0
+ORPHAN_ACK_TIMEOUT_S = 0.3
 
 
 def spin(node: Node, wake_period_s: float = 0.1) -> None:
@@ -63,6 +67,8 @@ def spin(node: Node, wake_period_s: float = 0.1) -> None:
     try:
         while not _STOP.is_set():
             executor.spin_once(timeout_sec=wake_period_s)
+            if supervisor_gone():
+                _STOP.set()
         if getattr(node, "drain_on_stop", False):
             deadline = time.monotonic() + DRAIN_MAX_S
             while time.monotonic() < deadline:
@@ -109,6 +115,8 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
         pass
     finally:
         if node is not None:
-            wait_for_acks(node.publishers)
+            # orphaned (supervisor died): the peers are stopping too, do not wait long on them
+            wait_for_acks(node.publishers, timeout_s=ORPHAN_ACK_TIMEOUT_S if supervisor_gone()
+                          else 2.0)
             node.destroy_node()
         rclpy.try_shutdown()

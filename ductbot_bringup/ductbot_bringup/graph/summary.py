@@ -1,0 +1,70 @@
+"""The end-of-run summary of `ductbot run`: metrics of the recording, its loss report and the
+simulator's counters (rejections, lockstep misses, watchdog time, realtime deadline misses)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ductbot_bringup.graph.bringup import GraphRun
+
+
+def print_summary(graph: GraphRun) -> None:
+    """Metrics of the recording (same definitions as `ductbot simulate`) and its loss report."""
+    from ductbot_bringup.bags.reader import read_bag
+    from ductbot_bringup.bags.recorder import report_path
+    from ductbot_bringup.cli.simulate import summary_table
+    from ductbot_bringup.offline.metrics import compute_metrics, to_json_safe
+
+    report_file = report_path(graph.bag)
+    if report_file.is_file():
+        report = json.loads(report_file.read_text())
+        total = sum(report.get("messages", {}).values())
+        print(f"bag: {graph.bag} ({total} messages, {report.get('lost_total', 0)} lost)")
+    try:
+        recorded = read_bag(graph.bag, name=graph.scenario.name)
+    except (ValueError, OSError) as exc:
+        print(f"summary unavailable: {exc}", file=sys.stderr)
+        return
+    metrics = compute_metrics(recorded.series)
+    (graph.directory / "metrics.json").write_text(
+        json.dumps(to_json_safe(metrics), indent=2, sort_keys=True))
+    print(summary_table([(graph.scenario.name, metrics)]))
+    status = simulator_status(graph.bag)
+    if status:
+        print(simulator_summary(status))
+
+
+SIM_STATUS = "platform_sim: command"
+
+
+def simulator_status(bag: Path) -> dict[str, str]:
+    """The values of the simulator's last /diagnostics status in ``bag`` ({} if none)."""
+    from ductbot_bringup.bags.reader import read_messages
+    from ductbot_control.ros.topics import DIAGNOSTICS
+
+    try:
+        arrays = read_messages(bag, [DIAGNOSTICS.name]).get(DIAGNOSTICS.name, [])
+    except (ValueError, OSError):
+        return {}
+    statuses = [st for a in arrays for st in a.status if st.name == SIM_STATUS]
+    return {kv.key: kv.value for kv in statuses[-1].values} if statuses else {}
+
+
+def simulator_summary(v: dict[str, str]) -> str:
+    """The simulator's counters (docs/interfaces.md), and a warning if it could not keep up
+    with the wall clock (realtime deadline misses) or applied zero torque (watchdog)."""
+    rejected = ", ".join(f"{k.removeprefix('rejected_')} {v[k]}" for k in sorted(v)
+                         if k.startswith("rejected_"))
+    lines = [f"simulator: {v.get('steps', '?')} steps; rejected commands: {rejected}; "
+             f"lockstep misses {v.get('lockstep_misses', '?')}; watchdog trips "
+             f"{v.get('watchdog_trips', '?')} ({v.get('watchdog_time_s', '?')} s of zero "
+             f"torque); deadline misses {v.get('deadline_misses', '?')} (worst lateness "
+             f"{v.get('worst_lateness_s', '?')} s); latency p99 {v.get('latency_p99_ms', '-')} ms"]
+    if v.get("deadline_misses", "0") != "0" or v.get("watchdog_trips", "0") != "0":
+        lines.append("warning: the run could not keep up (deadline misses or watchdog trips): "
+                     "its results include steps with late or zero torque")
+    return "\n".join(lines)

@@ -1,0 +1,179 @@
+"""Faults around recording, with real processes over DDS on loopback: hostile stamps, a stop
+during start-up, a SIGKILLed supervisor, a full disk, recovering a live bag, a damaged bag."""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from ductbot_bringup.bags.recorder import report_path
+from ductbot_bringup.cli.main import main
+from ductbot_bringup.graph.processes import ManagedProcess, ProcessGroup, wait_until
+from ductbot_control.ros.topics import GRAPH_TOPICS, WHEEL_TORQUES
+
+from conftest import ROS_TESTS, flushed_messages
+from discovery import spin_until
+
+
+def start_recorder(processes: ProcessGroup, env: dict[str, str], bag: Path,
+                   *extra: str, prefix: tuple[str, ...] = ()) -> ManagedProcess:
+    argv = [sys.executable, *prefix, "-m", "ductbot_bringup.bags.recorder", "--out", str(bag),
+            *extra]
+    return processes.start("recorder", argv, env, log_path=bag.parent / "recorder.log")
+
+
+def log_of(proc: ManagedProcess) -> str:
+    assert proc.log_path is not None
+    return proc.log_path.read_text(errors="replace")
+
+
+def gone(pid: int) -> bool:
+    """The process exited (a zombie waiting for its new parent to reap it counts as gone)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except OSError:
+        return True
+
+
+def metadata_counts(bag: Path) -> dict[str, int]:
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    return {t["topic_metadata"]["name"]: t["message_count"]
+            for t in info["topics_with_message_count"]}
+
+
+def torques(sec: int, nanosec: int = 0, left_nm: float = 0.1) -> Any:
+    from ductbot_msgs.msg import WheelTorques
+
+    msg = WheelTorques(left_nm=left_nm, right_nm=-left_nm)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+    return msg
+
+
+def test_a_negative_stamp_is_recorded_and_counted_not_a_crash(
+        ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any, tmp_path: Path) -> None:
+    from rclpy.duration import Duration
+
+    from ductbot_control.ros.qos import qos_for
+    from ductbot_msgs.msg import WheelTorques
+
+    bag = tmp_path / "bag"
+    recorder = start_recorder(processes, ros_env, bag, "--topics", WHEEL_TORQUES.name)
+    pub = ros_node.create_publisher(WheelTorques, WHEEL_TORQUES.name, qos_for(WHEEL_TORQUES))
+    assert spin_until(ros_node, lambda: pub.get_subscription_count() >= 1, 30.0), log_of(recorder)
+    sent = [torques(1), torques(-1), torques(2), torques(-2_000_000_000, 5), torques(3)]
+    for msg in sent:
+        pub.publish(msg)
+    assert pub.wait_for_all_acked(Duration(seconds=20))
+    assert wait_until(lambda: recorder.poll() is None and flushed_messages(
+        next(bag.glob("*.mcap"))) == len(sent), 20.0), log_of(recorder)
+    recorder.popen.send_signal(signal.SIGINT)
+    assert processes.stop(recorder, grace_s=20.0) == 0, log_of(recorder)
+    report = json.loads(report_path(bag).read_text())
+    assert report["messages"] == {WHEEL_TORQUES.name: len(sent)}
+    assert report["log_time_replaced"] == {WHEEL_TORQUES.name: 2}
+    assert metadata_counts(bag) == {WHEEL_TORQUES.name: len(sent)}
+
+
+def test_a_stop_during_start_up_keeps_every_topic_with_count_zero(
+        ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any, tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    recorder = start_recorder(processes, ros_env, bag)
+    names = [t.name for t in GRAPH_TOPICS]
+    # stopped as soon as it subscribed everything, before any message
+    assert spin_until(ros_node, lambda: all(ros_node.count_subscribers(t) >= 1 for t in names),
+                      30.0), log_of(recorder)
+    recorder.popen.send_signal(signal.SIGINT)
+    assert processes.stop(recorder, grace_s=20.0) == 0, log_of(recorder)
+    assert metadata_counts(bag) == dict.fromkeys(names, 0)
+
+
+def test_sigkill_of_the_supervisor_leaves_no_orphan_and_a_finalised_bag(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "ductbot_bringup.graph.bringup", "default", "--out", str(out),
+            "--domain-id", ros_env["ROS_DOMAIN_ID"], "--quiet", "--duration", "600"]
+    supervisor = processes.start("bringup", argv, ros_env, log_path=tmp_path / "bringup.log")
+
+    def stepping() -> bool:  # every node started, and the bag holds flushed steps
+        pids = out / "pids.json"
+        mcap = next((out / "bag").glob("*.mcap"), None)
+        return (pids.is_file() and len(json.loads(pids.read_text())) == 4
+                and mcap is not None and flushed_messages(mcap) > 100)
+
+    assert wait_until(stepping, 120.0), (tmp_path / "bringup.log").read_text()
+    pids = json.loads((out / "pids.json").read_text())
+    supervisor.popen.send_signal(signal.SIGKILL)
+    supervisor.popen.wait(timeout=10)
+    killed = time.monotonic()
+
+    gone_after: dict[str, float] = {}
+
+    def all_gone() -> bool:
+        for name, pid in pids.items():
+            if name not in gone_after and gone(pid):
+                gone_after[name] = round(time.monotonic() - killed, 2)
+        return len(gone_after) == len(pids)
+
+    assert wait_until(all_gone, 15.0), gone_after
+    print(f"nodes gone after the supervisor's SIGKILL [s]: {gone_after}")
+    assert (out / "bag" / "metadata.yaml").is_file()  # the recorder finalised on SIGTERM
+
+
+def test_a_full_disk_names_the_recorder_and_the_bag_and_suggests_recover(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    # a 64 KiB file-size limit stands in for a full filesystem (EFBIG instead of ENOSPC)
+    limit = ("-c", "import resource, runpy, signal, sys; "
+             "resource.setrlimit(resource.RLIMIT_FSIZE, (65536, 65536)); "
+             "signal.signal(signal.SIGXFSZ, signal.SIG_IGN); sys.argv[0] = 'recorder'; "
+             "runpy.run_module('ductbot_bringup.bags.recorder', run_name='__main__')")
+    recorder = processes.start("recorder", [sys.executable, *limit, "--out", str(bag),
+                                            "--topics", WHEEL_TORQUES.name,
+                                            "--flush-period-s", "0.1"],
+                               ros_env, log_path=tmp_path / "recorder.log")
+    processes.start("burst", [sys.executable, str(ROS_TESTS / "burst_publisher.py"),
+                              WHEEL_TORQUES.name, "3000"], ros_env,
+                    log_path=tmp_path / "burst.log")
+    assert wait_until(lambda: recorder.poll() is not None, 60.0), log_of(recorder)
+    assert recorder.poll() == 1
+    line = next(ln for ln in log_of(recorder).splitlines() if ln.startswith("recorder: error"))
+    assert f"cannot write the bag {bag}" in line and f"ductbot recover {bag}" in line
+    assert "Traceback" not in log_of(recorder)
+
+
+def test_recover_refuses_a_bag_whose_writer_is_alive(
+        ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    bag = tmp_path / "bag"
+    recorder = start_recorder(processes, ros_env, bag, "--topics", WHEEL_TORQUES.name)
+    assert wait_until(lambda: next(bag.glob("*.mcap"), None) is not None, 30.0)
+    assert main(["recover", str(bag), "--out", str(tmp_path / "rescued")]) == 2
+    err = capsys.readouterr().err
+    assert "still being written by process" in err and str(recorder.pid) in err
+    assert not (tmp_path / "rescued").exists()
+
+
+def test_replay_of_a_damaged_bag_is_one_line_and_exit_2(
+        tmp_path: Path, ros_env: dict[str, str], capsys: pytest.CaptureFixture[str]) -> None:
+    from bag_samples import synthetic_series, write_bag
+
+    bag = tmp_path / "bag"
+    write_bag(bag, synthetic_series(2000, 0.01))
+    mcap = next(bag.glob("*.mcap"))
+    data = bytearray(mcap.read_bytes())
+    rng = np.random.default_rng(0)  # 64-byte random blocks in the middle, footer intact
+    for _ in range(20):
+        offset = int(rng.integers(1000, len(data) - 1000))
+        data[offset:offset + 64] = rng.bytes(64)
+    mcap.write_bytes(bytes(data))
+    assert main(["replay", str(bag), "--rate", "1000"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "damaged bag" in err and "ductbot recover" in err, err
