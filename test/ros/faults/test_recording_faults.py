@@ -19,7 +19,8 @@ from ductbot_bringup.cli.main import main
 from ductbot_bringup.graph.processes import ManagedProcess, ProcessGroup, wait_until
 from ductbot_control.ros.topics import GRAPH_TOPICS, WHEEL_TORQUES
 
-from conftest import ROS_TESTS, flushed_messages
+from conftest import HERE as ROS_TESTS
+from conftest import flushed_messages
 from discovery import spin_until
 
 
@@ -163,6 +164,7 @@ def test_recover_refuses_a_bag_whose_writer_is_alive(
 
 def test_replay_of_a_damaged_bag_is_one_line_and_exit_2(
         tmp_path: Path, ros_env: dict[str, str], capsys: pytest.CaptureFixture[str]) -> None:
+    sys.path.append(str(ROS_TESTS.parent / "core"))  # the synthetic-bag helpers
     from bag_samples import synthetic_series, write_bag
 
     bag = tmp_path / "bag"
