@@ -1,18 +1,66 @@
 # Tracking-controller configuration (ductbot_control.core.controller.make_controller; SI units).
-# ONE gain set for every scenario; reasoning, measurements and paper interpretations:
-# docs/control.md. Scenario overrides: controller.gains in the scenario file.
-backstepping:                 # Eqs. (16)-(17)
-  k1: 2.0                     # [1/s]   e_x -> v_xc
-  k2: 100.0                   # [1/m^2] e_y -> omega_c (times v_r): omega_n = v_r sqrt(k2) = 0.5 rad/s
-  k3: 16.0                    # [1/m]   sin(e_yaw) -> omega_c (times v_r): zeta = k3 / (2 sqrt(k2)) = 0.8
-  k4: 10.0                    # [1/s]   velocity loop of Eq. (17)
-  resistance_velocity: commanded   # R-bar of Eq. (7) at v_c (commanded) or at the measured v
-pd_backstepping:              # Eq. (18) as read in docs/control.md
-  kp: [2.0, 100.0, 16.0]      # P gains on [e_x, e_y, sin e_yaw] = (k1, k2, k3): bumpless switch
-  kd: [0.5, 10.0, 2.0]        # D gains on the low-passed derivatives [-, s/m^2, s/m]
-  k4: 10.0                    # [1/s]
-  derivative_cutoff_hz: 1.0   # first-order low-pass of the derivative, eta = 1 - exp(-2 pi f_c dt)
-  resistance_velocity: commanded
-icr_estimator:                # used when icr_x_mode = estimated; limit_m defaults to L/2
-  omega_threshold_radps: 0.05 # update only while |omega| exceeds this
-  time_constant_s: 2.0        # low-pass time constant of the estimate
+# Named gain sets; a scenario selects one with controller.gain_set (default: gain_set below) and
+# may override keys with controller.gains. Reasoning, measurements and paper interpretations:
+# docs/control.md ("Gain sets", "Disturbance rejection").
+gain_set: product
+gain_sets:
+  paper_read:                   # Eqs. (16)-(18) as read in docs/control.md, no extension
+    backstepping:               # Eqs. (16)-(17)
+      k1: 2.0                   # [1/s]   e_x -> v_xc
+      k2: 100.0                 # [1/m^2] e_y -> omega_c (times v_r): omega_n = v_r sqrt(k2) = 0.5 rad/s
+      k3: 16.0                  # [1/m]   sin(e_yaw) -> omega_c (times v_r): zeta = k3 / (2 sqrt(k2)) = 0.8
+      k4: 10.0                  # [1/s]   velocity loop of Eq. (17)
+      resistance_velocity: commanded   # R-bar of Eq. (7) at v_c (commanded) or at the measured v
+    pd_backstepping:            # Eq. (18'): per-channel P gains = (k1, k2, k3), bumpless switch
+      kp: [2.0, 100.0, 16.0]    # P gains on [e_x, e_y, sin e_yaw]
+      kd: [0.5, 10.0, 2.0]      # D gains on the low-passed derivatives [-, s/m^2, s/m]
+      k4: 10.0                  # [1/s]
+      derivative_cutoff_hz: 1.0 # first-order low-pass of the derivative, eta = 1 - exp(-2 pi f_c dt)
+      resistance_velocity: commanded
+    disturbance: {integral: false, ki_x: 0.0, ki_y: 0.0, integral_band_m: 0.02,
+                  creep_observer: false, creep_bandwidth_radps: 2.0,
+                  resistance_observer: false, resistance_bandwidth_radps: 5.0,
+                  observer_damping: 1.0}
+  paper_printed:                # Eq. (18) as printed: ONE k_p with the channel factors (1, 5, 1/4)
+    backstepping:               # Eq. (16) is printed unambiguously: as paper_read
+      k1: 2.0
+      k2: 100.0
+      k3: 16.0
+      k4: 10.0
+      resistance_velocity: commanded
+    pd_backstepping:            # k_p = 20 (5 k_p = k2 of Eq. 16): kp = k_p (1, 5, 1/4)
+      kp: [20.0, 100.0, 5.0]
+      kd: [0.2, 1.0, 0.05]      # the print's D term k_p (1, 5, 1/4) on the filtered difference = kp dt at 100 Hz
+      k4: 10.0
+      derivative_cutoff_hz: 1.0
+      resistance_velocity: commanded
+    disturbance: {integral: false, ki_x: 0.0, ki_y: 0.0, integral_band_m: 0.02,
+                  creep_observer: false, creep_bandwidth_radps: 2.0,
+                  resistance_observer: false, resistance_bandwidth_radps: 5.0,
+                  observer_damping: 1.0}
+  product:                      # paper_read plus disturbance rejection (docs/control.md)
+    backstepping:
+      k1: 2.0
+      k2: 100.0
+      k3: 16.0
+      k4: 10.0
+      resistance_velocity: commanded
+    pd_backstepping:
+      kp: [2.0, 100.0, 16.0]
+      kd: [0.5, 10.0, 2.0]
+      k4: 10.0
+      derivative_cutoff_hz: 1.0
+      resistance_velocity: commanded
+    disturbance:                # integral on (e_x, e_y); both observers measured worse: off
+      integral: true
+      ki_x: 1.0                 # [1/s^2]   s^2 + k1 s + ki_x: zeta = k1 / (2 sqrt(ki_x)) = 1
+      ki_y: 20.0                # [1/(m^2 s)] Routh bound k2 k3 v_r = 80 at 0.05 m/s; 30 already grows
+      integral_band_m: 0.02     # integrate only while |e| <= 2 cm (start-up transient excluded)
+      creep_observer: false     # k3 ICR_x coupling turns it into positive feedback (docs/control.md)
+      creep_bandwidth_radps: 2.0
+      resistance_observer: false  # removes the e_x bias but raises rms e_y (13 vs 5.4 mm at 40 N)
+      resistance_bandwidth_radps: 5.0
+      observer_damping: 1.0
+icr_estimator:                  # used when icr_x_mode = estimated; limit_m defaults to L/2
+  omega_threshold_radps: 0.05   # update only while |omega| exceeds this
+  time_constant_s: 2.0          # low-pass time constant of the estimate

@@ -40,7 +40,7 @@ from ductbot_sim.core.brush import BrushParams
 from ductbot_sim.core.plant import PlantInputs, PlantParams, initial_state, step
 
 PARAMS = PlatformParams()
-CONFIG = load_controller_config()
+CONFIG = load_controller_config(gain_set="paper_read")  # the paper's laws, no extension
 GAINS = BacksteppingGains(k1=1.3, k2=40.0, k3=7.0, k4=4.0)
 NAMES = ("backstepping", "pd_backstepping")
 

@@ -7,7 +7,7 @@ initial_pose: {x_m: -0.02, y_m: 0.05, yaw_rad: 0.0}
 plant: {fidelity: slip, parameter_set: default}
 brush: {enabled: true, F_p_n: 20.0, arm_period_s: 2.0}
 duct: {enabled: true, width_m: 0.8}
-controller: {type: pd_backstepping}
+controller: {type: pd_backstepping, gain_set: product}
 reference:
   type: duct_path
   speed_mps: 0.05

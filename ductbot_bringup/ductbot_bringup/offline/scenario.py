@@ -27,6 +27,7 @@ import yaml
 from ductbot_control.core.controller import (
     CONTROLLER_NAMES,
     TrackingController,
+    gain_set_names,
     load_controller_config,
     make_controller,
 )
@@ -164,15 +165,18 @@ class SensorsSection:
 
 @dataclass(frozen=True)
 class ControllerSection:
-    """Controller type, gain overrides (over controller.yaml) and the ICR_x it assumes."""
+    """Controller type, gain set and gain overrides (over controller.yaml) and the ICR_x it
+    assumes."""
 
     type: str = "pd_backstepping"
+    gain_set: str = "product"
     gains: Mapping[str, Any] = field(default_factory=_empty)
     icr_x_mode: str = "fixed"
     icr_x_m: float = 0.0
 
     def __post_init__(self) -> None:
         _choice("controller.type", self.type, CONTROLLER_NAMES)
+        _choice("controller.gain_set", self.gain_set, gain_set_names())
         _choice("controller.icr_x_mode", self.icr_x_mode, ICR_X_MODES)
 
 
@@ -249,15 +253,16 @@ class Scenario:
         )
 
     def build_controller_gains(self) -> dict[str, Any]:
-        """controller.yaml with ``controller.gains`` merged in: plain keys override the section
-        of ``controller.type``, an ``icr_estimator`` mapping overrides that section."""
-        config = load_controller_config()
+        """The gain set ``controller.gain_set`` of controller.yaml with ``controller.gains``
+        merged in: plain keys override the section of ``controller.type``, an
+        ``icr_estimator`` or ``disturbance`` mapping overrides that section."""
+        config = load_controller_config(gain_set=self.controller.gain_set)
         merged = {k: dict(v or {}) for k, v in config.items()}
         for key, value in _thawed(self.controller.gains).items():
-            if key == "icr_estimator":
+            if key in ("icr_estimator", "disturbance"):
                 if not isinstance(value, dict):
-                    raise ValueError(f"icr_estimator must be a mapping, got {value!r}")
-                merged.setdefault("icr_estimator", {}).update(value)
+                    raise ValueError(f"{key} must be a mapping, got {value!r}")
+                merged.setdefault(key, {}).update(value)
             else:
                 merged.setdefault(self.controller.type, {})[key] = value
         return merged

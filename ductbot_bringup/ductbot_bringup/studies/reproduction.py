@@ -79,6 +79,7 @@ def scenario_for(case: Case, duration_s: float) -> Scenario:
     s = load_scenario("default", [
         f"plant.fidelity={case.fidelity}",
         f"controller.type={case.controller}",
+        "controller.gain_set=paper_read",  # the paper's laws, not the product default
         f"brush.F_p_n={case.F_p_n}",
         f"brush.arm_period_s={case.arm_period_s}",
         f"duration_s={duration_s}",
@@ -429,7 +430,7 @@ def claims_table(claims: Sequence[Claim]) -> str:
 def write_report(outcomes: Mapping[Case, Outcome], out_dir: Path, duration_s: float,
                  wall_s: float, figures: Sequence[Path]) -> Path:
     """``<out>/reproduction.md``: setup, claims per fidelity, metrics table, figure links."""
-    gains = load_scenario("default").build_controller_gains()
+    gains = load_scenario("default", ["controller.gain_set=paper_read"]).build_controller_gains()
     groups = len({batch_key(o.result.scenario) for o in outcomes.values()})
     parts = [
         "# Reproduction of the paper's numerical study (Sec. 4.1)",

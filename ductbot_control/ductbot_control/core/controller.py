@@ -33,11 +33,9 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-import yaml
 from numpy.typing import ArrayLike, NDArray
 
 from ductbot_control.core.backstepping import (
@@ -47,6 +45,12 @@ from ductbot_control.core.backstepping import (
     tracking_error,
     velocity_command,
     velocity_command_dot,
+)
+from ductbot_control.core.disturbance import DisturbanceConfig, DisturbanceRejection
+from ductbot_control.core.gain_sets import (
+    default_controller_config_path,
+    gain_set_names,
+    load_controller_config,
 )
 from ductbot_control.core.icr_estimator import IcrEstimator, IcrEstimatorConfig
 from ductbot_control.core.model import (
@@ -79,6 +83,7 @@ __all__ = [
     "RESISTANCE_VELOCITIES",
     "TrackingController",
     "default_controller_config_path",
+    "gain_set_names",
     "load_controller_config",
     "make_controller",
 ]
@@ -176,13 +181,21 @@ class _ControllerBase(ABC):
                 f"got {resistance_velocity!r}"
             )
         self.resistance_velocity = resistance_velocity
-        self._B_inv = np.linalg.inv(input_matrix(params))
+        self._B = input_matrix(params)
+        self._B_inv = np.linalg.inv(self._B)
         self._sat_sign: FloatArray = np.zeros(2)
+        self.disturbance = DisturbanceRejection(DisturbanceConfig())  # off: the paper's laws
 
     def reset(self) -> None:
         """Forget all internal state (filters, ICR estimate, saturation)."""
         self.icr_estimator.reset()
         self._sat_sign = np.zeros(2)
+        self.disturbance.reset()
+
+    @property
+    @abstractmethod
+    def heading_gain(self) -> float:
+        """The gain on sin e_φ in ω_c [1/m] (k3 or kp_φ): the creep compensation's."""
 
     @abstractmethod
     def _command(
@@ -212,9 +225,20 @@ class _ControllerBase(ABC):
         else:
             icr_x = np.full(e.shape[:-1], self.icr_x_m)
         v_c, v_c_dot = self._command(e, e_dot, reference, dt_s)
+        extension = self.disturbance.config.enabled  # docs/control.md "Disturbance rejection"
+        if extension:
+            block_up, block_down = saturation_blocks(
+                _broadcast(self._sat_sign, e.shape[:-1] + (2,)), reference.v_mps)
+            dv_c, dv_c_dot = self.disturbance.command(
+                e, v, reference.v_mps, reference.v_dot_mps2, dt_s, block_up, block_down,
+                self.heading_gain)
+            v_c, v_c_dot = v_c + dv_c, v_c_dot + dv_c_dot
         u = control_input(v_c, v_c_dot, v, self.k4)
+        if extension:
+            u = u - self.disturbance.acceleration()
         R_v = reduced_resistance(self.params, v, icr_x)  # once: Eq. (7) and the v_c correction
         tau_req = computed_torque_from_resistance(self.params, v, u, icr_x, R_v)
+        dR: FloatArray | float = 0.0
         if self.resistance_velocity == "commanded":
             # R̄ at v_c instead of the measured v (docs/control.md, "Resistance at v_c")
             dR = reduced_resistance(self.params, v_c, icr_x) - R_v
@@ -224,6 +248,12 @@ class _ControllerBase(ABC):
         tau = np.where(np.isfinite(tau_req), np.clip(tau_req, -tau_max, tau_max), 0.0)
         saturated = np.abs(tau_req) >= tau_max  # NaN -> False, ±inf -> True
         self._sat_sign = np.where(saturated, np.sign(tau_req), 0.0)
+        if extension:
+            # nominal acceleration of the applied τ: M̄⁻¹(B̄τ - C̄v - R̄(v)) = u + M̄⁻¹(dR + B̄Δτ)
+            q = dR + np.einsum("ij,...j->...i", self._B, tau - tau_req)
+            inertia = stack_last(np.full(icr_x.shape, self.params.m_kg),
+                                 self.params.I_kgm2 + self.params.m_kg * icr_x**2)
+            self.disturbance.update_resistance(v, u + q / inertia, dt_s)
         shape = e.shape[:-1]
         v_r = _broadcast(reference.v_mps, shape)
         diag = ControllerDiagnostics(
@@ -263,6 +293,10 @@ class BacksteppingController(_ControllerBase):
         )
         self.gains = gains
 
+    @property
+    def heading_gain(self) -> float:
+        return self.gains.k3
+
     def _command(
         self, e: FloatArray, e_dot: FloatArray, ref: ReferenceSample, dt_s: float
     ) -> tuple[FloatArray, FloatArray]:
@@ -290,6 +324,10 @@ class PDBacksteppingController(_ControllerBase):
         self.gains = gains
         self.pd = IncrementalPD(gains)
 
+    @property
+    def heading_gain(self) -> float:
+        return self.gains.kp[2]
+
     def reset(self) -> None:
         super().reset()
         self.pd.reset()
@@ -306,29 +344,6 @@ class PDBacksteppingController(_ControllerBase):
             velocity_command_pd(e, ref, u_pid),
             velocity_command_pd_dot(e, e_dot, ref, u_pid, u_pid_dot),
         )
-
-
-def default_controller_config_path() -> Path:
-    """controller.yaml of the source tree, else the colcon-installed share/ copy."""
-    source = Path(__file__).resolve().parents[1] / "config" / "controller.yaml"
-    if source.is_file():
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-    except ImportError:
-        return source
-    return Path(get_package_share_directory("ductbot_control")) / "config" / "controller.yaml"
-
-
-def load_controller_config(path: str | Path | None = None) -> dict[str, Any]:
-    """The controller configuration mapping (sections ``backstepping``, ``pd_backstepping``,
-    ``icr_estimator``) from YAML."""
-    config = Path(path) if path is not None else default_controller_config_path()
-    with config.open(encoding="utf-8") as handle:
-        data = yaml.safe_load(handle) or {}
-    if not isinstance(data, dict):
-        raise ValueError(f"{config} must hold a mapping, got {type(data).__name__}")
-    return data
 
 
 def _section(
@@ -366,12 +381,14 @@ def make_controller(
     ``gains`` is the controller configuration (as :func:`load_controller_config` returns it,
     the default file when None): the section named ``name`` is required (its gains plus an
     optional ``resistance_velocity``: ``commanded`` (default) or ``measured``),
-    ``icr_estimator`` is optional (its ``limit_m`` defaults to L/2). ``previous`` hands
-    over the ICR estimator and the last saturation state for a runtime switch."""
+    ``icr_estimator`` is optional (its ``limit_m`` defaults to L/2), so is ``disturbance``
+    (:class:`DisturbanceConfig`, all off by default: the paper's laws). ``previous`` hands
+    over the ICR estimator, the disturbance estimates and the last saturation state for a
+    runtime switch."""
     if name not in CONTROLLER_NAMES:
         raise ValueError(f"unknown controller {name!r} (expected one of {CONTROLLER_NAMES})")
     cfg = load_controller_config() if gains is None else gains
-    unknown = sorted(set(cfg) - {*CONTROLLER_NAMES, "icr_estimator"})
+    unknown = sorted(set(cfg) - {*CONTROLLER_NAMES, "icr_estimator", "disturbance"})
     if unknown:
         raise ValueError(f"unknown gains section(s) {unknown}")
     icr_cfg = {"limit_m": 0.5 * params.L_m}
@@ -394,6 +411,9 @@ def make_controller(
             params, PDBacksteppingGains(**section), icr_x_mode, icr_x_m, estimator,
             resistance_velocity,
         )
+    disturbance = DisturbanceConfig(**_section(cfg, "disturbance", DisturbanceConfig, False))
+    controller.disturbance = DisturbanceRejection(disturbance)
     if isinstance(previous, _ControllerBase):
         controller._sat_sign = previous._sat_sign.copy()
+        controller.disturbance.carry_from(previous.disturbance)
     return controller

@@ -68,11 +68,14 @@ no integral or observer term; everything here is our extension.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 __all__ = [
+    "DisturbanceConfig",
+    "DisturbanceRejection",
     "acceleration_observer_step",
     "creep_compensation",
     "creep_observer_step",
@@ -256,3 +259,119 @@ def acceleration_observer_step(
     innovation = v - v_hat
     return (v_hat + dt_s * (a_nominal + a_hat + l1 * innovation),
             a_hat + dt_s * l2 * innovation)
+
+
+_CONFIG_POSITIVE = ("creep_bandwidth_radps", "resistance_bandwidth_radps", "observer_damping",
+                    "integral_band_m")
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """Which mechanisms run and their gains (``disturbance`` section of controller.yaml).
+
+    All off (the default) leaves the paper's laws exactly as they are."""
+
+    integral: bool = False
+    ki_x: float = 0.0  # [1/s²] on ∫e_x, into v_xc
+    ki_y: float = 0.0  # [1/(m² s)] on ∫e_y, into ω_c (times v_r)
+    integral_band_m: float = math.inf  # integrate only while |e| <= this [m]
+    creep_observer: bool = False
+    creep_bandwidth_radps: float = 2.0
+    resistance_observer: bool = False
+    resistance_bandwidth_radps: float = 5.0
+    observer_damping: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("integral", "creep_observer", "resistance_observer"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"disturbance.{name} must be true or false, "
+                                 f"got {getattr(self, name)!r}")
+        for name in ("ki_x", "ki_y"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"disturbance.{name} must be finite and >= 0, got {value!r}")
+        for name in _CONFIG_POSITIVE:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0.0 and not math.isnan(value)):
+                raise ValueError(f"disturbance.{name} must be > 0, got {value!r}")
+
+    @property
+    def enabled(self) -> bool:
+        return self.integral or self.creep_observer or self.resistance_observer
+
+
+class DisturbanceRejection:
+    """Per-element state (arrays ``(...,)``) of the three mechanisms, stepped with the pure
+    functions above; the numpy controller's owner of what a compiled kernel keeps in its
+    controller-state array. The first step after construction or :meth:`reset` starts every
+    estimate at rest (z = 0, ê_y = e_y, v̂_y = 0, v̂ = v, â = 0): bumpless in v_c and u."""
+
+    def __init__(self, config: DisturbanceConfig) -> None:
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        self.state: dict[str, np.ndarray] | None = None
+
+    def carry_from(self, other: DisturbanceRejection) -> None:
+        """Take over another instance's estimates (runtime switch of the law)."""
+        self.state = None if other.state is None else {k: v.copy() for k, v in other.state.items()}
+
+    def command(
+        self, e: np.ndarray, v: np.ndarray, v_r: Value, v_r_dot: Value, dt_s: float,
+        block_up: np.ndarray, block_down: np.ndarray, k3_per_m: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(Δv_c, Δv̇_c), each ``(..., 2)``, for this period; advances the integrator and the
+        creep observer. ``e`` ``(..., 3)``, ``v`` ``(..., 2)``; ``block_up/down`` ``(..., 3)``
+        from ``saturation_blocks`` of the previous period (channels e_x, e_y)."""
+        c = self.config
+        e_x, e_y, e_yaw = e[..., 0], e[..., 1], e[..., 2]
+        if self.state is None or self.state["z_x"].shape != e_x.shape:
+            zero = np.zeros(e_x.shape)
+            self.state = {"z_x": zero, "z_y": zero.copy(), "e_y_hat": e_y.copy(),
+                          "v_y_hat": zero.copy(), "v_hat": v.copy(), "a_hat": np.zeros(v.shape)}
+        s = self.state
+        dv = np.zeros(v.shape)
+        dv_dot = np.zeros(v.shape)
+        if c.integral:
+            s["z_x"], g_x = integrator_step(s["z_x"], e_x, dt_s, block_up[..., 0],
+                                            block_down[..., 0], c.integral_band_m)
+            s["z_y"], g_y = integrator_step(s["z_y"], e_y, dt_s, block_up[..., 1],
+                                            block_down[..., 1], c.integral_band_m)
+            dv[..., 0], dv[..., 1] = integral_command(s["z_x"], s["z_y"], v_r, c.ki_x, c.ki_y)
+            dv_dot[..., 0], dv_dot[..., 1] = integral_command_rate(
+                e_x, e_y, s["z_y"], g_x, g_y, v_r, v_r_dot, c.ki_x, c.ki_y)
+        if c.creep_observer:
+            l1, l2 = observer_gains(c.creep_bandwidth_radps, c.observer_damping, dt_s)
+            s["e_y_hat"], s["v_y_hat"], v_y_hat_dot = creep_observer_step(
+                s["e_y_hat"], s["v_y_hat"], e_x, e_y, e_yaw, v[..., 1], v_r, dt_s, l1, l2)
+            dv[..., 1] += creep_compensation(s["v_y_hat"], k3_per_m)
+            dv_dot[..., 1] += creep_compensation(v_y_hat_dot, k3_per_m)
+        self._guard()
+        return dv, dv_dot
+
+    def acceleration(self) -> np.ndarray | float:
+        """â_d ``(..., 2)`` to subtract from Eq. (17)'s u (0 while the observer is off)."""
+        if not self.config.resistance_observer or self.state is None:
+            return 0.0
+        return self.state["a_hat"]
+
+    def update_resistance(self, v: np.ndarray, a_nominal: np.ndarray, dt_s: float) -> None:
+        """Advance the resistance observer with the nominal acceleration of the torque applied
+        from now to the next sample."""
+        if not self.config.resistance_observer or self.state is None:
+            return
+        c = self.config
+        l1, l2 = observer_gains(c.resistance_bandwidth_radps, c.observer_damping, dt_s)
+        s = self.state
+        s["v_hat"], s["a_hat"] = acceleration_observer_step(s["v_hat"], s["a_hat"], v,
+                                                            a_nominal, dt_s, l1, l2)
+        self._guard()
+
+    def _guard(self) -> None:
+        if self.state is None:
+            return
+        # an overflow must not poison the estimates: restart such elements from rest
+        for key, value in self.state.items():
+            if not np.all(np.isfinite(value)):
+                self.state[key] = np.where(np.isfinite(value), value, 0.0)

@@ -1,0 +1,123 @@
+"""Named gain sets and the disturbance extension wired into the tracking controllers."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+
+from ductbot_bringup.offline.runner import run_scenario
+from ductbot_bringup.offline.scenario import load_scenario
+from ductbot_control.core.controller import (
+    ControllerInput,
+    gain_set_names,
+    load_controller_config,
+    make_controller,
+)
+from ductbot_control.core.params import PlatformParams
+from ductbot_control.core.references import PaperSineReference, make_reference
+
+GOLDEN = Path(__file__).parent / "data" / "paper_laws_golden.npz"
+PARAMS = PlatformParams()
+
+
+def test_the_file_names_the_three_sets_and_product_is_the_default() -> None:
+    assert {"paper_printed", "paper_read", "product"} <= set(gain_set_names())
+    assert load_controller_config() == load_controller_config(gain_set="product")
+    with pytest.raises(ValueError, match="unknown gain set 'nope'"):
+        load_controller_config(gain_set="nope")
+
+
+def test_printed_eq18_is_one_kp_with_the_5_and_quarter_factors_and_differs_from_read() -> None:
+    printed = load_controller_config(gain_set="paper_printed")["pd_backstepping"]
+    read = load_controller_config(gain_set="paper_read")["pd_backstepping"]
+    k_p = printed["kp"][0]
+    assert_allclose(printed["kp"], np.multiply(k_p, (1.0, 5.0, 0.25)))
+    assert_allclose(printed["kd"], np.multiply(printed["kp"], 0.01))  # k_p (...) dt at 100 Hz
+    assert printed["kp"] != read["kp"]
+    ref = PaperSineReference().sample(7.0)
+    state = ControllerInput(0.3, 0.12, 0.2, 0.04, 0.0, 0.05)
+    tau_p, _ = make_controller("pd_backstepping", PARAMS,
+                               load_controller_config(gain_set="paper_printed")).compute(
+        state, ref, 0.01)
+    tau_r, _ = make_controller("pd_backstepping", PARAMS,
+                               load_controller_config(gain_set="paper_read")).compute(
+        state, ref, 0.01)
+    assert not np.allclose(tau_p, tau_r)
+
+
+def test_the_paper_sets_leave_the_extension_off_the_product_turns_the_integral_on() -> None:
+    for name in ("paper_printed", "paper_read"):
+        ctrl = make_controller("pd_backstepping", PARAMS, load_controller_config(gain_set=name))
+        assert not ctrl.disturbance.config.enabled  # type: ignore[attr-defined]
+    product = make_controller("pd_backstepping", PARAMS, load_controller_config())
+    assert product.disturbance.config.integral  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("name", ["paper_backstepping_40n", "paper_pd_backstepping_40n"])
+def test_with_the_extension_off_the_paper_laws_give_the_trajectories_of_before(name: str) -> None:
+    """Golden: the first 8 s at 40 N written by the code before the extension existed."""
+    golden = np.load(GOLDEN)
+    scenario = dataclasses.replace(load_scenario(name), duration_s=8.0)
+    assert scenario.controller.gain_set == "paper_read"
+    series = run_scenario(scenario).series
+    for col in ("x_m", "y_m", "yaw_rad", "tau_req_L_nm", "tau_req_R_nm"):
+        assert_array_equal(series[col], golden[f"{name}.{col}"], err_msg=col)
+
+
+def test_scenarios_select_their_sets() -> None:
+    assert load_scenario("default").controller.gain_set == "product"
+    assert load_scenario("duct_bend").controller.gain_set == "product"
+    with pytest.raises(ValueError, match="controller.gain_set"):
+        dataclasses.replace(load_scenario("default").controller, gain_set="fastest")
+
+
+def test_the_integral_removes_the_bias_the_paper_law_keeps() -> None:
+    """A constant lateral creep on a straight reference: the plain law settles on an offset,
+    the product set (integral on e_y) drives it to zero."""
+    reference = make_reference({"type": "line", "x0_m": 0.0, "y0_m": 0.0, "yaw_rad": 0.0,
+                                "speed_mps": 0.05})
+    finals = {}
+    for name in ("paper_read", "product"):
+        ctrl = make_controller("backstepping", PARAMS, load_controller_config(gain_set=name))
+        x, y, phi, dt = 0.0, 0.0, 0.0, 0.01
+        for k in range(6000):  # v = v_c exactly, plus a creep of -3 mm/s to the right
+            r = reference.sample(k * dt)
+            _, d = ctrl.compute(ControllerInput(x, y, phi, 0.05, -0.003, 0.0), r, dt)
+            v, omega = float(d.v_c[0]), float(d.v_c[1])
+            x += dt * (v * np.cos(phi) + 0.003 * np.sin(phi))
+            y += dt * (v * np.sin(phi) - 0.003 * np.cos(phi))
+            phi += dt * omega
+        finals[name] = float(d.e_y_m)
+    # the plain law: e_y = -(k3/k2) v_y / v_r = -(16/100)(-0.003)/0.05 = 9.6 mm
+    assert_allclose(finals["paper_read"], 0.0096, rtol=0.02)
+    assert abs(finals["product"]) < 1e-4
+
+
+def test_a_runtime_switch_carries_the_integral_over() -> None:
+    cfg = load_controller_config()
+    bs = make_controller("backstepping", PARAMS, cfg)
+    ref = PaperSineReference().sample(7.0)
+    state = ControllerInput(float(ref.x_m) - 0.002, float(ref.y_m) + 0.004, float(ref.yaw_rad),
+                            0.05, 0.0, 0.0)
+    for _ in range(50):
+        bs.compute(state, ref, 0.01)
+    z_y = float(bs.disturbance.state["z_y"])  # type: ignore[attr-defined,index]
+    assert z_y != 0.0
+    pd = make_controller("pd_backstepping", PARAMS, cfg, previous=bs)
+    assert float(pd.disturbance.state["z_y"]) == z_y  # type: ignore[attr-defined,index]
+    pd.reset()
+    assert pd.disturbance.state is None  # type: ignore[attr-defined]
+
+
+def test_bad_disturbance_sections_are_rejected() -> None:
+    cfg = load_controller_config()
+    with pytest.raises(ValueError, match="unknown key"):
+        make_controller("backstepping", PARAMS, {**cfg, "disturbance": {"ki_z": 1.0}})
+    with pytest.raises(ValueError, match="ki_y"):
+        make_controller("backstepping", PARAMS, {**cfg, "disturbance": {"ki_y": -1.0}})
+    with pytest.raises(ValueError, match="integral must be true or false"):
+        make_controller("backstepping", PARAMS, {**cfg, "disturbance": {"integral": 1}})
