@@ -1,9 +1,12 @@
 """Disturbance rejection for the outer (kinematic) and inner (velocity) loops, beyond the paper.
 
 Pure functions of scalars or equal-shape arrays, arithmetic only (no Python objects, no
-allocation beyond the results), so the same code runs vectorised over a batch in numpy and
-compiles unchanged in a ``numba.njit`` kernel (tested). Each step function takes the state of
-the previous control period and returns the new one; the caller owns the state arrays.
+allocation beyond the results), compiled as kernels (``jit.kernel``; plain Python under
+``NUMBA_DISABLE_JIT=1``). Each step function takes the state of the previous control period
+and returns the new one. :func:`disturbance_command`, :func:`disturbance_acceleration` and
+:func:`resistance_update` apply them to the extension's slices of the controller's kernel row
+(``D_*`` entries, :func:`disturbance_row`) and state row (``DS_*``), which
+``controller.control_period`` calls when the extension is on.
 
 Three mechanisms (derivation, gains and stability argument: docs/control.md, "Disturbance
 rejection"):
@@ -73,9 +76,17 @@ from typing import Any
 
 import numpy as np
 
+from ductbot_control.core.jit import kernel
+from ductbot_control.core.pd_backstepping import saturation_block
+
 __all__ = [
+    "N_DIST_ROW",
+    "N_DIST_STATE",
     "DisturbanceConfig",
-    "DisturbanceRejection",
+    "disturbance_acceleration",
+    "disturbance_command",
+    "disturbance_row",
+    "resistance_update",
     "acceleration_observer_step",
     "creep_compensation",
     "creep_observer_step",
@@ -116,6 +127,7 @@ def observer_gains(bandwidth_radps: float, damping: float, dt_s: float) -> tuple
     return 2.0 * damping * bandwidth_radps, bandwidth_radps * bandwidth_radps
 
 
+@kernel
 def integrator_step(
     z: Value, e: Value, dt_s: float, block_up: Value, block_down: Value, band_m: float
 ) -> tuple[Value, Value]:
@@ -152,6 +164,7 @@ def integrator_step(
     return z + gate * e * dt_s, gate
 
 
+@kernel
 def integral_command(
     z_x: Value, z_y: Value, v_r_mps: Value, ki_x: float, ki_y: float
 ) -> tuple[Value, Value]:
@@ -175,6 +188,7 @@ def integral_command(
     return ki_x * z_x, ki_y * v_r_mps * z_y
 
 
+@kernel
 def integral_command_rate(
     e_x: Value, e_y: Value, z_y: Value, gate_x: Value, gate_y: Value,
     v_r_mps: Value, v_r_dot_mps2: Value, ki_x: float, ki_y: float,
@@ -190,6 +204,7 @@ def integral_command_rate(
     return ki_x * gate_x * e_x, ki_y * (v_r_dot_mps2 * z_y + v_r_mps * gate_y * e_y)
 
 
+@kernel
 def creep_observer_step(
     e_y_hat: Value, v_y_hat: Value, e_x: Value, e_y: Value, e_yaw: Value, omega_radps: Value,
     v_r_mps: Value, dt_s: float, l1: float, l2: float,
@@ -220,6 +235,7 @@ def creep_observer_step(
     return e_y_hat + dt_s * e_y_hat_dot, v_y_hat + dt_s * v_y_hat_dot, v_y_hat_dot
 
 
+@kernel
 def creep_compensation(v_y_hat: Value, k3_per_m: float) -> Value:
     """Δω_c = -k_3 v̂_y [rad/s]: the heading term of Eq. (16) acts on v_r sin e_φ - v̂_y.
 
@@ -233,6 +249,7 @@ def creep_compensation(v_y_hat: Value, k3_per_m: float) -> Value:
     return -k3_per_m * v_y_hat
 
 
+@kernel
 def acceleration_observer_step(
     v_hat: Value, a_hat: Value, v: Value, a_nominal: Value, dt_s: float, l1: float, l2: float
 ) -> tuple[Value, Value]:
@@ -261,6 +278,14 @@ def acceleration_observer_step(
             a_hat + dt_s * l2 * innovation)
 
 
+# extension row (after the controller's own entries): flags as 0.0 / 1.0
+(D_INTEGRAL, D_KI_X, D_KI_Y, D_BAND, D_CREEP, D_CREEP_BW, D_RESIST, D_RESIST_BW,
+ D_DAMPING) = range(9)
+N_DIST_ROW = 9
+# extension state (after the controller's own state entries)
+(DS_Z_X, DS_Z_Y, DS_EY_HAT, DS_VY_HAT, DS_VHAT_X, DS_VHAT_W, DS_AHAT_X, DS_AHAT_W,
+ DS_STARTED) = range(9)
+N_DIST_STATE = 9
 _CONFIG_POSITIVE = ("creep_bandwidth_radps", "resistance_bandwidth_radps", "observer_damping",
                     "integral_band_m")
 
@@ -300,78 +325,87 @@ class DisturbanceConfig:
         return self.integral or self.creep_observer or self.resistance_observer
 
 
-class DisturbanceRejection:
-    """Per-element state (arrays ``(...,)``) of the three mechanisms, stepped with the pure
-    functions above; the numpy controller's owner of what a compiled kernel keeps in its
-    controller-state array. The first step after construction or :meth:`reset` starts every
-    estimate at rest (z = 0, ê_y = e_y, v̂_y = 0, v̂ = v, â = 0): bumpless in v_c and u."""
+def disturbance_row(config: DisturbanceConfig) -> np.ndarray:
+    """The extension's (N_DIST_ROW,) kernel row."""
+    c = config
+    return np.array([float(c.integral), c.ki_x, c.ki_y, c.integral_band_m,
+                     float(c.creep_observer), c.creep_bandwidth_radps,
+                     float(c.resistance_observer), c.resistance_bandwidth_radps,
+                     c.observer_damping])
 
-    def __init__(self, config: DisturbanceConfig) -> None:
-        self.config = config
-        self.reset()
 
-    def reset(self) -> None:
-        self.state: dict[str, np.ndarray] | None = None
+@kernel
+def disturbance_command(dr, ds, e_x, e_y, e_yaw, v_x, omega, v_r, v_r_dot, k3, sat_L, sat_R,
+                        dt_s):
+    """(Δv_xc, Δω_c, Δv̇_xc, Δω̇_c) of this period; advances the integrator and the creep
+    observer in the state slice ``ds``. The first call after a reset starts every estimate at
+    rest (z = 0, ê_y = e_y, v̂_y = 0, v̂ = v, â = 0): bumpless in v_c and u.
 
-    def carry_from(self, other: DisturbanceRejection) -> None:
-        """Take over another instance's estimates (runtime switch of the law)."""
-        self.state = None if other.state is None else {k: v.copy() for k, v in other.state.items()}
+    Parameters
+    ----------
+    dr : (N_DIST_ROW,) float64
+        Extension row (:func:`disturbance_row`).
+    ds : (N_DIST_STATE,) float64
+        Extension state, updated in place.
+    e_x, e_y, e_yaw : float
+        Tracking error, Eq. (16) [m, m, rad].
+    v_x, omega : float
+        Measured body velocity [m/s, rad/s].
+    v_r, v_r_dot : float
+        Reference speed [m/s] and its rate [m/s²].
+    k3 : float
+        Heading gain of the law in use (k3 or kp_φ) [1/m].
+    sat_L, sat_R : float
+        Motor saturation signs of the previous period (anti-wind-up).
+    dt_s : float
+        Control period [s].
+    """
+    if ds[DS_STARTED] == 0.0:
+        ds[DS_Z_X] = ds[DS_Z_Y] = ds[DS_VY_HAT] = ds[DS_AHAT_X] = ds[DS_AHAT_W] = 0.0
+        ds[DS_EY_HAT], ds[DS_VHAT_X], ds[DS_VHAT_W] = e_y, v_x, omega
+        ds[DS_STARTED] = 1.0
+    dvc_x = dvc_w = dvcd_x = dvcd_w = 0.0
+    if dr[D_INTEGRAL] != 0.0:
+        up_x, down_x = saturation_block(sat_L, sat_R, v_r, 0)
+        up_y, down_y = saturation_block(sat_L, sat_R, v_r, 1)
+        ds[DS_Z_X], g_x = integrator_step(ds[DS_Z_X], e_x, dt_s, up_x, down_x, dr[D_BAND])
+        ds[DS_Z_Y], g_y = integrator_step(ds[DS_Z_Y], e_y, dt_s, up_y, down_y, dr[D_BAND])
+        dvc_x, dvc_w = integral_command(ds[DS_Z_X], ds[DS_Z_Y], v_r, dr[D_KI_X], dr[D_KI_Y])
+        dvcd_x, dvcd_w = integral_command_rate(e_x, e_y, ds[DS_Z_Y], g_x, g_y, v_r, v_r_dot,
+                                               dr[D_KI_X], dr[D_KI_Y])
+    if dr[D_CREEP] != 0.0:
+        bw = dr[D_CREEP_BW]
+        ds[DS_EY_HAT], ds[DS_VY_HAT], vy_hat_dot = creep_observer_step(
+            ds[DS_EY_HAT], ds[DS_VY_HAT], e_x, e_y, e_yaw, omega, v_r, dt_s,
+            2.0 * dr[D_DAMPING] * bw, bw * bw)
+        dvc_w += creep_compensation(ds[DS_VY_HAT], k3)
+        dvcd_w += creep_compensation(vy_hat_dot, k3)
+    for j in range(N_DIST_STATE):  # an overflow must not poison the estimates
+        if not np.isfinite(ds[j]):
+            ds[j] = 0.0
+    return dvc_x, dvc_w, dvcd_x, dvcd_w
 
-    def command(
-        self, e: np.ndarray, v: np.ndarray, v_r: Value, v_r_dot: Value, dt_s: float,
-        block_up: np.ndarray, block_down: np.ndarray, k3_per_m: float,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(Δv_c, Δv̇_c), each ``(..., 2)``, for this period; advances the integrator and the
-        creep observer. ``e`` ``(..., 3)``, ``v`` ``(..., 2)``; ``block_up/down`` ``(..., 3)``
-        from ``saturation_blocks`` of the previous period (channels e_x, e_y)."""
-        c = self.config
-        e_x, e_y, e_yaw = e[..., 0], e[..., 1], e[..., 2]
-        if self.state is None or self.state["z_x"].shape != e_x.shape:
-            zero = np.zeros(e_x.shape)
-            self.state = {"z_x": zero, "z_y": zero.copy(), "e_y_hat": e_y.copy(),
-                          "v_y_hat": zero.copy(), "v_hat": v.copy(), "a_hat": np.zeros(v.shape)}
-        s = self.state
-        dv = np.zeros(v.shape)
-        dv_dot = np.zeros(v.shape)
-        if c.integral:
-            s["z_x"], g_x = integrator_step(s["z_x"], e_x, dt_s, block_up[..., 0],
-                                            block_down[..., 0], c.integral_band_m)
-            s["z_y"], g_y = integrator_step(s["z_y"], e_y, dt_s, block_up[..., 1],
-                                            block_down[..., 1], c.integral_band_m)
-            dv[..., 0], dv[..., 1] = integral_command(s["z_x"], s["z_y"], v_r, c.ki_x, c.ki_y)
-            dv_dot[..., 0], dv_dot[..., 1] = integral_command_rate(
-                e_x, e_y, s["z_y"], g_x, g_y, v_r, v_r_dot, c.ki_x, c.ki_y)
-        if c.creep_observer:
-            l1, l2 = observer_gains(c.creep_bandwidth_radps, c.observer_damping, dt_s)
-            s["e_y_hat"], s["v_y_hat"], v_y_hat_dot = creep_observer_step(
-                s["e_y_hat"], s["v_y_hat"], e_x, e_y, e_yaw, v[..., 1], v_r, dt_s, l1, l2)
-            dv[..., 1] += creep_compensation(s["v_y_hat"], k3_per_m)
-            dv_dot[..., 1] += creep_compensation(v_y_hat_dot, k3_per_m)
-        self._guard()
-        return dv, dv_dot
 
-    def acceleration(self) -> np.ndarray | float:
-        """â_d ``(..., 2)`` to subtract from Eq. (17)'s u (0 while the observer is off)."""
-        if not self.config.resistance_observer or self.state is None:
-            return 0.0
-        return self.state["a_hat"]
+@kernel
+def disturbance_acceleration(dr, ds):
+    """â_d = (â_x, â_ω) to subtract from Eq. (17)'s u; (0, 0) while the observer is off."""
+    if dr[D_RESIST] == 0.0:
+        return 0.0, 0.0
+    return ds[DS_AHAT_X], ds[DS_AHAT_W]
 
-    def update_resistance(self, v: np.ndarray, a_nominal: np.ndarray, dt_s: float) -> None:
-        """Advance the resistance observer with the nominal acceleration of the torque applied
-        from now to the next sample."""
-        if not self.config.resistance_observer or self.state is None:
-            return
-        c = self.config
-        l1, l2 = observer_gains(c.resistance_bandwidth_radps, c.observer_damping, dt_s)
-        s = self.state
-        s["v_hat"], s["a_hat"] = acceleration_observer_step(s["v_hat"], s["a_hat"], v,
-                                                            a_nominal, dt_s, l1, l2)
-        self._guard()
 
-    def _guard(self) -> None:
-        if self.state is None:
-            return
-        # an overflow must not poison the estimates: restart such elements from rest
-        for key, value in self.state.items():
-            if not np.all(np.isfinite(value)):
-                self.state[key] = np.where(np.isfinite(value), value, 0.0)
+@kernel
+def resistance_update(dr, ds, v_x, omega, a_nom_x, a_nom_w, dt_s):
+    """Advance the resistance observer (no-op while off) with the nominal acceleration
+    (a_nom_x [m/s²], a_nom_w [rad/s²]) of the torque applied from now to the next sample."""
+    if dr[D_RESIST] == 0.0:
+        return
+    bw = dr[D_RESIST_BW]
+    l1, l2 = 2.0 * dr[D_DAMPING] * bw, bw * bw
+    ds[DS_VHAT_X], ds[DS_AHAT_X] = acceleration_observer_step(ds[DS_VHAT_X], ds[DS_AHAT_X], v_x,
+                                                              a_nom_x, dt_s, l1, l2)
+    ds[DS_VHAT_W], ds[DS_AHAT_W] = acceleration_observer_step(ds[DS_VHAT_W], ds[DS_AHAT_W],
+                                                              omega, a_nom_w, dt_s, l1, l2)
+    for j in (DS_VHAT_X, DS_VHAT_W, DS_AHAT_X, DS_AHAT_W):
+        if not np.isfinite(ds[j]):
+            ds[j] = 0.0

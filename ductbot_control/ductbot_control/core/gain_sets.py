@@ -13,19 +13,14 @@ from typing import Any
 
 import yaml
 
+from ductbot_control.core.config_files import config_path
+
 __all__ = ["default_controller_config_path", "gain_set_names", "load_controller_config"]
 
 
 def default_controller_config_path() -> Path:
-    """controller.yaml of the source tree, else the colcon-installed share/ copy."""
-    source = Path(__file__).resolve().parents[2] / "config" / "controller.yaml"
-    if source.is_file():
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-    except ImportError:
-        return source
-    return Path(get_package_share_directory("ductbot_control")) / "config" / "controller.yaml"
+    """The package's config/controller.yaml (source tree, else installed)."""
+    return config_path("ductbot_control", "controller.yaml")
 
 
 def load_controller_config(
