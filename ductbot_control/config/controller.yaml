@@ -55,7 +55,7 @@ gain_sets:
       integral: true
       ki_x: 1.0                 # [1/s^2]   s^2 + k1 s + ki_x: zeta = k1 / (2 sqrt(ki_x)) = 1
       ki_y: 20.0                # [1/(m^2 s)] Routh bound k2 k3 v_r = 80 at 0.05 m/s; 30 already grows
-      integral_band_m: 0.02     # integrate only while |e| <= 2 cm (start-up transient excluded)
+      integral_band_m: 0.03     # integrate only while |e| <= 3 cm (2 cm sticks at T = 1.5, 1 s)
       creep_observer: false     # k3 ICR_x coupling turns it into positive feedback (docs/control.md)
       creep_bandwidth_radps: 2.0
       resistance_observer: false  # removes the e_x bias but raises rms e_y (13 vs 5.4 mm at 40 N)

@@ -13,13 +13,13 @@ import sys
 from collections.abc import Sequence
 from types import ModuleType
 
+from ductbot_bringup import studies
 from ductbot_bringup.bench import offline as bench_offline
 from ductbot_bringup.cli import analyze, recover, replay, simulate
 from ductbot_bringup.errors import guarded
 from ductbot_bringup.graph import bringup
-from ductbot_bringup.studies import reproduction
 
-VERBS: tuple[ModuleType, ...] = (simulate, bringup, analyze, replay, recover, reproduction,
+VERBS: tuple[ModuleType, ...] = (simulate, bringup, analyze, replay, recover, studies,
                                  bench_offline)
 
 

@@ -144,6 +144,9 @@ class ControllerSection:
     type: str = "pd_backstepping"
     gain_set: str = "product"
     gains: Mapping[str, Any] = field(default_factory=_empty)
+    # True: the controller's model is the parameter set WITHOUT plant.overrides (a plant that
+    # differs from the nominal model); offline runner only (docs/scenarios.md)
+    nominal_model: bool = False
     icr_x_mode: str = "fixed"
     icr_x_m: float = 0.0
 
@@ -241,7 +244,11 @@ class Scenario:
         return merged
 
     def build_controller(self, params: PlatformParams | None = None) -> TrackingController:
-        """A fresh controller of ``controller.type`` with the merged gains."""
+        """A fresh controller of ``controller.type`` with the merged gains; its model is
+        ``params`` (default: the plant's), or the set without overrides if
+        ``controller.nominal_model``."""
+        if self.controller.nominal_model:
+            params = load_platform_params(set_name=self.plant.parameter_set)
         return make_controller(
             self.controller.type,
             params or self.build_platform_params(),

@@ -467,9 +467,8 @@ def write_report(outcomes: Mapping[Case, Outcome], out_dir: Path, duration_s: fl
 
 
 # ----------------------------------------------------------------------------- CLI
-def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser("study", help="paper studies", description="paper studies")
-    kinds = p.add_subparsers(dest="study_kind", metavar="STUDY", required=True)
+def add_study(kinds: Any) -> None:
+    """Register ``reproduction`` under ``ductbot study``."""
     q = kinds.add_parser("reproduction", help="reproduce the paper's Sec. 4.1 study",
                          description=__doc__,
                          formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -1,0 +1,317 @@
+"""``ductbot study control [--out docs] [--duration S]``: holding the duct path while brushing.
+
+The goal table of issue 9 for the paper's laws (Eq. 16 as read, Eq. 18 as printed and as read)
+and the product default (``product`` gain set: Eq. 18 as read + integral action), on the slip
+plant with the true pose fed back, at arm periods 2, 1.5 and 1 s: rms e_y at 40 / 20 N, the
+bias mean e_y, rms e_x, settling to the periodic steady state (from a twin run that starts on
+the reference), saturation after the transient, the wrong-model cases (mass +50 %, c_rr x2,
+mu_y -/+30 %, ICR_x offset in the controller's model) and ``duct_bend`` at 40 N. Plus a
+sensitivity table of the plant's regularisation constants. Every run goes through one
+``run_batch`` call (one parallel batch per duration). Writes ``<out>/control-study.md`` and
+``<out>/figures/control_*.png``; metrics as in docs/metrics.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ductbot_bringup.cli.simulate import Progress
+from ductbot_bringup.offline.metrics import compute_metrics
+from ductbot_bringup.offline.runner import RunResult, run_batch
+from ductbot_bringup.offline.scenario import Scenario, load_scenario
+
+# label -> (controller.type, controller.gain_set)
+LAWS: dict[str, tuple[str, str]] = {
+    "BS (Eq. 16, read)": ("backstepping", "paper_read"),
+    "PD as printed": ("pd_backstepping", "paper_printed"),
+    "PD as read": ("pd_backstepping", "paper_read"),
+    "product": ("pd_backstepping", "product"),
+}
+PERIODS_S = (2.0, 1.5, 1.0)
+TRANSIENT_S = 10.0
+M_KG, C_RR, MU_Y = 7.823, 0.025, 0.3  # platform.yaml defaults the wrong models scale
+WRONG_MODELS: dict[str, tuple[str, ...]] = {
+    "mass +50 %": (f"plant.overrides.m_kg={1.5 * M_KG}", "controller.nominal_model=true"),
+    "c_rr x2": (f"plant.overrides.c_rr={2 * C_RR}", "controller.nominal_model=true"),
+    "mu_y -30 %": (f"plant.overrides.mu_y={0.7 * MU_Y}", "controller.nominal_model=true"),
+    "mu_y +30 %": (f"plant.overrides.mu_y={1.3 * MU_Y}", "controller.nominal_model=true"),
+    "ICR_x +5 cm (model)": ("controller.icr_x_m=0.05",),
+}
+# plant constants that set the slip and the creep (plant only: the controller keeps the model)
+SENSITIVITY: dict[str, tuple[float, float]] = {
+    "v_slip_reg_mps": (0.1, 0.3), "v_sy_mps": (0.0025, 0.0075), "mu_y": (0.15, 0.45),
+    "C_s": (2.5, 7.5),
+}
+GOALS = {"rms_40": 4.0, "rms_20": 3.0, "bias": 1.0, "rms_x": 1.0, "settle": 8.0, "sat": 1.0,
+         "wrong": 6.0, "bend": 6.0}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run: law label, arm period, brush force, what is varied and whether it is a twin."""
+
+    law: str
+    period_s: float
+    F_p_n: float
+    variant: str = "nominal"  # nominal | twin | a WRONG_MODELS key | duct_bend | sens:KEY=V
+    base: str = "default"
+
+
+def _overrides(case: Case, duration_s: float) -> list[str]:
+    ctype, gain_set = LAWS[case.law]
+    out = [f"controller.type={ctype}", f"controller.gain_set={gain_set}",
+           f"brush.F_p_n={case.F_p_n}", f"brush.arm_period_s={case.period_s}"]
+    # duct_bend's path takes 80 s at 0.05 m/s: its runs last 4/3 of the others
+    out.append(f"duration_s={duration_s * (4.0 / 3.0 if case.base == 'duct_bend' else 1.0)}")
+    if case.variant in WRONG_MODELS:
+        out += WRONG_MODELS[case.variant]
+    if case.variant.startswith("sens:"):
+        key, value = case.variant[5:].split("=")
+        out += [f"plant.overrides.{key}={value}", "controller.nominal_model=true"]
+    return out
+
+
+def scenario_for(case: Case, duration_s: float) -> Scenario:
+    """The case's scenario; a twin starts on the reference pose at t = 0 (same seed)."""
+    s = load_scenario(case.base, _overrides(case, duration_s))
+    if case.variant == "twin":
+        r0 = s.build_reference().sample(0.0)
+        s = s.with_overrides([f"initial_pose.x_m={float(r0.x_m)}",
+                              f"initial_pose.y_m={float(r0.y_m)}",
+                              f"initial_pose.yaw_rad={float(r0.yaw_rad)}"])
+    return s
+
+
+def cases(periods: Sequence[float] = PERIODS_S) -> list[Case]:
+    """Every run of the study, without duplicates."""
+    out = []
+    for law in LAWS:
+        for T in periods:
+            out += [Case(law, T, 40.0), Case(law, T, 40.0, "twin"), Case(law, T, 20.0),
+                    Case(law, T, 40.0, "duct_bend", base="duct_bend")]
+            out += [Case(law, T, 40.0, w) for w in WRONG_MODELS]
+        for key, values in SENSITIVITY.items():
+            out += [Case(law, 2.0, 40.0, f"sens:{key}={v}") for v in values]
+    return out
+
+
+def run_study(duration_s: float, periods: Sequence[float] = PERIODS_S,
+              progress: Progress | None = None) -> dict[Case, tuple[RunResult, dict[str, Any]]]:
+    """Run every case in one ``run_batch`` call; metrics with the twin's e_ss for settling."""
+    all_cases = cases(periods)
+    results = run_batch([scenario_for(c, duration_s) for c in all_cases], progress=progress)
+    by_case = dict(zip(all_cases, results, strict=True))
+    transient = min(TRANSIENT_S, 0.5 * duration_s)
+    out = {}
+    for c, r in by_case.items():
+        twin = by_case.get(Case(c.law, c.period_s, c.F_p_n, "twin")) if c.variant == "nominal" \
+            else None
+        out[c] = (r, compute_metrics(r.series, transient_s=transient,
+                                     steady_state=None if twin is None else twin.series))
+    return out
+
+
+def steady_saturation(result: RunResult, transient_s: float) -> float:
+    """Fraction of the samples after the transient with either motor saturated."""
+    s = result.series
+    steady = s["t_s"] >= s["t_s"][0] + transient_s
+    sat = (s["sat_L"] > 0.5) | (s["sat_R"] > 0.5)
+    return float(np.mean(sat[steady])) if np.any(steady) else float("nan")
+
+
+def _mm(value: Any) -> str:
+    if value is None or not np.isfinite(value):
+        return "–"
+    return "> 1000" if abs(value) > 1.0 else f"{1e3 * value:.1f}"  # > 1 m: it left the duct
+
+
+def _mark(value: float, goal: float) -> str:
+    return "" if not np.isfinite(value) else (" ✓" if value <= goal else " ✗")
+
+
+def goal_table(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]], period_s: float,
+               transient_s: float) -> str:
+    """The issue's goal table, one column per law, at one arm period."""
+    def m(law: str, variant: str = "nominal", F: float = 40.0) -> dict[str, Any]:
+        return outcomes[Case(law, period_s, F, variant,
+                             "duct_bend" if variant == "duct_bend" else "default")][1]
+
+    def res(law: str) -> RunResult:
+        return outcomes[Case(law, period_s, 40.0)][0]
+
+    rows: list[tuple[str, list[str]]] = []
+    for label, fn in (
+        (f"rms e_y at 40 / 20 N [mm] (goal ≤ {GOALS['rms_40']:g} / ≤ {GOALS['rms_20']:g})",
+         lambda L: f"{_mm(m(L)['rms_e_y_m'])}{_mark(1e3 * m(L)['rms_e_y_m'], GOALS['rms_40'])}"
+                   f" / {_mm(m(L, F=20.0)['rms_e_y_m'])}"
+                   f"{_mark(1e3 * m(L, F=20.0)['rms_e_y_m'], GOALS['rms_20'])}"),
+        (f"mean e_y (bias) at 40 N [mm] (goal \\|·\\| ≤ {GOALS['bias']:g})",
+         lambda L: f"{_mm(m(L)['mean_e_y_m'])}{_mark(abs(1e3 * m(L)['mean_e_y_m']), 1.0)}"),
+        (f"rms e_x at 40 N [mm] (goal ≤ {GOALS['rms_x']:g})",
+         lambda L: f"{_mm(m(L)['rms_e_x_m'])}{_mark(1e3 * m(L)['rms_e_x_m'], 1.0)}"),
+        (f"settling to the periodic steady state [s] (goal ≤ {GOALS['settle']:g})",
+         lambda L: ("never" if not m(L)["settled"] else f"{m(L)['settling_time_s']:.1f}"
+                    + _mark(m(L)["settling_time_s"], GOALS["settle"]))),
+        (f"saturated samples after the transient at 40 N [%] (goal ≤ {GOALS['sat']:g})",
+         lambda L: f"{100 * steady_saturation(res(L), transient_s):.2f}"
+                   f"{_mark(100 * steady_saturation(res(L), transient_s), GOALS['sat'])}"),
+        ("unstable (growth or divergence) at 40 N", lambda L: "yes" if m(L)["unstable"] else "no"),
+    ):
+        rows.append((label, [fn(law) for law in LAWS]))
+    for w in WRONG_MODELS:
+        rows.append((f"{w}: rms e_y [mm], wall contact (goal ≤ {GOALS['wrong']:g}, none)",
+                     [_wrong_cell(m(law, w)) for law in LAWS]))
+    rows.append((f"duct_bend at 40 N: rms / peak e_y [mm], wall contact (goal ≤ "
+                 f"{GOALS['bend']:g}, none)",
+                 [f"{_mm(m(L, 'duct_bend')['rms_e_y_m'])} / "
+                  f"{_mm(m(L, 'duct_bend')['peak_abs_e_y_m'])}, "
+                  f"{'contact' if m(L, 'duct_bend')['wall_contact_any'] else 'none'}"
+                  for L in LAWS]))
+    head = "| figure | " + " | ".join(LAWS) + " |"
+    sep = "| --- |" + " --- |" * len(LAWS)
+    return "\n".join([head, sep, *(f"| {lab} | " + " | ".join(c) + " |" for lab, c in rows)])
+
+
+def _wrong_cell(metrics: Mapping[str, Any]) -> str:
+    contact = "contact" if metrics["wall_contact_any"] else "none"
+    value = 1e3 * metrics["rms_e_y_m"]
+    ok = value <= GOALS["wrong"] and not metrics["wall_contact_any"]
+    return f"{_mm(metrics['rms_e_y_m'])}, {contact}{' ✓' if ok else ' ✗'}"
+
+
+def sensitivity_table(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]]) -> str:
+    """rms e_y and mean |slip| at 40 N, T = 2 s, as each plant constant moves ±50 %."""
+    laws = ("PD as read", "product")
+    head = ("| plant constant (default) | value | " + " | ".join(
+        f"{law}: rms e_y [mm] / mean \\|slip\\|" for law in laws) + " |")
+    lines = [head, "| --- | --- |" + " --- |" * len(laws)]
+    defaults = {"v_slip_reg_mps": 0.2, "v_sy_mps": 0.005, "mu_y": 0.3, "C_s": 5.0}
+    base = {law: outcomes[Case(law, 2.0, 40.0)][1] for law in laws}
+    lines.append("| (all at default) | – | " + " | ".join(
+        f"{_mm(base[law]['rms_e_y_m'])} / {base[law]['mean_abs_slip']:.3f}" for law in laws)
+        + " |")
+    for key, values in SENSITIVITY.items():
+        for v in values:
+            cells = []
+            for law in laws:
+                mm = outcomes[Case(law, 2.0, 40.0, f"sens:{key}={v}")][1]
+                cells.append(f"{_mm(mm['rms_e_y_m'])} / {mm['mean_abs_slip']:.3f}")
+            lines.append(f"| `{key}` ({defaults[key]:g}) | {v:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+COLORS = {"BS (Eq. 16, read)": "tab:red", "PD as printed": "tab:gray", "PD as read": "tab:blue",
+          "product": "tab:green"}
+
+
+def write_figures(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]],
+                  fig_dir: Path) -> list[Path]:
+    """e_y and e_x over time per law (40 N, each period) and the duct bend at 40 N."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    periods = sorted({c.period_s for c in outcomes}, reverse=True)
+    for variant, name in (("nominal", "control_errors_40n"), ("duct_bend", "control_duct_bend")):
+        fig, axes = plt.subplots(len(periods), 2, figsize=(11, 2.6 * len(periods)),
+                                 squeeze=False, sharex=True)
+        for i, T in enumerate(periods):
+            for law in LAWS:
+                base = "duct_bend" if variant == "duct_bend" else "default"
+                s = outcomes[Case(law, T, 40.0, variant, base)][0].series
+                for j, col in enumerate(("e_y_m", "e_x_m")):
+                    y = np.clip(1e3 * s[col], -60.0, 60.0)  # a diverging law leaves the axes
+                    axes[i][j].plot(s["t_s"], y, color=COLORS[law], lw=0.8, label=law)
+            for j, col in enumerate(("e_y [mm]", "e_x [mm]")):
+                axes[i][j].set_ylabel(f"{col}, T = {T:g} s")
+                axes[i][j].axhline(0.0, color="k", lw=0.5)
+                axes[i][j].set_ylim(-60.0, 60.0)
+        axes[0][0].legend(fontsize=7, loc="upper right")
+        for ax in axes[-1]:
+            ax.set_xlabel("t [s]")
+        fig.suptitle(f"{'duct_bend' if variant == 'duct_bend' else 'default'} scenario, 40 N, "
+                     "slip plant, true pose (clipped at ±60 mm)")
+        fig.tight_layout()
+        path = fig_dir / f"{name}.png"
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def write_report(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]], out_dir: Path,
+                 duration_s: float, wall_s: float, figures: Sequence[Path]) -> Path:
+    """``<out>/control-study.md``."""
+    transient = min(TRANSIENT_S, 0.5 * duration_s)
+    periods = sorted({c.period_s for c in outcomes}, reverse=True)
+    parts = [
+        "# Control study: holding the duct path while brushing (issue 9)", "",
+        "Regenerate with `./ductbot study control` (this file and `figures/control_*.png`). "
+        f"{len(outcomes)} runs of {duration_s:g} s (`duct_bend`: {4 * duration_s / 3:g} s), one "
+        f"`run_batch` call, {wall_s:.0f} s wall time.", "",
+        "Setup: slip plant, true pose fed back, the `default` scenario (paper sine, paper start "
+        "offset (−0.02 m, 0.05 m), 100 Hz control) with the brush force and arm period of "
+        f"each row; metrics after the {transient:g} s transient (docs/metrics.md). Settling: "
+        "|e − e_ss| within 5 mm for good, e_ss from a twin run that starts on the reference "
+        "(same seed). Wrong models: the plant gets the change, the controller keeps the "
+        "nominal model (`controller.nominal_model`); ICR_x: the controller's model assumes "
+        "ICR_x = +5 cm, the plant is unchanged. Laws: `BS` = Eq. (16) (gain set `paper_read`), "
+        "`PD as printed` = Eq. (18) with one k_p and the 5 and 1/4 factors (`paper_printed`), "
+        "`PD as read` = Eq. (18') (`paper_read`), `product` = Eq. (18') + integral action "
+        "(`product`, docs/control.md \"Disturbance rejection\"). ✓/✗: the issue's goal met "
+        "or not.", "",
+    ]
+    for T in periods:
+        parts += [f"## Arm period {T:g} s", "", goal_table(outcomes, T, transient), ""]
+    parts += ["## Figures", "", *(f"![{p.stem}](figures/{p.name})" for p in figures), "",
+              "## Sensitivity to the plant's regularisation constants (40 N, T = 2 s)", "",
+              "Each constant moved ±50 % in the plant only (the controller keeps the nominal "
+              "model); mean |slip| over the four wheels after the transient.", "",
+              sensitivity_table(outcomes), ""]
+    path = out_dir / "control-study.md"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(parts) + "\n")
+    return path
+
+
+def add_study(kinds: Any) -> None:
+    """Register ``control`` under ``ductbot study``."""
+    q = kinds.add_parser("control", help="disturbance rejection and the paper's laws (issue 9)",
+                         description=__doc__,
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    q.add_argument("--out", type=Path, default=Path("docs"),
+                   help="directory for control-study.md and figures/ (default docs)")
+    q.add_argument("--duration", type=float, default=60.0, help="seconds per run (default 60)")
+    q.add_argument("--periods", type=str, default="2,1.5,1",
+                   help="arm periods [s], comma-separated (default 2,1.5,1)")
+    q.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.duration > 0.0:
+        raise ValueError(f"--duration must be > 0, got {args.duration}")
+    try:
+        periods = tuple(float(p) for p in str(args.periods).split(","))
+    except ValueError:
+        raise ValueError(f"--periods must be comma-separated numbers, got {args.periods!r}") \
+            from None
+    if 2.0 not in periods or not all(np.isfinite(p) and p > 0.0 for p in periods):
+        raise ValueError(f"--periods must be > 0 and include 2 (the sensitivity runs), "
+                         f"got {args.periods!r}")
+    start = time.perf_counter()
+    outcomes = run_study(args.duration, periods, Progress("study control"))
+    wall = time.perf_counter() - start
+    figures = write_figures(outcomes, args.out / "figures")
+    report = write_report(outcomes, args.out, args.duration, wall, figures)
+    print(f"wrote {report} and {len(figures)} figures ({len(outcomes)} runs, {wall:.0f} s)")
+    return 0

@@ -1,0 +1,43 @@
+"""``ductbot study control``: the cases it runs and the report it writes (short runs)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from ductbot_bringup.cli import main as cli
+from ductbot_bringup.studies import control as study
+
+
+def test_the_study_covers_every_law_period_and_wrong_model() -> None:
+    cases = study.cases((2.0, 1.0))
+    assert len(cases) == len(set(cases))
+    for law in study.LAWS:
+        for period in (2.0, 1.0):
+            variants = {c.variant for c in cases if c.law == law and c.period_s == period}
+            assert {"nominal", "twin", "duct_bend", *study.WRONG_MODELS} <= variants
+    twin = study.scenario_for(study.Case("product", 2.0, 40.0, "twin"), 10.0)
+    r0 = twin.build_reference().sample(0.0)
+    assert (twin.initial_pose.x_m, twin.initial_pose.y_m) == (float(r0.x_m), float(r0.y_m))
+    wrong = study.scenario_for(study.Case("PD as read", 2.0, 40.0, "mass +50 %"), 10.0)
+    assert wrong.build_platform_params().m_kg == pytest.approx(1.5 * study.M_KG)
+    assert wrong.controller.nominal_model  # the controller keeps the nominal mass
+
+
+def test_study_control_writes_the_goal_table_and_figures(tmp_path: Path) -> None:
+    assert cli.main(["study", "control", "--duration", "0.5", "--periods", "2",
+                     "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "control-study.md").read_text()
+    assert "| figure | " + " | ".join(study.LAWS) + " |" in text
+    for row in ("rms e_y at 40 / 20 N", "settling to the periodic steady state",
+                *study.WRONG_MODELS,
+                "duct_bend at 40 N", "`v_slip_reg_mps`", "`C_s`"):
+        assert row in text, row
+    assert {p.name for p in (tmp_path / "figures").iterdir()} == {
+        "control_errors_40n.png", "control_duct_bend.png"}
+
+
+def test_bad_periods_are_one_line_and_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["study", "control", "--periods", "2,x"]) == 2
+    assert "--periods" in capsys.readouterr().err
