@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import argparse
+from pathlib import Path
 from typing import Any
 
 
@@ -15,3 +17,15 @@ def add_parser(subparsers: Any) -> None:
     kinds = p.add_subparsers(dest="study_kind", metavar="STUDY", required=True)
     for study in (reproduction, control):
         study.add_study(kinds)
+
+
+def study_parser(kinds: Any, name: str, help_text: str, doc: str | None,
+                 report: str) -> argparse.ArgumentParser:
+    """``ductbot study NAME`` with the options every study has: ``--out``, ``--duration``."""
+    q: argparse.ArgumentParser = kinds.add_parser(
+        name, help=help_text, description=doc,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    q.add_argument("--out", type=Path, default=Path("docs"),
+                   help=f"directory for {report} and figures/ (default docs)")
+    q.add_argument("--duration", type=float, default=60.0, help="seconds per run (default 60)")
+    return q

@@ -286,12 +286,10 @@ def write_report(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]], out_
 
 def add_study(kinds: Any) -> None:
     """Register ``control`` under ``ductbot study``."""
-    q = kinds.add_parser("control", help="disturbance rejection and the paper's laws (issue 9)",
-                         description=__doc__,
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    q.add_argument("--out", type=Path, default=Path("docs"),
-                   help="directory for control-study.md and figures/ (default docs)")
-    q.add_argument("--duration", type=float, default=60.0, help="seconds per run (default 60)")
+    from ductbot_bringup.studies import study_parser
+
+    q = study_parser(kinds, "control", "disturbance rejection and the paper's laws (issue 9)",
+                     __doc__, "control-study.md")
     q.add_argument("--periods", type=str, default="2,1.5,1",
                    help="arm periods [s], comma-separated (default 2,1.5,1)")
     q.set_defaults(run=run)

@@ -469,12 +469,10 @@ def write_report(outcomes: Mapping[Case, Outcome], out_dir: Path, duration_s: fl
 # ----------------------------------------------------------------------------- CLI
 def add_study(kinds: Any) -> None:
     """Register ``reproduction`` under ``ductbot study``."""
-    q = kinds.add_parser("reproduction", help="reproduce the paper's Sec. 4.1 study",
-                         description=__doc__,
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    q.add_argument("--out", type=Path, default=Path("docs"),
-                   help="directory for reproduction.md and figures/ (default docs)")
-    q.add_argument("--duration", type=float, default=60.0, help="seconds per run (default 60)")
+    from ductbot_bringup.studies import study_parser
+
+    q = study_parser(kinds, "reproduction", "reproduce the paper's Sec. 4.1 study", __doc__,
+                     "reproduction.md")
     q.set_defaults(run=run)
 
 
