@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ductbot_bringup.studies.design import build_design
-from ductbot_bringup.studies.sweep import EngineError, execute, open_client
+from ductbot_bringup.studies.sweep import execute, open_client
 
 DEFAULT_BATCH = 32
 
@@ -71,9 +71,6 @@ def run(args: argparse.Namespace) -> int:
         with open_client(args.scheduler, args.workers, args.connect_timeout_s) as client:
             summary = execute(design, out, client, args.batch_size, args.transient_s,
                               engine_start_s=time.perf_counter() - start)
-    except EngineError as exc:
-        print(f"ductbot: error: {exc}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print(f"sweep interrupted: finished runs are in {out}; the same command resumes",
               file=sys.stderr)

@@ -20,7 +20,7 @@ from typing import Any
 import yaml
 
 from ductbot_bringup.studies import tune
-from ductbot_bringup.studies.sweep import EngineError, open_client, run_chunk
+from ductbot_bringup.studies.sweep import open_client, run_chunk
 from ductbot_control.core.controller import CONTROLLER_NAMES
 
 
@@ -97,9 +97,6 @@ def run(args: argparse.Namespace) -> int:
                 float(objective["transient_s"]), pure=False)
                 for label, gains in (("start", first), ("best", best))}
             rows = {label: f.result() for label, f in futures.items()}
-    except EngineError as exc:
-        print(f"ductbot: error: {exc}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print(f"tune interrupted: the study {name!r} in {storage} keeps its trials; "
               "the same command continues it", file=sys.stderr)

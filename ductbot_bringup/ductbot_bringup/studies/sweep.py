@@ -1,7 +1,7 @@
 """Sweeps on dask.distributed: chunks of runs through the batched offline runner, streamed.
 
 The client (``execute``) cuts the design's runs that are not yet in ``results.csv`` into chunks
-of ``batch_size`` (runs that can share one vectorised call side by side), submits one Dask task
+of ``batch_size`` (runs that can share one batched runner call side by side), submits one Dask task
 per chunk (:func:`run_chunk`) and appends each chunk's rows to the table as it finishes
 (``sweep_output.ResultsWriter``), with a progress line. The engine is an embedded
 ``LocalCluster`` (one single-threaded worker process per core, no dashboard) or a running
@@ -29,6 +29,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from ductbot_bringup.errors import RunFailed
 from ductbot_bringup.offline.metrics import compute_metrics
 from ductbot_bringup.offline.runner import RunResult, run_batch
 from ductbot_bringup.offline.scenario import Scenario, scenario_from_dict
@@ -48,8 +49,8 @@ DESCRIPTIONS = {
 }
 
 
-class EngineError(RuntimeError):
-    """The Dask engine cannot be reached or started (exit code 1)."""
+class EngineError(RunFailed):
+    """The Dask engine cannot be reached or started (a runtime failure: exit code 1)."""
 
 
 def metric_names() -> list[str]:
@@ -151,15 +152,16 @@ def run_chunk(specs: Sequence[RunSpec], transient_s: float) -> list[dict[str, An
     return rows
 
 
-def _group(spec: RunSpec) -> str:
-    """Runs that can share one vectorised runner call: all but seed and start pose equal."""
-    rest = {k: v for k, v in spec.data.items()
-            if k not in ("name", "description", "seed", "initial_pose")}
-    return json.dumps(rest, sort_keys=True, default=repr)
+def _group(spec: RunSpec) -> tuple[float, float]:
+    """Runs that can share one batched runner call: ``runner.batch_key`` (the number of control
+    periods and the period) read from the data, without building the scenario in the client."""
+    data = spec.data
+    return float(data.get("duration_s", 0.0)), float(data.get("control_rate_hz", 0.0))
 
 
 def chunks(specs: Sequence[RunSpec], batch_size: int) -> list[list[RunSpec]]:
-    """Chunks of at most ``batch_size`` runs, runs of one vectorisable group side by side."""
+    """Chunks of at most ``batch_size`` runs, runs of one batchable group side by side (the
+    sort is stable: design order inside a group)."""
     ordered = sorted(specs, key=_group)
     return [ordered[i:i + batch_size] for i in range(0, len(ordered), batch_size)]
 
