@@ -14,12 +14,9 @@ from numpy.testing import assert_allclose
 from ductbot_bringup.bags.reader import read_bag
 from ductbot_bringup.cli import analyze as verb_analyze
 from ductbot_bringup.offline.metrics import compute_metrics
-from ductbot_bringup.reports.report import (
-    FIGURE_NAMES,
-    format_value,
-    ultrasonic_points,
-    write_report,
-)
+from ductbot_bringup.reports.figures import FIGURE_NAMES, ultrasonic_points
+from ductbot_bringup.reports.render import format_value
+from ductbot_bringup.reports.report import write_report
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -56,16 +53,21 @@ def test_real_robot_bag_gets_no_ground_truth_figures(tmp_path: Path) -> None:
     report = write_report([run], tmp_path / "out", "html")
     assert _pngs(tmp_path / "out") == set(FIGURE_NAMES) - {"brush"}
     text = report.read_text()
-    assert "not drawn" in text and '<img src="figures/path.png"' in text
-    assert "<th>robot</th>" in text
+    assert "not drawn" in text and "<th>robot</th>" in text
+    # self-contained: every figure embedded, nothing referenced by file or URL
+    assert text.count('<img src="data:image/png;base64,') == len(FIGURE_NAMES) - 1
+    assert 'src="figures/' not in text and "http" not in text.split("</style>")[0]
 
 
 def test_analyze_verb_writes_the_report(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bag = write_bag(tmp_path / "bag", synthetic_series(120))
     args = argparse.Namespace(inputs=[bag], out=tmp_path / "out", format="md", transient_s=5.0,
-                              settle_band_m=0.01, tau_max_nm=0.95, sensor_offset_m=0.115)
+                              settle_band_m=0.01, tau_max_nm=0.95, sensor_offset_m=0.115,
+                              thresholds=None, layout=True)
     assert verb_analyze.run(args) == 0
-    assert str(tmp_path / "out" / "report.md") in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert str(tmp_path / "out" / "report.md") in out
+    assert f"foxglove layout: {tmp_path / 'foxglove-layout.json'}" in out  # next to the bag
     assert json.loads((tmp_path / "out" / "metrics.json").read_text())["bag"]["transient_s"] == 5.0
 
 

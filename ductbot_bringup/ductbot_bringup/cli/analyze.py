@@ -18,7 +18,10 @@ from typing import Any
 
 from ductbot_bringup.bags.reader import load_run
 from ductbot_bringup.offline.metrics import SETTLE_BAND_M
-from ductbot_bringup.reports.report import format_value, unique_names, write_report
+from ductbot_bringup.reports.foxglove import layout_directory, write_layout
+from ductbot_bringup.reports.render import format_value
+from ductbot_bringup.reports.report import unique_names, write_report
+from ductbot_bringup.reports.summary import load_thresholds
 
 
 def add_parser(subparsers: Any) -> None:
@@ -40,6 +43,10 @@ def add_parser(subparsers: Any) -> None:
                    help=f"torque limit drawn on the torque figure (default {defaults.tau_max_nm})")
     p.add_argument("--sensor-offset-m", type=float, default=defaults.w_m / 2,
                    help="lateral offset of the ultrasonic sensors from the CM [m] (default w/2)")
+    p.add_argument("--thresholds", type=Path, default=None, metavar="FILE",
+                   help="YAML of summary limits over config/report_thresholds.yaml")
+    p.add_argument("--no-layout", dest="layout", action="store_false",
+                   help="write no foxglove-layout.json next to the bags")
     p.set_defaults(run=run)
 
 
@@ -47,20 +54,34 @@ def run(args: argparse.Namespace) -> int:
     """Analyze ``args.inputs``; 0 on success, 2 (one line on stderr) on bad input."""
     try:
         runs = [load_run(path) for path in args.inputs]
+        thresholds = load_thresholds(args.thresholds)
         out = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-analysis"
-        report = write_report(runs, out, args.format, transient_s=args.transient_s,
+        report = write_report(runs, out, args.format, sources=args.inputs, thresholds=thresholds,
+                              transient_s=args.transient_s,
                               settle_band_m=args.settle_band_m, tau_max_nm=args.tau_max_nm,
                               sensor_offset_m=args.sensor_offset_m)
     except (ValueError, OSError) as exc:
         print(f"ductbot: error: {exc}", file=sys.stderr)
         return 2
     print(f"report: {report}")
+    if args.layout:
+        write_layouts(args.inputs, args.tau_max_nm)
     for name, metrics in zip(unique_names(runs), report_metrics(report), strict=True):
         if metrics.get("settled") is False:  # JSON null = inf: never settled
             metrics["settling_time_s"] = float("inf")
         summary = ", ".join(f"{k}={format_value(metrics.get(k))}" for k in SUMMARY_KEYS)
         print(f"  {name}: {summary}")
     return 0
+
+
+def write_layouts(inputs: list[Path], tau_max_nm: float) -> None:
+    """A Foxglove layout next to each input bag; a directory we cannot write to is a warning."""
+    for directory in dict.fromkeys(d for d in map(layout_directory, inputs) if d is not None):
+        try:
+            print(f"foxglove layout: {write_layout(directory, tau_max_nm)}")
+        except OSError as exc:
+            print(f"ductbot: warning: no foxglove layout in {directory}: {exc.strerror}",
+                  file=sys.stderr)
 
 
 SUMMARY_KEYS = ("settling_time_s", "rms_e_y_m", "rms_e_v_r_mps", "saturation_fraction")

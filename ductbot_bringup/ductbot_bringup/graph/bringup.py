@@ -37,6 +37,7 @@ from ductbot_bringup.graph.processes import (
     ros_environment,
 )
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
+from ductbot_bringup.reports.foxglove import write_layout
 from ductbot_control.ros.topics import GRAPH_TOPICS, ODOM
 
 NODES = (("ductbot_control", "reference_publisher"), ("ductbot_control", "tracking_controller"),
@@ -313,6 +314,7 @@ def run(args: argparse.Namespace) -> int:
     (directory / "exit_codes.json").write_text(json.dumps(codes, indent=2))
     if graph.record:
         print_summary(graph)
+        write_layout(directory, scenario.build_platform_params().tau_max_nm)  # next to the bag
     if failure is not None:
         print(f"ductbot run: FAILED: {failure}", file=sys.stderr)
         return 1
