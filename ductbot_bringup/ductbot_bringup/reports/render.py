@@ -137,6 +137,8 @@ table{border-collapse:collapse;width:100%;font-size:13px}
 th,td{padding:1px 6px;border-bottom:1px solid #d8dee4;text-align:left;vertical-align:top}
 th{background:#f6f8fa;font-weight:600;overflow-wrap:anywhere}
 #identity th:first-child{white-space:nowrap}#identity td{overflow-wrap:anywhere}
+#identity td.path{white-space:nowrap;overflow:hidden;text-overflow:ellipsis;direction:rtl;
+text-align:left;max-width:0}
 td.v{text-align:right;white-space:nowrap;font-variant-numeric:tabular-nums}
 td.pass{color:#1a7f37}td.fail{color:#cf222e;font-weight:600}td.differs{background:#fff8c5}
 #summary td:first-child{white-space:nowrap}
@@ -179,9 +181,15 @@ def _html_identity(page: Page) -> str:
     head = "<tr><th></th>" + "".join(
         f"<th>{_swatch(name, c)}</th>" for name, c in zip(page.names, page.colors, strict=True))
     rows = [head + "</tr>"]
-    for label, *values in _identity_rows(page):
-        cells = (f'<td colspan="{n}">{e(values[0])}</td>' if len(set(values)) == 1 else
-                 "".join(f'<td class="differs">{e(v)}</td>' for v in values))
+    for (key, _), (label, *values) in zip(FIELDS, _identity_rows(page), strict=True):
+        # a long path would wrap and push the path figure off the first screen: one line,
+        # cut at its start (the run's own directory names stay visible), whole in the tooltip
+        cls, mark = (' class="path"', "\u200e") if key == "source" else ("", "")  # LRM: keeps
+        # the path's slashes in place inside the right-to-left cell
+        cells = (f'<td colspan="{n}"{cls} title="{e(values[0])}">{mark}{e(values[0])}</td>'
+                 if len(set(values)) == 1 else
+                 "".join(f'<td class="differs{" path" if cls else ""}" title="{e(v)}">'
+                         f"{mark}{e(v)}</td>" for v in values))
         rows.append(f"<tr><th>{e(label)}</th>{cells}</tr>")
     return f'<table id="identity">{"".join(rows)}</table>'
 
@@ -206,9 +214,9 @@ def html_page(page: Page) -> str:
         + "".join(f'<td class="v">{e(format_value(m[key]))}</td>' for m in page.metrics)
         + "</tr>" for key in page.metrics[0])
     topics = "".join(
-        f"<li><b>{e(n)}</b>: " + (", ".join(f"{e(t)} ({c})" for t, c in sorted(tops.items()))
-                                 or "offline series") + "</li>"
-        for n, tops in zip(page.names, page.topics, strict=True))
+        f"<li><b>{e(n)}</b> ({e(ident.source)}): "
+        + (", ".join(f"{e(t)} ({c})" for t, c in sorted(tops.items())) or "offline series")
+        + "</li>" for n, ident, tops in zip(page.names, page.identities, page.topics, strict=True))
     return (
         '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
