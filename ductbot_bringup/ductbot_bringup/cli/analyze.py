@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ductbot_bringup.bags.reader import load_run
+from ductbot_bringup.errors import guarded
 from ductbot_bringup.offline.metrics import SETTLE_BAND_M
 from ductbot_bringup.reports.foxglove import layout_directory, write_layout
 from ductbot_bringup.reports.render import format_value
@@ -52,17 +53,16 @@ def add_parser(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Analyze ``args.inputs``; 0 on success, 2 (one line on stderr) on bad input."""
-    try:
-        runs = [load_run(path) for path in args.inputs]
-        thresholds = load_thresholds(args.thresholds)
-        out = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-analysis"
-        report = write_report(runs, out, args.format, sources=args.inputs, thresholds=thresholds,
-                              transient_s=args.transient_s,
-                              settle_band_m=args.settle_band_m, tau_max_nm=args.tau_max_nm,
-                              sensor_offset_m=args.sensor_offset_m)
-    except (ValueError, OSError) as exc:
-        print(f"ductbot: error: {exc}", file=sys.stderr)
-        return 2
+    return guarded("ductbot", lambda: _analyze(args))
+
+
+def _analyze(args: argparse.Namespace) -> int:
+    runs = [load_run(path) for path in args.inputs]
+    thresholds = load_thresholds(args.thresholds)
+    out = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-analysis"
+    report = write_report(runs, out, args.format, sources=args.inputs, thresholds=thresholds,
+                          transient_s=args.transient_s, settle_band_m=args.settle_band_m,
+                          tau_max_nm=args.tau_max_nm, sensor_offset_m=args.sensor_offset_m)
     print(f"report: {report}")
     if args.layout:
         write_layouts(args.inputs, args.tau_max_nm)
