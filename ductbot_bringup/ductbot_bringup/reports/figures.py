@@ -133,8 +133,8 @@ def _timeseries_figure(name: str, runs: Sequence[BagRun], transient_s: float,
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         _shade_transient(ax, runs, transient_s)
-        if len(ax.get_legend_handles_labels()[0]) > 1:
-            ax.legend(fontsize=8, loc="upper right", ncol=min(4, len(runs) * len(columns) + 1))
+        if len(ax.get_legend_handles_labels()[0]) > 1:  # outside: never over the data
+            ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     axes[-1, 0].set_xlabel("t [s]")
     fig.tight_layout()
     return fig
