@@ -127,6 +127,20 @@ def test_identity_of_an_offline_run(tmp_path: Path) -> None:
     assert identify(source, load_run(source)).feedback == "mode=estimated"
 
 
+def test_hostile_scenario_file_gives_a_report_not_a_traceback(tmp_path: Path) -> None:
+    source = _simulated(tmp_path, "default")
+    (source / "scenario.yaml").write_text(
+        "name: x\ncontroller: backstepping\nbrush: {F_p_n: lots, arm_period_s: .inf}\n"
+        "plant: [1, 2]\nduration_s: soon\nreference: 3\n")
+    ident = identify(source, load_run(source))
+    assert ident.scenario == "x" and ident.brush == "F_p = lots N, arm period inf s"
+    assert ident.controller.startswith("not recorded") and ident.reference == "3"
+    assert ident.duration == "2.0 s recorded"
+    report = write_report([load_run(source)], tmp_path / "out", "html", sources=[source],
+                          transient_s=1.0)
+    assert "F_p = lots N" in report.read_text()
+
+
 def test_identity_without_scenario_says_not_recorded(tmp_path: Path) -> None:
     bag = write_bag(tmp_path / "bag", synthetic_series(30))
     ident = identify(bag, read_bag(bag))

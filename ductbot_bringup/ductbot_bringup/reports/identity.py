@@ -62,6 +62,12 @@ def _pairs(mapping: Mapping[str, Any]) -> str:
     return ", ".join(f"{k}={_number(v)}" for k, v in sorted(mapping.items())) or "-"
 
 
+def _section(data: Any, key: str) -> Mapping[str, Any]:
+    """``data[key]`` if both are mappings, else ``{}`` (a hand-edited file may hold anything)."""
+    value = data.get(key) if isinstance(data, Mapping) else None
+    return value if isinstance(value, Mapping) else {}
+
+
 def run_directory(source: Path) -> Path | None:
     """The directory holding ``scenario.yaml`` for ``source`` (itself, or one / two levels up:
     bag directory, bag file), else None."""
@@ -81,12 +87,9 @@ def _read_yaml(path: Path) -> Any:
 def _node_gains(directory: Path, controller: str) -> dict[str, Any] | None:
     """Gains of ``controller`` from the controller node's params file (flat dotted names)."""
     data = _read_yaml(directory / CONTROLLER_PARAMS)
-    try:
-        flat = data["tracking_controller"]["ros__parameters"]
-    except (TypeError, KeyError):
-        return None
+    flat = _section(_section(data, "tracking_controller"), "ros__parameters")
     prefix = f"gains.{controller}."
-    gains = {k[len(prefix):]: v for k, v in flat.items() if k.startswith(prefix)}
+    gains = {str(k)[len(prefix):]: v for k, v in flat.items() if str(k).startswith(prefix)}
     return gains or None
 
 
@@ -94,8 +97,8 @@ def _scenario_gains(raw: Mapping[str, Any], controller: str) -> tuple[dict[str, 
     """Merged gains (controller.yaml + the scenario's overrides), else the overrides alone."""
     try:
         return dict(scenario_from_dict(raw).build_controller_gains().get(controller, {})), ""
-    except (ValueError, TypeError):
-        overrides = (raw.get("controller") or {}).get("gains") or {}
+    except (ValueError, TypeError, AttributeError, KeyError):  # a hand-edited scenario
+        overrides = _section(_section(raw, "controller"), "gains")
         return dict(overrides), " (overrides of controller.yaml only)"
 
 
@@ -103,17 +106,19 @@ def _duration(raw: Mapping[str, Any], run: BagRun) -> str:
     t = np.asarray(run.series.get("t_s", np.zeros(0)), dtype=float)
     recorded = f"{float(t[-1] - t[0]):.1f} s recorded" if t.size else "nothing recorded"
     planned = raw.get("duration_s")
-    return f"{float(planned):.1f} s ({recorded})" if planned is not None else recorded
+    if isinstance(planned, (int, float)) and not isinstance(planned, bool):
+        return f"{float(planned):.1f} s ({recorded})"
+    return recorded
 
 
 def _brush(raw: Mapping[str, Any]) -> str:
-    brush = raw.get("brush")
-    if not isinstance(brush, Mapping):
+    brush = _section(raw, "brush")
+    if not brush:
         return NOT_RECORDED
     if not brush.get("enabled", True):
         return "off (no wall contact)"
-    return (f"F_p = {_number(float(brush.get('F_p_n', 0.0)))} N, arm period "
-            f"{_number(float(brush.get('arm_period_s', 0.0)))} s")
+    return (f"F_p = {_number(brush.get('F_p_n', '?'))} N, arm period "
+            f"{_number(brush.get('arm_period_s', '?'))} s")
 
 
 def _feedback(raw: Mapping[str, Any]) -> str:
@@ -144,15 +149,15 @@ def identify(source: str | Path | None, run: BagRun) -> RunIdentity:
     directory, raw = read_scenario(source)
     if raw is None:
         return RunIdentity(duration=_duration({}, run), source=where)
-    controller = raw.get("controller") or {}
+    controller = _section(raw, "controller")
     kind = str(controller.get("type", NOT_RECORDED))
     node = _node_gains(directory, kind) if directory is not None else None
     gains, note = (node, "") if node else _scenario_gains(raw, kind)
     icr = controller.get("icr_x_mode", "fixed")
     icr_text = f"ICR_x {icr}" + (f" {_number(controller.get('icr_x_m', 0.0))} m"
                                  if icr == "fixed" else "")
-    plant = raw.get("plant") or {}
-    reference = raw.get("reference") or {}
+    plant = _section(raw, "plant")
+    reference = raw.get("reference")
     description = raw.get("description")
     return RunIdentity(
         scenario=str(raw.get("name", NOT_RECORDED)) + (f": {description}" if description else ""),

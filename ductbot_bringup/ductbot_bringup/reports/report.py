@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -69,7 +70,9 @@ def _arm_period_s(source: Path | None) -> float | None:
     if not isinstance(brush, Mapping) or not brush.get("enabled", True):
         return None
     period = brush.get("arm_period_s")
-    return float(period) if isinstance(period, (int, float)) and period > 0 else None
+    if isinstance(period, bool) or not isinstance(period, (int, float)):
+        return None
+    return float(period) if math.isfinite(period) and period > 0 else None
 
 
 def with_scenario_duct(run: BagRun, source: Path | None) -> BagRun:
@@ -80,7 +83,7 @@ def with_scenario_duct(run: BagRun, source: Path | None) -> BagRun:
         return run
     try:
         duct = scenario_from_dict(raw).build_duct()
-    except (ValueError, TypeError):
+    except (ValueError, TypeError, AttributeError, KeyError):  # a hand-edited scenario
         return run
     return run if duct is None else replace(run, wall_lines_xy=tuple(np.asarray(duct.walls_m)))
 
