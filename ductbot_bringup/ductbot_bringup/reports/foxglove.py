@@ -68,7 +68,8 @@ def _three_d() -> dict[str, Any]:
             REFERENCE_PATH.name: {"visible": True},
             DUCT_MARKERS.name: {"visible": True},
         },
-        "layers": {"grid": {"visible": True, "layerId": "foxglove.Grid", "frameId": FIXED_FRAME,
+        "layers": {"grid": {"visible": True, "layerId": "foxglove.Grid", "instanceId": "grid",
+                            "frameId": FIXED_FRAME,
                             "size": 10, "divisions": 100, "lineWidth": 1, "color": "#24802480",
                             "position": [0, 0, 0], "rotation": [0, 0, 0]}},
     }
