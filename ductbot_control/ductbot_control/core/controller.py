@@ -49,9 +49,16 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-import yaml
 from numpy.typing import ArrayLike, NDArray
 
+from ductbot_control.core import (
+    backstepping,
+    icr_estimator,
+    jit,
+    model,
+    pd_backstepping,
+    references,
+)
 from ductbot_control.core.backstepping import (
     BacksteppingGains,
     error_rate,
@@ -63,7 +70,13 @@ from ductbot_control.core.config_files import config_path
 from ductbot_control.core.icr_estimator import IcrEstimator, IcrEstimatorConfig, icr_update
 from ductbot_control.core.jit import kernel
 from ductbot_control.core.model import computed_torque, reduced_resistance
-from ductbot_control.core.params import N_PLATFORM, P_tau_max, PlatformParams, platform_row
+from ductbot_control.core.params import (
+    N_PLATFORM,
+    P_tau_max,
+    PlatformParams,
+    platform_row,
+    read_yaml,
+)
 from ductbot_control.core.pd_backstepping import (
     CS_U,
     PDBacksteppingGains,
@@ -71,7 +84,7 @@ from ductbot_control.core.pd_backstepping import (
     velocity_command_pd,
     velocity_command_pd_dot,
 )
-from ductbot_control.core.references import ReferenceSample
+from ductbot_control.core.references import LineReference, ReferenceSample
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -189,6 +202,20 @@ def _control_all(cr, cs, odom, ref, dt_s, out):
                        odom[b, 5], ref[b], dt_s, out[b])
 
 
+_SOURCES = [str(m.__file__) for m in (backstepping, icr_estimator, jit, model, pd_backstepping,
+                                      references)] + [__file__]
+
+
+def _warm_up() -> None:
+    """Load (or compile) the kernels a controller and a reference run (``jit.warm_up``)."""
+    ref = LineReference().sample(np.zeros(1))
+    row = controller_row("pd_backstepping", PlatformParams(),
+                         PDBacksteppingGains((1.0, 1.0, 1.0), (0.0, 0.0, 0.0), 1.0, 1.0))
+    odom = np.zeros((1, 6))
+    refs = np.stack([getattr(ref, f) for f in references.SAMPLE_FIELDS], axis=-1)
+    _control_all(row, initial_controller_state(1), odom, refs, 0.01, np.empty((1, N_DIAG)))
+
+
 @dataclass(frozen=True)
 class ControllerInput:
     """Measured odometry: CM pose in ``odom`` and body velocities, arrays ``(...,)``."""
@@ -303,6 +330,7 @@ class _Controller:
                                   self.icr_estimator.config, resistance_velocity)
         self._sat: FloatArray = np.zeros(2)  # the last saturation signs (..., 2)
         self._cs: FloatArray | None = None
+        jit.warm_up("controller", _SOURCES, _warm_up, 3.0)
 
     def reset(self) -> None:
         """Forget all internal state (filters, ICR estimate, saturation)."""
@@ -376,8 +404,7 @@ def load_controller_config(path: str | Path | None = None) -> dict[str, Any]:
     """The controller configuration mapping (sections ``backstepping``, ``pd_backstepping``,
     ``icr_estimator``) from YAML."""
     config = Path(path) if path is not None else default_controller_config_path()
-    with config.open(encoding="utf-8") as handle:
-        data = yaml.safe_load(handle) or {}
+    data = read_yaml(config) or {}
     if not isinstance(data, dict):
         raise ValueError(f"{config} must hold a mapping, got {type(data).__name__}")
     return data
