@@ -23,6 +23,7 @@ setup(
     entry_points={
         "console_scripts": [
             "platform_sim = ductbot_sim.platform_sim_node:main",
+            "template_driver = ductbot_sim.template_driver_node:main",
         ],
     },
 )

@@ -9,7 +9,7 @@ torque command answering its latest odometry (same stamp) has arrived, or after
 time_mode ``realtime``: a wall-clock timer steps at the control rate with the newest valid
 command; none for ``command_timeout_s`` -> zero torque (watchdog).
 Every command is checked: non-finite, beyond the torque limit or stale -> rejected, counted,
-never applied.
+never applied; so is one stamped more than ``command_timeout_s`` ahead (realtime).
 """
 
 from __future__ import annotations
@@ -158,7 +158,8 @@ class PlatformSim(Node):
         self.k = 0
         self.applied_nm = (0.0, 0.0)
         self.counts = {"steps": 0, "lockstep_misses": 0, "rejected_nonfinite": 0,
-                       "rejected_out_of_range": 0, "rejected_stale": 0, "watchdog_trips": 0}
+                       "rejected_out_of_range": 0, "rejected_stale": 0, "rejected_future": 0,
+                       "watchdog_trips": 0}
         self.last_cmd: tuple[tuple[float, float], int, float] | None = None  # tau, stamp, wall
         self.watchdog_active = False
         self.started = self.finished = False
@@ -276,8 +277,9 @@ class PlatformSim(Node):
             self._set_watchdog(False)
             self._advance(tau)
             return
-        if self._stamp_ns() - stamp_ns > self.cfg.command_timeout_s * 1e9:
-            self.counts["rejected_stale"] += 1
+        age_ns = self._stamp_ns() - stamp_ns  # a stamp ahead of the clock: no odometry it answers
+        if abs(age_ns) > self.cfg.command_timeout_s * 1e9:
+            self.counts["rejected_stale" if age_ns > 0 else "rejected_future"] += 1
             return
         self.last_cmd = (tau, stamp_ns, time.monotonic())
 

@@ -37,9 +37,15 @@ def yaw_quaternion(yaw_rad: float) -> Quaternion:
     return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw_rad), w=math.cos(0.5 * yaw_rad))
 
 
+# The odometry is the true state; it still declares a covariance (a small variance on the
+# diagonal), as the driver contract asks: all zeros reads as "unknown" to a consumer.
+ODOM_COVARIANCE = tuple(1e-9 if i % 7 == 0 else 0.0 for i in range(36))
+
+
 def odometry(state: PlantState, stamp_ns: int) -> Odometry:
     """Ideal odometry: true CM pose in odom, twist in base_link (v_x, v_y, omega)."""
     msg = Odometry(header=header(stamp_ns, ODOM_FRAME), child_frame_id=BASE_FRAME)
+    msg.pose.covariance = msg.twist.covariance = ODOM_COVARIANCE
     msg.pose.pose = Pose(position=Point(x=float(state.x_m), y=float(state.y_m), z=0.0),
                          orientation=yaw_quaternion(float(state.yaw_rad)))
     msg.twist.twist.linear = Vector3(x=float(state.v_x_mps), y=float(state.v_y_mps), z=0.0)

@@ -13,12 +13,12 @@ from collections.abc import Sequence
 from types import ModuleType
 
 from ductbot_bringup.bench import offline as bench_offline
-from ductbot_bringup.cli import analyze, recover, replay, simulate
+from ductbot_bringup.cli import analyze, check_driver, recover, replay, simulate
 from ductbot_bringup.graph import bringup
 from ductbot_bringup.studies import reproduction
 
 VERBS: tuple[ModuleType, ...] = (simulate, bringup, analyze, replay, recover, reproduction,
-                                 bench_offline)
+                                 bench_offline, check_driver)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,101 @@
+"""``ductbot check-driver [--domain-id N] [--command-timeout S] [--tau-max NM] [--odom-topic T]``.
+
+A conformance run against a live motor-driver node (docs/interfaces.md, "The motor-driver
+contract"): sends valid commands of a small fraction of the torque limit and invalid ones
+(non-finite, over the limit, stale, stamped in the future), stops commanding to trip the
+watchdog, and judges from the driver's own /odom, /joint_states and /diagnostics; prints a
+pass/fail table with the measured figures. Takes about 15 s after the driver is found and
+leaves it commanded to zero torque.
+
+Exit codes: 0 every check passed; 1 a check failed or no driver was found; 2 bad input;
+130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from typing import Any
+
+from ductbot_bringup.driver_check.checks import evaluate, table
+from ductbot_bringup.driver_check.runner import OVER_LIMIT_FACTOR, Plan
+
+CONTRACT_COMMAND_TIMEOUT_S = 0.2
+CONTRACT_TAU_MAX_NM = 0.95
+
+
+def add_parser(subparsers: Any) -> None:
+    p = subparsers.add_parser("check-driver", help="check a live motor-driver node against "
+                              "the contract", description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--domain-id", type=int, default=None,
+                   help="ROS_DOMAIN_ID of the driver (default: $ROS_DOMAIN_ID, else 0)")
+    p.add_argument("--command-timeout", type=float, default=CONTRACT_COMMAND_TIMEOUT_S,
+                   metavar="S", help="the driver's command_timeout_s (default 0.2)")
+    p.add_argument("--tau-max", type=float, default=CONTRACT_TAU_MAX_NM, metavar="NM",
+                   help="the driver's torque limit per side [N*m] (default 0.95)")
+    p.add_argument("--odom-topic", default="/odom", metavar="T", help="default /odom")
+    p.add_argument("--rate-hz", type=float, default=None, metavar="HZ",
+                   help="declared odometry rate to hold /odom to (default: only steadiness)")
+    p.add_argument("--fraction", type=float, default=0.2,
+                   help="valid commands as a fraction of --tau-max (default 0.2, at most 0.5)")
+    p.add_argument("--discovery-timeout", type=float, default=15.0, metavar="S",
+                   help="wait this long for the driver (default 15)")
+    p.set_defaults(run=run)
+
+
+def domain_from(args: argparse.Namespace) -> int:
+    if args.domain_id is not None:
+        domain = args.domain_id
+    else:
+        text = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
+        try:
+            domain = int(text)
+        except ValueError:
+            raise ValueError(f"ROS_DOMAIN_ID must be an integer, got {text!r}") from None
+    if not 0 <= domain <= 232:
+        raise ValueError(f"domain id must be in 0..232, got {domain}")
+    return domain
+
+
+def run(args: argparse.Namespace) -> int:
+    from ductbot_bringup.driver_check.runner import Session
+
+    domain = domain_from(args)
+    plan = Plan(command_timeout_s=args.command_timeout, tau_max_nm=args.tau_max,
+                fraction=args.fraction, discovery_timeout_s=args.discovery_timeout,
+                odom_topic=args.odom_topic)
+    if args.rate_hz is not None and not (math.isfinite(args.rate_hz) and args.rate_hz > 0):
+        raise ValueError(f"--rate-hz must be finite and > 0, got {args.rate_hz!r}")
+    print(f"check-driver: domain {domain}, command_timeout_s {plan.command_timeout_s:g}, "
+          f"tau_max {plan.tau_max_nm:g} N*m\n"
+          "On a real robot the WHEELS WILL TURN: put it on blocks. Valid commands are "
+          f"{100 * plan.fraction:.0f} % of the limit ({plan.valid_nm:.3g} N*m per side, "
+          f"{plan.window_s:g} s at a time); over-limit commands ({OVER_LIMIT_FACTOR:g} x the "
+          "limit) are sent briefly and must be rejected.", file=sys.stderr, flush=True)
+    session = Session(domain, plan)
+    try:
+        if not session.wait_for_driver():
+            print(f"check-driver: FAILED: no driver on domain {domain}: no {plan.odom_topic} "
+                  f"message and /wheel_torques subscriber within "
+                  f"{plan.discovery_timeout_s:g} s", file=sys.stderr)
+            return 1
+        recording = session.run()
+    except KeyboardInterrupt:
+        session.finish()
+        print("check-driver: interrupted; the driver was left commanded to zero torque",
+              file=sys.stderr)
+        return 130
+    finally:
+        session.close()
+    results = evaluate(recording, args.rate_hz)
+    print(table(results))
+    failed = [r.name for r in results if not r.passed]
+    if failed:
+        print(f"check-driver: FAILED {len(failed)} of {len(results)}: {'; '.join(failed)}",
+              file=sys.stderr)
+        return 1
+    print(f"check-driver: all {len(results)} checks passed", file=sys.stderr)
+    return 0

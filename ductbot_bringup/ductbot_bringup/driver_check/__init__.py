@@ -1,0 +1,1 @@
+"""Conformance check of a motor-driver node: ``ductbot check-driver`` (docs/interfaces.md)."""

@@ -1,0 +1,249 @@
+"""The live part of ``ductbot check-driver``: commands a driver node through the conformance
+windows and records its /odom, /joint_states, /diagnostics (and /clock, if it has one).
+
+Sequence (each window's commands at :data:`COMMAND_RATE_HZ`, stamped like the controller's:
+the stamp of the newest odometry, shifted for the stale and future windows):
+
+1. ``silent``: no command for command_timeout_s + 0.2 s (the driver must hold zero torque),
+   then zero-torque commands for :data:`REST_MIN_S`;
+2. ``baseline``: a valid command, both sides at +``fraction`` * tau_max;
+3. ``over_limit`` (1.5 * tau_max), ``stale`` (stamp 3 * command_timeout_s old), ``future``
+   (stamp 3 * command_timeout_s ahead): each the baseline's torque but invalid;
+4. ``drive`` (valid, as the baseline) then ``gap``: no command for
+   max(3 * command_timeout_s, command_timeout_s + 0.5 s): the watchdog must zero the torque;
+5. ``recovery``: valid again, as the baseline;
+6. ``nonfinite``: NaN / inf on one side or both, last (a driver that applies NaN may be
+   broken for good after it);
+7. zero torque until the driver's next /diagnostics (or 1.5 s): the robot is left commanded
+   to zero torque.
+
+Between windows the robot is brought to rest with valid zero-torque commands (until
+|v_x| < :data:`REST_MPS` or ``rest_max_s``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from ductbot_bringup.driver_check.checks import (
+    DiagSample,
+    OdomSample,
+    Recording,
+    WheelSample,
+    Window,
+)
+
+COMMAND_RATE_HZ = 100.0
+CLOCK_TOPIC = "/clock"
+REST_MPS = 0.005
+REST_MIN_S = 0.25            # > checks.SETTLE_S: nothing else is sent in a window's settle
+OVER_LIMIT_FACTOR = 1.5
+STAMP_SHIFT_TIMEOUTS = 3.0   # stale / future stamps are this many command timeouts off
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What the conformance run sends and for how long."""
+
+    command_timeout_s: float = 0.2
+    tau_max_nm: float = 0.95
+    fraction: float = 0.2            # valid commands: this fraction of tau_max_nm [1]
+    window_s: float = 0.3            # length of each command window [s]
+    rest_max_s: float = 1.5          # longest wait for the robot to come to rest [s]
+    discovery_timeout_s: float = 15.0
+    odom_topic: str = "/odom"
+
+    def __post_init__(self) -> None:
+        for name in ("command_timeout_s", "tau_max_nm", "window_s", "rest_max_s",
+                     "discovery_timeout_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, float | int) and math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        if not 0.0 < self.fraction <= 0.5:
+            raise ValueError(f"fraction must be in (0, 0.5], got {self.fraction!r}")
+        if not self.odom_topic.startswith("/") or " " in self.odom_topic:
+            raise ValueError(f"odom topic must be an absolute topic name, got {self.odom_topic!r}")
+
+    @property
+    def valid_nm(self) -> float:
+        return self.fraction * self.tau_max_nm
+
+    @property
+    def gap_s(self) -> float:
+        return max(3.0 * self.command_timeout_s, self.command_timeout_s + 0.5)
+
+
+def _stamp_ns(stamp: Any) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+class Session:
+    """One rclpy context on ``domain_id``: the checker's subscriptions and its command
+    publisher. Call :meth:`wait_for_driver`, then :meth:`run`, then :meth:`close`."""
+
+    def __init__(self, domain_id: int, plan: Plan) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+
+        from ductbot_control.ros import topics
+        from ductbot_control.ros.qos import message_class, qos_for
+
+        WheelTorques = message_class(topics.WHEEL_TORQUES.type_name)
+        self.rclpy, self.plan, self.msg_type = rclpy, plan, WheelTorques
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("ductbot_check_driver", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.rec = Recording(command_timeout_s=plan.command_timeout_s)
+        self.clock_stamps_s: list[float] = []
+        self.latest_stamp_ns: int | None = None
+        self.pub = self.node.create_publisher(WheelTorques, topics.WHEEL_TORQUES.name,
+                                              qos_for(topics.WHEEL_TORQUES))
+        node = self.node
+        node.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, qos_for(topics.CLOCK))
+        node.create_subscription(Odometry, plan.odom_topic, self._on_odom, qos_for(topics.ODOM))
+        node.create_subscription(JointState, topics.JOINT_STATES.name, self._on_joints,
+                                 qos_for(topics.JOINT_STATES))
+        node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, self._on_diagnostics,
+                                 qos_for(topics.DIAGNOSTICS))
+
+    # --- recording ----------------------------------------------------------------------------
+    def _on_clock(self, msg: Any) -> None:
+        self.clock_stamps_s.append(_stamp_ns(msg.clock) * 1e-9)
+
+    def _on_odom(self, msg: Any) -> None:
+        recv = time.monotonic()
+        if self.clock_stamps_s:
+            now_s = self.clock_stamps_s[-1]
+        else:
+            now_s = self.node.get_clock().now().nanoseconds * 1e-9
+        self.latest_stamp_ns = _stamp_ns(msg.header.stamp)
+        p, tw = msg.pose.pose, msg.twist.twist
+        fields = (p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y,
+                  p.orientation.z, p.orientation.w, tw.linear.x, tw.linear.y, tw.linear.z,
+                  tw.angular.x, tw.angular.y, tw.angular.z)
+        self.rec.odom.append(OdomSample(
+            recv_s=recv, stamp_s=self.latest_stamp_ns * 1e-9, now_s=now_s,
+            v_x_mps=float(tw.linear.x), finite=_finite(*fields),
+            pose_cov=tuple(float(c) for c in msg.pose.covariance),
+            twist_cov=tuple(float(c) for c in msg.twist.covariance)))
+
+    def _on_joints(self, msg: Any) -> None:
+        speeds = [float(v) for v in msg.velocity]
+        finite = _finite(*speeds, *(float(q) for q in msg.position))
+        mean = sum(speeds) / len(speeds) if speeds and finite else math.nan
+        self.rec.wheels.append(WheelSample(time.monotonic(), mean, finite and bool(speeds)))
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        recv = time.monotonic()
+        for status in msg.status:
+            self.rec.diagnostics.append(
+                DiagSample(recv, {kv.key: kv.value for kv in status.values}))
+
+    # --- commanding ---------------------------------------------------------------------------
+    def _send(self, left_nm: float, right_nm: float, shift_s: float = 0.0) -> None:
+        msg = self.msg_type()
+        stamp_ns = (self.latest_stamp_ns or 0) + round(shift_s * 1e9)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(max(stamp_ns, 0), 1_000_000_000)
+        msg.header.frame_id = "base_link"
+        msg.left_nm = msg.left_requested_nm = float(left_nm)
+        msg.right_nm = msg.right_requested_nm = float(right_nm)
+        self.pub.publish(msg)
+
+    def _spin_for(self, duration_s: float, command: Callable[[int], tuple[float, float]] | None,
+                  shift_s: float = 0.0, until: Callable[[], bool] | None = None) -> Window:
+        """Spins for ``duration_s`` (or until ``until()``), sending ``command(k)`` at the
+        command rate (none if ``command`` is None)."""
+        start = time.monotonic()
+        next_due, sent = start, 0
+        while time.monotonic() - start < duration_s and not (until is not None and until()):
+            now = time.monotonic()
+            if command is not None and now >= next_due:
+                self._send(*command(sent), shift_s=shift_s)
+                sent += 1
+                next_due += 1.0 / COMMAND_RATE_HZ
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.005, next_due - now)))
+        return Window(start, time.monotonic(), sent)
+
+    def _rest(self) -> None:
+        """Zero torque for at least :data:`REST_MIN_S` (the previous window's settle span),
+        then until the last 10 odometry samples are at rest, at most ``rest_max_s``."""
+        self._spin_for(REST_MIN_S, lambda k: (0.0, 0.0))
+
+        def at_rest() -> bool:
+            last = self.rec.odom[-10:]
+            return len(last) == 10 and all(abs(s.v_x_mps) < REST_MPS for s in last)
+
+        self._spin_for(self.plan.rest_max_s, lambda k: (0.0, 0.0), until=at_rest)
+
+    def wait_for_driver(self) -> bool:
+        """True once /odom has a publisher that sent a message and /wheel_torques a matched
+        subscriber (and /clock a message, if it has a publisher: the driver's time base);
+        False after ``discovery_timeout_s``. What came before is not part of the recording."""
+
+        def found() -> bool:
+            clock = self.node.count_publishers(CLOCK_TOPIC) == 0 or bool(self.clock_stamps_s)
+            return (self.node.count_publishers(self.plan.odom_topic) >= 1 and clock
+                    and self.pub.get_subscription_count() >= 1 and bool(self.rec.odom))
+
+        self._spin_for(self.plan.discovery_timeout_s, None, until=found)
+        ok = found()
+        for samples in (self.rec.odom, self.rec.wheels, self.rec.diagnostics):
+            samples.clear()
+        return ok
+
+    def run(self) -> Recording:
+        plan, w = self.plan, self.rec.windows
+        valid, over = plan.valid_nm, OVER_LIMIT_FACTOR * plan.tau_max_nm
+        shift = STAMP_SHIFT_TIMEOUTS * plan.command_timeout_s
+        nan, inf = math.nan, math.inf
+        nonfinite = ((nan, valid), (valid, nan), (inf, valid), (valid, -inf), (nan, nan))
+        w["silent"] = self._spin_for(plan.command_timeout_s + 0.2, None)
+        self._spin_for(REST_MIN_S, lambda k: (0.0, 0.0))
+        w["baseline"] = self._spin_for(plan.window_s, lambda k: (valid, valid))
+        self._rest()
+        w["over_limit"] = self._spin_for(plan.window_s, lambda k: (over, over))
+        self._rest()
+        w["stale"] = self._spin_for(plan.window_s, lambda k: (valid, valid), -shift)
+        self._rest()
+        w["future"] = self._spin_for(plan.window_s, lambda k: (valid, valid), shift)
+        self._rest()
+        w["drive"] = self._spin_for(plan.window_s, lambda k: (valid, valid))
+        w["gap"] = self._spin_for(plan.gap_s, None)
+        self._rest()
+        w["recovery"] = self._spin_for(plan.window_s, lambda k: (valid, valid))
+        self._rest()
+        w["nonfinite"] = self._spin_for(plan.window_s, lambda k: nonfinite[k % len(nonfinite)])
+        self.finish()
+        steps = [b - a for a, b in zip(self.clock_stamps_s, self.clock_stamps_s[1:],
+                                       strict=False) if b > a]
+        self.rec.clock_step_s = sorted(steps)[len(steps) // 2] if steps else 0.0
+        return self.rec
+
+    def finish(self) -> None:
+        """Zero torque until the driver's next /diagnostics (its counters after the last
+        window), at most 1.5 s; the last command sent is zero torque."""
+        self._spin_for(0.3, lambda k: (0.0, 0.0))
+        seen = len(self.rec.diagnostics)
+        self._spin_for(1.5, lambda k: (0.0, 0.0),
+                       until=lambda: len(self.rec.diagnostics) > seen)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)

@@ -1,0 +1,172 @@
+"""template_driver: a motor-driver node that meets the ductbot contract; copy it for your robot.
+
+``ros2 run ductbot_sim template_driver [--ros-args -p tau_max_nm:=0.95 -p command_timeout_s:=0.2]``
+
+It subscribes /wheel_torques and publishes /odom, /joint_states and /diagnostics
+(docs/interfaces.md, "The motor-driver contract"), and passes ``ductbot check-driver``. Every
+period (``rate_hz``, wall clock) it:
+
+1. reads the wheels (:meth:`TemplateDriver.read_wheels`),
+2. stamps the measurement with the current ROS time (the clock the reference runs on),
+3. publishes /odom and /joint_states,
+4. applies the gate's torque (:meth:`TemplateDriver.write_torques`): the newest valid command,
+   zero before the first one and while the watchdog is active.
+
+Port it: replace ``read_wheels`` and ``write_torques`` with your motor controller's API and the
+odometry covariances with your encoders' (``odom_variance``); keep the
+:class:`~ductbot_sim.core.motor_driver.CommandGate` as it is. Here a
+:class:`~ductbot_sim.core.motor_driver.MotorModel` stands in for the motors.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from ductbot_control.ros import topics
+from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
+from ductbot_control.ros.lifecycle import run_node
+from ductbot_control.ros.parameters import DeclaredParameters, flatten
+from ductbot_control.ros.qos import qos_for
+from ductbot_msgs.msg import WheelTorques
+from ductbot_sim.core.motor_driver import (
+    CommandGate,
+    GateConfig,
+    MotorModel,
+    MotorParams,
+)
+from ductbot_sim.sim_messages import WHEEL_JOINTS, header, yaw_quaternion
+
+DOCS = {
+    "tau_max_nm": "torque limit per side; commands beyond it are rejected [N*m]",
+    "command_timeout_s": "watchdog: zero torque after no valid command for; also the "
+                         "stale / future bound on command stamps [s]",
+    "rate_hz": "odometry and control rate [Hz] (read-only)",
+    "odom_variance": "variance declared on the diagonal of the /odom covariances "
+                     "[m^2, rad^2, (m/s)^2, (rad/s)^2]",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class DriverConfig:
+    gate: GateConfig
+    motor: MotorParams
+    rate_hz: float
+    odom_variance: float
+
+
+def build_config(c: dict[str, Any]) -> DriverConfig:
+    if not c["rate_hz"] > 0.0:
+        raise ValueError(f"rate_hz must be > 0, got {c['rate_hz']!r}")
+    if not c["odom_variance"] > 0.0:
+        raise ValueError(f"odom_variance must be > 0, got {c['odom_variance']!r}")
+    return DriverConfig(GateConfig(float(c["tau_max_nm"]), float(c["command_timeout_s"])),
+                        MotorParams(**{k: float(v) for k, v in c["motor"].items()}),
+                        float(c["rate_hz"]), float(c["odom_variance"]))
+
+
+def default_parameters() -> dict[str, Any]:
+    return {**dataclasses.asdict(GateConfig()), "rate_hz": 100.0, "odom_variance": 1e-4,
+            **flatten({"motor": dataclasses.asdict(MotorParams())})}
+
+
+class TemplateDriver(Node):
+    def __init__(self, name: str = "template_driver") -> None:
+        super().__init__(name)
+        self.params = DeclaredParameters(self, default_parameters(), DOCS, build_config,
+                                         on_change=self._on_params, read_only=("rate_hz",))
+        self.cfg: DriverConfig = self.params.built
+        self.gate = CommandGate(self.cfg.gate, started_s=self.now_s())
+        self.model = MotorModel(self.cfg.motor)
+        self.odom_pub = self.create_publisher(Odometry, topics.ODOM.name, qos_for(topics.ODOM))
+        self.joint_pub = self.create_publisher(JointState, topics.JOINT_STATES.name,
+                                               qos_for(topics.JOINT_STATES))
+        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
+                                              qos_for(topics.DIAGNOSTICS))
+        self.create_subscription(WheelTorques, topics.WHEEL_TORQUES.name, self._on_command,
+                                 qos_for(topics.WHEEL_TORQUES))
+        self.period_s = 1.0 / self.cfg.rate_hz
+        self.ticks = 0
+        self.create_timer(self.period_s, self._on_timer)
+
+    def _on_params(self, cfg: DriverConfig) -> None:
+        self.cfg = cfg
+        self.gate.config, self.model.params = cfg.gate, cfg.motor
+
+    def now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # --- the hardware: replace these two ------------------------------------------------------
+    def read_wheels(self) -> tuple[list[float], list[float]]:
+        """(angles [rad], speeds [rad/s]) of the left and right motors."""
+        return list(self.model.theta_rad), list(self.model.omega_radps)
+
+    def write_torques(self, torque_nm: tuple[float, float]) -> None:
+        """Applies (left, right) [N*m] until the next period (here: steps the model)."""
+        self.model.step(torque_nm, self.period_s)
+
+    # --- the contract -------------------------------------------------------------------------
+    def _on_command(self, msg: WheelTorques) -> None:
+        stamp_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        reason = self.gate.offer(msg.left_nm, msg.right_nm, stamp_s, self.now_s())
+        if reason is not None:
+            self.get_logger().warn(f"command {reason}", throttle_duration_sec=1.0)
+
+    def _on_timer(self) -> None:
+        stamp_ns = self.get_clock().now().nanoseconds
+        angles, speeds = self.read_wheels()
+        self.publish_measurement(stamp_ns, angles, speeds)
+        was_active = self.gate.watchdog_active
+        self.write_torques(self.gate.torque(stamp_ns * 1e-9))
+        self.ticks += 1
+        if was_active != self.gate.watchdog_active or self.ticks % round(self.cfg.rate_hz) == 0:
+            self.publish_status(stamp_ns)
+
+    def odometry(self, stamp_ns: int) -> Odometry:
+        """Pose in odom, twist in base_link (REP 105), covariances filled."""
+        m = self.model
+        msg = Odometry(header=header(stamp_ns, "odom"), child_frame_id="base_link")
+        msg.pose.pose.position.x, msg.pose.pose.position.y = m.x_m, m.y_m
+        msg.pose.pose.orientation = yaw_quaternion(m.yaw_rad)
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = m.body_velocity()
+        diagonal = tuple(self.cfg.odom_variance if i % 7 == 0 else 0.0 for i in range(36))
+        msg.pose.covariance = msg.twist.covariance = diagonal
+        return msg
+
+    def publish_measurement(self, stamp_ns: int, angles: list[float],
+                            speeds: list[float]) -> None:
+        self.odom_pub.publish(self.odometry(stamp_ns))
+        sides = (0, 1, 1, 0)  # WHEEL_JOINTS: front-left, front-right, rear-right, rear-left
+        self.joint_pub.publish(JointState(
+            header=header(stamp_ns, "base_link"), name=list(WHEEL_JOINTS),
+            position=[angles[s] for s in sides], velocity=[speeds[s] for s in sides]))
+
+    def publish_status(self, stamp_ns: int) -> None:
+        counts = self.gate.counts
+        rejected = sum(v for k, v in counts.items() if k.startswith("rejected"))
+        if self.gate.watchdog_active:
+            level, message = ERROR, "no valid command: zero torque applied"
+        elif rejected:
+            level, message = WARN, "commands were rejected (see values)"
+        else:
+            level, message = OK, "running"
+        values = {"watchdog_active": self.gate.watchdog_active,
+                  "tau_max_nm": self.cfg.gate.tau_max_nm,
+                  "command_timeout_s": self.cfg.gate.command_timeout_s,
+                  "rate_hz": self.cfg.rate_hz, **counts}
+        self.diag_pub.publish(diagnostic_array(header(stamp_ns, "").stamp,
+                                               f"{self.get_name()}: command", "ductbot_driver",
+                                               level, message, values))
+
+
+def main(args: list[str] | None = None) -> None:
+    run_node(TemplateDriver, "template_driver", args)
+
+
+if __name__ == "__main__":
+    main()

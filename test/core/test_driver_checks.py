@@ -1,0 +1,198 @@
+"""check-driver's pure checks on synthetic recordings, and the template driver's command gate.
+
+The recordings come from a synthetic run of the conformance windows against the template's
+CommandGate + MotorModel at 100 Hz, with the faults the checks must name switched on one at a
+time; every check must pass on the conformant run and the named one fail on each fault.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import pytest
+
+from ductbot_bringup.driver_check import checks
+from ductbot_bringup.driver_check.checks import (
+    DiagSample,
+    OdomSample,
+    Recording,
+    WheelSample,
+    Window,
+)
+from ductbot_bringup.driver_check.runner import Plan
+from ductbot_sim.core.motor_driver import (
+    CommandGate,
+    GateConfig,
+    MotorModel,
+    MotorParams,
+)
+
+DT_S = 0.01
+PLAN = Plan()
+COV = tuple(1e-4 if i % 7 == 0 else 0.0 for i in range(36))
+
+
+@dataclass(frozen=True)
+class Faults:
+    apply_everything: bool = False   # no validation: applies NaN and over-limit torque
+    no_watchdog: bool = False
+    future_lead_s: float = 0.0       # odometry stamped this far ahead
+    zero_covariance: bool = False
+
+
+def synthetic_run(faults: Faults = Faults()) -> Recording:
+    """The runner's window sequence played against a gate + motor model (no ROS)."""
+    valid, over = PLAN.valid_nm, 1.5 * PLAN.tau_max_nm
+    shift = 3.0 * PLAN.command_timeout_s
+    gate = CommandGate(GateConfig(PLAN.tau_max_nm, PLAN.command_timeout_s), started_s=0.0)
+    model = MotorModel(MotorParams())
+    rec = Recording(command_timeout_s=PLAN.command_timeout_s)
+    t = 0.0
+    stamp = 0.0
+
+    def play(duration_s: float, command: tuple[float, float] | None, shift_s: float = 0.0,
+             ) -> Window:
+        nonlocal t, stamp
+        start, sent = t, 0
+        while t < start + duration_s - 1e-9:
+            if command is not None:
+                sent += 1
+                left, right = command
+                if faults.apply_everything:
+                    gate.last_valid_nm, gate.last_valid_s = (left, right), t
+                else:
+                    gate.offer(left, right, stamp + shift_s, t)
+            if faults.no_watchdog:  # holds the last valid command for ever
+                model.step(gate.last_valid_nm or (0.0, 0.0), DT_S)
+            else:
+                model.step(gate.torque(t), DT_S)
+            t += DT_S
+            stamp = t + faults.future_lead_s
+            v_x, omega = model.body_velocity()
+            cov = (0.0,) * 36 if faults.zero_covariance else COV
+            rec.odom.append(OdomSample(t, stamp, t + 0.001, v_x, math.isfinite(v_x + omega),
+                                       cov, cov))
+            mean = sum(model.omega_radps) / 2
+            rec.wheels.append(WheelSample(t, mean, math.isfinite(mean)))
+            if round(t / DT_S) % 50 == 0:
+                rec.diagnostics.append(DiagSample(t, {
+                    "watchdog_active": str(gate.watchdog_active),
+                    **{k: str(v) for k, v in gate.counts.items()}}))
+        return Window(start, t, sent)
+
+    w = rec.windows
+    w["silent"] = play(PLAN.command_timeout_s + 0.2, None)
+    play(0.25, (0.0, 0.0))
+    w["baseline"] = play(PLAN.window_s, (valid, valid))
+    play(1.0, (0.0, 0.0))
+    w["over_limit"] = play(PLAN.window_s, (over, over))
+    play(1.0, (0.0, 0.0))
+    w["stale"] = play(PLAN.window_s, (valid, valid), -shift)
+    play(1.0, (0.0, 0.0))
+    w["future"] = play(PLAN.window_s, (valid, valid), shift)
+    play(1.0, (0.0, 0.0))
+    w["drive"] = play(PLAN.window_s, (valid, valid))
+    w["gap"] = play(PLAN.gap_s, None)
+    play(1.0, (0.0, 0.0))
+    w["recovery"] = play(PLAN.window_s, (valid, valid))
+    play(1.0, (0.0, 0.0))
+    w["nonfinite"] = play(PLAN.window_s, (math.nan, valid))
+    play(1.2, (0.0, 0.0))
+    return rec
+
+
+def failed(rec: Recording) -> set[str]:
+    return {r.name for r in checks.evaluate(rec) if not r.passed}
+
+
+def test_conformant_driver_passes_every_check() -> None:
+    results = checks.evaluate(synthetic_run())
+    assert [r.name for r in results if not r.passed] == []
+    assert len(results) == 16  # the optional counter and watchdog-report checks are included
+
+
+def test_driver_applying_everything_fails_the_rejection_checks() -> None:
+    bad = failed(synthetic_run(Faults(apply_everything=True)))
+    assert {"over-limit command not applied", "stale command not applied",
+            "future command not applied", "nonfinite command not applied",
+            "rejections counted in /diagnostics"} <= bad
+
+
+def test_driver_without_watchdog_fails_the_watchdog_check() -> None:
+    rec = synthetic_run(Faults(no_watchdog=True))
+    result = next(r for r in checks.evaluate(rec) if r.name == "watchdog zeroes torque")
+    assert not result.passed
+    assert "watchdog reported in /diagnostics" in failed(rec)
+
+
+def test_future_stamped_odometry_fails_the_stamp_check() -> None:
+    assert "/odom stamps not in the future" in failed(synthetic_run(Faults(future_lead_s=0.02)))
+
+
+def test_zero_covariance_fails_the_covariance_check() -> None:
+    assert failed(synthetic_run(Faults(zero_covariance=True))) == {"/odom covariances filled"}
+
+
+def test_rate_check_holds_a_declared_rate_and_names_the_measured_one() -> None:
+    rec = synthetic_run()
+    assert checks.check_odom_rate(rec, 100.0).passed
+    result = checks.check_odom_rate(rec, 50.0)
+    assert not result.passed and result.measured.startswith("100.0 Hz")
+
+
+def test_stamps_going_back_fail_the_monotonic_check() -> None:
+    rec = synthetic_run()
+    rec.odom[100] = OdomSample(**{**rec.odom[100].__dict__, "stamp_s": 0.0})
+    assert not checks.check_stamps_monotonic(rec).passed
+
+
+def test_table_has_one_row_per_check_with_the_verdict() -> None:
+    results = checks.evaluate(synthetic_run(Faults(zero_covariance=True)))
+    lines = checks.table(results).splitlines()
+    assert len(lines) == len(results) + 2
+    row = next(line for line in lines if line.startswith("/odom covariances filled"))
+    assert "FAIL" in row
+
+
+@pytest.mark.parametrize(("left", "right", "stamp_s", "reason"), [
+    (math.nan, 0.1, 10.0, "rejected_nonfinite"), (0.1, -math.inf, 10.0, "rejected_nonfinite"),
+    (0.96, 0.0, 10.0, "rejected_out_of_range"), (0.1, 0.1, 9.7, "rejected_stale"),
+    (0.1, 0.1, 10.3, "rejected_future"), (0.95, -0.95, 9.85, None),
+])
+def test_gate_rejects_counts_and_never_applies_bad_commands(
+        left: float, right: float, stamp_s: float, reason: str | None) -> None:
+    gate = CommandGate(GateConfig(0.95, 0.2), started_s=9.95)
+    assert gate.offer(left, right, stamp_s, now_s=10.0) == reason
+    applied = gate.torque(10.0)
+    assert applied == ((0.0, 0.0) if reason else (left, right))
+    if reason:
+        assert gate.counts[reason] == 1 and gate.counts["accepted"] == 0
+
+
+def test_gate_watchdog_trips_once_and_recovers() -> None:
+    gate = CommandGate(GateConfig(0.95, 0.2), started_s=0.0)
+    assert gate.torque(0.1) == (0.0, 0.0) and not gate.watchdog_active
+    assert gate.torque(0.25) == (0.0, 0.0) and gate.watchdog_active  # none since the start
+    gate.offer(0.2, 0.2, 0.3, 0.3)
+    assert gate.torque(0.35) == (0.2, 0.2) and not gate.watchdog_active
+    assert gate.torque(0.6) == (0.0, 0.0) and gate.watchdog_active
+    assert gate.torque(0.7) == (0.0, 0.0)
+    assert gate.counts["watchdog_trips"] == 2
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, math.inf])
+def test_gate_and_motor_configs_refuse_bad_values(bad: float) -> None:
+    with pytest.raises(ValueError, match="tau_max_nm"):
+        GateConfig(tau_max_nm=bad)
+    with pytest.raises(ValueError, match="inertia_kgm2"):
+        MotorParams(inertia_kgm2=bad)
+
+
+def test_plan_refuses_bad_input() -> None:
+    with pytest.raises(ValueError, match="command_timeout_s"):
+        Plan(command_timeout_s=math.nan)
+    with pytest.raises(ValueError, match="fraction"):
+        Plan(fraction=0.9)
+    with pytest.raises(ValueError, match="odom topic"):
+        Plan(odom_topic="odom")
