@@ -117,12 +117,16 @@ class TemplateDriver(Node):
         if reason is not None:
             self.get_logger().warn(f"command {reason}", throttle_duration_sec=1.0)
 
+    def measurement_stamp_ns(self) -> int:
+        """When the wheels were read: now (use your encoders' time stamp if they have one)."""
+        return self.get_clock().now().nanoseconds
+
     def _on_timer(self) -> None:
-        stamp_ns = self.get_clock().now().nanoseconds
+        stamp_ns = self.measurement_stamp_ns()
         angles, speeds = self.read_wheels()
         self.publish_measurement(stamp_ns, angles, speeds)
         was_active = self.gate.watchdog_active
-        self.write_torques(self.gate.torque(stamp_ns * 1e-9))
+        self.write_torques(self.gate.torque(self.now_s()))
         self.ticks += 1
         if was_active != self.gate.watchdog_active or self.ticks % round(self.cfg.rate_hz) == 0:
             self.publish_status(stamp_ns)

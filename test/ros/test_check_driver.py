@@ -1,0 +1,102 @@
+"""`ductbot check-driver` against live drivers: real processes over DDS on loopback.
+
+It passes against the simulator (platform_sim, realtime) and the template driver, and fails,
+naming the failed check, against three deliberately broken drivers (broken_drivers.py). The
+driver is found by discovery (its /odom publisher) before check-driver starts; check-driver
+itself waits for the first odometry and a matched /wheel_torques subscriber.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ductbot_bringup.graph.processes import ProcessGroup
+from ductbot_control.ros.topics import ODOM
+
+from conftest import python_argv
+from discovery import wait_for_publishers
+
+ROOT = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
+CHECK_TIMEOUT_S = 90.0   # it finishes on its own in about 15 s; generous on 2 shared cores
+
+
+def executable(package: str, name: str) -> Path:
+    return ROOT / "install" / package / "lib" / package / name
+
+
+def check_driver(env: dict[str, str], *extra: str) -> tuple[int, str, str]:
+    argv = [sys.executable, "-m", "ductbot_bringup.cli.main", "check-driver",
+            "--domain-id", env["ROS_DOMAIN_ID"], *extra]
+    done = subprocess.run(argv, env=env, capture_output=True, text=True,
+                          timeout=CHECK_TIMEOUT_S)
+    return done.returncode, done.stdout, done.stderr
+
+
+def start_and_check(processes: ProcessGroup, env: dict[str, str], ros_node: object,
+                    name: str, argv: list[str], log_dir: Path) -> tuple[int, str, str]:
+    driver = processes.start(name, argv, env, log_path=log_dir / f"{name}.log")
+    assert wait_for_publishers(ros_node, ODOM.name, timeout_s=30.0), (  # type: ignore[arg-type]
+        f"{name} published no /odom: {driver.log_path}")
+    result = check_driver(env)
+    assert driver.poll() is None, f"{name} died during the check (log {driver.log_path})"
+    return result
+
+
+def rows(table: str) -> dict[str, str]:
+    """check name -> PASS / FAIL from the printed table."""
+    out = {}
+    for line in table.splitlines():
+        for verdict in (" PASS ", " FAIL "):
+            if verdict in line:
+                out[line.split(verdict)[0].strip()] = verdict.strip()
+    return out
+
+
+@pytest.mark.parametrize("driver", ["platform_sim", "template_driver"])
+def test_check_driver_passes_against_the_simulator_and_the_template(
+        driver: str, processes: ProcessGroup, ros_env: dict[str, str], ros_node: object,
+        tmp_path: Path) -> None:
+    argv = [str(executable("ductbot_sim", driver))]
+    if driver == "platform_sim":
+        argv += ["--ros-args", "-p", "time_mode:=realtime"]
+    code, out, err = start_and_check(processes, ros_env, ros_node, driver, argv, tmp_path)
+    verdicts = rows(out)
+    assert code == 0, f"{out}\n{err}"
+    assert len(verdicts) == 16 and set(verdicts.values()) == {"PASS"}, out
+    assert "WHEELS WILL TURN" in err and "20 % of the limit" in err
+
+
+@pytest.mark.parametrize(("fault", "named"), [
+    ("applies_nan", "nonfinite command not applied"),
+    ("no_watchdog", "watchdog zeroes torque"),
+    ("future_stamps", "/odom stamps not in the future"),
+])
+def test_check_driver_fails_against_a_broken_driver_naming_the_failure(
+        fault: str, named: str, processes: ProcessGroup, ros_env: dict[str, str],
+        ros_node: object, tmp_path: Path) -> None:
+    argv = python_argv(HERE / "broken_drivers.py", fault)
+    code, out, err = start_and_check(processes, ros_env, ros_node, fault, argv, tmp_path)
+    assert code == 1, f"{out}\n{err}"
+    assert rows(out)[named] == "FAIL", out
+    assert named in err.splitlines()[-1]  # the summary line names it
+
+
+def test_check_driver_without_a_driver_fails_saying_what_it_waited_for(
+        ros_env: dict[str, str]) -> None:
+    code, out, err = check_driver(ros_env, "--discovery-timeout", "2")
+    assert code == 1
+    assert f"no driver on domain {ros_env['ROS_DOMAIN_ID']}" in err and out == ""
+
+
+@pytest.mark.parametrize("args", [["--tau-max", "nan"], ["--command-timeout", "-1"],
+                                  ["--fraction", "0.9"], ["--odom-topic", "odom"],
+                                  ["--domain-id", "999"]])
+def test_check_driver_refuses_bad_input_with_exit_2(args: list[str],
+                                                    ros_env: dict[str, str]) -> None:
+    code, out, err = check_driver(ros_env, *args)
+    assert code == 2 and err.startswith("ductbot: error:") and "Traceback" not in err
