@@ -9,12 +9,13 @@ period (``rate_hz``, wall clock) it:
 1. reads the wheels (:meth:`TemplateDriver.read_wheels`),
 2. stamps the measurement with the current ROS time (the clock the reference runs on),
 3. publishes /odom and /joint_states,
-4. applies the gate's torque (:meth:`TemplateDriver.write_torques`): the newest valid command,
-   zero before the first one and while the watchdog is active.
+4. applies (:meth:`TemplateDriver.write_torques`) the newest valid command, zero before the
+   first one and while the watchdog is active.
 
 Port it: replace ``read_wheels`` and ``write_torques`` with your motor controller's API and the
-odometry covariances with your encoders' (``odom_variance``); keep the
-:class:`~ductbot_sim.core.motor_driver.CommandGate` as it is. Here a
+odometry covariances with your encoders' (``odom_variance``); keep the command checks and the
+watchdog (:class:`~ductbot_sim.core.command_gate.CommandChecker` and
+:class:`~ductbot_sim.core.command_gate.Watchdog`, the simulator's own) as they are. Here a
 :class:`~ductbot_sim.core.motor_driver.MotorModel` stands in for the motors.
 """
 
@@ -34,18 +35,15 @@ from ductbot_control.ros.lifecycle import run_node
 from ductbot_control.ros.parameters import DeclaredParameters, flatten
 from ductbot_control.ros.qos import qos_for
 from ductbot_msgs.msg import WheelTorques
-from ductbot_sim.core.motor_driver import (
-    CommandGate,
-    GateConfig,
-    MotorModel,
-    MotorParams,
-)
+from ductbot_sim.core.command_gate import ACCEPTED, CommandChecker, Watchdog
+from ductbot_sim.core.motor_driver import MotorModel, MotorParams
 from ductbot_sim.sim_messages import WHEEL_JOINTS, header, yaw_quaternion
 
 DOCS = {
     "tau_max_nm": "torque limit per side; commands beyond it are rejected [N*m]",
-    "command_timeout_s": "watchdog: zero torque after no valid command for; also the "
-                         "stale / future bound on command stamps [s]",
+    "command_timeout_s": "watchdog: zero torque after no valid command for; a command "
+                         "stamped longer ago than this is stale [s]",
+    "command_future_tolerance_s": "a command stamped more than this after now is rejected [s]",
     "rate_hz": "odometry and control rate [Hz] (read-only)",
     "odom_variance": "variance declared on the diagonal of the /odom covariances "
                      "[m^2, rad^2, (m/s)^2, (rad/s)^2]",
@@ -54,24 +52,30 @@ DOCS = {
 
 @dataclasses.dataclass(frozen=True)
 class DriverConfig:
-    gate: GateConfig
-    motor: MotorParams
+    tau_max_nm: float
+    command_timeout_s: float
+    command_future_tolerance_s: float
     rate_hz: float
     odom_variance: float
+    motor: MotorParams
 
 
 def build_config(c: dict[str, Any]) -> DriverConfig:
-    if not c["rate_hz"] > 0.0:
-        raise ValueError(f"rate_hz must be > 0, got {c['rate_hz']!r}")
-    if not c["odom_variance"] > 0.0:
-        raise ValueError(f"odom_variance must be > 0, got {c['odom_variance']!r}")
-    return DriverConfig(GateConfig(float(c["tau_max_nm"]), float(c["command_timeout_s"])),
-                        MotorParams(**{k: float(v) for k, v in c["motor"].items()}),
-                        float(c["rate_hz"]), float(c["odom_variance"]))
+    for key in ("tau_max_nm", "command_timeout_s", "rate_hz", "odom_variance"):
+        if not c[key] > 0.0:
+            raise ValueError(f"{key} must be > 0, got {c[key]!r}")
+    if not c["command_future_tolerance_s"] >= 0.0:
+        raise ValueError(f"command_future_tolerance_s must be >= 0, "
+                         f"got {c['command_future_tolerance_s']!r}")
+    motor = MotorParams(**{k: float(v) for k, v in c["motor"].items()})
+    return DriverConfig(*(float(c[k]) for k in ("tau_max_nm", "command_timeout_s",
+                                                "command_future_tolerance_s", "rate_hz",
+                                                "odom_variance")), motor=motor)
 
 
 def default_parameters() -> dict[str, Any]:
-    return {**dataclasses.asdict(GateConfig()), "rate_hz": 100.0, "odom_variance": 1e-4,
+    return {"tau_max_nm": 0.95, "command_timeout_s": 0.2, "command_future_tolerance_s": 0.05,
+            "rate_hz": 100.0, "odom_variance": 1e-4,
             **flatten({"motor": dataclasses.asdict(MotorParams())})}
 
 
@@ -81,8 +85,13 @@ class TemplateDriver(Node):
         self.params = DeclaredParameters(self, default_parameters(), DOCS, build_config,
                                          on_change=self._on_params, read_only=("rate_hz",))
         self.cfg: DriverConfig = self.params.built
-        self.gate = CommandGate(self.cfg.gate, started_s=self.now_s())
         self.model = MotorModel(self.cfg.motor)
+        self.checker = CommandChecker(0.0, 0, 0)  # limits set from the parameters below
+        self.watchdog = Watchdog(self.cfg.command_timeout_s)
+        self._on_params(self.cfg)
+        self.watchdog.start(self.now_s())
+        self.last_tau: tuple[float, float] | None = None  # the newest valid command [N*m]
+        self.accepted = 0
         self.odom_pub = self.create_publisher(Odometry, topics.ODOM.name, qos_for(topics.ODOM))
         self.joint_pub = self.create_publisher(JointState, topics.JOINT_STATES.name,
                                                qos_for(topics.JOINT_STATES))
@@ -96,7 +105,11 @@ class TemplateDriver(Node):
 
     def _on_params(self, cfg: DriverConfig) -> None:
         self.cfg = cfg
-        self.gate.config, self.model.params = cfg.gate, cfg.motor
+        self.checker.tau_max_nm = cfg.tau_max_nm
+        self.checker.stale_after_ns = round(cfg.command_timeout_s * 1e9)
+        self.checker.future_tolerance_ns = round(cfg.command_future_tolerance_s * 1e9)
+        self.watchdog.timeout_s = cfg.command_timeout_s
+        self.model.params = cfg.motor
 
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -112,10 +125,26 @@ class TemplateDriver(Node):
 
     # --- the contract -------------------------------------------------------------------------
     def _on_command(self, msg: WheelTorques) -> None:
-        stamp_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        reason = self.gate.offer(msg.left_nm, msg.right_nm, stamp_s, self.now_s())
-        if reason is not None:
-            self.get_logger().warn(f"command {reason}", throttle_duration_sec=1.0)
+        tau = (float(msg.left_nm), float(msg.right_nm))
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        now_ns = self.get_clock().now().nanoseconds
+        verdict = self.checker.check(tau, stamp_ns, now_ns)
+        if verdict != ACCEPTED:
+            self.get_logger().warn(f"command {verdict}", throttle_duration_sec=1.0)
+            return
+        self.accepted += 1
+        self.last_tau = tau
+        if self.watchdog.feed(now_ns * 1e-9):
+            self.publish_status(now_ns)
+
+    def torque_to_apply(self) -> tuple[float, float]:
+        """The newest valid command; zero before the first and while the watchdog is active
+        (no valid command for command_timeout_s, counted from the start until the first)."""
+        if self.watchdog.poll(self.now_s()):
+            self.publish_status(self.get_clock().now().nanoseconds)
+        if self.last_tau is None or self.watchdog.active:
+            return (0.0, 0.0)
+        return self.last_tau
 
     def measurement_stamp_ns(self) -> int:
         """When the wheels were read: now (use your encoders' time stamp if they have one)."""
@@ -125,10 +154,9 @@ class TemplateDriver(Node):
         stamp_ns = self.measurement_stamp_ns()
         angles, speeds = self.read_wheels()
         self.publish_measurement(stamp_ns, angles, speeds)
-        was_active = self.gate.watchdog_active
-        self.write_torques(self.gate.torque(self.now_s()))
+        self.write_torques(self.torque_to_apply())
         self.ticks += 1
-        if was_active != self.gate.watchdog_active or self.ticks % round(self.cfg.rate_hz) == 0:
+        if self.ticks % round(self.cfg.rate_hz) == 0:
             self.publish_status(stamp_ns)
 
     def odometry(self, stamp_ns: int) -> Odometry:
@@ -151,18 +179,16 @@ class TemplateDriver(Node):
             position=[angles[s] for s in sides], velocity=[speeds[s] for s in sides]))
 
     def publish_status(self, stamp_ns: int) -> None:
-        counts = self.gate.counts
-        rejected = sum(v for k, v in counts.items() if k.startswith("rejected"))
-        if self.gate.watchdog_active:
+        if self.watchdog.active:
             level, message = ERROR, "no valid command: zero torque applied"
-        elif rejected:
+        elif self.checker.rejected:
             level, message = WARN, "commands were rejected (see values)"
         else:
             level, message = OK, "running"
-        values = {"watchdog_active": self.gate.watchdog_active,
-                  "tau_max_nm": self.cfg.gate.tau_max_nm,
-                  "command_timeout_s": self.cfg.gate.command_timeout_s,
-                  "rate_hz": self.cfg.rate_hz, **counts}
+        values = {"watchdog_active": self.watchdog.active, "watchdog_trips": self.watchdog.trips,
+                  "tau_max_nm": self.cfg.tau_max_nm,
+                  "command_timeout_s": self.cfg.command_timeout_s, "rate_hz": self.cfg.rate_hz,
+                  "accepted": self.accepted, **self.checker.counts}
         self.diag_pub.publish(diagnostic_array(header(stamp_ns, "").stamp,
                                                f"{self.get_name()}: command", "ductbot_driver",
                                                level, message, values))

@@ -1,8 +1,8 @@
-"""check-driver's pure checks on synthetic recordings, and the template driver's command gate.
+"""check-driver's pure checks on synthetic recordings, and the template driver's motor model.
 
 The recordings come from a synthetic run of the conformance windows against the template's
-CommandGate + MotorModel at 100 Hz, with the faults the checks must name switched on one at a
-time; every check must pass on the conformant run and the named one fail on each fault.
+CommandChecker + Watchdog + MotorModel at 100 Hz, with the faults the checks must name switched
+on one at a time; every check must pass on the conformant run and the named one fail on each fault.
 """
 
 from __future__ import annotations
@@ -21,12 +21,8 @@ from ductbot_bringup.driver_check.checks import (
     Window,
 )
 from ductbot_bringup.driver_check.runner import Plan
-from ductbot_sim.core.motor_driver import (
-    CommandGate,
-    GateConfig,
-    MotorModel,
-    MotorParams,
-)
+from ductbot_sim.core.command_gate import ACCEPTED, CommandChecker, Watchdog
+from ductbot_sim.core.motor_driver import MotorModel, MotorParams
 
 DT_S = 0.01
 PLAN = Plan()
@@ -45,7 +41,10 @@ def synthetic_run(faults: Faults = Faults()) -> Recording:
     """The runner's window sequence played against a gate + motor model (no ROS)."""
     valid, over = PLAN.valid_nm, 1.5 * PLAN.tau_max_nm
     shift = 3.0 * PLAN.command_timeout_s
-    gate = CommandGate(GateConfig(PLAN.tau_max_nm, PLAN.command_timeout_s), started_s=0.0)
+    checker = CommandChecker(PLAN.tau_max_nm, round(PLAN.command_timeout_s * 1e9), 50_000_000)
+    watchdog = Watchdog(PLAN.command_timeout_s)
+    watchdog.start(0.0)
+    last_tau: tuple[float, float] | None = None
     model = MotorModel(MotorParams())
     rec = Recording(command_timeout_s=PLAN.command_timeout_s)
     t = 0.0
@@ -53,20 +52,20 @@ def synthetic_run(faults: Faults = Faults()) -> Recording:
 
     def play(duration_s: float, command: tuple[float, float] | None, shift_s: float = 0.0,
              ) -> Window:
-        nonlocal t, stamp
+        nonlocal t, stamp, last_tau
         start, sent = t, 0
         while t < start + duration_s - 1e-9:
             if command is not None:
                 sent += 1
-                left, right = command
-                if faults.apply_everything:
-                    gate.last_valid_nm, gate.last_valid_s = (left, right), t
-                else:
-                    gate.offer(left, right, stamp + shift_s, t)
-            if faults.no_watchdog:  # holds the last valid command for ever
-                model.step(gate.last_valid_nm or (0.0, 0.0), DT_S)
-            else:
-                model.step(gate.torque(t), DT_S)
+                stamp_ns = round((stamp + shift_s) * 1e9)
+                if faults.apply_everything or checker.check(
+                        command, stamp_ns, round(t * 1e9)) == ACCEPTED:
+                    last_tau = command
+                    watchdog.feed(t)
+            if not faults.no_watchdog:  # without it: the last valid command for ever
+                watchdog.poll(t)
+            tripped = watchdog.active or last_tau is None
+            model.step((0.0, 0.0) if tripped else last_tau, DT_S)
             t += DT_S
             stamp = t + faults.future_lead_s
             v_x, omega = model.body_velocity()
@@ -77,8 +76,8 @@ def synthetic_run(faults: Faults = Faults()) -> Recording:
             rec.wheels.append(WheelSample(t, mean, math.isfinite(mean)))
             if round(t / DT_S) % 50 == 0:
                 rec.diagnostics.append(DiagSample(t, {
-                    "watchdog_active": str(gate.watchdog_active),
-                    **{k: str(v) for k, v in gate.counts.items()}}))
+                    "watchdog_active": str(watchdog.active),
+                    **{k: str(v) for k, v in checker.counts.items()}}))
         return Window(start, t, sent)
 
     w = rec.windows
@@ -155,36 +154,21 @@ def test_table_has_one_row_per_check_with_the_verdict() -> None:
     assert "FAIL" in row
 
 
-@pytest.mark.parametrize(("left", "right", "stamp_s", "reason"), [
-    (math.nan, 0.1, 10.0, "rejected_nonfinite"), (0.1, -math.inf, 10.0, "rejected_nonfinite"),
-    (0.96, 0.0, 10.0, "rejected_out_of_range"), (0.1, 0.1, 9.7, "rejected_stale"),
-    (0.1, 0.1, 10.3, "rejected_future"), (0.95, -0.95, 9.85, None),
-])
-def test_gate_rejects_counts_and_never_applies_bad_commands(
-        left: float, right: float, stamp_s: float, reason: str | None) -> None:
-    gate = CommandGate(GateConfig(0.95, 0.2), started_s=9.95)
-    assert gate.offer(left, right, stamp_s, now_s=10.0) == reason
-    applied = gate.torque(10.0)
-    assert applied == ((0.0, 0.0) if reason else (left, right))
-    if reason:
-        assert gate.counts[reason] == 1 and gate.counts["accepted"] == 0
-
-
-def test_gate_watchdog_trips_once_and_recovers() -> None:
-    gate = CommandGate(GateConfig(0.95, 0.2), started_s=0.0)
-    assert gate.torque(0.1) == (0.0, 0.0) and not gate.watchdog_active
-    assert gate.torque(0.25) == (0.0, 0.0) and gate.watchdog_active  # none since the start
-    gate.offer(0.2, 0.2, 0.3, 0.3)
-    assert gate.torque(0.35) == (0.2, 0.2) and not gate.watchdog_active
-    assert gate.torque(0.6) == (0.0, 0.0) and gate.watchdog_active
-    assert gate.torque(0.7) == (0.0, 0.0)
-    assert gate.counts["watchdog_trips"] == 2
+def test_motor_model_accelerates_under_torque_and_friction_stops_it() -> None:
+    model = MotorModel(MotorParams())
+    for _ in range(30):
+        model.step((0.19, 0.19), DT_S)
+    v_x, omega = model.body_velocity()
+    assert v_x > 0.05 and omega == 0.0 and model.x_m > 0.0
+    for _ in range(200):
+        model.step((0.0, 0.0), DT_S)
+    assert abs(model.body_velocity()[0]) < 0.005
+    model.step((-0.19, 0.19), DT_S)
+    assert model.body_velocity()[1] > 0.0  # right faster than left: turning left (REP 103)
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, math.inf])
-def test_gate_and_motor_configs_refuse_bad_values(bad: float) -> None:
-    with pytest.raises(ValueError, match="tau_max_nm"):
-        GateConfig(tau_max_nm=bad)
+def test_motor_params_refuse_bad_values(bad: float) -> None:
     with pytest.raises(ValueError, match="inertia_kgm2"):
         MotorParams(inertia_kgm2=bad)
 

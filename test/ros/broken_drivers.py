@@ -12,15 +12,15 @@ import sys
 
 from ductbot_control.ros.lifecycle import run_node
 from ductbot_msgs.msg import WheelTorques
-from ductbot_sim.core.motor_driver import CommandGate
+from ductbot_sim.core.command_gate import Watchdog
 from ductbot_sim.template_driver_node import TemplateDriver
 
 FUTURE_LEAD_NS = 500_000_000
 
 
-class NoWatchdogGate(CommandGate):
-    def torque(self, now_s: float) -> tuple[float, float]:
-        return self.last_valid_nm or (0.0, 0.0)
+class NoWatchdog(Watchdog):
+    def poll(self, now_s: float) -> bool:
+        return False
 
 
 class BrokenDriver(TemplateDriver):
@@ -28,12 +28,12 @@ class BrokenDriver(TemplateDriver):
         super().__init__(f"broken_driver_{fault}")
         self.fault = fault
         if fault == "no_watchdog":
-            self.gate = NoWatchdogGate(self.cfg.gate, started_s=self.now_s())
+            self.watchdog = NoWatchdog(self.cfg.command_timeout_s)
 
     def _on_command(self, msg: WheelTorques) -> None:
         if self.fault == "applies_nan":
-            self.gate.last_valid_nm = (msg.left_nm, msg.right_nm)
-            self.gate.last_valid_s = self.now_s()
+            self.last_tau = (msg.left_nm, msg.right_nm)
+            self.watchdog.feed(self.now_s())
         else:
             super()._on_command(msg)
 

@@ -18,7 +18,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 APPLIED_RATIO = 0.3          # response above this fraction of the valid one: applied [1]
-RECOVERED_RATIO = 0.5        # recovery window must respond at least this much [1]
 MIN_RESPONSE_MPS = 0.002     # a valid command must raise v_x by at least this [m/s]
 MIN_RESPONSE_RADPS = 0.02    # ... and the mean wheel speed by at least this [rad/s]
 SETTLE_S = 0.1               # a window's response is looked for until this after its end [s]
@@ -216,8 +215,9 @@ def check_watchdog_reported(rec: Recording) -> CheckResult | None:
 def check_recovery(rec: Recording) -> CheckResult:
     base = _baseline(rec)
     ratio = _ratio(rec, rec.windows["recovery"], base) if base else math.nan
-    return CheckResult("recovers when commands resume", ratio >= RECOVERED_RATIO,
-                       f"response {ratio:.2f} of valid", f">= {RECOVERED_RATIO}")
+    # the same bar as "applied": the simulator's response varies with the brush's phase
+    return CheckResult("recovers when commands resume", ratio >= APPLIED_RATIO,
+                       f"response {ratio:.2f} of valid", f">= {APPLIED_RATIO}")
 
 
 def _median_period(rec: Recording) -> float:

@@ -1,9 +1,5 @@
-"""The pure parts of the template motor driver (ROS-free): the command gate and a motor model.
-
-:class:`CommandGate` is the safety state machine every driver needs (docs/interfaces.md, "The
-motor-driver contract"): it rejects and counts non-finite, over-limit, stale and future-stamped
-commands, and its watchdog holds zero torque until the first valid command and whenever none
-came for ``command_timeout_s``. Keep it when you port the template to your hardware.
+"""The motor model of the template driver (ROS-free); its safety state machines are the
+simulator's (:mod:`ductbot_sim.core.command_gate`: CommandChecker, Watchdog).
 
 :class:`MotorModel` stands in for the hardware: two motors (left drives wheels 1 and 4, right
 wheels 2 and 3 through the belts) with rotor + reflected platform inertia, viscous and Coulomb
@@ -14,69 +10,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-
-
-@dataclass(frozen=True)
-class GateConfig:
-    tau_max_nm: float = 0.95         # torque limit per side [N*m]
-    command_timeout_s: float = 0.2   # watchdog: zero torque after no valid command for [s]
-
-    def __post_init__(self) -> None:
-        for name in ("tau_max_nm", "command_timeout_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-
-
-@dataclass
-class CommandGate:
-    """Validation and watchdog of /wheel_torques, on the driver's clock (times in s).
-
-    A command is valid when both torques are finite and within ``tau_max_nm``, and its stamp
-    (the odometry stamp it answers) is within ``command_timeout_s`` of the driver's time, on
-    either side: an older one is stale, a newer one answers no odometry the driver published
-    (a clock error) and is rejected too.
-    """
-
-    config: GateConfig
-    started_s: float
-    counts: dict[str, int] = field(default_factory=lambda: {
-        "accepted": 0, "rejected_nonfinite": 0, "rejected_out_of_range": 0,
-        "rejected_stale": 0, "rejected_future": 0, "watchdog_trips": 0})
-    last_valid_nm: tuple[float, float] | None = None
-    last_valid_s: float | None = None
-    watchdog_active: bool = False
-
-    def offer(self, left_nm: float, right_nm: float, stamp_s: float, now_s: float) -> str | None:
-        """Takes a command received at ``now_s``; returns the rejection counter or None."""
-        reason = None
-        if not (math.isfinite(left_nm) and math.isfinite(right_nm)):
-            reason = "rejected_nonfinite"
-        elif max(abs(left_nm), abs(right_nm)) > self.config.tau_max_nm:
-            reason = "rejected_out_of_range"
-        elif now_s - stamp_s > self.config.command_timeout_s:
-            reason = "rejected_stale"
-        elif stamp_s - now_s > self.config.command_timeout_s:
-            reason = "rejected_future"
-        if reason is not None:
-            self.counts[reason] += 1
-            return reason
-        self.counts["accepted"] += 1
-        self.last_valid_nm, self.last_valid_s = (left_nm, right_nm), now_s
-        return None
-
-    def torque(self, now_s: float) -> tuple[float, float]:
-        """The torque to apply at ``now_s``: the newest valid command, zero before the first
-        and while the watchdog is active (no valid command for ``command_timeout_s``, counted
-        from ``started_s`` until the first one)."""
-        since = self.last_valid_s if self.last_valid_s is not None else self.started_s
-        timed_out = now_s - since > self.config.command_timeout_s
-        if timed_out and not self.watchdog_active:
-            self.counts["watchdog_trips"] += 1
-        self.watchdog_active = timed_out
-        if timed_out or self.last_valid_nm is None:
-            return (0.0, 0.0)
-        return self.last_valid_nm
 
 
 @dataclass(frozen=True)
