@@ -88,7 +88,7 @@ class TemplateDriver(Node):
         self.model = MotorModel(self.cfg.motor)
         self.checker = CommandChecker(0.0, 0, 0)  # limits set from the parameters below
         self.watchdog = Watchdog(self.cfg.command_timeout_s)
-        self._on_params(self.cfg)
+        self._configure(self.cfg)
         self.watchdog.start(self.now_s())
         self.last_tau: tuple[float, float] | None = None  # the newest valid command [N*m]
         self.accepted = 0
@@ -103,7 +103,10 @@ class TemplateDriver(Node):
         self.ticks = 0
         self.create_timer(self.period_s, self._on_timer)
 
-    def _on_params(self, cfg: DriverConfig) -> None:
+    def _on_params(self, old: DriverConfig, cfg: DriverConfig) -> None:
+        self._configure(cfg)
+
+    def _configure(self, cfg: DriverConfig) -> None:
         self.cfg = cfg
         self.checker.tau_max_nm = cfg.tau_max_nm
         self.checker.stale_after_ns = round(cfg.command_timeout_s * 1e9)

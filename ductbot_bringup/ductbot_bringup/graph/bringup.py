@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
@@ -30,6 +31,7 @@ from typing import Any
 import yaml
 
 from ductbot_bringup.errors import RunFailed, guarded
+from ductbot_bringup.graph import external as driver_side
 from ductbot_bringup.graph.node_params import node_parameters, write_params_files
 from ductbot_bringup.graph.processes import (
     DomainLease,
@@ -38,7 +40,8 @@ from ductbot_bringup.graph.processes import (
     ros_environment,
 )
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
-from ductbot_control.ros.topics import GRAPH_TOPICS, ODOM
+from ductbot_control.ros.parameters import node_defaults
+from ductbot_control.ros.topics import GRAPH_TOPICS, ODOM, WHEEL_TORQUES
 
 NODES = (("ductbot_control", "reference_publisher"), ("ductbot_control", "tracking_controller"),
          ("ductbot_sim", "platform_sim"))
@@ -122,6 +125,15 @@ class Probe:
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS.name, on_diagnostics,
                                       qos_for(DIAGNOSTICS))
 
+    def watch_odometry(self, watch: driver_side.OdometryWatch) -> None:
+        """Feeds ``watch`` from /odom (external plant: the supervisor sees a driver die)."""
+        from nav_msgs.msg import Odometry
+
+        from ductbot_control.ros.qos import qos_for
+
+        self.node.create_subscription(Odometry, ODOM.name,
+                                      lambda msg: watch.received(time.monotonic()), qos_for(ODOM))
+
     def spin(self, timeout_s: float) -> None:
         self.executor.spin_once(timeout_sec=timeout_s)
 
@@ -135,8 +147,10 @@ class Probe:
 
 
 class Bringup:
-    def __init__(self, run: GraphRun, domain_id: int, progress: bool = True) -> None:
+    def __init__(self, run: GraphRun, domain_id: int, progress: bool = True,
+                 driver_timeout_s: float = 60.0) -> None:
         self.run = run
+        self.driver_timeout_s = driver_timeout_s
         self.domain_id = domain_id
         self.progress = progress
         self.group = ProcessGroup()
@@ -171,6 +185,23 @@ class Bringup:
                 raise RunFailed(f"timed out after {timeout_s:.0f} s waiting for {what}")
             probe.spin(0.02)
 
+    def _wait_for_driver(self, probe: Probe) -> None:
+        """--plant external: a driver's /odom publisher and /wheel_torques subscriber."""
+        print(driver_side.waiting_line(self.domain_id, self.driver_timeout_s), file=sys.stderr,
+              flush=True)
+
+        def counts() -> tuple[int, int]:
+            return (probe.node.count_publishers(ODOM.name),
+                    probe.node.count_subscribers(WHEEL_TORQUES.name))
+
+        deadline = time.monotonic() + self.driver_timeout_s
+        while not driver_side.driver_present(*counts(), self.run.record) and not self.interrupted:
+            self._check_alive()
+            if time.monotonic() > deadline:
+                raise RunFailed(driver_side.no_driver_message(
+                    self.domain_id, self.driver_timeout_s, *counts(), self.run.record))
+            probe.spin(0.05)
+
     def execute(self) -> dict[str, int]:
         """Runs the graph to the end (or failure/interruption); returns exit codes by node."""
         run = self.run
@@ -189,19 +220,29 @@ class Bringup:
                 if name in files:
                     self._start_node(package, name, files[name])
             duration = run.scenario.duration_s
+            watch = None
             if run.external_plant:
+                self._wait_for_driver(probe)
                 # The run starts when the controller is ready (it subscribes /odom last).
                 odom_readers = 1 + (1 if run.record else 0)
                 self._wait(probe, "the controller's /odom subscription",
                            lambda: probe.subscribed([ODOM.name], odom_readers), 60.0)
+                watch = driver_side.OdometryWatch(
+                    driver_side.odom_timeout_s(params["tracking_controller"], node_defaults(
+                        "ductbot_control", "tracking_controller.yaml", "tracking_controller")),
+                    first_timeout_s=10.0, started_s=time.monotonic())
+                probe.watch_odometry(watch)
             started = time.monotonic()
             last_print = 0.0
             while not self.interrupted:
                 self._check_alive()
                 probe.spin(0.05)
                 now = time.monotonic()
-                if run.external_plant:
+                if watch is not None:
                     done = now - started >= duration  # no simulator: wall time
+                    cause = watch.lost(now)
+                    if cause is not None:
+                        raise RunFailed(cause)
                 else:
                     # the simulator says when it finished (its outputs acknowledged by then)
                     done = probe.plant_finished
@@ -210,8 +251,10 @@ class Bringup:
                                         f"(logs in {run.directory / 'logs'})")
                 if self.progress and (done or now - last_print > 2.0):
                     last_print = now
-                    t = max(probe.sim_time_s, 0.0)
-                    line = f"sim time {t:6.1f} / {duration:.1f} s ({100 * t / duration:3.0f} %)"
+                    t = now - started if watch is not None else max(probe.sim_time_s, 0.0)
+                    clock = "wall" if watch is not None else "sim"
+                    line = (f"{clock} time {t:6.1f} / {duration:.1f} s "
+                            f"({100 * t / duration:3.0f} %)")
                     if sys.stderr.isatty():
                         print(f"\r{line}", end="\n" if done else "", file=sys.stderr, flush=True)
                     else:
@@ -264,7 +307,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-mode", choices=("lockstep", "realtime"), default="lockstep")
     p.add_argument("--no-record", action="store_true", help="start no recorder")
     p.add_argument("--domain-id", type=int, default=None,
-                   help="ROS_DOMAIN_ID (default: a free one, leased machine-wide)")
+                   help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID if exported, else a free one, "
+                        "leased machine-wide); printed at start, in RUN/ros_domain.yaml")
+    p.add_argument("--driver-timeout", type=float, default=60.0, metavar="S",
+                   help="--plant external: wait this long for the driver (default 60)")
     p.add_argument("--out", type=Path, default=None, help="run directory (default runs/...)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
 
@@ -287,9 +333,14 @@ def run(args: argparse.Namespace) -> int:
     directory = new_run_directory(scenario, args.out)
     graph = GraphRun(scenario, directory, time_mode, external, not args.no_record)
     (directory / "scenario.yaml").write_text(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
-    lease = DomainLease() if args.domain_id is None else None
-    domain_id = lease.domain_id if lease is not None else args.domain_id
-    bringup = Bringup(graph, domain_id, progress=not args.quiet)
+    if not (math.isfinite(args.driver_timeout) and args.driver_timeout > 0.0):
+        raise ValueError(f"--driver-timeout must be > 0, got {args.driver_timeout!r}")
+    chosen, source = driver_side.resolve_domain(args.domain_id, os.environ)
+    lease = DomainLease() if chosen is None else None
+    domain_id = lease.domain_id if lease is not None else int(chosen or 0)
+    print(driver_side.announce_domain(domain_id, source, directory), file=sys.stderr, flush=True)
+    bringup = Bringup(graph, domain_id, progress=not args.quiet,
+                      driver_timeout_s=args.driver_timeout)
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
         bringup.interrupted = True

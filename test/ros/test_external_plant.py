@@ -1,0 +1,92 @@
+"""`ductbot run --plant external` next to a driver: the domain, the wait, a lost driver.
+
+Real processes over DDS on loopback with the fake driver (fake_driver.py, 50 Hz odometry):
+the bringup honours an exported ROS_DOMAIN_ID and says so; with no driver it says what it
+waits for and fails after --driver-timeout; a driver killed mid-run stops the graph, the bag
+is finalised and the exit code is 1 with the cause named.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from ductbot_bringup.graph.processes import ManagedProcess, ProcessGroup
+from ductbot_control.ros.topics import WHEEL_TORQUES
+
+from conftest import python_argv
+from discovery import spin_until
+
+HERE = Path(__file__).resolve().parent
+
+
+def bringup(processes: ProcessGroup, env: dict[str, str], out: Path,
+            *extra: str) -> ManagedProcess:
+    argv = [sys.executable, "-m", "ductbot_bringup.graph.bringup", "default", "--out", str(out),
+            "--plant", "external", *extra]
+    return processes.start("bringup", argv, env, log_path=out.parent / f"{out.name}.log")
+
+
+def finish(proc: ManagedProcess, timeout_s: float = 120.0) -> tuple[int, str]:
+    code = proc.popen.wait(timeout=timeout_s)
+    proc.close_log()
+    assert proc.log_path is not None
+    return code, proc.log_path.read_text()
+
+
+def test_exported_domain_is_used_printed_and_written(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    domain = ros_env["ROS_DOMAIN_ID"]  # exported by the fixture; no --domain-id below
+    processes.start("driver", python_argv(HERE / "fake_driver.py"), ros_env,
+                    log_path=tmp_path / "driver.log")
+    code, log = finish(bringup(processes, ros_env, tmp_path / "run", "--duration", "2"))
+    assert code == 0, log
+    assert f"ROS domain {domain} ($ROS_DOMAIN_ID)" in log
+    assert f"export ROS_DOMAIN_ID={domain} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST" in log
+    assert (f"waiting for a driver: /odom publisher and /wheel_torques subscriber on domain "
+            f"{domain}") in log
+    assert "wall time" in log and "sim time" not in log
+    record = yaml.safe_load((tmp_path / "run" / "ros_domain.yaml").read_text())
+    assert record["ros_domain_id"] == int(domain) and record["source"] == "$ROS_DOMAIN_ID"
+
+
+def test_no_driver_fails_after_the_driver_timeout_saying_what_is_missing(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    started = time.monotonic()
+    code, log = finish(bringup(processes, ros_env, tmp_path / "run", "--duration", "30",
+                               "--driver-timeout", "3"))
+    assert code == 1, log
+    assert time.monotonic() - started < 30.0  # not the run's duration
+    assert (f"FAILED: no driver on domain {ros_env['ROS_DOMAIN_ID']} within 3 s "
+            "(no /odom publisher, no /wheel_torques subscriber)") in log
+
+
+def test_killed_driver_stops_the_graph_and_exits_1_naming_the_cause(
+        ros_env: dict[str, str], processes: ProcessGroup, ros_node: object,
+        tmp_path: Path) -> None:
+    from rclpy.node import Node
+
+    from ductbot_control.ros.qos import message_class, qos_for
+
+    assert isinstance(ros_node, Node)
+
+    driver = processes.start("driver", python_argv(HERE / "fake_driver.py"), ros_env,
+                             log_path=tmp_path / "driver.log")
+    proc = bringup(processes, ros_env, tmp_path / "run", "--duration", "60")
+    answers: list[object] = []
+    ros_node.create_subscription(
+        message_class(WHEEL_TORQUES.type_name), WHEEL_TORQUES.name, answers.append,
+        qos_for(WHEEL_TORQUES))
+    assert spin_until(ros_node, lambda: len(answers) >= 50, 90.0), "no answer from the controller"
+    os.kill(driver.pid, signal.SIGKILL)
+    killed = time.monotonic()
+    code, log = finish(proc)
+    assert code == 1, log
+    assert "FAILED: driver lost: no /odom for" in log and "driver dead or silent" in log
+    assert time.monotonic() - killed < 30.0  # well before the 60 s duration
+    assert (tmp_path / "run" / "bag" / "metadata.yaml").is_file()  # finalised
