@@ -76,7 +76,8 @@ def no_driver_message(domain_id: int, timeout_s: float, odom_publishers: int,
 
 def odom_timeout_s(controller_params: Mapping[str, Any], defaults: Mapping[str, Any]) -> float:
     """The controller's odom_timeout_s: its params file's value, else its config default."""
-    value = float(controller_params.get("odom_timeout_s", defaults["odom_timeout_s"]))
+    source = controller_params if "odom_timeout_s" in controller_params else defaults
+    value = float(source["odom_timeout_s"])
     if not (math.isfinite(value) and value > 0.0):
         raise ValueError(f"tracking_controller odom_timeout_s must be > 0, got {value!r}")
     return value
