@@ -21,6 +21,7 @@ from typing import Any
 
 from ductbot_bringup.driver_check.checks import evaluate, table
 from ductbot_bringup.driver_check.runner import OVER_LIMIT_FACTOR, Plan
+from ductbot_bringup.graph.external import resolve_domain
 
 CONTRACT_COMMAND_TIMEOUT_S = 0.2
 CONTRACT_TAU_MAX_NM = 0.95
@@ -47,17 +48,9 @@ def add_parser(subparsers: Any) -> None:
 
 
 def domain_from(args: argparse.Namespace) -> int:
-    if args.domain_id is not None:
-        domain = args.domain_id
-    else:
-        text = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
-        try:
-            domain = int(text)
-        except ValueError:
-            raise ValueError(f"ROS_DOMAIN_ID must be an integer, got {text!r}") from None
-    if not 0 <= domain <= 232:
-        raise ValueError(f"domain id must be in 0..232, got {domain}")
-    return domain
+    """--domain-id, else $ROS_DOMAIN_ID, else 0 (the ROS default)."""
+    domain, _ = resolve_domain(args.domain_id, os.environ)
+    return 0 if domain is None else domain
 
 
 def run(args: argparse.Namespace) -> int:

@@ -21,6 +21,8 @@ from typing import Any
 
 import yaml
 
+from ductbot_bringup.graph.processes import check_domain_id
+
 DISCOVERY_RANGE = "LOCALHOST"   # what ros_environment gives every node of the graph
 
 
@@ -37,8 +39,10 @@ def resolve_domain(cli_domain_id: int | None, environ: Mapping[str, str]) -> tup
         except ValueError:
             raise ValueError(f"ROS_DOMAIN_ID must be an integer, got {text!r}") from None
         source = "$ROS_DOMAIN_ID"
-    if not 0 <= domain_id <= 101:
-        raise ValueError(f"ROS domain id must be in 0..101, got {domain_id} ({source})")
+    try:
+        check_domain_id(domain_id)
+    except ValueError as exc:
+        raise ValueError(f"{exc} ({source})") from None
     return domain_id, source
 
 
