@@ -5,10 +5,14 @@ Every kernel of the core (``ductbot_control.core`` and ``ductbot_sim.core``, the
 error_model="numpy")``: a float division by zero gives inf/NaN as in numpy instead of raising)
 or :func:`parallel_kernel` (``parallel=True`` for the ``prange`` loops over a batch).
 
-Cache: compiled machine code is written to ``NUMBA_CACHE_DIR``; unless the user set that
-variable, this module sets it to ``~/.cache/ductbot/numba`` before numba is imported, so every
-process of a user (tests, ``ductbot simulate``, the nodes) finds the same cache. Numba keys
-each entry by the source file's modification time and the CPU, so an edited kernel recompiles.
+Cache: compiled machine code is written below ``~/.cache/ductbot/numba`` (or the user's
+``NUMBA_CACHE_DIR``), in a folder named by a hash of every kernel module's source
+(:data:`KERNEL_SOURCES`); this module sets ``NUMBA_CACHE_DIR`` to that folder before numba is
+imported, so every process of a user (tests, ``ductbot simulate``, the nodes) finds the same
+cache. Numba itself keys an entry only by the modification time of the file that defines the
+function, not by the kernels it inlines from other modules: after an update that changes a
+callee only (a ``git pull``, a merge), it would load stale machine code. The source hash makes
+any change of any kernel module start a fresh cache.
 
 Warm-up: the Python entry points the nodes use (``plant.initial_state``, ``Duct``, the
 controllers of ``make_controller``) call :func:`warm_up` when they are built, so their kernels
@@ -23,16 +27,38 @@ for tests and coverage).
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import os
 import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any, TypeVar
 
-if "NUMBA_CACHE_DIR" not in os.environ:
-    os.environ["NUMBA_CACHE_DIR"] = str(Path.home() / ".cache" / "ductbot" / "numba")
+
+def _kernel_sources() -> tuple[Path, ...]:
+    """Every module file that defines or inlines kernels: the two cores and the closed loop
+    (found without importing the packages)."""
+    files: list[Path] = []
+    for package, sub in (("ductbot_control", "core"), ("ductbot_sim", "core"),
+                         ("ductbot_bringup", "offline")):
+        spec = importlib.util.find_spec(package)
+        if spec is not None and spec.origin is not None:
+            files += sorted((Path(spec.origin).resolve().parent / sub).glob("*.py"))
+    return tuple(files)
+
+
+KERNEL_SOURCES = _kernel_sources()
+_SOURCE_HASH = hashlib.sha256(b"".join(f.read_bytes() for f in KERNEL_SOURCES)).hexdigest()[:16]
+_BASE = Path(os.environ.get("NUMBA_CACHE_DIR", Path.home() / ".cache" / "ductbot" / "numba"))
+if _BASE.name.startswith("src-"):  # inherited from a parent process: hash under its base
+    _BASE = _BASE.parent
+os.environ["NUMBA_CACHE_DIR"] = str(_BASE / f"src-{_SOURCE_HASH}")
 
 import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
+
+# numba reads NUMBA_CACHE_DIR when it is first imported; a process that imported it earlier
+# (a script, a test) would otherwise cache next to the sources, keyed by file times only
+numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]  # type: ignore[attr-defined]
 
 __all__ = ["JIT_DISABLED", "announce_compile", "cache_dir", "kernel", "parallel_kernel", "prange",
            "warm_up"]
