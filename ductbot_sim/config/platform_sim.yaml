@@ -7,7 +7,9 @@ platform_sim:
     time_mode: lockstep          # lockstep: advance when the torque answering the last odom arrives
     control_rate_hz: 100.0
     physics_rate_hz: 1000.0
-    lockstep_timeout_s: 1.0      # lockstep: wall time to wait for a command, then zero torque
+    lockstep_timeout_s: 5.0      # lockstep: wall time to wait for a command, then zero torque
+                                 # (long: a loaded 2-core machine can stall a node for 1 s;
+                                 # a miss changes the trajectory, so lockstep waits)
     command_timeout_s: 0.2       # realtime watchdog: no valid command for this long -> zero torque;
                                  # also the stale bound: a command stamped this much before now
     command_future_tolerance_s: 0.05  # a command stamped more than this after now: rejected
