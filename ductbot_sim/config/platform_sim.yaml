@@ -14,6 +14,8 @@ platform_sim:
                                  # also the stale bound: a command stamped this much before now
     command_future_tolerance_s: 0.05  # a command stamped more than this after now: rejected
     seed: 1
+    commander_node: ""           # the one node whose /wheel_torques are applied, e.g.
+                                 # /tracking_controller (ductbot run sets it); "": any publisher
     duration_s: 0.0              # stop stepping at this sim time; 0: run until stopped
     required_subscribers:
       odom: 1                    # start stepping once /odom has this many subscribers

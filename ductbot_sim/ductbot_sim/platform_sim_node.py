@@ -55,6 +55,8 @@ from ductbot_sim.core.command_gate import (
     LockstepGate,
     Watchdog,
 )
+from ductbot_sim.core.commander import OK as COMMANDER_OK
+from ductbot_sim.core.commander import REJECTED_FOREIGN, CommanderGuard, qualified_name
 from ductbot_sim.core.duct import Duct, default_sensors, footprint_contact, ranges
 from ductbot_sim.core.plant import (
     PlantInputs,
@@ -77,6 +79,8 @@ DOCS = {
     "command_future_tolerance_s": "a command stamped more than this after now (the latest "
                                   "odometry stamp) is rejected as from the future",
     "seed": "seed of the brush r_n and sensor-noise generators",
+    "commander_node": "the one node whose /wheel_torques are applied (fully qualified, e.g. "
+                      "/tracking_controller; empty: any publisher; docs/security.md)",
     "duration_s": "stop stepping at this sim time (0: never)",
     "required_subscribers.odom": "subscribers /odom must have before stepping starts",
     "required_subscribers.clock": "subscribers /clock must have before stepping starts "
@@ -109,6 +113,7 @@ class SimConfig:
     initial_pose: tuple[float, float, float]
     duct: Duct | None
     sensor_noise: tuple[float, float, float]
+    commander_node: str
 
 
 def build_config(c: dict[str, Any]) -> SimConfig:
@@ -141,6 +146,7 @@ def build_config(c: dict[str, Any]) -> SimConfig:
         if not s[key] >= 0.0:
             raise ValueError(f"sensors.{key} must be >= 0, got {s[key]!r}")
     p = c["initial_pose"]
+    CommanderGuard(str(c["commander_node"]))  # validates the name
     return SimConfig(
         time_mode=c["time_mode"], dt_s=period_ns * 1e-9, period_ns=period_ns,
         lockstep_timeout_s=float(c["lockstep_timeout_s"]),
@@ -152,7 +158,8 @@ def build_config(c: dict[str, Any]) -> SimConfig:
         required_outputs=int(c["required_subscribers"]["outputs"]), plant=plant,
         initial_pose=(float(p["x_m"]), float(p["y_m"]), float(p["yaw_rad"])), duct=duct,
         sensor_noise=(float(s["ultrasonic_noise_std_m"]), float(s["ultrasonic_dropout_prob"]),
-                      float(s["ultrasonic_max_range_m"])))
+                      float(s["ultrasonic_max_range_m"])),
+        commander_node=str(c["commander_node"]))
 
 
 def default_parameters() -> dict[str, Any]:
@@ -182,6 +189,8 @@ class PlatformSim(Node):
         self.gate = LockstepGate(cfg.lockstep_timeout_s)
         self.watchdog = Watchdog(cfg.command_timeout_s)
         self.deadlines = DeadlineCounter(cfg.dt_s)
+        self.commander = CommanderGuard(cfg.commander_node)
+        self.command_publishers = -1  # publisher count the commander table was built from
         self.last_tau: tuple[float, float] | None = None  # newest valid command (realtime)
         self.started = self.finished = False
         # odometry stamp -> wall time it was published; odom-to-command latencies [s]
@@ -222,6 +231,9 @@ class PlatformSim(Node):
         self.checker.future_tolerance_ns = round(cfg.future_tolerance_s * 1e9)
         self.gate.timeout_s = cfg.lockstep_timeout_s
         self.watchdog.timeout_s = cfg.command_timeout_s
+        if cfg.commander_node != old.commander_node:
+            self.commander = CommanderGuard(cfg.commander_node)
+            self.command_publishers = -1
 
     # --- readiness and stepping ---------------------------------------------------------------
     def _matched(self, name: str, required: int) -> bool:
@@ -240,9 +252,33 @@ class PlatformSim(Node):
                         if name not in (topics.ODOM.name, topics.CLOCK.name,
                                         topics.DIAGNOSTICS.name)))
 
+    def _refresh_commander(self) -> None:
+        """Re-reads the /wheel_torques publishers from the graph when their number changed (or
+        a node name was not known yet)."""
+        count = self.cmd_sub.get_publisher_count()
+        if count == self.command_publishers:
+            return
+        infos = self.get_publishers_info_by_topic(topics.WHEEL_TORQUES.name)
+        names = [qualified_name(i.node_namespace, i.node_name) for i in infos]
+        # an endpoint discovered before its node's name reads _NODE_NAME_UNKNOWN_: treated as
+        # foreign (fail-safe) and looked up again at the next tick until it has a name
+        if not any("_UNKNOWN_" in name for name in names):
+            self.command_publishers = count
+        if self.commander.update(names):
+            level, message = self.commander.status()
+            # one call site per severity (rclpy refuses a severity change at one call site)
+            if level == "ERROR":
+                self.get_logger().error(message)
+            elif level == "WARN":
+                self.get_logger().warn(message)
+            else:
+                self.get_logger().info(message)
+            self._publish_diagnostics()
+
     def _on_timer(self) -> None:
         if self.finished:
             return
+        self._refresh_commander()
         now = time.monotonic()
         if not self.started:
             if self._ready():
@@ -263,7 +299,7 @@ class PlatformSim(Node):
         watchdog active once none came for ``command_timeout_s`` (counted from the start
         until the first command arrives)."""
         self._watchdog_changed(self.watchdog.poll(now))
-        if self.last_tau is None or self.watchdog.active:
+        if self.last_tau is None or self.watchdog.active or self.commander.state != COMMANDER_OK:
             return (0.0, 0.0)
         return self.last_tau
 
@@ -282,7 +318,9 @@ class PlatformSim(Node):
     def _on_command(self, msg: WheelTorques) -> None:
         tau = (float(msg.left_nm), float(msg.right_nm))
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if self.checker.check(tau, stamp_ns, self._stamp_ns()) != ACCEPTED:
+        self._refresh_commander()
+        if not self.commander.admit() or self.checker.check(tau, stamp_ns,
+                                                            self._stamp_ns()) != ACCEPTED:
             return
         now = time.monotonic()
         published = self.odom_wall.pop(stamp_ns, None)
@@ -374,13 +412,17 @@ class PlatformSim(Node):
         """The counters of /diagnostics (docs/interfaces.md lists each one)."""
         now = time.monotonic()
         return {"steps": self.k, "lockstep_misses": self.gate.misses, **self.checker.counts,
+                REJECTED_FOREIGN: self.commander.rejected_foreign,
                 "watchdog_trips": self.watchdog.trips,
                 "watchdog_time_s": f"{self.watchdog.active_time_s(now):.3f}",
                 "deadline_misses": self.deadlines.misses,
                 "worst_lateness_s": f"{self.deadlines.worst_lateness_s:.3f}"}
 
     def _publish_diagnostics(self) -> None:
-        if self.watchdog.active:
+        commander_level, commander_message = self.commander.status()
+        if commander_level != "OK":
+            level, message = (ERROR if commander_level == "ERROR" else WARN), commander_message
+        elif self.watchdog.active:
             level, message = ERROR, "no valid command: zero torque applied"
         elif self.checker.rejected or self.gate.misses or self.deadlines.misses:
             level, message = WARN, "commands were rejected or missed (see values)"

@@ -59,6 +59,8 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "physics_rate_hz": scenario.physics_rate_hz,
         "seed": scenario.seed,
         "duration_s": scenario.duration_s,
+        # one commander: only the tracking controller's /wheel_torques (docs/security.md)
+        "commander_node": "/tracking_controller",
         "required_subscribers": {
             "odom": 1 + recorders, "outputs": recorders,
             # the recorder, and the reference publisher (its /clock trigger)
