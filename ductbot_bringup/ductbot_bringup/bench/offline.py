@@ -15,7 +15,8 @@ Speed of the compiled core (warm cache; the first run of a new build compiles, w
   to ``compute_metrics`` and dropped), e.g. ``--metrics-batch 10000`` for 10,000 x 60 s.
 - ``second_process_first_step_s``: a fresh process's import of the core + building the plant
   and controller + the first compiled closed-loop step, measured inside it (goal <= 1 s);
-  ``second_process_wall_s`` the same process from the outside (interpreter start included).
+  ``second_process_wall_s`` the same process from the outside (interpreter start included),
+  ``second_process_cpu_s`` its CPU time (the figure a loaded machine does not inflate).
 - Baseline: the same kernels as plain Python (``NUMBA_DISABLE_JIT=1``, a subprocess, a
   ``--baseline-duration-s`` scenario): ``python_single_rtf``, ``python_rhs_ns``; the ratios
   ``single_speedup``, ``rhs_speedup``, ``batch_speedup`` (batch vs one plain-Python core).
@@ -152,14 +153,18 @@ print(s.n_steps * s.dt_s / (time.perf_counter() - t0), rhs_ns(2000))
 """
 
 
-def _child(code: str, *argv: str, env: dict[str, str] | None = None) -> tuple[str, float]:
+def _child(code: str, *argv: str, env: dict[str, str] | None = None) -> tuple[str, float, float]:
+    """Run ``code`` in a fresh interpreter: (its stdout, wall time [s], CPU time [s])."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True,
                           env={**os.environ, **(env or {})}, timeout=1800, check=False)
     wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         raise RuntimeError(f"benchmark subprocess failed: {proc.stderr.strip()[-500:]}")
-    return proc.stdout.strip(), wall
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return proc.stdout.strip(), wall, cpu
 
 
 def run(args: argparse.Namespace) -> int:
@@ -185,8 +190,8 @@ def run(args: argparse.Namespace) -> int:
     metrics_wall = _metrics_batch(scenario, args.metrics_batch, args.batch_size)
     rss_peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     rhs = rhs_ns(2_000_000)
-    second_out, second_wall = _child(_SECOND)
-    base_out, _ = _child(_BASELINE, args.scenario, str(args.baseline_duration_s),
+    second_out, second_wall, second_cpu = _child(_SECOND)
+    base_out, _, _ = _child(_BASELINE, args.scenario, str(args.baseline_duration_s),
                          env={"NUMBA_DISABLE_JIT": "1"})
     py_rtf, py_rhs = (float(v) for v in base_out.split()[-2:])
     single_rtf = sim_s / single_wall
@@ -204,6 +209,7 @@ def run(args: argparse.Namespace) -> int:
         "metrics_batch_scenario_s_per_s": args.metrics_batch * sim_s / metrics_wall,
         "second_process_first_step_s": float(second_out.split()[-1]),
         "second_process_wall_s": second_wall,
+        "second_process_cpu_s": second_cpu,
         "python_single_rtf": py_rtf,
         "python_rhs_ns": py_rhs,
         "single_speedup": single_rtf / py_rtf,
@@ -234,5 +240,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"memory: peak RSS {rss_peak:.0f} MB after a metrics-only batch of "
           f"{args.metrics_batch} ({r['metrics_batch_scenario_s_per_s']:.0f} scenario-s/s)")
     print(f"start:  second process import + first step {r['second_process_first_step_s']:.2f} s "
-          f"({second_wall:.2f} s with interpreter start; goal {START_GOAL_S:.0f} s)")
+          f"({second_wall:.2f} s with interpreter start, {second_cpu:.2f} s CPU; goal "
+          f"{START_GOAL_S:.0f} s)")
     return 0
