@@ -111,3 +111,20 @@ def test_kernels_run_as_plain_python_with_the_jit_disabled(tmp_path: Path,
     assert set(plain) == set(compiled)
     for name in compiled:  # libm and numpy may round tanh/atan differently in the last bit
         assert_allclose(plain[name], compiled[name], rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+def test_closed_loop_rejects_inconsistent_inputs() -> None:
+    from ductbot_bringup.offline.closed_loop import closed_loop
+    from ductbot_sim.core.plant import initial_state
+
+    s = load_scenario("default", ["duration_s=0.1"])
+    p = s.build_platform_params()
+    plant, ctrl, ref = s.build_plant_params(p), s.build_controller(p), s.build_reference()
+    two = initial_state(np.zeros(2), np.zeros(2), np.zeros(2))
+    with pytest.raises(ValueError, match="one plant, controller and reference per element"):
+        closed_loop([plant], [ctrl], [ref], two, np.zeros((2, 10)), 10, 0.01)
+    one = initial_state(0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="n_steps"):
+        closed_loop([plant], [ctrl], [ref], one, np.zeros((1, 1)), 0, 0.01)
+    with pytest.raises(ValueError, match="not a multiple of physics_dt_s"):
+        closed_loop([plant], [ctrl], [ref], one, np.zeros((1, 10)), 10, 0.0015)
