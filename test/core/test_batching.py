@@ -128,3 +128,11 @@ def test_closed_loop_rejects_inconsistent_inputs() -> None:
         closed_loop([plant], [ctrl], [ref], one, np.zeros((1, 1)), 0, 0.01)
     with pytest.raises(ValueError, match="not a multiple of physics_dt_s"):
         closed_loop([plant], [ctrl], [ref], one, np.zeros((1, 10)), 10, 0.0015)
+
+
+def test_the_cache_dir_applies_although_numba_was_imported_first() -> None:
+    # this module imports numba before the core: jit.py must still point numba at its cache
+    from ductbot_control.core import jit
+
+    assert numba.config.CACHE_DIR == str(jit.cache_dir())
+    assert os.environ["NUMBA_CACHE_DIR"] == str(jit.cache_dir())

@@ -6,7 +6,8 @@ error_model="numpy")``: a float division by zero gives inf/NaN as in numpy inste
 or :func:`parallel_kernel` (``parallel=True`` for the ``prange`` loops over a batch).
 
 Cache: compiled machine code is written to ``NUMBA_CACHE_DIR``; unless the user set that
-variable, this module sets it to ``~/.cache/ductbot/numba`` before numba is imported, so every
+variable, this module sets it to ``~/.cache/ductbot/numba`` (and makes an already imported numba
+read it again) before any kernel is decorated, so every
 process of a user (tests, ``ductbot simulate``, the nodes) finds the same cache. Numba keys
 each entry by the source file's modification time and the CPU, so an edited kernel recompiles.
 
@@ -33,6 +34,9 @@ if "NUMBA_CACHE_DIR" not in os.environ:
     os.environ["NUMBA_CACHE_DIR"] = str(Path.home() / ".cache" / "ductbot" / "numba")
 
 import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
+
+if numba.config.CACHE_DIR != os.environ["NUMBA_CACHE_DIR"]:  # type: ignore[attr-defined]
+    numba.core.config.reload_config()  # numba was imported first: read the variable again
 
 __all__ = ["JIT_DISABLED", "announce_compile", "cache_dir", "kernel", "parallel_kernel", "prange",
            "warm_up"]
