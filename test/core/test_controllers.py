@@ -17,9 +17,8 @@ from ductbot_control.core.backstepping import (
     velocity_command_dot,
     wrap_angle,
 )
+from ductbot_control.core.control_law import D_SAT_L, D_SAT_R
 from ductbot_control.core.controller import (
-    D_SAT_L,
-    D_SAT_R,
     ControllerInput,
     load_controller_config,
     make_controller,

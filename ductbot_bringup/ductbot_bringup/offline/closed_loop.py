@@ -4,7 +4,7 @@ Per control period k of element b (t_k = k dt), :func:`loop_element` does what
 docs/architecture.md "One control period" prescribes:
 
 1. record the plant state at t_k (the odometry is the true pose and body velocity);
-2. sample the reference at t_k and run ``controller.control_period`` -> requested torque;
+2. sample the reference at t_k and run ``control_law.control_period`` -> requested torque;
 3. ``plant.plant_period`` holds the torque (saturated) over the period's substeps, with the
    period's r_n (Eq. (13)) taken from the element's pre-drawn row.
 
@@ -17,7 +17,7 @@ thread count. Random numbers never come from inside the kernel: the caller draws
 r_n series from that element's own generator before the loop.
 
 Recorded per period (``Record``): the state row (``plant.X_*``), the reference sample
-(``references.SAMPLE_FIELDS``) and the controller's diagnostics row (``controller.D_*``).
+(``references.SAMPLE_FIELDS``) and the controller's diagnostics row (``control_law.D_*``).
 """
 
 from __future__ import annotations
@@ -31,21 +31,21 @@ from numpy.typing import NDArray
 
 from ductbot_control.core import (
     backstepping,
-    controller,
+    control_law,
     icr_estimator,
     jit,
     model,
     pd_backstepping,
     references,
 )
-from ductbot_control.core.controller import (
+from ductbot_control.core.control_law import (
     D_TAU_REQ_L,
     D_TAU_REQ_R,
     N_DIAG,
-    TrackingController,
     control_period,
     initial_controller_state,
 )
+from ductbot_control.core.controller import TrackingController
 from ductbot_control.core.jit import kernel, parallel_kernel, prange
 from ductbot_control.core.references import N_SAMPLE, Reference, reference_sample
 from ductbot_sim.core import brush, plant
@@ -70,7 +70,7 @@ __all__ = ["Record", "closed_loop", "loop_batch", "loop_element"]
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
 # every module whose kernels the loop compiles (the compile message's cache stamp)
-_KERNEL_MODULES = (backstepping, controller, icr_estimator, jit, model, pd_backstepping,
+_KERNEL_MODULES = (backstepping, control_law, icr_estimator, jit, model, pd_backstepping,
                    references, brush, plant)
 
 
@@ -85,7 +85,7 @@ def loop_element(prow, crow, rrow, xs, cs, r_n, k0, k1, dt_s, n_sub, rec_x, rec_
         Plant, controller and reference rows of the element.
     xs : (N_STATE,) float64
         Plant state row at t_k0.
-    cs : (controller.N_CS,) float64
+    cs : (control_law.N_CS,) float64
         Controller state row.
     r_n : (n,) float64
         Eq. (13)'s draw of every period.

@@ -28,7 +28,7 @@ import numpy as np
 from ductbot_bringup.offline.closed_loop import closed_loop
 from ductbot_bringup.offline.scenario import Scenario
 from ductbot_bringup.offline.series import COLUMN_NAMES
-from ductbot_control.core.controller import (
+from ductbot_control.core.control_law import (
     D_E_V_R,
     D_E_X,
     D_E_Y,

@@ -19,7 +19,7 @@ Eq. (16):
 
 Eq. (17): u = v̇_c + k4 (v_c - v); the torque then follows from the nominal model,
 τ = computed_torque(...) (Eq. 7, :mod:`ductbot_control.core.model`); the per-period pipeline is
-``controller.control_period``. Every function here is a numba kernel on float64 scalars.
+``control_law.control_period``. Every function here is a numba kernel on float64 scalars.
 
 Deviations from the print (see docs/control.md):
 

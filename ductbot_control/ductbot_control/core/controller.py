@@ -19,13 +19,9 @@ resistance balances it and v hardly follows v_c (docs/control.md, "Resistance at
 ICR_x is fixed (``icr_x_mode="fixed"``) or estimated online from odometry
 (``"estimated"``, :mod:`ductbot_control.core.icr_estimator`).
 
-Kernel: :func:`control_period` is the whole pipeline for one element, compiled. It takes the
-controller row (:func:`controller_row`: the nominal platform row, then the ``C_*`` entries:
-type, gains, resistance velocity, ICR_x mode and the estimator's settings) and updates the
-element's controller state row in place (``CS_*``: the PD channels, the last saturation signs,
-the ICR_x estimate; an extension, e.g. an integral state, appends entries after ``N_CS`` and
-reads them in :func:`control_period`). Its outputs are the ``D_*`` entries of one diagnostics
-row. The classes below wrap it for the ROS node and for batches of any shape.
+Kernel: ``control_law.control_period`` is this whole pipeline for one element, compiled, with
+the controller's kernel row and one state row per element (docs/architecture.md, "Compiled
+core"); the classes below wrap it for the ROS node and for batches of any shape.
 
 Switching at runtime: :func:`make_controller` is cheap (no precomputation); pass
 ``previous=`` to carry over the ICR estimate and the last saturation state. Backstepping
@@ -51,169 +47,48 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ductbot_control.core import (
-    backstepping,
-    icr_estimator,
-    jit,
-    model,
-    pd_backstepping,
-    references,
-)
-from ductbot_control.core.backstepping import (
-    BacksteppingGains,
-    error_rate,
-    tracking_error,
-    velocity_command,
-    velocity_command_dot,
-)
+from ductbot_control.core.backstepping import BacksteppingGains
 from ductbot_control.core.config_files import config_path
-from ductbot_control.core.icr_estimator import IcrEstimator, IcrEstimatorConfig, icr_update
-from ductbot_control.core.jit import kernel
-from ductbot_control.core.model import computed_torque, reduced_resistance
-from ductbot_control.core.params import (
-    N_PLATFORM,
-    P_tau_max,
-    PlatformParams,
-    platform_row,
-    read_yaml,
+from ductbot_control.core.control_law import (
+    CONTROLLER_NAMES,
+    CS_ICR_X,
+    CS_SAT_L,
+    CS_SAT_R,
+    D_E_V_R,
+    D_E_X,
+    D_E_Y,
+    D_E_YAW,
+    D_ICR_X,
+    D_SAT_L,
+    D_TAU_L,
+    D_TAU_REQ_L,
+    D_U_X,
+    D_VC_ERR_X,
+    D_VC_X,
+    N_DIAG,
+    control_batch,
+    controller_row,
+    initial_controller_state,
+    warm_up,
 )
-from ductbot_control.core.pd_backstepping import (
-    CS_U,
-    PDBacksteppingGains,
-    pd_channels,
-    velocity_command_pd,
-    velocity_command_pd_dot,
-)
-from ductbot_control.core.references import LineReference, ReferenceSample
+from ductbot_control.core.icr_estimator import IcrEstimator, IcrEstimatorConfig
+from ductbot_control.core.params import PlatformParams, read_yaml
+from ductbot_control.core.pd_backstepping import PDBacksteppingGains
+from ductbot_control.core.references import ReferenceSample
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 __all__ = [
-    "CONTROLLER_NAMES",
-    "N_CONTROLLER",
-    "N_CS",
-    "N_DIAG",
-    "RESISTANCE_VELOCITIES",
     "BacksteppingController",
     "ControllerDiagnostics",
     "ControllerInput",
     "PDBacksteppingController",
     "TrackingController",
-    "control_period",
-    "controller_row",
     "default_controller_config_path",
-    "initial_controller_state",
     "load_controller_config",
     "make_controller",
 ]
-
-CONTROLLER_NAMES = ("backstepping", "pd_backstepping")
-# where the nominal model's resistance R̄ is evaluated (docs/control.md, "Resistance at v_c")
-RESISTANCE_VELOCITIES = ("commanded", "measured")
-
-# controller row: the nominal platform row, then
-(C_TYPE, C_KP, C_KD, C_K4, C_CUTOFF, C_COMMANDED, C_ESTIMATED, C_ICR_X, C_EST_THRESHOLD,
- C_EST_TIME_CONSTANT, C_EST_LIMIT) = (N_PLATFORM + i for i in (0, 1, 4, 7, 8, 9, 10, 11, 12,
-                                                               13, 14))
-N_CONTROLLER = N_PLATFORM + 15
-# controller state row: the PD channels (pd_backstepping.CS_*: 0-9), then
-CS_SAT_L, CS_SAT_R, CS_ICR_X = 10, 11, 12
-N_CS = 13
-# diagnostics row
-(D_E_X, D_E_Y, D_E_YAW, D_E_V_R, D_VC_ERR_X, D_VC_ERR_W, D_VC_X, D_VC_W, D_U_X, D_U_W,
- D_TAU_REQ_L, D_TAU_REQ_R, D_TAU_L, D_TAU_R, D_SAT_L, D_SAT_R, D_ICR_X) = range(17)
-N_DIAG = 17
-
-
-@kernel
-def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, dt_s, out):
-    """One control period of one element (module docstring): torque and diagnostics.
-
-    Parameters
-    ----------
-    cr : (N_CONTROLLER,) float64
-        Controller row (:func:`controller_row`).
-    cs : (N_CS,) float64
-        Controller state row, updated in place.
-    x_m, y_m, yaw_rad, v_x, v_y, omega : float
-        Measured odometry: CM pose [m, m, rad], body velocity [m/s, m/s, rad/s].
-    ref : (references.N_SAMPLE,) float64
-        Reference sample (``references.reference_sample``).
-    dt_s : float
-        Control period [s] (> 0, checked by the caller).
-    out : (N_DIAG,) float64
-        Diagnostics row (``D_*``); D_TAU_L/R is the saturated torque [N m].
-    """
-    x_r, y_r, yaw_r, v_r, omega_r, v_r_dot, omega_r_dot = (ref[0], ref[1], ref[2], ref[3],
-                                                           ref[4], ref[5], ref[6])
-    e_x, e_y, e_yaw = tracking_error(x_m, y_m, yaw_rad, x_r, y_r, yaw_r)
-    ex_dot, ey_dot, eyaw_dot = error_rate(e_x, e_y, e_yaw, v_x, omega, v_y, v_r, omega_r)
-    if cr[C_ESTIMATED] != 0.0:
-        cs[CS_ICR_X] = icr_update(cr[C_EST_THRESHOLD], cr[C_EST_TIME_CONSTANT], cr[C_EST_LIMIT],
-                                  cs[CS_ICR_X], v_y, omega, dt_s)
-        icr = cs[CS_ICR_X]
-    else:
-        icr = cr[C_ICR_X]
-    k1, k2, k3 = cr[C_KP], cr[C_KP + 1], cr[C_KP + 2]
-    if cr[C_TYPE] == 0.0:  # backstepping, Eq. (16)
-        vc_x, vc_w = velocity_command(k1, k2, k3, e_x, e_y, e_yaw, v_r, omega_r)
-        vcd_x, vcd_w = velocity_command_dot(k1, k2, k3, e_y, e_yaw, ex_dot, ey_dot, eyaw_dot,
-                                            v_r, v_r_dot, omega_r_dot)
-    else:  # PD-backstepping, Eq. (18')
-        sig = np.empty(3)
-        sig_dot = np.empty(3)
-        u_dot = np.empty(3)
-        sig[0], sig[1], sig[2] = e_x, e_y, np.sin(e_yaw)
-        sig_dot[0], sig_dot[1], sig_dot[2] = ex_dot, ey_dot, np.cos(e_yaw) * eyaw_dot
-        pd_channels(cr[C_KP:C_KP + 3], cr[C_KD:C_KD + 3], cr[C_CUTOFF], cs, sig, sig_dot, dt_s,
-                    cs[CS_SAT_L], cs[CS_SAT_R], v_r, u_dot)
-        vc_x, vc_w = velocity_command_pd(e_yaw, v_r, omega_r, cs[CS_U], cs[CS_U + 1],
-                                         cs[CS_U + 2])
-        vcd_x, vcd_w = velocity_command_pd_dot(e_yaw, eyaw_dot, v_r, v_r_dot, omega_r_dot,
-                                               u_dot[0], cs[CS_U + 1], cs[CS_U + 2], u_dot[1],
-                                               u_dot[2])
-    k4 = cr[C_K4]
-    u_x, u_w = vcd_x + k4 * (vc_x - v_x), vcd_w + k4 * (vc_w - omega)  # Eq. (17)
-    if cr[C_COMMANDED] != 0.0:  # R̄ at v_c instead of v (docs/control.md)
-        R_x, R_w = reduced_resistance(cr, vc_x, vc_w, icr)
-    else:
-        R_x, R_w = reduced_resistance(cr, v_x, omega, icr)
-    tau_max = cr[P_tau_max]
-    tau_L, tau_R = computed_torque(cr, v_x, omega, u_x, u_w, icr, R_x, R_w)  # Eq. (7)
-    out[D_TAU_REQ_L], out[D_TAU_REQ_R] = tau_L, tau_R
-    for j in range(2):
-        tau = out[D_TAU_REQ_L + j]
-        # never emit a non-finite torque (the node checks its inputs; this guards the maths)
-        out[D_TAU_L + j] = min(max(tau, -tau_max), tau_max) if np.isfinite(tau) else 0.0
-        saturated = abs(tau) >= tau_max  # NaN -> False, ±inf -> True
-        out[D_SAT_L + j] = 1.0 if saturated else 0.0
-        cs[CS_SAT_L + j] = np.sign(tau) if saturated else 0.0
-    out[D_E_X], out[D_E_Y], out[D_E_YAW], out[D_E_V_R] = e_x, e_y, e_yaw, v_r - v_x
-    out[D_VC_ERR_X], out[D_VC_ERR_W] = vc_x - v_x, vc_w - omega
-    out[D_VC_X], out[D_VC_W], out[D_U_X], out[D_U_W] = vc_x, vc_w, u_x, u_w
-    out[D_ICR_X] = icr
-
-
-@kernel
-def _control_all(cr, cs, odom, ref, dt_s, out):
-    for b in range(cs.shape[0]):
-        control_period(cr, cs[b], odom[b, 0], odom[b, 1], odom[b, 2], odom[b, 3], odom[b, 4],
-                       odom[b, 5], ref[b], dt_s, out[b])
-
-
-_SOURCES = [str(m.__file__) for m in (backstepping, icr_estimator, jit, model, pd_backstepping,
-                                      references)] + [__file__]
-
-
-def _warm_up() -> None:
-    """Load (or compile) the kernels a controller and a reference run (``jit.warm_up``)."""
-    ref = LineReference().sample(np.zeros(1))
-    row = controller_row("pd_backstepping", PlatformParams(),
-                         PDBacksteppingGains((1.0, 1.0, 1.0), (0.0, 0.0, 0.0), 1.0, 1.0))
-    odom = np.zeros((1, 6))
-    refs = np.stack([getattr(ref, f) for f in references.SAMPLE_FIELDS], axis=-1)
-    _control_all(row, initial_controller_state(1), odom, refs, 0.01, np.empty((1, N_DIAG)))
 
 
 @dataclass(frozen=True)
@@ -271,41 +146,6 @@ class TrackingController(Protocol):
     def reset(self) -> None: ...
 
 
-def controller_row(
-    name: str,
-    params: PlatformParams,
-    gains: BacksteppingGains | PDBacksteppingGains,
-    icr_x_mode: str = "fixed",
-    icr_x_m: float = 0.0,
-    icr_config: IcrEstimatorConfig | None = None,
-    resistance_velocity: str = "commanded",
-) -> FloatArray:
-    """The controller as the kernel takes it: (N_CONTROLLER,) float64 (module docstring)."""
-    if icr_x_mode not in ("fixed", "estimated"):
-        raise ValueError(f"icr_x_mode must be 'fixed' or 'estimated', got {icr_x_mode!r}")
-    if not math.isfinite(icr_x_m):
-        raise ValueError(f"icr_x_m must be finite, got {icr_x_m!r}")
-    if resistance_velocity not in RESISTANCE_VELOCITIES:
-        raise ValueError(f"resistance_velocity must be one of {RESISTANCE_VELOCITIES}, "
-                         f"got {resistance_velocity!r}")
-    est = icr_config or IcrEstimatorConfig()
-    if isinstance(gains, BacksteppingGains):
-        kp, kd, cutoff = (gains.k1, gains.k2, gains.k3), (0.0, 0.0, 0.0), 1.0
-    else:
-        kp, kd, cutoff = gains.kp, gains.kd, gains.derivative_cutoff_hz
-    ctrl = [0.0 if name == "backstepping" else 1.0, *kp, *kd, gains.k4, cutoff,
-            float(resistance_velocity == "commanded"), float(icr_x_mode == "estimated"),
-            icr_x_m, est.omega_threshold_radps, est.time_constant_s, est.limit_m]
-    return np.concatenate([platform_row(params), ctrl])
-
-
-def initial_controller_state(n: int, icr_x_m: ArrayLike = 0.0) -> FloatArray:
-    """(n, N_CS) state rows of controllers that have not run: PD at rest, no saturation."""
-    cs = np.zeros((n, N_CS))
-    cs[:, CS_ICR_X] = icr_x_m
-    return cs
-
-
 class _Controller:
     """One tracking controller (a kernel row) and its state rows for a batch of any shape."""
 
@@ -330,7 +170,7 @@ class _Controller:
                                   self.icr_estimator.config, resistance_velocity)
         self._sat: FloatArray = np.zeros(2)  # the last saturation signs (..., 2)
         self._cs: FloatArray | None = None
-        jit.warm_up("controller", _SOURCES, _warm_up, 3.0)
+        warm_up()
 
     def reset(self) -> None:
         """Forget all internal state (filters, ICR estimate, saturation)."""
@@ -363,7 +203,7 @@ class _Controller:
         elif self.icr_x_mode == "estimated":  # the estimator may have been handed over
             self._cs[:, CS_ICR_X] = np.broadcast_to(self.icr_estimator.icr_x_m, shape).ravel()
         out = np.empty((n, N_DIAG))
-        _control_all(self.row, self._cs, odom, np.ascontiguousarray(ref), float(dt_s), out)
+        control_batch(self.row, self._cs, odom, np.ascontiguousarray(ref), float(dt_s), out)
         if self.icr_x_mode == "estimated":
             self.icr_estimator.set(self._cs[:, CS_ICR_X].reshape(shape))
         self._sat = self._cs[:, CS_SAT_L:CS_SAT_R + 1].reshape(shape + (2,)).copy()

@@ -35,8 +35,8 @@ Feed-through for Eq. (17): v̇'_c is analytic, u̇_j = kp_j ṡ_j + kd_j (ṡ_j 
 channel contributes u̇_j = 0.
 
 Kernels: :func:`pd_channels` advances the three channels held in a controller state row (the
-``CS_*`` indices of ``ductbot_control.core.controller``); the gains come from the controller
-row (``C_*``). The per-period pipeline is ``controller.control_period``.
+``CS_*`` indices of ``ductbot_control.core.control_law``); the gains come from the controller
+row (``C_*``). The per-period pipeline is ``control_law.control_period``.
 
 References
 ----------
