@@ -8,7 +8,7 @@ Speed of the compiled core (warm cache; the first run of a new build compiles, w
 - ``batch_scenario_s_per_s``: ``--batch-size`` copies (own seeds) in one parallel closed loop on
   all cores (numba threads): N * simulated s / wall s; ``batch_runner_scenario_s_per_s`` the
   same batch through ``run_batch`` (series of every element).
-- ``rhs_ns``: one slip right-hand-side evaluation (``plant.rhs``) in a compiled loop;
+- ``rhs_ns``: one slip right-hand-side evaluation (``plant_kernels.rhs``) in a compiled loop;
   ``period_us`` one control period of the loop (10 RK4 substeps = 40 RHS + controller).
 - ``batch_peak_rss_mb``: peak resident memory of this process after a metrics-only batch of
   ``--metrics-batch`` scenarios (run in chunks of ``--batch-size``, each chunk's series reduced
@@ -43,7 +43,8 @@ from ductbot_bringup.offline.metrics import compute_metrics
 from ductbot_bringup.offline.runner import run_batch, run_scenario
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
 from ductbot_control.core.jit import kernel
-from ductbot_sim.core.plant import N_Y, PlantParams, initial_state, plant_row, rhs, substep_loads
+from ductbot_sim.core.plant import PlantParams, initial_state, plant_row
+from ductbot_sim.core.plant_kernels import N_Y, rhs, substep_loads
 
 SINGLE_GOAL_RTF = 1_000.0
 BATCH_GOAL_SCENARIO_S_PER_S = 10_000.0
@@ -85,7 +86,8 @@ def _rhs_loop(row, y, n):
 
 
 def rhs_ns(n: int) -> float:
-    """Wall time of one slip RHS evaluation [ns] (``plant.rhs``; plain Python without JIT)."""
+    """Wall time of one slip RHS evaluation [ns] (``plant_kernels.rhs``; plain Python when the
+    JIT is disabled)."""
     row = np.array(plant_row(PlantParams()))
     y = np.array([0.0, 0.0, 1.0, 0.0, 0.05, 0.001, 0.02, 1.0, 1.1])
     _rhs_loop(row, y, 10)

@@ -5,7 +5,7 @@ docs/architecture.md "One control period" prescribes:
 
 1. record the plant state at t_k (the odometry is the true pose and body velocity);
 2. sample the reference at t_k and run ``control_law.control_period`` -> requested torque;
-3. ``plant.plant_period`` holds the torque (saturated) over the period's substeps, with the
+3. ``plant_kernels.plant_period`` holds the torque (saturated) over the period's substeps, with the
    period's r_n (Eq. (13)) taken from the element's pre-drawn row.
 
 Every element carries its own rows (plant: platform, brush, fidelity, ICR_x, physics step;
@@ -16,7 +16,7 @@ element touches only its own rows, so the result does not depend on the batch's 
 thread count. Random numbers never come from inside the kernel: the caller draws each element's
 r_n series from that element's own generator before the loop.
 
-Recorded per period (``Record``): the state row (``plant.X_*``), the reference sample
+Recorded per period (``Record``): the state row (``plant_kernels.X_*``), the reference sample
 (``references.SAMPLE_FIELDS``) and the controller's diagnostics row (``control_law.D_*``).
 """
 
@@ -48,8 +48,9 @@ from ductbot_control.core.control_law import (
 from ductbot_control.core.controller import TrackingController
 from ductbot_control.core.jit import kernel, parallel_kernel, prange
 from ductbot_control.core.references import N_SAMPLE, Reference, reference_sample
-from ductbot_sim.core import brush, plant
-from ductbot_sim.core.plant import (
+from ductbot_sim.core import brush, plant, plant_kernels
+from ductbot_sim.core.plant import PlantParams, PlantState, plant_row, state_array
+from ductbot_sim.core.plant_kernels import (
     N_STATE,
     N_Y,
     X_VX,
@@ -58,11 +59,7 @@ from ductbot_sim.core.plant import (
     X_X,
     X_Y,
     X_YAW,
-    PlantParams,
-    PlantState,
     plant_period,
-    plant_row,
-    state_array,
 )
 
 __all__ = ["Record", "closed_loop", "loop_batch", "loop_element"]
@@ -71,7 +68,7 @@ Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
 # every module whose kernels the loop compiles (the compile message's cache stamp)
 _KERNEL_MODULES = (backstepping, control_law, icr_estimator, jit, model, pd_backstepping,
-                   references, brush, plant)
+                   references, brush, plant, plant_kernels)
 
 
 @kernel
