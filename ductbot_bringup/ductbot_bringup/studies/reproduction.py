@@ -80,6 +80,7 @@ def scenario_for(case: Case, duration_s: float) -> Scenario:
     s = load_scenario("default", [
         f"plant.fidelity={case.fidelity}",
         f"controller.type={case.controller}",
+        "controller.gain_set=paper_read",  # the paper's laws, not the product default
         f"brush.F_p_n={case.F_p_n}",
         f"brush.arm_period_s={case.arm_period_s}",
         f"duration_s={duration_s}",
@@ -430,7 +431,7 @@ def claims_table(claims: Sequence[Claim]) -> str:
 def write_report(outcomes: Mapping[Case, Outcome], out_dir: Path, duration_s: float,
                  wall_s: float, figures: Sequence[Path]) -> Path:
     """``<out>/reproduction.md``: setup, claims per fidelity, metrics table, figure links."""
-    gains = load_scenario("default").build_controller_gains()
+    gains = load_scenario("default", ["controller.gain_set=paper_read"]).build_controller_gains()
     groups = len({batch_key(o.result.scenario) for o in outcomes.values()})
     parts = [
         "# Reproduction of the paper's numerical study (Sec. 4.1)",
@@ -467,15 +468,12 @@ def write_report(outcomes: Mapping[Case, Outcome], out_dir: Path, duration_s: fl
 
 
 # ----------------------------------------------------------------------------- CLI
-def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser("study", help="paper studies", description="paper studies")
-    kinds = p.add_subparsers(dest="study_kind", metavar="STUDY", required=True)
-    q = kinds.add_parser("reproduction", help="reproduce the paper's Sec. 4.1 study",
-                         description=__doc__,
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    q.add_argument("--out", type=Path, default=Path("docs"),
-                   help="directory for reproduction.md and figures/ (default docs)")
-    q.add_argument("--duration", type=float, default=60.0, help="seconds per run (default 60)")
+def add_study(kinds: Any) -> None:
+    """Register ``reproduction`` under ``ductbot study``."""
+    from ductbot_bringup.studies import study_parser
+
+    q = study_parser(kinds, "reproduction", "reproduce the paper's Sec. 4.1 study", __doc__,
+                     "reproduction.md")
     q.set_defaults(run=run)
 
 

@@ -5,9 +5,10 @@ element (error, error rate, ICR_x, v_c and v̇_c, Eq. (17), Eq. (7), saturation)
 controller row (:func:`controller_row`: the nominal platform row, then the ``C_*`` entries:
 type, gains, resistance velocity, ICR_x mode and the estimator's settings) and updates the
 element's controller state row in place (``CS_*``: the PD channels of
-``pd_backstepping.CS_*``, the last saturation signs, the ICR_x estimate). An extension (e.g. an
-integral state and an extra term of v_c) appends ``CS_*`` / ``C_*`` entries after ``N_CS`` /
-``N_CONTROLLER`` and reads them here. Outputs: the ``D_*`` entries of one diagnostics row.
+``pd_backstepping.CS_*``, the last saturation signs, the ICR_x estimate, then the disturbance
+extension's state ``disturbance.DS_*`` from ``CS_DIST``); the extension's switch and row follow
+the gains in the controller row (``C_EXT``, ``C_DIST``). Outputs: the ``D_*`` entries of one
+diagnostics row.
 
 References
 ----------
@@ -24,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ductbot_control.core import (
     backstepping,
+    disturbance,
     icr_estimator,
     jit,
     model,
@@ -37,10 +39,28 @@ from ductbot_control.core.backstepping import (
     velocity_command,
     velocity_command_dot,
 )
+from ductbot_control.core.disturbance import (
+    N_DIST_ROW,
+    N_DIST_STATE,
+    DisturbanceConfig,
+    disturbance_acceleration,
+    disturbance_command,
+    disturbance_row,
+    resistance_update,
+)
 from ductbot_control.core.icr_estimator import IcrEstimatorConfig, icr_update
 from ductbot_control.core.jit import kernel
 from ductbot_control.core.model import computed_torque, reduced_resistance
-from ductbot_control.core.params import N_PLATFORM, P_tau_max, PlatformParams, platform_row
+from ductbot_control.core.params import (
+    N_PLATFORM,
+    P_I,
+    P_m,
+    P_r,
+    P_tau_max,
+    P_w,
+    PlatformParams,
+    platform_row,
+)
 from ductbot_control.core.pd_backstepping import (
     CS_U,
     PDBacksteppingGains,
@@ -64,10 +84,13 @@ RESISTANCE_VELOCITIES = ("commanded", "measured")
 (C_TYPE, C_KP, C_KD, C_K4, C_CUTOFF, C_COMMANDED, C_ESTIMATED, C_ICR_X, C_EST_THRESHOLD,
  C_EST_TIME_CONSTANT, C_EST_LIMIT) = (N_PLATFORM + i for i in (0, 1, 4, 7, 8, 9, 10, 11, 12,
                                                                13, 14))
-N_CONTROLLER = N_PLATFORM + 15
+# then the disturbance extension: on/off, and its row (disturbance.D_*)
+C_EXT, C_DIST = N_PLATFORM + 15, N_PLATFORM + 16
+N_CONTROLLER = C_DIST + N_DIST_ROW
 # controller state row: the PD channels (pd_backstepping.CS_*: 0-9), then
 CS_SAT_L, CS_SAT_R, CS_ICR_X = 10, 11, 12
-N_CS = 13
+CS_DIST = 13  # the extension's state (disturbance.DS_*)
+N_CS = CS_DIST + N_DIST_STATE
 # diagnostics row
 (D_E_X, D_E_Y, D_E_YAW, D_E_V_R, D_VC_ERR_X, D_VC_ERR_W, D_VC_X, D_VC_W, D_U_X, D_U_W,
  D_TAU_REQ_L, D_TAU_REQ_R, D_TAU_L, D_TAU_R, D_SAT_L, D_SAT_R, D_ICR_X) = range(17)
@@ -121,8 +144,19 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, dt_s, out):
         vcd_x, vcd_w = velocity_command_pd_dot(e_yaw, eyaw_dot, v_r, v_r_dot, omega_r_dot,
                                                u_dot[0], cs[CS_U + 1], cs[CS_U + 2], u_dot[1],
                                                u_dot[2])
+    # disturbance rejection (docs/control.md): off = the paper's laws exactly
+    ext = cr[C_EXT] != 0.0
+    dr, ds = cr[C_DIST:C_DIST + N_DIST_ROW], cs[CS_DIST:CS_DIST + N_DIST_STATE]
+    if ext:
+        dvc_x, dvc_w, dvcd_x, dvcd_w = disturbance_command(
+            dr, ds, e_x, e_y, e_yaw, v_x, omega, v_r, v_r_dot, k3, cs[CS_SAT_L], cs[CS_SAT_R],
+            dt_s)
+        vc_x, vc_w, vcd_x, vcd_w = vc_x + dvc_x, vc_w + dvc_w, vcd_x + dvcd_x, vcd_w + dvcd_w
     k4 = cr[C_K4]
     u_x, u_w = vcd_x + k4 * (vc_x - v_x), vcd_w + k4 * (vc_w - omega)  # Eq. (17)
+    if ext:
+        a_x, a_w = disturbance_acceleration(dr, ds)
+        u_x, u_w = u_x - a_x, u_w - a_w
     if cr[C_COMMANDED] != 0.0:  # R̄ at v_c instead of v (docs/control.md)
         R_x, R_w = reduced_resistance(cr, vc_x, vc_w, icr)
     else:
@@ -137,6 +171,15 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, dt_s, out):
         saturated = abs(tau) >= tau_max  # NaN -> False, ±inf -> True
         out[D_SAT_L + j] = 1.0 if saturated else 0.0
         cs[CS_SAT_L + j] = np.sign(tau) if saturated else 0.0
+    if ext:
+        # nominal acceleration of the applied τ: M̄⁻¹(B̄τ - C̄v - R̄(v)) = u + M̄⁻¹(ΔR̄ + B̄Δτ)
+        Rv_x, Rv_w = reduced_resistance(cr, v_x, omega, icr)
+        dtau_L, dtau_R = out[D_TAU_L] - tau_L, out[D_TAU_R] - tau_R
+        m = cr[P_m]
+        a_nom_x = u_x + (R_x - Rv_x + (dtau_L + dtau_R) / cr[P_r]) / m
+        a_nom_w = u_w + (R_w - Rv_w + 0.5 * cr[P_w] * (dtau_R - dtau_L) / cr[P_r]) / (
+            cr[P_I] + m * icr * icr)
+        resistance_update(dr, ds, v_x, omega, a_nom_x, a_nom_w, dt_s)
     out[D_E_X], out[D_E_Y], out[D_E_YAW], out[D_E_V_R] = e_x, e_y, e_yaw, v_r - v_x
     out[D_VC_ERR_X], out[D_VC_ERR_W] = vc_x - v_x, vc_w - omega
     out[D_VC_X], out[D_VC_W], out[D_U_X], out[D_U_W] = vc_x, vc_w, u_x, u_w
@@ -160,6 +203,7 @@ def controller_row(
     icr_x_m: float = 0.0,
     icr_config: IcrEstimatorConfig | None = None,
     resistance_velocity: str = "commanded",
+    disturbance: DisturbanceConfig | None = None,
 ) -> FloatArray:
     """The controller as the kernel takes it: (N_CONTROLLER,) float64 (module docstring)."""
     if icr_x_mode not in ("fixed", "estimated"):
@@ -177,7 +221,9 @@ def controller_row(
     ctrl = [0.0 if name == "backstepping" else 1.0, *kp, *kd, gains.k4, cutoff,
             float(resistance_velocity == "commanded"), float(icr_x_mode == "estimated"),
             icr_x_m, est.omega_threshold_radps, est.time_constant_s, est.limit_m]
-    return np.concatenate([platform_row(params), ctrl])
+    dist = disturbance or DisturbanceConfig()
+    return np.concatenate([platform_row(params), ctrl, [float(dist.enabled)],
+                           disturbance_row(dist)])
 
 
 def initial_controller_state(n: int, icr_x_m: ArrayLike = 0.0) -> FloatArray:
@@ -188,7 +234,7 @@ def initial_controller_state(n: int, icr_x_m: ArrayLike = 0.0) -> FloatArray:
 
 
 _SOURCES = [str(m.__file__) for m in (backstepping, icr_estimator, jit, model, pd_backstepping,
-                                      references)] + [__file__]
+                                      references, disturbance)] + [__file__]
 
 
 def warm_up() -> None:

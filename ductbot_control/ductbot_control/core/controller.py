@@ -19,9 +19,13 @@ resistance balances it and v hardly follows v_c (docs/control.md, "Resistance at
 ICR_x is fixed (``icr_x_mode="fixed"``) or estimated online from odometry
 (``"estimated"``, :mod:`ductbot_control.core.icr_estimator`).
 
-Kernel: ``control_law.control_period`` is this whole pipeline for one element, compiled, with
-the controller's kernel row and one state row per element (docs/architecture.md, "Compiled
-core"); the classes below wrap it for the ROS node and for batches of any shape.
+Kernel: :func:`control_period` is the whole pipeline for one element, compiled. It takes the
+controller row (:func:`controller_row`: the nominal platform row, then the ``C_*`` entries:
+type, gains, resistance velocity, ICR_x mode and the estimator's settings) and updates the
+element's controller state row in place (``CS_*``: the PD channels, the last saturation signs,
+the ICR_x estimate; an extension, e.g. an integral state, appends entries after ``N_CS`` and
+reads them in :func:`control_period`). Its outputs are the ``D_*`` entries of one diagnostics
+row. The classes below wrap it for the ROS node and for batches of any shape.
 
 Switching at runtime: :func:`make_controller` is cheap (no precomputation); pass
 ``previous=`` to carry over the ICR estimate and the last saturation state. Backstepping
@@ -41,16 +45,15 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ductbot_control.core.backstepping import BacksteppingGains
-from ductbot_control.core.config_files import config_path
 from ductbot_control.core.control_law import (
     CONTROLLER_NAMES,
+    CS_DIST,
     CS_ICR_X,
     CS_SAT_L,
     CS_SAT_R,
@@ -71,8 +74,14 @@ from ductbot_control.core.control_law import (
     initial_controller_state,
     warm_up,
 )
+from ductbot_control.core.disturbance import DisturbanceConfig
+from ductbot_control.core.gain_sets import (
+    default_controller_config_path,
+    gain_set_names,
+    load_controller_config,
+)
 from ductbot_control.core.icr_estimator import IcrEstimator, IcrEstimatorConfig
-from ductbot_control.core.params import PlatformParams, read_yaml
+from ductbot_control.core.params import PlatformParams
 from ductbot_control.core.pd_backstepping import PDBacksteppingGains
 from ductbot_control.core.references import ReferenceSample
 
@@ -80,12 +89,14 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 __all__ = [
+    "CONTROLLER_NAMES",
     "BacksteppingController",
     "ControllerDiagnostics",
     "ControllerInput",
     "PDBacksteppingController",
     "TrackingController",
     "default_controller_config_path",
+    "gain_set_names",
     "load_controller_config",
     "make_controller",
 ]
@@ -159,24 +170,35 @@ class _Controller:
         icr_x_m: float = 0.0,
         icr_estimator: IcrEstimator | None = None,
         resistance_velocity: str = "commanded",
+        disturbance: DisturbanceConfig | None = None,
     ) -> None:
         self.params = params
+        self.disturbance = disturbance or DisturbanceConfig()
         self.gains = gains
         self.icr_x_mode = icr_x_mode
         self.icr_x_m = icr_x_m
         self.resistance_velocity = resistance_velocity
         self.icr_estimator = icr_estimator or IcrEstimator()
         self.row = controller_row(self.name, params, gains, icr_x_mode, icr_x_m,
-                                  self.icr_estimator.config, resistance_velocity)
+                                  self.icr_estimator.config, resistance_velocity,
+                                  self.disturbance)
         self._sat: FloatArray = np.zeros(2)  # the last saturation signs (..., 2)
         self._cs: FloatArray | None = None
         warm_up()
+        self._carry: FloatArray | None = None  # extension state handed over by a switch
 
     def reset(self) -> None:
         """Forget all internal state (filters, ICR estimate, saturation)."""
         self.icr_estimator.reset()
         self._sat = np.zeros(2)
         self._cs = None
+        self._carry = None
+
+    @property
+    def disturbance_state(self) -> FloatArray | None:
+        """The extension's state rows (n, N_DIST_STATE) (``disturbance.DS_*``), None before
+        the first period."""
+        return None if self._cs is None else self._cs[:, CS_DIST:].copy()
 
     def compute(
         self, state: ControllerInput, reference: ReferenceSample, dt_s: float
@@ -199,6 +221,8 @@ class _Controller:
             cs = initial_controller_state(
                 n, np.broadcast_to(self.icr_estimator.icr_x_m, shape).ravel())
             cs[:, CS_SAT_L:CS_SAT_R + 1] = np.broadcast_to(self._sat, shape + (2,)).reshape(-1, 2)
+            if self._carry is not None and self._carry.shape[0] == n:
+                cs[:, CS_DIST:] = self._carry
             self._cs = cs
         elif self.icr_x_mode == "estimated":  # the estimator may have been handed over
             self._cs[:, CS_ICR_X] = np.broadcast_to(self.icr_estimator.icr_x_m, shape).ravel()
@@ -233,21 +257,6 @@ class PDBacksteppingController(_Controller):
     """Eq. (18') with incremental PD channels and anti-wind-up, then Eq. (17)."""
 
     name = "pd_backstepping"
-
-
-def default_controller_config_path() -> Path:
-    """The package's config/controller.yaml (source tree, else installed)."""
-    return config_path("ductbot_control", "controller.yaml")
-
-
-def load_controller_config(path: str | Path | None = None) -> dict[str, Any]:
-    """The controller configuration mapping (sections ``backstepping``, ``pd_backstepping``,
-    ``icr_estimator``) from YAML."""
-    config = Path(path) if path is not None else default_controller_config_path()
-    data = read_yaml(config) or {}
-    if not isinstance(data, dict):
-        raise ValueError(f"{config} must hold a mapping, got {type(data).__name__}")
-    return data
 
 
 def _section(
@@ -285,12 +294,14 @@ def make_controller(
     ``gains`` is the controller configuration (as :func:`load_controller_config` returns it,
     the default file when None): the section named ``name`` is required (its gains plus an
     optional ``resistance_velocity``: ``commanded`` (default) or ``measured``),
-    ``icr_estimator`` is optional (its ``limit_m`` defaults to L/2). ``previous`` hands
-    over the ICR estimator and the last saturation state for a runtime switch."""
+    ``icr_estimator`` is optional (its ``limit_m`` defaults to L/2), so is ``disturbance``
+    (:class:`DisturbanceConfig`, all off by default: the paper's laws). ``previous`` hands
+    over the ICR estimator, the last saturation state and the extension's state (integral,
+    estimates) for a runtime switch."""
     if name not in CONTROLLER_NAMES:
         raise ValueError(f"unknown controller {name!r} (expected one of {CONTROLLER_NAMES})")
     cfg = load_controller_config() if gains is None else gains
-    unknown = sorted(set(cfg) - {*CONTROLLER_NAMES, "icr_estimator"})
+    unknown = sorted(set(cfg) - {*CONTROLLER_NAMES, "icr_estimator", "disturbance"})
     if unknown:
         raise ValueError(f"unknown gains section(s) {unknown}")
     icr_cfg = {"limit_m": 0.5 * params.L_m}
@@ -302,17 +313,19 @@ def make_controller(
     gains_cls = BacksteppingGains if name == "backstepping" else PDBacksteppingGains
     section = _section(cfg, name, gains_cls, required=True, extra=frozenset({_RV}))
     resistance_velocity = str(section.pop(_RV, "commanded"))
+    disturbance = DisturbanceConfig(**_section(cfg, "disturbance", DisturbanceConfig, False))
     controller: _Controller
     if name == "backstepping":
         controller = BacksteppingController(
             params, BacksteppingGains(**section), icr_x_mode, icr_x_m, estimator,
-            resistance_velocity,
+            resistance_velocity, disturbance,
         )
     else:
         controller = PDBacksteppingController(
             params, PDBacksteppingGains(**section), icr_x_mode, icr_x_m, estimator,
-            resistance_velocity,
+            resistance_velocity, disturbance,
         )
     if isinstance(previous, _Controller):
         controller._sat = previous._sat.copy()
+        controller._carry = previous.disturbance_state  # integral and estimates carry over
     return controller

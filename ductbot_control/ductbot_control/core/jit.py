@@ -6,10 +6,13 @@ error_model="numpy")``: a float division by zero gives inf/NaN as in numpy inste
 or :func:`parallel_kernel` (``parallel=True`` for the ``prange`` loops over a batch).
 
 Cache: compiled machine code is written to ``NUMBA_CACHE_DIR``; unless the user set that
-variable, this module sets it to ``~/.cache/ductbot/numba`` (and makes an already imported numba
-read it again) before any kernel is decorated, so every
-process of a user (tests, ``ductbot simulate``, the nodes) finds the same cache. Numba keys
-each entry by the source file's modification time and the CPU, so an edited kernel recompiles.
+variable, this module sets it to ``~/.cache/ductbot/numba/core-<hash>`` (and makes an already
+imported numba read it again) before any kernel is decorated, so every process of a user
+(tests, ``ductbot simulate``, the nodes; child processes inherit the variable) finds the same
+cache. ``<hash>`` covers the sources of every kernel module (control core, sim core, offline):
+numba keys an entry by its own file's time stamp only, so without it a cached closed loop kept
+an old copy of an edited kernel it calls from another file (seen: a stale control law after a
+merge). A user-set ``NUMBA_CACHE_DIR`` is used as it is (clear it after editing the core).
 
 Warm-up: the Python entry points the nodes use (``plant.initial_state``, ``Duct``, the
 controllers of ``make_controller``) call :func:`warm_up` when they are built, so their kernels
@@ -30,8 +33,30 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any, TypeVar
 
+
+def _core_sources() -> list[Path]:
+    """Every module that holds kernels: numba keys a cache entry by its own file only, so a
+    cached caller would keep an old copy of a kernel it calls from another file."""
+    here = Path(__file__).resolve().parent  # .../ductbot_control/core
+    packages, tree = here.parents[1], here.parents[2]  # site-packages-like dir, source tree
+    dirs = [here, packages / "ductbot_sim" / "core", packages / "ductbot_bringup" / "offline",
+            tree / "ductbot_sim" / "ductbot_sim" / "core",
+            tree / "ductbot_bringup" / "ductbot_bringup" / "offline"]
+    return sorted({f for d in dirs if d.is_dir() for f in d.glob("*.py")})
+
+
+def _sources_stamp() -> str:
+    h = hashlib.sha256()
+    for f in _core_sources():
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:12]
+
+
 if "NUMBA_CACHE_DIR" not in os.environ:
-    os.environ["NUMBA_CACHE_DIR"] = str(Path.home() / ".cache" / "ductbot" / "numba")
+    # one directory per version of the core's sources: an edit anywhere recompiles everything
+    os.environ["NUMBA_CACHE_DIR"] = str(Path.home() / ".cache" / "ductbot" / "numba"
+                                        / f"core-{_sources_stamp()}")
 
 import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
 
