@@ -6,7 +6,7 @@ allocation beyond the results), compiled as kernels (``jit.kernel``; plain Pytho
 and returns the new one. :func:`disturbance_command`, :func:`disturbance_acceleration` and
 :func:`resistance_update` apply them to the extension's slices of the controller's kernel row
 (``D_*`` entries, :func:`disturbance_row`) and state row (``DS_*``), which
-``controller.control_period`` calls when the extension is on.
+``control_law.control_period`` calls when the extension is on.
 
 Three mechanisms (derivation, gains and stability argument: docs/control.md, "Disturbance
 rejection"):
