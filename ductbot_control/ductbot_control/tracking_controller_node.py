@@ -26,6 +26,7 @@ from rclpy.node import Node
 from ductbot_control import control_messages as cm
 from ductbot_control.core.controller import (
     CONTROLLER_NAMES,
+    ControllerInput,
     TrackingController,
     load_controller_config,
     make_controller,
@@ -165,6 +166,7 @@ class TrackingControllerNode(Node):
             matched(self, self.torque_pub, self.cfg.required_torque_subscribers)
             and matched(self, self.error_pub, self.cfg.required_error_subscribers))
         if self.odom_sub is None and self.reference is not None and outputs_ready:
+            self._warm_up(self.reference)
             # Subscribing only now makes "/odom has a subscriber" mean "controller ready".
             self.odom_sub = self.create_subscription(Odometry, topics.ODOM.name, self._on_odom,
                                                      qos_for(topics.ODOM))
@@ -173,6 +175,14 @@ class TrackingControllerNode(Node):
             # Just after the last odometry stamp: never equal to an answered one.
             self.torque_pub.publish(cm.wheel_torques(self._time_ns() + 1, None))
             self._publish_diagnostics()
+
+    def _warm_up(self, reference: Reference) -> None:
+        """One computation on a throwaway law: the compiled kernels load (or compile) now,
+        not on the first odometry, whose answer a lockstep plant waits for with a timeout."""
+        c = self.cfg
+        law = make_controller(c.name, c.platform, c.gains, c.icr_x_mode, c.icr_x_m)
+        law.compute(ControllerInput(x_m=0.0, y_m=0.0, yaw_rad=0.0, v_x_mps=0.0, v_y_mps=0.0,
+                                    omega_radps=0.0), reference.sample(0.0), c.first_dt_s)
 
     def _time_ns(self) -> int:
         """The controller's time: the stamp of the latest odometry it answered (the plant's

@@ -22,19 +22,15 @@ import time
 from typing import Any
 
 import numpy as np
+import rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ductbot_control.core.params import PlatformParams, load_platform_params
 from ductbot_control.ros import topics
 from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
 from ductbot_control.ros.lifecycle import run_node, wait_for_acks
 from ductbot_control.ros.parameters import (
     DeclaredParameters,
-    build_section,
-    dataclass_docs,
-    flatten,
-    node_defaults,
 )
 from ductbot_control.ros.qos import (
     NO_PUBLISHER_EVENTS,
@@ -45,7 +41,6 @@ from ductbot_control.ros.qos import (
 from ductbot_control.ros.readiness import matched
 from ductbot_msgs.msg import WheelTorques
 from ductbot_sim import sim_messages as sm
-from ductbot_sim.core.brush import BrushParams
 from ductbot_sim.core.command_gate import (
     ACCEPTED,
     ADVANCE,
@@ -53,113 +48,20 @@ from ductbot_sim.core.command_gate import (
     CommandChecker,
     DeadlineCounter,
     LockstepGate,
+    SequenceGaps,
     Watchdog,
 )
-from ductbot_sim.core.duct import Duct, default_sensors, footprint_contact, ranges
+from ductbot_sim.core.duct import default_sensors, footprint_contact, ranges
 from ductbot_sim.core.plant import (
     PlantInputs,
-    PlantParams,
     PlantState,
     initial_state,
     observe,
     step,
 )
+from ductbot_sim.sim_config import DOCS, READ_ONLY, SimConfig, build_config, default_parameters
 
-TIME_MODES = ("lockstep", "realtime")
-READ_ONLY = ("time_mode", "control_rate_hz", "physics_rate_hz", "seed", "initial_pose.x_m",
-             "initial_pose.y_m", "initial_pose.yaw_rad", "plant.fidelity")
-DOCS = {
-    "time_mode": "lockstep (advance on each answered command) or realtime (wall-clock timer)",
-    "control_rate_hz": "control (and publication) rate", "physics_rate_hz": "RK4 physics rate",
-    "lockstep_timeout_s": "lockstep: wall time to wait for the answering command",
-    "command_timeout_s": "realtime watchdog: zero torque after no valid command for; also "
-                         "the stale bound: a command stamped this much before now is stale",
-    "command_future_tolerance_s": "a command stamped more than this after now (the latest "
-                                  "odometry stamp) is rejected as from the future",
-    "seed": "seed of the brush r_n and sensor-noise generators",
-    "duration_s": "stop stepping at this sim time (0: never)",
-    "required_subscribers.odom": "subscribers /odom must have before stepping starts",
-    "required_subscribers.clock": "subscribers /clock must have before stepping starts "
-                                  "(every node on sim time, the bringup, a recorder)",
-    "required_subscribers.diagnostics": "subscribers /diagnostics must have before start",
-    "required_subscribers.outputs": "subscribers every other output must have before start",
-    "plant.fidelity": "rigid or slip", "plant.icr_x_m": "ICR_x of the rigid fidelity",
-    "duct.walls_xy": "duct wall segments, flattened x0 y0 x1 y1 ... in odom [m]",
-    **dataclass_docs("platform", PlatformParams), **dataclass_docs("brush", BrushParams),
-}
-
-
-@dataclasses.dataclass(frozen=True)
-class SimConfig:
-    """Everything the node runs with, built (and validated) from its parameters."""
-
-    time_mode: str
-    dt_s: float
-    period_ns: int
-    lockstep_timeout_s: float
-    command_timeout_s: float
-    future_tolerance_s: float
-    seed: int
-    duration_s: float
-    required_odom: int
-    required_clock: int
-    required_diagnostics: int
-    required_outputs: int
-    plant: PlantParams
-    initial_pose: tuple[float, float, float]
-    duct: Duct | None
-    sensor_noise: tuple[float, float, float]
-
-
-def build_config(c: dict[str, Any]) -> SimConfig:
-    if c["time_mode"] not in TIME_MODES:
-        raise ValueError(f"time_mode must be one of {TIME_MODES}, got {c['time_mode']!r}")
-    rate, physics = float(c["control_rate_hz"]), float(c["physics_rate_hz"])
-    if not (0.0 < rate <= physics):
-        raise ValueError(f"need 0 < control_rate_hz <= physics_rate_hz, got {rate}, {physics}")
-    period_ns = round(1e9 / rate)
-    for key in ("lockstep_timeout_s", "command_timeout_s"):
-        if not c[key] > 0.0:
-            raise ValueError(f"{key} must be > 0, got {c[key]!r}")
-    if not c["command_future_tolerance_s"] >= 0.0:
-        raise ValueError("command_future_tolerance_s must be >= 0, "
-                         f"got {c['command_future_tolerance_s']!r}")
-    if c["duration_s"] < 0.0:
-        raise ValueError(f"duration_s must be >= 0, got {c['duration_s']!r}")
-    platform = build_section("platform", PlatformParams, c["platform"])
-    plant = PlantParams(platform=platform, brush=build_section("brush", BrushParams, c["brush"]),
-                        fidelity=c["plant"]["fidelity"], icr_x_m=float(c["plant"]["icr_x_m"]),
-                        physics_dt_s=1.0 / physics)
-    duct = None
-    if c["duct"]["enabled"]:
-        walls = np.asarray(c["duct"]["walls_xy"], float)
-        if walls.size == 0 or walls.size % 4:
-            raise ValueError(f"duct.walls_xy needs 4 numbers per segment, got {walls.size}")
-        duct = Duct(walls_m=walls.reshape(-1, 2, 2), width_m=float(c["duct"]["width_m"]))
-    s = c["sensors"]
-    for key in ("ultrasonic_noise_std_m", "ultrasonic_dropout_prob"):
-        if not s[key] >= 0.0:
-            raise ValueError(f"sensors.{key} must be >= 0, got {s[key]!r}")
-    p = c["initial_pose"]
-    return SimConfig(
-        time_mode=c["time_mode"], dt_s=period_ns * 1e-9, period_ns=period_ns,
-        lockstep_timeout_s=float(c["lockstep_timeout_s"]),
-        command_timeout_s=float(c["command_timeout_s"]),
-        future_tolerance_s=float(c["command_future_tolerance_s"]), seed=int(c["seed"]),
-        duration_s=float(c["duration_s"]), required_odom=int(c["required_subscribers"]["odom"]),
-        required_clock=int(c["required_subscribers"]["clock"]),
-        required_diagnostics=int(c["required_subscribers"]["diagnostics"]),
-        required_outputs=int(c["required_subscribers"]["outputs"]), plant=plant,
-        initial_pose=(float(p["x_m"]), float(p["y_m"]), float(p["yaw_rad"])), duct=duct,
-        sensor_noise=(float(s["ultrasonic_noise_std_m"]), float(s["ultrasonic_dropout_prob"]),
-                      float(s["ultrasonic_max_range_m"])))
-
-
-def default_parameters() -> dict[str, Any]:
-    defaults = node_defaults("ductbot_sim", "platform_sim.yaml", "platform_sim")
-    defaults.update(flatten({"platform": dataclasses.asdict(load_platform_params()),
-                             "brush": dataclasses.asdict(BrushParams())}))
-    return defaults
+MAX_COMMANDS_PER_STEP = 100  # realtime: commands handled per step at most (bounded work)
 
 
 class PlatformSim(Node):
@@ -174,6 +76,10 @@ class PlatformSim(Node):
         self.sensor_rng = np.random.default_rng(sensor_seq)
         self.sensors = self._sensors(cfg)
         self.state: PlantState = initial_state(*cfg.initial_pose, params=cfg.plant)
+        # Warm-up on a throwaway result (given r_n: the seeded generators are untouched): the
+        # compiled kernels load now, not during the first step a controller times.
+        observe(step(self.state, PlantInputs(tau_cmd_nm=np.zeros(2), r_n=0.5), cfg.dt_s,
+                     cfg.plant, np.random.default_rng(0)), PlantInputs(np.zeros(2)), cfg.plant)
         self.k = 0
         self.applied_nm = (0.0, 0.0)
         self.checker = CommandChecker(cfg.plant.platform.tau_max_nm,
@@ -195,8 +101,17 @@ class PlatformSim(Node):
                                topics.ULTRASONIC_LEFT, topics.ULTRASONIC_RIGHT,
                                topics.BRUSH_STATE, topics.SIM_TRUTH, topics.DIAGNOSTICS,
                                topics.DUCT_MARKERS)}
-        self.cmd_sub = self.create_subscription(
-            WheelTorques, topics.WHEEL_TORQUES.name, self._on_command,
+        self.gaps = SequenceGaps()
+        self.command_publishers = 0  # matched /wheel_torques publishers, updated by the timer
+        # Lockstep: each command steps the plant at once (a callback). Realtime: the step timer
+        # takes the waiting commands itself, at most MAX_COMMANDS_PER_STEP per step, from a
+        # subscription on a node the executor never wakes for, so a burst costs bounded work
+        # per step instead of one executor wake-up per message (the plant keeps up).
+        self.cmd_node = (rclpy.create_node("platform_sim_commands", context=self.context)
+                         if cfg.time_mode == "realtime" else None)
+        self.cmd_sub = (self.cmd_node or self).create_subscription(
+            WheelTorques, topics.WHEEL_TORQUES.name,
+            self._on_command_info if self.cmd_node is None else (lambda _: None),
             qos_for(topics.WHEEL_TORQUES), event_callbacks=NO_SUBSCRIPTION_EVENTS)
         if cfg.duct is not None:
             self.pubs[topics.DUCT_MARKERS.name].publish(sm.duct_markers(cfg.duct, 0))
@@ -240,7 +155,23 @@ class PlatformSim(Node):
                         if name not in (topics.ODOM.name, topics.CLOCK.name,
                                         topics.DIAGNOSTICS.name)))
 
+    def destroy_node(self) -> None:
+        if self.cmd_node is not None:
+            self.cmd_node.destroy_node()
+        super().destroy_node()
+
+    def _take_commands(self) -> None:
+        """Realtime: handles up to MAX_COMMANDS_PER_STEP waiting commands, oldest first (the
+        rest wait for the next step; an overflowing queue shows as ``commands_lost``)."""
+        for _ in range(MAX_COMMANDS_PER_STEP):
+            with self.cmd_sub.handle:
+                taken = self.cmd_sub.handle.take_message(WheelTorques, False)
+            if taken is None:
+                return
+            self._on_command_info(*taken)
+
     def _on_timer(self) -> None:
+        self.command_publishers = self.cmd_sub.get_publisher_count()
         if self.finished:
             return
         now = time.monotonic()
@@ -253,7 +184,8 @@ class PlatformSim(Node):
             return
         if self.cfg.time_mode == "realtime":
             self.deadlines.step(self.k, now)
-            self._advance(self._realtime_command(now))
+            self._take_commands()
+            self._advance(self._realtime_command(time.monotonic()))
         elif self.gate.timed_out(now):
             self._watchdog_changed(self.watchdog.trip(now))
             self._advance((0.0, 0.0))
@@ -278,6 +210,10 @@ class PlatformSim(Node):
 
     def _stamp_ns(self) -> int:
         return self.k * self.cfg.period_ns
+
+    def _on_command_info(self, msg: WheelTorques, info: dict[str, Any]) -> None:
+        self.gaps.seen(info.get("publication_sequence_number"), self.command_publishers)
+        self._on_command(msg)
 
     def _on_command(self, msg: WheelTorques) -> None:
         tau = (float(msg.left_nm), float(msg.right_nm))
@@ -374,6 +310,9 @@ class PlatformSim(Node):
         """The counters of /diagnostics (docs/interfaces.md lists each one)."""
         now = time.monotonic()
         return {"steps": self.k, "lockstep_misses": self.gate.misses, **self.checker.counts,
+                "commands_lost": self.gaps.lost if self.gaps.measured else "unmeasured",
+                "commands_before_first": (self.gaps.before_first or 0) if self.gaps.measured
+                else "unmeasured",
                 "watchdog_trips": self.watchdog.trips,
                 "watchdog_time_s": f"{self.watchdog.active_time_s(now):.3f}",
                 "deadline_misses": self.deadlines.misses,

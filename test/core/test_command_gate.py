@@ -113,3 +113,15 @@ def test_deadline_counter_counts_steps_more_than_a_period_late() -> None:
     # due times 1.00, 1.01, 1.02, 1.03, 1.04: only the last is more than 10 ms late
     assert d.misses == 1
     assert d.worst_lateness_s == pytest.approx(0.03)
+
+
+def test_sequence_gaps_count_commands_that_never_arrived() -> None:
+    from ductbot_sim.core.command_gate import SequenceGaps
+
+    gaps = SequenceGaps()
+    for sequence in (3, 4, 7, 8, 12):
+        gaps.seen(sequence, publishers=1)
+    assert (gaps.before_first, gaps.lost, gaps.measured) == (2, 5, True)
+    gaps.seen(3, publishers=2)  # a second publisher: numbers interleave, no longer measured
+    gaps.seen(20, publishers=1)
+    assert (gaps.lost, gaps.measured) == (5, False)
