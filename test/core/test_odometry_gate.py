@@ -64,3 +64,10 @@ def test_rejected_samples_do_not_feed_the_timeout() -> None:
     g.offer(5 * PERIOD_NS, True, True, now_s=0.0)
     g.offer(6 * PERIOD_NS, False, True, now_s=0.4)  # non-finite
     assert g.poll(now_s=0.6)
+
+
+def test_a_negative_stamp_is_stale_even_as_the_first_sample() -> None:
+    g = gate()
+    assert g.offer(-1_000_000_000, True, True, now_s=0.0) == (REJECTED_STALE, 0.0)
+    assert g.last_stamp_ns is None
+    assert g.offer(PERIOD_NS, True, True, now_s=0.01) == (ANSWER, 0.01)

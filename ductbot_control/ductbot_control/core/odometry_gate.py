@@ -4,8 +4,8 @@ The controller runs on its plant's clock: its time is the stamp of the latest od
 answered. Each arriving sample is checked against that time in both directions:
 
 - non-finite pose or twist: ``rejected_nonfinite`` (answered with zero torque);
-- a stamp not after the latest answered one: ``rejected_stale`` (not answered: the plant
-  already has that answer);
+- a negative stamp, or one not after the latest answered one: ``rejected_stale`` (not
+  answered: the plant already has that answer, or the stamp is on no clock);
 - a stamp more than ``future_tolerance_s`` after the latest answered one: ``rejected_future``
   (a wrong clock, e.g. wall time on a sim-time graph; accepting it would make every later
   true sample stale). The tolerance defaults to ``odom_timeout_s``: a gap longer than that
@@ -69,7 +69,7 @@ class OdometryGate:
         last = None if self.stale else self.last_stamp_ns
         if not finite:
             verdict = REJECTED_NONFINITE
-        elif last is not None and stamp_ns <= last:
+        elif stamp_ns < 0 or (last is not None and stamp_ns <= last):
             verdict = REJECTED_STALE
         elif last is not None and stamp_ns - last > self.future_tolerance_s * 1e9:
             verdict = REJECTED_FUTURE
