@@ -2,7 +2,8 @@
 
 Runs both controllers x F_p in {20, 30, 40} N (arm period 2 s) and x arm period in
 {2, 1.5, 1} s (F_p = 20 N), on both plant fidelities, with ONE gain set for all runs (the
-defaults of ``ductbot_control/config/controller.yaml``), as vectorised batches. Writes figures
+defaults of ``ductbot_control/config/controller.yaml``), as parallel batches of the one
+compiled closed loop (``runner.run_batch``). Writes figures
 analogous to the paper's Figs. 7-12 to ``<out>/figures/`` and ``<out>/reproduction.md`` with a
 metrics table and a claims table (each Sec. 4.1 claim, our number, verdict and reason).
 """
@@ -79,6 +80,7 @@ def scenario_for(case: Case, duration_s: float) -> Scenario:
     s = load_scenario("default", [
         f"plant.fidelity={case.fidelity}",
         f"controller.type={case.controller}",
+        "controller.gain_set=paper_read",  # the paper's laws, not the product default
         f"brush.F_p_n={case.F_p_n}",
         f"brush.arm_period_s={case.arm_period_s}",
         f"duration_s={duration_s}",
@@ -429,7 +431,7 @@ def claims_table(claims: Sequence[Claim]) -> str:
 def write_report(outcomes: Mapping[Case, Outcome], out_dir: Path, duration_s: float,
                  wall_s: float, figures: Sequence[Path]) -> Path:
     """``<out>/reproduction.md``: setup, claims per fidelity, metrics table, figure links."""
-    gains = load_scenario("default").build_controller_gains()
+    gains = load_scenario("default", ["controller.gain_set=paper_read"]).build_controller_gains()
     groups = len({batch_key(o.result.scenario) for o in outcomes.values()})
     parts = [
         "# Reproduction of the paper's numerical study (Sec. 4.1)",
@@ -450,8 +452,8 @@ def write_report(outcomes: Mapping[Case, Outcome], out_dir: Path, duration_s: fl
         f"- Metrics: docs/metrics.md (transient {min(TRANSIENT_S, 0.5 * duration_s):g} s, "
         f"settling band {1e3 * SETTLE_BAND_M:g} mm). *Overshoot* (study only): max |e_y| after "
         "e_y first crosses zero (the paper never defines it).",
-        f"- {len(outcomes)} runs in {groups} vectorised group(s) (`runner.run_batch`; the cases "
-        "differ in parameters the core takes as scalars, so each case is its own group), "
+        f"- {len(outcomes)} runs in {groups} parallel batch(es) of the compiled closed loop "
+        "(`runner.run_batch`: every parameter may differ inside a batch), "
         f"{wall_s:.0f} s wall time.",
         "",
     ]
@@ -466,15 +468,12 @@ def write_report(outcomes: Mapping[Case, Outcome], out_dir: Path, duration_s: fl
 
 
 # ----------------------------------------------------------------------------- CLI
-def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser("study", help="paper studies", description="paper studies")
-    kinds = p.add_subparsers(dest="study_kind", metavar="STUDY", required=True)
-    q = kinds.add_parser("reproduction", help="reproduce the paper's Sec. 4.1 study",
-                         description=__doc__,
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    q.add_argument("--out", type=Path, default=Path("docs"),
-                   help="directory for reproduction.md and figures/ (default docs)")
-    q.add_argument("--duration", type=float, default=60.0, help="seconds per run (default 60)")
+def add_study(kinds: Any) -> None:
+    """Register ``reproduction`` under ``ductbot study``."""
+    from ductbot_bringup.studies import study_parser
+
+    q = study_parser(kinds, "reproduction", "reproduce the paper's Sec. 4.1 study", __doc__,
+                     "reproduction.md")
     q.set_defaults(run=run)
 
 

@@ -19,7 +19,7 @@ from ductbot_bringup.bags.recorder import report_path
 from ductbot_bringup.bags.typestore import ductbot_typestore
 from ductbot_bringup.graph.processes import ManagedProcess, ProcessGroup
 
-from conftest import ROS_TESTS
+from conftest import HERE as ROS_TESTS
 from discovery import spin_until
 
 N = 1000  # each subscription queue holds 1000: nothing can be lost in between

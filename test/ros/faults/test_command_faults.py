@@ -12,7 +12,7 @@ from typing import Any
 
 from ductbot_bringup.graph.processes import ProcessGroup
 
-from conftest import ROS_TESTS
+from conftest import HERE as ROS_TESTS
 from discovery import spin_until
 
 N = 4000
