@@ -1,4 +1,4 @@
-"""Fixtures for tests that run real ROS processes over DDS on loopback.
+"""Fixtures and helpers for tests that run real ROS processes over DDS on loopback.
 
 Each test gets its own ROS_DOMAIN_ID (a machine-wide lease), LOCALHOST discovery, a ProcessGroup
 whose processes are stopped by PID at teardown, and an rclpy node in its own context.
@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -78,3 +79,32 @@ def flushed_messages(mcap_file: Path) -> int:
         except Exception:  # the file ends mid-record (no footer yet): count what came before
             pass
     return count
+
+
+class SimProbe:
+    """Subscriptions on ``node`` recording the statuses named ``status_names``, the applied
+    torque of every step and the latest /clock [ns]."""
+
+    def __init__(self, node: Any, status_names: Sequence[str]) -> None:
+        import ductbot_control.ros.topics as topics
+        from ductbot_control.ros.qos import message_class, qos_for
+
+        self.statuses: dict[str, list[dict[str, str]]] = {name: [] for name in status_names}
+        self.applied: list[tuple[float, float]] = []
+        self.clock_ns = 0
+        for topic, callback in ((topics.DIAGNOSTICS, self._on_diagnostics),
+                                (topics.SIM_TRUTH, self._on_truth),
+                                (topics.CLOCK, self._on_clock)):
+            node.create_subscription(message_class(topic.type_name), topic.name, callback,
+                                     qos_for(topic))
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        for status in msg.status:
+            if status.name in self.statuses:
+                self.statuses[status.name].append({kv.key: kv.value for kv in status.values})
+
+    def _on_truth(self, msg: Any) -> None:
+        self.applied.append((msg.left_applied_nm, msg.right_applied_nm))
+
+    def _on_clock(self, msg: Any) -> None:
+        self.clock_ns = msg.clock.sec * 10**9 + msg.clock.nanosec

@@ -13,6 +13,7 @@ from typing import Any
 from ductbot_bringup.graph.processes import ProcessGroup
 
 from conftest import HERE as ROS_TESTS
+from conftest import SimProbe
 from discovery import spin_until
 
 N = 4000
@@ -22,23 +23,9 @@ SIM_STATUS = "platform_sim: command"
 def test_a_burst_of_bad_commands_is_counted_whole_and_none_is_applied(
         ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any, tmp_path: Path) -> None:
     import ductbot_control.ros.topics as topics
-    from ductbot_control.ros.qos import message_class, qos_for
 
-    statuses: list[dict[str, str]] = []
-    applied: list[tuple[float, float]] = []
-    clock_ns = [0]
-
-    def on_diag(msg: Any) -> None:
-        statuses.extend({kv.key: kv.value for kv in s.values} for s in msg.status
-                        if s.name == SIM_STATUS)
-
-    for topic, callback in ((topics.DIAGNOSTICS, on_diag),
-                            (topics.SIM_TRUTH, lambda m: applied.append(
-                                (m.left_applied_nm, m.right_applied_nm))),
-                            (topics.CLOCK, lambda m: clock_ns.__setitem__(
-                                0, m.clock.sec * 10**9 + m.clock.nanosec))):
-        ros_node.create_subscription(message_class(topic.type_name), topic.name, callback,
-                                     qos_for(topic))
+    probe = SimProbe(ros_node, [SIM_STATUS])
+    statuses = probe.statuses[SIM_STATUS]
     executable = (ROS_TESTS.parents[1] / "install" / "ductbot_sim" / "lib" / "ductbot_sim"
                   / "platform_sim")
     sim = processes.start("platform_sim", [str(executable), "--ros-args", "-p",
@@ -47,8 +34,9 @@ def test_a_burst_of_bad_commands_is_counted_whole_and_none_is_applied(
                                            "required_subscribers.diagnostics:=1"],
                           ros_env, log_path=tmp_path / "sim.log")
     # sim time beyond 4.2 s: every burst stamp (k ms, k < 4000) is stale by then
-    assert spin_until(ros_node, lambda: clock_ns[0] > 5e9, 60.0), (tmp_path / "sim.log").read_text()
-    before_burst = clock_ns[0]
+    assert spin_until(ros_node, lambda: probe.clock_ns > 5e9, 60.0), (
+        (tmp_path / "sim.log").read_text())
+    before_burst = probe.clock_ns
     started = time.monotonic()
     # values 0.001 k N*m: in range below k = 951 (stale stamps), out of range above
     processes.start("burst", [sys.executable, str(ROS_TESTS / "burst_publisher.py"),
@@ -71,9 +59,9 @@ def test_a_burst_of_bad_commands_is_counted_whole_and_none_is_applied(
         v["commands_lost"]) + int(v["commands_before_first"]) == N, v
     assert int(v["rejected_out_of_range"]) + int(v["commands_lost"]) + int(
         v["commands_before_first"]) >= N - 951
-    assert all(a == (0.0, 0.0) for a in applied), "a rejected command was applied"
-    assert all(math.isfinite(x) for a in applied for x in a)
+    assert all(a == (0.0, 0.0) for a in probe.applied), "a rejected command was applied"
+    assert all(math.isfinite(x) for a in probe.applied for x in a)
     wall_s = time.monotonic() - started
-    sim_s = (clock_ns[0] - before_burst) * 1e-9
+    sim_s = (probe.clock_ns - before_burst) * 1e-9
     print(f"burst: {v}; sim advanced {sim_s:.2f} s in {wall_s:.2f} s of wall time")
     assert sim.poll() is None

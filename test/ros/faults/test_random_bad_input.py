@@ -20,6 +20,7 @@ from ductbot_bringup.bags.typestore import ductbot_typestore
 from ductbot_bringup.graph.processes import ManagedProcess, ProcessGroup
 
 from conftest import HERE as ROS_TESTS
+from conftest import SimProbe
 from discovery import spin_until
 
 N = 1000  # each subscription queue holds 1000: nothing can be lost in between
@@ -81,23 +82,8 @@ def test_random_bad_content_is_counted_and_never_applied(
     import ductbot_control.ros.topics as topics
     from ductbot_control.ros.qos import message_class, qos_for
 
-    statuses: dict[str, list[dict[str, str]]] = {"platform_sim: command": [],
-                                                 "tracking_controller": []}
-    applied: list[tuple[float, float]] = []
-    clock_ns = [0]
-
-    def on_diag(msg: Any) -> None:
-        for s in msg.status:
-            if s.name in statuses:
-                statuses[s.name].append({kv.key: kv.value for kv in s.values})
-
-    for topic, callback in ((topics.DIAGNOSTICS, on_diag),
-                            (topics.SIM_TRUTH, lambda m: applied.append(
-                                (m.left_applied_nm, m.right_applied_nm))),
-                            (topics.CLOCK, lambda m: clock_ns.__setitem__(
-                                0, m.clock.sec * 10**9 + m.clock.nanosec))):
-        ros_node.create_subscription(message_class(topic.type_name), topic.name, callback,
-                                     qos_for(topic))
+    probe = SimProbe(ros_node, ["platform_sim: command", "tracking_controller"])
+    statuses = probe.statuses
     bag = tmp_path / "bag"
     recorder = processes.start("recorder", [sys.executable, "-m", "ductbot_bringup.bags.recorder",
                                             "--out", str(bag), "--topics", "/wheel_torques",
@@ -118,12 +104,12 @@ def test_random_bad_content_is_counted_and_never_applied(
                                          qos_for(topics.ODOM))
     # the sim has stepped a while, the recorder reads the commands, the controller subscribed
     # its odometry (it has the reference)
-    assert spin_until(ros_node, lambda: clock_ns[0] > 2e9 and cmd_pub.get_subscription_count()
+    assert spin_until(ros_node, lambda: probe.clock_ns > 2e9 and cmd_pub.get_subscription_count()
                       >= 2 and odom_pub.get_subscription_count() >= 1, 60.0), \
         (tmp_path / "platform_sim.log").read_text()
     rng = np.random.default_rng(14)
     for _ in range(N):
-        cmd_pub.publish(bad_command(rng, clock_ns[0]))
+        cmd_pub.publish(bad_command(rng, probe.clock_ns))
         odom_pub.publish(bad_odometry(rng))
     assert cmd_pub.wait_for_all_acked(Duration(seconds=30))
     assert odom_pub.wait_for_all_acked(Duration(seconds=30))
@@ -141,7 +127,7 @@ def test_random_bad_content_is_counted_and_never_applied(
     sim_v, ctl_v = statuses["platform_sim: command"][-1], statuses["tracking_controller"][-1]
     assert total(sim_v, sim_keys) == N, sim_v  # only this test publishes commands
     assert total(ctl_v, ctl_keys) == N and ctl_v["answered"] == "0", ctl_v
-    assert applied and all(a == (0.0, 0.0) for a in applied)  # nothing valid ever came
+    assert probe.applied and all(a == (0.0, 0.0) for a in probe.applied)  # nothing valid ever came
     assert sim.poll() is None and controller.poll() is None and recorder.poll() is None
     recorder.popen.send_signal(signal.SIGINT)
     assert processes.stop(recorder, grace_s=20.0) == 0, (tmp_path / "recorder.log").read_text()
