@@ -23,6 +23,7 @@ setup(
         "console_scripts": [
             "reference_publisher = ductbot_control.reference_publisher_node:main",
             "tracking_controller = ductbot_control.tracking_controller_node:main",
+            "duct_localizer = ductbot_control.duct_localizer_node:main",
         ],
     },
 )

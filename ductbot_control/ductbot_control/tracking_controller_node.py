@@ -53,6 +53,8 @@ from ductbot_msgs.msg import ReferenceTrajectory, TrackingError, WheelTorques
 
 DOCS = {
     "controller": f"tracking law, one of {CONTROLLER_NAMES}",
+    "feedback_topic": "nav_msgs/Odometry the law runs on: /odom (truth or wheel odometry) or "
+                      "/localizer/odom (the duct localizer); read-only",
     "icr_x_mode": "fixed (icr_x_m) or estimated online from odometry (Eq. 8)",
     "icr_x_m": "ICR_x of the nominal model in fixed mode",
     "control_rate_hz": "expected odometry rate (dt of the first sample)",
@@ -86,6 +88,7 @@ class ControlConfig:
     odom_timeout_s: float
     required_torque_subscribers: int
     required_error_subscribers: int
+    feedback_topic: str
 
     def law_key(self) -> tuple[object, ...]:
         """What the control law is built from: a change of anything else keeps the law."""
@@ -99,7 +102,7 @@ def build_config(c: dict[str, Any]) -> ControlConfig:
     cfg = ControlConfig(c["controller"], platform, c["gains"], c["icr_x_mode"],
                         float(c["icr_x_m"]), 1.0 / float(c["control_rate_hz"]),
                         float(c["odom_timeout_s"]), int(c["required_subscribers"]["torques"]),
-                        int(c["required_subscribers"]["errors"]))
+                        int(c["required_subscribers"]["errors"]), str(c["feedback_topic"]))
     make_controller(cfg.name, platform, cfg.gains, cfg.icr_x_mode, cfg.icr_x_m)  # validates
     return cfg
 
@@ -115,7 +118,8 @@ class TrackingControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("tracking_controller")
         self.params = DeclaredParameters(self, default_parameters(), DOCS, build_config,
-                                         on_change=self._on_params)
+                                         on_change=self._on_params,
+                                         read_only=("feedback_topic",))
         self.cfg: ControlConfig = self.params.built
         self.law: TrackingController = self._make_law(None)
         self.reference: Reference | None = None
@@ -166,8 +170,8 @@ class TrackingControllerNode(Node):
             and matched(self, self.error_pub, self.cfg.required_error_subscribers))
         if self.odom_sub is None and self.reference is not None and outputs_ready:
             # Subscribing only now makes "/odom has a subscriber" mean "controller ready".
-            self.odom_sub = self.create_subscription(Odometry, topics.ODOM.name, self._on_odom,
-                                                     qos_for(topics.ODOM))
+            self.odom_sub = self.create_subscription(Odometry, self.cfg.feedback_topic,
+                                                     self._on_odom, qos_for(topics.ODOM))
         if self.gate.poll(time.monotonic()):
             self.get_logger().error("odometry stale: commanding zero torque")
             # Just after the last odometry stamp: never equal to an answered one.

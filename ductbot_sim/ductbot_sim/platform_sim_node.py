@@ -1,7 +1,9 @@
 """platform_sim: the ductbot plant (ductbot_sim.core.plant) as a ROS 2 node.
 
 Subscribes /wheel_torques; publishes /clock, /odom, /joint_states, /ultrasonic/{left,right},
-/brush/state, /sim/truth, /diagnostics and /duct/markers (docs/interfaces.md).
+/brush/state, /sim/truth, /diagnostics and /duct/markers (docs/interfaces.md); with
+``outputs: driver`` /odom is the wheel odometry, plus /imu, /ultrasonic/<name> per ranger and
+/sim/truth/odom (ductbot_sim.driver_outputs, docs/sensing.md).
 
 time_mode ``lockstep``: the node owns /clock and advances one control period only when the
 torque command answering its latest odometry (same stamp) has arrived, or after
@@ -44,6 +46,7 @@ from ductbot_control.ros.qos import (
 )
 from ductbot_control.ros.readiness import matched
 from ductbot_msgs.msg import WheelTorques
+from ductbot_sim import driver_outputs as drv
 from ductbot_sim import sim_messages as sm
 from ductbot_sim.core.brush import BrushParams
 from ductbot_sim.core.command_gate import (
@@ -67,7 +70,8 @@ from ductbot_sim.core.plant import (
 
 TIME_MODES = ("lockstep", "realtime")
 READ_ONLY = ("time_mode", "control_rate_hz", "physics_rate_hz", "seed", "initial_pose.x_m",
-             "initial_pose.y_m", "initial_pose.yaw_rad", "plant.fidelity")
+             "initial_pose.y_m", "initial_pose.yaw_rad", "plant.fidelity",
+             *drv.default_parameters())
 DOCS = {
     "time_mode": "lockstep (advance on each answered command) or realtime (wall-clock timer)",
     "control_rate_hz": "control (and publication) rate", "physics_rate_hz": "RK4 physics rate",
@@ -86,6 +90,7 @@ DOCS = {
     "plant.fidelity": "rigid or slip", "plant.icr_x_m": "ICR_x of the rigid fidelity",
     "duct.walls_xy": "duct wall segments, flattened x0 y0 x1 y1 ... in odom [m]",
     **dataclass_docs("platform", PlatformParams), **dataclass_docs("brush", BrushParams),
+    **drv.DOCS,
 }
 
 
@@ -109,6 +114,7 @@ class SimConfig:
     initial_pose: tuple[float, float, float]
     duct: Duct | None
     sensor_noise: tuple[float, float, float]
+    driver: drv.DriverConfig | None  # outputs: driver
 
 
 def build_config(c: dict[str, Any]) -> SimConfig:
@@ -152,13 +158,14 @@ def build_config(c: dict[str, Any]) -> SimConfig:
         required_outputs=int(c["required_subscribers"]["outputs"]), plant=plant,
         initial_pose=(float(p["x_m"]), float(p["y_m"]), float(p["yaw_rad"])), duct=duct,
         sensor_noise=(float(s["ultrasonic_noise_std_m"]), float(s["ultrasonic_dropout_prob"]),
-                      float(s["ultrasonic_max_range_m"])))
+                      float(s["ultrasonic_max_range_m"])), driver=drv.build_driver_config(c))
 
 
 def default_parameters() -> dict[str, Any]:
     defaults = node_defaults("ductbot_sim", "platform_sim.yaml", "platform_sim")
     defaults.update(flatten({"platform": dataclasses.asdict(load_platform_params()),
                              "brush": dataclasses.asdict(BrushParams())}))
+    defaults.update(drv.default_parameters())
     return defaults
 
 
@@ -198,6 +205,13 @@ class PlatformSim(Node):
         self.cmd_sub = self.create_subscription(
             WheelTorques, topics.WHEEL_TORQUES.name, self._on_command,
             qos_for(topics.WHEEL_TORQUES), event_callbacks=NO_SUBSCRIPTION_EVENTS)
+        self.driver: drv.DriverOutputs | None = None
+        if cfg.driver is not None:  # the rangers of the layout replace the left/right pair
+            for legacy in (topics.ULTRASONIC_LEFT, topics.ULTRASONIC_RIGHT):
+                self.destroy_publisher(self.pubs.pop(legacy.name))
+            self.driver = drv.DriverOutputs(self, cfg.driver, cfg.plant.platform, cfg.duct,
+                                            cfg.dt_s, cfg.initial_pose, self.sensor_rng,
+                                            self.pubs)
         if cfg.duct is not None:
             self.pubs[topics.DUCT_MARKERS.name].publish(sm.duct_markers(cfg.duct, 0))
         # lockstep: a slow tick only for readiness and the command timeout (each executor wake-up
@@ -323,6 +337,8 @@ class PlatformSim(Node):
         is idle when the answer arrives (latency)."""
         stamp_ns = self._stamp_ns()
         self.pubs[topics.CLOCK.name].publish(Clock(clock=sm.stamp(stamp_ns)))
+        if self.driver is not None:  # the step's gyro and rangers before its /odom
+            self.driver.publish_sensors(self.state, stamp_ns)
         if self.cfg.time_mode == "lockstep":
             self._publish_odometry(stamp_ns)
             self._publish_other_outputs(stamp_ns)
@@ -331,7 +347,9 @@ class PlatformSim(Node):
             self._publish_odometry(stamp_ns)
 
     def _publish_odometry(self, stamp_ns: int) -> None:
-        self.pubs[topics.ODOM.name].publish(sm.odometry(self.state, stamp_ns))
+        self.pubs[topics.ODOM.name].publish(sm.odometry(self.state, stamp_ns)
+                                            if self.driver is None
+                                            else self.driver.odometry(stamp_ns))
         now = time.monotonic()
         if len(self.odom_wall) > 1000:  # unanswered stamps: forget the oldest
             self.odom_wall.pop(next(iter(self.odom_wall)))
@@ -348,11 +366,12 @@ class PlatformSim(Node):
         contact = False
         if cfg.duct is not None:
             pose = state.pose
-            readings = ranges(cfg.duct, pose, self.sensors, self.sensor_rng)
             contact = bool(footprint_contact(cfg.duct, pose, cfg.plant.platform))
-            for sensor, topic, reading in zip(self.sensors, (topics.ULTRASONIC_LEFT,
-                                              topics.ULTRASONIC_RIGHT), readings, strict=True):
-                self.pubs[topic.name].publish(sm.range_message(sensor, reading, stamp_ns))
+            if self.driver is None:  # outputs: driver publishes its own rangers
+                readings = ranges(cfg.duct, pose, self.sensors, self.sensor_rng)
+                for sensor, topic, reading in zip(self.sensors, (
+                        topics.ULTRASONIC_LEFT, topics.ULTRASONIC_RIGHT), readings, strict=True):
+                    self.pubs[topic.name].publish(sm.range_message(sensor, reading, stamp_ns))
         self.pubs[topics.JOINT_STATES.name].publish(sm.joint_states(state, stamp_ns))
         self.pubs[topics.BRUSH_STATE.name].publish(sm.brush_state(
             truth, cfg.plant.brush, cfg.plant.platform.static_wheel_loads_n, stamp_ns))

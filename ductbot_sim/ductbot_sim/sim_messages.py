@@ -9,7 +9,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import JointState, Range
+from sensor_msgs.msg import Imu, JointState, Range
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -17,8 +17,11 @@ from ductbot_msgs.msg import BrushState, PlantTruth
 from ductbot_sim.core.brush import BrushParams
 from ductbot_sim.core.duct import Duct, UltrasonicSensor
 from ductbot_sim.core.plant import PlantOutputs, PlantState
+from ductbot_sim.core.sensors import GyroParams, WheelOdometry
 
 ODOM_FRAME = "odom"
+MAP_FRAME = "map"
+IMU_FRAME = "imu_link"
 BASE_FRAME = "base_link"
 WHEEL_JOINTS = ("wheel_front_left_joint", "wheel_front_right_joint",
                 "wheel_rear_right_joint", "wheel_rear_left_joint")
@@ -44,6 +47,40 @@ def odometry(state: PlantState, stamp_ns: int) -> Odometry:
                          orientation=yaw_quaternion(float(state.yaw_rad)))
     msg.twist.twist.linear = Vector3(x=float(state.v_x_mps), y=float(state.v_y_mps), z=0.0)
     msg.twist.twist.angular = Vector3(x=0.0, y=0.0, z=float(state.omega_radps))
+    return msg
+
+
+def wheel_odometry(odo: WheelOdometry, stamp_ns: int) -> Odometry:
+    """The motor driver's odometry (dead-reckoned from the encoders, v_y = 0) in odom, with
+    its constant diagonal covariances (diff_drive_controller's pose/twist_covariance_diagonal:
+    x, y, yaw and v_x, omega; the rest 1e6: not measured)."""
+    msg = Odometry(header=header(stamp_ns, ODOM_FRAME), child_frame_id=BASE_FRAME)
+    msg.pose.pose = Pose(position=Point(x=odo.x_m, y=odo.y_m, z=0.0),
+                         orientation=yaw_quaternion(odo.yaw_rad))
+    msg.twist.twist.linear = Vector3(x=odo.v_x_mps, y=0.0, z=0.0)
+    msg.twist.twist.angular = Vector3(x=0.0, y=0.0, z=odo.omega_radps)
+    pose_var, twist_var = odo.params.pose_variance, odo.params.twist_variance
+    msg.pose.covariance = np.diag([pose_var, pose_var, 1e6, 1e6, 1e6, pose_var]).ravel().tolist()
+    msg.twist.covariance = np.diag([twist_var, 1e6, 1e6, 1e6, 1e6, twist_var]).ravel().tolist()
+    return msg
+
+
+def imu(rate_radps: float, params: GyroParams, stamp_ns: int) -> Imu:
+    """A gyro-only sensor_msgs/Imu (REP 145): orientation unknown (covariance[0] = -1),
+    no accelerometer (covariance[0] = -1), angular velocity z with its variance."""
+    msg = Imu(header=header(stamp_ns, IMU_FRAME))
+    msg.orientation_covariance[0] = -1.0
+    msg.linear_acceleration_covariance[0] = -1.0
+    msg.angular_velocity = Vector3(x=0.0, y=0.0, z=float(rate_radps))
+    msg.angular_velocity_covariance = [1e6, 0.0, 0.0, 0.0, 1e6, 0.0, 0.0, 0.0,
+                                       params.rate_variance]
+    return msg
+
+
+def truth_odometry(state: PlantState, stamp_ns: int) -> Odometry:
+    """The true CM pose in map (= the simulator's world) and body twist: /sim/truth/odom."""
+    msg = odometry(state, stamp_ns)
+    msg.header.frame_id = MAP_FRAME
     return msg
 
 

@@ -57,6 +57,7 @@ REFERENCE_STATE = "/reference/state"
 REFERENCE_TRAJECTORY = "/reference/trajectory"
 REFERENCE_PATH = "/reference/path"
 SIM_TRUTH = "/sim/truth"
+SIM_TRUTH_ODOM = "/sim/truth/odom"  # true pose when /odom is a driver's (docs/sensing.md)
 BRUSH_STATE = "/brush/state"
 ULTRASONIC_LEFT = "/ultrasonic/left"
 ULTRASONIC_RIGHT = "/ultrasonic/right"
@@ -65,7 +66,7 @@ DUCT_MARKERS = "/duct/markers"
 REQUIRED_TOPICS: tuple[str, ...] = (ODOM, TRACKING_ERROR, WHEEL_TORQUES)
 OPTIONAL_TOPICS: tuple[str, ...] = (
     JOINT_STATES, REFERENCE_TRAJECTORY, REFERENCE_STATE, REFERENCE_PATH, SIM_TRUTH, BRUSH_STATE,
-    ULTRASONIC_LEFT, ULTRASONIC_RIGHT, DUCT_MARKERS,
+    ULTRASONIC_LEFT, ULTRASONIC_RIGHT, DUCT_MARKERS, SIM_TRUTH_ODOM,
 )
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -246,7 +247,8 @@ def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
     trajectories = messages.get(REFERENCE_TRAJECTORY, [])
     origin_ns = _stamp_ns(trajectories[-1]) if trajectories else 0
     out: dict[str, np.ndarray] = {"t_s": (t_ns - origin_ns).astype(float) * 1e-9}
-    out.update(_held(messages[ODOM], t_ns, {
+    # the true pose: /sim/truth/odom when the simulator publishes driver-like /odom
+    out.update(_held(messages.get(SIM_TRUTH_ODOM) or messages[ODOM], t_ns, {
         "x_m": lambda m: m.pose.pose.position.x,
         "y_m": lambda m: m.pose.pose.position.y,
         "yaw_rad": lambda m: _yaw(m.pose.pose.orientation),
@@ -292,6 +294,12 @@ def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
         out["y_r_m"] = out["y_m"] + s * out["e_x_m"] + c * out["e_y_m"]
         out["yaw_r_rad"] = _wrap(out["yaw_rad"] + out["e_yaw_rad"])
         out["v_r_mps"] = out["e_v_r_mps"] + out["v_x_mps"]
+    if messages.get(SIM_TRUTH_ODOM) and "x_r_m" in out:
+        # the controller's TrackingError is of its feedback; Eq. (15) of the true pose
+        c, s = np.cos(out["yaw_rad"]), np.sin(out["yaw_rad"])
+        dx, dy = out["x_r_m"] - out["x_m"], out["y_r_m"] - out["y_m"]
+        out["e_x_m"], out["e_y_m"] = c * dx + s * dy, -s * dx + c * dy
+        out["e_yaw_rad"] = _wrap(out["yaw_r_rad"] - out["yaw_rad"])
     if messages.get(SIM_TRUTH):
         truth: dict[str, Any] = {f"slip_{i + 1}": (lambda m, i=i: m.slip_ratio[i])
                                  for i in range(4)}

@@ -37,10 +37,10 @@ from ductbot_bringup.graph.processes import (
     ros_environment,
 )
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
-from ductbot_control.ros.topics import GRAPH_TOPICS, ODOM
+from ductbot_control.ros.topics import ODOM, graph_topics
 
 NODES = (("ductbot_control", "reference_publisher"), ("ductbot_control", "tracking_controller"),
-         ("ductbot_sim", "platform_sim"))
+         ("ductbot_control", "duct_localizer"), ("ductbot_sim", "platform_sim"))
 STALL_TIMEOUT_S = 30.0  # no sim-time progress for this long (wall) -> the run failed
 
 
@@ -183,9 +183,10 @@ class Bringup:
         self.probe = probe
         try:
             if run.record:
-                argv = [str(executable("ductbot_bringup", "recorder")), "--out", str(run.bag)]
+                names = [t.name for t in graph_topics(run.scenario.feedback)]
+                argv = [str(executable("ductbot_bringup", "recorder")), "--out", str(run.bag),
+                        "--topics", *names]
                 self._start("recorder", argv)
-                names = [t.name for t in GRAPH_TOPICS]
                 self._wait(probe, "the recorder's subscriptions", lambda: probe.subscribed(names),
                            60.0)
             for package, name in NODES:
@@ -229,7 +230,8 @@ class Bringup:
     def stop(self) -> dict[str, int]:
         """Stops the nodes in order (plant, controller, reference), the recorder last."""
         codes: dict[str, int] = {}
-        order = ["platform_sim", "tracking_controller", "reference_publisher", "recorder"]
+        order = ["platform_sim", "tracking_controller", "duct_localizer", "reference_publisher",
+                 "recorder"]
         for name in order:
             for proc in self.group.processes:
                 if proc.name == name:

@@ -14,8 +14,11 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ductbot_bringup.offline.feedback_loop import SensorConfig, sensor_config
 from ductbot_bringup.offline.scenario import Scenario
 from ductbot_control.core.nested import flatten
+from ductbot_control.ros.topics import LOCALIZER_ODOM, ODOM
+from ductbot_sim.core.sensors import ranger_layout
 
 TIME_MODES = ("lockstep", "realtime")
 # Integer parameters; every other number is a double (a YAML "40" must not become an int
@@ -23,7 +26,9 @@ TIME_MODES = ("lockstep", "realtime")
 INTEGER_PARAMETERS = ("seed", "required_subscribers.odom", "required_subscribers.outputs",
                       "required_subscribers.clock", "required_subscribers.diagnostics",
                       "required_subscribers.torques", "required_subscribers.errors",
-                      "required_subscribers.state")
+                      "required_subscribers.state", "required_subscribers.estimate",
+                      "rangers.n_per_side", "rangers.n_rays", "localizer.stuck_count",
+                      "localizer.fault_count", "localizer.recover_count")
 
 
 def _flatten(config: dict[str, Any]) -> dict[str, Any]:
@@ -52,6 +57,7 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
     platform = dataclasses.asdict(scenario.build_platform_params())
     duct = scenario.build_duct()
     sensors = dataclasses.asdict(scenario.sensors)
+    sensing = sensor_config(scenario)
     sim: dict[str, Any] = {
         "use_sim_time": False,  # the simulator owns /clock
         "time_mode": time_mode,
@@ -73,6 +79,11 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
                  "walls_xy": (np.asarray(duct.walls_m).ravel().tolist() if duct is not None
                               else [0.0, 0.0, 1.0, 0.0])},
         "sensors": sensors,
+        # driver-like outputs (wheel odometry, /imu, rangers) unless the feedback is the truth
+        "outputs": "truth" if scenario.feedback == "truth" else "driver",
+        "encoder": dataclasses.asdict(sensing.encoder),
+        "gyro": dataclasses.asdict(sensing.gyro),
+        "rangers": dataclasses.asdict(sensing.rangers),
     }
     controller = {
         "use_sim_time": False,  # it runs on its odometry's stamps (no /clock wake-ups)
@@ -83,6 +94,8 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "required_subscribers": {"torques": 1 + recorders, "errors": recorders},
         "platform": platform,
         "gains": scenario.build_controller_gains(),
+        "feedback_topic": (LOCALIZER_ODOM.name if scenario.feedback == "localizer"
+                           else ODOM.name),
     }
     # With the simulator (lockstep or realtime) the reference runs on its /clock messages:
     # t = 0 is sim time 0 and every step gets its /reference/state. Next to a real driver:
@@ -98,9 +111,33 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "publish_rate_hz": scenario.control_rate_hz,
     }
     nodes = {"reference_publisher": reference, "tracking_controller": controller}
+    if scenario.feedback == "localizer":
+        nodes["duct_localizer"] = localizer_parameters(scenario, sensing, recorders)
     if not external_plant:
         nodes["platform_sim"] = sim
     return {name: _flatten(params) for name, params in nodes.items()}
+
+
+def localizer_parameters(scenario: Scenario, sensing: SensorConfig, recorders: int
+                         ) -> dict[str, Any]:
+    """The duct_localizer's parameters: the scenario's duct map, the simulator's ranger layout
+    and the start pose (the wheel odometry's origin)."""
+    duct_map = scenario.build_duct_map()
+    assert duct_map is not None  # the scenario refuses feedback: localizer without a duct
+    layout = ranger_layout(sensing.rangers, scenario.build_platform_params())
+    return {
+        "use_sim_time": False,  # it runs on its inputs' stamps
+        "control_rate_hz": scenario.control_rate_hz,
+        "rangers": {"names": ",".join(s.name for s in layout),
+                    "mounts_xyyaw": [v for s in layout for v in (s.x_m, s.y_m, s.yaw_rad)],
+                    "fov_rad": layout[0].fov_rad, "n_rays": layout[0].n_rays,
+                    "noise_std_m": max(layout[0].noise_std_m, 1e-4)},
+        "duct_map": {"centreline_xy": duct_map.centreline_m.ravel().tolist(),
+                     "width_m": duct_map.width_m},
+        "initial_pose": dataclasses.asdict(scenario.initial_pose),
+        "required_subscribers": {"estimate": 1 + recorders},
+        "localizer": dataclasses.asdict(sensing.localizer),
+    }
 
 
 def write_params_files(params: dict[str, dict[str, Any]], directory: Path) -> dict[str, Path]:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ductbot_bringup.offline.scenario import Scenario
+from ductbot_bringup.offline.scenario import FEEDBACKS, Scenario
 from ductbot_control.core.controller import ControllerInput
 from ductbot_control.core.duct_map import DuctMap
 from ductbot_control.core.localizer import DuctLocalizer, LocalizerParams, RangerMount
@@ -37,7 +37,6 @@ from ductbot_sim.core.sensors import (
     SensorSuite,
 )
 
-FEEDBACKS = ("truth", "wheel_odometry", "localizer")
 # fault(k, t_s, readings) -> readings: rewrites the (index, range) list of step k
 Fault = Callable[[int, float, list[tuple[int, float]]], list[tuple[int, float]]]
 
@@ -52,24 +51,35 @@ class SensorConfig:
     localizer: LocalizerParams = field(default_factory=LocalizerParams)
 
 
+def sensor_config(scenario: Scenario) -> SensorConfig:
+    """The default driver models with the scenario's ``sensors`` noise, dropout and range."""
+    s = scenario.sensors
+    return SensorConfig(rangers=RangerParams(noise_std_m=s.ultrasonic_noise_std_m,
+                                             dropout_prob=s.ultrasonic_dropout_prob,
+                                             max_range_m=s.ultrasonic_max_range_m))
+
+
 def ranger_mounts(sensors: tuple[UltrasonicSensor, ...]) -> tuple[RangerMount, ...]:
     """The localizer's view of the simulator's ranger layout (same mounts, cone, noise)."""
     return tuple(RangerMount(s.name, s.x_m, s.y_m, s.yaw_rad, s.fov_rad, s.n_rays,
                              max(s.noise_std_m, 1e-4)) for s in sensors)
 
 
-def run_feedback(scenario: Scenario, feedback: str, sensors: SensorConfig | None = None,
+def run_feedback(scenario: Scenario, feedback: str | None = None,
+                 sensors: SensorConfig | None = None,
                  fault: Fault | None = None, duration_s: float | None = None
                  ) -> dict[str, np.ndarray]:
-    """Run ``scenario`` with the controller on ``feedback``; returns the series (truth
+    """Run ``scenario`` with the controller on ``feedback`` (default: the scenario's
+    ``feedback`` key); returns the series (truth
     ``x_m, y_m, yaw_rad``, estimate ``x_est_m, y_est_m, yaw_est_rad``, reference, errors,
     ``wall_contact``; with a duct, the localizer's (it runs alongside in every mode)
     ``std_y_d_m``, ``status`` (0 OK, 1 WARN, 2 ERROR), duct-frame ``s_m``, ``s_est_m``,
     ``y_d_m``, ``y_d_est_m`` and its map-frame errors ``lateral_est_error_m`` (across the
     duct) and ``yaw_est_error_rad``)."""
+    feedback = feedback or scenario.feedback
     if feedback not in FEEDBACKS:
         raise ValueError(f"feedback must be one of {FEEDBACKS}, got {feedback!r}")
-    cfg = sensors or SensorConfig()
+    cfg = sensors or sensor_config(scenario)
     duct_map: DuctMap | None = scenario.build_duct_map()
     if feedback == "localizer" and duct_map is None:
         raise ValueError("feedback 'localizer' needs a duct (duct.enabled: true)")

@@ -39,6 +39,7 @@ from ductbot_sim.core.duct import Duct, UltrasonicSensor, default_sensors, polyl
 from ductbot_sim.core.plant import FIDELITIES, PlantParams, PlantState, initial_state
 
 ICR_X_MODES = ("fixed", "estimated")
+FEEDBACKS = ("truth", "wheel_odometry", "localizer")
 
 
 def _frozen(value: Any) -> Any:
@@ -168,9 +169,15 @@ class Scenario:
     reference: Mapping[str, Any] = field(
         default_factory=lambda: MappingProxyType({"type": "paper_sine"})
     )
+    # what the controller runs on (docs/sensing.md): the true pose, the motor driver's wheel
+    # odometry, or the duct localizer on wheel odometry + gyro + side rangers
+    feedback: str = "truth"
 
     def __post_init__(self) -> None:
         _require(bool(self.name), "name", self.name, "must be a non-empty string")
+        _choice("feedback", self.feedback, FEEDBACKS)
+        _require(self.feedback != "localizer" or self.duct.enabled, "feedback", self.feedback,
+                 "needs a duct to localize in (duct.enabled: true)")
         _require(self.duration_s > 0.0, "duration_s", self.duration_s, "must be > 0")
         _require(self.seed >= 0, "seed", self.seed, "must be >= 0")
         _require(self.control_rate_hz > 0.0, "control_rate_hz", self.control_rate_hz, "must be > 0")

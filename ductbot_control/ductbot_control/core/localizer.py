@@ -394,5 +394,5 @@ class DuctLocalizer:
                 "gyro_bias_radps": f"{self.x[B]:.5f}",
                 "encoder_scale": f"{self.x[KE]:.4f}",
                 "since_range_used_s": f"{self.t_s - self.last_used_t_s:.2f}",
-                "quarantined": ",".join(m.name for m, h in zip(self.mounts, self.health,
+                "quarantined_rangers": ",".join(m.name for m, h in zip(self.mounts, self.health,
                                                                strict=True) if h.quarantined)}

@@ -29,10 +29,36 @@ REFERENCE_TRAJECTORY = Topic("/reference/trajectory", "ductbot_msgs/msg/Referenc
 REFERENCE_PATH = Topic("/reference/path", "nav_msgs/msg/Path", latched=True)
 DUCT_MARKERS = Topic("/duct/markers", "visualization_msgs/msg/MarkerArray", latched=True)
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
+# driver-like sensing and the duct localizer (docs/sensing.md)
+IMU = Topic("/imu", "sensor_msgs/msg/Imu")
+SIM_TRUTH_ODOM = Topic("/sim/truth/odom", "nav_msgs/msg/Odometry")
+LOCALIZER_ODOM = Topic("/localizer/odom", "nav_msgs/msg/Odometry")
+# map -> odom correction: /tf needs tf2_msgs, which the PyPI ROS wheels lack
+LOCALIZER_MAP_ODOM = Topic("/localizer/map_to_odom", "geometry_msgs/msg/TransformStamped")
+RANGER_NAMES = ("front_left", "rear_left", "front_right", "rear_right")
+
+
+def ultrasonic(name: str) -> Topic:
+    """The sensor_msgs/Range topic of the ranger ``name``: /ultrasonic/<name>."""
+    return Topic(f"/ultrasonic/{name}", "sensor_msgs/msg/Range")
+
 
 GRAPH_TOPICS: tuple[Topic, ...] = (
     CLOCK, ODOM, JOINT_STATES, ULTRASONIC_LEFT, ULTRASONIC_RIGHT, BRUSH_STATE, SIM_TRUTH,
     WHEEL_TORQUES, TRACKING_ERROR, REFERENCE_STATE, REFERENCE_TRAJECTORY, REFERENCE_PATH,
     DUCT_MARKERS, DIAGNOSTICS,
 )
-BY_NAME = {t.name: t for t in GRAPH_TOPICS}
+# the simulator's driver-like outputs (they replace the left/right pair) and the localizer's
+SENSING_TOPICS: tuple[Topic, ...] = (IMU, SIM_TRUTH_ODOM,
+                                     *(ultrasonic(name) for name in RANGER_NAMES))
+LOCALIZER_TOPICS: tuple[Topic, ...] = (LOCALIZER_ODOM, LOCALIZER_MAP_ODOM)
+BY_NAME = {t.name: t for t in GRAPH_TOPICS + SENSING_TOPICS + LOCALIZER_TOPICS}
+
+
+def graph_topics(feedback: str = "truth") -> tuple[Topic, ...]:
+    """The topics of a simulated graph whose controller runs on ``feedback`` (truth,
+    wheel_odometry or localizer): what the recorder records."""
+    if feedback == "truth":
+        return GRAPH_TOPICS
+    base = tuple(t for t in GRAPH_TOPICS if t not in (ULTRASONIC_LEFT, ULTRASONIC_RIGHT))
+    return base + SENSING_TOPICS + (LOCALIZER_TOPICS if feedback == "localizer" else ())

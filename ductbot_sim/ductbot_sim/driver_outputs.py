@@ -1,0 +1,101 @@
+"""The simulator's driver-like outputs (parameter ``outputs: driver``): what a real robot has.
+
+``outputs: truth`` (the paper's assumption): /odom is the true CM pose and body twist.
+``outputs: driver``: /odom is the motor driver's wheel odometry (frame ``odom``, v_y = 0,
+ductbot_sim.core.sensors.WheelOdometry), /imu the gyro, /ultrasonic/<name> each side ranger of
+the ``rangers`` layout at its own rate, and the true pose moves to /sim/truth/odom (frame
+``map``); /sim/truth keeps the true velocities, slip and contact. In lockstep the gyro and the
+rangers of a step are published before its /odom (the localizer processes a step on /odom).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+
+from ductbot_control.core.params import PlatformParams
+from ductbot_control.ros import topics
+from ductbot_control.ros.parameters import build_section, dataclass_docs, flatten
+from ductbot_control.ros.qos import NO_PUBLISHER_EVENTS, message_class, qos_for
+from ductbot_sim import sim_messages as sm
+from ductbot_sim.core.duct import Duct
+from ductbot_sim.core.plant import PlantState
+from ductbot_sim.core.sensors import (
+    EncoderParams,
+    GyroParams,
+    RangerParams,
+    SensorSuite,
+    ranger_layout,
+)
+
+OUTPUTS = ("truth", "driver")
+DOCS = {"outputs": "truth (/odom = true pose) or driver (wheel odometry, /imu, rangers)",
+        **dataclass_docs("encoder", EncoderParams), **dataclass_docs("gyro", GyroParams),
+        **dataclass_docs("rangers", RangerParams)}
+
+
+@dataclasses.dataclass(frozen=True)
+class DriverConfig:
+    """The driver models (``encoder.*``, ``gyro.*``, ``rangers.*`` parameters)."""
+
+    encoder: EncoderParams
+    gyro: GyroParams
+    rangers: RangerParams
+
+
+def default_parameters() -> dict[str, Any]:
+    """``outputs`` and the sensor models' parameters with their dataclass defaults."""
+    return {"outputs": "truth", **flatten({
+        "encoder": dataclasses.asdict(EncoderParams()),
+        "gyro": dataclasses.asdict(GyroParams()),
+        "rangers": dataclasses.asdict(RangerParams())})}
+
+
+def build_driver_config(c: dict[str, Any]) -> DriverConfig | None:
+    """The driver models for ``outputs: driver``, None for ``truth``."""
+    if c["outputs"] not in OUTPUTS:
+        raise ValueError(f"outputs must be one of {OUTPUTS}, got {c['outputs']!r}")
+    cfg = DriverConfig(build_section("encoder", EncoderParams, c["encoder"]),
+                       build_section("gyro", GyroParams, c["gyro"]),
+                       build_section("rangers", RangerParams, c["rangers"]))
+    return cfg if c["outputs"] == "driver" else None
+
+
+def ranger_topics(rangers: RangerParams, platform: PlatformParams) -> list[topics.Topic]:
+    """The /ultrasonic/<name> topic of each ranger of the layout."""
+    return [topics.ultrasonic(s.name) for s in ranger_layout(rangers, platform)]
+
+
+class DriverOutputs:
+    """Samples the sensor suite once per step and publishes its topics."""
+
+    def __init__(self, node: Node, cfg: DriverConfig, platform: PlatformParams,
+                 duct: Duct | None, dt_s: float, initial_pose: tuple[float, float, float],
+                 rng: np.random.Generator, pubs: dict[str, Any]) -> None:
+        self.cfg = cfg
+        self.suite = SensorSuite(cfg.encoder, cfg.gyro, cfg.rangers, platform, duct, dt_s,
+                                 initial_pose, rng)
+        self.ranger_topics = ranger_topics(cfg.rangers, platform)
+        for t in (topics.IMU, topics.SIM_TRUTH_ODOM, *self.ranger_topics):
+            pubs[t.name] = node.create_publisher(message_class(t.type_name), t.name, qos_for(t),
+                                                 event_callbacks=NO_PUBLISHER_EVENTS)
+        self.pubs = pubs
+
+    def publish_sensors(self, state: PlantState, stamp_ns: int) -> None:
+        """Gyro, the rangers due now and the true pose of step ``stamp_ns`` (before /odom)."""
+        smp = self.suite.sample(float(state.x_m), float(state.y_m), float(state.yaw_rad),
+                                float(state.omega_radps), float(state.theta_L_rad),
+                                float(state.theta_R_rad))
+        self.pubs[topics.IMU.name].publish(sm.imu(smp.gyro_radps, self.cfg.gyro, stamp_ns))
+        for i, reading in smp.ranges:
+            self.pubs[self.ranger_topics[i].name].publish(
+                sm.range_message(self.suite.sensors[i], reading, stamp_ns))
+        self.pubs[topics.SIM_TRUTH_ODOM.name].publish(sm.truth_odometry(state, stamp_ns))
+
+    def odometry(self, stamp_ns: int) -> Odometry:
+        """The driver's /odom of the step just sampled."""
+        return sm.wheel_odometry(self.suite.odometry, stamp_ns)
