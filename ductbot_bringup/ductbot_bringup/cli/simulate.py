@@ -125,6 +125,10 @@ def summary_table(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     scenarios = resolve_scenarios(args.scenarios, args.overrides, args.grid)
+    sensed = [s.name for s in scenarios if s.feedback != "truth"]
+    if sensed:  # the batched runner feeds the controller the truth only (docs/sensing.md)
+        raise ValueError(f"ductbot simulate runs feedback: truth only; {sensed}: use "
+                         "`ductbot run` or `ductbot study sensing` (offline feedback loop)")
     label = scenarios[0].name if len(scenarios) == 1 else f"{scenarios[0].name}-batch"
     out: Path = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-{label}"
     results = run_batch(scenarios, progress=Progress(f"simulate {label}"))

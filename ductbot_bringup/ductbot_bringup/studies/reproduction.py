@@ -24,6 +24,7 @@ from ductbot_bringup.cli.simulate import Progress
 from ductbot_bringup.offline.metrics import compute_metrics
 from ductbot_bringup.offline.runner import RunResult, batch_key, run_batch
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
+from ductbot_bringup.studies import sensing
 
 CONTROLLERS = ("backstepping", "pd_backstepping")
 FIDELITIES = ("slip", "rigid")
@@ -469,6 +470,7 @@ def write_report(outcomes: Mapping[Case, Outcome], out_dir: Path, duration_s: fl
 def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser("study", help="paper studies", description="paper studies")
     kinds = p.add_subparsers(dest="study_kind", metavar="STUDY", required=True)
+    sensing.add_kind(kinds)
     q = kinds.add_parser("reproduction", help="reproduce the paper's Sec. 4.1 study",
                          description=__doc__,
                          formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -1,0 +1,198 @@
+"""``ductbot study sensing [--out docs] [--duration S]``: the controller on real sensors.
+
+Runs the three feedback modes (truth, wheel_odometry, localizer) x F_p in {20, 40} N x the
+``default`` (straight duct, paper sine) and ``duct_bend`` scenarios with the offline feedback
+loop (ductbot_bringup.offline.feedback_loop), then the localizer under four ranger faults
+(default, 40 N: one ranger dead (+inf), one stuck at 0.25 m, all rangers out for 2 s, NaN
+readings for 2 s). Every tracking figure is of the truth. Writes ``<out>/sensing_study.md``
+(tables) and ``<out>/figures/sensing_*.png`` (true and estimated paths with the walls, the
+estimate errors and the ranges).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ductbot_bringup.offline.feedback_loop import Fault, run_feedback
+from ductbot_bringup.offline.scenario import FEEDBACKS, load_scenario
+
+SCENARIOS = ("default", "duct_bend")
+FORCES_N = (20.0, 40.0)
+TRANSIENT_S = 10.0
+FAULT_WINDOW_S = (20.0, 22.0)
+
+
+def _in_window(rewrite: Callable[[int, float], float]) -> Fault:
+    def fault(k: int, t: float, readings: list[tuple[int, float]]) -> list[tuple[int, float]]:
+        if not FAULT_WINDOW_S[0] <= t < FAULT_WINDOW_S[1]:
+            return readings
+        return [(i, rewrite(i, r)) for i, r in readings]
+    return fault
+
+
+def _always(rewrite: Callable[[int, float], float]) -> Fault:
+    def fault(k: int, t: float, readings: list[tuple[int, float]]) -> list[tuple[int, float]]:
+        return [(i, rewrite(i, r)) for i, r in readings]
+    return fault
+
+
+FAULTS: dict[str, Fault] = {
+    "front_left dead (+inf)": _always(lambda i, r: math.inf if i == 0 else r),
+    "rear_left stuck at 0.25 m": _always(lambda i, r: 0.25 if i == 1 else r),
+    "all rangers out 20-22 s": _in_window(lambda i, r: math.inf),
+    "NaN readings 20-22 s": _in_window(lambda i, r: math.nan),
+}
+
+
+def _rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.nanmean(np.square(a)))) if a.size else math.nan
+
+
+def summarise(o: Mapping[str, np.ndarray]) -> dict[str, float]:
+    """True tracking and estimate figures of one run (errors after ``TRANSIENT_S``)."""
+    late = o["t_s"] > TRANSIENT_S
+    est_xy = np.hypot(o["x_est_m"] - o["x_m"], o["y_est_m"] - o["y_m"])
+    return {"rms_e_y_mm": 1e3 * _rms(o["e_y_m"][late]),
+            "peak_e_y_mm": 1e3 * float(np.max(np.abs(o["e_y_m"][late]))),
+            "est_position_rms_mm": 1e3 * _rms(est_xy[late]),
+            "loc_lateral_rms_mm": 1e3 * _rms(o["lateral_est_error_m"][late]),
+            "loc_yaw_rms_rad": _rms(o["yaw_est_error_rad"][late]),
+            "wall_contact_steps": int(np.sum(o["wall_contact"])),
+            "warn_s": float(np.sum(o["status"] >= 1) * (o["t_s"][1] - o["t_s"][0])),
+            "max_std_y_d_mm": 1e3 * float(np.nanmax(o["std_y_d_m"]))}
+
+
+def run_study(duration_s: float) -> tuple[dict[tuple[str, float, str], Any], dict[str, Any]]:
+    """Every (scenario, F_p, feedback) run and every fault run: ``(summary, series)``."""
+    runs: dict[tuple[str, float, str], Any] = {}
+    for name in SCENARIOS:
+        for force in FORCES_N:
+            sc = load_scenario(name, [f"brush.F_p_n={force}", f"duration_s={duration_s}"])
+            for feedback in FEEDBACKS:
+                o = run_feedback(sc, feedback)
+                runs[(name, force, feedback)] = (summarise(o), o)
+    faults: dict[str, Any] = {}
+    sc = load_scenario("default", ["brush.F_p_n=40", f"duration_s={duration_s}"])
+    for label, fault in FAULTS.items():
+        o = run_feedback(sc, "localizer", fault=fault)
+        faults[label] = (summarise(o), o)
+    return runs, faults
+
+
+def write_figures(runs: Mapping[tuple[str, float, str], Any], fig_dir: Path) -> list[Path]:
+    """Paths (true, estimated, walls) and estimate errors of the 40 N runs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ductbot_bringup.offline.scenario import load_scenario as load
+
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name in SCENARIOS:
+        duct_map = load(name).build_duct_map()
+        fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
+        if duct_map is not None:
+            for wall in duct_map.walls_xy():
+                ax.plot(wall[:, 0], wall[:, 1], color="0.5", lw=1)
+        for feedback, colour in zip(FEEDBACKS, ("k", "tab:red", "tab:blue"), strict=True):
+            _, o = runs[(name, 40.0, feedback)]
+            ax.plot(o["x_m"], o["y_m"], color=colour, lw=1, label=f"true, on {feedback}")
+            if feedback != "truth":
+                ax.plot(o["x_est_m"], o["y_est_m"], color=colour, lw=0.8, ls="--",
+                        label=f"estimate ({feedback})")
+            ax2.plot(o["t_s"], 1e3 * o["e_y_m"], color=colour, lw=0.8, label=feedback)
+        ax.plot(o["x_r_m"], o["y_r_m"], color="tab:green", lw=0.8, ls=":", label="reference")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.legend(fontsize=7)
+        ax2.set_xlabel("t [s]")
+        ax2.set_ylabel("true e_y [mm]")
+        ax2.legend(fontsize=7)
+        fig.suptitle(f"{name}, F_p = 40 N")
+        fig.tight_layout()
+        path = fig_dir / f"sensing_{name}_40n.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    _, o = runs[("default", 40.0, "localizer")]
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(10, 5), sharex=True)
+    for i in range(o["ranges_m"].shape[1]):
+        ok = np.isfinite(o["ranges_m"][:, i])
+        ax.plot(o["t_s"][ok], o["ranges_m"][ok, i], ".", ms=1, label=f"ranger {i}")
+    ax.set_ylabel("range [m]")
+    ax.legend(fontsize=7, markerscale=8)
+    ax2.plot(o["t_s"], 1e3 * o["lateral_est_error_m"], lw=0.8, label="lateral estimate error")
+    ax2.plot(o["t_s"], 3e3 * o["std_y_d_m"], lw=0.8, label="3 sigma (filter)")
+    ax2.plot(o["t_s"], -3e3 * o["std_y_d_m"], lw=0.8, color="tab:orange")
+    ax2.set_xlabel("t [s]")
+    ax2.set_ylabel("[mm]")
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    path = fig_dir / "sensing_default_40n_ranges.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [*paths, path]
+
+
+def write_report(runs: Mapping[tuple[str, float, str], Any], faults: Mapping[str, Any],
+                 out: Path, duration_s: float, wall_s: float, figures: list[Path]) -> Path:
+    lines = ["# Sensing study (generated by `ductbot study sensing`; do not edit)", "",
+             f"{duration_s:g} s per run, slip plant, PD-backstepping, errors after "
+             f"{TRANSIENT_S:g} s, all from the simulator's truth; {wall_s:.0f} s wall time. "
+             "`estimate` is the pose the controller ran on vs the true pose; `loc lateral / "
+             "yaw` are the localizer's errors across the duct and in heading (it runs alongside "
+             "in every mode). Explanations: docs/sensing.md.", "",
+             "| scenario | F_p N | feedback | rms e_y mm | peak e_y mm | estimate rms mm | "
+             "loc lateral rms mm | loc yaw rms rad | wall contact steps |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for (name, force, feedback), (m, _) in runs.items():
+        lines.append(f"| {name} | {force:g} | {feedback} | {m['rms_e_y_mm']:.1f} | "
+                     f"{m['peak_e_y_mm']:.1f} | {m['est_position_rms_mm']:.1f} | "
+                     f"{m['loc_lateral_rms_mm']:.2f} | {m['loc_yaw_rms_rad']:.4f} | "
+                     f"{m['wall_contact_steps']} |")
+    lines += ["", "## Faults (default, 40 N, controller on the localizer)", "",
+              "| fault | rms e_y mm | loc lateral rms mm | loc yaw rms rad | max std y_d mm | "
+              "WARN/ERROR s | wall contact steps |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for label, (m, _) in faults.items():
+        lines.append(f"| {label} | {m['rms_e_y_mm']:.1f} | {m['loc_lateral_rms_mm']:.2f} | "
+                     f"{m['loc_yaw_rms_rad']:.4f} | {m['max_std_y_d_mm']:.1f} | "
+                     f"{m['warn_s']:.1f} | {m['wall_contact_steps']} |")
+    lines += ["", *[f"![{p.stem}](figures/{p.name})" for p in figures], ""]
+    path = out / "sensing_study.md"
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines))
+    return path
+
+
+def add_kind(kinds: Any) -> None:
+    """``ductbot study sensing``."""
+    q = kinds.add_parser("sensing", help="feedback modes and ranger faults",
+                         description=__doc__,
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    q.add_argument("--out", type=Path, default=Path("docs"),
+                   help="directory for sensing_study.md and figures/ (default docs)")
+    q.add_argument("--duration", type=float, default=60.0, help="seconds per run (default 60)")
+    q.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.duration > TRANSIENT_S:
+        raise ValueError(f"--duration must be > {TRANSIENT_S:g} s, got {args.duration}")
+    start = time.perf_counter()
+    runs, faults = run_study(args.duration)
+    wall = time.perf_counter() - start
+    figures = write_figures(runs, args.out / "figures")
+    report = write_report(runs, faults, args.out, args.duration, wall, figures)
+    print(f"wrote {report} and {len(figures)} figures ({len(runs) + len(faults)} runs, "
+          f"{wall:.0f} s)")
+    return 0

@@ -1,0 +1,40 @@
+"""The scenario key ``feedback`` and the verbs that honour or refuse it."""
+
+from __future__ import annotations
+
+import pytest
+
+from ductbot_bringup.cli.main import main
+from ductbot_bringup.graph.node_params import node_parameters
+from ductbot_bringup.offline.scenario import load_scenario
+
+
+def test_feedback_key_is_validated():
+    assert load_scenario("default").feedback == "truth"
+    assert load_scenario("default", ["feedback=localizer"]).feedback == "localizer"
+    with pytest.raises(ValueError, match="feedback"):
+        load_scenario("default", ["feedback=gps"])
+    with pytest.raises(ValueError, match="needs a duct"):
+        load_scenario("default", ["feedback=localizer", "duct.enabled=false"])
+
+
+def test_simulate_refuses_sensed_feedback_with_exit_code_2(capsys):
+    assert main(["simulate", "default", "--set", "feedback=localizer"]) == 2
+    err = capsys.readouterr().err
+    assert "truth only" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("feedback, outputs, topic, localizer", [
+    ("truth", "truth", "/odom", False), ("wheel_odometry", "driver", "/odom", False),
+    ("localizer", "driver", "/localizer/odom", True)])
+def test_graph_parameters_follow_the_feedback(feedback, outputs, topic, localizer):
+    params = node_parameters(load_scenario("duct_bend", [f"feedback={feedback}"]), "lockstep",
+                             recording=True)
+    assert params["platform_sim"]["outputs"] == outputs
+    assert params["tracking_controller"]["feedback_topic"] == topic
+    assert ("duct_localizer" in params) == localizer
+    if localizer:
+        loc = params["duct_localizer"]
+        assert loc["required_subscribers.estimate"] == 2  # controller + recorder
+        assert len(loc["rangers.mounts_xyyaw"]) == 12
+        assert len(loc["duct_map.centreline_xy"]) > 4  # the bend's sampled centre line
