@@ -9,14 +9,13 @@ from typing import Any
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
+from test_graph import run_bringup
 
 from ductbot_bringup.bags.typestore import ductbot_typestore
 from ductbot_bringup.graph.processes import DomainLease, ProcessGroup, ros_environment
 from ductbot_bringup.offline.feedback_loop import run_feedback
 from ductbot_bringup.offline.scenario import load_scenario
 from ductbot_control.ros.topics import graph_topics
-
-from test_graph import run_bringup
 
 DURATION_S = 3.0
 
