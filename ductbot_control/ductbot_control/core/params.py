@@ -18,18 +18,23 @@ inertia and the brush-arm geometry of Eq. (10) (``l_arm_m``, ``m_b_kg``, ``m_1_k
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
 
 from ductbot_control.core.config_files import config_path
 
-__all__ = ["PlatformParams", "default_config_path", "load_platform_params"]
+__all__ = ["N_PLATFORM", "PlatformParams", "default_config_path", "load_platform_params",
+           "platform_row"]
 
 _POSITIVE = (
     "L_m", "a_m", "w_m", "r_m", "I_kgm2", "m_kg", "mu_x", "mu_y", "tau_max_nm", "g_mps2",
@@ -137,6 +142,32 @@ class PlatformParams:
         return self.mu_y * (self.a_m * (f[0] + f[1]) + (self.L_m - self.a_m) * (f[2] + f[3]))
 
 
+# Kernel row of a PlatformParams (``platform_row``): one float64 per field in field order; the
+# kernels index it with these constants (numba folds module-level ints into the machine code).
+(P_L, P_a, P_w, P_r, P_I, P_m, P_mu_x, P_mu_y, P_tau_max, P_g, P_c_rr, P_C_s, P_v_slip_reg,
+ P_v_sx, P_v_sy, P_J_side, P_l_arm, P_m_b, P_m_1, P_r_b, P_x_joint) = range(21)
+N_PLATFORM = 21
+assert len(dataclasses.fields(PlatformParams)) == N_PLATFORM
+
+
+def platform_row(params: PlatformParams) -> np.ndarray:
+    """The parameters as the kernels take them: (N_PLATFORM,) float64 in field order."""
+    return np.array([getattr(params, f.name) for f in dataclasses.fields(params)], float)
+
+
+@functools.lru_cache(maxsize=32)
+def _parsed(path: str, mtime_ns: int, size: int) -> Any:
+    with open(path, encoding="utf-8") as handle:
+        return yaml.safe_load(handle)
+
+
+def read_yaml(path: str | Path) -> Any:
+    """``yaml.safe_load`` of a file, parsed once per content version (path, mtime, size) and
+    returned as a fresh copy: scenario validation reads the same configuration many times."""
+    st = os.stat(path)
+    return copy.deepcopy(_parsed(str(path), st.st_mtime_ns, st.st_size))
+
+
 def default_config_path() -> Path:
     """The package's config/platform.yaml (source tree, else installed)."""
     return config_path("ductbot_control", "platform.yaml")
@@ -152,8 +183,7 @@ def load_platform_params(
     Unknown keys in the set or in ``overrides`` raise ValueError naming them.
     """
     config = Path(path) if path is not None else default_config_path()
-    with config.open(encoding="utf-8") as handle:
-        data = yaml.safe_load(handle) or {}
+    data = read_yaml(config) or {}
     if not isinstance(data, dict) or set_name not in data:
         names = sorted(data) if isinstance(data, dict) else []
         raise ValueError(f"set_name {set_name!r} not in {config} (sets: {names})")
