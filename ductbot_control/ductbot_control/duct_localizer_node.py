@@ -10,9 +10,11 @@ counts, quarantined rangers).
 
 Each wheel-odometry sample is one step: it waits for the gyro sample of the same stamp (the
 simulator publishes both every period; a newer odometry sample processes the waiting one with
-the newest gyro rate, counted ``imu_missing``), predicts over the stamp difference, fuses the
-range readings stamped up to it (a reading arriving after its step was processed is fused at
-the next one, counted ``late_readings``) and publishes the estimate with the odometry's stamp.
+the newest gyro rate, counted ``imu_missing``), fuses the range readings stamped before it
+(at the state of the previous step, so in time: a reading is fused one period after it was
+taken, by which time it has arrived even in lockstep; one arriving later still is fused at
+the next step, counted ``late_readings``), predicts over the stamp difference and publishes
+the estimate with the odometry's stamp.
 The inputs are subscribed only once the estimate has its required subscribers (so "/odom has a
 subscriber" means "the chain is ready", as for the controller). Parameters are read-only: a
 running filter is not rebuilt.
@@ -160,8 +162,8 @@ class DuctLocalizerNode(Node):
     # --- inputs -------------------------------------------------------------------------------
     def _on_range(self, i: int, msg: Range) -> None:
         stamp = cm.stamp_ns(msg.header.stamp)
-        if self.last_stamp_ns is not None and stamp <= self.last_stamp_ns:
-            self.counts["late_readings"] += 1
+        if self.last_stamp_ns is not None and stamp < self.last_stamp_ns:
+            self.counts["late_readings"] += 1  # the step after it was processed already
         self.pending.append((stamp, i, float(msg.range)))
 
     def _on_imu(self, msg: Imu) -> None:
@@ -193,13 +195,13 @@ class DuctLocalizerNode(Node):
             gyro = self.imu.get(stamp, self.imu[max(self.imu)] if self.imu else math.nan)
         else:
             gyro = tw.angular.z
+        due = sorted(r for r in self.pending if r[0] < stamp)
+        self.pending = [r for r in self.pending if r[0] >= stamp]
+        for _, i, reading in due:
+            self.loc.update_range(i, reading)
         if self.last_stamp_ns is not None:  # the first sample only anchors the time
             self.loc.predict((stamp - self.last_stamp_ns) * 1e-9, tw.linear.x, gyro)
         self.last_stamp_ns = stamp
-        due = sorted(r for r in self.pending if r[0] <= stamp)
-        self.pending = [r for r in self.pending if r[0] > stamp]
-        for _, i, reading in due:
-            self.loc.update_range(i, reading)
         self.counts["steps"] += 1
         self.estimate_pub.publish(lm.estimate_odometry(self.loc, stamp))
         p = msg.pose.pose

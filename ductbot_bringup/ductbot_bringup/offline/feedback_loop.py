@@ -10,8 +10,11 @@ fed what ``feedback`` names:
                     and the side rangers.
 
 Every iteration k: the drivers sample the plant at t_k (``SensorSuite``), the localizer
-predicts over the last period and fuses the rangers due at t_k, the controller answers the
-selected feedback, the plant holds the torque over the period. The series hold the truth
+fuses the range readings of step k-1 (at its state of t_{k-1}, so exactly in time) and
+predicts to t_k, the controller answers the selected feedback, the plant holds the torque
+over the period. The one-period delay of the readings is what makes the graph deterministic:
+the localizer node fuses a step's readings on the next /odom, a whole lockstep round trip
+after they were published, so they have arrived (docs/sensing.md). The series hold the truth
 (every metric is computed from it), the estimate the controller had, and the ranges.
 A ``fault`` callback may rewrite the ranger readings (tests and the study's fault cases).
 """
@@ -105,18 +108,21 @@ def run_feedback(scenario: Scenario, feedback: str | None = None,
     out = {k: np.full(n, math.nan) for k in names}
     out["ranges_m"] = np.full((n, len(suite.sensors)), math.nan)
     poses = np.empty((n, 3))
+    previous: list[tuple[int, float]] = []
     for k in range(n):
         t = k * dt
         x, y, yaw = float(state.x_m), float(state.y_m), float(state.yaw_rad)
         smp = suite.sample(x, y, yaw, float(state.omega_radps), float(state.theta_L_rad),
                            float(state.theta_R_rad))
         readings = fault(k, t, smp.ranges) if fault is not None else smp.ranges
+        for i, r in readings:
+            out["ranges_m"][k, i] = r
         if loc is not None:
+            # the readings of step k-1 at the state of t_{k-1}, then the prediction to t_k
+            for i, r in previous:
+                loc.update_range(i, r)
             if k > 0:
                 loc.predict(dt, smp.odometry[3], smp.gyro_radps)
-            for i, r in readings:
-                loc.update_range(i, r)
-                out["ranges_m"][k, i] = r
             out["s_est_m"][k], out["y_d_est_m"][k] = loc.x[0], loc.x[1]
             out["std_y_d_m"][k] = math.sqrt(loc.P[1, 1])
             out["status"][k] = loc.status()[0]
@@ -127,6 +133,7 @@ def run_feedback(scenario: Scenario, feedback: str | None = None,
             out["lateral_est_error_m"][k] = (-math.sin(th) * (x_e - x)
                                              + math.cos(th) * (y_e - y))
             out["yaw_est_error_rad"][k] = math.remainder(yaw_e - yaw, 2.0 * math.pi)
+        previous = readings
         if feedback == "truth":
             fb = (x, y, yaw, float(state.v_x_mps), float(state.v_y_mps),
                   float(state.omega_radps))
@@ -136,10 +143,10 @@ def run_feedback(scenario: Scenario, feedback: str | None = None,
         else:
             assert loc is not None
             fb = (*loc.map_pose(), *loc.twist())
-        _, diag = controller.compute(ControllerInput(*fb), reference.sample(t), dt)
+        ref_k = reference.sample(t)
+        _, diag = controller.compute(ControllerInput(*fb), ref_k, dt)
         out["t_s"][k], out["x_m"][k], out["y_m"][k], out["yaw_rad"][k] = t, x, y, yaw
         out["x_est_m"][k], out["y_est_m"][k], out["yaw_est_rad"][k] = fb[:3]
-        ref_k = reference.sample(t)
         out["x_r_m"][k], out["y_r_m"][k] = float(ref_k.x_m), float(ref_k.y_m)
         # true tracking error of Eq. (15) (the controller's own e_y is the estimate's)
         c, s = math.cos(yaw), math.sin(yaw)

@@ -299,11 +299,12 @@ def sample_rangers(duct: Duct, pose: tuple[float, float, float],
                    sensors: tuple[UltrasonicSensor, ...], due: tuple[int, ...],
                    rng: np.random.Generator) -> list[tuple[int, float]]:
     """``[(sensor index, reading [m])]`` of the sensors in ``due`` at the CM ``pose``, by the
-    duct's ray casting (``duct.ranges``: cone, noise, dropout, REP 117 +-inf)."""
+    duct's ray casting (``duct.ranges``: cone, noise, dropout, REP 117 +-inf), rounded to
+    float32 as sensor_msgs/Range carries them (so offline and graph see the same numbers)."""
     if not due:
         return []
     readings = ranges(duct, np.asarray(pose, float), tuple(sensors[i] for i in due), rng)
-    return [(i, float(r)) for i, r in zip(due, readings, strict=True)]
+    return [(i, float(r)) for i, r in zip(due, readings.astype(np.float32), strict=True)]
 
 
 def period_steps(rate_hz: float, dt_s: float) -> int:
