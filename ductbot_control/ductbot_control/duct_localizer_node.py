@@ -106,7 +106,8 @@ def build_config(c: dict[str, Any]) -> LocalizerConfig:
     return LocalizerConfig(
         1.0 / float(c["control_rate_hz"]), bool(c["use_imu"]), t["wheel_odometry"], t["imu"],
         t["estimate"], mounts,
-        make_duct_map(centre.reshape(-1, 2), float(c["duct_map"]["width_m"])),
+        build_section("duct_map", make_duct_map, {"centreline_m": centre.reshape(-1, 2),
+                                                   "width_m": float(c["duct_map"]["width_m"])}),
         (float(p["x_m"]), float(p["y_m"]), float(p["yaw_rad"])),
         int(c["required_subscribers"]["estimate"]),
         build_section("localizer", LocalizerParams, c["localizer"]))

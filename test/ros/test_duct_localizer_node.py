@@ -1,0 +1,89 @@
+"""The duct_localizer node in-process: hostile inputs give counted rejections and a finite
+estimate; steps wait for their gyro sample; readings are fused on the next step."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+
+@pytest.fixture
+def node(ros_env: dict[str, str]) -> Iterator[Any]:
+    import rclpy
+
+    from ductbot_control.duct_localizer_node import DuctLocalizerNode
+
+    rclpy.init(domain_id=int(ros_env["ROS_DOMAIN_ID"]))
+    n = DuctLocalizerNode()
+    n.published = []
+    n.estimate_pub.publish = n.published.append  # capture instead of DDS
+    yield n
+    n.destroy_node()
+    rclpy.try_shutdown()
+
+
+def _odom(stamp_ns: int, v: float = 0.05, x: float = 0.0) -> Any:
+    from nav_msgs.msg import Odometry
+
+    from ductbot_control.control_messages import time_msg
+
+    msg = Odometry()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.pose.pose.position.x, msg.pose.pose.orientation.w = x, 1.0
+    msg.twist.twist.linear.x = v
+    return msg
+
+
+def _imu(stamp_ns: int, rate: float = 0.0) -> Any:
+    from sensor_msgs.msg import Imu
+
+    from ductbot_control.control_messages import time_msg
+
+    msg = Imu()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.angular_velocity.z = rate
+    return msg
+
+
+def _range(stamp_ns: int, value: float) -> Any:
+    from sensor_msgs.msg import Range
+
+    from ductbot_control.control_messages import time_msg
+
+    msg = Range()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.range = value
+    return msg
+
+
+def test_a_step_waits_for_its_gyro_and_fuses_readings_on_the_next(node: Any) -> None:
+    node._on_odom(_odom(0))
+    assert node.published == []  # waiting for /imu of stamp 0
+    node._on_imu(_imu(0))
+    assert len(node.published) == 1
+    # front_left reads the left wall at 0.4 - 0.05 - 0.115 m (start y = 0.05 m)
+    node._on_range(0, _range(0, 0.235))
+    node._on_imu(_imu(10_000_000))
+    node._on_odom(_odom(10_000_000))
+    assert node.loc.counts["accepted"] == 1 and node.counts["steps"] == 2
+    assert node.published[-1].header.frame_id == "map"
+
+
+def test_hostile_inputs_are_counted_and_the_estimate_stays_finite(node: Any) -> None:
+    node._on_imu(_imu(0))
+    node._on_odom(_odom(0))
+    for k, value in enumerate((math.nan, math.inf, -math.inf), start=1):
+        node._on_range(1, _range(k * 10_000_000 - 1, value))
+        node._on_imu(_imu(k * 10_000_000, math.nan))
+        node._on_odom(_odom(k * 10_000_000, v=math.nan))
+    node._on_imu(_imu(5_000_000))
+    node._on_odom(_odom(5_000_000))  # older than the last step: stale
+    c = node.loc.counts
+    assert (c["rejected_nan"], c["no_echo"], c["too_close"]) == (1, 1, 1)
+    assert c["rejected_inputs"] == 3 and node.counts["rejected_stale"] == 1
+    est = node.published[-1]
+    assert all(math.isfinite(v) for v in (est.pose.pose.position.x, est.pose.pose.position.y,
+                                          *est.pose.covariance))
