@@ -4,9 +4,11 @@
 so both plant fidelities and both controllers (and the estimated ICR_x) are covered. The
 series were recorded with the numpy/Python-float core that the compiled kernels replaced
 (commit 5916e7e; the wheel-speed columns were renamed omega_w_L/R_radps -> omega_L/R_radps
-afterwards, values unchanged); ``python test/core/golden_cases.py`` records them again with
-the current core (only do that after an intended change of the equations, and say why in the
-commit).
+afterwards, values unchanged), before the gain sets existed: every case runs the paper's laws
+(``controller.gain_set=paper_read``, the disturbance extension off), so the goldens also pin
+"extension off = the laws as before"; ``python test/core/golden_cases.py`` records them
+again with the current core (only do that after an intended change of the equations, and
+say why in the commit).
 """
 
 from __future__ import annotations
@@ -31,15 +33,26 @@ CASES: dict[str, tuple[str, tuple[str, ...]]] = {
 }
 
 
+# columns renamed since the goldens were recorded (f54b6dd: one name for the wheel speeds)
+RENAMED = {"omega_w_L_radps": "omega_L_radps", "omega_w_R_radps": "omega_R_radps"}
+
+
 def golden_path(case: str) -> Path:
     return GOLDEN_DIR / f"{case}.npz"
+
+
+def load_golden(case: str) -> dict[str, np.ndarray]:
+    """The golden series of ``case`` under the current column names."""
+    with np.load(golden_path(case)) as data:
+        return {RENAMED.get(name, name): data[name] for name in data.files}
 
 
 def scenario_of(case: str):  # type: ignore[no-untyped-def]
     from ductbot_bringup.offline.scenario import load_scenario
 
     name, overrides = CASES[case]
-    return load_scenario(name, [f"duration_s={DURATION_S}", *overrides])
+    return load_scenario(name, [f"duration_s={DURATION_S}", "controller.gain_set=paper_read",
+                                *overrides])
 
 
 def record() -> None:

@@ -9,6 +9,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from ductbot_control.core import disturbance as dist
+from ductbot_control.core.jit import JIT_DISABLED
 
 DT = 0.01
 
@@ -141,17 +142,15 @@ def test_observer_gains_and_their_bounds() -> None:
         dist.observer_gains(2.0, -1.0, DT)
 
 
-def test_the_step_functions_compile_with_numba() -> None:
-    numba = pytest.importorskip("numba")
-    integ = numba.njit(dist.integrator_step)
-    z, gate = integ(0.0, 0.01, DT, False, True, 0.02)
-    assert (z, gate) == dist.integrator_step(0.0, 0.01, DT, False, True, 0.02)
-    creep = numba.njit(dist.creep_observer_step)
-    args = (0.001, 0.002, 0.01, 0.004, 0.05, 0.03, 0.05, DT, 4.0, 4.0)
-    assert_allclose(creep(*args), dist.creep_observer_step(*args))
-    acc = numba.njit(dist.acceleration_observer_step)
-    args2 = (0.05, -0.1, 0.051, 0.2, DT, 10.0, 25.0)
-    assert_allclose(acc(*args2), dist.acceleration_observer_step(*args2))
-    rate = numba.njit(dist.integral_command_rate)
-    args3 = (0.01, 0.02, 0.3, 1.0, 0.0, 0.05, 0.0, 1.5, 20.0)
-    assert_allclose(rate(*args3), dist.integral_command_rate(*args3))
+def test_the_step_functions_are_compiled_kernels_that_agree_with_their_python() -> None:
+    if JIT_DISABLED:
+        pytest.skip("NUMBA_DISABLE_JIT=1: the kernels run as plain Python")
+    cases = [
+        (dist.integrator_step, (0.0, 0.01, DT, False, True, 0.02)),
+        (dist.creep_observer_step, (0.001, 0.002, 0.01, 0.004, 0.05, 0.03, 0.05, DT, 4.0, 4.0)),
+        (dist.acceleration_observer_step, (0.05, -0.1, 0.051, 0.2, DT, 10.0, 25.0)),
+        (dist.integral_command_rate, (0.01, 0.02, 0.3, 1.0, 0.0, 0.05, 0.0, 1.5, 20.0)),
+    ]
+    for fn, args in cases:
+        assert hasattr(fn, "py_func"), fn
+        assert_allclose(fn(*args), fn.py_func(*args))

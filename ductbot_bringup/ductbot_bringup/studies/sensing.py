@@ -174,14 +174,12 @@ def write_report(runs: Mapping[tuple[str, float, str], Any], faults: Mapping[str
     return path
 
 
-def add_kind(kinds: Any) -> None:
-    """``ductbot study sensing``."""
-    q = kinds.add_parser("sensing", help="feedback modes and ranger faults",
-                         description=__doc__,
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    q.add_argument("--out", type=Path, default=Path("docs"),
-                   help="directory for sensing_study.md and figures/ (default docs)")
-    q.add_argument("--duration", type=float, default=60.0, help="seconds per run (default 60)")
+def add_study(kinds: Any) -> None:
+    """Register ``sensing`` under ``ductbot study``."""
+    from ductbot_bringup.studies import study_parser
+
+    q = study_parser(kinds, "sensing", "feedback modes and ranger faults", __doc__,
+                     "sensing_study.md")
     q.set_defaults(run=run)
 
 
