@@ -15,6 +15,7 @@ from ductbot_control.ros.parameters import (
     flatten,
     node_defaults,
 )
+from ductbot_sim import driver_outputs as drv
 from ductbot_sim.core.brush import BrushParams
 from ductbot_sim.core.commander import CommanderGuard
 from ductbot_sim.core.duct import Duct
@@ -22,7 +23,8 @@ from ductbot_sim.core.plant import PlantParams
 
 TIME_MODES = ("lockstep", "realtime")
 READ_ONLY = ("time_mode", "control_rate_hz", "physics_rate_hz", "seed", "initial_pose.x_m",
-             "initial_pose.y_m", "initial_pose.yaw_rad", "plant.fidelity")
+             "initial_pose.y_m", "initial_pose.yaw_rad", "plant.fidelity",
+             *drv.default_parameters())
 DOCS = {
     "time_mode": "lockstep (advance on each answered command) or realtime (wall-clock timer)",
     "control_rate_hz": "control (and publication) rate", "physics_rate_hz": "RK4 physics rate",
@@ -43,6 +45,7 @@ DOCS = {
     "plant.fidelity": "rigid or slip", "plant.icr_x_m": "ICR_x of the rigid fidelity",
     "duct.walls_xy": "duct wall segments, flattened x0 y0 x1 y1 ... in odom [m]",
     **dataclass_docs("platform", PlatformParams), **dataclass_docs("brush", BrushParams),
+    **drv.DOCS,
 }
 
 
@@ -67,6 +70,7 @@ class SimConfig:
     duct: Duct | None
     sensor_noise: tuple[float, float, float]
     commander_node: str
+    driver: drv.DriverConfig | None  # outputs: driver
 
 
 def build_config(c: dict[str, Any]) -> SimConfig:
@@ -112,11 +116,12 @@ def build_config(c: dict[str, Any]) -> SimConfig:
         initial_pose=(float(p["x_m"]), float(p["y_m"]), float(p["yaw_rad"])), duct=duct,
         sensor_noise=(float(s["ultrasonic_noise_std_m"]), float(s["ultrasonic_dropout_prob"]),
                       float(s["ultrasonic_max_range_m"])),
-        commander_node=str(c["commander_node"]))
+        commander_node=str(c["commander_node"]), driver=drv.build_driver_config(c))
 
 
 def default_parameters() -> dict[str, Any]:
     defaults = node_defaults("ductbot_sim", "platform_sim.yaml", "platform_sim")
     defaults.update(flatten({"platform": dataclasses.asdict(load_platform_params()),
                              "brush": dataclasses.asdict(BrushParams())}))
+    defaults.update(drv.default_parameters())
     return defaults
