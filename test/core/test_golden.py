@@ -6,8 +6,9 @@ the numpy/Python-float core before the compiled kernels replaced it.
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
-from golden_cases import CASES, load_golden, scenario_of
+from golden_cases import CASES, golden_path, scenario_of
 from numpy.testing import assert_allclose
 
 from ductbot_bringup.offline.runner import run_batch, run_scenario
@@ -15,17 +16,17 @@ from ductbot_bringup.offline.runner import run_batch, run_scenario
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_single_run_reproduces_the_golden_series(case: str) -> None:
-    golden = load_golden(case)
+    golden = np.load(golden_path(case))
     series = run_scenario(scenario_of(case)).series
-    assert set(series) == set(golden)
-    for name in golden:
+    assert set(series) == set(golden.files)
+    for name in golden.files:
         assert_allclose(series[name], golden[name], rtol=1e-9, atol=1e-9, err_msg=name)
 
 
 def test_one_batch_of_every_case_reproduces_the_golden_series() -> None:
     results = run_batch([scenario_of(case) for case in sorted(CASES)])
     for case, result in zip(sorted(CASES), results, strict=True):
-        golden = load_golden(case)
-        for name in golden:
+        golden = np.load(golden_path(case))
+        for name in golden.files:
             assert_allclose(result.series[name], golden[name], rtol=1e-9, atol=1e-9,
                             err_msg=f"{case}: {name}")

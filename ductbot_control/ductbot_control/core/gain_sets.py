@@ -11,9 +11,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from ductbot_control.core.config_files import config_path
+from ductbot_control.core.params import read_yaml
 
 __all__ = ["default_controller_config_path", "gain_set_names", "load_controller_config"]
 
@@ -33,8 +32,7 @@ def load_controller_config(
     (None: the file's ``gain_set`` key) plus the shared ``icr_estimator``; a file without
     them is returned as it is."""
     config = Path(path) if path is not None else default_controller_config_path()
-    with config.open(encoding="utf-8") as handle:
-        data = yaml.safe_load(handle) or {}
+    data = read_yaml(config) or {}
     if not isinstance(data, dict):
         raise ValueError(f"{config} must hold a mapping, got {type(data).__name__}")
     if "gain_sets" not in data:
@@ -53,6 +51,5 @@ def load_controller_config(
 def gain_set_names(path: str | Path | None = None) -> tuple[str, ...]:
     """The named gain sets of controller.yaml (docs/control.md, "Gain sets")."""
     config = Path(path) if path is not None else default_controller_config_path()
-    with config.open(encoding="utf-8") as handle:
-        data = yaml.safe_load(handle) or {}
+    data = read_yaml(config) or {}
     return tuple(data.get("gain_sets", {})) if isinstance(data, dict) else ()
