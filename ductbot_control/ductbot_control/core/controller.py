@@ -23,9 +23,11 @@ Kernel: :func:`control_period` is the whole pipeline for one element, compiled. 
 controller row (:func:`controller_row`: the nominal platform row, then the ``C_*`` entries:
 type, gains, resistance velocity, ICR_x mode and the estimator's settings) and updates the
 element's controller state row in place (``CS_*``: the PD channels, the last saturation signs,
-the ICR_x estimate; an extension, e.g. an integral state, appends entries after ``N_CS`` and
-reads them in :func:`control_period`). Its outputs are the ``D_*`` entries of one diagnostics
-row. The classes below wrap it for the ROS node and for batches of any shape.
+the ICR_x estimate, then from ``CS_DIST`` the disturbance extension's state; the row's
+``C_EXT`` flag and ``C_DIST`` entries configure it, :mod:`ductbot_control.core.disturbance`,
+docs/control.md "Disturbance rejection"; off, the paper's laws exactly). Its outputs are
+the ``D_*`` entries of one diagnostics row. The classes below wrap it for the ROS node and
+for batches of any shape.
 
 Switching at runtime: :func:`make_controller` is cheap (no precomputation); pass
 ``previous=`` to carry over the ICR estimate and the last saturation state. Backstepping
