@@ -377,8 +377,8 @@ class _Controller:
                                   self.disturbance)
         self._sat: FloatArray = np.zeros(2)  # the last saturation signs (..., 2)
         self._cs: FloatArray | None = None
-        self._carry: FloatArray | None = None  # extension state handed over by a switch
         jit.warm_up("controller", _SOURCES, _warm_up, 3.0)
+        self._carry: FloatArray | None = None  # extension state handed over by a switch
 
     def reset(self) -> None:
         """Forget all internal state (filters, ICR estimate, saturation)."""
