@@ -146,6 +146,8 @@ def test_chunks_keep_vectorisable_runs_together() -> None:
     (["--random", "brush.F_p_n=normal:30:nan"], "not finite"),
     (["--batch-size", "0"], "--batch-size must be >= 1"),
     (["--runs", "0"], "--runs must be >= 1"),
+    (["--workers", "0"], "--workers must be >= 1"),
+    (["--connect-timeout-s", "0"], "--connect-timeout-s must be > 0"),
 ])
 def test_cli_bad_input_exits_2_and_writes_nothing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], message: str

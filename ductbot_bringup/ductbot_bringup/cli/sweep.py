@@ -24,6 +24,24 @@ from ductbot_bringup.studies.sweep import execute, open_client
 DEFAULT_BATCH = 32
 
 
+def add_engine_arguments(p: argparse.ArgumentParser) -> None:
+    """``--scheduler``, ``--workers``, ``--connect-timeout-s`` (shared with ``tune``)."""
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="address of a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--workers", type=int, default=None,
+                   help="embedded cluster's worker processes (default: cores)")
+    p.add_argument("--connect-timeout-s", type=float, default=10.0,
+                   help="give up on --scheduler after this long [s] (default 10)")
+
+
+def check_engine_arguments(args: argparse.Namespace) -> None:
+    """Reject a non-positive ``--workers`` or ``--connect-timeout-s`` (ValueError)."""
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if not args.connect_timeout_s > 0.0:
+        raise ValueError(f"--connect-timeout-s must be > 0, got {args.connect_timeout_s}")
+
+
 def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser("sweep", help="grid / Monte-Carlo sweep on Dask",
                               description=__doc__,
@@ -42,12 +60,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default runs/sweep-<hash of the design>, so the "
                         "same command resumes)")
-    p.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="address of a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
-    p.add_argument("--workers", type=int, default=None,
-                   help="embedded cluster's worker processes (default: cores)")
-    p.add_argument("--connect-timeout-s", type=float, default=10.0,
-                   help="give up on --scheduler after this long [s] (default 10)")
+    add_engine_arguments(p)
     p.add_argument("--batch-size", type=int, default=DEFAULT_BATCH,
                    help="runs per Dask task (default %(default)s)")
     p.add_argument("--transient-s", type=float, default=10.0,
@@ -58,8 +71,7 @@ def add_parser(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.batch_size < 1:
         raise ValueError(f"--batch-size must be >= 1, got {args.batch_size}")
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    check_engine_arguments(args)
     if not args.transient_s >= 0.0:
         raise ValueError(f"--transient-s must be >= 0, got {args.transient_s}")
     design = build_design(args.scenarios, args.overrides, args.grid, args.random, args.runs,

@@ -19,6 +19,7 @@ from typing import Any
 
 import yaml
 
+from ductbot_bringup.cli.sweep import add_engine_arguments, check_engine_arguments
 from ductbot_bringup.studies import tune
 from ductbot_bringup.studies.sweep import open_client, run_chunk
 from ductbot_control.core.controller import CONTROLLER_NAMES
@@ -48,8 +49,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--tuning", type=Path, default=None, help="tuning.yaml to use")
     p.add_argument("--transient-s", type=float, default=None,
                    help="ISE skips this initial transient [s] (default tuning.yaml)")
-    p.add_argument("--scheduler", default=None, metavar="ADDR")
-    p.add_argument("--workers", type=int, default=None)
+    add_engine_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -64,6 +64,7 @@ def _sampler(name: str, seed: int, x0: dict[str, float]) -> Any:
 def run(args: argparse.Namespace) -> int:
     if args.budget < 1:
         raise ValueError(f"--budget must be >= 1, got {args.budget}")
+    check_engine_arguments(args)
     config = tune.load_tuning_config(args.tuning)
     space = tune.search_space(config, args.controller)
     objective = dict(config["objective"])
@@ -87,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     if not study.trials:
         study.enqueue_trial(start)
     try:
-        with open_client(args.scheduler, args.workers) as client:
+        with open_client(args.scheduler, args.workers, args.connect_timeout_s) as client:
             tune.optimize(study, space, args.controller, sets.train, objective, client,
                           args.budget)
             best = tune.gains_from_params(space, study.best_trial.params)
