@@ -14,12 +14,13 @@ with ``training.random`` and ``training.runs`` draws; the held-out set is the ne
 ``validation_runs`` draws of the same generators (never seen by the study).
 
 Parallelism: ask/tell. As many trials as the cluster has worker threads are asked, submitted,
-and told as each finishes. The study lives in Optuna storage (SQLite file by default, any
-Optuna storage URL otherwise) under its name: the same command continues it until ``budget``
-trials are complete. Trials left RUNNING by a killed client are marked FAIL and their
-parameters queued again (so only one client may drive a study at a time). The starting gains
-are queued as the first trial of a new study, so the best trial is never worse than them on the
-training set. CMA-ES starts at the starting gains.
+and told as each finishes (only one while no trial is complete: CMA-ES learns the search space
+from a complete trial and would sample the others at random). The study lives in Optuna storage
+(SQLite file by default, any Optuna storage URL otherwise) under its name: the same command
+continues it until ``budget`` trials are complete. Trials left RUNNING by a killed client are
+marked FAIL and their parameters queued again (so only one client may drive a study at a time).
+The starting gains are queued as the first trial of a new study, so the best trial is never
+worse than them on the training set. CMA-ES starts at the starting gains.
 """
 
 from __future__ import annotations
@@ -210,7 +211,10 @@ def optimize(study: Any, space: Sequence[GainRange], controller: str,
         return len(study.get_trials(deepcopy=False, states=(state.COMPLETE,)))
 
     while complete() + len(pending) < budget or pending:
-        while len(pending) < parallel and complete() + len(pending) < budget:
+        # until one trial is complete CMA-ES knows no search space and would sample the others
+        # independently at random: the first trial (the starting gains) runs alone
+        limit = parallel if complete() else 1
+        while len(pending) < limit and complete() + len(pending) < budget:
             trial = study.ask(dists)
             runs = with_gains(train, controller, gains_from_params(space, trial.params))
             pending[client.submit(run_chunk, runs, transient_s, pure=False)] = trial
