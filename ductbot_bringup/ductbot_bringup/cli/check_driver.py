@@ -20,7 +20,7 @@ import sys
 from typing import Any
 
 from ductbot_bringup.driver_check.checks import evaluate, table
-from ductbot_bringup.driver_check.runner import OVER_LIMIT_FACTOR, Plan
+from ductbot_bringup.driver_check.runner import MIN_WINDOW_SAMPLES, OVER_LIMIT_FACTOR, Plan
 from ductbot_bringup.graph.external import resolve_domain
 
 CONTRACT_COMMAND_TIMEOUT_S = 0.2
@@ -85,6 +85,10 @@ def run(args: argparse.Namespace) -> int:
         session.close()
     results = evaluate(recording, args.rate_hz)
     print(table(results))
+    if session.repeated:
+        print(f"check-driver: {session.repeated} window(s) played again: fewer than "
+              f"{MIN_WINDOW_SAMPLES} odometry samples or a pause in their arrival",
+              file=sys.stderr)
     failed = [r.name for r in results if not r.passed]
     if failed:
         print(f"check-driver: FAILED {len(failed)} of {len(results)}: {'; '.join(failed)}",

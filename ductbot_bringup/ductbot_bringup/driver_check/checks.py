@@ -22,8 +22,9 @@ MIN_RESPONSE_MPS = 0.002     # a valid command must raise v_x by at least this [
 MIN_RESPONSE_RADPS = 0.02    # ... and the mean wheel speed by at least this [rad/s]
 SETTLE_S = 0.1               # a window's response is looked for until this after its end [s]
 FUTURE_TOLERANCE_S = 0.005   # an odometry stamp may lead the driver's clock by this [s]
-WATCHDOG_MARGIN_S = 0.05     # the watchdog may act this late, plus two odometry periods [s]
-STEADY_FRACTION = 0.95       # share of stamp intervals within +-50 % of the median [1]
+WATCHDOG_MARGIN_S = 0.1      # the watchdog may act this late, plus two odometry periods [s]
+                             # (publication and delivery of the odometry showing it)
+STEADY_FRACTION = 0.95       # share of stamp intervals at most twice the median [1]
 DECLARED_RATE_TOLERANCE = 0.05  # measured odometry rate within 5 % of the declared one [1]
 POSE_DIAGONAL = (0, 7, 35)   # x, y, yaw in the 6x6 row-major covariance
 TWIST_DIAGONAL = (0, 7, 35)  # v_x, v_y, omega
@@ -63,7 +64,8 @@ class Window:
 
     start_s: float
     end_s: float
-    sent: int = 0   # commands published in the window
+    sent: int = 0   # commands published in the window (all its attempts)
+    first_start_s: float | None = None  # start of its first attempt, if it was repeated
 
 
 @dataclass
@@ -160,7 +162,8 @@ def check_rejections_counted(rec: Recording) -> CheckResult | None:
               if any(k.startswith("rejected") for k in d.values)]
     if not totals:
         return None
-    first_bad = min(rec.windows[k].start_s for k in BAD_WINDOWS)
+    first_bad = min(w.start_s if w.first_start_s is None else w.first_start_s
+                    for w in (rec.windows[k] for k in BAD_WINDOWS))
     before = [n for t, n in totals if t <= first_bad]
     counted = totals[-1][1] - (before[-1] if before else 0.0)
     sent = sum(rec.windows[k].sent for k in BAD_WINDOWS)
@@ -238,22 +241,26 @@ def _percentile(values: Sequence[float], q: float) -> float:
 
 
 def check_odom_rate(rec: Recording, declared_rate_hz: float | None) -> CheckResult:
-    """Stamp intervals: steady (:data:`STEADY_FRACTION` within +-50 % of the median) and, if a
-    rate is declared, within :data:`DECLARED_RATE_TOLERANCE` of it."""
+    """Stamp intervals: rarely long (:data:`STEADY_FRACTION` at most twice the median: no
+    frequent drops), never longer than command_timeout_s (the answers to the odometry feed
+    the driver's watchdog), and, if a rate is declared, the median within
+    :data:`DECLARED_RATE_TOLERANCE` of it. Jitter below that is tolerated: the controller
+    integrates with the measured interval."""
     periods = _stamp_periods(rec)
     if len(periods) < 10:
         return CheckResult("/odom steady rate", False, f"{len(rec.odom)} messages", ">= 11")
     median = _percentile(periods, 50.0)
-    steady = sum(abs(p - median) <= 0.5 * median for p in periods) / len(periods)
+    steady = sum(p <= 2.0 * median for p in periods) / len(periods)
     rate = 1.0 / median if median > 0 else math.inf
-    ok = steady >= STEADY_FRACTION
-    limit = f"{100 * STEADY_FRACTION:.0f} % within +-50 %"
+    ok = steady >= STEADY_FRACTION and max(periods) <= rec.command_timeout_s
+    limit = (f"{100 * STEADY_FRACTION:.0f} % <= 2 x median, max <= "
+             f"{rec.command_timeout_s * 1e3:.0f} ms")
     if declared_rate_hz is not None:
         ok = ok and abs(rate - declared_rate_hz) <= DECLARED_RATE_TOLERANCE * declared_rate_hz
         limit += f", {declared_rate_hz:g} Hz +-{100 * DECLARED_RATE_TOLERANCE:.0f} %"
     return CheckResult("/odom steady rate", ok,
-                       f"{rate:.1f} Hz, {100 * steady:.1f} % steady, "
-                       f"max gap {max(periods) * 1e3:.1f} ms", limit)
+                       f"{rate:.1f} Hz, {100 * steady:.1f} % <= 2 x median, "
+                       f"max {max(periods) * 1e3:.1f} ms", limit)
 
 
 def check_stamps_monotonic(rec: Recording) -> CheckResult:

@@ -17,8 +17,9 @@ the stamp of the newest odometry, shifted for the stale and future windows):
 7. zero torque until the driver's next /diagnostics (or 1.5 s): the robot is left commanded
    to zero torque.
 
-Between windows the robot is brought to rest with valid zero-torque commands (until
-|v_x| < :data:`REST_MPS` or ``rest_max_s``).
+Before each window the robot is brought to rest with valid zero-torque commands (until
+|v_x| < :data:`REST_MPS` or ``rest_max_s``); a window in which too little odometry arrived is
+played again (:meth:`Session._judged`).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ductbot_bringup.driver_check.checks import (
+    SETTLE_S,
     DiagSample,
     OdomSample,
     Recording,
@@ -42,6 +44,9 @@ CLOCK_TOPIC = "/clock"
 REST_MPS = 0.005
 REST_MIN_S = 0.25            # > checks.SETTLE_S: nothing else is sent in a window's settle
 OVER_LIMIT_FACTOR = 1.5
+WINDOW_ATTEMPTS = 3
+MIN_WINDOW_SAMPLES = 5       # odometry samples a window must see to be judged [1]
+STARVED_GAP_S = 0.1          # ... and no longer pause between two of them [s]
 STAMP_SHIFT_TIMEOUTS = 3.0   # stale / future stamps are this many command timeouts off
 
 
@@ -112,6 +117,7 @@ class Session:
         self.rec = Recording(command_timeout_s=plan.command_timeout_s)
         self.clock_stamps_s: list[float] = []
         self.latest_stamp_ns: int | None = None
+        self.repeated = 0  # windows played again (starved of odometry)
         self.pub = self.node.create_publisher(WheelTorques, topics.WHEEL_TORQUES.name,
                                               qos_for(topics.WHEEL_TORQUES))
         node = self.node
@@ -191,6 +197,31 @@ class Session:
 
         self._spin_for(self.plan.rest_max_s, lambda k: (0.0, 0.0), until=at_rest)
 
+    def _hold(self, left_nm: float, right_nm: float, shift_s: float = 0.0) -> Window:
+        """Rest, then one window of a constant command."""
+        self._rest()
+        return self._spin_for(self.plan.window_s, lambda k: (left_nm, right_nm), shift_s)
+
+    def _judged(self, play: Callable[[], Window]) -> Window:
+        """Plays a window; one in which fewer than :data:`MIN_WINDOW_SAMPLES` odometry samples
+        arrived, or none for :data:`STARVED_GAP_S` (this process or the driver starved of CPU:
+        its commands may have gone out late and stale), is played again, up to
+        :data:`WINDOW_ATTEMPTS` times. The result counts the commands of every attempt and
+        starts at the first."""
+        first_start, sent = math.inf, 0
+        for _ in range(WINDOW_ATTEMPTS):
+            seen = len(self.rec.odom)
+            window = play()
+            first_start, sent = min(first_start, window.start_s), sent + window.sent
+            self._spin_for(SETTLE_S, lambda k: (0.0, 0.0))  # the span its response is read in
+            times = [s.recv_s for s in self.rec.odom[seen:]]
+            arrived = sum(t <= window.end_s for t in times)
+            longest = max((b - a for a, b in zip(times, times[1:], strict=False)), default=0.0)
+            if arrived >= MIN_WINDOW_SAMPLES and longest <= STARVED_GAP_S:
+                break
+            self.repeated += 1
+        return Window(window.start_s, window.end_s, sent, first_start)
+
     def wait_for_driver(self) -> bool:
         """True once /odom has a publisher that sent a message and /wheel_torques a matched
         subscriber (and /clock a message, if it has a publisher: the driver's time base);
@@ -213,22 +244,24 @@ class Session:
         shift = STAMP_SHIFT_TIMEOUTS * plan.command_timeout_s
         nan, inf = math.nan, math.inf
         nonfinite = ((nan, valid), (valid, nan), (inf, valid), (valid, -inf), (nan, nan))
-        w["silent"] = self._spin_for(plan.command_timeout_s + 0.2, None)
+        w["silent"] = self._judged(lambda: self._spin_for(plan.command_timeout_s + 0.2, None))
         self._spin_for(REST_MIN_S, lambda k: (0.0, 0.0))
-        w["baseline"] = self._spin_for(plan.window_s, lambda k: (valid, valid))
-        self._rest()
-        w["over_limit"] = self._spin_for(plan.window_s, lambda k: (over, over))
-        self._rest()
-        w["stale"] = self._spin_for(plan.window_s, lambda k: (valid, valid), -shift)
-        self._rest()
-        w["future"] = self._spin_for(plan.window_s, lambda k: (valid, valid), shift)
-        self._rest()
-        w["drive"] = self._spin_for(plan.window_s, lambda k: (valid, valid))
-        w["gap"] = self._spin_for(plan.gap_s, None)
-        self._rest()
-        w["recovery"] = self._spin_for(plan.window_s, lambda k: (valid, valid))
-        self._rest()
-        w["nonfinite"] = self._spin_for(plan.window_s, lambda k: nonfinite[k % len(nonfinite)])
+        w["baseline"] = self._judged(lambda: self._hold(valid, valid))
+        w["over_limit"] = self._judged(lambda: self._hold(over, over))
+        w["stale"] = self._judged(lambda: self._hold(valid, valid, -shift))
+        w["future"] = self._judged(lambda: self._hold(valid, valid, shift))
+
+        def drive_and_gap() -> Window:
+            w["drive"] = self._hold(valid, valid)
+            return self._spin_for(plan.gap_s, None)
+
+        def nonfinite_window() -> Window:
+            self._rest()
+            return self._spin_for(plan.window_s, lambda k: nonfinite[k % len(nonfinite)])
+
+        w["gap"] = self._judged(drive_and_gap)
+        w["recovery"] = self._judged(lambda: self._hold(valid, valid))
+        w["nonfinite"] = self._judged(nonfinite_window)
         self.finish()
         steps = [b - a for a, b in zip(self.clock_stamps_s, self.clock_stamps_s[1:],
                                        strict=False) if b > a]
