@@ -45,7 +45,6 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -66,16 +65,32 @@ from ductbot_control.core.backstepping import (
     velocity_command,
     velocity_command_dot,
 )
-from ductbot_control.core.config_files import config_path
+from ductbot_control.core.disturbance import (
+    N_DIST_ROW,
+    N_DIST_STATE,
+    DisturbanceConfig,
+    disturbance_acceleration,
+    disturbance_command,
+    disturbance_row,
+    resistance_update,
+)
+from ductbot_control.core.gain_sets import (
+    default_controller_config_path,
+    gain_set_names,
+    load_controller_config,
+)
 from ductbot_control.core.icr_estimator import IcrEstimator, IcrEstimatorConfig, icr_update
 from ductbot_control.core.jit import kernel
 from ductbot_control.core.model import computed_torque, reduced_resistance
 from ductbot_control.core.params import (
     N_PLATFORM,
+    P_I,
+    P_m,
+    P_r,
     P_tau_max,
+    P_w,
     PlatformParams,
     platform_row,
-    read_yaml,
 )
 from ductbot_control.core.pd_backstepping import (
     CS_U,
@@ -103,6 +118,7 @@ __all__ = [
     "control_period",
     "controller_row",
     "default_controller_config_path",
+    "gain_set_names",
     "initial_controller_state",
     "load_controller_config",
     "make_controller",
@@ -116,10 +132,13 @@ RESISTANCE_VELOCITIES = ("commanded", "measured")
 (C_TYPE, C_KP, C_KD, C_K4, C_CUTOFF, C_COMMANDED, C_ESTIMATED, C_ICR_X, C_EST_THRESHOLD,
  C_EST_TIME_CONSTANT, C_EST_LIMIT) = (N_PLATFORM + i for i in (0, 1, 4, 7, 8, 9, 10, 11, 12,
                                                                13, 14))
-N_CONTROLLER = N_PLATFORM + 15
+# then the disturbance extension: on/off, and its row (disturbance.D_*)
+C_EXT, C_DIST = N_PLATFORM + 15, N_PLATFORM + 16
+N_CONTROLLER = C_DIST + N_DIST_ROW
 # controller state row: the PD channels (pd_backstepping.CS_*: 0-9), then
 CS_SAT_L, CS_SAT_R, CS_ICR_X = 10, 11, 12
-N_CS = 13
+CS_DIST = 13  # the extension's state (disturbance.DS_*)
+N_CS = CS_DIST + N_DIST_STATE
 # diagnostics row
 (D_E_X, D_E_Y, D_E_YAW, D_E_V_R, D_VC_ERR_X, D_VC_ERR_W, D_VC_X, D_VC_W, D_U_X, D_U_W,
  D_TAU_REQ_L, D_TAU_REQ_R, D_TAU_L, D_TAU_R, D_SAT_L, D_SAT_R, D_ICR_X) = range(17)
@@ -173,8 +192,19 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, dt_s, out):
         vcd_x, vcd_w = velocity_command_pd_dot(e_yaw, eyaw_dot, v_r, v_r_dot, omega_r_dot,
                                                u_dot[0], cs[CS_U + 1], cs[CS_U + 2], u_dot[1],
                                                u_dot[2])
+    # disturbance rejection (docs/control.md): off = the paper's laws exactly
+    ext = cr[C_EXT] != 0.0
+    dr, ds = cr[C_DIST:C_DIST + N_DIST_ROW], cs[CS_DIST:CS_DIST + N_DIST_STATE]
+    if ext:
+        dvc_x, dvc_w, dvcd_x, dvcd_w = disturbance_command(
+            dr, ds, e_x, e_y, e_yaw, v_x, omega, v_r, v_r_dot, k3, cs[CS_SAT_L], cs[CS_SAT_R],
+            dt_s)
+        vc_x, vc_w, vcd_x, vcd_w = vc_x + dvc_x, vc_w + dvc_w, vcd_x + dvcd_x, vcd_w + dvcd_w
     k4 = cr[C_K4]
     u_x, u_w = vcd_x + k4 * (vc_x - v_x), vcd_w + k4 * (vc_w - omega)  # Eq. (17)
+    if ext:
+        a_x, a_w = disturbance_acceleration(dr, ds)
+        u_x, u_w = u_x - a_x, u_w - a_w
     if cr[C_COMMANDED] != 0.0:  # R̄ at v_c instead of v (docs/control.md)
         R_x, R_w = reduced_resistance(cr, vc_x, vc_w, icr)
     else:
@@ -189,6 +219,15 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, dt_s, out):
         saturated = abs(tau) >= tau_max  # NaN -> False, ±inf -> True
         out[D_SAT_L + j] = 1.0 if saturated else 0.0
         cs[CS_SAT_L + j] = np.sign(tau) if saturated else 0.0
+    if ext:
+        # nominal acceleration of the applied τ: M̄⁻¹(B̄τ - C̄v - R̄(v)) = u + M̄⁻¹(ΔR̄ + B̄Δτ)
+        Rv_x, Rv_w = reduced_resistance(cr, v_x, omega, icr)
+        dtau_L, dtau_R = out[D_TAU_L] - tau_L, out[D_TAU_R] - tau_R
+        m = cr[P_m]
+        a_nom_x = u_x + (R_x - Rv_x + (dtau_L + dtau_R) / cr[P_r]) / m
+        a_nom_w = u_w + (R_w - Rv_w + 0.5 * cr[P_w] * (dtau_R - dtau_L) / cr[P_r]) / (
+            cr[P_I] + m * icr * icr)
+        resistance_update(dr, ds, v_x, omega, a_nom_x, a_nom_w, dt_s)
     out[D_E_X], out[D_E_Y], out[D_E_YAW], out[D_E_V_R] = e_x, e_y, e_yaw, v_r - v_x
     out[D_VC_ERR_X], out[D_VC_ERR_W] = vc_x - v_x, vc_w - omega
     out[D_VC_X], out[D_VC_W], out[D_U_X], out[D_U_W] = vc_x, vc_w, u_x, u_w
@@ -279,6 +318,7 @@ def controller_row(
     icr_x_m: float = 0.0,
     icr_config: IcrEstimatorConfig | None = None,
     resistance_velocity: str = "commanded",
+    disturbance: DisturbanceConfig | None = None,
 ) -> FloatArray:
     """The controller as the kernel takes it: (N_CONTROLLER,) float64 (module docstring)."""
     if icr_x_mode not in ("fixed", "estimated"):
@@ -296,7 +336,9 @@ def controller_row(
     ctrl = [0.0 if name == "backstepping" else 1.0, *kp, *kd, gains.k4, cutoff,
             float(resistance_velocity == "commanded"), float(icr_x_mode == "estimated"),
             icr_x_m, est.omega_threshold_radps, est.time_constant_s, est.limit_m]
-    return np.concatenate([platform_row(params), ctrl])
+    dist = disturbance or DisturbanceConfig()
+    return np.concatenate([platform_row(params), ctrl, [float(dist.enabled)],
+                           disturbance_row(dist)])
 
 
 def initial_controller_state(n: int, icr_x_m: ArrayLike = 0.0) -> FloatArray:
@@ -319,24 +361,35 @@ class _Controller:
         icr_x_m: float = 0.0,
         icr_estimator: IcrEstimator | None = None,
         resistance_velocity: str = "commanded",
+        disturbance: DisturbanceConfig | None = None,
     ) -> None:
         self.params = params
+        self.disturbance = disturbance or DisturbanceConfig()
         self.gains = gains
         self.icr_x_mode = icr_x_mode
         self.icr_x_m = icr_x_m
         self.resistance_velocity = resistance_velocity
         self.icr_estimator = icr_estimator or IcrEstimator()
         self.row = controller_row(self.name, params, gains, icr_x_mode, icr_x_m,
-                                  self.icr_estimator.config, resistance_velocity)
+                                  self.icr_estimator.config, resistance_velocity,
+                                  self.disturbance)
         self._sat: FloatArray = np.zeros(2)  # the last saturation signs (..., 2)
         self._cs: FloatArray | None = None
         jit.warm_up("controller", _SOURCES, _warm_up, 3.0)
+        self._carry: FloatArray | None = None  # extension state handed over by a switch
 
     def reset(self) -> None:
         """Forget all internal state (filters, ICR estimate, saturation)."""
         self.icr_estimator.reset()
         self._sat = np.zeros(2)
         self._cs = None
+        self._carry = None
+
+    @property
+    def disturbance_state(self) -> FloatArray | None:
+        """The extension's state rows (n, N_DIST_STATE) (``disturbance.DS_*``), None before
+        the first period."""
+        return None if self._cs is None else self._cs[:, CS_DIST:].copy()
 
     def compute(
         self, state: ControllerInput, reference: ReferenceSample, dt_s: float
@@ -359,6 +412,8 @@ class _Controller:
             cs = initial_controller_state(
                 n, np.broadcast_to(self.icr_estimator.icr_x_m, shape).ravel())
             cs[:, CS_SAT_L:CS_SAT_R + 1] = np.broadcast_to(self._sat, shape + (2,)).reshape(-1, 2)
+            if self._carry is not None and self._carry.shape[0] == n:
+                cs[:, CS_DIST:] = self._carry
             self._cs = cs
         elif self.icr_x_mode == "estimated":  # the estimator may have been handed over
             self._cs[:, CS_ICR_X] = np.broadcast_to(self.icr_estimator.icr_x_m, shape).ravel()
@@ -393,21 +448,6 @@ class PDBacksteppingController(_Controller):
     """Eq. (18') with incremental PD channels and anti-wind-up, then Eq. (17)."""
 
     name = "pd_backstepping"
-
-
-def default_controller_config_path() -> Path:
-    """The package's config/controller.yaml (source tree, else installed)."""
-    return config_path("ductbot_control", "controller.yaml")
-
-
-def load_controller_config(path: str | Path | None = None) -> dict[str, Any]:
-    """The controller configuration mapping (sections ``backstepping``, ``pd_backstepping``,
-    ``icr_estimator``) from YAML."""
-    config = Path(path) if path is not None else default_controller_config_path()
-    data = read_yaml(config) or {}
-    if not isinstance(data, dict):
-        raise ValueError(f"{config} must hold a mapping, got {type(data).__name__}")
-    return data
 
 
 def _section(
@@ -445,12 +485,14 @@ def make_controller(
     ``gains`` is the controller configuration (as :func:`load_controller_config` returns it,
     the default file when None): the section named ``name`` is required (its gains plus an
     optional ``resistance_velocity``: ``commanded`` (default) or ``measured``),
-    ``icr_estimator`` is optional (its ``limit_m`` defaults to L/2). ``previous`` hands
-    over the ICR estimator and the last saturation state for a runtime switch."""
+    ``icr_estimator`` is optional (its ``limit_m`` defaults to L/2), so is ``disturbance``
+    (:class:`DisturbanceConfig`, all off by default: the paper's laws). ``previous`` hands
+    over the ICR estimator, the last saturation state and the extension's state (integral,
+    estimates) for a runtime switch."""
     if name not in CONTROLLER_NAMES:
         raise ValueError(f"unknown controller {name!r} (expected one of {CONTROLLER_NAMES})")
     cfg = load_controller_config() if gains is None else gains
-    unknown = sorted(set(cfg) - {*CONTROLLER_NAMES, "icr_estimator"})
+    unknown = sorted(set(cfg) - {*CONTROLLER_NAMES, "icr_estimator", "disturbance"})
     if unknown:
         raise ValueError(f"unknown gains section(s) {unknown}")
     icr_cfg = {"limit_m": 0.5 * params.L_m}
@@ -462,17 +504,19 @@ def make_controller(
     gains_cls = BacksteppingGains if name == "backstepping" else PDBacksteppingGains
     section = _section(cfg, name, gains_cls, required=True, extra=frozenset({_RV}))
     resistance_velocity = str(section.pop(_RV, "commanded"))
+    disturbance = DisturbanceConfig(**_section(cfg, "disturbance", DisturbanceConfig, False))
     controller: _Controller
     if name == "backstepping":
         controller = BacksteppingController(
             params, BacksteppingGains(**section), icr_x_mode, icr_x_m, estimator,
-            resistance_velocity,
+            resistance_velocity, disturbance,
         )
     else:
         controller = PDBacksteppingController(
             params, PDBacksteppingGains(**section), icr_x_mode, icr_x_m, estimator,
-            resistance_velocity,
+            resistance_velocity, disturbance,
         )
     if isinstance(previous, _Controller):
         controller._sat = previous._sat.copy()
+        controller._carry = previous.disturbance_state  # integral and estimates carry over
     return controller
