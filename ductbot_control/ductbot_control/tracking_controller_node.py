@@ -35,6 +35,7 @@ from ductbot_control.core.odometry_gate import (
     ANSWERED_WITH_ZERO,
     OdometryGate,
 )
+from ductbot_control.core.odometry_link import OdometryLink
 from ductbot_control.core.params import PlatformParams, load_platform_params
 from ductbot_control.core.references import Reference, make_reference
 from ductbot_control.ros import topics
@@ -123,6 +124,7 @@ class TrackingControllerNode(Node):
         self.gate = OdometryGate(self.cfg.first_dt_s, self.cfg.odom_timeout_s,
                                  self.cfg.odom_timeout_s)
         self.saturated = 0
+        self.link = OdometryLink(1.0 / self.cfg.first_dt_s)
         self.torque_pub = self.create_publisher(
             WheelTorques, topics.WHEEL_TORQUES.name, qos_for(topics.WHEEL_TORQUES))
         self.error_pub = self.create_publisher(
@@ -145,6 +147,7 @@ class TrackingControllerNode(Node):
         """Post-set: rebuild the law only when what it is built from changed."""
         self.cfg = cfg
         self.gate.first_dt_s = cfg.first_dt_s
+        self.link.control_rate_hz = 1.0 / cfg.first_dt_s
         self.gate.timeout_s = self.gate.future_tolerance_s = cfg.odom_timeout_s
         if cfg.law_key() != old.law_key():
             self.law = self._make_law(self.law)
@@ -182,6 +185,7 @@ class TrackingControllerNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         t_ns = cm.stamp_ns(msg.header.stamp)
+        self.link.odometry(time.monotonic(), t_ns * 1e-9, time.time())
         state = cm.controller_input(msg)
         verdict, dt_s = self.gate.offer(t_ns, state is not None, self.reference is not None,
                                         time.monotonic())
@@ -192,20 +196,24 @@ class TrackingControllerNode(Node):
         _, diag = self.law.compute(state, self.reference.sample(
             cm.reference_time_s(t_ns, self.reference_start_ns)), dt_s)
         self.torque_pub.publish(cm.wheel_torques(t_ns, diag))
+        self.link.command(t_ns * 1e-9, time.time())
         self.error_pub.publish(cm.tracking_error(t_ns, diag))
         self.saturated += bool(diag.saturated.any())
 
     def _publish_diagnostics(self) -> None:
+        link_values, link_warning = self.link.report(time.monotonic())
         if self.gate.stale:
             level, message = ERROR, "odometry stale: zero torque"
         elif self.odom_sub is None:
             level, message = WARN, "waiting for the reference trajectory and subscribers"
         elif self.gate.rejected:
             level, message = WARN, "odometry samples were rejected (see values)"
+        elif link_warning is not None:
+            level, message = WARN, link_warning
         else:
             level, message = OK, "tracking"
         values = {"controller": self.cfg.name, "icr_x_mode": self.cfg.icr_x_mode,
-                  **self.gate.counts, "saturated": self.saturated}
+                  **self.gate.counts, "saturated": self.saturated, **link_values}
         self.diag_pub.publish(diagnostic_array(cm.time_msg(self._time_ns()),
                                                "tracking_controller", "ductbot_control", level,
                                                message, values))

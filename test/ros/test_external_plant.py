@@ -90,3 +90,37 @@ def test_killed_driver_stops_the_graph_and_exits_1_naming_the_cause(
     assert "FAILED: driver lost: no /odom for" in log and "driver dead or silent" in log
     assert time.monotonic() - killed < 30.0  # well before the 60 s duration
     assert (tmp_path / "run" / "bag" / "metadata.yaml").is_file()  # finalised
+
+
+def test_controller_reports_the_odometry_rate_and_ages_against_its_control_rate(
+        ros_env: dict[str, str], processes: ProcessGroup, ros_node: object,
+        tmp_path: Path) -> None:
+    """The fake driver publishes at 50 Hz next to control_rate_hz 100: a WARN naming it."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.node import Node
+
+    from ductbot_control.ros.qos import qos_for
+    from ductbot_control.ros.topics import DIAGNOSTICS
+
+    assert isinstance(ros_node, Node)
+    processes.start("driver", python_argv(HERE / "fake_driver.py"), ros_env,
+                    log_path=tmp_path / "driver.log")
+    proc = bringup(processes, ros_env, tmp_path / "run", "--duration", "30")
+    reports: list[tuple[str, dict[str, str]]] = []
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        reports.extend((s.message, {kv.key: kv.value for kv in s.values})
+                       for s in msg.status if s.name == "tracking_controller")
+
+    ros_node.create_subscription(DiagnosticArray, DIAGNOSTICS.name, on_diagnostics,
+                                 qos_for(DIAGNOSTICS))
+    assert spin_until(ros_node, lambda: any("odometry at" in m for m, _ in reports), 90.0), (
+        reports[-3:])
+    message, values = next((m, v) for m, v in reports if "odometry at" in m)
+    # 50 Hz nominally; a loaded machine's timer only makes it slower
+    assert 10.0 <= float(values["odom_rate_hz"]) <= 55.0 and values["control_rate_hz"] == "100"
+    assert "control_rate_hz 100" in message
+    assert 0.0 <= float(values["odom_age_p99_ms"]) < 200.0
+    assert float(values["command_age_p99_ms"]) >= float(values["odom_age_p99_ms"]) - 1.0
+    os.kill(proc.pid, signal.SIGINT)
+    assert finish(proc)[0] == 130
