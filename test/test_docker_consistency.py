@@ -34,6 +34,8 @@ from workspace_files import console_scripts
 ROOT = Path(__file__).resolve().parents[1]
 DOCKERFILE = ROOT / "docker" / "Dockerfile"
 COMPOSE = ROOT / "docker" / "compose.yaml"
+# docker/Dockerfile.pypi's graph on the host network (compose_host.py runs it without compose)
+COMPOSE_HOST = ROOT / "docker" / "compose.host.yaml"
 ENTRYPOINT = ROOT / "docker" / "entrypoint.sh"
 REQUIREMENTS = ROOT / "requirements.txt"
 MANIFESTS = sorted(ROOT.glob("ductbot_*/package.xml"))
@@ -175,11 +177,31 @@ def dockerfile() -> str:
     return DOCKERFILE.read_text()
 
 
-@pytest.fixture(scope="module")
-def compose() -> dict[str, Any]:
-    data = yaml.safe_load(COMPOSE.read_text())
+def load_compose(path: Path) -> dict[str, Any]:
+    data = yaml.safe_load(path.read_text())
     assert isinstance(data, dict)
     return data
+
+
+@pytest.fixture(scope="module")
+def compose() -> dict[str, Any]:
+    return load_compose(COMPOSE)
+
+
+@pytest.fixture(scope="module", params=[COMPOSE, COMPOSE_HOST], ids=lambda p: p.name)
+def any_compose(request: pytest.FixtureRequest) -> dict[str, Any]:
+    """Either compose file: the checks of the node commands hold for both."""
+    return load_compose(request.param)
+
+
+def program(words: list[str]) -> tuple[str, str]:
+    """``(package, executable)`` of ``ros2 run P E ...`` (full ROS image) or ``node P E ...``
+    (docker/entrypoint-pypi.sh, the PyPI image, which has no ros2 CLI)."""
+    if "node" in words[:1]:
+        return words[1], words[2]
+    i = words.index("run")
+    assert words[i - 1] == "ros2", words
+    return words[i + 1], words[i + 2]
 
 
 # --- the Dockerfile against the manifests ------------------------------------------------------
@@ -291,9 +313,23 @@ def test_compose_has_the_node_services_with_subnet_discovery(compose: dict[str, 
     assert services["recorder"]["profiles"] == ["record"]
 
 
+def test_compose_host_puts_every_node_on_the_host_network_with_localhost_discovery() -> None:
+    data = load_compose(COMPOSE_HOST)
+    assert "networks" not in data, "compose.host.yaml must not define (bridge) networks"
+    services = data["services"]
+    assert set(services) == {"sim", "controller", "reference"}
+    for name, service in services.items():
+        assert service["network_mode"] == "host", name
+        assert service["ipc"] == "host", name  # Fast DDS shared memory with the host's nodes
+        assert "networks" not in service, name
+        assert service["environment"]["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST", name
+    assert "time_mode:=realtime" in services["sim"]["command"]
+    assert "state_trigger:=clock" in services["reference"]["command"]
+
+
 def test_compose_parameter_overrides_name_parameters_of_the_params_file(
-        compose: dict[str, Any]) -> None:
-    for name, service in compose["services"].items():
+        any_compose: dict[str, Any]) -> None:
+    for name, service in any_compose["services"].items():
         words = " ".join(service["command"]).split()
         files = [words[j + 1] for j, w in enumerate(words) if w == "--params-file"]
         overrides = [words[j + 1].split(":=")[0] for j, w in enumerate(words) if w == "-p"]
@@ -307,12 +343,10 @@ def test_compose_parameter_overrides_name_parameters_of_the_params_file(
 
 
 def test_compose_runs_declared_executables_with_existing_params_files(
-        compose: dict[str, Any]) -> None:
-    for name, service in compose["services"].items():
+        any_compose: dict[str, Any]) -> None:
+    for name, service in any_compose["services"].items():
         words = " ".join(service["command"]).split()
-        i = words.index("run")
-        assert words[i - 1] == "ros2", name
-        package, executable = words[i + 1], words[i + 2]
+        package, executable = program(words)
         assert executable in console_scripts(package), f"{name}: {package} has no {executable}"
         for j, word in enumerate(words):
             if word == "--params-file":
