@@ -17,6 +17,7 @@ import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -76,6 +77,38 @@ def recorded_span_s(bag: Path) -> float:
     return float(t_s[-1] - t_s[0])
 
 
+def sim_time_seen_s(domain_id: int, span_s: float, timeout_s: float) -> float:
+    """Watch ``/clock`` on the host until it has advanced ``span_s`` (or ``timeout_s`` of wall
+    time passed); the sim time it advanced. The simulator steps on a wall-clock timer, which
+    falls behind on a loaded machine: waiting for sim time, not wall time, keeps the test honest.
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import qos_profile_sensor_data
+    from rosgraph_msgs.msg import Clock
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    node = rclpy.create_node("e2e_clock_probe", context=context)
+    stamps_s: list[float] = []
+
+    def on_clock(message: Any) -> None:
+        stamps_s.append(message.clock.sec + 1e-9 * message.clock.nanosec)
+
+    node.create_subscription(Clock, "/clock", on_clock, qos_profile_sensor_data)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout_s
+    try:
+        while time.monotonic() < deadline and (not stamps_s or stamps_s[-1] - stamps_s[0] < span_s):
+            executor.spin_once(timeout_sec=0.2)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    return stamps_s[-1] - stamps_s[0] if stamps_s else 0.0
+
+
 def test_a_scenario_run_offline_in_the_image_writes_a_bag_the_host_analyzes(
         tmp_path: Path, domain_id: int) -> None:
     data = tmp_path / "data"
@@ -114,10 +147,11 @@ def test_an_unknown_node_is_one_line_and_exit_code_2() -> None:
 
 
 def test_the_node_containers_on_the_host_network_are_recorded_on_the_host(
-        tmp_path: Path, domain_id: int) -> None:
+        tmp_path: Path, domain_id: int, monkeypatch: pytest.MonkeyPatch) -> None:
     project = f"ductbot-e2e-{domain_id}"
     compose = [sys.executable, str(ROOT / "docker/compose_host.py")]
     env = ros_environment(domain_id, log_dir=tmp_path / "ros_log")
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # this process's probe
     bag = tmp_path / "bag"
     try:
         up = subprocess.run([*compose, "up", "--domain-id", str(domain_id), "--project", project,
@@ -127,7 +161,8 @@ def test_the_node_containers_on_the_host_network_are_recorded_on_the_host(
         recorder = subprocess.Popen([str(RECORDER), "--out", str(bag)], env=env,
                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         try:
-            time.sleep(14.0)  # discovery + at least 10 s of the running graph
+            # at least 10 s of the graph after the recorder's discovery (margin: 2 s sim time)
+            assert sim_time_seen_s(domain_id, 12.0, timeout_s=120.0) >= 12.0
         finally:
             recorder.send_signal(signal.SIGINT)
             output, _ = recorder.communicate(timeout=30)
