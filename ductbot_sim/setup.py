@@ -12,7 +12,6 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
-        ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -23,6 +22,7 @@ setup(
     entry_points={
         "console_scripts": [
             "platform_sim = ductbot_sim.platform_sim_node:main",
+            "template_driver = ductbot_sim.template_driver_node:main",
         ],
     },
 )

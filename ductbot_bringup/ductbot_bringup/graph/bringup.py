@@ -8,15 +8,21 @@ order (SIGINT, escalating after a grace period) and the recorder last, so the ba
 then prints the metrics computed from the bag. A node that dies stops the run: the others are
 stopped, the bag is finalised, and the message names the node and its log.
 
-Exit codes: 0 everything ran and stopped cleanly; 1 a node failed or stalled; 2 bad input;
-130 interrupted (the bag is still finalised).
+Exit codes (ductbot_bringup.errors): 0 everything ran and stopped cleanly; 1 a node failed or
+stalled (the message names it, its log and its last error line); 2 bad input, refused before
+anything is created; 130 interrupted (the bag is still finalised). The nodes die with the
+supervisor (ductbot_bringup.graph.processes), the leased domain stays taken while any of them
+lives, and a run restarted on the same ``--out`` first stops the stale nodes listed in its
+``pids.json``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import shutil
 import signal
 import sys
 import time
@@ -29,23 +35,26 @@ from typing import Any
 
 import yaml
 
+from ductbot_bringup.errors import RunFailed, guarded
+from ductbot_bringup.graph import external as driver_side
 from ductbot_bringup.graph.node_params import node_parameters, write_params_files
 from ductbot_bringup.graph.processes import (
     DomainLease,
     ManagedProcess,
     ProcessGroup,
     ros_environment,
+    stop_stale,
+    write_pids,
 )
+from ductbot_bringup.graph.summary import print_summary
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
-from ductbot_control.ros.topics import GRAPH_TOPICS, ODOM
+from ductbot_bringup.reports.foxglove import write_layout
+from ductbot_control.ros.parameters import node_defaults
+from ductbot_control.ros.topics import GRAPH_TOPICS, ODOM, WHEEL_TORQUES
 
 NODES = (("ductbot_control", "reference_publisher"), ("ductbot_control", "tracking_controller"),
          ("ductbot_sim", "platform_sim"))
 STALL_TIMEOUT_S = 30.0  # no sim-time progress for this long (wall) -> the run failed
-
-
-class RunFailed(RuntimeError):
-    """A node died or the graph stalled; the message says which and where its log is."""
 
 
 def executable(package: str, name: str) -> Path:
@@ -125,6 +134,15 @@ class Probe:
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS.name, on_diagnostics,
                                       qos_for(DIAGNOSTICS))
 
+    def watch_odometry(self, watch: driver_side.OdometryWatch) -> None:
+        """Feeds ``watch`` from /odom (external plant: the supervisor sees a driver die)."""
+        from nav_msgs.msg import Odometry
+
+        from ductbot_control.ros.qos import qos_for
+
+        self.node.create_subscription(Odometry, ODOM.name,
+                                      lambda msg: watch.received(time.monotonic()), qos_for(ODOM))
+
     def spin(self, timeout_s: float) -> None:
         self.executor.spin_once(timeout_sec=timeout_s)
 
@@ -137,12 +155,26 @@ class Probe:
         self.rclpy.try_shutdown(context=self.context)
 
 
+def last_error_line(log: Path | None) -> str:
+    """The last line of a node's log that reports an error (else its last line), or ''."""
+    try:
+        lines = [ln.strip() for ln in log.read_text(errors="replace").splitlines()
+                 if ln.strip()] if log is not None else []
+    except OSError:
+        return ""
+    errors = [ln for ln in lines if "error" in ln.lower()]
+    return (errors or lines or [""])[-1]
+
+
 class Bringup:
-    def __init__(self, run: GraphRun, domain_id: int, progress: bool = True) -> None:
+    def __init__(self, run: GraphRun, domain_id: int, progress: bool = True,
+                 lease: DomainLease | None = None, driver_timeout_s: float = 60.0) -> None:
         self.run = run
+        self.driver_timeout_s = driver_timeout_s
         self.domain_id = domain_id
         self.progress = progress
-        self.group = ProcessGroup()
+        # the children hold the lease too: the domain stays taken while any of them lives
+        self.group = ProcessGroup(inherit_fds=(lease.fileno(),) if lease is not None else ())
         self.interrupted = False
         (run.directory / "logs").mkdir(parents=True, exist_ok=True)
         self.env = ros_environment(domain_id, log_dir=run.directory / "ros_log")
@@ -150,8 +182,7 @@ class Bringup:
 
     def _start(self, name: str, argv: list[str]) -> ManagedProcess:
         proc = self.group.start(name, argv, self.env, self.run.log(name))
-        pids = {p.name: p.pid for p in self.group.processes}
-        (self.run.directory / "pids.json").write_text(json.dumps(pids, indent=2))
+        write_pids(self.run.directory / "pids.json", self.group.processes)
         return proc
 
     def _start_node(self, package: str, name: str, params_file: Path) -> ManagedProcess:
@@ -161,8 +192,9 @@ class Bringup:
     def _check_alive(self) -> None:
         dead = self.group.first_dead()
         if dead is not None:
+            line = last_error_line(dead.log_path)
             raise RunFailed(f"node {dead.name!r} exited with code {dead.poll()} "
-                            f"(log: {dead.log_path})")
+                            f"(log: {dead.log_path})" + (f": {line}" if line else ""))
 
     def _wait(self, probe: Probe, what: str, condition: Any, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
@@ -173,6 +205,23 @@ class Bringup:
             if time.monotonic() > deadline:
                 raise RunFailed(f"timed out after {timeout_s:.0f} s waiting for {what}")
             probe.spin(0.02)
+
+    def _wait_for_driver(self, probe: Probe) -> None:
+        """--plant external: a driver's /odom publisher and /wheel_torques subscriber."""
+        print(driver_side.waiting_line(self.domain_id, self.driver_timeout_s), file=sys.stderr,
+              flush=True)
+
+        def counts() -> tuple[int, int]:
+            return (probe.node.count_publishers(ODOM.name),
+                    probe.node.count_subscribers(WHEEL_TORQUES.name))
+
+        deadline = time.monotonic() + self.driver_timeout_s
+        while not driver_side.driver_present(*counts(), self.run.record) and not self.interrupted:
+            self._check_alive()
+            if time.monotonic() > deadline:
+                raise RunFailed(driver_side.no_driver_message(
+                    self.domain_id, self.driver_timeout_s, *counts(), self.run.record))
+            probe.spin(0.05)
 
     def execute(self) -> dict[str, int]:
         """Runs the graph to the end (or failure/interruption); returns exit codes by node."""
@@ -192,19 +241,29 @@ class Bringup:
                 if name in files:
                     self._start_node(package, name, files[name])
             duration = run.scenario.duration_s
+            watch = None
             if run.external_plant:
+                self._wait_for_driver(probe)
                 # The run starts when the controller is ready (it subscribes /odom last).
                 odom_readers = 1 + (1 if run.record else 0)
                 self._wait(probe, "the controller's /odom subscription",
                            lambda: probe.subscribed([ODOM.name], odom_readers), 60.0)
+                watch = driver_side.OdometryWatch(
+                    driver_side.odom_timeout_s(params["tracking_controller"], node_defaults(
+                        "ductbot_control", "tracking_controller.yaml", "tracking_controller")),
+                    first_timeout_s=10.0, started_s=time.monotonic())
+                probe.watch_odometry(watch)
             started = time.monotonic()
             last_print = 0.0
             while not self.interrupted:
                 self._check_alive()
                 probe.spin(0.05)
                 now = time.monotonic()
-                if run.external_plant:
+                if watch is not None:
                     done = now - started >= duration  # no simulator: wall time
+                    cause = watch.lost(now)
+                    if cause is not None:
+                        raise RunFailed(cause)
                 else:
                     # the simulator says when it finished (its outputs acknowledged by then)
                     done = probe.plant_finished
@@ -213,8 +272,10 @@ class Bringup:
                                         f"(logs in {run.directory / 'logs'})")
                 if self.progress and (done or now - last_print > 2.0):
                     last_print = now
-                    t = max(probe.sim_time_s, 0.0)
-                    line = f"sim time {t:6.1f} / {duration:.1f} s ({100 * t / duration:3.0f} %)"
+                    t = now - started if watch is not None else max(probe.sim_time_s, 0.0)
+                    clock = "wall" if watch is not None else "sim"
+                    line = (f"{clock} time {t:6.1f} / {duration:.1f} s "
+                            f"({100 * t / duration:3.0f} %)")
                     if sys.stderr.isatty():
                         print(f"\r{line}", end="\n" if done else "", file=sys.stderr, flush=True)
                     else:
@@ -237,13 +298,21 @@ class Bringup:
         return codes
 
 
-def new_run_directory(scenario: Scenario, out: Path | None) -> Path:
+def run_directory(scenario: Scenario, out: Path | None) -> Path:
+    """The run directory to create (checked, not created). A directory left by a supervisor
+    that died first has its stale nodes (``pids.json``) stopped; a non-empty one is refused."""
     if out is None:
         stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
         out = Path("runs") / f"{stamp}-{scenario.name}-graph"
-    if out.exists() and any(out.iterdir()):
-        raise ValueError(f"output directory {out} exists and is not empty")
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"output directory {out} exists and is not a directory")
+    if out.is_dir():
+        stale = stop_stale(out / "pids.json", str(out.resolve()))
+        if stale:
+            print(f"ductbot run: stopped stale node(s) of an earlier run in {out}: "
+                  f"{', '.join(stale)}", file=sys.stderr)
+        if any(out.iterdir()):
+            raise ValueError(f"output directory {out} exists and is not empty")
     return out
 
 
@@ -267,7 +336,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-mode", choices=("lockstep", "realtime"), default="lockstep")
     p.add_argument("--no-record", action="store_true", help="start no recorder")
     p.add_argument("--domain-id", type=int, default=None,
-                   help="ROS_DOMAIN_ID (default: a free one, leased machine-wide)")
+                   help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID if exported, else a free one, "
+                        "leased machine-wide); printed at start, in RUN/ros_domain.yaml")
+    p.add_argument("--driver-timeout", type=float, default=60.0, metavar="S",
+                   help="--plant external: wait this long for the driver (default 60)")
     p.add_argument("--out", type=Path, default=None, help="run directory (default runs/...)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
 
@@ -284,15 +356,33 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 
 def run(args: argparse.Namespace) -> int:
+    # The whole input is checked before anything is created (a refusal leaves nothing behind).
     scenario = scenario_from_args(args)
     external = args.plant == "external"
     time_mode = "realtime" if external else args.time_mode
-    directory = new_run_directory(scenario, args.out)
+    if not (math.isfinite(args.driver_timeout) and args.driver_timeout > 0.0):
+        raise ValueError(f"--driver-timeout must be > 0, got {args.driver_timeout!r}")
+    chosen, source = driver_side.resolve_domain(args.domain_id, os.environ)
+    for package, name in (*NODES, ("ductbot_bringup", "recorder")):
+        executable(package, name)
+    directory = run_directory(scenario, args.out)
+    node_parameters(scenario, time_mode, not args.no_record, external)
     graph = GraphRun(scenario, directory, time_mode, external, not args.no_record)
-    (directory / "scenario.yaml").write_text(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
-    lease = DomainLease() if args.domain_id is None else None
-    domain_id = lease.domain_id if lease is not None else args.domain_id
-    bringup = Bringup(graph, domain_id, progress=not args.quiet)
+    lease = DomainLease() if chosen is None else None
+    domain_id = lease.domain_id if lease is not None else int(chosen or 0)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        (directory / "scenario.yaml").write_text(
+            yaml.safe_dump(scenario.to_dict(), sort_keys=False))
+        print(driver_side.announce_domain(domain_id, source, directory), file=sys.stderr,
+              flush=True)
+        bringup = Bringup(graph, domain_id, progress=not args.quiet, lease=lease,
+                          driver_timeout_s=args.driver_timeout)
+    except OSError:
+        shutil.rmtree(directory, ignore_errors=True)
+        if lease is not None:
+            lease.release()
+        raise
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
         bringup.interrupted = True
@@ -313,6 +403,7 @@ def run(args: argparse.Namespace) -> int:
     (directory / "exit_codes.json").write_text(json.dumps(codes, indent=2))
     if graph.record:
         print_summary(graph)
+        write_layout(directory, scenario.build_platform_params().tau_max_nm)  # next to the bag
     if failure is not None:
         print(f"ductbot run: FAILED: {failure}", file=sys.stderr)
         return 1
@@ -327,29 +418,6 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def print_summary(graph: GraphRun) -> None:
-    """Metrics of the recording (same definitions as `ductbot simulate`) and its loss report."""
-    from ductbot_bringup.bags.reader import read_bag
-    from ductbot_bringup.bags.recorder import report_path
-    from ductbot_bringup.cli.simulate import summary_table
-    from ductbot_bringup.offline.metrics import compute_metrics, to_json_safe
-
-    report_file = report_path(graph.bag)
-    if report_file.is_file():
-        report = json.loads(report_file.read_text())
-        total = sum(report.get("messages", {}).values())
-        print(f"bag: {graph.bag} ({total} messages, {report.get('lost_total', 0)} lost)")
-    try:
-        recorded = read_bag(graph.bag, name=graph.scenario.name)
-    except (ValueError, OSError) as exc:
-        print(f"summary unavailable: {exc}", file=sys.stderr)
-        return
-    metrics = compute_metrics(recorded.series)
-    (graph.directory / "metrics.json").write_text(
-        json.dumps(to_json_safe(metrics), indent=2, sort_keys=True))
-    print(summary_table([(graph.scenario.name, metrics)]))
-
-
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``ros2 run ductbot_bringup bringup`` (same arguments as ``ductbot run``)."""
     from rclpy.utilities import remove_ros_args
@@ -357,11 +425,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
     add_arguments(parser)
     args = parser.parse_args(remove_ros_args(list(sys.argv[1:] if argv is None else argv)))
-    try:
-        sys.exit(run(args))
-    except (ValueError, OSError) as exc:
-        print(f"bringup: error: {exc}", file=sys.stderr)
-        sys.exit(2)
+    sys.exit(guarded("bringup", lambda: run(args)))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,411 @@
+"""Disturbance rejection for the outer (kinematic) and inner (velocity) loops, beyond the paper.
+
+Pure functions of scalars or equal-shape arrays, arithmetic only (no Python objects, no
+allocation beyond the results), compiled as kernels (``jit.kernel``; plain Python under
+``NUMBA_DISABLE_JIT=1``). Each step function takes the state of the previous control period
+and returns the new one. :func:`disturbance_command`, :func:`disturbance_acceleration` and
+:func:`resistance_update` apply them to the extension's slices of the controller's kernel row
+(``D_*`` entries, :func:`disturbance_row`) and state row (``DS_*``), which
+``controller.control_period`` calls when the extension is on.
+
+Three mechanisms (derivation, gains and stability argument: docs/control.md, "Disturbance
+rejection"):
+
+* **Integral action** on the outer-loop errors e_x, e_y (Eq. 16) added to the object velocity
+  v_c (Eq. 16 or 18'):
+
+  .. math::
+
+      z_x = \\int e_x \\, dt, \\quad z_y = \\int e_y \\, dt, \\qquad
+      \\Delta v_{xc} = k_{i,x} z_x, \\quad \\Delta\\omega_c = k_{i,y} v_r z_y
+
+  with conditional integration (anti-wind-up tied to the torque saturation: an increment that
+  would push the motors further into the limit where both are saturated is dropped, the
+  direction test of ``pd_backstepping.saturation_blocks``) and integral separation (integrate
+  only while |e| <= ``band_m``: the start-up transient does not charge the integrator; the
+  integrator starts at z = 0, so engaging it is bumpless in v_c).
+
+* **Creep observer**: the body-frame lateral error obeys exactly (Eq. 16 with lateral slip)
+
+  .. math::
+
+      \\dot e_y = -\\omega e_x + v_r \\sin e_\\phi - v_y ,
+
+  where everything but the lateral velocity v_y is measured from the pose and the yaw rate.
+  A second-order observer estimates v_y (the creep the brush's lateral push causes) from e_y
+  alone, so a robot without a lateral-velocity sensor can use it:
+
+  .. math::
+
+      \\dot{\\hat e}_y = -\\omega e_x + v_r \\sin e_\\phi - \\hat v_y + l_1 (e_y - \\hat e_y),
+      \\qquad \\dot{\\hat v}_y = -l_2 (e_y - \\hat e_y),
+
+  estimation-error poles s^2 + l_1 s + l_2 = 0. The compensation
+  :math:`\\Delta\\omega_c = -k_3 \\hat v_y` makes the heading term of Eq. (16) act on
+  :math:`v_r \\sin e_\\phi - \\hat v_y`, so the crab angle that a constant creep needs no longer
+  costs the offset e_y = -(k_3/k_2) v_y / v_r.
+
+* **Resistance observer**: the velocity loop obeys :math:`\\dot v = a_{nom} + a_d` where
+  :math:`a_{nom} = \\bar M^{-1}(\\bar B \\tau - \\bar C v - \\bar R(v))` (Eq. 7's nominal model
+  with the torque actually applied) and :math:`a_d` lumps what the nominal model does not know
+  (the brush's extra rolling resistance, the lateral-friction moment, a wrong mass). Per channel
+
+  .. math::
+
+      \\dot{\\hat v} = a_{nom} + \\hat a_d + l_1 (v - \\hat v), \\qquad
+      \\dot{\\hat a}_d = l_2 (v - \\hat v),
+
+  and Eq. (17) becomes :math:`u = \\dot v_c + k_4 (v_c - v) - \\hat a_d`; the estimated
+  resistance force and moment are :math:`-\\bar M \\hat a_d`.
+
+Observer gains from a bandwidth ω_o and damping ζ: l_1 = 2 ζ ω_o, l_2 = ω_o² (forward-Euler
+discretisation, stable for ω_o dt << 1; :func:`observer_gains` checks ω_o dt <= 0.5).
+
+References
+----------
+"Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile Platforms"
+(skid-steering PD-backstepping paper, /work/shared/paper): Eqs. (7), (16)-(18). The paper has
+no integral or observer term; everything here is our extension.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ductbot_control.core.jit import kernel
+from ductbot_control.core.pd_backstepping import saturation_block
+
+__all__ = [
+    "N_DIST_ROW",
+    "N_DIST_STATE",
+    "DisturbanceConfig",
+    "disturbance_acceleration",
+    "disturbance_command",
+    "disturbance_row",
+    "resistance_update",
+    "acceleration_observer_step",
+    "creep_compensation",
+    "creep_observer_step",
+    "integral_command",
+    "integral_command_rate",
+    "integrator_step",
+    "observer_gains",
+]
+
+# ``Any``: a float or an ndarray of floats/bools of one common shape (numba: scalars)
+Value = Any
+
+
+def observer_gains(bandwidth_radps: float, damping: float, dt_s: float) -> tuple[float, float]:
+    """(l_1, l_2) = (2 ζ ω_o, ω_o²) of a second-order observer.
+
+    Parameters
+    ----------
+    bandwidth_radps : float
+        ω_o [rad/s], > 0.
+    damping : float
+        ζ [-], > 0.
+    dt_s : float
+        Control period [s]; ω_o dt must be <= 0.5 for the forward-Euler step to be accurate.
+
+    Returns
+    -------
+    l1_radps, l2_radps2 : float
+        [1/s], [1/s²].
+    """
+    for name, value in (("bandwidth_radps", bandwidth_radps), ("damping", damping),
+                        ("dt_s", dt_s)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+    if bandwidth_radps * dt_s > 0.5:
+        raise ValueError(f"observer bandwidth {bandwidth_radps} rad/s too high for dt = {dt_s} s"
+                         " (need bandwidth * dt <= 0.5)")
+    return 2.0 * damping * bandwidth_radps, bandwidth_radps * bandwidth_radps
+
+
+@kernel
+def integrator_step(
+    z: Value, e: Value, dt_s: float, block_up: Value, block_down: Value, band_m: float
+) -> tuple[Value, Value]:
+    """One step of a conditionally integrated error.
+
+    .. math::
+
+        g = [|e| \\le b] \\cdot (1 - [\\text{up} \\wedge e > 0 \\,\\vee\\,
+        \\text{down} \\wedge e < 0]), \\qquad z_k = z_{k-1} + g \\, e \\, dt
+
+    Parameters
+    ----------
+    z : float or ndarray
+        Integral of the error up to the previous period [m s].
+    e : float or ndarray
+        Error now (e_x or e_y of Eq. 16) [m].
+    dt_s : float
+        Control period [s].
+    block_up, block_down : bool or ndarray of bool
+        A positive / negative increment would push both motors further into the saturation
+        they are at (``saturation_blocks`` of the previous period, this channel).
+    band_m : float
+        Integral separation: integrate only while |e| <= band_m [m] (``inf``: always).
+
+    Returns
+    -------
+    z : float or ndarray
+        New integral [m s].
+    gate : float or ndarray
+        1.0 where it integrated, 0.0 where it held (feeds :func:`integral_command_rate`).
+    """
+    blocked = (block_up & (e > 0.0)) | (block_down & (e < 0.0))
+    gate = (np.abs(e) <= band_m) * (1.0 - blocked)
+    return z + gate * e * dt_s, gate
+
+
+@kernel
+def integral_command(
+    z_x: Value, z_y: Value, v_r_mps: Value, ki_x: float, ki_y: float
+) -> tuple[Value, Value]:
+    """Integral terms added to v_c = [v_xc, ω_c]:
+
+    .. math:: \\Delta v_{xc} = k_{i,x} z_x, \\qquad \\Delta\\omega_c = k_{i,y} v_r z_y
+
+    Parameters
+    ----------
+    z_x, z_y : float or ndarray
+        Integrals of e_x, e_y [m s].
+    v_r_mps : float or ndarray
+        Reference speed [m/s] (ω_c's e_y terms scale with v_r, as k_2 in Eq. 16).
+    ki_x, ki_y : float
+        [1/s²], [1/(m² s)].
+
+    Returns
+    -------
+    dv_xc_mps, domega_c_radps : float or ndarray
+    """
+    return ki_x * z_x, ki_y * v_r_mps * z_y
+
+
+@kernel
+def integral_command_rate(
+    e_x: Value, e_y: Value, z_y: Value, gate_x: Value, gate_y: Value,
+    v_r_mps: Value, v_r_dot_mps2: Value, ki_x: float, ki_y: float,
+) -> tuple[Value, Value]:
+    """Time derivative of :func:`integral_command` for Eq. (17)'s v̇_c feed-through:
+
+    .. math:: k_{i,x} g_x e_x, \\qquad k_{i,y} (\\dot v_r z_y + v_r g_y e_y)
+
+    Returns
+    -------
+    dv_xc_dot_mps2, domega_c_dot_radps2 : float or ndarray
+    """
+    return ki_x * gate_x * e_x, ki_y * (v_r_dot_mps2 * z_y + v_r_mps * gate_y * e_y)
+
+
+@kernel
+def creep_observer_step(
+    e_y_hat: Value, v_y_hat: Value, e_x: Value, e_y: Value, e_yaw: Value, omega_radps: Value,
+    v_r_mps: Value, dt_s: float, l1: float, l2: float,
+) -> tuple[Value, Value, Value]:
+    """One forward-Euler step of the creep observer (module docstring).
+
+    Parameters
+    ----------
+    e_y_hat, v_y_hat : float or ndarray
+        Previous estimates of e_y [m] and of the lateral velocity v_y [m/s].
+    e_x, e_y, e_yaw : float or ndarray
+        Tracking error now, Eq. (16) [m, m, rad].
+    omega_radps, v_r_mps : float or ndarray
+        Measured yaw rate and reference speed.
+    dt_s, l1, l2 : float
+        Period [s] and observer gains (:func:`observer_gains`).
+
+    Returns
+    -------
+    e_y_hat, v_y_hat : float or ndarray
+        New estimates.
+    v_y_hat_dot : float or ndarray
+        dv̂_y/dt [m/s²] used by this step (for the v̇_c feed-through).
+    """
+    innovation = e_y - e_y_hat
+    e_y_hat_dot = -omega_radps * e_x + v_r_mps * np.sin(e_yaw) - v_y_hat + l1 * innovation
+    v_y_hat_dot = -l2 * innovation
+    return e_y_hat + dt_s * e_y_hat_dot, v_y_hat + dt_s * v_y_hat_dot, v_y_hat_dot
+
+
+@kernel
+def creep_compensation(v_y_hat: Value, k3_per_m: float) -> Value:
+    """Δω_c = -k_3 v̂_y [rad/s]: the heading term of Eq. (16) acts on v_r sin e_φ - v̂_y.
+
+    Parameters
+    ----------
+    v_y_hat : float or ndarray
+        Estimated lateral velocity [m/s].
+    k3_per_m : float
+        The heading gain of the law in use (k3 of Eq. 16, kp_φ of Eq. 18') [1/m].
+    """
+    return -k3_per_m * v_y_hat
+
+
+@kernel
+def acceleration_observer_step(
+    v_hat: Value, a_hat: Value, v: Value, a_nominal: Value, dt_s: float, l1: float, l2: float
+) -> tuple[Value, Value]:
+    """One forward-Euler step of the resistance (acceleration-disturbance) observer, per
+    velocity channel (v_x [m/s] or ω [rad/s]; module docstring).
+
+    Parameters
+    ----------
+    v_hat, a_hat : float or ndarray
+        Previous estimates of the velocity and of the unknown acceleration a_d.
+    v : float or ndarray
+        Measured velocity now.
+    a_nominal : float or ndarray
+        Acceleration the nominal model predicts for the torque applied from now to the next
+        sample, M̄⁻¹(B̄τ - C̄v - R̄(v)) of Eq. (7) [m/s² or rad/s²].
+    dt_s, l1, l2 : float
+        Period [s] and observer gains (:func:`observer_gains`).
+
+    Returns
+    -------
+    v_hat, a_hat : float or ndarray
+        Estimates for the next sample (call after the torque of this period is known).
+    """
+    innovation = v - v_hat
+    return (v_hat + dt_s * (a_nominal + a_hat + l1 * innovation),
+            a_hat + dt_s * l2 * innovation)
+
+
+# extension row (after the controller's own entries): flags as 0.0 / 1.0
+(D_INTEGRAL, D_KI_X, D_KI_Y, D_BAND, D_CREEP, D_CREEP_BW, D_RESIST, D_RESIST_BW,
+ D_DAMPING) = range(9)
+N_DIST_ROW = 9
+# extension state (after the controller's own state entries)
+(DS_Z_X, DS_Z_Y, DS_EY_HAT, DS_VY_HAT, DS_VHAT_X, DS_VHAT_W, DS_AHAT_X, DS_AHAT_W,
+ DS_STARTED) = range(9)
+N_DIST_STATE = 9
+_CONFIG_POSITIVE = ("creep_bandwidth_radps", "resistance_bandwidth_radps", "observer_damping",
+                    "integral_band_m")
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """Which mechanisms run and their gains (``disturbance`` section of controller.yaml).
+
+    All off (the default) leaves the paper's laws exactly as they are."""
+
+    integral: bool = False
+    ki_x: float = 0.0  # [1/s²] on ∫e_x, into v_xc
+    ki_y: float = 0.0  # [1/(m² s)] on ∫e_y, into ω_c (times v_r)
+    integral_band_m: float = math.inf  # integrate only while |e| <= this [m]
+    creep_observer: bool = False
+    creep_bandwidth_radps: float = 2.0
+    resistance_observer: bool = False
+    resistance_bandwidth_radps: float = 5.0
+    observer_damping: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("integral", "creep_observer", "resistance_observer"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"disturbance.{name} must be true or false, "
+                                 f"got {getattr(self, name)!r}")
+        for name in ("ki_x", "ki_y"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"disturbance.{name} must be finite and >= 0, got {value!r}")
+        for name in _CONFIG_POSITIVE:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0.0 and not math.isnan(value)):
+                raise ValueError(f"disturbance.{name} must be > 0, got {value!r}")
+
+    @property
+    def enabled(self) -> bool:
+        return self.integral or self.creep_observer or self.resistance_observer
+
+
+def disturbance_row(config: DisturbanceConfig) -> np.ndarray:
+    """The extension's (N_DIST_ROW,) kernel row."""
+    c = config
+    return np.array([float(c.integral), c.ki_x, c.ki_y, c.integral_band_m,
+                     float(c.creep_observer), c.creep_bandwidth_radps,
+                     float(c.resistance_observer), c.resistance_bandwidth_radps,
+                     c.observer_damping])
+
+
+@kernel
+def disturbance_command(dr, ds, e_x, e_y, e_yaw, v_x, omega, v_r, v_r_dot, k3, sat_L, sat_R,
+                        dt_s):
+    """(Δv_xc, Δω_c, Δv̇_xc, Δω̇_c) of this period; advances the integrator and the creep
+    observer in the state slice ``ds``. The first call after a reset starts every estimate at
+    rest (z = 0, ê_y = e_y, v̂_y = 0, v̂ = v, â = 0): bumpless in v_c and u.
+
+    Parameters
+    ----------
+    dr : (N_DIST_ROW,) float64
+        Extension row (:func:`disturbance_row`).
+    ds : (N_DIST_STATE,) float64
+        Extension state, updated in place.
+    e_x, e_y, e_yaw : float
+        Tracking error, Eq. (16) [m, m, rad].
+    v_x, omega : float
+        Measured body velocity [m/s, rad/s].
+    v_r, v_r_dot : float
+        Reference speed [m/s] and its rate [m/s²].
+    k3 : float
+        Heading gain of the law in use (k3 or kp_φ) [1/m].
+    sat_L, sat_R : float
+        Motor saturation signs of the previous period (anti-wind-up).
+    dt_s : float
+        Control period [s].
+    """
+    if ds[DS_STARTED] == 0.0:
+        ds[DS_Z_X] = ds[DS_Z_Y] = ds[DS_VY_HAT] = ds[DS_AHAT_X] = ds[DS_AHAT_W] = 0.0
+        ds[DS_EY_HAT], ds[DS_VHAT_X], ds[DS_VHAT_W] = e_y, v_x, omega
+        ds[DS_STARTED] = 1.0
+    dvc_x = dvc_w = dvcd_x = dvcd_w = 0.0
+    if dr[D_INTEGRAL] != 0.0:
+        up_x, down_x = saturation_block(sat_L, sat_R, v_r, 0)
+        up_y, down_y = saturation_block(sat_L, sat_R, v_r, 1)
+        ds[DS_Z_X], g_x = integrator_step(ds[DS_Z_X], e_x, dt_s, up_x, down_x, dr[D_BAND])
+        ds[DS_Z_Y], g_y = integrator_step(ds[DS_Z_Y], e_y, dt_s, up_y, down_y, dr[D_BAND])
+        dvc_x, dvc_w = integral_command(ds[DS_Z_X], ds[DS_Z_Y], v_r, dr[D_KI_X], dr[D_KI_Y])
+        dvcd_x, dvcd_w = integral_command_rate(e_x, e_y, ds[DS_Z_Y], g_x, g_y, v_r, v_r_dot,
+                                               dr[D_KI_X], dr[D_KI_Y])
+    if dr[D_CREEP] != 0.0:
+        bw = dr[D_CREEP_BW]
+        ds[DS_EY_HAT], ds[DS_VY_HAT], vy_hat_dot = creep_observer_step(
+            ds[DS_EY_HAT], ds[DS_VY_HAT], e_x, e_y, e_yaw, omega, v_r, dt_s,
+            2.0 * dr[D_DAMPING] * bw, bw * bw)
+        dvc_w += creep_compensation(ds[DS_VY_HAT], k3)
+        dvcd_w += creep_compensation(vy_hat_dot, k3)
+    for j in range(N_DIST_STATE):  # an overflow must not poison the estimates
+        if not np.isfinite(ds[j]):
+            ds[j] = 0.0
+    return dvc_x, dvc_w, dvcd_x, dvcd_w
+
+
+@kernel
+def disturbance_acceleration(dr, ds):
+    """â_d = (â_x, â_ω) to subtract from Eq. (17)'s u; (0, 0) while the observer is off."""
+    if dr[D_RESIST] == 0.0:
+        return 0.0, 0.0
+    return ds[DS_AHAT_X], ds[DS_AHAT_W]
+
+
+@kernel
+def resistance_update(dr, ds, v_x, omega, a_nom_x, a_nom_w, dt_s):
+    """Advance the resistance observer (no-op while off) with the nominal acceleration
+    (a_nom_x [m/s²], a_nom_w [rad/s²]) of the torque applied from now to the next sample."""
+    if dr[D_RESIST] == 0.0:
+        return
+    bw = dr[D_RESIST_BW]
+    l1, l2 = 2.0 * dr[D_DAMPING] * bw, bw * bw
+    ds[DS_VHAT_X], ds[DS_AHAT_X] = acceleration_observer_step(ds[DS_VHAT_X], ds[DS_AHAT_X], v_x,
+                                                              a_nom_x, dt_s, l1, l2)
+    ds[DS_VHAT_W], ds[DS_AHAT_W] = acceleration_observer_step(ds[DS_VHAT_W], ds[DS_AHAT_W],
+                                                              omega, a_nom_w, dt_s, l1, l2)
+    for j in (DS_VHAT_X, DS_VHAT_W, DS_AHAT_X, DS_AHAT_W):
+        if not np.isfinite(ds[j]):
+            ds[j] = 0.0
