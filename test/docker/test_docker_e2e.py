@@ -128,16 +128,25 @@ def test_a_scenario_run_offline_in_the_image_writes_a_bag_the_host_analyzes(
     assert (tmp_path / "analysis" / "report.md").is_file()
 
 
-def test_numba_compiles_and_caches_in_the_image_as_any_user() -> None:
-    code = ("import os, numba\n"
+def test_the_kernels_compiled_at_build_time_load_from_the_cache_as_any_user() -> None:
+    run = docker("run", "--rm", "--network", "none", "--user", "4321:4321", IMAGE,
+                 "ductbot", "simulate", "default", "--set", "duration_s=1", "--out", "/tmp/s",
+                 timeout_s=300)
+    assert run.returncode == 0, run.stderr
+    assert "compiling" not in run.stderr, run.stderr  # the announce line of a cold cache
+
+
+def test_numba_caches_a_new_function_as_any_user() -> None:
+    code = ("import numba\n"
             "f = numba.njit(cache=True)(lambda x: 2 * x)\n"
-            "assert f(21) == 42\n"
-            "print(sum(len(fs) for _, _, fs in os.walk(os.environ['NUMBA_CACHE_DIR'])))\n")
-    script = f"cat > /tmp/m.py <<'PY'\n{code}PY\npython /tmp/m.py"
+            "assert f(21) == 42\n")
+    count = "find \"$NUMBA_CACHE_DIR\" -type f | wc -l"
+    script = f"cat > /tmp/m.py <<'PY'\n{code}PY\n{count}; python /tmp/m.py; {count}"
     run = docker("run", "--rm", "--network", "none", "--user", "4321:4321", IMAGE,
                  "bash", "-c", script)
     assert run.returncode == 0, run.stderr
-    assert int(run.stdout.split()[-1]) > 0, "numba wrote no cache files"
+    before, after = map(int, run.stdout.split()[-2:])
+    assert after > before, "numba wrote no cache files"
 
 
 def test_an_unknown_node_is_one_line_and_exit_code_2() -> None:
