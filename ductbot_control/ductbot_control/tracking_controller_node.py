@@ -26,6 +26,7 @@ from rclpy.node import Node
 from ductbot_control import control_messages as cm
 from ductbot_control.core.controller import (
     CONTROLLER_NAMES,
+    ControllerInput,
     TrackingController,
     load_controller_config,
     make_controller,
@@ -35,6 +36,7 @@ from ductbot_control.core.odometry_gate import (
     ANSWERED_WITH_ZERO,
     OdometryGate,
 )
+from ductbot_control.core.odometry_link import OdometryLink
 from ductbot_control.core.params import PlatformParams, load_platform_params
 from ductbot_control.core.references import Reference, make_reference
 from ductbot_control.ros import topics
@@ -53,6 +55,8 @@ from ductbot_msgs.msg import ReferenceTrajectory, TrackingError, WheelTorques
 
 DOCS = {
     "controller": f"tracking law, one of {CONTROLLER_NAMES}",
+    "feedback_topic": "nav_msgs/Odometry the law runs on: /odom (truth or wheel odometry) or "
+                      "/localizer/odom (the duct localizer); read-only",
     "icr_x_mode": "fixed (icr_x_m) or estimated online from odometry (Eq. 8)",
     "icr_x_m": "ICR_x of the nominal model in fixed mode",
     "control_rate_hz": "expected odometry rate (dt of the first sample)",
@@ -86,6 +90,7 @@ class ControlConfig:
     odom_timeout_s: float
     required_torque_subscribers: int
     required_error_subscribers: int
+    feedback_topic: str
 
     def law_key(self) -> tuple[object, ...]:
         """What the control law is built from: a change of anything else keeps the law."""
@@ -99,7 +104,7 @@ def build_config(c: dict[str, Any]) -> ControlConfig:
     cfg = ControlConfig(c["controller"], platform, c["gains"], c["icr_x_mode"],
                         float(c["icr_x_m"]), 1.0 / float(c["control_rate_hz"]),
                         float(c["odom_timeout_s"]), int(c["required_subscribers"]["torques"]),
-                        int(c["required_subscribers"]["errors"]))
+                        int(c["required_subscribers"]["errors"]), str(c["feedback_topic"]))
     make_controller(cfg.name, platform, cfg.gains, cfg.icr_x_mode, cfg.icr_x_m)  # validates
     return cfg
 
@@ -115,7 +120,8 @@ class TrackingControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("tracking_controller")
         self.params = DeclaredParameters(self, default_parameters(), DOCS, build_config,
-                                         on_change=self._on_params)
+                                         on_change=self._on_params,
+                                         read_only=("feedback_topic",))
         self.cfg: ControlConfig = self.params.built
         self.law: TrackingController = self._make_law(None)
         self.reference: Reference | None = None
@@ -123,6 +129,7 @@ class TrackingControllerNode(Node):
         self.gate = OdometryGate(self.cfg.first_dt_s, self.cfg.odom_timeout_s,
                                  self.cfg.odom_timeout_s)
         self.saturated = 0
+        self.link = OdometryLink(1.0 / self.cfg.first_dt_s)
         self.torque_pub = self.create_publisher(
             WheelTorques, topics.WHEEL_TORQUES.name, qos_for(topics.WHEEL_TORQUES))
         self.error_pub = self.create_publisher(
@@ -145,6 +152,7 @@ class TrackingControllerNode(Node):
         """Post-set: rebuild the law only when what it is built from changed."""
         self.cfg = cfg
         self.gate.first_dt_s = cfg.first_dt_s
+        self.link.control_rate_hz = 1.0 / cfg.first_dt_s
         self.gate.timeout_s = self.gate.future_tolerance_s = cfg.odom_timeout_s
         if cfg.law_key() != old.law_key():
             self.law = self._make_law(self.law)
@@ -165,14 +173,23 @@ class TrackingControllerNode(Node):
             matched(self, self.torque_pub, self.cfg.required_torque_subscribers)
             and matched(self, self.error_pub, self.cfg.required_error_subscribers))
         if self.odom_sub is None and self.reference is not None and outputs_ready:
+            self._warm_up(self.reference)
             # Subscribing only now makes "/odom has a subscriber" mean "controller ready".
-            self.odom_sub = self.create_subscription(Odometry, topics.ODOM.name, self._on_odom,
-                                                     qos_for(topics.ODOM))
+            self.odom_sub = self.create_subscription(Odometry, self.cfg.feedback_topic,
+                                                     self._on_odom, qos_for(topics.ODOM))
         if self.gate.poll(time.monotonic()):
             self.get_logger().error("odometry stale: commanding zero torque")
             # Just after the last odometry stamp: never equal to an answered one.
             self.torque_pub.publish(cm.wheel_torques(self._time_ns() + 1, None))
             self._publish_diagnostics()
+
+    def _warm_up(self, reference: Reference) -> None:
+        """One computation on a throwaway law: the compiled kernels load (or compile) now,
+        not on the first odometry, whose answer a lockstep plant waits for with a timeout."""
+        c = self.cfg
+        law = make_controller(c.name, c.platform, c.gains, c.icr_x_mode, c.icr_x_m)
+        law.compute(ControllerInput(x_m=0.0, y_m=0.0, yaw_rad=0.0, v_x_mps=0.0, v_y_mps=0.0,
+                                    omega_radps=0.0), reference.sample(0.0), c.first_dt_s)
 
     def _time_ns(self) -> int:
         """The controller's time: the stamp of the latest odometry it answered (the plant's
@@ -182,6 +199,7 @@ class TrackingControllerNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         t_ns = cm.stamp_ns(msg.header.stamp)
+        self.link.odometry(time.monotonic(), t_ns * 1e-9, time.time())
         state = cm.controller_input(msg)
         verdict, dt_s = self.gate.offer(t_ns, state is not None, self.reference is not None,
                                         time.monotonic())
@@ -192,20 +210,24 @@ class TrackingControllerNode(Node):
         _, diag = self.law.compute(state, self.reference.sample(
             cm.reference_time_s(t_ns, self.reference_start_ns)), dt_s)
         self.torque_pub.publish(cm.wheel_torques(t_ns, diag))
+        self.link.command(t_ns * 1e-9, time.time())
         self.error_pub.publish(cm.tracking_error(t_ns, diag))
         self.saturated += bool(diag.saturated.any())
 
     def _publish_diagnostics(self) -> None:
+        link_values, link_warning = self.link.report(time.monotonic())
         if self.gate.stale:
             level, message = ERROR, "odometry stale: zero torque"
         elif self.odom_sub is None:
             level, message = WARN, "waiting for the reference trajectory and subscribers"
         elif self.gate.rejected:
             level, message = WARN, "odometry samples were rejected (see values)"
+        elif link_warning is not None:
+            level, message = WARN, link_warning
         else:
             level, message = OK, "tracking"
         values = {"controller": self.cfg.name, "icr_x_mode": self.cfg.icr_x_mode,
-                  **self.gate.counts, "saturated": self.saturated}
+                  **self.gate.counts, "saturated": self.saturated, **link_values}
         self.diag_pub.publish(diagnostic_array(cm.time_msg(self._time_ns()),
                                                "tracking_controller", "ductbot_control", level,
                                                message, values))
