@@ -1,0 +1,75 @@
+"""The bringup's probe: its own rclpy node on the run's domain, for readiness by discovery
+and progress from the simulator's /diagnostics (used by graph/bringup.py)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+from ductbot_bringup.graph import external as driver_side
+from ductbot_control.ros.topics import ODOM
+
+
+class Probe:
+    """The bringup's own rclpy node: discovery checks, and progress from the simulator's
+    /diagnostics (sim time once per sim second, and its finish). It deliberately does not
+    subscribe /clock: one more process woken at every step would slow the lockstep graph."""
+
+    def __init__(self, domain_id: int) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        from ductbot_control.ros.qos import qos_for
+        from ductbot_control.ros.topics import DIAGNOSTICS
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("ductbot_bringup", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.sim_time_s = -1.0
+        self.last_progress = time.monotonic()
+        self.first_status_wall: float | None = None  # wall time of the simulator's step-0 status
+        self.finished_wall: float | None = None  # wall time the plant reported its finish
+        self.plant_finished = False
+
+        def on_diagnostics(msg: DiagnosticArray) -> None:
+            for status in msg.status:
+                if not status.name.startswith("platform_sim"):
+                    continue
+                values = {kv.key: kv.value for kv in status.values}
+                now = time.monotonic()
+                if self.first_status_wall is None:
+                    self.first_status_wall = now
+                t = float(values.get("sim_time_s", "nan"))
+                if t > self.sim_time_s:
+                    self.sim_time_s, self.last_progress = t, now
+                if values.get("finished") == "True" and not self.plant_finished:
+                    self.plant_finished, self.finished_wall = True, now
+
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS.name, on_diagnostics,
+                                      qos_for(DIAGNOSTICS))
+
+    def watch_odometry(self, watch: driver_side.OdometryWatch) -> None:
+        """Feeds ``watch`` from /odom (external plant: the supervisor sees a driver die)."""
+        from nav_msgs.msg import Odometry
+
+        from ductbot_control.ros.qos import qos_for
+
+        self.node.create_subscription(Odometry, ODOM.name,
+                                      lambda msg: watch.received(time.monotonic()), qos_for(ODOM))
+
+    def spin(self, timeout_s: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout_s)
+
+    def subscribed(self, topics: Sequence[str], count: int = 1) -> bool:
+        return all(self.node.count_subscribers(t) >= count for t in topics)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
