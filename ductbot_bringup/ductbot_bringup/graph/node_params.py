@@ -44,6 +44,9 @@ def _flatten(config: dict[str, Any]) -> dict[str, Any]:
     return flat
 
 
+LOCKSTEP_ODOM_TIMEOUT_S = 5.0  # = platform_sim's lockstep_timeout_s default
+
+
 def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
                     external_plant: bool = False, watchers: int = 1,
                     ) -> dict[str, dict[str, Any]]:
@@ -93,6 +96,9 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "icr_x_mode": scenario.controller.icr_x_mode,
         "icr_x_m": scenario.controller.icr_x_m,
         "control_rate_hz": scenario.control_rate_hz,
+        # lockstep: the plant waits for each answer, so a pause of the graph on a loaded machine
+        # is not a lost driver; the odometry watchdog waits as long as the plant's gate does
+        **({"odom_timeout_s": LOCKSTEP_ODOM_TIMEOUT_S} if time_mode == "lockstep" else {}),
         "required_subscribers": {"torques": 1 + recorders, "errors": recorders},
         "platform": platform,
         "gains": scenario.build_controller_gains(),
