@@ -5,7 +5,8 @@
 # we started it. Prints the wall time of each stage and the image size.
 # Needs root and apt-get (docker.io, debootstrap); without them it says SKIPPED and exits 0.
 # Cached between runs under $DUCTBOT_DOCKER_CACHE (docker/lib.sh): wheelhouse, base tarball,
-# the engine's data root (image layers). Extra arguments go to pytest.
+# the engine's data root (image layers). Extra arguments go to pytest; --prepare builds
+# everything and runs no test.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
@@ -37,6 +38,8 @@ stage() {  # stage NAME COMMAND...: run it and print its wall time
 stage wheelhouse docker/make-wheelhouse.sh
 stage base docker/make-base.sh
 stage build docker/build-image.sh
+# --prepare: engine, wheelhouse, base and image only (the steps that use the network)
+if [ "${1:-}" = "--prepare" ]; then exit 0; fi
 # shellcheck disable=SC1091
 source scripts/env.sh
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST

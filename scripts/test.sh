@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The full test suite: set up (idempotent), lint (ruff), type-check the ROS-free core (mypy),
 # then pytest (unit tests of the core and integration tests with real nodes over DDS on
-# loopback). Extra arguments go to pytest, e.g. scripts/test.sh -k plant.
+# loopback). Extra arguments go to pytest, e.g. scripts/test.sh -k plant; scripts/test.sh
+# --prepare installs what the tests need (network) and runs no test.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
@@ -10,6 +11,8 @@ scripts/setup.sh
 if ! command -v chromium >/dev/null 2>&1 && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
   apt-get update -q >/dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium >/dev/null
 fi
+# --prepare: only the steps above (the ones that use the network), e.g. before .ci/run's guard
+if [ "${1:-}" = "--prepare" ]; then exit 0; fi
 # shellcheck disable=SC1091
 source scripts/env.sh
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
