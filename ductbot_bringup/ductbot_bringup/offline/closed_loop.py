@@ -4,8 +4,8 @@ Per control period k of element b (t_k = k dt), :func:`loop_element` does what
 docs/architecture.md "One control period" prescribes:
 
 1. record the plant state at t_k (the odometry is the true pose and body velocity);
-2. sample the reference at t_k and run ``controller.control_period`` -> requested torque;
-3. ``plant.plant_period`` holds the torque (saturated) over the period's substeps, with the
+2. sample the reference at t_k and run ``control_law.control_period`` -> requested torque;
+3. ``plant_kernels.plant_period`` holds the torque (saturated) over the period's substeps, with the
    period's r_n (Eq. (13)) taken from the element's pre-drawn row.
 
 Every element carries its own rows (plant: platform, brush, fidelity, ICR_x, physics step;
@@ -16,8 +16,8 @@ element touches only its own rows, so the result does not depend on the batch's 
 thread count. Random numbers never come from inside the kernel: the caller draws each element's
 r_n series from that element's own generator before the loop.
 
-Recorded per period (``Record``): the state row (``plant.X_*``), the reference sample
-(``references.SAMPLE_FIELDS``) and the controller's diagnostics row (``controller.D_*``).
+Recorded per period (``Record``): the state row (``plant_kernels.X_*``), the reference sample
+(``references.SAMPLE_FIELDS``) and the controller's diagnostics row (``control_law.D_*``).
 """
 
 from __future__ import annotations
@@ -31,25 +31,26 @@ from numpy.typing import NDArray
 
 from ductbot_control.core import (
     backstepping,
-    controller,
+    control_law,
     icr_estimator,
     jit,
     model,
     pd_backstepping,
     references,
 )
-from ductbot_control.core.controller import (
+from ductbot_control.core.control_law import (
     D_TAU_REQ_L,
     D_TAU_REQ_R,
     N_DIAG,
-    TrackingController,
     control_period,
     initial_controller_state,
 )
+from ductbot_control.core.controller import TrackingController
 from ductbot_control.core.jit import kernel, parallel_kernel, prange
 from ductbot_control.core.references import N_SAMPLE, Reference, reference_sample
-from ductbot_sim.core import brush, plant
-from ductbot_sim.core.plant import (
+from ductbot_sim.core import brush, plant, plant_kernels
+from ductbot_sim.core.plant import PlantParams, PlantState, plant_row, state_array
+from ductbot_sim.core.plant_kernels import (
     N_STATE,
     N_Y,
     X_VX,
@@ -58,11 +59,7 @@ from ductbot_sim.core.plant import (
     X_X,
     X_Y,
     X_YAW,
-    PlantParams,
-    PlantState,
     plant_period,
-    plant_row,
-    state_array,
 )
 
 __all__ = ["Record", "closed_loop", "loop_batch", "loop_element"]
@@ -70,8 +67,8 @@ __all__ = ["Record", "closed_loop", "loop_batch", "loop_element"]
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
 # every module whose kernels the loop compiles (the compile message's cache stamp)
-_KERNEL_MODULES = (backstepping, controller, icr_estimator, jit, model, pd_backstepping,
-                   references, brush, plant)
+_KERNEL_MODULES = (backstepping, control_law, icr_estimator, jit, model, pd_backstepping,
+                   references, brush, plant, plant_kernels)
 
 
 @kernel
@@ -85,7 +82,7 @@ def loop_element(prow, crow, rrow, xs, cs, r_n, k0, k1, dt_s, n_sub, rec_x, rec_
         Plant, controller and reference rows of the element.
     xs : (N_STATE,) float64
         Plant state row at t_k0.
-    cs : (controller.N_CS,) float64
+    cs : (control_law.N_CS,) float64
         Controller state row.
     r_n : (n,) float64
         Eq. (13)'s draw of every period.
