@@ -10,7 +10,6 @@ rangers of a step are published before its /odom (the localizer processes a step
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
@@ -19,50 +18,12 @@ from rclpy.node import Node
 
 from ductbot_control.core.params import PlatformParams
 from ductbot_control.ros import topics
-from ductbot_control.ros.parameters import build_section, dataclass_docs, flatten
 from ductbot_control.ros.qos import NO_PUBLISHER_EVENTS, message_class, qos_for
 from ductbot_sim import sim_messages as sm
 from ductbot_sim.core.duct import Duct
 from ductbot_sim.core.plant import PlantState
-from ductbot_sim.core.sensors import (
-    EncoderParams,
-    GyroParams,
-    RangerParams,
-    SensorSuite,
-    ranger_layout,
-)
-
-OUTPUTS = ("truth", "driver")
-DOCS = {"outputs": "truth (/odom = true pose) or driver (wheel odometry, /imu, rangers)",
-        **dataclass_docs("encoder", EncoderParams), **dataclass_docs("gyro", GyroParams),
-        **dataclass_docs("rangers", RangerParams)}
-
-
-@dataclasses.dataclass(frozen=True)
-class DriverConfig:
-    """The driver models (``encoder.*``, ``gyro.*``, ``rangers.*`` parameters)."""
-
-    encoder: EncoderParams
-    gyro: GyroParams
-    rangers: RangerParams
-
-
-def default_parameters() -> dict[str, Any]:
-    """``outputs`` and the sensor models' parameters with their dataclass defaults."""
-    return {"outputs": "truth", **flatten({
-        "encoder": dataclasses.asdict(EncoderParams()),
-        "gyro": dataclasses.asdict(GyroParams()),
-        "rangers": dataclasses.asdict(RangerParams())})}
-
-
-def build_driver_config(c: dict[str, Any]) -> DriverConfig | None:
-    """The driver models for ``outputs: driver``, None for ``truth``."""
-    if c["outputs"] not in OUTPUTS:
-        raise ValueError(f"outputs must be one of {OUTPUTS}, got {c['outputs']!r}")
-    cfg = DriverConfig(build_section("encoder", EncoderParams, c["encoder"]),
-                       build_section("gyro", GyroParams, c["gyro"]),
-                       build_section("rangers", RangerParams, c["rangers"]))
-    return cfg if c["outputs"] == "driver" else None
+from ductbot_sim.core.sensors import RangerParams, SensorSuite, ranger_layout
+from ductbot_sim.driver_config import DriverConfig
 
 
 def ranger_topics(rangers: RangerParams, platform: PlatformParams) -> list[topics.Topic]:

@@ -15,7 +15,7 @@ from ductbot_control.ros.parameters import (
     flatten,
     node_defaults,
 )
-from ductbot_sim import driver_outputs as drv
+from ductbot_sim import driver_config as drv
 from ductbot_sim.core.brush import BrushParams
 from ductbot_sim.core.commander import CommanderGuard
 from ductbot_sim.core.duct import Duct
