@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ctypes
 import fcntl
+import itertools
 import json
 import os
 import signal
@@ -29,6 +30,9 @@ LEASE_DIR = Path("/tmp/ductbot-ros-domains")
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
+_LEASES = itertools.count()
+
+
 class DomainLease:
     """Exclusive use of one ROS_DOMAIN_ID on this machine, held by a file lock until released.
 
@@ -37,7 +41,10 @@ class DomainLease:
 
     def __init__(self, first: int = 1, last: int = 101) -> None:
         LEASE_DIR.mkdir(parents=True, exist_ok=True)
-        start = first + os.getpid() % (last - first + 1)  # spread concurrent callers
+        # spread concurrent callers (pid) and consecutive leases of one process (a counter): a
+        # domain just released is the last to be handed out again, so processes of the previous
+        # lease that are still exiting never share a graph with the next one
+        start = first + (os.getpid() + next(_LEASES)) % (last - first + 1)
         for k in range(last - first + 1):
             domain_id = first + (start - first + k) % (last - first + 1)
             handle = open(LEASE_DIR / f"{domain_id}.lock", "w")  # noqa: SIM115
