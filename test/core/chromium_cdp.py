@@ -119,6 +119,11 @@ def load_page(url: str, width: int, height: int, probe_js: str,
         proc = subprocess.Popen(
             [binary, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
              "--disable-extensions", "--remote-debugging-port=0", f"--user-data-dir={profile}",
+             # no background traffic (component updates, DNS prefetch, ...): the report is a
+             # local file, and CI's guard counts any packet leaving loopback
+             "--disable-background-networking", "--disable-component-update",
+             "--disable-domain-reliability", "--no-pings", "--dns-prefetch-disable",
+             "--host-resolver-rules=MAP * ~NOTFOUND",
              f"--window-size={width},{height}", "about:blank"],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:
