@@ -2,7 +2,7 @@
 
 ``outputs: truth`` (the paper's assumption): /odom is the true CM pose and body twist.
 ``outputs: driver``: /odom is the motor driver's wheel odometry (frame ``odom``, v_y = 0,
-ductbot_sim.core.sensors.WheelOdometry), /imu the gyro, /ultrasonic/<name> each side ranger of
+ductbot_sim.core.sensor_kernels), /imu the gyro, /ultrasonic/<name> each side ranger of
 the ``rangers`` layout at its own rate, and the true pose moves to /sim/truth/odom (frame
 ``map``); /sim/truth keeps the true velocities, slip and contact. In lockstep the gyro and the
 rangers of a step are published before its /odom (the localizer processes a step on /odom).
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
@@ -22,7 +21,7 @@ from ductbot_control.ros.qos import NO_PUBLISHER_EVENTS, message_class, qos_for
 from ductbot_sim import sim_messages as sm
 from ductbot_sim.core.duct import Duct
 from ductbot_sim.core.plant import PlantState
-from ductbot_sim.core.sensors import RangerParams, SensorSuite, ranger_layout
+from ductbot_sim.core.sensors import RangerParams, SensorSuite, driver_noise, ranger_layout
 from ductbot_sim.driver_config import DriverConfig
 
 
@@ -36,10 +35,11 @@ class DriverOutputs:
 
     def __init__(self, node: Node, cfg: DriverConfig, platform: PlatformParams,
                  duct: Duct | None, dt_s: float, initial_pose: tuple[float, float, float],
-                 rng: np.random.Generator, pubs: dict[str, Any]) -> None:
+                 seed: int, pubs: dict[str, Any]) -> None:
         self.cfg = cfg
+        # the run's own sensor noise stream, the one the offline closed loop draws
         self.suite = SensorSuite(cfg.encoder, cfg.gyro, cfg.rangers, platform, duct, dt_s,
-                                 initial_pose, rng)
+                                 initial_pose, driver_noise(seed))
         self.ranger_topics = ranger_topics(cfg.rangers, platform)
         for t in (topics.IMU, topics.SIM_TRUTH_ODOM, *self.ranger_topics):
             pubs[t.name] = node.create_publisher(message_class(t.type_name), t.name, qos_for(t),

@@ -125,8 +125,7 @@ class PlatformSim(Node):
             for legacy in (topics.ULTRASONIC_LEFT, topics.ULTRASONIC_RIGHT):
                 self.destroy_publisher(self.pubs.pop(legacy.name))
             self.driver = drv.DriverOutputs(self, cfg.driver, cfg.plant.platform, cfg.duct,
-                                            cfg.dt_s, cfg.initial_pose, self.sensor_rng,
-                                            self.pubs)
+                                            cfg.dt_s, cfg.initial_pose, cfg.seed, self.pubs)
         if cfg.duct is not None:
             self.pubs[topics.DUCT_MARKERS.name].publish(sm.duct_markers(cfg.duct, 0))
         # lockstep: a slow tick only for readiness and the command timeout (each executor wake-up

@@ -17,7 +17,7 @@ from ductbot_msgs.msg import BrushState, PlantTruth
 from ductbot_sim.core.brush import BrushParams
 from ductbot_sim.core.duct import Duct, UltrasonicSensor
 from ductbot_sim.core.plant import PlantOutputs, PlantState
-from ductbot_sim.core.sensors import GyroParams, WheelOdometry
+from ductbot_sim.core.sensors import GyroParams, OdometryReading
 
 ODOM_FRAME = "odom"
 MAP_FRAME = "map"
@@ -56,7 +56,7 @@ def odometry(state: PlantState, stamp_ns: int) -> Odometry:
     return msg
 
 
-def wheel_odometry(odo: WheelOdometry, stamp_ns: int) -> Odometry:
+def wheel_odometry(odo: OdometryReading, stamp_ns: int) -> Odometry:
     """The motor driver's odometry (dead-reckoned from the encoders, v_y = 0) in odom, with
     its constant diagonal covariances (diff_drive_controller's pose/twist_covariance_diagonal:
     x, y, yaw and v_x, omega; the rest 1e6: not measured)."""

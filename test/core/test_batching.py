@@ -28,6 +28,12 @@ VARIED = [
                            "sensors.ultrasonic_noise_std_m=0.01"]),
     ("paper_backstepping_40n", ["brush.arm_period_s=1.0", "brush.noise_fraction=0.2",
                                 "reference.amplitude_m=0.1"]),
+    # the sensed modes: sensors, their noise (seeded per run) and the localizer in the batch
+    ("default", ["feedback=localizer", "seed=5", "sensors.ranger_fault=stuck",
+                 "sensors.ranger_fault_ranger=front_right"]),
+    ("duct_bend", ["feedback=localizer", "sensors.ultrasonic_dropout_prob=0.2"]),
+    ("default", ["feedback=wheel_odometry", "duct.enabled=false"]),
+    ("straight_no_brush", ["feedback=wheel_odometry", "seed=9"]),
 ]
 
 
@@ -47,8 +53,13 @@ def test_one_batch_holds_every_kind_of_parameter_and_equals_single_runs() -> Non
     assert [r.batch_size for r in batch] == [len(scenarios)] * len(scenarios)
     for s, r in zip(scenarios, batch, strict=True):
         _assert_same(r.series, run_scenario(s).series)
-    # the elements really differ
+    # the elements really differ, and the sensed ones ran on their estimate
     assert len({float(r.series["y_m"][-1]) for r in batch}) == len(scenarios)
+    for s, r in zip(scenarios, batch, strict=True):
+        assert ("x_est_m" in r.series) == (s.feedback != "truth")
+        if s.feedback != "truth":
+            assert np.all(np.isfinite(r.series["x_est_m"]))
+            assert not np.array_equal(r.series["x_est_m"], r.series["x_m"])
 
 
 def test_batch_order_does_not_matter() -> None:
@@ -121,7 +132,7 @@ def test_closed_loop_rejects_inconsistent_inputs() -> None:
     p = s.build_platform_params()
     plant, ctrl, ref = s.build_plant_params(p), s.build_controller(p), s.build_reference()
     two = initial_state(np.zeros(2), np.zeros(2), np.zeros(2))
-    with pytest.raises(ValueError, match="one plant, controller and reference per element"):
+    with pytest.raises(ValueError, match="reference and sensing entry per element"):
         closed_loop([plant], [ctrl], [ref], two, np.zeros((2, 10)), 10, 0.01)
     one = initial_state(0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="n_steps"):

@@ -1,6 +1,8 @@
-"""The scenario key ``feedback`` and the verbs that honour or refuse it."""
+"""The scenario key ``feedback`` and the verbs that honour it."""
 
 from __future__ import annotations
+
+import json
 
 import pytest
 
@@ -18,10 +20,17 @@ def test_feedback_key_is_validated():
         load_scenario("default", ["feedback=localizer", "duct.enabled=false"])
 
 
-def test_simulate_refuses_sensed_feedback_with_exit_code_2(capsys):
-    assert main(["simulate", "default", "--set", "feedback=localizer"]) == 2
-    err = capsys.readouterr().err
-    assert "truth only" in err and "Traceback" not in err
+def test_simulate_runs_each_feedback_and_says_which(capsys, tmp_path):
+    grid = "feedback=truth,wheel_odometry,localizer"
+    assert main(["simulate", "default", "--set", "duration_s=0.5", "--grid", grid,
+                 "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    for feedback in ("truth", "wheel_odometry", "localizer"):
+        name = f"default-feedback={feedback}"
+        row = next(line for line in out.splitlines() if line.startswith(name + " "))
+        assert row.split()[1] == feedback  # the summary's feedback column
+        metrics = json.loads((tmp_path / name / "metrics.json").read_text())
+        assert metrics["feedback"] == feedback
 
 
 @pytest.mark.parametrize("feedback, outputs, topic, localizer", [

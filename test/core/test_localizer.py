@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from ductbot_bringup.offline.feedback_loop import ranger_mounts, run_feedback
+from ductbot_bringup.offline.runner import run_scenario
 from ductbot_bringup.offline.scenario import load_scenario
+from ductbot_bringup.offline.sensing import ranger_mounts
 from ductbot_control.core.duct_map import make_duct_map
 from ductbot_control.core.localizer import (
     ERROR,
@@ -147,47 +148,36 @@ def test_heading_observable_with_two_rangers_per_side_only():
 
 # --- faults, in the closed loop on the localizer (straight duct, 40 N) ------------------------
 FAULT_T = (8.0, 10.0)
+_WINDOW = [f"sensors.ranger_fault_start_s={FAULT_T[0]}",
+           f"sensors.ranger_fault_duration_s={FAULT_T[1] - FAULT_T[0]}"]
+FAULTS = {"dead": ["sensors.ranger_fault=dead", "sensors.ranger_fault_ranger=front_left"],
+          "stuck": ["sensors.ranger_fault=stuck", "sensors.ranger_fault_ranger=rear_left",
+                    "sensors.ranger_fault_value_m=0.25"],
+          "dropout": ["sensors.ranger_fault=dead", *_WINDOW],
+          "nan": ["sensors.ranger_fault=nan", *_WINDOW]}
 
 
-def _dead(k, t, readings):
-    return [(i, math.inf if i == 0 else r) for i, r in readings]
-
-
-def _stuck(k, t, readings):
-    return [(i, 0.25 if i == 1 else r) for i, r in readings]
-
-
-def _dropout(k, t, readings):
-    return [(i, math.inf) for i, _ in readings] if FAULT_T[0] <= t < FAULT_T[1] else readings
-
-
-def _nan(k, t, readings):
-    return [(i, math.nan) for i, _ in readings] if FAULT_T[0] <= t < FAULT_T[1] else readings
-
-
-@pytest.fixture(scope="module")
-def straight_40n():
-    return load_scenario("default", ["brush.F_p_n=40"])
-
-
-@pytest.mark.parametrize("fault", [_dead, _stuck, _dropout, _nan],
-                         ids=["dead", "stuck", "dropout", "nan"])
-def test_faults_flagged_survived_and_recovered(straight_40n, fault):
-    o = run_feedback(straight_40n, "localizer", fault=fault, duration_s=16.0)
+@pytest.mark.parametrize("fault", list(FAULTS))
+def test_faults_flagged_survived_and_recovered(fault):
+    o = run_scenario(load_scenario("default", ["brush.F_p_n=40", "duration_s=16",
+                                               "feedback=localizer", *FAULTS[fault]])).series
     t = o["t_s"]
     for key in ("x_est_m", "y_est_m", "yaw_est_rad", "std_y_d_m"):
         assert np.all(np.isfinite(o[key])), key
     assert not o["wall_contact"].any()
     during = (t >= FAULT_T[0]) & (t < FAULT_T[1])
-    if fault in (_dead, _stuck):  # a permanent single-sensor fault: flagged, the rest carry on
-        assert np.any(o["status"][t > 2.0] >= WARN)
+    fired = ~np.isnan(o["range_front_left_m"])
+    if fault == "dead":  # the simulator injected it
+        assert np.all(o["range_front_left_m"][fired] == math.inf)
+    if fault in ("dead", "stuck"):  # a permanent single-sensor fault: flagged, the rest carry on
+        assert np.any(o["localizer_status"][t > 2.0] >= WARN)
         late = t > 4.0
     else:  # all rangers lost for 2 s: the covariance grows, WARN/ERROR, then recovery
         before = o["std_y_d_m"][np.searchsorted(t, FAULT_T[0]) - 1]
         assert o["std_y_d_m"][during].max() > 2.0 * before
-        assert np.all(o["status"][during][-50:] >= WARN)
-        assert np.all(o["status"][t > FAULT_T[1] + 2.0] <= WARN)
-        assert o["status"][-1] == OK
+        assert np.all(o["localizer_status"][during][-50:] >= WARN)
+        assert np.all(o["localizer_status"][t > FAULT_T[1] + 2.0] <= WARN)
+        assert o["localizer_status"][-1] == OK
         late = t > FAULT_T[1] + 2.0
     assert np.sqrt(np.mean(o["lateral_est_error_m"][late] ** 2)) < 0.005
     assert np.max(np.abs(o["lateral_est_error_m"][late])) < 0.015

@@ -19,6 +19,7 @@ from ductbot_bringup.offline.series import (
     write_csv,
     write_npz,
 )
+from ductbot_control.ros.topics import RANGER_LAYOUT_NAMES
 
 SHORT = ["duration_s=1.0"]
 
@@ -28,10 +29,18 @@ def _variant(base: Scenario, i: int) -> Scenario:
                                 f"initial_pose.yaw_rad={0.05 * i}"])
 
 
+SENSED_ONLY = {"x_est_m", "y_est_m", "yaw_est_rad", "y_d_m", "y_d_est_m", "std_y_d_m",
+               "localizer_status", "lateral_est_error_m", "yaw_est_error_rad",
+               *(f"range_{name}_m" for name in RANGER_LAYOUT_NAMES)}
+
+
 def test_series_has_every_column_one_row_per_control_period() -> None:
-    s = load_scenario("default", SHORT)
+    s = load_scenario("default", [*SHORT, "feedback=truth"])
     series = run_scenario(s).series
-    assert set(series) == set(COLUMN_NAMES)
+    assert set(series) == set(COLUMN_NAMES) - SENSED_ONLY
+    sensed = run_scenario(s.with_overrides(["feedback=localizer"])).series
+    left_right = {"range_L_m", "range_R_m", "range_left_m", "range_right_m"}
+    assert set(sensed) == set(COLUMN_NAMES) - left_right
     assert validate(series) == s.n_steps == 100
     assert_allclose(series["t_s"], np.arange(100) * 0.01)
     assert_allclose(series["x_m"][0], -0.02)

@@ -11,11 +11,10 @@ from ductbot_control.core.params import PlatformParams
 from ductbot_sim.core.duct import straight_duct
 from ductbot_sim.core.sensors import (
     EncoderParams,
-    Gyro,
     GyroParams,
     RangerParams,
     SensorSuite,
-    WheelOdometry,
+    driver_noise,
     encoder_count,
     gyro_sample,
     period_steps,
@@ -34,12 +33,17 @@ def test_encoder_count_floors_to_whole_ticks():
     assert encoder_count(-1e-9, 4096) == -1
 
 
+def _suite(gyro=None, rangers=None, duct=None, pose=(1.0, 2.0, 0.3), seed=0) -> SensorSuite:
+    return SensorSuite(EncoderParams(), gyro or GyroParams(), rangers or RangerParams(), P, duct,
+                       0.01, pose, driver_noise(seed))
+
+
 def test_straight_rolling_odometry_matches_distance_and_reports_no_lateral_speed():
-    odo = WheelOdometry(EncoderParams(), P, (1.0, 2.0, 0.3))
+    suite = _suite()
     dt, v = 0.01, 0.05
-    for k in range(1, 501):
+    for k in range(0, 501):
         theta = v * k * dt / P.r_m
-        odo.update(theta, theta, dt)
+        odo = suite.sample(0.0, 0.0, 0.0, 0.0, theta, theta).odometry
     tick_m = 2.0 * math.pi * P.r_m / 4096
     travelled = math.hypot(odo.x_m - 1.0, odo.y_m - 2.0)
     assert abs(travelled - v * 5.0) <= tick_m
@@ -76,8 +80,8 @@ def test_exact_arc_integration_closes_a_circle():
 
 def test_gyro_bias_noise_and_walk_statistics():
     rng = np.random.default_rng(3)
-    g = Gyro(GyroParams(bias_radps=0.01, bias_walk_radps=0.0, noise_std_radps=0.002), rng)
-    rates = np.array([g.sample(0.5, 0.01) for _ in range(20_000)])
+    suite = _suite(GyroParams(bias_radps=0.01, bias_walk_radps=0.0, noise_std_radps=0.002))
+    rates = np.array([suite.sample(0, 0, 0, 0.5, 0, 0).gyro_radps for _ in range(20_000)])
     assert rates.mean() == pytest.approx(0.51, abs=1e-4)
     assert rates.std() == pytest.approx(0.002, rel=0.05)
     # random walk: var(b_T - b_0) = sigma_b^2 T, over 2000 independent walks of 1 s
@@ -115,17 +119,37 @@ def test_bad_ranger_params_are_refused(bad):
 
 def test_suite_readings_in_a_duct_and_rep117_infinities():
     duct = straight_duct(0.8, 10.0, x0_m=-1.0)
-    rng = np.random.default_rng(0)
-    suite = SensorSuite(EncoderParams(), GyroParams(), RangerParams(noise_std_m=0.0), P, duct,
-                        0.01, (0.0, 0.1, 0.0), rng)
+    suite = _suite(rangers=RangerParams(noise_std_m=0.0), duct=duct, pose=(0.0, 0.1, 0.0))
     seen = {}
     for _ in range(5):
         seen.update(dict(suite.sample(0.0, 0.1, 0.0, 0.0, 0.0, 0.0).ranges))
     assert sorted(seen) == [0, 1, 2, 3]
     assert seen[0] == pytest.approx(0.4 - 0.1 - P.t_m)  # left wall
     assert seen[2] == pytest.approx(0.4 + 0.1 - P.t_m)  # right wall
-    short = SensorSuite(EncoderParams(), GyroParams(), RangerParams(max_range_m=0.2), P, duct,
-                        0.01, (0.0, 0.1, 0.0), rng)
+    short = _suite(rangers=RangerParams(max_range_m=0.2), duct=duct, pose=(0.0, 0.1, 0.0))
     far = [r for _ in range(5) for i, r in short.sample(0.0, 0.1, 0.0, 0.0, 0, 0).ranges
            if i >= 2]
     assert far and all(r == math.inf for r in far)  # beyond max range: +inf
+
+
+def test_noise_drawn_in_chunks_is_the_block_an_offline_run_draws():
+    block = driver_noise(7).draw(2500)
+    noise = driver_noise(7)
+    chunks = np.concatenate([noise.draw(n) for n in (1, 999, 1000, 500)])
+    np.testing.assert_array_equal(chunks, block)
+    assert not np.array_equal(driver_noise(8).draw(10), block[:10])  # seeded per run
+
+
+@pytest.mark.parametrize("fault, expected", [("dead", math.inf), ("stuck", 0.25),
+                                             ("nan", math.nan)])
+def test_injected_ranger_fault_in_its_window_only(fault, expected):
+    duct = straight_duct(0.8, 10.0, x0_m=-1.0)
+    suite = _suite(rangers=RangerParams(fault=fault, fault_ranger="rear_left", fault_start_s=0.1,
+                                        fault_duration_s=0.2), duct=duct, pose=(0.0, 0.0, 0.0))
+    readings = [(k * 0.01, i, r) for k in range(50)
+                for i, r in suite.sample(0.0, 0.0, 0.0, 0.0, 0.0, 0.0).ranges]
+    inside = [r for t, i, r in readings if i == 1 and 0.1 <= t < 0.3]
+    outside = [r for t, i, r in readings if i != 1 or not 0.1 <= t < 0.3]
+    assert inside and all(r == expected or (math.isnan(expected) and math.isnan(r))
+                          for r in inside)
+    assert all(0.2 < r < 0.4 for r in outside)

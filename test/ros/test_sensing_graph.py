@@ -1,5 +1,6 @@
 """`ductbot run` with driver-like feedback: the bag holds the new topics with their QoS, and
-the lockstep graph matches the offline feedback loop."""
+the lockstep graph matches `ductbot simulate` (the batched compiled closed loop) for each
+feedback mode (truth: test_graph.py)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from test_graph import run_bringup
 
 from ductbot_bringup.bags.typestore import ductbot_typestore
 from ductbot_bringup.graph.processes import DomainLease, ProcessGroup, ros_environment
-from ductbot_bringup.offline.feedback_loop import run_feedback
+from ductbot_bringup.offline.runner import run_scenario
 from ductbot_bringup.offline.scenario import load_scenario
 from ductbot_control.ros.topics import graph_topics
 
@@ -69,12 +70,24 @@ def test_bag_holds_the_driver_topics(sensing_run: dict[str, Any]) -> None:
         assert "RELIABLE" in sensing_run["qos"][topic], sensing_run["qos"][topic]
 
 
-def test_lockstep_graph_matches_the_offline_feedback_loop(sensing_run: dict[str, Any]) -> None:
-    scenario = load_scenario("default", [f"feedback={sensing_run['feedback']}"])
-    offline = run_feedback(scenario, duration_s=DURATION_S)
-    truth = sensing_run["msgs"]["/sim/truth/odom"]
-    n = len(offline["x_m"])
-    x = np.array([m.pose.pose.position.x for m in truth[:n]])
-    y = np.array([m.pose.pose.position.y for m in truth[:n]])
-    np.testing.assert_allclose(x, offline["x_m"], rtol=0, atol=1e-6)
-    np.testing.assert_allclose(y, offline["y_m"], rtol=0, atol=1e-6)
+def test_lockstep_graph_matches_ductbot_simulate(sensing_run: dict[str, Any]) -> None:
+    feedback = sensing_run["feedback"]
+    scenario = load_scenario("default", [f"feedback={feedback}", f"duration_s={DURATION_S}"])
+    offline = run_scenario(scenario).series
+    n = len(offline["t_s"])
+    msgs = sensing_run["msgs"]
+    for topic, (x_col, y_col) in (("/sim/truth/odom", ("x_m", "y_m")),
+                                  ("/odom" if feedback == "wheel_odometry" else
+                                   "/localizer/odom", ("x_est_m", "y_est_m"))):
+        x = np.array([m.pose.pose.position.x for m in msgs[topic][:n]])
+        y = np.array([m.pose.pose.position.y for m in msgs[topic][:n]])
+        np.testing.assert_allclose(x, offline[x_col], rtol=0, atol=1e-6, err_msg=topic)
+        np.testing.assert_allclose(y, offline[y_col], rtol=0, atol=1e-6, err_msg=topic)
+    # the same sensor samples: every ranger reading of the graph is the offline one
+    for name in ("front_left", "rear_right"):
+        graph = np.array([m.range for m in msgs[f"/ultrasonic/{name}"]])
+        column = offline[f"range_{name}_m"]
+        fired = column[~np.isnan(column)]
+        np.testing.assert_array_equal(graph[:len(fired)], fired.astype(np.float32))
+    tau = np.array([m.left_nm for m in msgs["/wheel_torques"][:n]])
+    np.testing.assert_allclose(tau, offline["tau_L_nm"], rtol=0, atol=1e-6)

@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from ductbot_bringup.offline.feedback_loop import ranger_mounts
 from ductbot_bringup.offline.scenario import load_scenario
+from ductbot_bringup.offline.sensing import ranger_mounts
 from ductbot_control.core.duct_map import DuctMap
 from ductbot_control.core.localizer import DuctLocalizer, LocalizerParams
 from ductbot_sim.core.duct import Duct, UltrasonicSensor, ranges

@@ -1,6 +1,7 @@
 """``ductbot simulate SCENARIO... [--set k=v ...] [--grid k=v1,v2 ...] [--out DIR]``.
 
-Runs scenarios offline (no ROS) as one vectorised batch and writes, per scenario,
+Runs scenarios offline (no ROS) as one compiled batch (any ``feedback``: truth, wheel_odometry,
+localizer; metrics always of the truth) and writes, per scenario,
 ``<out>/<name>/timeseries.csv``, ``metrics.json`` and ``scenario.yaml`` (the resolved scenario);
 prints a metrics summary table. Default ``--out``: ``runs/<timestamp>-<name>``.
 """
@@ -109,9 +110,11 @@ SUMMARY_COLUMNS: tuple[tuple[str, str, float, str], ...] = (
 
 
 def summary_table(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> str:
-    """Plain-text table of the main metrics, one row per (name, metrics)."""
-    header = ["scenario", *(c[0] for c in SUMMARY_COLUMNS)]
-    body = [[name, *(_fmt(m[key], scale, spec) for _, key, scale, spec in SUMMARY_COLUMNS)]
+    """Plain-text table of the main metrics, one row per (name, metrics); ``feedback`` says
+    what the controller ran on (the metrics are of the truth)."""
+    header = ["scenario", "feedback", *(c[0] for c in SUMMARY_COLUMNS)]
+    body = [[name, str(m.get("feedback", "truth")),
+             *(_fmt(m[key], scale, spec) for _, key, scale, spec in SUMMARY_COLUMNS)]
             for name, m in rows]
     widths = [max(len(r[i]) for r in [header, *body]) for i in range(len(header))]
     lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in
@@ -125,10 +128,6 @@ def summary_table(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     scenarios = resolve_scenarios(args.scenarios, args.overrides, args.grid)
-    sensed = [s.name for s in scenarios if s.feedback != "truth"]
-    if sensed:  # the batched runner feeds the controller the truth only (docs/sensing.md)
-        raise ValueError(f"ductbot simulate runs feedback: truth only; {sensed}: use "
-                         "`ductbot run` or `ductbot study sensing` (offline feedback loop)")
     label = scenarios[0].name if len(scenarios) == 1 else f"{scenarios[0].name}-batch"
     out: Path = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-{label}"
     results = run_batch(scenarios, progress=Progress(f"simulate {label}"))
@@ -138,6 +137,8 @@ def run(args: argparse.Namespace) -> int:
         metrics = compute_metrics(result.series, transient_s=args.transient_s,
                                   settle_band_m=args.settle_band_m,
                                   period_s=brush.arm_period_s if brush.enabled else None)
+        # what the controller ran on; every metric is of the truth (docs/sensing.md)
+        metrics["feedback"] = result.scenario.feedback
         write_run(result, metrics, out / result.scenario.name)
         rows.append((result.scenario.name, metrics))
     print(summary_table(rows))

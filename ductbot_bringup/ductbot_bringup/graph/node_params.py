@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ductbot_bringup.offline.feedback_loop import SensorConfig, sensor_config
 from ductbot_bringup.offline.scenario import Scenario
+from ductbot_bringup.offline.sensing import SensorConfig, sensor_config
 from ductbot_control.core.nested import flatten
 from ductbot_control.ros.topics import LOCALIZER_ODOM, ODOM
 from ductbot_sim.core.sensors import ranger_layout

@@ -30,6 +30,8 @@ def print_summary(graph: GraphRun) -> None:
         print(f"summary unavailable: {exc}", file=sys.stderr)
         return
     metrics = compute_metrics(recorded.series)
+    # what the controller ran on; the metrics are of the truth (/sim/truth/odom)
+    metrics["feedback"] = graph.scenario.feedback
     (graph.directory / "metrics.json").write_text(
         json.dumps(to_json_safe(metrics), indent=2, sort_keys=True))
     print(summary_table([(graph.scenario.name, metrics)]))

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import Any
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,10 +33,13 @@ from numpy.typing import NDArray
 from ductbot_control.core import (
     backstepping,
     control_law,
+    duct_map,
     icr_estimator,
     jit,
+    localizer_kernels,
     model,
     pd_backstepping,
+    range_model,
     references,
 )
 from ductbot_control.core.control_law import (
@@ -47,12 +51,21 @@ from ductbot_control.core.control_law import (
 )
 from ductbot_control.core.controller import TrackingController
 from ductbot_control.core.jit import kernel, parallel_kernel, prange
+from ductbot_control.core.localizer_kernels import (
+    STATUS_LEVEL,
+    localizer_feedback,
+    localizer_predict,
+    localizer_status,
+    localizer_update,
+)
 from ductbot_control.core.references import N_SAMPLE, Reference, reference_sample
-from ductbot_sim.core import brush, plant, plant_kernels
+from ductbot_sim.core import brush, duct, plant, plant_kernels, sensor_kernels
 from ductbot_sim.core.plant import PlantParams, PlantState, plant_row, state_array
 from ductbot_sim.core.plant_kernels import (
     N_STATE,
     N_Y,
+    X_THL,
+    X_THR,
     X_VX,
     X_VY,
     X_W,
@@ -61,40 +74,114 @@ from ductbot_sim.core.plant_kernels import (
     X_YAW,
     plant_period,
 )
+from ductbot_sim.core.sensor_kernels import (
+    MAX_RANGERS,
+    N_NOISE,
+    SS_DUE,
+    SS_GYRO,
+    SS_OMEGA,
+    SS_READING,
+    SS_V,
+    SS_X,
+    SS_Y,
+    SS_YAW,
+    sensor_period,
+)
 
-__all__ = ["Record", "closed_loop", "loop_batch", "loop_element"]
+__all__ = ["FEEDBACK_CODES", "RS_PSI_D", "RS_RANGE", "RS_S", "RS_STATUS", "RS_STD_PSI_D",
+           "RS_STD_Y_D", "RS_Y_D", "Record", "Sensing", "closed_loop", "loop_batch",
+           "loop_element", "sense_period"]
 
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
 # every module whose kernels the loop compiles (the compile message's cache stamp)
-_KERNEL_MODULES = (backstepping, control_law, icr_estimator, jit, model, pd_backstepping,
-                   references, brush, plant, plant_kernels)
+_KERNEL_MODULES = (backstepping, control_law, duct_map, icr_estimator, jit, localizer_kernels,
+                   model, pd_backstepping, range_model, references, brush, duct, plant,
+                   plant_kernels, sensor_kernels)
+FEEDBACK_CODES = {"truth": 0, "wheel_odometry": 1, "localizer": 2}
+# sensing record of a sensed element: the localizer's estimate, stds, status; the readings
+RS_S, RS_Y_D, RS_PSI_D, RS_STD_Y_D, RS_STD_PSI_D, RS_STATUS = range(6)
+RS_RANGE = 6  # MAX_RANGERS readings (NaN where the ranger did not fire)
+N_SENSE = RS_RANGE + MAX_RANGERS
 
 
 @kernel
-def loop_element(prow, crow, rrow, xs, cs, r_n, k0, k1, dt_s, n_sub, rec_x, rec_ref, rec_d,
+def sense_period(srow, lrow, walls, table, feedback, xs, ss, lx, lP, ls, noise, k, dt_s, fb,
+                 rec_sense):
+    """The sensors and the localizer of one element at step k, and the feedback ``fb`` (6,)
+    the controller gets (``feedback`` 1: wheel odometry, 2: localizer; docs/sensing.md).
+
+    The localizer (with a duct map: ``table`` of more than one row) first fuses the range
+    readings of step k - 1 at its state of t_{k-1} (in ranger order), then the sensors sample
+    the plant at t_k and the filter predicts to t_k on the encoder speed and gyro rate: what
+    the ``duct_localizer`` node does on the /odom of step k. Recorded in ``rec_sense``
+    (``RS_*``): the localizer's s, y_d, psi_d, their stds, its status level, the readings.
+    """
+    localize = table.shape[0] > 1
+    if localize:
+        for j in range(MAX_RANGERS):
+            if ss[SS_DUE + j] != 0.0:
+                localizer_update(lrow, table, lx, lP, ls, j, ss[SS_READING + j])
+    sensor_period(srow, ss, walls, xs[X_X], xs[X_Y], xs[X_YAW], xs[X_W], xs[X_THL],
+                  xs[X_THR], noise)
+    if localize:
+        if k > 0:
+            localizer_predict(lrow, table, lx, lP, ls, dt_s, ss[SS_V], ss[SS_GYRO])
+        rec_sense[RS_S], rec_sense[RS_Y_D], rec_sense[RS_PSI_D] = lx[0], lx[1], lx[2]
+        rec_sense[RS_STD_Y_D] = math.sqrt(max(lP[1, 1], 0.0))
+        rec_sense[RS_STD_PSI_D] = math.sqrt(max(lP[2, 2], 0.0))
+        rec_sense[RS_STATUS] = STATUS_LEVEL[localizer_status(lrow, lx, lP, ls)]
+    else:
+        for i in range(RS_RANGE):
+            rec_sense[i] = math.nan
+    for j in range(MAX_RANGERS):
+        rec_sense[RS_RANGE + j] = ss[SS_READING + j]
+    if feedback == 2:
+        fb[0], fb[1], fb[2], fb[3], fb[4], fb[5] = localizer_feedback(lrow, table, lx, ls)
+    else:  # the driver's wheel odometry: no lateral velocity
+        fb[0], fb[1], fb[2] = ss[SS_X], ss[SS_Y], ss[SS_YAW]
+        fb[3], fb[4], fb[5] = ss[SS_V], 0.0, ss[SS_OMEGA]
+
+
+@kernel
+def loop_element(prow, crow, rrow, srow, lrow, walls, table, feedback, xs, cs, ss, lx, lP,
+                 ls, r_n, noise, k0, k1, dt_s, n_sub, rec_x, rec_ref, rec_d, rec_fb, rec_sense,
                  work, ref):
-    """Periods k0 <= k < k1 of one element; ``xs``, ``cs`` (state rows) advance in place.
+    """Periods k0 <= k < k1 of one element; the state rows advance in place.
 
     Parameters
     ----------
     prow, crow, rrow : 1-D float64
         Plant, controller and reference rows of the element.
+    srow, lrow : 1-D float64
+        Sensor and localizer rows (``sensors.sensor_row``, ``localizer.localizer_row``).
+    walls, table : (n_w, 2, 2), (n_t, 4) float64
+        Duct walls and duct-map table (``DuctMap.table``; one row: no localizer).
+    feedback : int
+        0 truth, 1 wheel odometry, 2 localizer (0: no sensor runs, the rows after ``ls``
+        that only sensing uses are not touched).
     xs : (N_STATE,) float64
         Plant state row at t_k0.
     cs : (control_law.N_CS,) float64
         Controller state row.
+    ss, lx, lP, ls : float64 rows
+        Sensor state, localizer state (6,), covariance (6, 6) and localizer row state.
     r_n : (n,) float64
         Eq. (13)'s draw of every period.
+    noise : (n, N_NOISE) float64
+        The sensors' pre-drawn noise of every period.
     k0, k1 : int
         Period range; t_k = k dt_s.
     dt_s : float
         Control period [s]; n_sub physics substeps each.
     rec_x, rec_ref, rec_d : (n, N_STATE), (n, N_SAMPLE), (n, N_DIAG) float64
         Records, row k written.
+    rec_fb, rec_sense : (n, 6), (n, N_SENSE) float64
+        Sensed elements: the feedback the controller had, the sensing record (``RS_*``).
     work, ref : (6, N_Y), (N_SAMPLE,) float64
         Scratch.
     """
+    fb = np.empty(6)
     for k in range(k0, k1):
         t = k * dt_s
         for i in range(N_STATE):
@@ -102,32 +189,72 @@ def loop_element(prow, crow, rrow, xs, cs, r_n, k0, k1, dt_s, n_sub, rec_x, rec_
         (ref[0], ref[1], ref[2], ref[3], ref[4], ref[5], ref[6]) = reference_sample(rrow, t)
         for i in range(N_SAMPLE):
             rec_ref[k, i] = ref[i]
-        control_period(crow, cs, xs[X_X], xs[X_Y], xs[X_YAW], xs[X_VX], xs[X_VY], xs[X_W], ref,
-                       dt_s, rec_d[k])
+        if feedback == 0:
+            fb[0], fb[1], fb[2] = xs[X_X], xs[X_Y], xs[X_YAW]
+            fb[3], fb[4], fb[5] = xs[X_VX], xs[X_VY], xs[X_W]
+        else:
+            sense_period(srow, lrow, walls, table, feedback, xs, ss, lx, lP, ls, noise[k], k,
+                         dt_s, fb, rec_sense[k])
+            for i in range(6):
+                rec_fb[k, i] = fb[i]
+        control_period(crow, cs, fb[0], fb[1], fb[2], fb[3], fb[4], fb[5], ref, dt_s, rec_d[k])
         plant_period(prow, xs, rec_d[k, D_TAU_REQ_L], rec_d[k, D_TAU_REQ_R], r_n[k], n_sub,
                      work)
 
 
 @parallel_kernel
-def loop_batch(prows, crows, rrows, xs, cs, r_n, k0, k1, dt_s, n_sub, rec_x, rec_ref, rec_d):
-    """:func:`loop_element` for every element b of the batch (rows indexed [b]), in parallel."""
+def loop_batch(prows, crows, rrows, srows, lrows, walls, n_walls, tables, n_table, sensed,
+               feedback, xs, cs, ss, lx, lP, ls, r_n, noise, k0, k1, dt_s, n_sub, rec_x,
+               rec_ref, rec_d, rec_fb, rec_sense):
+    """:func:`loop_element` for every element b of the batch (rows indexed [b]; the sensing
+    arrays ``walls``, ``tables``, ``noise``, ``rec_fb``, ``rec_sense`` by ``sensed[b]``, the
+    element's index among the sensed ones), in parallel."""
     for b in prange(xs.shape[0]):
         work = np.empty((6, N_Y))
         ref = np.empty(N_SAMPLE)
-        loop_element(prows[b], crows[b], rrows[b], xs[b], cs[b], r_n[b], k0, k1, dt_s, n_sub[b],
-                     rec_x[b], rec_ref[b], rec_d[b], work, ref)
+        j = max(sensed[b], 0)
+        loop_element(prows[b], crows[b], rrows[b], srows[b], lrows[b], walls[j, :n_walls[b]],
+                     tables[j, :n_table[b]], feedback[b], xs[b], cs[b], ss[b], lx[b], lP[b],
+                     ls[b], r_n[b], noise[j], k0, k1, dt_s, n_sub[b], rec_x[b], rec_ref[b],
+                     rec_d[b], rec_fb[j], rec_sense[j], work, ref)
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """The sensors and localizer of one element whose controller does not run on the truth
+    (built by ``offline.sensing.scenario_sensing``): ``feedback`` (``FEEDBACK_CODES`` key),
+    the sensor row and initial state, the duct walls (n, 2, 2), the localizer row, the map
+    table (n, 4) (one row of zeros: no localizer), the localizer's initial x, P and state
+    row, and the noise of every period (n_steps, N_NOISE)."""
+
+    feedback: str
+    sensor_row: Array
+    sensor_state: Array
+    walls: Array
+    localizer_row: Array
+    table: Array
+    x: Array
+    P: Array
+    localizer_state: Array
+    noise: Array
 
 
 @dataclass(frozen=True)
 class Record:
     """What :func:`closed_loop` recorded, one row per control period: ``x`` (B, n, N_STATE)
     plant state rows at t_k, ``ref`` (B, n, N_SAMPLE) reference samples, ``diag``
-    (B, n, N_DIAG) controller diagnostics; ``final`` (B, N_STATE) the state at t_n."""
+    (B, n, N_DIAG) controller diagnostics; ``final`` (B, N_STATE) the state at t_n. Sensed
+    elements (``sensed[b]`` >= 0, their index in the next two): ``fb`` (., n, 6) the
+    feedback the controller had (x, y, yaw, v_x, v_y, omega), ``sense`` (., n, N_SENSE) the
+    sensing record (``RS_*``)."""
 
     x: Array
     ref: Array
     diag: Array
     final: Array
+    sensed: NDArray[np.int64]
+    fb: Array
+    sense: Array
 
     def state(self, b: int) -> PlantState:
         """Element b's recorded states as a PlantState of batch shape (n,)."""
@@ -137,11 +264,50 @@ class Record:
 
 
 def _padded(rows: Sequence[Array]) -> Array:
-    """(B, max length) with zeros after each shorter row (reference rows differ in length)."""
-    out = np.zeros((len(rows), max(len(r) for r in rows)))
+    """(B, max length, ...) with zeros after each shorter row (reference rows, wall and map
+    tables differ in length)."""
+    shape = (len(rows), max(len(r) for r in rows), *np.shape(rows[0])[1:])
+    out = np.zeros(shape)
     for b, r in enumerate(rows):
         out[b, :len(r)] = r
     return out
+
+
+def _sensing_arrays(sensing: Sequence[Sensing | None], n_steps: int) -> dict[str, NDArray[Any]]:
+    """The batch's sensing arguments of :func:`loop_batch` (one dummy row if none is sensed)."""
+    n_el = len(sensing)
+    sensed_list = [s for s in sensing if s is not None]
+    index = np.full(n_el, -1, dtype=np.int64)
+    index[[b for b, s in enumerate(sensing) if s is not None]] = np.arange(len(sensed_list))
+    dummy = Sensing("truth", np.zeros(sensor_kernels.N_SENSOR_ROW),
+                    np.zeros(sensor_kernels.N_SENSOR_STATE), np.zeros((0, 2, 2)),
+                    np.zeros(localizer_kernels.N_LOCALIZER_ROW), np.zeros((1, 4)),
+                    np.zeros(6), np.zeros((6, 6)), np.zeros(localizer_kernels.N_LOCALIZER_STATE),
+                    np.zeros((1, N_NOISE)))
+    full = [s or dummy for s in sensing]
+    for s in sensed_list:
+        if s.noise.shape != (n_steps, N_NOISE):
+            raise ValueError(f"sensing noise must be ({n_steps}, {N_NOISE}), got {s.noise.shape}")
+    some = sensed_list or [dummy]
+    m = 1 if not sensed_list else n_steps
+    return {
+        "srows": np.stack([s.sensor_row for s in full]),
+        "lrows": np.stack([s.localizer_row for s in full]),
+        "walls": _padded([s.walls for s in some]) if any(len(s.walls) for s in some)
+        else np.zeros((len(some), 0, 2, 2)),
+        "n_walls": np.array([len(s.walls) for s in full], dtype=np.int64),
+        "tables": _padded([s.table for s in some]),
+        "n_table": np.array([len(s.table) for s in full], dtype=np.int64),
+        "sensed": index,
+        "feedback": np.array([FEEDBACK_CODES[s.feedback] for s in full], dtype=np.int64),
+        "ss": np.stack([s.sensor_state for s in full]),
+        "lx": np.stack([s.x for s in full]),
+        "lP": np.stack([s.P for s in full]),
+        "ls": np.stack([s.localizer_state for s in full]),
+        "noise": np.stack([s.noise for s in some]),
+        "rec_fb": np.full((len(some), m, 6), np.nan),
+        "rec_sense": np.full((len(some), m, N_SENSE), np.nan),
+    }
 
 
 def closed_loop(
@@ -153,19 +319,23 @@ def closed_loop(
     n_steps: int,
     dt_s: float,
     progress: Progress | None = None,
+    sensing: Sequence[Sensing | None] | None = None,
 ) -> Record:
     """Run B elements for ``n_steps`` control periods of ``dt_s`` (module docstring).
 
     ``plants``, ``controllers`` and ``refs`` hold one entry per element (``controllers`` as
     ``make_controller`` builds them: their kernel rows and initial ICR_x are used, their state
     is not touched); ``initial`` has batch shape (B,) (or () for B = 1); ``r_n`` is (B, n_steps).
-    ``progress(k, n_steps)`` is called after each chunk of periods.
+    ``sensing`` (default: none) gives each element whose controller runs on its sensors its
+    :class:`Sensing` (None: the truth). ``progress(k, n_steps)`` is called after each chunk.
     """
     xs = state_array(initial)
     n_el = xs.shape[0]
-    if not (len(plants) == len(controllers) == len(refs) == n_el):
-        raise ValueError(f"need one plant, controller and reference per element ({n_el}), got "
-                         f"{len(plants)}, {len(controllers)}, {len(refs)}")
+    sensing = [None] * n_el if sensing is None else list(sensing)
+    if not (len(plants) == len(controllers) == len(refs) == len(sensing) == n_el):
+        raise ValueError(f"need one plant, controller, reference and sensing entry per element "
+                         f"({n_el}), got {len(plants)}, {len(controllers)}, {len(refs)}, "
+                         f"{len(sensing)}")
     if not (math.isfinite(dt_s) and dt_s > 0.0) or n_steps < 1:
         raise ValueError(f"need dt_s > 0 and n_steps >= 1, got {dt_s!r}, {n_steps!r}")
     r_n = np.ascontiguousarray(np.broadcast_to(np.asarray(r_n, float), (n_el, n_steps)))
@@ -173,6 +343,7 @@ def closed_loop(
     for p, n in zip(plants, n_sub, strict=True):
         if n < 1 or abs(n * p.physics_dt_s - dt_s) > 1e-9 * dt_s:
             raise ValueError(f"dt_s={dt_s} is not a multiple of physics_dt_s={p.physics_dt_s}")
+    sa = _sensing_arrays(sensing, n_steps)
     prows = np.stack([plant_row(p) for p in plants])
     crows = np.stack([c.row for c in controllers])  # type: ignore[attr-defined]
     rrows = _padded([r.row() for r in refs])
@@ -186,10 +357,12 @@ def closed_loop(
     chunk = n_steps if progress is None else max(1, n_steps // 20)
     for k0 in range(0, n_steps, chunk):
         k1 = min(n_steps, k0 + chunk)
-        loop_batch(prows, crows, rrows, xs, cs, r_n, k0, k1, float(dt_s), n_sub, rec_x, rec_ref,
-                   rec_d)
+        loop_batch(prows, crows, rrows, sa["srows"], sa["lrows"], sa["walls"], sa["n_walls"],
+                   sa["tables"], sa["n_table"], sa["sensed"], sa["feedback"], xs, cs, sa["ss"],
+                   sa["lx"], sa["lP"], sa["ls"], r_n, sa["noise"], k0, k1, float(dt_s), n_sub,
+                   rec_x, rec_ref, rec_d, sa["rec_fb"], sa["rec_sense"])
         done()
         if progress is not None:
             progress(k1, n_steps)
-    return Record(x=rec_x, ref=rec_ref, diag=rec_d, final=xs)
-
+    return Record(x=rec_x, ref=rec_ref, diag=rec_d, final=xs, sensed=sa["sensed"],
+                  fb=sa["rec_fb"], sense=sa["rec_sense"])

@@ -25,9 +25,20 @@ from typing import Any
 
 import numpy as np
 
-from ductbot_bringup.offline.closed_loop import closed_loop
+from ductbot_bringup.offline.closed_loop import (
+    RS_PSI_D,
+    RS_RANGE,
+    RS_S,
+    RS_STATUS,
+    RS_STD_Y_D,
+    RS_Y_D,
+    Record,
+    closed_loop,
+)
 from ductbot_bringup.offline.scenario import Scenario
+from ductbot_bringup.offline.sensing import scenario_sensing, sensor_config
 from ductbot_bringup.offline.series import COLUMN_NAMES
+from ductbot_control.core.backstepping import tracking_error, wrap_angle
 from ductbot_control.core.control_law import (
     D_E_V_R,
     D_E_X,
@@ -41,9 +52,11 @@ from ductbot_control.core.control_law import (
     D_VC_ERR_W,
     D_VC_ERR_X,
 )
+from ductbot_control.core.duct_map import frenet_to_map, map_to_frenet
 from ductbot_control.core.references import SAMPLE_FIELDS
 from ductbot_sim.core.duct import footprint_contact, ranges
 from ductbot_sim.core.plant import PlantInputs, initial_state, observe
+from ductbot_sim.core.sensors import ranger_layout
 
 Progress = Callable[[int, int], None]
 _DIAG_COLUMNS = {"e_x_m": D_E_X, "e_y_m": D_E_Y, "e_yaw_rad": D_E_YAW, "e_v_r_mps": D_E_V_R,
@@ -108,7 +121,7 @@ def _run_group(
     initial = initial_state(pose[:, 0], pose[:, 1], pose[:, 2])
     chunk_progress = None if progress is None else (lambda k, _n: progress(done + k, total))
     rec = closed_loop(plants, controllers, [s.build_reference() for s in scenarios], initial,
-                      r_n, n, dt, chunk_progress)
+                      r_n, n, dt, chunk_progress, [scenario_sensing(s) for s in scenarios])
     t_grid = np.arange(n) * dt
     results = []
     for b, s in enumerate(scenarios):
@@ -118,7 +131,7 @@ def _run_group(
             for s, series in zip(scenarios, results, strict=True)]
 
 
-def _series(scenario: Scenario, params: Any, rec: Any, b: int, t_grid: np.ndarray,
+def _series(scenario: Scenario, params: Any, rec: Record, b: int, t_grid: np.ndarray,
             sensor_rng: np.random.Generator) -> dict[str, np.ndarray]:
     """Element b's series: recorded loop rows, then truth and sensing from its states."""
     states = rec.state(b)
@@ -143,8 +156,42 @@ def _series(scenario: Scenario, params: Any, rec: Any, b: int, t_grid: np.ndarra
     if duct is not None:
         poses = states.pose  # (n, 3)
         out["wall_contact"] = footprint_contact(duct, poses, params.platform).astype(float)
-        # sensor noise: the scenario's own generator, so batch == single
-        r = ranges(duct, poses, scenario.build_sensors(params.platform), sensor_rng)
-        out["range_L_m"], out["range_R_m"] = r[:, 0], r[:, 1]
+        if scenario.feedback == "truth":  # the left/right pair (outputs: truth)
+            # sensor noise: the scenario's own generator, so batch == single
+            r = ranges(duct, poses, scenario.build_sensors(params.platform), sensor_rng)
+            out["range_L_m"], out["range_R_m"] = r[:, 0], r[:, 1]
+    if rec.sensed[b] >= 0:
+        out.update(_sensed_columns(scenario, rec, b, out))
     return {name: np.array(v, dtype=float) for name in COLUMN_NAMES
             if (v := out.get(name)) is not None}
+
+
+def _sensed_columns(scenario: Scenario, rec: Record, b: int,
+                    out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A sensed element's columns: the true Eq. (16) errors (the controller's own are of its
+    feedback), the pose it ran on, the rangers' readings and, with a duct, the localizer's
+    estimate against the truth in the duct frame."""
+    fb, sense = rec.fb[rec.sensed[b]], rec.sense[rec.sensed[b]]
+    e_x, e_y, e_yaw = tracking_error(out["x_m"], out["y_m"], out["yaw_rad"], out["x_r_m"],
+                                     out["y_r_m"], out["yaw_r_rad"])
+    cols = {"e_x_m": e_x, "e_y_m": e_y, "e_yaw_rad": e_yaw, "x_est_m": fb[:, 0],
+            "y_est_m": fb[:, 1], "yaw_est_rad": fb[:, 2]}
+    layout = ranger_layout(sensor_config(scenario).rangers, scenario.build_platform_params())
+    for j, sensor in enumerate(layout):
+        cols[f"range_{sensor.name}_m"] = sense[:, RS_RANGE + j]
+    duct_map = scenario.build_duct_map()
+    if duct_map is not None:
+        table, step = duct_map.table, duct_map.step_m
+        truth = np.array([map_to_frenet(table, step, x, y, yaw) for x, y, yaw
+                          in zip(out["x_m"], out["y_m"], out["yaw_rad"], strict=True)])
+        est = np.array([frenet_to_map(table, step, s, y, psi) for s, y, psi
+                        in sense[:, [RS_S, RS_Y_D, RS_PSI_D]]])
+        # the localizer's map-frame error: across the duct (normal at the true s), in yaw
+        theta = out["yaw_rad"] - truth[:, 2]
+        lateral = (-np.sin(theta) * (est[:, 0] - out["x_m"])
+                   + np.cos(theta) * (est[:, 1] - out["y_m"]))
+        cols.update({"y_d_m": truth[:, 1], "y_d_est_m": sense[:, RS_Y_D],
+                     "std_y_d_m": sense[:, RS_STD_Y_D], "localizer_status": sense[:, RS_STATUS],
+                     "lateral_est_error_m": lateral,
+                     "yaw_est_error_rad": wrap_angle(est[:, 2] - out["yaw_rad"])})
+    return cols

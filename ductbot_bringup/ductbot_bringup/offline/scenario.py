@@ -38,6 +38,7 @@ from ductbot_control.core.references import Reference, make_reference
 from ductbot_sim.core.brush import BrushParams
 from ductbot_sim.core.duct import Duct, UltrasonicSensor, default_sensors, polyline_duct
 from ductbot_sim.core.plant import FIDELITIES, PlantParams, PlantState, initial_state
+from ductbot_sim.core.sensors import RangerParams
 
 ICR_X_MODES = ("fixed", "estimated")
 FEEDBACKS = ("truth", "wheel_odometry", "localizer")
@@ -110,13 +111,30 @@ class DuctSection:
 
 @dataclass(frozen=True)
 class SensorsSection:
-    """Ultrasonic side rangers: Gaussian noise, dropout probability, maximum range."""
+    """Ultrasonic side rangers: Gaussian noise, dropout probability, maximum range; an
+    injected fault of the driver-like rangers (``feedback`` other than truth; docs/sensing.md):
+    ``none``, ``dead`` (+inf), ``stuck`` (reads ``ranger_fault_value_m``) or ``nan``, of one
+    ranger (its name) or ``all``, from ``ranger_fault_start_s`` for
+    ``ranger_fault_duration_s`` (0: to the end)."""
 
     ultrasonic_noise_std_m: float = 0.003
     ultrasonic_dropout_prob: float = 0.0
     ultrasonic_max_range_m: float = UltrasonicSensor.max_range_m
+    ranger_fault: str = "none"
+    ranger_fault_ranger: str = "all"
+    ranger_fault_value_m: float = 0.25
+    ranger_fault_start_s: float = 0.0
+    ranger_fault_duration_s: float = 0.0
 
     def __post_init__(self) -> None:
+        try:
+            RangerParams(fault=self.ranger_fault, fault_ranger=self.ranger_fault_ranger,
+                         fault_value_m=self.ranger_fault_value_m,
+                         fault_start_s=self.ranger_fault_start_s,
+                         fault_duration_s=self.ranger_fault_duration_s)
+        except ValueError as exc:
+            key = "sensors.ranger_" + str(exc).split(" ", 1)[0]
+            raise ValueError(f"scenario key {key!r}: {exc}") from None
         _require(
             self.ultrasonic_noise_std_m >= 0.0,
             "sensors.ultrasonic_noise_std_m",

@@ -78,6 +78,23 @@ COLUMNS: tuple[Column, ...] = (
     Column("range_L_m", "left ultrasonic range (+inf: no echo)", topics.ULTRASONIC_LEFT.name),
     Column("range_R_m", "right ultrasonic range (+inf: no echo)", topics.ULTRASONIC_RIGHT.name),
     Column("wall_contact", "footprint touches a wall (0/1)", topics.SIM_TRUTH.name, truth=True),
+    # driver-like sensing (feedback wheel_odometry / localizer; docs/sensing.md)
+    Column("x_est_m", "X of the pose the controller ran on", topics.LOCALIZER_ODOM.name),
+    Column("y_est_m", "Y of the pose the controller ran on", topics.LOCALIZER_ODOM.name),
+    Column("yaw_est_rad", "heading of the pose the controller ran on",
+           topics.LOCALIZER_ODOM.name),
+    *(Column(f"range_{name}_m", f"{name} ranger reading (NaN: did not fire; +inf: no echo)",
+             topics.ultrasonic(name).name) for name in topics.RANGER_LAYOUT_NAMES),
+    Column("y_d_m", "true lateral offset from the duct centre line (left +)",
+           topics.SIM_TRUTH_ODOM.name, truth=True),
+    Column("y_d_est_m", "localizer's lateral offset y_d", topics.LOCALIZER_ODOM.name),
+    Column("std_y_d_m", "localizer's std of y_d", topics.LOCALIZER_ODOM.name),
+    Column("localizer_status", "localizer's level (0 OK, 1 WARN, 2 ERROR)",
+           topics.DIAGNOSTICS.name),
+    Column("lateral_est_error_m", "localizer's map pose error across the duct",
+           topics.SIM_TRUTH_ODOM.name, truth=True),
+    Column("yaw_est_error_rad", "localizer's heading error (wrapped)",
+           topics.SIM_TRUTH_ODOM.name, truth=True),
 )
 
 COLUMN_NAMES: tuple[str, ...] = tuple(c.name for c in COLUMNS)

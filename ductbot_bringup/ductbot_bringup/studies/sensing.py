@@ -1,12 +1,13 @@
 """``ductbot study sensing [--out docs] [--duration S]``: the controller on real sensors.
 
 Runs the three feedback modes (truth, wheel_odometry, localizer) x F_p in {20, 40} N x the
-``default`` (straight duct, paper sine) and ``duct_bend`` scenarios with the offline feedback
-loop (ductbot_bringup.offline.feedback_loop), then the localizer under four ranger faults
-(default, 40 N: one ranger dead (+inf), one stuck at 0.25 m, all rangers out for 2 s, NaN
-readings for 2 s). Every tracking figure is of the truth. Writes ``<out>/sensing_study.md``
-(tables) and ``<out>/figures/sensing_*.png`` (true and estimated paths with the walls, the
-estimate errors and the ranges).
+``default`` (straight duct, paper sine) and ``duct_bend`` scenarios, then the localizer under
+four ranger faults (default, 40 N: one ranger dead (+inf), one stuck at 0.25 m, all rangers
+out for 2 s, NaN readings for 2 s; the scenario keys ``sensors.ranger_fault*``), all in one
+batch of the compiled closed loop (``offline.runner.run_batch``, as ``ductbot simulate``).
+Every tracking figure is of the truth. Writes ``<out>/sensing_study.md`` (tables) and
+``<out>/figures/sensing_*.png`` (true and estimated paths with the walls, the estimate errors
+and the ranges).
 """
 
 from __future__ import annotations
@@ -14,75 +15,85 @@ from __future__ import annotations
 import argparse
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ductbot_bringup.offline.feedback_loop import Fault, run_feedback
+from ductbot_bringup.offline.runner import run_batch
 from ductbot_bringup.offline.scenario import FEEDBACKS, load_scenario
 
 SCENARIOS = ("default", "duct_bend")
 FORCES_N = (20.0, 40.0)
 TRANSIENT_S = 10.0
-FAULT_WINDOW_S = (20.0, 22.0)
-
-
-def _in_window(rewrite: Callable[[int, float], float]) -> Fault:
-    def fault(k: int, t: float, readings: list[tuple[int, float]]) -> list[tuple[int, float]]:
-        if not FAULT_WINDOW_S[0] <= t < FAULT_WINDOW_S[1]:
-            return readings
-        return [(i, rewrite(i, r)) for i, r in readings]
-    return fault
-
-
-def _always(rewrite: Callable[[int, float], float]) -> Fault:
-    def fault(k: int, t: float, readings: list[tuple[int, float]]) -> list[tuple[int, float]]:
-        return [(i, rewrite(i, r)) for i, r in readings]
-    return fault
-
-
-FAULTS: dict[str, Fault] = {
-    "front_left dead (+inf)": _always(lambda i, r: math.inf if i == 0 else r),
-    "rear_left stuck at 0.25 m": _always(lambda i, r: 0.25 if i == 1 else r),
-    "all rangers out 20-22 s": _in_window(lambda i, r: math.inf),
-    "NaN readings 20-22 s": _in_window(lambda i, r: math.nan),
+FAULT_START_S, FAULT_DURATION_S = 20.0, 2.0
+_WINDOW = [f"sensors.ranger_fault_start_s={FAULT_START_S}",
+           f"sensors.ranger_fault_duration_s={FAULT_DURATION_S}"]
+FAULTS: dict[str, list[str]] = {
+    "front_left dead (+inf)": ["sensors.ranger_fault=dead",
+                               "sensors.ranger_fault_ranger=front_left"],
+    "rear_left stuck at 0.25 m": ["sensors.ranger_fault=stuck",
+                                  "sensors.ranger_fault_ranger=rear_left",
+                                  "sensors.ranger_fault_value_m=0.25"],
+    "all rangers out 20-22 s": ["sensors.ranger_fault=dead", *_WINDOW],
+    "NaN readings 20-22 s": ["sensors.ranger_fault=nan", *_WINDOW],
 }
 
 
-def _rms(a: np.ndarray) -> float:
-    return float(np.sqrt(np.nanmean(np.square(a)))) if a.size else math.nan
+def _rms(a: np.ndarray | None) -> float:
+    return float(np.sqrt(np.nanmean(np.square(a)))) if a is not None and a.size else math.nan
 
 
 def summarise(o: Mapping[str, np.ndarray]) -> dict[str, float]:
-    """True tracking and estimate figures of one run (errors after ``TRANSIENT_S``)."""
+    """True tracking and estimate figures of one run (errors after ``TRANSIENT_S``; the
+    localizer's figures are NaN where it did not run: truth feedback)."""
     late = o["t_s"] > TRANSIENT_S
-    est_xy = np.hypot(o["x_est_m"] - o["x_m"], o["y_est_m"] - o["y_m"])
+    dt = float(o["t_s"][1] - o["t_s"][0])
+
+    def late_of(name: str) -> np.ndarray | None:
+        return o[name][late] if name in o else None
+
+    est_xy = (np.hypot(o["x_est_m"] - o["x_m"], o["y_est_m"] - o["y_m"]) if "x_est_m" in o
+              else np.zeros_like(o["x_m"]))
+    status = o.get("localizer_status")
     return {"rms_e_y_mm": 1e3 * _rms(o["e_y_m"][late]),
             "peak_e_y_mm": 1e3 * float(np.max(np.abs(o["e_y_m"][late]))),
             "est_position_rms_mm": 1e3 * _rms(est_xy[late]),
-            "loc_lateral_rms_mm": 1e3 * _rms(o["lateral_est_error_m"][late]),
-            "loc_yaw_rms_rad": _rms(o["yaw_est_error_rad"][late]),
+            "loc_lateral_rms_mm": 1e3 * _rms(late_of("lateral_est_error_m")),
+            "loc_yaw_rms_rad": _rms(late_of("yaw_est_error_rad")),
             "wall_contact_steps": int(np.sum(o["wall_contact"])),
-            "warn_s": float(np.sum(o["status"] >= 1) * (o["t_s"][1] - o["t_s"][0])),
-            "max_std_y_d_mm": 1e3 * float(np.nanmax(o["std_y_d_m"]))}
+            "warn_s": math.nan if status is None else float(np.sum(status >= 1) * dt),
+            "max_std_y_d_mm": (math.nan if "std_y_d_m" not in o
+                               else 1e3 * float(np.nanmax(o["std_y_d_m"])))}
 
 
 def run_study(duration_s: float) -> tuple[dict[tuple[str, float, str], Any], dict[str, Any]]:
-    """Every (scenario, F_p, feedback) run and every fault run: ``(summary, series)``."""
-    runs: dict[tuple[str, float, str], Any] = {}
+    """Every (scenario, F_p, feedback) run and every fault run, one batch:
+    ``(summary, series)`` each."""
+    keys: list[Any] = []
+    scenarios = []
     for name in SCENARIOS:
         for force in FORCES_N:
-            sc = load_scenario(name, [f"brush.F_p_n={force}", f"duration_s={duration_s}"])
             for feedback in FEEDBACKS:
-                o = run_feedback(sc, feedback)
-                runs[(name, force, feedback)] = (summarise(o), o)
+                keys.append((name, force, feedback))
+                scenarios.append(load_scenario(name, [
+                    f"brush.F_p_n={force}", f"duration_s={duration_s}", f"feedback={feedback}",
+                    f"name={name}-{force:g}-{feedback}"]))
+    for i, (label, overrides) in enumerate(FAULTS.items()):
+        keys.append(label)
+        scenarios.append(load_scenario("default", [
+            "brush.F_p_n=40", f"duration_s={duration_s}", "feedback=localizer",
+            f"name=fault-{i}", *overrides]))
+    results = run_batch(scenarios)
+    runs: dict[tuple[str, float, str], Any] = {}
     faults: dict[str, Any] = {}
-    sc = load_scenario("default", ["brush.F_p_n=40", f"duration_s={duration_s}"])
-    for label, fault in FAULTS.items():
-        o = run_feedback(sc, "localizer", fault=fault)
-        faults[label] = (summarise(o), o)
+    for key, result in zip(keys, results, strict=True):
+        entry = (summarise(result.series), result.series)
+        if isinstance(key, str):
+            faults[key] = entry
+        else:
+            runs[key] = entry
     return runs, faults
 
 
@@ -126,9 +137,10 @@ def write_figures(runs: Mapping[tuple[str, float, str], Any], fig_dir: Path) -> 
         paths.append(path)
     _, o = runs[("default", 40.0, "localizer")]
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(10, 5), sharex=True)
-    for i in range(o["ranges_m"].shape[1]):
-        ok = np.isfinite(o["ranges_m"][:, i])
-        ax.plot(o["t_s"][ok], o["ranges_m"][ok, i], ".", ms=1, label=f"ranger {i}")
+    for name in ("front_left", "rear_left", "front_right", "rear_right"):
+        r = o[f"range_{name}_m"]
+        ok = np.isfinite(r)
+        ax.plot(o["t_s"][ok], r[ok], ".", ms=1, label=name)
     ax.set_ylabel("range [m]")
     ax.legend(fontsize=7, markerscale=8)
     ax2.plot(o["t_s"], 1e3 * o["lateral_est_error_m"], lw=0.8, label="lateral estimate error")
@@ -151,7 +163,8 @@ def write_report(runs: Mapping[tuple[str, float, str], Any], faults: Mapping[str
              f"{TRANSIENT_S:g} s, all from the simulator's truth; {wall_s:.0f} s wall time. "
              "`estimate` is the pose the controller ran on vs the true pose; `loc lateral / "
              "yaw` are the localizer's errors across the duct and in heading (it runs alongside "
-             "in every mode). Explanations: docs/sensing.md.", "",
+             "the wheel odometry too; with the truth no sensor runs: nan). One batch of the "
+             "compiled closed loop (`ductbot simulate`'s). Explanations: docs/sensing.md.", "",
              "| scenario | F_p N | feedback | rms e_y mm | peak e_y mm | estimate rms mm | "
              "loc lateral rms mm | loc yaw rms rad | wall contact steps |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]

@@ -11,7 +11,7 @@ so the map's centre line is the smooth curve whose tangent angle theta(s) is lin
 the segment midpoints (a chain of circular arcs: the curvature kappa is constant between two
 midpoints, exactly 1/R for a sampled arc of radius R). It stays within a fraction of a
 millimetre of the polyline for the scenarios' 5 cm samples. The curve is tabulated every
-``GRID_STEP_M``; lookups are linear interpolations (numba-friendly functions on arrays).
+``GRID_STEP_M``; lookups are linear interpolations (compiled kernels, ``jit.kernel``).
 
 .. math::
 
@@ -32,6 +32,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ductbot_control.core.jit import kernel
+
 __all__ = ["DuctMap", "GRID_STEP_M", "frenet_to_map", "grid_lookup", "make_duct_map",
            "map_to_frenet", "wrap_angle"]
 
@@ -39,6 +41,7 @@ Array = NDArray[np.float64]
 GRID_STEP_M = 0.005
 
 
+@kernel
 def wrap_angle(a: float) -> float:
     """Angle wrapped to [-pi, pi) [rad]."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
@@ -129,6 +132,7 @@ def _tabulate(c: Array, length: Array, heading: Array, step_m: float) -> Array:
     return table
 
 
+@kernel
 def grid_lookup(table: Array, step_m: float, s_m: float) -> tuple[float, float, float, float]:
     """(x, y, theta, kappa) of the centre line at ``s_m``; beyond the ends the curve continues
     straight along its end tangent (kappa = 0)."""
@@ -145,6 +149,7 @@ def grid_lookup(table: Array, step_m: float, s_m: float) -> tuple[float, float, 
     return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2]), a[3])
 
 
+@kernel
 def frenet_to_map(table: Array, step_m: float, s_m: float, y_d_m: float, psi_d_rad: float
                   ) -> tuple[float, float, float]:
     r"""Map pose of a duct-frame pose.
@@ -175,6 +180,7 @@ def frenet_to_map(table: Array, step_m: float, s_m: float, y_d_m: float, psi_d_r
     return x - y_d_m * math.sin(th), y + y_d_m * math.cos(th), wrap_angle(th + psi_d_rad)
 
 
+@kernel
 def map_to_frenet(table: Array, step_m: float, x_m: float, y_m: float, yaw_rad: float
                   ) -> tuple[float, float, float]:
     r"""Duct-frame pose of a map pose: nearest table point, refined along its tangent.

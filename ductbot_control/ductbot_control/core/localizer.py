@@ -36,6 +36,10 @@ Heading observability: a sensor at the CM station (x_i = 0) has dr/dpsi_d = 0 at
 so one sensor per side measures y_d only; two per side (x_i = +-x) measure psi_d through their
 difference. (While moving, psi_d also shows slowly in y_d's drift, dy_d/dt = v sin psi_d.)
 
+The kernels (one implementation, for the node and the offline closed loop) are in
+:mod:`ductbot_control.core.localizer_kernels`; :class:`DuctLocalizer` wraps one element's
+rows for the node.
+
 References
 ----------
 "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile Platforms"
@@ -50,21 +54,27 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ductbot_control.core.duct_map import DuctMap, frenet_to_map, grid_lookup
-from ductbot_control.core.range_model import predicted_range, ray_offsets
+from ductbot_control.core import duct_map as duct_map_module
+from ductbot_control.core import jit, range_model
+from ductbot_control.core import localizer_kernels as lk
+from ductbot_control.core.duct_map import DuctMap, grid_lookup, make_duct_map, map_to_frenet
+from ductbot_control.core.localizer_kernels import (
+    COUNTERS,
+    OUTCOMES,
+    STATUS_LEVEL,
+    localizer_feedback,
+    localizer_predict,
+    localizer_status,
+    localizer_update,
+)
+from ductbot_control.core.range_model import ray_offsets
 
-__all__ = ["DuctLocalizer", "LocalizerParams", "OUTCOMES", "RangerMount", "ekf_predict",
-           "ekf_scalar_update"]
+__all__ = ["DuctLocalizer", "LocalizerParams", "OUTCOMES", "RangerMount",
+           "initial_localizer_state", "localizer_row"]
 
 Array = NDArray[np.float64]
-S, Y, PSI, B, VC, KE = range(6)
-N_STATES = 6
-OUTCOMES = ("accepted", "rejected_nan", "no_echo", "too_close", "stuck", "gated",
-            "quarantined")
 OK, WARN, ERROR = 0, 1, 2
-# d kappa / ds by a central difference over +-this [m]: the sampled bends' curvature steps
-# over one 5 cm segment, so the slope is spread over about the same length
-DKAPPA_BASE_M = 0.025
+Y, PSI = lk.Y, lk.PSI
 
 
 @dataclass(frozen=True)
@@ -121,278 +131,142 @@ class LocalizerParams:
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
 
 
-def ekf_predict(x: Array, P: Array, dt_s: float, v_mps: float, omega_g_radps: float,
-                kappa_1pm: float, dkappa_ds: float, q_v: float, q_omega: float, q_b: float,
-                q_c: float, q_k: float, tau_c_s: float) -> None:
-    r"""EKF prediction over ``dt_s`` in place (equations in the module docstring).
-
-    Parameters
-    ----------
-    x : ndarray, shape (6,)
-        [s, y_d, psi_d, b_g, v_c, k_e] [m, m, rad, rad/s, m/s, -], updated in place.
-    P : ndarray, shape (6, 6)
-        Covariance, updated in place.
-    dt_s : float
-        Period [s].
-    v_mps, omega_g_radps : float
-        Encoder speed [m/s], gyro rate [rad/s].
-    kappa_1pm, dkappa_ds : float
-        Map curvature at s [1/m] and its slope [1/m^2].
-    q_v, q_omega : float
-        Variances of v [(m/s)^2] and omega_g [(rad/s)^2].
-    q_b, q_c, q_k : float
-        Random-walk intensities of b_g [(rad/s)^2/s], v_c [(m/s)^2/s] and k_e [1/s].
-    tau_c_s : float
-        Creep correlation time [s].
-
-    References
-    ----------
-    "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
-    Platforms" (skid-steering PD-backstepping paper, /work/shared/paper), Eq. (2).
-    """
-    y, psi, b, vc, ke = x[Y], x[PSI], x[B], x[VC], x[KE]
-    c, sn = math.cos(psi), math.sin(psi)
-    den = 1.0 - kappa_1pm * y
-    if den < 0.1:  # beyond the bend's centre of curvature: not a pose inside a duct
-        den = 0.1
-    v = ke * v_mps
-    s_dot = (v * c - vc * sn) / den
-    ds_dy, ds_dpsi = s_dot * kappa_1pm / den, (-v * sn - vc * c) / den
-    ds_dvc, ds_dke = -sn / den, v_mps * c / den
-    x[S] += s_dot * dt_s
-    x[Y] += (v * sn + vc * c) * dt_s
-    x[PSI] += (omega_g_radps - b - kappa_1pm * s_dot) * dt_s
-    x[VC] -= vc / tau_c_s * dt_s
-    F = np.eye(N_STATES)
-    F[S, Y], F[S, PSI], F[S, VC], F[S, KE] = (ds_dy * dt_s, ds_dpsi * dt_s, ds_dvc * dt_s,
-                                              ds_dke * dt_s)
-    F[Y, PSI], F[Y, VC], F[Y, KE] = (v * c - vc * sn) * dt_s, c * dt_s, v_mps * sn * dt_s
-    F[PSI, S] = -dkappa_ds * s_dot * dt_s
-    F[PSI, Y], F[PSI, PSI] = -kappa_1pm * ds_dy * dt_s, 1.0 - kappa_1pm * ds_dpsi * dt_s
-    F[PSI, B], F[PSI, VC] = -dt_s, -kappa_1pm * ds_dvc * dt_s
-    F[PSI, KE] = -kappa_1pm * ds_dke * dt_s
-    F[VC, VC] = 1.0 - dt_s / tau_c_s
-    g_v = np.array([c / den, sn, -kappa_1pm * c / den, 0.0, 0.0, 0.0]) * (ke * dt_s)
-    P[:] = F @ P @ F.T + q_v * np.outer(g_v, g_v)
-    P[PSI, PSI] += q_omega * dt_s * dt_s
-    P[B, B] += q_b * dt_s
-    P[VC, VC] += q_c * dt_s
-    P[KE, KE] += q_k * dt_s
+def localizer_row(params: LocalizerParams, mounts: tuple[RangerMount, ...],
+                  duct_map: DuctMap) -> Array:
+    """The localizer row of the kernels (``localizer_kernels.LR_*``, ``LM_*`` per mount)."""
+    if not 1 <= len(mounts) <= lk.MAX_MOUNTS:
+        raise ValueError(f"need 1 to {lk.MAX_MOUNTS} ranger mounts, got {len(mounts)}")
+    p = params
+    row = np.zeros(lk.N_LOCALIZER_ROW)
+    row[:lk.LR_MOUNTS] = (
+        p.sigma_v_mps, p.sigma_v_frac, p.sigma_omega_radps, p.bias_walk_radps,
+        p.creep_walk_mps, p.tau_c_s, p.scale_walk, p.gate_chi2, p.stuck_count, p.fault_count,
+        p.recover_count, p.reacquire_s, p.range_timeout_s, p.max_lateral_std_m,
+        0.5 * duct_map.width_m, duct_map.step_m, len(mounts),
+        *np.square([p.sigma_s0_m, p.sigma_y0_m, p.sigma_psi0_rad, p.sigma_b0_radps,
+                    p.sigma_vc0_mps, p.sigma_ke0]))
+    for j, m in enumerate(mounts):
+        if m.n_rays > lk.MAX_RAYS:
+            raise ValueError(f"ranger {m.name!r}: n_rays must be <= {lk.MAX_RAYS}")
+        b = lk.LR_MOUNTS + j * lk.N_LM
+        row[b:b + lk.LM_ALPHAS] = (m.x_m, m.y_m, m.yaw_rad,
+                                   (m.noise_std_m + p.range_sigma_floor_m) ** 2, m.n_rays)
+        row[b + lk.LM_ALPHAS:b + lk.LM_ALPHAS + m.n_rays] = ray_offsets(m.fov_rad, m.n_rays)
+    return row
 
 
-def ekf_scalar_update(x: Array, P: Array, h_y: float, h_psi: float, nu: float, r_var: float,
-                      gate_chi2: float) -> tuple[bool, float]:
-    r"""Gated scalar EKF update with H = [0, h_y, h_psi, 0, 0, 0], in place if accepted.
-
-    .. math::
-
-        S = H P H^T + \sigma_r^2,\quad d^2 = \nu^2 / S,\quad
-        K = P H^T / S,\quad \mathbf{x} \leftarrow \mathbf{x} + K\nu,\quad
-        P \leftarrow (I - K H) P (I - K H)^T + K \sigma_r^2 K^T
-
-    (Joseph form: stays symmetric positive definite in float64).
-
-    Parameters
-    ----------
-    x : ndarray, shape (6,)
-        State, updated in place when accepted.
-    P : ndarray, shape (6, 6)
-        Covariance, updated in place when accepted.
-    h_y, h_psi : float
-        dr/dy_d [-] and dr/dpsi_d [m/rad].
-    nu : float
-        Innovation z - h(x) [m].
-    r_var : float
-        Measurement variance sigma_r^2 [m^2].
-    gate_chi2 : float
-        Gate on d^2 [-].
-
-    Returns
-    -------
-    tuple
-        ``(accepted, d2)``: whether the reading was fused and its normalised innovation
-        squared.
-
-    References
-    ----------
-    "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
-    Platforms" (skid-steering PD-backstepping paper, /work/shared/paper).
-    """
-    ph = P[:, Y] * h_y + P[:, PSI] * h_psi
-    s_var = h_y * ph[Y] + h_psi * ph[PSI] + r_var
-    d2 = nu * nu / s_var
-    if not d2 <= gate_chi2:
-        return False, d2
-    k = ph / s_var
-    x += k * nu
-    ikh = np.eye(N_STATES)
-    ikh[:, Y] -= k * h_y
-    ikh[:, PSI] -= k * h_psi
-    P[:] = ikh @ P @ ikh.T + r_var * np.outer(k, k)
-    return True, d2
-
-
-class _SensorHealth:
-    """Per-ranger state machine: in use <-> quarantined, and the stuck-reading detector."""
-
-    def __init__(self) -> None:
-        self.quarantined = False
-        self.bad_in_row = self.good_in_row = self.same_in_row = 0
-        self.last_m = math.nan
-
-    def stuck(self, z: float, count: int) -> bool:
-        """True once ``count`` identical readings came in a row."""
-        self.same_in_row = self.same_in_row + 1 if z == self.last_m else 0
-        self.last_m = z
-        return self.same_in_row + 1 >= count
-
-    def record(self, usable: bool, p: LocalizerParams) -> None:
-        if usable:
-            self.bad_in_row, self.good_in_row = 0, self.good_in_row + 1
-            if self.quarantined and self.good_in_row >= p.recover_count:
-                self.quarantined = False
-        else:
-            self.bad_in_row, self.good_in_row = self.bad_in_row + 1, 0
-            if self.bad_in_row >= p.fault_count:
-                self.quarantined = True
+def initial_localizer_state(row: Array, duct_map: DuctMap,
+                            initial_pose: tuple[float, float, float]
+                            ) -> tuple[Array, Array, Array]:
+    """``(x, P, ls)`` at the start: the duct-frame pose of ``initial_pose`` (map), no bias
+    and creep, encoder scale 1, the initial covariance, every ranger healthy."""
+    x = np.array([*map_to_frenet(duct_map.table, duct_map.step_m, *initial_pose), 0.0, 0.0,
+                  1.0])
+    P = np.diag(row[lk.LR_P0:lk.LR_P0 + lk.N_STATES])
+    ls = np.zeros(lk.N_LOCALIZER_STATE)
+    ls[lk.LS_HEALTH + lk.LH_LAST::lk.N_LH] = math.nan
+    return x, P, ls
 
 
 class DuctLocalizer:
-    """The duct EKF (module docstring): ``predict`` each period, ``update_range`` per reading."""
+    """One duct EKF (module docstring) for the node: ``predict`` each period, ``update_range``
+    per reading; the state is ``x``, ``P`` and the row ``ls`` of the kernels."""
 
     def __init__(self, duct_map: DuctMap, mounts: tuple[RangerMount, ...],
                  params: LocalizerParams, initial_pose: tuple[float, float, float]) -> None:
         self.map, self.mounts, self.params = duct_map, mounts, params
-        self.half_width_m = 0.5 * duct_map.width_m
-        self.alphas = tuple(ray_offsets(m.fov_rad, m.n_rays) for m in mounts)
-        self.r_var = tuple((m.noise_std_m + params.range_sigma_floor_m) ** 2 for m in mounts)
-        self.x = np.array([*duct_map.to_duct(*initial_pose), 0.0, 0.0, 1.0])
-        self.P0 = np.diag(np.square([params.sigma_s0_m, params.sigma_y0_m,
-                                     params.sigma_psi0_rad, params.sigma_b0_radps,
-                                     params.sigma_vc0_mps, params.sigma_ke0]))
-        self.P = self.P0.copy()
-        self.health = [_SensorHealth() for _ in mounts]
-        self.counts = dict.fromkeys(OUTCOMES, 0) | {"rejected_inputs": 0, "reacquisitions": 0}
-        self.t_s = self.last_used_t_s = 0.0
-        self.nis_mean = 0.0  # EWMA of d^2 of the used readings (1 when consistent)
-        self.last_inputs = (0.0, 0.0)
+        self.row = localizer_row(params, mounts, duct_map)
+        self.x, self.P, self.ls = initial_localizer_state(self.row, duct_map, initial_pose)
+        # kernels loaded (or compiled) now, not on a node's first step of a lockstep graph
+        jit.warm_up("localizer", _SOURCES, _warm_up, 10.0)
 
-    # --- prediction ---------------------------------------------------------------------------
+    @property
+    def counts(self) -> dict[str, int]:
+        """Range outcomes (``OUTCOMES``), ``rejected_inputs`` and ``reacquisitions``."""
+        return {name: int(self.ls[lk.LS_COUNTS + i]) for i, name in enumerate(COUNTERS)}
+
+    @property
+    def since_range_used_s(self) -> float:
+        return float(self.ls[lk.LS_T] - self.ls[lk.LS_LAST_USED])
+
+    def quarantined(self) -> list[str]:
+        """Names of the rangers in quarantine."""
+        return [m.name for j, m in enumerate(self.mounts)
+                if self.ls[lk.LS_HEALTH + j * lk.N_LH + lk.LH_QUARANTINED] != 0.0]
+
     def predict(self, dt_s: float, v_mps: float, omega_g_radps: float) -> None:
-        """Propagate over ``dt_s`` [s] with encoder speed [m/s] and gyro rate [rad/s]; a
-        non-finite input is replaced by the previous one (counted)."""
-        if not (math.isfinite(dt_s) and dt_s > 0.0):
-            self.counts["rejected_inputs"] += 1
-            return
-        if not (math.isfinite(v_mps) and math.isfinite(omega_g_radps)):
-            self.counts["rejected_inputs"] += 1
-            v_mps, omega_g_radps = self.last_inputs
-        self.last_inputs = (v_mps, omega_g_radps)
-        p = self.params
-        s_m, table, step = float(self.x[S]), self.map.table, self.map.step_m
-        kappa = grid_lookup(table, step, s_m)[3]
-        h = DKAPPA_BASE_M
-        dkappa = (grid_lookup(table, step, s_m + h)[3] - grid_lookup(table, step, s_m - h)[3]) / (
-            2.0 * h)
-        sigma_v = p.sigma_v_mps + p.sigma_v_frac * abs(v_mps)
-        ekf_predict(self.x, self.P, dt_s, v_mps, omega_g_radps, kappa, dkappa,
-                    sigma_v * sigma_v, p.sigma_omega_radps ** 2, p.bias_walk_radps ** 2,
-                    p.creep_walk_mps ** 2, p.scale_walk ** 2, p.tau_c_s)
-        self.t_s += dt_s
-        if self.t_s - self.last_used_t_s > p.reacquire_s and any(
-                h.bad_in_row for h in self.health):
-            self.P[Y, Y] = max(self.P[Y, Y], self.P0[Y, Y])
-            self.P[PSI, PSI] = max(self.P[PSI, PSI], self.P0[PSI, PSI])
-            self.counts["reacquisitions"] += 1
-            self.last_used_t_s = self.t_s
+        """Propagate over ``dt_s`` [s] with encoder speed [m/s] and gyro rate [rad/s]."""
+        localizer_predict(self.row, self.map.table, self.x, self.P, self.ls, float(dt_s),
+                          float(v_mps), float(omega_g_radps))
 
-    # --- measurement --------------------------------------------------------------------------
     def update_range(self, index: int, range_m: float) -> str:
         """Fuse reading ``range_m`` [m] of ranger ``index``; returns its outcome (OUTCOMES)."""
-        outcome = self._update(index, float(range_m))
-        self.counts[outcome] += 1
-        return outcome
+        if not 0 <= index < len(self.mounts):
+            raise ValueError(f"ranger index {index} out of range")
+        return OUTCOMES[localizer_update(self.row, self.map.table, self.x, self.P, self.ls,
+                                         int(index), float(range_m))]
 
-    def _update(self, i: int, z: float) -> str:
-        health, p = self.health[i], self.params
-        if math.isnan(z) or math.isinf(z):
-            health.record(False, p)
-            return "rejected_nan" if math.isnan(z) else ("no_echo" if z > 0 else "too_close")
-        if health.stuck(z, p.stuck_count):
-            health.record(False, p)
-            return "stuck"
-        m = self.mounts[i]
-        kappa = grid_lookup(self.map.table, self.map.step_m, float(self.x[S]))[3]
-        h, h_y, h_psi = predicted_range(float(self.x[Y]), float(self.x[PSI]), kappa,
-                                        self.half_width_m, m.x_m, m.y_m, m.yaw_rad,
-                                        self.alphas[i])
-        if not math.isfinite(h):
-            health.record(False, p)
-            return "gated"
-        if health.quarantined:  # test only: fuse again after recover_count passes
-            passes = (z - h) ** 2 / (h_y * h_y * self.P[Y, Y] + 2 * h_y * h_psi * self.P[Y, PSI]
-                                     + h_psi * h_psi * self.P[PSI, PSI] + self.r_var[i])
-            health.record(passes <= p.gate_chi2, p)
-            return "quarantined"
-        accepted, d2 = ekf_scalar_update(self.x, self.P, h_y, h_psi, z - h, self.r_var[i],
-                                         p.gate_chi2)
-        health.record(accepted, p)
-        if not accepted:
-            return "gated"
-        self.last_used_t_s = self.t_s
-        self.nis_mean += 0.02 * (d2 - self.nis_mean)
-        return "accepted"
+    def feedback(self) -> tuple[float, float, float, float, float, float]:
+        """Pose in ``map`` and body twist, as the controller takes them."""
+        out = localizer_feedback(self.row, self.map.table, self.x, self.ls)
+        return tuple(float(v) for v in out)  # type: ignore[return-value]
 
-    # --- outputs ------------------------------------------------------------------------------
     def map_pose(self) -> tuple[float, float, float]:
         """Estimated CM pose in ``map`` (x_m, y_m, yaw_rad)."""
-        return frenet_to_map(self.map.table, self.map.step_m, float(self.x[S]),
-                             float(self.x[Y]), float(self.x[PSI]))
+        return self.feedback()[:3]
+
+    def twist(self) -> tuple[float, float, float]:
+        """(v_x, v_y, omega) in base_link: encoder speed, creep, bias-corrected gyro rate."""
+        return self.feedback()[3:]
 
     def pose_covariance(self) -> Array:
         """(3, 3) covariance of (x, y, yaw) in ``map``: J P_sy_psi J^T with J the Jacobian of
         :func:`duct_map.frenet_to_map`."""
-        _, _, th, kappa = grid_lookup(self.map.table, self.map.step_m, float(self.x[S]))
+        _, _, th, kappa = grid_lookup(self.map.table, self.map.step_m, float(self.x[0]))
         c, sn, f = math.cos(th), math.sin(th), 1.0 - kappa * float(self.x[Y])
         J = np.array([[c * f, -sn, 0.0], [sn * f, c, 0.0], [kappa, 0.0, 1.0]])
-        Pp = self.P[:3, :3]
-        return J @ Pp @ J.T
-
-    def twist(self) -> tuple[float, float, float]:
-        """(v_x, v_y, omega) in base_link: encoder speed, creep, bias-corrected gyro rate."""
-        v, w = self.last_inputs
-        return float(self.x[KE]) * v, float(self.x[VC]), w - float(self.x[B])
+        return J @ self.P[:3, :3] @ J.T
 
     def twist_variances(self) -> tuple[float, float, float]:
         p = self.params
-        sigma_v = p.sigma_v_mps + p.sigma_v_frac * abs(self.last_inputs[0])
-        return sigma_v ** 2, float(self.P[VC, VC]), p.sigma_omega_radps ** 2 + float(self.P[B, B])
+        sigma_v = p.sigma_v_mps + p.sigma_v_frac * abs(float(self.ls[lk.LS_LAST_V]))
+        return (sigma_v ** 2, float(self.P[lk.VC, lk.VC]),
+                p.sigma_omega_radps ** 2 + float(self.P[lk.B, lk.B]))
 
     def status(self) -> tuple[int, str]:
         """(level OK/WARN/ERROR, message) for /diagnostics."""
+        code = localizer_status(self.row, self.x, self.P, self.ls)
         p = self.params
-        if not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))):
-            return ERROR, "estimate is not finite"
-        lateral_std = math.sqrt(max(self.P[Y, Y], 0.0))
-        if lateral_std > p.max_lateral_std_m:
-            return ERROR, (f"lateral std {lateral_std * 1e3:.0f} mm > "
-                           f"{p.max_lateral_std_m * 1e3:.0f} mm")
-        quarantined = [m.name for m, h in zip(self.mounts, self.health, strict=True)
-                       if h.quarantined]
-        if quarantined:
-            return WARN, f"rangers quarantined: {', '.join(quarantined)}"
-        if self.t_s - self.last_used_t_s > p.range_timeout_s:
-            return WARN, f"no range reading used for {self.t_s - self.last_used_t_s:.1f} s"
-        return OK, "localized"
+        messages = {
+            lk.ST_OK: "localized",
+            lk.ST_QUARANTINED: f"rangers quarantined: {', '.join(self.quarantined())}",
+            lk.ST_TIMEOUT: f"no range reading used for {self.since_range_used_s:.1f} s",
+            lk.ST_LATERAL_STD: (f"lateral std {math.sqrt(self.P[Y, Y]) * 1e3:.0f} mm > "
+                                f"{p.max_lateral_std_m * 1e3:.0f} mm"),
+            lk.ST_NOT_FINITE: "estimate is not finite"}
+        return STATUS_LEVEL[code], messages[code]
 
     def diagnostics(self) -> dict[str, object]:
         """Innovation statistics, rejection counts and standard deviations."""
-        return {**self.counts, "nis_mean": f"{self.nis_mean:.3f}",
-                "std_s_m": f"{math.sqrt(self.P[S, S]):.4f}",
+        return {**self.counts, "nis_mean": f"{self.ls[lk.LS_NIS]:.3f}",
+                "std_s_m": f"{math.sqrt(self.P[0, 0]):.4f}",
                 "std_y_d_m": f"{math.sqrt(self.P[Y, Y]):.4f}",
                 "std_psi_d_rad": f"{math.sqrt(self.P[PSI, PSI]):.4f}",
-                "gyro_bias_radps": f"{self.x[B]:.5f}",
-                "encoder_scale": f"{self.x[KE]:.4f}",
-                "since_range_used_s": f"{self.t_s - self.last_used_t_s:.2f}",
-                "quarantined_rangers": ",".join(m.name for m, h in zip(self.mounts, self.health,
-                                                               strict=True) if h.quarantined)}
+                "gyro_bias_radps": f"{self.x[lk.B]:.5f}",
+                "encoder_scale": f"{self.x[lk.KE]:.4f}",
+                "since_range_used_s": f"{self.since_range_used_s:.2f}",
+                "quarantined_rangers": ",".join(self.quarantined())}
+
+
+_SOURCES = [str(m.__file__) for m in (duct_map_module, jit, lk, range_model)] + [__file__]
+
+
+def _warm_up() -> None:
+    """Every kernel of :class:`DuctLocalizer` on a tiny map, with the node's argument types."""
+    loc = DuctLocalizer(make_duct_map([(0.0, 0.0), (1.0, 0.0)], 0.8),
+                        (RangerMount("warm_up", 0.0, 0.1, 0.5 * math.pi),), LocalizerParams(),
+                        (0.2, 0.0, 0.0))
+    loc.update_range(0, 0.3)
+    loc.predict(0.01, 0.0, 0.0)
+    loc.status()
+    loc.feedback()

@@ -33,6 +33,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from ductbot_control.core.jit import kernel
+
 __all__ = ["predicted_range", "ray_offsets"]
 
 
@@ -43,6 +45,7 @@ def ray_offsets(fov_rad: float, n_rays: int) -> NDArray[np.float64]:
     return np.linspace(-0.5 * fov_rad, 0.5 * fov_rad, n_rays)
 
 
+@kernel
 def predicted_range(y_d_m: float, psi_d_rad: float, kappa_1pm: float, half_width_m: float,
                     x_i_m: float, y_i_m: float, gamma_i_rad: float,
                     alphas_rad: NDArray[np.float64]) -> tuple[float, float, float]:

@@ -36,6 +36,8 @@ LOCALIZER_ODOM = Topic("/localizer/odom", "nav_msgs/msg/Odometry")
 # map -> odom correction: /tf needs tf2_msgs, which the PyPI ROS wheels lack
 LOCALIZER_MAP_ODOM = Topic("/localizer/map_to_odom", "geometry_msgs/msg/TransformStamped")
 RANGER_NAMES = ("front_left", "rear_left", "front_right", "rear_right")
+# every name a ranger layout uses (two per side: RANGER_NAMES; one per side: left, right)
+RANGER_LAYOUT_NAMES = (*RANGER_NAMES, "left", "right")
 
 
 def ultrasonic(name: str) -> Topic:

@@ -1,24 +1,14 @@
-"""Driver-like sensors of the platform: wheel-encoder odometry, a z gyro, ultrasonic rangers.
+"""Driver-like sensors of the platform: their parameters, the kernel rows, noise and a suite.
 
-What a real robot's drivers publish, computed from the plant state (ROS-free):
-
-* **Wheel odometry** as a skid-steer motor driver computes it (ros2_controllers'
-  ``diff_drive_controller``): each side's encoder count ``n = floor(theta N / 2 pi)``
-  (``ticks_per_rev`` N), the side wheel speeds from the count differences over the period,
-  the twist with v_y = 0 and a yaw rate over the effective track ``w_eff = w *
-  wheel_separation_multiplier``, and the pose integrated from that (exact arc, Runge-Kutta 2
-  for a near-zero turn, as ``Odometry::integrateExact``). It cannot see lateral slip and, on
-  a skid-steer platform, under-reports turning (multiplier 1.0 as shipped).
-* **Gyro** (REP 145: sensor frame, raw rate, no orientation): z rate = true rate + bias +
-  white noise; the bias is a random walk.
-* **Ultrasonic rangers**: ``UltrasonicSensor`` of ``ductbot_sim.core.duct`` (cone, noise,
-  dropouts, REP 117 +-inf) in a layout of ``n_per_side`` sensors per side, each firing at
-  ``rate_hz`` (10-40 Hz for ultrasonic sensors), the sensors staggered in time so that no two
-  fire in the same control period when possible (cross-talk).
-
-The per-sample math is in small functions on floats (``encoder_count``,
-``wheel_odometry_increment``, ``gyro_sample``, ``ranger_due``) that compile under
-``numba.njit`` and run as plain Python; the classes only hold state and random generators.
+What a real robot's drivers publish, computed from the plant state (ROS-free). The per-period
+math is in the kernels of :mod:`ductbot_sim.core.sensor_kernels` (wheel-encoder odometry as
+ros2_controllers' ``diff_drive_controller`` computes it, a z gyro with bias, bias walk and
+noise, the side ultrasonic rangers with their rates, noise, dropouts and injected faults);
+this module holds their parameters, builds the kernel's sensor row (:func:`sensor_row`) and
+initial state (:func:`initial_sensor_state`), draws the noise (:class:`SensorNoise`, one stream
+per element, seeded from the scenario's seed: :func:`driver_noise`) and wraps one element for
+the simulator node (:class:`SensorSuite`). The offline closed loop calls the same kernel with
+the same rows and the same noise, so a node and an offline run see the same samples.
 
 References
 ----------
@@ -33,16 +23,26 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
+from ductbot_control.core import jit
 from ductbot_control.core.params import PlatformParams
-from ductbot_sim.core.duct import Duct, UltrasonicSensor, ranges
+from ductbot_sim.core import duct as duct_module
+from ductbot_sim.core import sensor_kernels as sk
+from ductbot_sim.core.duct import Duct, UltrasonicSensor, straight_duct
+from ductbot_sim.core.sensor_kernels import (
+    encoder_count,
+    gyro_sample,
+    sensor_period,
+    wheel_odometry_increment,
+)
 
-__all__ = ["EncoderParams", "Gyro", "GyroParams", "RangerParams", "SensorSample", "SensorSuite",
-           "WheelOdometry",
-           "encoder_count", "gyro_sample", "period_steps", "ranger_due", "ranger_layout",
-           "ranger_phases", "sample_rangers", "wheel_odometry_increment"]
+__all__ = ["EncoderParams", "GyroParams", "RangerParams", "SensorNoise", "SensorSample",
+           "SensorSuite", "OdometryReading", "driver_noise", "encoder_count", "gyro_sample",
+           "initial_sensor_state", "period_steps", "ranger_due", "ranger_layout",
+           "ranger_phases", "sensor_row", "wall_array", "wheel_odometry_increment"]
 
-TWO_PI = 2.0 * math.pi
+Array = NDArray[np.float64]
 
 
 def _check(obj: object, positive: tuple[str, ...] = (), non_negative: tuple[str, ...] = ()) -> None:
@@ -72,104 +72,17 @@ class EncoderParams:
                                "pose_variance", "twist_variance"))
 
 
-def encoder_count(theta_rad: float, ticks_per_rev: float) -> float:
-    r"""Encoder count of a wheel at angle ``theta_rad``.
+@dataclass(frozen=True)
+class OdometryReading:
+    """The driver's odometry of one step (odom frame: starts at the robot's known start pose
+    in the map, so map -> odom is the identity at t = 0); v_y = 0."""
 
-    .. math:: n = \lfloor \theta N / 2\pi \rfloor
-
-    Parameters
-    ----------
-    theta_rad : float
-        Wheel angle [rad] (plant state ``theta_L_rad`` / ``theta_R_rad``).
-    ticks_per_rev : float
-        Counts per revolution N [-].
-
-    Returns
-    -------
-    float
-        The count n (an integer value) [-].
-    """
-    return math.floor(theta_rad * ticks_per_rev / TWO_PI)
-
-
-def wheel_odometry_increment(
-    x_m: float, y_m: float, yaw_rad: float, dn_L: float, dn_R: float, dt_s: float,
-    ticks_per_rev: float, r_m: float, w_eff_m: float,
-) -> tuple[float, float, float, float, float]:
-    r"""One odometry update of a differential/skid-steer driver from encoder count deltas.
-
-    .. math::
-
-        \omega_s = \frac{2\pi\,\Delta n_s}{N\,\Delta t},\quad
-        v = \frac{r(\omega_L + \omega_R)}{2},\quad
-        \omega = \frac{r(\omega_R - \omega_L)}{w_{eff}},\quad v_y = 0
-
-    then the pose by the exact arc of (v dt, omega dt), Runge-Kutta 2 for
-    :math:`|\omega \Delta t| < 10^{-6}` (diff_drive_controller ``integrateExact``). The
-    kinematics are the no-slip limit of the paper's Eq. (2) with ICR_y = +-w_eff/2.
-
-    Parameters
-    ----------
-    x_m, y_m, yaw_rad : float
-        Odometry pose before the update [m, m, rad] (odom frame).
-    dn_L, dn_R : float
-        Encoder count increments of the left and right side over the period [-].
-    dt_s : float
-        Period [s], > 0.
-    ticks_per_rev, r_m, w_eff_m : float
-        Counts per revolution N, wheel radius r [m], effective track w_eff [m].
-
-    Returns
-    -------
-    tuple of float
-        ``(x_m, y_m, yaw_rad, v_x_mps, omega_radps)`` after the update.
-
-    References
-    ----------
-    "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
-    Platforms" (skid-steering PD-backstepping paper, /work/shared/paper), Eq. (2).
-    """
-    d_L = r_m * TWO_PI * dn_L / ticks_per_rev
-    d_R = r_m * TWO_PI * dn_R / ticks_per_rev
-    ds = 0.5 * (d_L + d_R)
-    dyaw = (d_R - d_L) / w_eff_m
-    if abs(dyaw) < 1e-6:
-        mid = yaw_rad + 0.5 * dyaw
-        x_m += ds * math.cos(mid)
-        y_m += ds * math.sin(mid)
-    else:
-        radius = ds / dyaw
-        x_m += radius * (math.sin(yaw_rad + dyaw) - math.sin(yaw_rad))
-        y_m -= radius * (math.cos(yaw_rad + dyaw) - math.cos(yaw_rad))
-    return x_m, y_m, yaw_rad + dyaw, ds / dt_s, dyaw / dt_s
-
-
-class WheelOdometry:
-    """The driver's dead reckoning: counts -> twist and pose (see module docstring).
-
-    The odom frame starts at ``initial_pose`` (the robot's known start pose in the map), so
-    the map -> odom correction is the identity at t = 0.
-    """
-
-    def __init__(self, params: EncoderParams, platform: PlatformParams,
-                 initial_pose: tuple[float, float, float], theta_L_rad: float = 0.0,
-                 theta_R_rad: float = 0.0) -> None:
-        self.params, self.r_m = params, platform.r_m
-        self.w_eff_m = platform.w_m * params.wheel_separation_multiplier
-        self.x_m, self.y_m, self.yaw_rad = (float(v) for v in initial_pose)
-        self.v_x_mps = self.omega_radps = 0.0
-        self.n_L = encoder_count(theta_L_rad, params.ticks_per_rev)
-        self.n_R = encoder_count(theta_R_rad, params.ticks_per_rev)
-
-    def update(self, theta_L_rad: float, theta_R_rad: float, dt_s: float) -> None:
-        """Read the encoders at the wheel angles and integrate over ``dt_s`` [s]."""
-        n_L = encoder_count(theta_L_rad, self.params.ticks_per_rev)
-        n_R = encoder_count(theta_R_rad, self.params.ticks_per_rev)
-        self.x_m, self.y_m, self.yaw_rad, self.v_x_mps, self.omega_radps = (
-            wheel_odometry_increment(self.x_m, self.y_m, self.yaw_rad, n_L - self.n_L,
-                                     n_R - self.n_R, dt_s, self.params.ticks_per_rev,
-                                     self.r_m, self.w_eff_m))
-        self.n_L, self.n_R = n_L, n_R
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    v_x_mps: float
+    omega_radps: float
+    params: EncoderParams
 
 
 # --- gyro -------------------------------------------------------------------------------------
@@ -189,63 +102,11 @@ class GyroParams:
             raise ValueError(f"bias_radps must be finite, got {self.bias_radps!r}")
 
 
-def gyro_sample(omega_radps: float, bias_radps: float, dt_s: float, noise_std_radps: float,
-                bias_walk_radps: float, n_noise: float, n_walk: float) -> tuple[float, float]:
-    r"""One gyro sample and the next bias.
-
-    .. math::
-
-        \omega_g = \omega + b_k + \sigma_n n_1,\qquad
-        b_{k+1} = b_k + \sigma_b \sqrt{\Delta t}\, n_2,\qquad n_1, n_2 \sim N(0, 1)
-
-    Parameters
-    ----------
-    omega_radps : float
-        True yaw rate omega of the paper's Eq. (2) [rad/s].
-    bias_radps : float
-        Bias b_k [rad/s].
-    dt_s : float
-        Sample period [s].
-    noise_std_radps, bias_walk_radps : float
-        White-noise std sigma_n [rad/s], bias random walk sigma_b [rad/s/sqrt(s)].
-    n_noise, n_walk : float
-        Standard normal draws n_1, n_2.
-
-    Returns
-    -------
-    tuple of float
-        ``(omega_g_radps, next_bias_radps)``.
-
-    References
-    ----------
-    "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
-    Platforms" (skid-steering PD-backstepping paper, /work/shared/paper), Eq. (2).
-    """
-    return (omega_radps + bias_radps + noise_std_radps * n_noise,
-            bias_radps + bias_walk_radps * math.sqrt(dt_s) * n_walk)
-
-
-class Gyro:
-    """Gyro state (the bias) and its generator."""
-
-    def __init__(self, params: GyroParams, rng: np.random.Generator) -> None:
-        self.params, self.rng = params, rng
-        self.bias_radps = params.bias_radps
-
-    def sample(self, omega_radps: float, dt_s: float) -> float:
-        """The z rate read now [rad/s]; advances the bias over ``dt_s``."""
-        n_noise, n_walk = self.rng.standard_normal(2)
-        p = self.params
-        rate, self.bias_radps = gyro_sample(omega_radps, self.bias_radps, dt_s,
-                                            p.noise_std_radps, p.bias_walk_radps,
-                                            float(n_noise), float(n_walk))
-        return rate
-
 
 # --- ultrasonic rangers -----------------------------------------------------------------------
 @dataclass(frozen=True)
 class RangerParams:
-    """Layout and timing of the side ultrasonic rangers."""
+    """Layout, timing and injected fault of the side ultrasonic rangers."""
 
     n_per_side: int = 2  # sensors per side: 1 at the CM station, 2 front and rear
     x_mount_m: float = 0.1  # |x| of the front / rear sensors from the CM [m]
@@ -253,14 +114,30 @@ class RangerParams:
     noise_std_m: float = 0.003  # range noise std [m]
     dropout_prob: float = 0.0  # probability of no echo (reads +inf) [-]
     max_range_m: float = 2.0  # beyond: +inf (REP 117) [m]
+    fault: str = "none"  # injected fault: none, dead (+inf), stuck (fault_value_m), nan
+    fault_ranger: str = "all"  # the faulty ranger's name, or all
+    fault_value_m: float = 0.25  # reading of a stuck ranger [m]
+    fault_start_s: float = 0.0  # fault from this time [s]
+    fault_duration_s: float = 0.0  # for this long [s] (0: to the end)
 
     def __post_init__(self) -> None:
         if self.n_per_side not in (1, 2):
             raise ValueError(f"n_per_side must be 1 or 2, got {self.n_per_side!r}")
         _check(self, positive=("rate_hz", "max_range_m"),
-               non_negative=("x_mount_m", "noise_std_m", "dropout_prob"))
+               non_negative=("x_mount_m", "noise_std_m", "dropout_prob", "fault_value_m",
+                             "fault_start_s", "fault_duration_s"))
         if self.dropout_prob > 1.0:
             raise ValueError(f"dropout_prob must be in [0, 1], got {self.dropout_prob!r}")
+        if self.fault not in sk.FAULTS:
+            raise ValueError(f"fault must be one of {list(sk.FAULTS)}, got {self.fault!r}")
+        names = ("all", *RANGER_NAMES[self.n_per_side])
+        if self.fault_ranger not in names:
+            raise ValueError(f"fault_ranger must be one of {list(names)}, "
+                             f"got {self.fault_ranger!r}")
+
+
+RANGER_NAMES = {1: ("left", "right"),
+                2: ("front_left", "rear_left", "front_right", "rear_right")}
 
 
 def ranger_layout(params: RangerParams, platform: PlatformParams) -> tuple[UltrasonicSensor, ...]:
@@ -270,18 +147,15 @@ def ranger_layout(params: RangerParams, platform: PlatformParams) -> tuple[Ultra
     the heading to the wall is not observable from them). 2: ``front_left``, ``rear_left``,
     ``front_right``, ``rear_right`` at x = +-``x_mount_m`` (their difference measures it).
     """
-    t = platform.t_m
-    if params.n_per_side == 1:
-        mounts = [("left", 0.0, t), ("right", 0.0, -t)]
-    else:
-        x = params.x_mount_m
-        mounts = [("front_left", x, t), ("rear_left", -x, t),
-                  ("front_right", x, -t), ("rear_right", -x, -t)]
+    t, x = platform.t_m, params.x_mount_m
+    mounts = ([(0.0, t), (0.0, -t)] if params.n_per_side == 1
+              else [(x, t), (-x, t), (x, -t), (-x, -t)])
     return tuple(UltrasonicSensor(name, x_m, y_m, math.copysign(0.5 * math.pi, y_m),
                                   noise_std_m=params.noise_std_m,
                                   dropout_prob=params.dropout_prob,
                                   max_range_m=params.max_range_m)
-                 for name, x_m, y_m in mounts)
+                 for name, (x_m, y_m) in zip(RANGER_NAMES[params.n_per_side], mounts,
+                                             strict=True))
 
 
 def ranger_phases(n_sensors: int, period_steps: int) -> tuple[int, ...]:
@@ -291,20 +165,8 @@ def ranger_phases(n_sensors: int, period_steps: int) -> tuple[int, ...]:
 
 def ranger_due(k: int, period_steps: int, phase_steps: int) -> bool:
     """True when a sensor of firing period ``period_steps`` and phase ``phase_steps`` (control
-    periods) reads at control step ``k``."""
+    periods) reads at control step ``k`` (the rule of ``sensor_kernels.sensor_period``)."""
     return k % period_steps == phase_steps
-
-
-def sample_rangers(duct: Duct, pose: tuple[float, float, float],
-                   sensors: tuple[UltrasonicSensor, ...], due: tuple[int, ...],
-                   rng: np.random.Generator) -> list[tuple[int, float]]:
-    """``[(sensor index, reading [m])]`` of the sensors in ``due`` at the CM ``pose``, by the
-    duct's ray casting (``duct.ranges``: cone, noise, dropout, REP 117 +-inf), rounded to
-    float32 as sensor_msgs/Range carries them (so offline and graph see the same numbers)."""
-    if not due:
-        return []
-    readings = ranges(duct, np.asarray(pose, float), tuple(sensors[i] for i in due), rng)
-    return [(i, float(r)) for i, r in zip(due, readings.astype(np.float32), strict=True)]
 
 
 def period_steps(rate_hz: float, dt_s: float) -> int:
@@ -312,46 +174,130 @@ def period_steps(rate_hz: float, dt_s: float) -> int:
     return max(1, round(1.0 / (rate_hz * dt_s)))
 
 
+# --- kernel rows and noise --------------------------------------------------------------------
+def sensor_row(encoder: EncoderParams, gyro: GyroParams, rangers: RangerParams,
+               platform: PlatformParams, dt_s: float) -> Array:
+    """The sensor row of :func:`sensor_kernels.sensor_period` (layout ``SR_*``, ``RG_*``)."""
+    sensors = ranger_layout(rangers, platform)
+    steps = period_steps(rangers.rate_hz, dt_s)
+    row = np.zeros(sk.N_SENSOR_ROW)
+    names = [s.name for s in sensors]
+    t1 = (rangers.fault_start_s + rangers.fault_duration_s if rangers.fault_duration_s > 0.0
+          else math.inf)
+    row[:sk.SR_RANGERS] = (
+        dt_s, encoder.ticks_per_rev, platform.r_m,
+        platform.w_m * encoder.wheel_separation_multiplier, gyro.noise_std_radps,
+        gyro.bias_walk_radps, gyro.bias_radps, steps, len(sensors),
+        sk.FAULTS.index(rangers.fault),
+        -1.0 if rangers.fault_ranger == "all" else names.index(rangers.fault_ranger),
+        rangers.fault_value_m, rangers.fault_start_s, t1)
+    for j, (s, phase) in enumerate(zip(sensors, ranger_phases(len(sensors), steps),
+                                       strict=True)):
+        if s.n_rays > sk.MAX_RAYS:
+            raise ValueError(f"n_rays must be <= {sk.MAX_RAYS}, got {s.n_rays}")
+        b = sk.SR_RANGERS + j * sk.N_RG
+        row[b:b + sk.RG_ANGLES] = (s.x_m, s.y_m, s.noise_std_m, s.min_range_m, s.max_range_m,
+                                   s.dropout_prob, phase, s.n_rays)
+        offsets = (np.linspace(-0.5 * s.fov_rad, 0.5 * s.fov_rad, s.n_rays) if s.n_rays > 1
+                   else np.zeros(1))  # the cone's rays, as duct.ranges samples them
+        row[b + sk.RG_ANGLES:b + sk.RG_ANGLES + s.n_rays] = s.yaw_rad + offsets
+    return row
 
-# --- the suite: what the drivers publish at one control step -------------------------------
+
+def initial_sensor_state(row: Array, initial_pose: tuple[float, float, float]) -> Array:
+    """Sensor state before step 0: odometry at ``initial_pose`` (the odom frame's origin in
+    the map), at rest, counts of wheels at angle 0, the gyro's turn-on bias."""
+    ss = np.zeros(sk.N_SENSOR_STATE)
+    ss[sk.SS_X], ss[sk.SS_Y], ss[sk.SS_YAW] = initial_pose
+    ss[sk.SS_BIAS] = row[sk.SR_BIAS0]
+    ss[sk.SS_READING:sk.SS_READING + sk.MAX_RANGERS] = math.nan
+    return ss
+
+
+def wall_array(duct: Duct | None) -> Array:
+    """The duct's wall segments (n, 2, 2) for the kernel; (0, 2, 2) without a duct."""
+    return np.zeros((0, 2, 2)) if duct is None else np.ascontiguousarray(duct.walls_m)
+
+
+class SensorNoise:
+    """The sensors' random draws of one element: rows of ``sensor_kernels.N_NOISE`` per period
+    (gyro and range normals from one generator, dropout uniforms from another), drawn in
+    chunks; chunks of any size concatenate to the same stream, so a node drawing as it runs
+    and an offline run drawing the whole block get the same numbers."""
+
+    def __init__(self, seed: np.random.SeedSequence) -> None:
+        normal_seq, uniform_seq = seed.spawn(2)
+        self.normal = np.random.default_rng(normal_seq)
+        self.uniform = np.random.default_rng(uniform_seq)
+
+    def draw(self, n: int) -> Array:
+        """(n, N_NOISE) rows for the next n periods."""
+        out = np.empty((n, sk.N_NOISE))
+        out[:, :sk.N_DROP] = self.normal.standard_normal((n, sk.N_DROP))
+        out[:, sk.N_DROP:] = self.uniform.random((n, sk.N_NOISE - sk.N_DROP))
+        return out
+
+
+def driver_noise(seed: int) -> SensorNoise:
+    """The sensor noise of a run with ``seed``: the third child of ``SeedSequence(seed)`` (the
+    first two are the brush's r_n and the legacy left/right rangers, ``Scenario.rngs``)."""
+    return SensorNoise(np.random.SeedSequence(seed).spawn(3)[2])
+
+
+# --- one element, period by period (the simulator node) ---------------------------------------
 @dataclass(frozen=True)
 class SensorSample:
     """Driver outputs at one control step."""
 
-    odometry: tuple[float, float, float, float, float]  # x, y, yaw [m, m, rad]; v_x, omega
+    odometry: OdometryReading
     gyro_radps: float  # z rate read by the gyro [rad/s]
     ranges: list[tuple[int, float]]  # (ranger index, reading [m]) of the rangers due now
 
 
 class SensorSuite:
-    """Encoders, gyro and rangers sampled once per control period from the plant state.
+    """Encoders, gyro and rangers of one robot, sampled once per control period from the plant
+    state by :func:`sensor_kernels.sensor_period` (steps k = 0, 1, ...)."""
 
-    ``sample`` is called at steps k = 0, 1, ...: the odometry integrates the encoder counts
-    since the previous call, the gyro reads the current yaw rate, and the rangers due at k
-    (:func:`ranger_due`, staggered :func:`ranger_phases`) read the duct (none without one).
-    """
+    CHUNK = 1000  # noise rows drawn at a time
 
     def __init__(self, encoder: EncoderParams, gyro: GyroParams, rangers: RangerParams,
                  platform: PlatformParams, duct: Duct | None, dt_s: float,
-                 initial_pose: tuple[float, float, float], rng: np.random.Generator) -> None:
-        self.dt_s, self.duct, self.rng = dt_s, duct, rng
-        self.odometry = WheelOdometry(encoder, platform, initial_pose)
-        self.gyro = Gyro(gyro, rng)
+                 initial_pose: tuple[float, float, float], noise: SensorNoise) -> None:
+        self.encoder = encoder
+        self.row = sensor_row(encoder, gyro, rangers, platform, dt_s)
+        self.state = initial_sensor_state(self.row, initial_pose)
+        self.walls = wall_array(duct)
         self.sensors = ranger_layout(rangers, platform)
-        self.period_steps = period_steps(rangers.rate_hz, dt_s)
-        self.phases = ranger_phases(len(self.sensors), self.period_steps)
-        self.k = 0
+        self.noise = noise
+        self._rows = np.empty((0, sk.N_NOISE))
+        self._next = 0
+        # the kernel loaded (or compiled) now, not during a lockstep graph's first step
+        jit.warm_up("sensor", [sk.__file__, duct_module.__file__, jit.__file__], _warm_up, 5.0)
 
     def sample(self, x_m: float, y_m: float, yaw_rad: float, omega_radps: float,
                theta_L_rad: float, theta_R_rad: float) -> SensorSample:
         """Readings at the current step from the true pose, yaw rate and wheel angles."""
-        if self.k > 0:
-            self.odometry.update(theta_L_rad, theta_R_rad, self.dt_s)
-        o = self.odometry
-        gyro = self.gyro.sample(omega_radps, self.dt_s)
-        due = tuple(i for i, ph in enumerate(self.phases)
-                    if ranger_due(self.k, self.period_steps, ph))
-        readings = ([] if self.duct is None else
-                    sample_rangers(self.duct, (x_m, y_m, yaw_rad), self.sensors, due, self.rng))
-        self.k += 1
-        return SensorSample((o.x_m, o.y_m, o.yaw_rad, o.v_x_mps, o.omega_radps), gyro, readings)
+        if self._next == len(self._rows):
+            self._rows, self._next = self.noise.draw(self.CHUNK), 0
+        ss = self.state
+        sensor_period(self.row, ss, self.walls, x_m, y_m, yaw_rad, omega_radps, theta_L_rad,
+                      theta_R_rad, self._rows[self._next])
+        self._next += 1
+        readings = [(j, float(ss[sk.SS_READING + j])) for j in range(len(self.sensors))
+                    if ss[sk.SS_DUE + j] != 0.0]
+        return SensorSample(self.odometry, float(ss[sk.SS_GYRO]), readings)
+
+    @property
+    def odometry(self) -> OdometryReading:
+        """The driver's odometry of the last step."""
+        ss = self.state
+        return OdometryReading(float(ss[sk.SS_X]), float(ss[sk.SS_Y]), float(ss[sk.SS_YAW]),
+                               float(ss[sk.SS_V]), float(ss[sk.SS_OMEGA]), self.encoder)
+
+
+def _warm_up() -> None:
+    """:func:`sensor_kernels.sensor_period` with the node's argument types, in a tiny duct."""
+    suite = SensorSuite(EncoderParams(), GyroParams(), RangerParams(), PlatformParams(),
+                        straight_duct(0.8, 1.0), 0.01, (0.0, 0.0, 0.0),
+                        SensorNoise(np.random.SeedSequence(0)))
+    suite.sample(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
