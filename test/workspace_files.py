@@ -2,18 +2,26 @@
 
 from __future__ import annotations
 
-import ast
+import configparser
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def setup_cfg(package: str) -> configparser.ConfigParser:
+    """A package's setup.cfg (its setuptools metadata, data files and entry points)."""
+    parser = configparser.ConfigParser(interpolation=None)
+    parser.read(ROOT / package / "setup.cfg")
+    return parser
+
+
 def console_scripts(package: str) -> list[str]:
-    """Executable names declared in a package's setup.py entry_points."""
-    for node in ast.walk(ast.parse((ROOT / package / "setup.py").read_text())):
-        if isinstance(node, ast.Dict):
-            for key, value in zip(node.keys, node.values, strict=True):
-                if isinstance(key, ast.Constant) and key.value == "console_scripts":
-                    assert isinstance(value, ast.List)
-                    return [str(ast.literal_eval(e)).split("=")[0].strip() for e in value.elts]
-    return []
+    """Executable names declared in a package's setup.cfg entry points."""
+    lines = setup_cfg(package)["options.entry_points"]["console_scripts"].splitlines()
+    return [line.split("=")[0].strip() for line in lines if line.strip()]
+
+
+def installed_globs(package: str) -> list[str]:
+    """The file patterns a package's setup.cfg installs as data files."""
+    return [pattern.strip() for value in setup_cfg(package)["options.data_files"].values()
+            for pattern in value.split(",") if pattern.strip()]

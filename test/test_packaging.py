@@ -7,7 +7,9 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from workspace_files import installed_globs
+
+ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("ductbot_control", "ductbot_sim", "ductbot_bringup")
 # ROS interface packages (imported in code, to be exec_depend'ed in package.xml)
 ROS_IMPORT = re.compile(r"^\s*(?:from|import) (\w+_msgs|builtin_interfaces|rcl_interfaces)\b",
@@ -16,11 +18,10 @@ ROS_IMPORT = re.compile(r"^\s*(?:from|import) (\w+_msgs|builtin_interfaces|rcl_i
 
 @pytest.mark.parametrize("package", PACKAGES)
 def test_every_installed_glob_matches_a_file(package: str) -> None:
-    setup = (ROOT / package / "setup.py").read_text()
-    patterns = re.findall(r'glob\("([^"]+)"\)', setup)
+    patterns = installed_globs(package)
     assert patterns
     empty = [p for p in patterns if not list((ROOT / package).glob(p))]
-    assert not empty, f"{package}/setup.py installs globs that match nothing: {empty}"
+    assert not empty, f"{package}/setup.cfg installs patterns that match nothing: {empty}"
 
 
 @pytest.mark.parametrize("package", PACKAGES)
