@@ -146,6 +146,29 @@ def test_graph_matches_the_offline_simulator(lockstep_run: dict[str, Any]) -> No
     np.testing.assert_allclose(tau, offline["tau_L_nm"], rtol=0, atol=1e-6)
 
 
+WRONG_MASS = ("--set", "plant.overrides.m_kg=11.7345", "--set", "controller.nominal_model=true")
+
+
+def test_graph_controller_keeps_the_nominal_model_of_a_wrong_model_scenario(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    """controller.nominal_model reaches the node: a plant 50 % heavier than the controller's
+    model runs through the graph exactly as through `ductbot simulate` (which builds the
+    controller on the nominal mass), and differs from the run whose model knows the mass."""
+    code, log = run_bringup(processes, ros_env, tmp_path / "run", "--duration",
+                            str(DURATION_S), *WRONG_MASS)
+    assert code == 0, log
+    overrides = [f"duration_s={DURATION_S}", *WRONG_MASS[1::2]]
+    offline = run_scenario(load_scenario("default", overrides)).series
+    knows_mass = run_scenario(load_scenario("default", overrides[:-1])).series
+    n = len(offline["t_s"])
+    bag = read_bag(tmp_path / "run" / "bag")
+    tau = np.array([m.left_nm for _, m in bag["/wheel_torques"][:n]])
+    np.testing.assert_allclose(tau, offline["tau_L_nm"], rtol=0, atol=1e-6)
+    assert np.max(np.abs(tau - knows_mass["tau_L_nm"])) > 1e-3  # the mass matters to the torque
+    y = np.array([m.pose.pose.position.y for _, m in bag["/odom"][:n]])
+    np.testing.assert_allclose(y, offline["y_m"], rtol=0, atol=1e-6)
+
+
 def test_bag_series_equal_the_offline_series(lockstep_run: dict[str, Any]) -> None:
     """The analyser's bag -> series conversion gives the offline runner's columns, so both
     feed the one metrics definition the same numbers."""

@@ -100,7 +100,8 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         # is not a lost driver; the odometry watchdog waits as long as the plant's gate does
         **({"odom_timeout_s": LOCKSTEP_ODOM_TIMEOUT_S} if time_mode == "lockstep" else {}),
         "required_subscribers": {"torques": 1 + recorders, "errors": recorders},
-        "platform": platform,
+        # the controller's nominal model (controller.nominal_model: the set without overrides)
+        "platform": dataclasses.asdict(scenario.build_controller_params()),
         "gains": scenario.build_controller_gains(),
         "feedback_topic": (LOCALIZER_ODOM.name if scenario.feedback == "localizer"
                            else ODOM.name),

@@ -146,7 +146,7 @@ class ControllerSection:
     gain_set: str = "product"
     gains: Mapping[str, Any] = field(default_factory=_empty)
     # True: the controller's model is the parameter set WITHOUT plant.overrides (a plant that
-    # differs from the nominal model); offline runner only (docs/scenarios.md)
+    # differs from the nominal model); the runner and the graph's controller (docs/scenarios.md)
     nominal_model: bool = False
     icr_x_mode: str = "fixed"
     icr_x_m: float = 0.0
@@ -250,15 +250,20 @@ class Scenario:
                 merged.setdefault(self.controller.type, {})[key] = value
         return merged
 
+    def build_controller_params(self, params: PlatformParams | None = None) -> PlatformParams:
+        """The controller's nominal model: ``params`` (default: the plant's platform), or the
+        parameter set without ``plant.overrides`` if ``controller.nominal_model`` (the offline
+        runner and the graph's tracking_controller both use this)."""
+        if self.controller.nominal_model:
+            return load_platform_params(set_name=self.plant.parameter_set)
+        return params or self.build_platform_params()
+
     def build_controller(self, params: PlatformParams | None = None) -> TrackingController:
         """A fresh controller of ``controller.type`` with the merged gains; its model is
-        ``params`` (default: the plant's), or the set without overrides if
-        ``controller.nominal_model``."""
-        if self.controller.nominal_model:
-            params = load_platform_params(set_name=self.plant.parameter_set)
+        :meth:`build_controller_params` (``params``: the plant's platform, if already built)."""
         return make_controller(
             self.controller.type,
-            params or self.build_platform_params(),
+            self.build_controller_params(params),
             self.build_controller_gains(),
             icr_x_mode=self.controller.icr_x_mode,
             icr_x_m=self.controller.icr_x_m,
