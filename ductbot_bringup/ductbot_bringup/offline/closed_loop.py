@@ -3,9 +3,13 @@
 Per control period k of element b (t_k = k dt), :func:`loop_element` does what
 docs/architecture.md "One control period" prescribes:
 
-1. record the plant state at t_k (the odometry is the true pose and body velocity);
-2. sample the reference at t_k and run ``control_law.control_period`` -> requested torque;
-3. ``plant_kernels.plant_period`` holds the torque (saturated) over the period's substeps, with the
+1. record the plant state at t_k;
+2. the feedback: the true pose and body velocity (``feedback`` truth), or what the sensors give
+   (:func:`sense_period`: the driver's wheel odometry, or the duct localizer on encoders, gyro
+   and rangers; docs/sensing.md), exactly as the simulator and ``duct_localizer`` nodes do;
+3. sample the reference at t_k and run ``control_law.control_period`` on the feedback ->
+   requested torque;
+4. ``plant_kernels.plant_period`` holds the torque (saturated) over the period's substeps, with the
    period's r_n (Eq. (13)) taken from the element's pre-drawn row.
 
 Every element carries its own rows (plant: platform, brush, fidelity, ICR_x, physics step;
@@ -14,18 +18,19 @@ state; r_n series), so anything may differ inside one batch; only the number of 
 control period are shared. :func:`loop_batch` runs the elements in parallel (``prange``): each
 element touches only its own rows, so the result does not depend on the batch's size, order or
 thread count. Random numbers never come from inside the kernel: the caller draws each element's
-r_n series from that element's own generator before the loop.
+r_n series and sensor noise from that element's own generators before the loop.
 
 Recorded per period (``Record``): the state row (``plant_kernels.X_*``), the reference sample
-(``references.SAMPLE_FIELDS``) and the controller's diagnostics row (``control_law.D_*``).
+(``references.SAMPLE_FIELDS``) and the controller's diagnostics row (``control_law.D_*``); for a
+sensed element also the feedback it ran on and the sensing record (``RS_*``).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
