@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,13 @@ from bag_samples import REQUIRED, synthetic_series, write_bag
 from numpy.testing import assert_allclose
 from rosbags.rosbag2 import StoragePlugin
 
-from ductbot_bringup.bags.reader import BagError, load_run, read_bag, resolve_bag
+from ductbot_bringup.bags.reader import (
+    BagError,
+    load_run,
+    read_bag,
+    read_messages,
+    resolve_bag,
+)
 from ductbot_bringup.cli import analyze as verb_analyze
 from ductbot_bringup.offline.metrics import compute_metrics
 from ductbot_bringup.offline.series import COLUMNS, TRUTH_COLUMNS, write_csv
@@ -95,6 +102,29 @@ def test_slower_topic_is_held_and_nan_before_its_first_message(tmp_path: Path) -
     held = ((np.arange(40) + 1) // 4) * 4 - 1  # last row written at or before each row
     assert np.all(np.isnan(run.series["F_s_n"][held < 0]))
     assert_allclose(run.series["F_s_n"][held >= 0], series["F_s_n"][held[held >= 0]])
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_a_run_that_died_early_reads_with_nan_for_the_topics_without_messages(
+        tmp_path: Path, n: int) -> None:
+    """The driver died before its first /odom reached the bag: the controller's answers are
+    there, the pose columns are NaN, and the metrics are computed (no crash)."""
+    silent = n + 1  # "every (n + 1)th row" of n rows: no message at all on these topics
+    bag = write_bag(tmp_path / "bag", synthetic_series(n), topics=REQUIRED,
+                    every={"/odom": silent, "/wheel_torques": silent})
+    run = read_bag(bag)
+    assert run.topics["/odom"] == 0 and run.topics["/controller/tracking_error"] == n
+    assert run.series["t_s"].size == n
+    assert np.all(np.isnan(run.series["x_m"])) and np.all(np.isnan(run.series["tau_L_nm"]))
+    assert_allclose(run.series["e_y_m"], 0.02)
+    metrics = compute_metrics(run.series, transient_s=0.0)
+    assert metrics["rms_e_y_m"] == pytest.approx(0.02)
+    assert math.isnan(metrics["saturation_fraction"])  # no /wheel_torques: unknown, not 0
+
+
+def test_reading_a_topic_the_bag_lacks_gives_nothing_not_every_topic(tmp_path: Path) -> None:
+    bag = write_bag(tmp_path / "bag", synthetic_series(3), topics=REQUIRED)
+    assert read_messages(bag, ["/diagnostics"]) == {}
 
 
 def test_ultrasonic_dropout_is_nan(tmp_path: Path) -> None:

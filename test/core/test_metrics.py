@@ -212,3 +212,40 @@ def test_bad_input() -> None:
                                          "e_y_m": np.zeros(10)})
     with pytest.raises(ValueError, match="growth_ratio"):
         compute_metrics(s, growth_ratio=0.0)
+
+
+def _short_run(n: int) -> dict[str, np.ndarray]:
+    """``n`` samples 10 ms apart of every column compute_metrics reads (a run that died early)."""
+    t = np.arange(n) * 0.01
+    ones = np.ones(n)
+    s = {"t_s": t, "e_x_m": 0.002 * ones, "e_y_m": 0.001 * ones, "e_yaw_rad": -0.01 * ones,
+         "sat_L": ones, "sat_R": 0.0 * ones, "icr_x_m": 0.03 * ones, "omega_radps": 0.1 * ones,
+         "wall_contact": 0.0 * ones}
+    s.update({name: 0.5 * ones for name in ("e_v_r_mps", "e_omega_r_radps", "e_v_c_mps",
+                                            "e_omega_c_radps", "slip_1", "slip_2", "slip_3",
+                                            "slip_4")})
+    return s
+
+
+def test_a_series_without_samples_gives_nan_statistics_and_no_flags() -> None:
+    for kwargs in ({}, {"period_s": 2.0}):
+        m = compute_metrics(_short_run(0), transient_s=0.0, **kwargs)
+        assert math.isnan(m["duration_s"]) and math.isnan(m["settling_time_s"])
+        for key in ("rms_e_y_m", "peak_abs_e_x_m", "rms_e_v_r_mps", "saturation_fraction",
+                    "max_abs_slip", "icr_x_median_m", "wall_contact_fraction"):
+            assert math.isnan(m[key]), key
+        for key in ("settled", "diverged", "error_growing", "unstable", "wall_contact_any"):
+            assert m[key] is None, key
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_one_or_two_samples_give_their_statistics(n: int) -> None:
+    for kwargs in ({}, {"period_s": 2.0}):
+        m = compute_metrics(_short_run(n), transient_s=0.0, **kwargs)
+        assert_allclose(m["duration_s"], 0.01 * (n - 1))
+        assert_allclose([m["rms_e_x_m"], m["peak_abs_e_yaw_rad"], m["saturation_fraction"]],
+                        [0.002, 0.01, 1.0])
+        assert m["settling_time_s"] == 0.0 and m["settled"] is True  # inside the band at once
+        assert m["unstable"] is False and m["wall_contact_any"] is False
+    # with the default 10 s transient, the error statistics have an empty window: NaN
+    assert math.isnan(compute_metrics(_short_run(n))["rms_e_y_m"])

@@ -187,6 +187,8 @@ def read_messages(path: str | Path, topics: Iterable[str]) -> dict[str, list[Any
             raise BagError(f"{bag}: bag lacks required topics: {', '.join(missing)}")
         wanted = [c for c in reader.connections if c.topic in set(topics)]
         out: dict[str, list[Any]] = {c.topic: [] for c in wanted}
+        if not wanted:  # rosbags reads every connection when given none
+            return out
         for connection, _, raw in bag_messages(reader, bag, wanted):
             out[connection.topic].append(reader.deserialize(raw, connection.msgtype))
         return out
@@ -195,8 +197,11 @@ def read_messages(path: str | Path, topics: Iterable[str]) -> dict[str, list[Any
 
 
 def _timeline(messages: Sequence[Any]) -> tuple[np.ndarray, np.ndarray]:
-    """Sorted unique stamps [ns] and, per stamp, the index of its last message."""
+    """Sorted unique stamps [ns] and, per stamp, the index of its last message (both empty
+    for no messages)."""
     stamps = np.array([_stamp_ns(m) for m in messages], dtype=np.int64)
+    if stamps.size == 0:
+        return stamps, stamps
     order = np.argsort(stamps, kind="stable")
     sorted_ns = stamps[order]
     last = np.r_[sorted_ns[1:] != sorted_ns[:-1], True]  # duplicates: keep the last one
@@ -205,7 +210,8 @@ def _timeline(messages: Sequence[Any]) -> tuple[np.ndarray, np.ndarray]:
 
 def _held(messages: Sequence[Any], t_ns: np.ndarray,
           fields: dict[str, Any]) -> dict[str, np.ndarray]:
-    """Columns ``name -> getter(msg)`` sampled at ``t_ns`` by zero-order hold on header stamps."""
+    """Columns ``name -> getter(msg)`` sampled at ``t_ns`` by zero-order hold on header stamps
+    (NaN before the first message: all NaN for a topic without messages)."""
     stamps, index = _timeline(messages)
     k = np.searchsorted(stamps, t_ns, side="right") - 1
     valid = k >= 0

@@ -338,10 +338,14 @@ def run(args: argparse.Namespace) -> int:
         if lease is not None:
             lease.release()
     print(f"run directory: {directory}", file=sys.stderr)
-    (directory / "exit_codes.json").write_text(json.dumps(codes, indent=2))
+    try:
+        (directory / "exit_codes.json").write_text(json.dumps(codes, indent=2))
+        if graph.record:
+            write_layout(directory, scenario.build_platform_params().tau_max_nm)  # next to the bag
+    except OSError as exc:  # the run's own failure, if any, stays the reported cause
+        failure = failure or f"cannot write the run's outputs in {directory}: {exc}"
     if graph.record:
-        print_summary(graph)
-        write_layout(directory, scenario.build_platform_params().tau_max_nm)  # next to the bag
+        print_summary(graph)  # never raises
     if failure is not None:
         print(f"ductbot run: FAILED: {failure}", file=sys.stderr)
         return 1

@@ -13,7 +13,17 @@ if TYPE_CHECKING:
 
 
 def print_summary(graph: GraphRun) -> None:
-    """Metrics of the recording (same definitions as `ductbot simulate`) and its loss report."""
+    """Metrics of the recording (same definitions as `ductbot simulate`) and its loss report.
+
+    Never raises: whatever goes wrong here is one line on stderr, so it can never mask the
+    run's own outcome (a node that died, an interruption) printed after it."""
+    try:
+        _print_summary(graph)
+    except Exception as exc:  # a defect here must not replace the run's own cause
+        print(f"summary unavailable: {type(exc).__name__}: {exc}", file=sys.stderr)
+
+
+def _print_summary(graph: GraphRun) -> None:
     from ductbot_bringup.bags.reader import read_bag
     from ductbot_bringup.bags.recorder import report_path
     from ductbot_bringup.cli.simulate import summary_table

@@ -5,7 +5,9 @@
 dict; docs/metrics.md is the reference (every key, its window and why). Let ``t0 = t_s[0]``;
 the *steady window* is the samples with ``t_s >= t0 + transient_s``. A metric is ``None`` when a
 column it needs is absent (e.g. the truth columns of a bag recorded on a real robot) and ``NaN``
-when its window holds no samples. In short:
+when its window holds no samples; a series with no samples at all (a run that died before its
+first step) has NaN statistics and None flags (``settled``, ``unstable``, ...: not measured).
+In short:
 
 - ``mean_e_*`` (signed **steady bias**), ``std_e_*`` (**fluctuation**: rms about the mean),
   ``rms_e_*`` (total: rms² = mean² + std²), ``peak_abs_e_*``: steady window.
@@ -60,7 +62,9 @@ def settling_time(t_s: np.ndarray, rho_m: np.ndarray, band_m: float) -> float:
     """Time from ``t_s[0]`` until ``rho_m`` enters ``[0, band_m]`` for good.
 
     0.0 if it never leaves the band, ``inf`` if the last sample is outside the band; NaN
-    counts as outside."""
+    counts as outside; NaN for no samples."""
+    if t_s.size == 0:
+        return float("nan")
     outside = np.flatnonzero(~(rho_m <= band_m))
     if outside.size == 0:
         return 0.0
@@ -81,6 +85,8 @@ def fold_periodic(t_s: np.ndarray, e: np.ndarray, period_s: float, n_periods: in
         raise ValueError(f"period_s must be finite and > 0, got {period_s!r}")
     if n_periods < 1:
         raise ValueError(f"fold_periods must be >= 1, got {n_periods!r}")
+    if t_s.size == 0:
+        return np.zeros(0)
     dt = float(np.median(np.diff(t_s))) if t_s.size > 1 else period_s
     n_bins = max(1, int(round(period_s / dt)))
     phase = np.mod(t_s - t_s[0], period_s) / period_s
@@ -113,7 +119,7 @@ def _steady_state_reference(
             if ref.shape != t_ss.shape:
                 raise ValueError(f"steady_state: column {name!r} has shape {ref.shape}, "
                                  f"expected {t_ss.shape}")
-            rel = t - t[0]
+            rel = t - t[0] if t.size else t
             interp = np.interp(rel, t_ss - t_ss[0], ref)
             out[name] = np.where(rel <= t_ss[-1] - t_ss[0] + 1e-9, interp, np.nan)
         return "run", out
@@ -182,8 +188,8 @@ def compute_metrics(
     if "t_s" not in series:
         raise ValueError("series: missing column 't_s'")
     t = np.asarray(series["t_s"], dtype=float)
-    if t.ndim != 1 or t.size == 0:
-        raise ValueError(f"series: 't_s' must be a non-empty 1-D array, got shape {t.shape}")
+    if t.ndim != 1:
+        raise ValueError(f"series: 't_s' must be a 1-D array, got shape {t.shape}")
 
     def col(name: str) -> np.ndarray | None:
         if name not in series:
@@ -195,8 +201,9 @@ def compute_metrics(
             )
         return values
 
-    steady = t >= t[0] + transient_s
-    out: dict[str, Any] = {"duration_s": float(t[-1] - t[0]), "transient_s": float(transient_s)}
+    steady = t >= (t[0] if t.size else 0.0) + transient_s
+    out: dict[str, Any] = {"duration_s": float(t[-1] - t[0]) if t.size else float("nan"),
+                           "transient_s": float(transient_s)}
 
     for name in _ERRORS:
         e = col(name)
@@ -219,20 +226,21 @@ def compute_metrics(
         out["settled"] = bool(np.isfinite(ts))
         out["settling_reference"] = kind
         out.update(_stability(e_x, e_y, steady, settle_band_m, growth_ratio, divergence_m))
+        if t.size == 0:  # nothing measured: no flag either way
+            out.update(dict.fromkeys(("settled", "diverged", "error_growing", "unstable")))
 
     for name in _VELOCITY_ERRORS:
         e = col(name)
         out[f"rms_{name}"] = None if e is None else _rms(e[steady])
 
-    sat_l, sat_r = col("sat_L"), col("sat_R")
-    if sat_l is None and sat_r is None:
+    # flags: fractions of the samples where they are known (NaN before a topic's first message)
+    flags = [s for s in (col("sat_L"), col("sat_R")) if s is not None]
+    if not flags:
         out["saturation_fraction"] = None
     else:
-        sat = np.zeros(t.shape, dtype=bool)
-        for s in (sat_l, sat_r):
-            if s is not None:
-                sat |= s > 0.5
-        out["saturation_fraction"] = float(np.mean(sat))
+        known = np.all([np.isfinite(s) for s in flags], axis=0)
+        saturated = np.any([s > 0.5 for s in flags], axis=0)
+        out["saturation_fraction"] = _mean(saturated[known])
 
     slips = [s for s in (col(n) for n in SLIP_COLUMNS) if s is not None]
     if not slips:
@@ -259,8 +267,9 @@ def compute_metrics(
     if contact is None:
         out["wall_contact_any"] = out["wall_contact_fraction"] = None
     else:
-        out["wall_contact_any"] = bool(np.any(contact > 0.5))
-        out["wall_contact_fraction"] = float(np.mean(contact > 0.5))
+        known = contact[np.isfinite(contact)]
+        out["wall_contact_any"] = bool(np.any(known > 0.5)) if known.size else None
+        out["wall_contact_fraction"] = _mean(known > 0.5)
     return out
 
 
