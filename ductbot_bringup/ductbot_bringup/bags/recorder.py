@@ -49,10 +49,13 @@ from ductbot_bringup.bags.writer import BagWriter, TopicStats
 from ductbot_bringup.errors import RUNTIME_FAILURE
 from ductbot_bringup.errors import report as report_error
 from ductbot_control.ros.qos import NO_SUBSCRIPTION_EVENTS, message_class, qos_for
-from ductbot_control.ros.supervisor import supervisor_gone
+from ductbot_control.ros.supervisor import supervisor_gone, watch_supervisor
 from ductbot_control.ros.topics import BY_NAME, GRAPH_TOPICS, Topic
 
 POLL_PERIOD_S = 0.005  # the recorder takes waiting messages at least this often
+DRAIN_QUIET_S = 0.3  # after a stop, take in-flight messages until this long without one
+ORPHAN_DRAIN_QUIET_S = 0.1  # the same when the supervisor died (the peers are stopping too)
+ORPHAN_GRACE_S = 2.0  # an orphaned recorder still finalising after this long exits hard
 INFINITE = QosTime(2147483647, 4294967295)  # rosbag2's spelling of an infinite duration
 
 
@@ -214,6 +217,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
     rclpy.init(args=raw_argv, signal_handler_options=SignalHandlerOptions.NO)
+    # a hard exit leaves the bag as a SIGKILL would: recoverable to within the flush period
+    watch_supervisor("recorder", lambda: stop.update(requested=True), grace_s=ORPHAN_GRACE_S)
     try:
         recorder = Recorder(args.out, [BY_NAME[t] for t in args.topics],
                             args.split_duration_s, args.split_size_mb)
@@ -240,17 +245,18 @@ def main(argv: Sequence[str] | None = None) -> int:
 def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> None:
     """Records until ``stop["requested"]``, then takes what is still in flight."""
     next_flush = time.monotonic() + flush_period_s
-    while not stop["requested"] and not supervisor_gone():
+    while not stop["requested"]:
         if not recorder.poll():
             time.sleep(POLL_PERIOD_S)  # nothing waiting: the polling period, not a wait
         if time.monotonic() >= next_flush:
             recorder.flush()
             recorder.maybe_split()
             next_flush = time.monotonic() + flush_period_s
-    # Take what is still in flight: poll until 0.3 s pass without a message (at most 5 s).
+    # Take what is still in flight: poll until a quiet period passes without one (at most 5 s).
+    quiet_s = ORPHAN_DRAIN_QUIET_S if supervisor_gone() else DRAIN_QUIET_S
     deadline = time.monotonic() + 5.0
     quiet_since = time.monotonic()
-    while time.monotonic() < deadline and time.monotonic() - quiet_since < 0.3:
+    while time.monotonic() < deadline and time.monotonic() - quiet_since < quiet_s:
         if recorder.poll():
             quiet_since = time.monotonic()
         else:

@@ -117,7 +117,10 @@ class Bringup:
         self.env["RCUTILS_COLORIZED_OUTPUT"] = "0"
 
     def _start(self, name: str, argv: list[str]) -> ManagedProcess:
-        proc = self.group.start(name, argv, self.env, self.run.log(name))
+        # if this process dies, the kernel kills the nodes at once (an orphan has nothing to
+        # flush) and asks the recorder to finalise the bag (graph.processes)
+        death = signal.SIGTERM if name == "recorder" else signal.SIGKILL
+        proc = self.group.start(name, argv, self.env, self.run.log(name), death_signal=death)
         write_pids(self.run.directory / "pids.json", self.group.processes)
         return proc
 

@@ -2,11 +2,15 @@
 
 Used by the bringup script and by the integration tests. ROS-free (no rclpy import).
 
-No orphans: each child asks the kernel for SIGTERM when its supervisor dies (``prctl``
-``PR_SET_PDEATHSIG``, set between fork and exec), and the ductbot nodes also watch their parent
-(ductbot_control.ros.supervisor): a SIGKILLed ``ductbot run`` takes
-its nodes with it, and SIGTERM lets the recorder finalise the bag. A domain lease handed to the
-children (``inherit_fds``) stays locked until the last of them exits.
+No orphans: each child asks the kernel for a signal when its supervisor dies (``prctl``
+``PR_SET_PDEATHSIG``, set between fork and exec): SIGTERM by default (the recorder finalises the
+bag on it, and also watches its parent: ductbot_control.ros.supervisor), SIGKILL for the nodes
+the bringup starts. A Python-level SIGTERM handler only runs when the main thread gets back to
+the interpreter loop, and a node can hold it for seconds inside one callback (a first JIT compile
+on a fresh clone: 2-10 s measured here under load; the CI run whose controller outlived its
+supervisor by > 15 s was a fresh clone), so an orphaned node is killed by the kernel, not
+asked. A domain lease handed to the children (``inherit_fds``) stays locked until the last of
+them exits.
 """
 
 from __future__ import annotations
@@ -72,16 +76,17 @@ class DomainLease:
             self._handle = None
 
 
-def die_with_parent(parent_pid: int) -> Callable[[], None]:
-    """A ``preexec_fn``: SIGTERM to the child when its parent dies (and at once if the parent
-    died before the request took effect). The C function is looked up here, in the parent:
-    between fork and exec the child only calls it (no dlopen in a forked threaded process)."""
+def die_with_parent(parent_pid: int, death_signal: int = signal.SIGTERM) -> Callable[[], None]:
+    """A ``preexec_fn``: ``death_signal`` to the child when its parent dies (and at once if the
+    parent died before the request took effect). The C function is looked up here, in the
+    parent: between fork and exec the child only calls it (no dlopen in a forked threaded
+    process)."""
     prctl = ctypes.CDLL(None, use_errno=True).prctl
 
     def preexec() -> None:
-        prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+        prctl(PR_SET_PDEATHSIG, death_signal, 0, 0, 0)
         if os.getppid() != parent_pid:
-            os.kill(os.getpid(), signal.SIGTERM)
+            os.kill(os.getpid(), death_signal)
 
     return preexec
 
@@ -130,15 +135,16 @@ class ManagedProcess:
 
 class ProcessGroup:
     """Starts child processes and guarantees each is stopped, by PID, in reverse start order;
-    each child dies with this process (see the module docstring) and inherits ``inherit_fds``
-    (a :meth:`DomainLease.fileno`)."""
+    each child dies with this process (its ``death_signal``, see the module docstring) and
+    inherits ``inherit_fds`` (a :meth:`DomainLease.fileno`)."""
 
     def __init__(self, inherit_fds: Sequence[int] = ()) -> None:
         self.processes: list[ManagedProcess] = []
         self.inherit_fds = tuple(inherit_fds)
 
     def start(self, name: str, argv: Sequence[str], env: Mapping[str, str],
-              log_path: Path | None = None, cwd: Path | None = None) -> ManagedProcess:
+              log_path: Path | None = None, cwd: Path | None = None,
+              death_signal: int = signal.SIGTERM) -> ManagedProcess:
         log_file = open(log_path, "wb") if log_path is not None else None  # noqa: SIM115
         child_env = {**env, SUPERVISOR_ENV: str(os.getpid())}
         popen = subprocess.Popen(
@@ -147,7 +153,7 @@ class ProcessGroup:
             stderr=subprocess.STDOUT if log_file else subprocess.DEVNULL,
             # Own session: a terminal's Ctrl-C reaches only the parent, which stops us in order.
             start_new_session=True, pass_fds=self.inherit_fds,
-            preexec_fn=die_with_parent(os.getpid()),
+            preexec_fn=die_with_parent(os.getpid(), death_signal),
         )
         proc = ManagedProcess(name, popen, log_path, log_file)
         self.processes.append(proc)

@@ -96,9 +96,6 @@ def test_a_stop_during_start_up_keeps_every_topic_with_count_zero(
     assert metadata_counts(bag) == dict.fromkeys(names, 0)
 
 
-# Known defect (issue 14, open): in 1 of 3 fresh-clone CI runs the tracking_controller outlived
-# the supervisor's SIGKILL by more than 15 s. Re-run (not weakened) until it is found.
-@pytest.mark.flaky(reruns=2)
 def test_sigkill_of_the_supervisor_leaves_no_orphan_and_a_finalised_bag(
         ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
     out = tmp_path / "run"

@@ -52,6 +52,42 @@ def test_children_die_with_a_sigkilled_supervisor(tmp_path: Path) -> None:
         supervisor.kill()
 
 
+def test_a_child_busy_without_running_its_sigterm_handler_dies_by_its_death_signal(
+        tmp_path: Path) -> None:
+    """A node inside a long callback (a first JIT compile) runs no Python signal handler until
+    it returns: SIGTERM alone left it alive; its SIGKILL death signal cannot be postponed. A
+    recorder-like child (SIGTERM) still runs its handler."""
+    busy = [sys.executable, "-c", "import signal, time\n"
+            "signal.signal(signal.SIGTERM, signal.SIG_IGN)  # stands in for a busy main thread\n"
+            "time.sleep(120)\n"]
+    finaliser = [sys.executable, "-c", "import pathlib, signal, sys, time\n"
+                 "def stop(*_):\n"
+                 f"    pathlib.Path({str(tmp_path / 'finalised')!r}).touch(); sys.exit(0)\n"
+                 "signal.signal(signal.SIGTERM, stop)\n"
+                 "print('ready', flush=True)\n"
+                 "time.sleep(120)\n"]
+    script = ("import signal, sys, time\n"
+              "from ductbot_bringup.graph.processes import ProcessGroup\n"
+              "g = ProcessGroup()\n"
+              f"a = g.start('busy', {busy!r}, {{}}, death_signal=signal.SIGKILL)\n"
+              f"b = g.start('finaliser', {finaliser!r}, {{}}, log_path=sys.argv[1])\n"
+              "print(a.pid, b.pid, flush=True)\n"
+              "time.sleep(120)\n")
+    log = tmp_path / "finaliser.log"
+    supervisor = subprocess.Popen([sys.executable, "-c", script, str(log)],
+                                  stdout=subprocess.PIPE, env=os.environ.copy(), text=True)
+    try:
+        assert supervisor.stdout is not None
+        pids = [int(p) for p in supervisor.stdout.readline().split()]
+        assert wait_until(lambda: log.is_file() and "ready" in log.read_text(), 30.0)
+        supervisor.send_signal(signal.SIGKILL)
+        supervisor.wait(timeout=10)
+        assert wait_until(lambda: all(gone(p) for p in pids), 15.0), "orphans after 15 s"
+        assert (tmp_path / "finalised").is_file()  # the SIGTERM child ran its handler
+    finally:
+        supervisor.kill()
+
+
 def lease_taken(domain_id: int) -> bool:
     with open(LEASE_DIR / f"{domain_id}.lock", "w") as handle:
         try:
