@@ -6,6 +6,8 @@ tracking_controller:
     controller: pd_backstepping   # pd_backstepping | backstepping; switchable at runtime
     icr_x_mode: fixed             # fixed | estimated (online, from odometry, Eq. 8)
     icr_x_m: 0.0                  # ICR_x of the nominal model in fixed mode
+    command_key_file: ""          # the run's command key (0600): each /wheel_torques is numbered
+                                  # and tagged with it (ductbot run writes one); "": not signed
     feedback_topic: /odom         # odometry the law runs on (/localizer/odom: the localizer)
     control_rate_hz: 100.0        # expected odometry rate: dt of the first sample
     odom_timeout_s: 0.5           # no odometry for this long -> zero torque, ERROR status

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import array
 import math
 
 import numpy as np
@@ -10,6 +11,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Header
 
+from ductbot_control.core.command_auth import CommandFields, CommandSigner, CommandVerifier
 from ductbot_control.core.controller import ControllerDiagnostics, ControllerInput
 from ductbot_control.core.references import ReferenceSample
 from ductbot_msgs.msg import ReferenceState, ReferenceTrajectory, TrackingError, WheelTorques
@@ -51,6 +53,27 @@ def wheel_torques(t_ns: int, diag: ControllerDiagnostics | None) -> WheelTorques
         msg.left_requested_nm, msg.right_requested_nm = float(req[0]), float(req[1])
         msg.left_saturated, msg.right_saturated = bool(sat[0]), bool(sat[1])
     return msg
+
+
+def command_fields(msg: WheelTorques) -> CommandFields:
+    """What a command's authentication tag covers (ductbot_control.core.command_auth)."""
+    return CommandFields(
+        int(msg.header.stamp.sec), int(msg.header.stamp.nanosec), str(msg.header.frame_id),
+        float(msg.left_nm), float(msg.right_nm), float(msg.left_requested_nm),
+        float(msg.right_requested_nm), bool(msg.left_saturated), bool(msg.right_saturated))
+
+
+def sign(msg: WheelTorques, signer: CommandSigner | None) -> WheelTorques:
+    """Sets ``auth_counter`` and ``auth_tag`` (left 0 / empty without a signer)."""
+    if signer is not None:
+        msg.auth_counter, tag = signer.sign(command_fields(msg))
+        msg.auth_tag = array.array("B", tag)
+    return msg
+
+
+def verify(msg: WheelTorques, verifier: CommandVerifier) -> str:
+    """The verifier's verdict on ``msg`` (authentic, forged or replayed)."""
+    return verifier.verify(command_fields(msg), int(msg.auth_counter), bytes(msg.auth_tag))
 
 
 def tracking_error(t_ns: int, diag: ControllerDiagnostics) -> TrackingError:

@@ -24,6 +24,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from ductbot_control import control_messages as cm
+from ductbot_control.core.command_auth import CommandKey, CommandSigner, read_key
 from ductbot_control.core.controller import (
     CONTROLLER_NAMES,
     ControllerInput,
@@ -54,6 +55,9 @@ from ductbot_control.ros.readiness import matched
 from ductbot_msgs.msg import ReferenceTrajectory, TrackingError, WheelTorques
 
 DOCS = {
+    "command_key_file": "file holding the run's command key (0600, 64 hex digits): every "
+                        "/wheel_torques is numbered and tagged with it; empty: not signed "
+                        "(docs/security.md); read-only",
     "controller": f"tracking law, one of {CONTROLLER_NAMES}",
     "feedback_topic": "nav_msgs/Odometry the law runs on: /odom (truth or wheel odometry) or "
                       "/localizer/odom (the duct localizer); read-only",
@@ -91,6 +95,7 @@ class ControlConfig:
     required_torque_subscribers: int
     required_error_subscribers: int
     feedback_topic: str
+    command_key: CommandKey | None  # from command_key_file; its repr hides the bytes
 
     def law_key(self) -> tuple[object, ...]:
         """What the control law is built from: a change of anything else keeps the law."""
@@ -104,7 +109,8 @@ def build_config(c: dict[str, Any]) -> ControlConfig:
     cfg = ControlConfig(c["controller"], platform, c["gains"], c["icr_x_mode"],
                         float(c["icr_x_m"]), 1.0 / float(c["control_rate_hz"]),
                         float(c["odom_timeout_s"]), int(c["required_subscribers"]["torques"]),
-                        int(c["required_subscribers"]["errors"]), str(c["feedback_topic"]))
+                        int(c["required_subscribers"]["errors"]), str(c["feedback_topic"]),
+                        read_key(c["command_key_file"]) if c["command_key_file"] else None)
     make_controller(cfg.name, platform, cfg.gains, cfg.icr_x_mode, cfg.icr_x_m)  # validates
     return cfg
 
@@ -121,7 +127,7 @@ class TrackingControllerNode(Node):
         super().__init__("tracking_controller")
         self.params = DeclaredParameters(self, default_parameters(), DOCS, build_config,
                                          on_change=self._on_params,
-                                         read_only=("feedback_topic",))
+                                         read_only=("feedback_topic", "command_key_file"))
         self.cfg: ControlConfig = self.params.built
         self.law: TrackingController = self._make_law(None)
         self.reference: Reference | None = None
@@ -130,6 +136,8 @@ class TrackingControllerNode(Node):
                                  self.cfg.odom_timeout_s)
         self.saturated = 0
         self.link = OdometryLink(1.0 / self.cfg.first_dt_s)
+        self.signer = (CommandSigner(self.cfg.command_key)
+                       if self.cfg.command_key is not None else None)
         self.torque_pub = self.create_publisher(
             WheelTorques, topics.WHEEL_TORQUES.name, qos_for(topics.WHEEL_TORQUES))
         self.error_pub = self.create_publisher(
@@ -180,7 +188,8 @@ class TrackingControllerNode(Node):
         if self.gate.poll(time.monotonic()):
             self.get_logger().error("odometry stale: commanding zero torque")
             # Just after the last odometry stamp: never equal to an answered one.
-            self.torque_pub.publish(cm.wheel_torques(self._time_ns() + 1, None))
+            self.torque_pub.publish(cm.sign(cm.wheel_torques(self._time_ns() + 1, None),
+                                            self.signer))
             self._publish_diagnostics()
 
     def _warm_up(self, reference: Reference) -> None:
@@ -204,12 +213,12 @@ class TrackingControllerNode(Node):
         verdict, dt_s = self.gate.offer(t_ns, state is not None, self.reference is not None,
                                         time.monotonic())
         if verdict in ANSWERED_WITH_ZERO:
-            self.torque_pub.publish(cm.wheel_torques(t_ns, None))
+            self.torque_pub.publish(cm.sign(cm.wheel_torques(t_ns, None), self.signer))
         if verdict != ANSWER or state is None or self.reference is None:
             return
         _, diag = self.law.compute(state, self.reference.sample(
             cm.reference_time_s(t_ns, self.reference_start_ns)), dt_s)
-        self.torque_pub.publish(cm.wheel_torques(t_ns, diag))
+        self.torque_pub.publish(cm.sign(cm.wheel_torques(t_ns, diag), self.signer))
         self.link.command(t_ns * 1e-9, time.time())
         self.error_pub.publish(cm.tracking_error(t_ns, diag))
         self.saturated += bool(diag.saturated.any())

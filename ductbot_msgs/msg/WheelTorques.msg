@@ -10,3 +10,10 @@ float64 left_requested_nm    # torque the controller asked for before saturation
 float64 right_requested_nm   # torque the controller asked for before saturation [N*m]
 bool left_saturated      # true if left_requested_nm was clipped to the torque limit
 bool right_saturated     # true if right_requested_nm was clipped to the torque limit
+
+# Authentication (docs/security.md, "Authenticated commands"). A publisher that holds the run's
+# command key numbers and tags each command; a plant or driver that holds the key applies no
+# command without a valid tag and a counter above the last one it applied. Without a key both
+# stay 0 / empty and the receiver falls back to the one-commander rule by graph state.
+uint64 auth_counter      # this command's number from its publisher: 1, 2, 3, ... ; 0 when not signed
+uint8[<=32] auth_tag     # HMAC-SHA256 (truncated to its first 16 bytes) over every other field and auth_counter; empty when not signed

@@ -16,6 +16,8 @@ platform_sim:
     seed: 1
     commander_node: ""           # the one node whose /wheel_torques are applied, e.g.
                                  # /tracking_controller (ductbot run sets it); "": any publisher
+    command_key_file: ""         # the run's command key (0600): only commands tagged with it are
+                                 # applied (ductbot run writes one per run); "": no tags checked
     duration_s: 0.0              # stop stepping at this sim time; 0: run until stopped
     required_subscribers:
       odom: 1                    # start stepping once /odom has this many subscribers

@@ -44,6 +44,7 @@ from ductbot_control.ros.readiness import matched
 from ductbot_msgs.msg import WheelTorques
 from ductbot_sim import driver_outputs as drv
 from ductbot_sim import sim_messages as sm
+from ductbot_sim.commander_watch import CommanderWatch
 from ductbot_sim.core.command_gate import (
     ACCEPTED,
     ADVANCE,
@@ -54,8 +55,6 @@ from ductbot_sim.core.command_gate import (
     SequenceGaps,
     Watchdog,
 )
-from ductbot_sim.core.commander import OK as COMMANDER_OK
-from ductbot_sim.core.commander import REJECTED_FOREIGN, CommanderGuard, qualified_name
 from ductbot_sim.core.duct import default_sensors, footprint_contact, ranges
 from ductbot_sim.core.plant import (
     PlantInputs,
@@ -93,8 +92,6 @@ class PlatformSim(Node):
         self.gate = LockstepGate(cfg.lockstep_timeout_s)
         self.watchdog = Watchdog(cfg.command_timeout_s)
         self.deadlines = DeadlineCounter(cfg.dt_s)
-        self.commander = CommanderGuard(cfg.commander_node)
-        self.commander_table_count = -1  # publisher count the commander table was read at
         self.last_tau: tuple[float, float] | None = None  # newest valid command (realtime)
         self.started = self.finished = False
         # odometry stamp -> wall time it was published; odom-to-command latencies [s]
@@ -120,6 +117,8 @@ class PlatformSim(Node):
             WheelTorques, topics.WHEEL_TORQUES.name,
             self._on_command_info if self.cmd_node is None else (lambda _: None),
             qos_for(topics.WHEEL_TORQUES), event_callbacks=NO_SUBSCRIPTION_EVENTS)
+        self.commander = CommanderWatch(self, self.cmd_sub, cfg.commander_node,
+                                        cfg.command_key, self._publish_diagnostics)
         self.driver: drv.DriverOutputs | None = None
         if cfg.driver is not None:  # the rangers of the layout replace the left/right pair
             for legacy in (topics.ULTRASONIC_LEFT, topics.ULTRASONIC_RIGHT):
@@ -152,8 +151,7 @@ class PlatformSim(Node):
         self.gate.timeout_s = cfg.lockstep_timeout_s
         self.watchdog.timeout_s = cfg.command_timeout_s
         if cfg.commander_node != old.commander_node:
-            self.commander = CommanderGuard(cfg.commander_node)
-            self.commander_table_count = -1
+            self.commander.set_commander(cfg.commander_node)
 
     # --- readiness and stepping ---------------------------------------------------------------
     def _matched(self, name: str, required: int) -> bool:
@@ -189,7 +187,7 @@ class PlatformSim(Node):
 
     def _on_timer(self) -> None:
         self.command_publishers = self.cmd_sub.get_publisher_count()
-        self._refresh_commander()
+        self.commander.refresh()
         if self.finished:
             return
         now = time.monotonic()
@@ -208,35 +206,12 @@ class PlatformSim(Node):
             self._watchdog_changed(self.watchdog.trip(now))
             self._advance((0.0, 0.0))
 
-    def _refresh_commander(self) -> None:
-        """Re-reads the /wheel_torques publishers from the graph when their number changed (or
-        a node name was not known yet)."""
-        count = self.cmd_sub.get_publisher_count()
-        if count == self.commander_table_count:
-            return
-        infos = self.get_publishers_info_by_topic(topics.WHEEL_TORQUES.name)
-        names = [qualified_name(i.node_namespace, i.node_name) for i in infos]
-        # an endpoint discovered before its node's name reads _NODE_NAME_UNKNOWN_: treated as
-        # foreign (fail-safe) and looked up again at the next tick until it has a name
-        if not any("_UNKNOWN_" in name for name in names):
-            self.commander_table_count = count
-        if self.commander.update(names):
-            level, message = self.commander.status()
-            # one call site per severity (rclpy refuses a severity change at one call site)
-            if level == "ERROR":
-                self.get_logger().error(message)
-            elif level == "WARN":
-                self.get_logger().warn(message)
-            else:
-                self.get_logger().info(message)
-            self._publish_diagnostics()
-
     def _realtime_command(self, now: float) -> tuple[float, float]:
         """The newest valid command; zero torque before the first one, and zero with the
         watchdog active once none came for ``command_timeout_s`` (counted from the start
         until the first command arrives)."""
         self._watchdog_changed(self.watchdog.poll(now))
-        if self.last_tau is None or self.watchdog.active or self.commander.state != COMMANDER_OK:
+        if self.last_tau is None or self.watchdog.active or self.commander.blocked:
             return (0.0, 0.0)
         return self.last_tau
 
@@ -259,9 +234,8 @@ class PlatformSim(Node):
     def _on_command(self, msg: WheelTorques) -> None:
         tau = (float(msg.left_nm), float(msg.right_nm))
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self._refresh_commander()
-        if not self.commander.admit() or self.checker.check(tau, stamp_ns,
-                                                            self._stamp_ns()) != ACCEPTED:
+        if not self.commander.admit(msg) or self.checker.check(tau, stamp_ns,
+                                                               self._stamp_ns()) != ACCEPTED:
             return
         now = time.monotonic()
         published = self.odom_wall.pop(stamp_ns, None)
@@ -358,7 +332,7 @@ class PlatformSim(Node):
         """The counters of /diagnostics (docs/interfaces.md lists each one)."""
         now = time.monotonic()
         return {"steps": self.k, "lockstep_misses": self.gate.misses, **self.checker.counts,
-                REJECTED_FOREIGN: self.commander.rejected_foreign,
+                **self.commander.counts(),
                 "commands_lost": self.gaps.lost if self.gaps.measured else "unmeasured",
                 "commands_before_first": (self.gaps.before_first or 0) if self.gaps.measured
                 else "unmeasured",
@@ -368,7 +342,7 @@ class PlatformSim(Node):
                 "worst_lateness_s": f"{self.deadlines.worst_lateness_s:.3f}"}
 
     def _publish_diagnostics(self) -> None:
-        commander_level, commander_message = self.commander.status()
+        commander_level, commander_message = self.commander.guard.status()
         if commander_level != "OK":
             level, message = (ERROR if commander_level == "ERROR" else WARN), commander_message
         elif self.watchdog.active:

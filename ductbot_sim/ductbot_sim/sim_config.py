@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from ductbot_control.core.command_auth import CommandKey, read_key
 from ductbot_control.core.params import PlatformParams, load_platform_params
 from ductbot_control.ros.parameters import (
     build_section,
@@ -22,8 +23,8 @@ from ductbot_sim.core.duct import Duct
 from ductbot_sim.core.plant import PlantParams
 
 TIME_MODES = ("lockstep", "realtime")
-READ_ONLY = ("time_mode", "control_rate_hz", "physics_rate_hz", "seed", "initial_pose.x_m",
-             "initial_pose.y_m", "initial_pose.yaw_rad", "plant.fidelity",
+READ_ONLY = ("time_mode", "command_key_file", "control_rate_hz", "physics_rate_hz", "seed",
+             "initial_pose.x_m", "initial_pose.y_m", "initial_pose.yaw_rad", "plant.fidelity",
              *drv.default_parameters())
 DOCS = {
     "time_mode": "lockstep (advance on each answered command) or realtime (wall-clock timer)",
@@ -34,6 +35,9 @@ DOCS = {
     "command_future_tolerance_s": "a command stamped more than this after now (the latest "
                                   "odometry stamp) is rejected as from the future",
     "seed": "seed of the brush r_n and sensor-noise generators",
+    "command_key_file": "file holding the run's command key (0600, 64 hex digits): only "
+                        "commands tagged with it are applied; empty: no tags checked "
+                        "(docs/security.md)",
     "commander_node": "the one node whose /wheel_torques are applied (fully qualified, e.g. "
                       "/tracking_controller; empty: any publisher; docs/security.md)",
     "duration_s": "stop stepping at this sim time (0: never)",
@@ -70,6 +74,7 @@ class SimConfig:
     duct: Duct | None
     sensor_noise: tuple[float, float, float]
     commander_node: str
+    command_key: CommandKey | None  # from command_key_file; its repr hides the bytes
     driver: drv.DriverConfig | None  # outputs: driver
 
 
@@ -116,7 +121,9 @@ def build_config(c: dict[str, Any]) -> SimConfig:
         initial_pose=(float(p["x_m"]), float(p["y_m"]), float(p["yaw_rad"])), duct=duct,
         sensor_noise=(float(s["ultrasonic_noise_std_m"]), float(s["ultrasonic_dropout_prob"]),
                       float(s["ultrasonic_max_range_m"])),
-        commander_node=str(c["commander_node"]), driver=drv.build_driver_config(c))
+        commander_node=str(c["commander_node"]),
+        command_key=read_key(c["command_key_file"]) if c["command_key_file"] else None,
+        driver=drv.build_driver_config(c))
 
 
 def default_parameters() -> dict[str, Any]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import signal
 import sys
 from pathlib import Path
@@ -114,6 +115,31 @@ def test_bag_holds_every_topic_with_sane_values(lockstep_run: dict[str, Any]) ->
     assert msgs["/reference/trajectory"][0][1].samples
     with open(next(bag.glob("*.mcap")), "rb") as f:
         assert sum(1 for _ in read_ros2_messages(f)) == sum(len(v) for v in msgs.values())
+
+
+def test_commands_are_signed_with_a_run_key_handed_by_path_and_removed_after(
+        lockstep_run: dict[str, Any]) -> None:
+    """docs/security.md: every recorded command carries a tag and a counter 1, 2, 3, ...; the
+    parameters name only the key's file; the key is gone once the run ended; the plant
+    rejected nothing as foreign or replayed."""
+    import yaml
+
+    out = lockstep_run["out"]
+    commands = [m for _, m in read_bag(lockstep_run["bag"])["/wheel_torques"]]
+    assert [int(m.auth_counter) for m in commands] == list(range(1, len(commands) + 1))
+    assert all(len(m.auth_tag) == 16 for m in commands)
+    key_file = out / "secrets" / "command_key"
+    for node in ("platform_sim", "tracking_controller"):
+        params = yaml.safe_load((out / "params" / f"{node}.yaml").read_text())
+        assert params[node]["ros__parameters"]["command_key_file"] == str(key_file)
+    assert (out / "secrets").is_dir() and not key_file.exists()
+    sim_log = (out / "logs" / "platform_sim.log").read_text()
+    assert "'rejected_foreign': 0, 'rejected_replayed': 0" in sim_log, sim_log[-2000:]
+    # the key as it is written (64 hex digits) is in no log, params or run file left (the
+    # bag's content hashes have that form too: the bag only holds tags by construction)
+    hex_key = re.compile(rb"[0-9a-fA-F]{64}")
+    assert not [p for p in out.rglob("*") if p.is_file() and "bag" not in p.parts
+                and hex_key.search(p.read_bytes())]
 
 
 def test_bag_metadata_has_one_timeline_and_every_topic(lockstep_run: dict[str, Any]) -> None:

@@ -50,6 +50,7 @@ from ductbot_bringup.graph.processes import (
 from ductbot_bringup.graph.summary import print_summary
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
 from ductbot_bringup.reports.foxglove import write_layout
+from ductbot_control.core.command_auth import new_key, write_key
 from ductbot_control.ros.parameters import node_defaults
 from ductbot_control.ros.topics import ODOM, WHEEL_TORQUES, graph_topics
 
@@ -82,6 +83,11 @@ class GraphRun:
     time_mode: str
     external_plant: bool
     record: bool
+
+    @property
+    def command_key_file(self) -> Path:
+        """The run's command key (0600; removed when the run ends: worthless afterwards)."""
+        return self.directory / "secrets" / "command_key"
 
     @property
     def bag(self) -> Path:
@@ -162,7 +168,11 @@ class Bringup:
     def execute(self) -> dict[str, int]:
         """Runs the graph to the end (or failure/interruption); returns exit codes by node."""
         run = self.run
-        params = node_parameters(run.scenario, run.time_mode, run.record, run.external_plant)
+        # a fresh key per run, by path only: the controller signs, the simulator verifies
+        key_file = (None if run.external_plant
+                    else write_key(run.command_key_file, new_key()))
+        params = node_parameters(run.scenario, run.time_mode, run.record, run.external_plant,
+                                 command_key_file=key_file)
         files = write_params_files(params, run.directory / "params")
         probe = Probe(self.domain_id)
         self.probe = probe
@@ -222,6 +232,7 @@ class Bringup:
         finally:
             codes = self.stop()  # the probe stays until the nodes flushed their last messages
             probe.close()
+            run.command_key_file.unlink(missing_ok=True)
         return codes
 
     def stop(self) -> dict[str, int]:

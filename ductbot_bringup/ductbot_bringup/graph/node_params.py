@@ -49,11 +49,14 @@ LOCKSTEP_ODOM_TIMEOUT_S = 5.0  # = platform_sim's lockstep_timeout_s default
 
 def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
                     external_plant: bool = False, watchers: int = 1,
-                    ) -> dict[str, dict[str, Any]]:
+                    command_key_file: Path | None = None) -> dict[str, dict[str, Any]]:
     """``{node_name: {dotted.parameter: value}}`` for the graph running ``scenario``.
 
     ``watchers``: subscribers of /diagnostics outside the graph (the bringup's own probe).
+    ``command_key_file``: the run's command key, handed to the controller (it signs) and the
+    simulator (it verifies) by path only (docs/security.md).
     """
+    key_file = str(command_key_file) if command_key_file is not None else ""
     if time_mode not in TIME_MODES:
         raise ValueError(f"time_mode must be one of {TIME_MODES}, got {time_mode!r}")
     recorders = 1 if recording else 0
@@ -70,6 +73,7 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "duration_s": scenario.duration_s,
         # one commander: only the tracking controller's /wheel_torques (docs/security.md)
         "commander_node": "/tracking_controller",
+        "command_key_file": key_file,
         "required_subscribers": {
             "odom": 1 + recorders, "outputs": recorders,
             # the recorder, and the reference publisher (its /clock trigger)
@@ -92,6 +96,7 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
     }
     controller = {
         "use_sim_time": False,  # it runs on its odometry's stamps (no /clock wake-ups)
+        "command_key_file": key_file,
         "controller": scenario.controller.type,
         "icr_x_mode": scenario.controller.icr_x_mode,
         "icr_x_m": scenario.controller.icr_x_m,

@@ -16,6 +16,12 @@ The guard therefore decides per graph state, and fails safe:
   zero torque until one of them is gone.
 
 The plant recovers by itself once the graph is back to one commander.
+
+With a command key (``authenticated``, ductbot_control.core.command_auth) each message proves
+itself: a command is applied only if its tag is authentic, whoever else publishes; a forged
+or untagged one is counted as ``rejected_foreign``, a replayed one as ``rejected_replayed``.
+A foreign publisher then is only a WARN naming it (the run goes on); a duplicate commander is
+still an ERROR with zero torque (two controllers holding the key would fight).
 """
 
 from __future__ import annotations
@@ -23,7 +29,10 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from ductbot_control.core.command_auth import AUTHENTIC, REPLAYED
+
 REJECTED_FOREIGN = "rejected_foreign"
+REJECTED_REPLAYED = "rejected_replayed"
 
 OK, FOREIGN, DUPLICATE = "ok", "foreign", "duplicate"
 
@@ -42,11 +51,15 @@ class CommanderGuard:
     commander : str
         Fully qualified node name of the commander, e.g. ``/tracking_controller``; ``""``
         turns the rule off (any publisher may command: scripted test drivers, replays).
+    authenticated : bool
+        Commands carry a tag the node verifies; :meth:`admit` takes the verdict.
     """
 
     commander: str
+    authenticated: bool = False
     publishers: tuple[str, ...] = ()
     rejected_foreign: int = 0
+    rejected_replayed: int = 0
     changes: int = field(default=0)
 
     def __post_init__(self) -> None:
@@ -80,14 +93,31 @@ class CommanderGuard:
             return ()
         return tuple(sorted({p for p in self.publishers if p != self.commander}))
 
-    def admit(self) -> bool:
-        """May a command that just arrived be applied? Counts it as ``rejected_foreign`` when
-        another node publishes too; a duplicate commander is refused without counting (the
-        node reports it as an ERROR)."""
+    @property
+    def blocked(self) -> bool:
+        """Zero torque whatever arrives: a duplicate commander, or (without a key) a foreign
+        publisher."""
         state = self.state
-        if state == FOREIGN:
-            self.rejected_foreign += 1
-        return state == OK
+        return state == DUPLICATE or (state == FOREIGN and not self.authenticated)
+
+    def admit(self, verdict: str | None = None) -> bool:
+        """May a command that just arrived be applied? ``verdict``: the command verifier's
+        (authenticated mode only). Counts a refusal as ``rejected_foreign`` (another node
+        publishes, or the tag is not the key's) or ``rejected_replayed``; a duplicate commander
+        is refused without counting (the node reports it as an ERROR)."""
+        if self.state == DUPLICATE:
+            return False
+        if not self.authenticated:
+            admitted = self.state == OK
+        elif verdict is None:
+            raise ValueError("an authenticated guard needs the verifier's verdict")
+        else:
+            admitted = verdict == AUTHENTIC
+            if verdict == REPLAYED:
+                self.rejected_replayed += 1
+                return False
+        self.rejected_foreign += not admitted
+        return admitted
 
     def status(self) -> tuple[str, str]:
         """(level, message) for /diagnostics: ``"OK"``, ``"WARN"`` or ``"ERROR"``."""
@@ -95,7 +125,11 @@ class CommanderGuard:
         if state == DUPLICATE:
             return "ERROR", (f"two publishers named {self.commander} on /wheel_torques: "
                              "zero torque until one is gone")
+        if state == FOREIGN and self.authenticated:
+            return "WARN", (f"foreign /wheel_torques publisher(s) {', '.join(self.foreign)}: "
+                            "their unauthenticated commands rejected, the commander's applied")
         if state == FOREIGN:
             return "WARN", (f"foreign /wheel_torques publisher(s) {', '.join(self.foreign)}: "
                             "commands not applied (zero torque)")
-        return "OK", f"commander {self.commander or '(any publisher)'}"
+        return "OK", (f"commander {self.commander or '(any publisher)'}"
+                      + (", authenticated commands" if self.authenticated else ""))
