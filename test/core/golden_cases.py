@@ -20,15 +20,16 @@ import numpy as np
 
 GOLDEN_DIR = Path(__file__).resolve().parent / "golden"
 DURATION_S = 5.0
+# the goldens were recorded on the true pose: the product scenarios (feedback: localizer) pinned
 CASES: dict[str, tuple[str, tuple[str, ...]]] = {
-    "default": ("default", ()),
-    "duct_bend": ("duct_bend", ()),
+    "default": ("default", ("feedback=truth",)),
+    "duct_bend": ("duct_bend", ("feedback=truth",)),
     "paper_backstepping_40n": ("paper_backstepping_40n", ()),
     "paper_pd_backstepping_40n": ("paper_pd_backstepping_40n", ()),
     "rigid_default": ("rigid_default", ()),
     "straight_no_brush": ("straight_no_brush", ()),
     "rigid_backstepping": ("rigid_default", ("controller.type=backstepping",)),
-    "default_icr_estimated": ("default", ("controller.icr_x_mode=estimated",
+    "default_icr_estimated": ("default", ("feedback=truth", "controller.icr_x_mode=estimated",
                                           "reference.amplitude_m=0.4", "reference.f=6.0")),
 }
 

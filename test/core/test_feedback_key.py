@@ -12,8 +12,12 @@ from ductbot_bringup.offline.scenario import load_scenario
 
 
 def test_feedback_key_is_validated():
-    assert load_scenario("default").feedback == "truth"
-    assert load_scenario("default", ["feedback=localizer"]).feedback == "localizer"
+    # product scenarios run on the localizer, the paper reproductions on the true pose
+    assert load_scenario("default").feedback == "localizer"
+    assert load_scenario("duct_bend").feedback == "localizer"
+    assert load_scenario("paper_pd_backstepping_40n").feedback == "truth"
+    assert load_scenario("paper_backstepping_40n").feedback == "truth"
+    assert load_scenario("default", ["feedback=truth"]).feedback == "truth"
     with pytest.raises(ValueError, match="feedback"):
         load_scenario("default", ["feedback=gps"])
     with pytest.raises(ValueError, match="needs a duct"):

@@ -120,8 +120,8 @@ def test_identity_of_an_offline_run(tmp_path: Path) -> None:
     assert ident.brush == "F_p = 35 N, arm period 2 s"
     assert ident.seed == "7" and ident.plant == "slip (parameter set default)"
     assert ident.duration.startswith("2.0 s (")
-    # the scenario records its feedback key (docs/sensing.md): truth by default
-    assert ident.feedback == "truth" and ident.source == str(source)
+    # the scenario records its feedback key (docs/sensing.md): the localizer in `default`
+    assert ident.feedback == "localizer" and ident.source == str(source)
     data = yaml.safe_load((source / "scenario.yaml").read_text())
     data["feedback"] = {"mode": "estimated"}  # another branch adds this key
     (source / "scenario.yaml").write_text(yaml.safe_dump(data))

@@ -27,8 +27,9 @@ HERE = Path(__file__).resolve().parent
 
 def bringup(processes: ProcessGroup, env: dict[str, str], out: Path,
             *extra: str) -> ManagedProcess:
+    # the fake drivers publish odometry only (no /imu, no rangers): feedback on the odometry
     argv = [sys.executable, "-m", "ductbot_bringup.graph.bringup", "default", "--out", str(out),
-            "--plant", "external", *extra]
+            "--plant", "external", "--set", "feedback=truth", *extra]
     return processes.start("bringup", argv, env, log_path=out.parent / f"{out.name}.log")
 
 

@@ -1,4 +1,8 @@
-"""The whole node graph through `ductbot run` (bringup): real processes, real DDS on loopback."""
+"""The whole node graph through `ductbot run` (bringup): real processes, real DDS on loopback.
+
+`default` is the README's main command: its controller runs on the duct localizer (the
+scenario's ``feedback: localizer``), so the true pose is on /sim/truth/odom; the other
+feedback modes are in test_sensing_graph.py."""
 
 from __future__ import annotations
 
@@ -20,12 +24,16 @@ from ductbot_bringup.bags.typestore import ductbot_typestore
 from ductbot_bringup.graph.processes import ProcessGroup, wait_until
 from ductbot_bringup.offline.runner import run_scenario
 from ductbot_bringup.offline.scenario import load_scenario
-from ductbot_control.ros.topics import GRAPH_TOPICS
+from ductbot_control.ros.topics import graph_topics
 
 from conftest import flushed_messages
 
 DURATION_S = 3.0
 TAU_MAX_NM = 0.95
+TOPICS = graph_topics("localizer")  # `default`'s feedback
+TRUTH = "/sim/truth/odom"
+RANGERS = ("/ultrasonic/front_left", "/ultrasonic/rear_left", "/ultrasonic/front_right",
+           "/ultrasonic/rear_right")
 
 
 def bringup_argv(out: Path, domain_id: int, *extra: str) -> list[str]:
@@ -73,25 +81,28 @@ def test_lockstep_run_exits_cleanly_with_a_summary(lockstep_run: dict[str, Any])
     assert lockstep_run["code"] == 0, lockstep_run["log"]
     assert "peak|e_y|" in lockstep_run["log"]  # the summary table of the recorded run
     assert json.loads((lockstep_run["out"] / "exit_codes.json").read_text()) == {
-        "platform_sim": 0, "tracking_controller": 0, "reference_publisher": 0, "recorder": 0}
+        "platform_sim": 0, "tracking_controller": 0, "reference_publisher": 0, "recorder": 0,
+        "duct_localizer": 0}
 
 
 def test_bag_holds_every_topic_with_sane_values(lockstep_run: dict[str, Any]) -> None:
     bag = lockstep_run["bag"]
     msgs = read_bag(bag)
-    assert set(msgs) == {t.name for t in GRAPH_TOPICS}
+    assert set(msgs) == {t.name for t in TOPICS}
     steps = round(DURATION_S * 100)
     # every per-step stream holds exactly one message per step (k = 0..steps): nothing lost
-    for topic in ("/clock", "/odom", "/joint_states", "/ultrasonic/left", "/ultrasonic/right",
+    for topic in ("/clock", "/odom", "/joint_states", "/imu", TRUTH, "/localizer/odom",
                   "/brush/state", "/sim/truth", "/controller/tracking_error"):
         assert len(msgs[topic]) == steps + 1, topic
+    for topic in RANGERS:  # 20 Hz each, staggered
+        assert abs(len(msgs[topic]) - (steps + 1) / 5) <= 1, topic
     # the reference publisher runs on /clock in lockstep: one sample per step, none skipped
     reference_stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
                         for _, m in msgs["/reference/state"]]
     assert reference_stamps == [k * 10_000_000 for k in range(steps + 1)]
     # one command answers each odometry sample; after the plant stopped, the controller's
     # stale-odometry watchdog may add zero-torque commands
-    odom_stamps = {t for t, _ in msgs["/odom"]}
+    odom_stamps = {t for t, _ in msgs["/localizer/odom"]}
     answers = [m for t, m in msgs["/wheel_torques"] if t in odom_stamps]
     assert len(answers) == steps + 1
     assert all(m.left_nm == m.right_nm == 0.0
@@ -107,10 +118,10 @@ def test_bag_holds_every_topic_with_sane_values(lockstep_run: dict[str, Any]) ->
         assert abs(m.left_nm) <= TAU_MAX_NM and abs(m.right_nm) <= TAU_MAX_NM
     for _, m in msgs["/sim/truth"]:
         assert abs(m.left_applied_nm) <= TAU_MAX_NM and abs(m.right_applied_nm) <= TAU_MAX_NM
-    for topic in ("/ultrasonic/left", "/ultrasonic/right"):
+    for topic in RANGERS:
         for _, m in msgs[topic]:
             assert math.isinf(m.range) or m.min_range <= m.range <= m.max_range
-    xs = np.array([m.pose.pose.position.x for _, m in msgs["/odom"]])
+    xs = np.array([m.pose.pose.position.x for _, m in msgs[TRUTH]])
     assert xs[-1] > xs[0]  # the platform drove forward along the duct
     assert msgs["/reference/trajectory"][0][1].samples
     with open(next(bag.glob("*.mcap")), "rb") as f:
@@ -155,13 +166,13 @@ def test_bag_metadata_has_one_timeline_and_every_topic(lockstep_run: dict[str, A
     assert abs(info["duration"]["nanoseconds"] * 1e-9 - DURATION_S) < 1.0
     assert info["ros_distro"] == "jazzy"
     assert {t["topic_metadata"]["name"] for t in info["topics_with_message_count"]} == {
-        t.name for t in GRAPH_TOPICS}
+        t.name for t in TOPICS}
 
 
 def test_graph_matches_the_offline_simulator(lockstep_run: dict[str, Any]) -> None:
     """Same scenario through `ductbot simulate` and through the lockstep graph."""
     offline = run_scenario(load_scenario("default", [f"duration_s={DURATION_S}"])).series
-    odom = read_bag(lockstep_run["bag"])["/odom"]
+    odom = read_bag(lockstep_run["bag"])[TRUTH]
     n = len(offline["t_s"])
     x = np.array([m.pose.pose.position.x for _, m in odom[:n]])
     y = np.array([m.pose.pose.position.y for _, m in odom[:n]])
@@ -191,7 +202,7 @@ def test_graph_controller_keeps_the_nominal_model_of_a_wrong_model_scenario(
     tau = np.array([m.left_nm for _, m in bag["/wheel_torques"][:n]])
     np.testing.assert_allclose(tau, offline["tau_L_nm"], rtol=0, atol=1e-6)
     assert np.max(np.abs(tau - knows_mass["tau_L_nm"])) > 1e-3  # the mass matters to the torque
-    y = np.array([m.pose.pose.position.y for _, m in bag["/odom"][:n]])
+    y = np.array([m.pose.pose.position.y for _, m in bag[TRUTH][:n]])
     np.testing.assert_allclose(y, offline["y_m"], rtol=0, atol=1e-6)
 
 
@@ -293,8 +304,9 @@ def test_external_plant_runs_the_graph_against_a_driver_node(
     here = Path(__file__).resolve().parent
     processes.start("driver", python_argv(here / "fake_driver.py"), ros_env,
                     log_path=tmp_path / "driver.log")
+    # the fake driver publishes odometry only (no /imu, no rangers): the controller runs on it
     code, log = run_bringup(processes, ros_env, tmp_path / "run", "--plant", "external",
-                            "--duration", "3")
+                            "--duration", "3", "--set", "feedback=truth")
     assert code == 0, log
     assert not (tmp_path / "run" / "logs" / "platform_sim.log").exists()
     msgs = read_bag(tmp_path / "run" / "bag")

@@ -7,6 +7,9 @@ initial_pose: {x_m: -0.02, y_m: 0.05, yaw_rad: 0.0}
 plant: {fidelity: slip, parameter_set: default}
 brush: {enabled: true, F_p_n: 20.0, arm_period_s: 2.0}
 duct: {enabled: true, width_m: 0.8}
+# the controller runs on what a real robot has: the duct localizer on wheel odometry, gyro and
+# side rangers (docs/sensing.md); metrics stay of the truth. feedback=truth: the paper's setup
+feedback: localizer
 controller: {type: pd_backstepping, gain_set: product}
 reference:
   type: duct_path

@@ -106,7 +106,8 @@ def test_sigkill_of_the_supervisor_leaves_no_orphan_and_a_finalised_bag(
     def stepping() -> bool:  # every node started, and the bag holds flushed steps
         pids = out / "pids.json"
         mcap = next((out / "bag").glob("*.mcap"), None)
-        return (pids.is_file() and len(json.loads(pids.read_text())) == 4
+        # sim, controller, reference, localizer (`default` runs on it), recorder
+        return (pids.is_file() and len(json.loads(pids.read_text())) == 5
                 and mcap is not None and flushed_messages(mcap) > 100)
 
     assert wait_until(stepping, 120.0), (tmp_path / "bringup.log").read_text()
