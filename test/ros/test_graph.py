@@ -32,6 +32,7 @@ DURATION_S = 3.0
 TAU_MAX_NM = 0.95
 TOPICS = graph_topics("localizer")  # `default`'s feedback
 TRUTH = "/sim/truth/odom"
+SEVERAL_PUBLISHERS = {"/diagnostics": None, "/duct/markers": None}  # before_first: not measured
 RANGERS = ("/ultrasonic/front_left", "/ultrasonic/rear_left", "/ultrasonic/front_right",
            "/ultrasonic/rear_right")
 
@@ -109,9 +110,10 @@ def test_bag_holds_every_topic_with_sane_values(lockstep_run: dict[str, Any]) ->
                for t, m in msgs["/wheel_torques"] if t not in odom_stamps)
     report = json.loads(report_path(bag).read_text())
     assert report["lost_total"] == 0
-    # and nothing was published before the recorder's first message; /diagnostics has
-    # several publishers: not measured
-    assert report["before_first"] == {**{t: 0 for t in msgs}, "/diagnostics": None}
+    # and nothing was published before the recorder's first message; /diagnostics and
+    # /duct/markers (the simulator's walls, the localizer's map) have several publishers: not
+    # measured
+    assert report["before_first"] == {**{t: 0 for t in msgs}, **SEVERAL_PUBLISHERS}
     stamps = [t for t, _ in msgs["/odom"]]
     assert stamps == [k * 10_000_000 for k in range(steps + 1)]
     for _, m in msgs["/wheel_torques"]:
@@ -293,7 +295,7 @@ def test_realtime_run_records_every_step_from_the_first(
     assert answered == every_step[:len(answered)] and len(answered) >= 0.95 * len(every_step)
     report = json.loads(report_path(tmp_path / "run" / "bag").read_text())
     assert report["lost_total"] == 0
-    assert report["before_first"] == {**{t: 0 for t in msgs}, "/diagnostics": None}
+    assert report["before_first"] == {**{t: 0 for t in msgs}, **SEVERAL_PUBLISHERS}
 
 
 def test_external_plant_runs_the_graph_against_a_driver_node(
