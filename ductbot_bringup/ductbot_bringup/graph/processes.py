@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import ctypes
 import fcntl
-import itertools
 import json
 import os
 import signal
@@ -34,7 +33,7 @@ LEASE_DIR = Path("/tmp/ductbot-ros-domains")
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
-_LEASES = itertools.count()
+_last_leased: list[int] = []  # the domain this process leased last (empty: none yet)
 
 
 class DomainLease:
@@ -45,10 +44,10 @@ class DomainLease:
 
     def __init__(self, first: int = 1, last: int = 101) -> None:
         LEASE_DIR.mkdir(parents=True, exist_ok=True)
-        # spread concurrent callers (pid) and consecutive leases of one process (a counter): a
-        # domain just released is the last to be handed out again, so processes of the previous
-        # lease that are still exiting never share a graph with the next one
-        start = first + (os.getpid() + next(_LEASES)) % (last - first + 1)
+        # spread concurrent callers (pid); a process's next lease starts after the domain it
+        # leased last, so a domain just released is the last it hands out again and processes of
+        # the previous lease that are still exiting never share a graph with the next one
+        start = _last_leased[0] + 1 if _last_leased else first + os.getpid() % (last - first + 1)
         for k in range(last - first + 1):
             domain_id = first + (start - first + k) % (last - first + 1)
             handle = open(LEASE_DIR / f"{domain_id}.lock", "w")  # noqa: SIM115
@@ -59,6 +58,7 @@ class DomainLease:
                 continue
             self.domain_id = domain_id
             self._handle: IO[str] | None = handle
+            _last_leased[:] = [domain_id]
             return
         raise RuntimeError(f"no free ROS_DOMAIN_ID in {first}..{last}")
 
