@@ -38,27 +38,27 @@ gain_sets:
                   creep_observer: false, creep_bandwidth_radps: 2.0,
                   resistance_observer: false, resistance_bandwidth_radps: 5.0,
                   observer_damping: 1.0}
-  product:                      # paper_read plus disturbance rejection (docs/control.md)
-    backstepping:
+  product:                      # Eq. (18') + integral, lateral loop tuned for the creep (docs/control.md)
+    backstepping:               # same lateral loop as the PD below (switching stays bumpless)
       k1: 2.0
-      k2: 100.0
-      k3: 16.0
+      k2: 480.0                 # [1/m^2] omega_n = v_r sqrt(k2) = 1.1 rad/s at 0.05 m/s
+      k3: 84.0                  # [1/m]   k3/k2 = 0.175 m > 0.12 m, the creep slope (docs/control.md)
       k4: 10.0
       resistance_velocity: commanded
     pd_backstepping:
-      kp: [2.0, 100.0, 16.0]
-      kd: [0.5, 10.0, 2.0]
-      k4: 10.0
+      kp: [2.0, 480.0, 84.0]    # = (k1, k2, k3) above
+      kd: [0.5, 10.0, 4.0]
+      k4: 10.0                  # a tighter yaw-rate loop (k4 40-140, or an observer) was worse
       derivative_cutoff_hz: 1.0
       resistance_velocity: commanded
     disturbance:                # integral on (e_x, e_y); both observers measured worse: off
       integral: true
       ki_x: 1.0                 # [1/s^2]   s^2 + k1 s + ki_x: zeta = k1 / (2 sqrt(ki_x)) = 1
-      ki_y: 20.0                # [1/(m^2 s)] Routh bound k2 k3 v_r = 80 at 0.05 m/s; 30 already grows
-      integral_band_m: 0.03     # integrate only while |e| <= 3 cm (2 cm sticks at T = 1.5, 1 s)
+      ki_y: 120.0               # [1/(m^2 s)] creep-coupled Routh bound 200 (left turns); 200 grows
+      integral_band_m: 0.03     # integrate only while |e| <= 3 cm
       creep_observer: false     # k3 ICR_x coupling turns it into positive feedback (docs/control.md)
       creep_bandwidth_radps: 2.0
-      resistance_observer: false  # removes the e_x bias but raises rms e_y (13 vs 5.4 mm at 40 N)
+      resistance_observer: false  # tightens the yaw-rate loop: raises rms e_y (docs/control.md)
       resistance_bandwidth_radps: 5.0
       observer_damping: 1.0
 icr_estimator:                  # used when icr_x_mode = estimated; limit_m defaults to L/2

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ductbot_bringup.cli import main as cli
@@ -32,7 +33,8 @@ def test_study_control_writes_the_goal_table_and_figures(tmp_path: Path) -> None
     assert "| figure | " + " | ".join(study.LAWS) + " |" in text
     for row in ("rms e_y at 40 / 20 N", "settling to the periodic steady state",
                 *study.WRONG_MODELS,
-                "duct_bend at 40 N", "`v_slip_reg_mps`", "`C_s`"):
+                "duct_bend at 40 N", "`v_slip_reg_mps`", "`C_s`", "## Creep coupling",
+                "max push / capacity", "model keeps 0.3"):
         assert row in text, row
     assert {p.name for p in (tmp_path / "figures").iterdir()} == {
         "control_errors_40n.png", "control_duct_bend.png"}
@@ -41,3 +43,26 @@ def test_study_control_writes_the_goal_table_and_figures(tmp_path: Path) -> None
 def test_bad_periods_are_one_line_and_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["study", "control", "--periods", "2,x"]) == 2
     assert "--periods" in capsys.readouterr().err
+
+
+def test_creep_slope_recovers_a_known_linear_creep() -> None:
+    from ductbot_bringup.studies.control_physics import creep_slope
+
+    t = np.arange(0.0, 60.0, 0.01)
+    omega = 0.04 * np.sin(2 * np.pi * t / 60.0)
+    v_y = -0.002 - 0.12 * np.abs(omega) + 0.003 * np.sin(2 * np.pi * t / 2.0)  # arm wave
+    v0, slope, r = creep_slope({"t_s": t, "v_y_mps": v_y, "omega_radps": omega}, 2.0, 10.0)
+    assert v0 == pytest.approx(-0.002, abs=2e-4) and slope == pytest.approx(-0.12, rel=0.05)
+    assert r < -0.99
+
+
+def test_push_exceeds_capacity_only_where_the_friction_cannot_hold() -> None:
+    from ductbot_bringup.studies.control_physics import push_to_capacity
+
+    t = np.arange(0.0, 20.0, 0.01)
+    series = {"t_s": t, "F_s_n": np.full_like(t, 40.0), "theta_rad": np.full_like(t, np.pi / 4)}
+    push, weight = 40.0 * np.cos(np.pi / 4), 7.823 * 9.81 + 40.0 * np.sin(np.pi / 4)
+    rho, over = push_to_capacity(series, 0.3, 7.823, 9.81, 10.0)
+    assert rho == pytest.approx(push / (0.3 * weight)) and over == 0.0
+    rho, over = push_to_capacity(series, 0.9 * push / weight, 7.823, 9.81, 10.0)
+    assert rho == pytest.approx(1 / 0.9) and over == 1.0

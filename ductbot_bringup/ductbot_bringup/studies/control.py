@@ -26,6 +26,7 @@ from ductbot_bringup.cli.simulate import Progress
 from ductbot_bringup.offline.metrics import compute_metrics
 from ductbot_bringup.offline.runner import RunResult, run_batch
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
+from ductbot_bringup.studies.control_physics import creep_slope, push_to_capacity
 
 # label -> (controller.type, controller.gain_set)
 LAWS: dict[str, tuple[str, str]] = {
@@ -49,6 +50,9 @@ SENSITIVITY: dict[str, tuple[float, float]] = {
     "v_slip_reg_mps": (0.1, 0.3), "v_sy_mps": (0.0025, 0.0075), "mu_y": (0.15, 0.45),
     "C_s": (2.5, 7.5),
 }
+# plant mu_y the product runs with a model that KNOWS it (lateral friction capacity table)
+MU_KNOWN = (0.25, 0.23, 0.21)
+G_MPS2 = 9.81
 GOALS = {"rms_40": 4.0, "rms_20": 3.0, "bias": 1.0, "rms_x": 1.0, "settle": 8.0, "sat": 1.0,
          "wrong": 6.0, "bend": 6.0}
 
@@ -72,6 +76,8 @@ def _overrides(case: Case, duration_s: float) -> list[str]:
     out.append(f"duration_s={duration_s * (4.0 / 3.0 if case.base == 'duct_bend' else 1.0)}")
     if case.variant in WRONG_MODELS:
         out += WRONG_MODELS[case.variant]
+    if case.variant.startswith("mu:"):  # the plant's mu_y, known to the controller's model
+        out.append(f"plant.overrides.mu_y={case.variant[3:]}")
     if case.variant.startswith("sens:"):
         key, value = case.variant[5:].split("=")
         out += [f"plant.overrides.{key}={value}", "controller.nominal_model=true"]
@@ -99,6 +105,7 @@ def cases(periods: Sequence[float] = PERIODS_S) -> list[Case]:
             out += [Case(law, T, 40.0, w) for w in WRONG_MODELS]
         for key, values in SENSITIVITY.items():
             out += [Case(law, 2.0, 40.0, f"sens:{key}={v}") for v in values]
+    out += [Case("product", 2.0, 40.0, f"mu:{mu:g}") for mu in MU_KNOWN]
     return out
 
 
@@ -169,14 +176,26 @@ def goal_table(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]], period
         rows.append((f"{w}: rms e_y [mm], wall contact (goal ≤ {GOALS['wrong']:g}, none)",
                      [_wrong_cell(m(law, w)) for law in LAWS]))
     rows.append((f"duct_bend at 40 N: rms / peak e_y [mm], wall contact (goal ≤ "
-                 f"{GOALS['bend']:g}, none)",
-                 [f"{_mm(m(L, 'duct_bend')['rms_e_y_m'])} / "
-                  f"{_mm(m(L, 'duct_bend')['peak_abs_e_y_m'])}, "
-                  f"{'contact' if m(L, 'duct_bend')['wall_contact_any'] else 'none'}"
+                 f"{GOALS['bend']:g}, none); rms while the reference moves",
+                 [_bend_cell(m(L, 'duct_bend'), outcomes[Case(L, period_s, 40.0, 'duct_bend',
+                                                              'duct_bend')][0], transient_s)
                   for L in LAWS]))
     head = "| figure | " + " | ".join(LAWS) + " |"
     sep = "| --- |" + " --- |" * len(LAWS)
     return "\n".join([head, sep, *(f"| {lab} | " + " | ".join(c) + " |" for lab, c in rows)])
+
+
+def _bend_cell(metrics: Mapping[str, Any], result: RunResult, transient_s: float) -> str:
+    """Whole-run rms / peak, wall contact, goal mark, and the rms while v_r > 0 (after the
+    path's end the reference stands still and the brush pushes a platform that cannot steer)."""
+    s = result.series
+    moving = (s["t_s"] >= s["t_s"][0] + transient_s) & (s["v_r_mps"] > 0.0)
+    rms_moving = float(np.sqrt(np.mean(s["e_y_m"][moving] ** 2))) if np.any(moving) \
+        else float("nan")
+    contact = bool(metrics["wall_contact_any"])
+    ok = 1e3 * metrics["rms_e_y_m"] <= GOALS["bend"] and not contact
+    return (f"{_mm(metrics['rms_e_y_m'])} / {_mm(metrics['peak_abs_e_y_m'])}, "
+            f"{'contact' if contact else 'none'}{' ✓' if ok else ' ✗'}; {_mm(rms_moving)}")
 
 
 def _wrong_cell(metrics: Mapping[str, Any]) -> str:
@@ -205,6 +224,39 @@ def sensitivity_table(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]])
                 cells.append(f"{_mm(mm['rms_e_y_m'])} / {mm['mean_abs_slip']:.3f}")
             lines.append(f"| `{key}` ({defaults[key]:g}) | {v:g} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def friction_table(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]],
+                   transient_s: float) -> str:
+    """Push-to-capacity ratio (control_physics) and the product's result at 40 N, T = 2 s,
+    for the plant's mu_y; the controller's model knows mu_y except in the wrong-model row."""
+    m_kg = load_scenario("default").build_platform_params().m_kg
+    rows = [("0.3 (default)", Case("product", 2.0, 40.0), MU_Y)]
+    rows += [(f"{mu:g}", Case("product", 2.0, 40.0, f"mu:{mu:g}"), mu) for mu in MU_KNOWN]
+    rows.append((f"{0.7 * MU_Y:g}, model keeps 0.3 (mu_y -30 %)",
+                 Case("product", 2.0, 40.0, "mu_y -30 %"), 0.7 * MU_Y))
+    lines = ["| plant mu_y | max push / capacity | samples with push > capacity [%] | "
+             "product: rms e_y [mm] | wall contact |", "| --- | --- | --- | --- | --- |"]
+    for label, case, mu in rows:
+        result, metrics = outcomes[case]
+        rho_max, over = push_to_capacity(result.series, mu, m_kg, G_MPS2, transient_s)
+        lines.append(f"| {label} | {rho_max:.2f} | {100 * over:.0f} | "
+                     f"{_mm(metrics['rms_e_y_m'])} | "
+                     f"{'yes' if metrics['wall_contact_any'] else 'no'} |")
+    return "\n".join(lines)
+
+
+def creep_lines(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]],
+                transient_s: float) -> list[str]:
+    """The creep slope of each law's 40 N, T = 2 s run and its k3/k2 (docs/control.md)."""
+    lines = []
+    for law in ("PD as read", "product"):
+        result = outcomes[Case(law, 2.0, 40.0)][0]
+        v0, slope, r = creep_slope(result.series, 2.0, transient_s)
+        kp = result.scenario.build_controller_gains()["pd_backstepping"]["kp"]
+        lines.append(f"- {law}: v_y = {1e3 * v0:.1f} mm/s {slope:+.3f} m · |ω| (per arm period, "
+                     f"r = {r:.2f}); k3/k2 = {kp[2] / kp[1]:.3f} m")
+    return lines
 
 
 COLORS = {"BS (Eq. 16, read)": "tab:red", "PD as printed": "tab:gray", "PD as read": "tab:blue",
@@ -267,9 +319,9 @@ def write_report(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]], out_
         "nominal model (`controller.nominal_model`); ICR_x: the controller's model assumes "
         "ICR_x = +5 cm, the plant is unchanged. Laws: `BS` = Eq. (16) (gain set `paper_read`), "
         "`PD as printed` = Eq. (18) with one k_p and the 5 and 1/4 factors (`paper_printed`), "
-        "`PD as read` = Eq. (18') (`paper_read`), `product` = Eq. (18') + integral action "
-        "(`product`, docs/control.md \"Disturbance rejection\"). ✓/✗: the issue's goal met "
-        "or not.", "",
+        "`PD as read` = Eq. (18') (`paper_read`), `product` = Eq. (18') with the lateral loop "
+        "tuned for the creep coupling + integral action (`product`, docs/control.md "
+        "\"Product default\"). ✓/✗: the issue's goal met or not.", "",
     ]
     for T in periods:
         parts += [f"## Arm period {T:g} s", "", goal_table(outcomes, T, transient), ""]
@@ -277,7 +329,15 @@ def write_report(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]], out_
               "## Sensitivity to the plant's regularisation constants (40 N, T = 2 s)", "",
               "Each constant moved ±50 % in the plant only (the controller keeps the nominal "
               "model); mean |slip| over the four wheels after the transient.", "",
-              sensitivity_table(outcomes), ""]
+              sensitivity_table(outcomes), "",
+              "## Creep coupling (40 N, T = 2 s)", "",
+              "The lateral creep grows with the yaw rate; in left turns the lateral loop's "
+              "damping term is v_r (k3 − |s| k2), so it needs k3/k2 > |s| (docs/control.md, "
+              "\"Creep coupling\"):", "", *creep_lines(outcomes, transient), "",
+              "## Lateral friction capacity (product, 40 N, T = 2 s)", "",
+              "The brush's lateral push F_s cos θ against the most the wheels can resist, "
+              "μ_y (m g + F_s sin θ); above 1 the platform slides sideways whatever its "
+              "torques do (docs/control.md).", "", friction_table(outcomes, transient), ""]
     path = out_dir / "control-study.md"
     out_dir.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(parts) + "\n")
