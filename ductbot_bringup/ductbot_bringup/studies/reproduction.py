@@ -33,7 +33,7 @@ PERIODS_S = (2.0, 1.5, 1.0)
 FORCE_PERIOD_S = 2.0
 PERIOD_FORCE_N = 20.0
 TRANSIENT_S = 10.0
-SETTLE_BAND_M = 0.01
+SETTLE_BAND_M = 0.005  # docs/metrics.md default: |e - e_ss| within 5 mm
 LABEL = {"backstepping": "backstepping", "pd_backstepping": "PD-backstepping"}
 COLOR = {"backstepping": "tab:red", "pd_backstepping": "tab:blue"}
 
@@ -75,8 +75,10 @@ def cases() -> list[Case]:
     return list(out)
 
 
-def scenario_for(case: Case, duration_s: float) -> Scenario:
-    """The default scenario with the case's fidelity, controller, F_p and arm period."""
+def scenario_for(case: Case, duration_s: float, twin: bool = False) -> Scenario:
+    """The default scenario with the case's fidelity, controller, F_p and arm period; a
+    ``twin`` starts on the reference pose at t = 0 (same seed): its errors are the periodic
+    steady state e_ss that settling is measured against (docs/metrics.md)."""
     s = load_scenario("default", [
         f"plant.fidelity={case.fidelity}",
         f"controller.type={case.controller}",
@@ -85,7 +87,13 @@ def scenario_for(case: Case, duration_s: float) -> Scenario:
         f"brush.arm_period_s={case.arm_period_s}",
         f"duration_s={duration_s}",
     ])
-    return s.with_overrides([f"name={case.name}"])
+    s = s.with_overrides([f"name={case.name}{'-twin' if twin else ''}"])
+    if twin:
+        r0 = s.build_reference().sample(0.0)
+        s = s.with_overrides([f"initial_pose.x_m={float(r0.x_m)}",
+                              f"initial_pose.y_m={float(r0.y_m)}",
+                              f"initial_pose.yaw_rad={float(r0.yaw_rad)}"])
+    return s
 
 
 def overshoot(series: Mapping[str, np.ndarray]) -> float:
@@ -99,15 +107,18 @@ def overshoot(series: Mapping[str, np.ndarray]) -> float:
 
 
 def run_study(duration_s: float) -> dict[Case, Outcome]:
-    """Run every case (batched by the runner) and compute metrics."""
+    """Run every case and its twin (one batched call) and compute metrics; settling is
+    measured against the twin's errors (the periodic steady state)."""
     all_cases = cases()
-    scenarios = [scenario_for(c, duration_s) for c in all_cases]
+    scenarios = [scenario_for(c, duration_s, twin) for twin in (False, True) for c in all_cases]
     results = run_batch(scenarios, progress=Progress("study reproduction"))
+    runs, twins = results[:len(all_cases)], results[len(all_cases):]
     transient = min(TRANSIENT_S, 0.5 * duration_s)
     return {
         c: Outcome(c, r, compute_metrics(r.series, transient_s=transient,
-                                         settle_band_m=SETTLE_BAND_M), overshoot(r.series))
-        for c, r in zip(all_cases, results, strict=True)
+                                         settle_band_m=SETTLE_BAND_M,
+                                         steady_state=twin.series), overshoot(r.series))
+        for c, r, twin in zip(all_cases, runs, twins, strict=True)
     }
 
 
@@ -198,6 +209,11 @@ def write_figures(outcomes: Mapping[Case, Outcome], fig_dir: Path) -> list[Path]
 
 
 # ----------------------------------------------------------------------------- tables
+def _dtau_rms(o: Outcome) -> float:
+    s = o.result.series
+    return float(np.sqrt(np.mean((s["tau_R_nm"] - s["tau_L_nm"]) ** 2)))
+
+
 def _f(value: Any, scale: float = 1.0, spec: str = ".1f") -> str:
     if value is None:
         return "–"
@@ -233,204 +249,11 @@ def metrics_table(outcomes: Mapping[Case, Outcome]) -> str:
     return "\n".join(lines)
 
 
-# ----------------------------------------------------------------------------- claims
-@dataclass(frozen=True)
-class Claim:
-    """One Sec. 4.1 claim, where the paper shows it, our number and the verdict."""
-
-    text: str
-    figure: str
-    ours: str
-    verdict: str  # reproduced / partly / not reproduced
-    reason: str
-
-
-def _get(outcomes: Mapping[Case, Outcome], fid: str, ctrl: str, F: float, T: float) -> Outcome:
-    return outcomes[Case(fid, ctrl, F, T)]
-
-
-def _m(o: Outcome, key: str) -> float:
-    value = o.metrics[key]
-    return float("nan") if value is None else float(value)
-
-
-def _dtau_rms(o: Outcome) -> float:
-    s = o.result.series
-    return float(np.sqrt(np.mean((s["tau_R_nm"] - s["tau_L_nm"]) ** 2)))
-
-
-def _seconds(value: Any) -> str:
-    text = _f(value)
-    return text if text in ("never", "n/a", "–") else f"{text} s"
-
-
-def _steady_saturation(o: Outcome) -> float:
-    """Fraction of samples after the transient with either motor saturated (the start-up
-    from the Table 1 offset saturates at any F_p; the claim is about the brush)."""
-    s = o.result.series
-    steady = s["t_s"] >= s["t_s"][0] + float(o.metrics["transient_s"])
-    sat = (s["sat_L"] > 0.5) | (s["sat_R"] > 0.5)
-    return float(np.mean(sat[steady])) if np.any(steady) else float("nan")
-
-
-def _peak_tau(o: Outcome) -> float:
-    s = o.result.series
-    return float(np.max(np.abs(np.concatenate([s["tau_req_L_nm"], s["tau_req_R_nm"]]))))
-
-
-def _why_unsettled(*outs: Outcome) -> str:
-    unsettled = [o for o in outs if o.metrics["settled"] is False]
-    if not unsettled:
-        return ""
-    return "; never settled: steady peak |e_y| " + ", ".join(
-        f"{LABEL[o.case.controller]} {_f(o.metrics['peak_abs_e_y_m'], 1e3)} mm"
-        for o in unsettled) + f" vs the {1e3 * SETTLE_BAND_M:g} mm band (the periodic brush " \
-        "push keeps the error oscillating outside it)"
-
-
-def _stability(o: Outcome) -> str:
-    m = o.metrics
-    return (f"settled: {_f(m['settled'])}, peak |e_y| {_f(m['peak_abs_e_y_m'], 1e3)} mm, "
-            f"settling {_seconds(m['settling_time_s'])}")
-
-
-def _increasing(values: Sequence[float]) -> bool:
-    return all(b > a for a, b in zip(values, values[1:], strict=False))
-
-
-def evaluate_claims(outcomes: Mapping[Case, Outcome], fid: str) -> list[Claim]:
-    """The claims of Sec. 4.1 checked on plant fidelity ``fid`` (thresholds stated inline)."""
-    T2, F20 = FORCE_PERIOD_S, PERIOD_FORCE_N
-    bs, pd = "backstepping", "pd_backstepping"
-    claims: list[Claim] = []
-
-    sat = {(c, F): _steady_saturation(_get(outcomes, fid, c, F, T2))
-           for c in CONTROLLERS for F in FORCES_N}
-    ours = "; ".join(f"{LABEL[c]}: " + ", ".join(f"{F:g} N {100 * sat[c, F]:.1f} %"
-                                                 for F in FORCES_N) for c in CONTROLLERS)
-    hit_high = all(sat[c, F] > 0.0 for c in CONTROLLERS for F in (30.0, 40.0))
-    free_low = all(sat[c, 20.0] < 0.01 for c in CONTROLLERS)
-    claims.append(Claim(
-        "Above 30 N the torques reach the 0.95 N·m limit (not at 20 N)", "Fig. 7b,c", ours,
-        "reproduced" if hit_high and free_low else "partly" if hit_high else "not reproduced",
-        "saturated samples (either motor) after the start-up transient; 20 N counted free "
-        "below 1 %. "
-        "Peak requested |τ| at 30 / 40 N: " + ", ".join(
-            f"{LABEL[c]} " + "/".join(f"{_peak_tau(_get(outcomes, fid, c, F, T2)):.2f}"
-                                      for F in (30.0, 40.0)) for c in CONTROLLERS) + " N·m"))
-
-    dtau = [_dtau_rms(_get(outcomes, fid, pd, F, T2)) for F in FORCES_N]
-    claims.append(Claim(
-        "The left/right torque difference grows with F_p", "Fig. 7",
-        "RMS(τ_R − τ_L), PD-backstepping: " + ", ".join(f"{F:g} N {d:.3f} N·m"
-                                                         for F, d in zip(FORCES_N, dtau,
-                                                                         strict=True)),
-        "reproduced" if _increasing(dtau) else "not reproduced", "monotone in F_p"))
-
-    ov = _get(outcomes, fid, bs, 30.0, T2).overshoot_m
-    claims.append(Claim(
-        "Backstepping overshoots by about 20 mm at 30 N", "Fig. 8b",
-        f"{1e3 * ov:.1f} mm (max |e_y| after the first zero crossing)",
-        "reproduced" if 0.010 <= ov <= 0.030 else "partly" if 0.005 <= ov <= 0.060
-        else "not reproduced", "reproduced within 10-30 mm, partly within 5-60 mm"))
-
-    bs40 = _get(outcomes, fid, bs, 40.0, T2)
-    pd40 = _get(outcomes, fid, pd, 40.0, T2)
-    claims.append(Claim(
-        "Backstepping becomes unstable at 40 N", "Fig. 8c",
-        _stability(bs40),
-        "reproduced" if not bs40.metrics["settled"] else "not reproduced",
-        "unstable read as: never settles into the 10 mm band within the run"))
-    claims.append(Claim(
-        "PD-backstepping still tracks at 40 N", "Fig. 8c",
-        _stability(pd40),
-        "reproduced" if pd40.metrics["settled"] else "not reproduced",
-        "settles into the 10 mm band" + _why_unsettled(pd40)))
-
-    ts_bs = _m(_get(outcomes, fid, bs, F20, T2), "settling_time_s")
-    ts_pd = _m(_get(outcomes, fid, pd, F20, T2), "settling_time_s")
-    near = (math.isfinite(ts_bs) and math.isfinite(ts_pd) and abs(ts_bs - 25.0) <= 12.5
-            and abs(ts_pd - 8.0) <= 4.0)
-    faster = ts_pd < ts_bs
-    claims.append(Claim(
-        "Settling time drops from 25 s (backstepping) to 8 s (PD-backstepping)", "Figs. 8, 11",
-        f"20 N, 2 s: backstepping {_seconds(ts_bs)}, PD-backstepping {_seconds(ts_pd)}",
-        "reproduced" if near and faster else "partly" if faster else "not reproduced",
-        "reproduced if within ±50 % of 25 s and 8 s; partly if only PD is faster"
-        + _why_unsettled(_get(outcomes, fid, bs, F20, T2), _get(outcomes, fid, pd, F20, T2))))
-
-    ratios = []
-    for F in FORCES_N:
-        e_bs = _m(_get(outcomes, fid, bs, F, T2), "rms_e_v_r_mps")
-        e_pd = _m(_get(outcomes, fid, pd, F, T2), "rms_e_v_r_mps")
-        ratios.append(e_pd / e_bs if e_bs > 0 else float("nan"))
-    claims.append(Claim(
-        "PD-backstepping halves the velocity error at 0.05 m/s", "Fig. 9",
-        "RMS(v_r − v_x) PD/backstepping: " + ", ".join(f"{F:g} N {r:.2f}"
-                                                       for F, r in zip(FORCES_N, ratios,
-                                                                       strict=True)),
-        "reproduced" if all(0.3 <= r <= 0.7 for r in ratios) else
-        "partly" if all(r < 1.0 for r in ratios) else "not reproduced",
-        "reproduced if every ratio is in 0.3-0.7; partly if PD is always lower"))
-
-    slip = [_m(_get(outcomes, fid, pd, F, T2), "mean_abs_slip") for F in FORCES_N]
-    span = [abs(_m(_get(outcomes, fid, pd, F, T2), "icr_x_median_m")) for F in FORCES_N]
-    claims.append(Claim(
-        "Higher F_p gives more wheel slip and shifts ICR_x", "Fig. 10",
-        "PD-backstepping, mean |slip| " + ", ".join(f"{v:.3f}" for v in slip)
-        + "; |median ICR_x| " + ", ".join(f"{v:.3f} m" for v in span) + " (20/30/40 N)",
-        "n/a" if fid == "rigid" else
-        "reproduced" if _increasing(slip) and _increasing(span) else
-        "partly" if _increasing(slip) or _increasing(span) else "not reproduced",
-        "rigid plant: no slip and a fixed ICR_x by construction" if fid == "rigid"
-        else "mean |slip| and the ICR_x offset from the CM both grow with F_p"))
-
-    ovs = {c: [_get(outcomes, fid, c, F20, T).overshoot_m for T in PERIODS_S]
-           for c in CONTROLLERS}
-    fl = {c: [_m(_get(outcomes, fid, c, F20, T), "rms_e_y_m") for T in PERIODS_S]
-          for c in CONTROLLERS}
-    dec = all(_increasing(ovs[c][::-1]) and _increasing(fl[c][::-1]) for c in CONTROLLERS)
-    part = any(_increasing(ovs[c][::-1]) or _increasing(fl[c][::-1]) for c in CONTROLLERS)
-    claims.append(Claim(
-        "A shorter arm period reduces overshoot and fluctuation of the position error",
-        "Fig. 11",
-        "; ".join(f"{LABEL[c]}: overshoot " + "/".join(f"{1e3 * v:.1f}" for v in ovs[c])
-                  + " mm, RMS e_y " + "/".join(f"{1e3 * v:.2f}" for v in fl[c]) + " mm"
-                  for c in CONTROLLERS) + " (periods 2/1.5/1 s, 20 N)",
-        "reproduced" if dec else "partly" if part else "not reproduced",
-        "both quantities decrease as the period shortens, for both controllers"))
-
-    ov_bs = ovs[bs]
-    claims.append(Claim(
-        "Backstepping: 10-20 mm overshoot over the arm periods", "Fig. 11",
-        "/".join(f"{1e3 * v:.1f}" for v in ov_bs) + " mm (2/1.5/1 s)",
-        "reproduced" if all(0.010 <= v <= 0.020 for v in ov_bs) else
-        "partly" if all(0.005 <= v <= 0.040 for v in ov_bs) else "not reproduced",
-        "reproduced within 10-20 mm, partly within 5-40 mm"))
-
-    ev = [_m(_get(outcomes, fid, pd, F20, T), "rms_e_v_r_mps") for T in PERIODS_S]
-    claims.append(Claim(
-        "PD-backstepping's velocity error grows as the arm period shortens", "Fig. 12",
-        "RMS(v_r − v_x) " + "/".join(f"{1e3 * v:.2f}" for v in ev) + " mm/s (2/1.5/1 s)",
-        "reproduced" if _increasing(ev) else "not reproduced", "monotone in 1/period"))
-    return claims
-
-
-def claims_table(claims: Sequence[Claim]) -> str:
-    """Markdown table of claims."""
-    lines = ["| claim (Sec. 4.1) | paper | ours | verdict | criterion / reason |",
-             "| --- | --- | --- | --- | --- |"]
-    def cell(text: str) -> str:
-        return text.replace("|", "\\|")
-
-    lines += [f"| {cell(c.text)} | {c.figure} | {cell(c.ours)} | **{c.verdict}** "
-              f"| {cell(c.reason)} |" for c in claims]
-    return "\n".join(lines)
-
-
 def write_report(outcomes: Mapping[Case, Outcome], out_dir: Path, duration_s: float,
                  wall_s: float, figures: Sequence[Path]) -> Path:
     """``<out>/reproduction.md``: setup, claims per fidelity, metrics table, figure links."""
+    from ductbot_bringup.studies.reproduction_claims import claims_table, evaluate_claims
+
     gains = load_scenario("default", ["controller.gain_set=paper_read"]).build_controller_gains()
     groups = len({batch_key(o.result.scenario) for o in outcomes.values()})
     parts = [
@@ -450,9 +273,12 @@ def write_report(outcomes: Mapping[Case, Outcome], out_dir: Path, duration_s: fl
         "- Platform parameter set `default` (`ductbot_control/config/platform.yaml`); nothing "
         "was tuned to match the paper.",
         f"- Metrics: docs/metrics.md (transient {min(TRANSIENT_S, 0.5 * duration_s):g} s, "
-        f"settling band {1e3 * SETTLE_BAND_M:g} mm). *Overshoot* (study only): max |e_y| after "
+        f"settling: |e − e_ss| within {1e3 * SETTLE_BAND_M:g} mm for good, e_ss from a twin run "
+        "that starts on the reference (same seed); unstable = growth or divergence, never a "
+        "bounded error). *Overshoot* (study only): max |e_y| after "
         "e_y first crosses zero (the paper never defines it).",
-        f"- {len(outcomes)} runs in {groups} parallel batch(es) of the compiled closed loop "
+        f"- {len(outcomes)} runs and as many twins in {groups} parallel batch(es) of the "
+        "compiled closed loop "
         "(`runner.run_batch`: every parameter may differ inside a batch), "
         f"{wall_s:.0f} s wall time.",
         "",
