@@ -111,3 +111,29 @@ def test_bad_disturbance_sections_are_rejected() -> None:
         make_controller("backstepping", PARAMS, {**cfg, "disturbance": {"ki_y": -1.0}})
     with pytest.raises(ValueError, match="integral must be true or false"):
         make_controller("backstepping", PARAMS, {**cfg, "disturbance": {"integral": 1}})
+
+
+def test_the_product_lateral_loop_is_damped_against_the_creep_it_meets() -> None:
+    """docs/control.md "Product default": in left turns the creep slope s (v_y = v_0 + s |ω|,
+    fitted on the slip plant at 40 N) eats the heading damping, so the product needs
+    k3/k2 > |s| and the creep-coupled Routh condition a2 a1 > a0; the paper's reading fails it."""
+    from ductbot_bringup.offline.runner import run_scenario
+    from ductbot_bringup.studies.control_physics import creep_slope
+
+    run = run_scenario(load_scenario("default", ["brush.F_p_n=40"])).series
+    _, slope, r = creep_slope(run, 2.0, 10.0)
+    assert slope < 0.0 and r < -0.8  # the creep grows with the turn rate
+    v_r = 0.05
+
+    def left_turn_routh(k2: float, k3: float, ki: float) -> tuple[float, float, float]:
+        """(a2, a1, a2 a1 - a0) of the creep-coupled lateral loop in a left turn."""
+        a2, a1, a0 = v_r * (k3 + slope * k2), slope * v_r * ki + v_r**2 * k2, v_r**2 * ki
+        return a2, a1, a2 * a1 - a0
+
+    cfg = load_controller_config(gain_set="product")
+    _, k2, k3 = cfg["pd_backstepping"]["kp"]
+    assert cfg["disturbance"]["integral"] and k3 / k2 > abs(slope)
+    assert min(left_turn_routh(k2, k3, cfg["disturbance"]["ki_y"])) > 0.0
+    # the first product set (paper_read's lateral gains with ki_y = 20) fails it
+    _, k2, k3 = load_controller_config(gain_set="paper_read")["pd_backstepping"]["kp"]
+    assert left_turn_routh(k2, k3, 20.0)[2] < 0.0
