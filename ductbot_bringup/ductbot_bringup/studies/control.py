@@ -4,8 +4,9 @@ The goal table of issue 9 for the paper's laws (Eq. 16 as read, Eq. 18 as printe
 and the product default (``product`` gain set: Eq. 18 as read, creep-tuned lateral loop,
 integral), on the slip plant with the true pose fed back, at arm periods 2, 1.5 and 1 s: rms
 e_y at 40 / 20 N, the bias mean e_y, rms e_x, settling to the periodic steady state (from a twin
-run that starts on the reference), saturation after the transient, the wrong-model cases (mass +50 %, c_rr x2,
-mu_y -/+30 %, ICR_x offset in the controller's model) and ``duct_bend`` at 40 N. Plus a
+run that starts on the reference), saturation after the transient, the wrong-model cases (mass
++50 %, c_rr x2, mu_y -/+30 %, ICR_x offset in the controller's model) and ``duct_bend`` at 40 N.
+Plus a
 sensitivity table of the plant's regularisation constants. Every run goes through one
 ``run_batch`` call (one parallel batch per duration). Writes ``<out>/control-study.md`` and
 ``<out>/figures/control_*.png``; metrics as in docs/metrics.md. The creep-slope and lateral
