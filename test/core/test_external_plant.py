@@ -33,7 +33,7 @@ def test_announced_domain_is_written_into_the_run_directory(tmp_path: Path) -> N
     assert "export ROS_DOMAIN_ID=57 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST" in text
     record = yaml.safe_load((tmp_path / "ros_domain.yaml").read_text())
     assert record == {"ros_domain_id": 57, "source": "$ROS_DOMAIN_ID",
-                      "ros_automatic_discovery_range": "LOCALHOST"}
+                      "ros_automatic_discovery_range": "LOCALHOST", "network": "local"}
 
 
 def test_driver_needs_an_odom_publisher_and_a_torque_subscriber_besides_the_recorder() -> None:

@@ -37,6 +37,7 @@ import yaml
 
 from ductbot_bringup.errors import RunFailed, guarded
 from ductbot_bringup.graph import external as driver_side
+from ductbot_bringup.graph.network import NETWORKS, choose_network
 from ductbot_bringup.graph.node_params import node_parameters, write_params_files
 from ductbot_bringup.graph.probe import Probe
 from ductbot_bringup.graph.processes import (
@@ -110,7 +111,8 @@ def last_error_line(log: Path | None) -> str:
 
 class Bringup:
     def __init__(self, run: GraphRun, domain_id: int, progress: bool = True,
-                 lease: DomainLease | None = None, driver_timeout_s: float = 60.0) -> None:
+                 lease: DomainLease | None = None, driver_timeout_s: float = 60.0,
+                 discovery_range: str = "LOCALHOST") -> None:
         self.run = run
         self.driver_timeout_s = driver_timeout_s
         self.domain_id = domain_id
@@ -119,7 +121,8 @@ class Bringup:
         self.group = ProcessGroup(inherit_fds=(lease.fileno(),) if lease is not None else ())
         self.interrupted = False
         (run.directory / "logs").mkdir(parents=True, exist_ok=True)
-        self.env = ros_environment(domain_id, log_dir=run.directory / "ros_log")
+        self.env = ros_environment(domain_id, log_dir=run.directory / "ros_log",
+                                   discovery_range=discovery_range)
         self.env["RCUTILS_COLORIZED_OUTPUT"] = "0"
 
     def _start(self, name: str, argv: list[str]) -> ManagedProcess:
@@ -289,6 +292,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "leased machine-wide); printed at start, in RUN/ros_domain.yaml")
     p.add_argument("--driver-timeout", type=float, default=60.0, metavar="S",
                    help="--plant external: wait this long for the driver (default 60)")
+    p.add_argument("--network", choices=NETWORKS, default=None,
+                   help="allow discovery beyond this computer (ROS_AUTOMATIC_DISCOVERY_RANGE, "
+                        "default SUBNET; ROS_STATIC_PEERS): trusted = a network you control, "
+                        "secured = SROS2 enforced (docs/security.md); without it: LOCALHOST")
     p.add_argument("--out", type=Path, default=None, help="run directory (default runs/...)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
 
@@ -312,6 +319,7 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.driver_timeout) and args.driver_timeout > 0.0):
         raise ValueError(f"--driver-timeout must be > 0, got {args.driver_timeout!r}")
     chosen, source = driver_side.resolve_domain(args.domain_id, os.environ)
+    network = choose_network(args.network, os.environ)
     for package, name in (*NODES, ("ductbot_bringup", "recorder")):
         executable(package, name)
     directory = run_directory(scenario, args.out)
@@ -323,10 +331,12 @@ def run(args: argparse.Namespace) -> int:
         directory.mkdir(parents=True, exist_ok=True)
         (directory / "scenario.yaml").write_text(
             yaml.safe_dump(scenario.to_dict(), sort_keys=False))
-        print(driver_side.announce_domain(domain_id, source, directory), file=sys.stderr,
-              flush=True)
+        print(driver_side.announce_domain(domain_id, source, directory, network),
+              file=sys.stderr, flush=True)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = network.discovery_range  # the probe's
         bringup = Bringup(graph, domain_id, progress=not args.quiet, lease=lease,
-                          driver_timeout_s=args.driver_timeout)
+                          driver_timeout_s=args.driver_timeout,
+                          discovery_range=network.discovery_range)
     except OSError:
         shutil.rmtree(directory, ignore_errors=True)
         if lease is not None:

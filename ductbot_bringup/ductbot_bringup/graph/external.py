@@ -21,10 +21,10 @@ from typing import Any
 
 import yaml
 
+from ductbot_bringup.graph.network import LOCAL, NetworkChoice
 from ductbot_bringup.graph.processes import check_domain_id
 
-DISCOVERY_RANGE = "LOCALHOST"   # what ros_environment gives every node of the graph
-
+LOCAL_NETWORK = NetworkChoice("local", LOCAL, "")
 
 def resolve_domain(cli_domain_id: int | None, environ: Mapping[str, str]) -> tuple[int | None, str]:
     """(domain id or None for a leased one, where it came from). Bad values: ValueError."""
@@ -46,15 +46,17 @@ def resolve_domain(cli_domain_id: int | None, environ: Mapping[str, str]) -> tup
     return domain_id, source
 
 
-def announce_domain(domain_id: int, source: str, directory: Path) -> str:
+def announce_domain(domain_id: int, source: str, directory: Path,
+                    network: NetworkChoice = LOCAL_NETWORK) -> str:
     """Writes ``directory/ros_domain.yaml``; returns the lines the bringup prints at start."""
     record = {"ros_domain_id": domain_id, "source": source,
-              "ros_automatic_discovery_range": DISCOVERY_RANGE}
+              "ros_automatic_discovery_range": network.discovery_range,
+              "network": network.network}
     (directory / "ros_domain.yaml").write_text(yaml.safe_dump(record, sort_keys=False))
-    return (f"ductbot run: ROS domain {domain_id} ({source}), discovery {DISCOVERY_RANGE}; "
+    return (f"ductbot run: ROS domain {domain_id} ({source}), {network.describe()}; "
             "to join it from another shell:\n"
             f"    export ROS_DOMAIN_ID={domain_id} "
-            f"ROS_AUTOMATIC_DISCOVERY_RANGE={DISCOVERY_RANGE}")
+            f"ROS_AUTOMATIC_DISCOVERY_RANGE={network.discovery_range}")
 
 
 def waiting_line(domain_id: int, timeout_s: float) -> str:

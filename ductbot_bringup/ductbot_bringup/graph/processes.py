@@ -93,12 +93,16 @@ def check_domain_id(domain_id: int) -> None:
 
 
 def ros_environment(domain_id: int, base: Mapping[str, str] | None = None,
-                    log_dir: Path | None = None) -> dict[str, str]:
-    """Environment for a ROS process: its own domain, discovery on loopback only."""
+                    log_dir: Path | None = None,
+                    discovery_range: str = "LOCALHOST") -> dict[str, str]:
+    """Environment for a ROS process: its own domain, discovery on loopback only (another
+    ``discovery_range`` only as ``ductbot run --network`` chose it: graph/network.py)."""
     check_domain_id(domain_id)
     env = dict(os.environ if base is None else base)
     env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery_range
+    if discovery_range == "LOCALHOST":
+        env.pop("ROS_STATIC_PEERS", None)  # peers reach beyond this computer
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; would conflict
     env["PYTHONUNBUFFERED"] = "1"
     if log_dir is not None:
