@@ -15,12 +15,21 @@ from types import ModuleType
 
 from ductbot_bringup import studies
 from ductbot_bringup.bench import offline as bench_offline
-from ductbot_bringup.cli import analyze, check_driver, recover, replay, simulate, sweep, tune
+from ductbot_bringup.cli import (
+    analyze,
+    check_driver,
+    recover,
+    replay,
+    security,
+    simulate,
+    sweep,
+    tune,
+)
 from ductbot_bringup.errors import guarded
 from ductbot_bringup.graph import bringup
 
 VERBS: tuple[ModuleType, ...] = (simulate, bringup, analyze, replay, recover, studies,
-                                 bench_offline, sweep, tune, check_driver)
+                                 bench_offline, sweep, tune, check_driver, security)
 
 
 def build_parser() -> argparse.ArgumentParser:

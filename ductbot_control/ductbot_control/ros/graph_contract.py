@@ -1,0 +1,63 @@
+"""Who publishes and who subscribes each topic: the node side of the topic contract. ROS-free.
+
+docs/interfaces.md's topic tables name each topic's publisher; this is the same contract as
+data, one entry per node of the graph (and the tools that join it), from which
+``ductbot security permissions`` writes the SROS2 policies (docs/security.md).
+``test/core/test_permissions.py`` checks it against the tables.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ductbot_control.ros import topics as t
+
+RANGERS = tuple(t.ultrasonic(name).name for name in t.RANGER_NAMES)
+
+
+@dataclass(frozen=True)
+class NodeContract:
+    """One node (namespace ``/``): the topics it may publish and subscribe."""
+
+    name: str
+    publishes: tuple[str, ...]
+    subscribes: tuple[str, ...]
+    process: str = ""  # the enclave (process) it runs in, when not its own name
+
+    @property
+    def enclave(self) -> str:
+        return f"/ductbot/{self.process or self.name}"
+
+
+_ALL = tuple(sorted(t.BY_NAME))
+GRAPH_NODES: tuple[NodeContract, ...] = (
+    NodeContract("platform_sim", publishes=(
+        t.CLOCK.name, t.ODOM.name, t.JOINT_STATES.name, t.ULTRASONIC_LEFT.name,
+        t.ULTRASONIC_RIGHT.name, t.BRUSH_STATE.name, t.SIM_TRUTH.name, t.DIAGNOSTICS.name,
+        t.DUCT_MARKERS.name, t.IMU.name, t.SIM_TRUTH_ODOM.name, *RANGERS),
+        subscribes=(t.WHEEL_TORQUES.name,)),
+    # realtime: the simulator takes its commands through a second node of its process
+    NodeContract("platform_sim_commands", publishes=(), subscribes=(t.WHEEL_TORQUES.name,),
+                 process="platform_sim"),
+    NodeContract("tracking_controller",
+                 publishes=(t.WHEEL_TORQUES.name, t.TRACKING_ERROR.name, t.DIAGNOSTICS.name),
+                 subscribes=(t.ODOM.name, t.LOCALIZER_ODOM.name, t.REFERENCE_TRAJECTORY.name)),
+    NodeContract("reference_publisher", publishes=(
+        t.REFERENCE_TRAJECTORY.name, t.REFERENCE_PATH.name, t.REFERENCE_STATE.name),
+        subscribes=(t.CLOCK.name,)),
+    NodeContract("duct_localizer", publishes=(
+        t.LOCALIZER_ODOM.name, t.LOCALIZER_MAP_ODOM.name, t.DIAGNOSTICS.name,
+        t.DUCT_MARKERS.name), subscribes=(t.ODOM.name, t.IMU.name, *RANGERS)),
+)
+TOOL_NODES: tuple[NodeContract, ...] = (
+    NodeContract("recorder", publishes=(), subscribes=_ALL),
+    NodeContract("ductbot_bringup", publishes=(),
+                 subscribes=(t.DIAGNOSTICS.name, t.ODOM.name)),
+)
+# a motor driver in place of platform_sim (the template driver's name)
+DRIVER_NODES: tuple[NodeContract, ...] = (
+    NodeContract("template_driver",
+                 publishes=(t.ODOM.name, t.JOINT_STATES.name, t.DIAGNOSTICS.name),
+                 subscribes=(t.WHEEL_TORQUES.name,)),
+)
+NODES: tuple[NodeContract, ...] = GRAPH_NODES + TOOL_NODES + DRIVER_NODES
