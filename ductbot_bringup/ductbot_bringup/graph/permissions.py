@@ -34,7 +34,7 @@ def _rule(profile: ET.Element, tag: str, item: str, mode: str, names: Iterable[s
             ET.SubElement(rule, item).text = name
 
 
-def policy(enclave: str, nodes: Iterable[NodeContract]) -> ET.ElementTree:
+def policy(enclave: str, nodes: Iterable[NodeContract]) -> ET.Element:
     """The policy of one enclave: one profile per node of the process."""
     root = ET.Element("policy", {"version": POLICY_VERSION})
     profiles = ET.SubElement(ET.SubElement(ET.SubElement(root, "enclaves"), "enclave",
@@ -44,9 +44,8 @@ def policy(enclave: str, nodes: Iterable[NodeContract]) -> ET.ElementTree:
         _rule(profile, "topics", "topic", "publish", (*node.publishes, *NODE_PUBLISHES))
         _rule(profile, "topics", "topic", "subscribe", (*node.subscribes, *NODE_SUBSCRIBES))
         _rule(profile, "services", "service", "reply", NODE_SERVICES)
-    tree = ET.ElementTree(root)
-    ET.indent(tree)
-    return tree
+    ET.indent(root)
+    return root
 
 
 def enclaves(nodes: Iterable[NodeContract] = NODES) -> dict[str, list[NodeContract]]:
@@ -66,7 +65,7 @@ def write_policies(directory: Path) -> list[Path]:
     paths = []
     for enclave, nodes in enclaves().items():
         path = directory / f"{enclave.rsplit('/', 1)[-1]}.policy.xml"
-        text = ET.tostring(policy(enclave, nodes).getroot(), encoding="unicode")
+        text = ET.tostring(policy(enclave, nodes), encoding="unicode")
         path.write_text(f'<?xml version="1.0" encoding="UTF-8"?>\n{text}\n', encoding="utf-8")
         paths.append(path)
     return paths
