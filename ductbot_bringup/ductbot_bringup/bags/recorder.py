@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -263,5 +264,15 @@ def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> 
             time.sleep(POLL_PERIOD_S)
 
 
+def entry() -> None:
+    """The executable: :func:`main`, then exit without the interpreter's teardown (0.4-0.5 s
+    under load after everything is written, closed and rclpy shut down: the bulk of the time
+    an orphaned recorder outlived its supervisor)."""
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    entry()

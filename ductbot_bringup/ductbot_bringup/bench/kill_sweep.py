@@ -5,8 +5,9 @@
 
 One trial starts the graph of the default scenario (lockstep, recorded, ``--duration 600``: the
 run only ends by the fault), waits until the target process is listed in ``pids.json`` (at once
-for ``supervisor``), sleeps a random delay in ``[0, window_s)`` (start-up, then stepping) and
-SIGKILLs it. It then checks the issue-14 goals:
+for ``supervisor``; with ``--from stepping``: until the bag holds 100 flushed messages, the
+simulator stepping), sleeps a random delay in ``[0, window_s)`` and SIGKILLs it. It then
+checks the issue-14 goals:
 
 - no orphan: every process in ``pids.json`` has exited (``orphans_gone_s``: time from the kill
   until the last one did; goal 2 s, ``ORPHAN_GOAL_S``);
@@ -113,8 +114,26 @@ def _bag_state(bag: Path) -> str:
     return "recovered"
 
 
-def run_trial(target: str, delay_s: float, work: Path) -> Trial:
-    """One kill of ``target`` ``delay_s`` after it appeared; see the module docstring."""
+def flushed_messages(bag: Path) -> int:
+    """Messages already on disk in the bag's MCAP file, which may still be written (no footer)."""
+    from mcap.stream_reader import StreamReader
+
+    mcap = next(bag.glob("*.mcap"), None)
+    count = 0
+    if mcap is None:
+        return 0
+    with mcap.open("rb") as fh:
+        try:
+            for record in StreamReader(fh, skip_magic=False).records:
+                count += type(record).__name__ == "Message"
+        except Exception:  # the file ends mid-record (no footer yet): count what came before
+            pass
+    return count
+
+
+def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False) -> Trial:
+    """One kill of ``target`` ``delay_s`` after it appeared (``stepping``: after the graph
+    stepped); see the module docstring."""
     if target not in TARGETS:
         raise ValueError(f"unknown target {target!r}; expected one of {', '.join(TARGETS)}")
     trial = Trial(target, round(delay_s, 3))
@@ -127,10 +146,14 @@ def run_trial(target: str, delay_s: float, work: Path) -> Trial:
     log = work / "bringup.log"
     try:
         supervisor = group.start("supervisor", argv, env, log_path=log)
-        if target != "supervisor" and not wait_until(
-                lambda: target in _pids(run_dir) or supervisor.poll() is not None,
-                START_TIMEOUT_S, poll_s=0.01):
-            trial.problems.append(f"{target} never started")
+        def started() -> bool:
+            if stepping:
+                return flushed_messages(run_dir / "bag") >= 100
+            return target == "supervisor" or target in _pids(run_dir)
+
+        if not wait_until(lambda: started() or supervisor.poll() is not None, START_TIMEOUT_S,
+                          poll_s=0.01 if not stepping else 0.2):
+            trial.problems.append(f"{target} never started ({'stepping' if stepping else ''})")
             return trial
         time.sleep(delay_s)
         pids = _pids(run_dir)
@@ -139,6 +162,7 @@ def run_trial(target: str, delay_s: float, work: Path) -> Trial:
             trial.problems.append(f"{target} not running at the kill (supervisor code "
                                   f"{supervisor.poll()}; log {log})")
             return trial
+        before = _graph_processes(run_dir, exclude=supervisor.pid)
         signal_process(victim)
         trial.killed = True
         killed = time.monotonic()
@@ -147,7 +171,8 @@ def run_trial(target: str, delay_s: float, work: Path) -> Trial:
                 trial.supervisor_code = supervisor.popen.wait(timeout=60.0)
             except Exception:  # TimeoutExpired: recorded as a problem below
                 trial.problems.append("supervisor did not exit within 60 s of the kill")
-        pids = _graph_processes(run_dir, exclude=supervisor.pid)
+        # every graph process: those alive at the kill, and any the supervisor started after
+        pids = {**before, **_graph_processes(run_dir, exclude=supervisor.pid)}
         pids.pop(target, None)
 
         def all_gone() -> bool:
@@ -196,8 +221,8 @@ def _check_outcome(trial: Trial, log: Path, bag: Path) -> None:
         trial.problems.append(trial.bag)
 
 
-def sweep(targets: list[str], trials: int, seed: int, window_s: float,
-          out: Path) -> list[Trial]:
+def sweep(targets: list[str], trials: int, seed: int, window_s: float, out: Path,
+          stepping: bool = False) -> list[Trial]:
     """``trials`` kills of each target at delays drawn from ``random.Random(seed)``."""
     rng = random.Random(seed)
     results = []
@@ -205,7 +230,7 @@ def sweep(targets: list[str], trials: int, seed: int, window_s: float,
         for target in targets:
             work = out / f"{target}-{k}"
             work.mkdir(parents=True)
-            trial = run_trial(target, rng.uniform(0.0, window_s), work)
+            trial = run_trial(target, rng.uniform(0.0, window_s), work, stepping)
             results.append(trial)
             print(json.dumps({**asdict(trial), "passed": trial.passed}), flush=True)
     return results
@@ -228,6 +253,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=None, help="seed of the kill moments")
     p.add_argument("--window-s", type=float, default=8.0,
                    help="kill moments are drawn from [0, window) after the target started")
+    p.add_argument("--from", dest="origin", choices=("start", "stepping"), default="start",
+                   help="count the delay from the target's start (default) or from stepping")
     p.add_argument("--out", type=Path, default=None, help="work directory (default: a temp dir)")
     args = p.parse_args(argv)
     targets = [t for t in args.targets.split(",") if t]
@@ -239,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
     seed = args.seed if args.seed is not None else random.SystemRandom().randrange(2**31)
     out = args.out or Path(tempfile.mkdtemp(prefix="kill_sweep-"))
     print(f"kill_sweep: seed {seed}, work directory {out}", file=sys.stderr, flush=True)
-    results = sweep(targets, args.trials, seed, args.window_s, out)
+    results = sweep(targets, args.trials, seed, args.window_s, out, args.origin == "stepping")
     print(json.dumps({"seed": seed, **summary(results)}), flush=True)
     return 0 if all(t.passed for t in results) else 1
 
