@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from bag_samples import ALL_TOPICS, synthetic_series, write_bag
+from bag_samples import ALL_TOPICS, synthetic_series, typestore, write_bag
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from numpy.testing import assert_array_equal
@@ -81,7 +81,8 @@ def test_recover_after_sigkill_saves_every_completed_chunk(tmp_path: Path) -> No
     assert result.per_topic == {"/odom": CHUNKS * PER_CHUNK}
     assert result.damage  # the open chunk never reached the disk: nothing else to discard
     assert result.start_ns == 1_000_000 and result.end_ns == CHUNKS * PER_CHUNK * 1_000_000
-    assert result.lost_span_s is None  # synthetic log times are not wall-clock
+    assert result.last_flush is None and result.lost_log_bound_s is None  # not our recorder
+    assert "unknown (the bag holds no flush notes" in result.summary()
 
     assert_rescued_odometry(result.output)
     meta = yaml.safe_load((result.output / "metadata.yaml").read_text())
@@ -158,3 +159,53 @@ def test_recover_bad_inputs_exit_2_with_one_line(
         code = verb_recover.run(argparse.Namespace(bag=path, out=None))
         err = capsys.readouterr().err
         assert code == 2 and needle in err and err.count("\n") == 1, (path, err)
+
+
+def _clock_msg(t_ns: int) -> bytes:
+    from bag_samples import make
+
+    store = typestore()
+    stamp = make(store, "builtin_interfaces/msg/Time", sec=t_ns // 10**9, nanosec=t_ns % 10**9)
+    return bytes(store.serialize_cdr(make(store, "rosgraph_msgs/msg/Clock", clock=stamp),
+                                     "rosgraph_msgs/msg/Clock"))
+
+
+def _snapshot_of_a_live_recording(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """What a SIGKILL leaves of a recording on sim time at 0.1 log s per wall s, flushed
+    every 1 s (wall clock faked): 100 /clock messages per flush, two flushes, 50 more in the
+    open chunk (in memory: lost). The file is copied while the writer is still open."""
+    from ductbot_bringup.bags import writer as writer_module
+
+    wall = iter([1_000 * 10**9, 1_001 * 10**9])
+    monkeypatch.setattr(writer_module.time, "time_ns", lambda: next(wall))
+    writer = writer_module.BagWriter(tmp_path / "live")
+    writer.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    for k in range(250):
+        writer.write("/clock", _clock_msg(k * 1_000_000), receive_time_ns=0)  # 1 ms apart
+        if k in (99, 199):
+            writer.flush(1.0)
+    snapshot = tmp_path / "snapshot"
+    snapshot.mkdir()
+    (snapshot / "snapshot.mcap").write_bytes(next((tmp_path / "live").glob("*.mcap")).read_bytes())
+    return snapshot
+
+
+def test_the_loss_is_bounded_by_the_recorders_last_flush_note_not_file_times(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    snapshot = _snapshot_of_a_live_recording(tmp_path, monkeypatch)
+    mcap = next(snapshot.glob("*.mcap"))
+    summaries = []
+    for mtime in (0, 4_000_000_000):  # 1970 and 2096: a copy's times say nothing
+        os.utime(mcap, (mtime, mtime))
+        result = recover(snapshot, tmp_path / f"rescued{mtime}")
+        assert result.messages_saved == 200 and result.discarded_bytes >= 0
+        note = result.last_flush
+        assert note is not None and note.messages_written == 200
+        assert note.last_log_time_ns == 199 * 1_000_000 and note.flush_period_s == 1.0
+        assert result.pace == pytest.approx(0.1)  # 100 ms of log time in 1 s of wall time
+        assert result.lost_log_bound_s == pytest.approx(0.1)  # truth: 50 ms lost
+        summaries.append(result.summary().replace(str(result.output), "OUT"))
+    assert summaries[0] == summaries[1]
+    assert "at most its flush period (1 s of wall time)" in summaries[0]
+    assert "at most ~0.100 s of log time" in summaries[0]
+    assert "saved log time 0.000 s .. 0.199 s" in summaries[0]

@@ -147,6 +147,13 @@ def test_recover_after_sigkilling_the_recorder_mid_run(
 
     result = recover(recorded)
     assert result.messages_saved >= flushed  # every completed chunk came back
+    # the loss is bounded by the recorder's own last flush note (no file times)
+    note = result.last_flush
+    assert note is not None and note.flush_period_s == 0.3
+    assert result.messages_saved >= note.messages_written  # all it had made durable
+    # log time advanced between the last two notes (unknown if only one had messages yet)
+    assert result.pace is None or result.pace > 0.0
+    assert "at most its flush period (0.3 s of wall time)" in result.summary()
     original = _bag_messages(bag)
     saved = _bag_messages(result.output)  # opens with rosbags ...
     for topic, messages in saved.items():

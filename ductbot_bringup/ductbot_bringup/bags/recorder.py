@@ -156,10 +156,10 @@ class Recorder(Node):
                 self.get_logger().error(f"{topic.name}: message not recorded ({exc!r}); "
                                         "counted as unwritable")
 
-    def flush(self) -> None:
+    def flush(self, flush_period_s: float) -> None:
         """Makes the bag durable so far and notes the publisher counts (loss accounting)."""
         self.writer.note_publishers({t.name: self.count_publishers(t.name) for t in self.topics})
-        self.writer.flush()
+        self.writer.flush(flush_period_s)
 
     def maybe_split(self) -> None:
         if not self.split:
@@ -250,7 +250,7 @@ def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> 
         if not recorder.poll():
             time.sleep(POLL_PERIOD_S)  # nothing waiting: the polling period, not a wait
         if time.monotonic() >= next_flush:
-            recorder.flush()
+            recorder.flush(flush_period_s)
             recorder.maybe_split()
             next_flush = time.monotonic() + flush_period_s
     # Take what is still in flight: poll until a quiet period passes without one (at most 5 s).

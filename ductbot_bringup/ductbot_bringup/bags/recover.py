@@ -8,11 +8,13 @@ finalises the file (summary, footer) and writes ``metadata.yaml``. Offered QoS p
 the channel metadata (``offered_qos_profiles``, as rosbag2 and rosbags store them); the RIHS01
 type hash is recomputed from the stored ``ros2msg`` schema.
 
-What was lost cannot be read back; we report the bytes discarded after the last intact record
-and, where the log time is wall-clock time (receive-time stamps), an estimate of the time span
-lost: the file's modification time (the writer's last write) minus the last saved log time.
-With simulation-time log stamps that estimate means nothing and is reported as unknown; the
-loss is then bounded by the recorder's chunk-flush interval.
+What was lost cannot be read back. The loss is bounded from the bag's own content only (never
+from file times: a copied or touched file has other ones): the bytes discarded after the last
+intact record, and the recorder's last flush note (ductbot_bringup.bags.flush_note): every
+message written before it is durable, and what was lost arrived after it, within one flush
+period of wall time; with two notes, the recording's pace before the kill (log seconds per
+wall second) turns that into a bound on the log-time span lost. A bag without notes (another
+writer) gets "unknown".
 
 A sqlite3 bag (``ros2 bag record -s sqlite3``) killed mid-run keeps every committed
 transaction; what was lost is the open one (sqlite rolls it back). The database is read from a
@@ -34,9 +36,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ductbot_bringup.bags.flush_note import FLUSH_NOTE, FlushNote, log_pace
 from ductbot_bringup.bags.reader import MCAP_MAGIC, SQLITE_MAGIC, BagError
-
-_WALL_CLOCK_TOLERANCE_S = 24 * 3600.0  # log times this close to the file's mtime are wall clock
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,15 @@ class RecoverResult:
     end_ns: int | None = None
     discarded_bytes: int = 0
     damage: str = ""  # why reading stopped ("" if the source was intact)
-    lost_span_s: float | None = None  # estimate, see module docstring; None if unknown
+    last_flush: FlushNote | None = None  # the recorder's last flush note, if any
+    pace: float | None = None  # log s per wall s between the last two notes
+
+    @property
+    def lost_log_bound_s(self) -> float | None:
+        """At most this much log time was lost (pace x flush period; None if unknown)."""
+        if not self.damage or self.last_flush is None or self.pace is None:
+            return None
+        return self.pace * self.last_flush.flush_period_s
 
     @property
     def saved_span_s(self) -> float:
@@ -69,13 +78,29 @@ class RecoverResult:
         for topic, count in sorted(self.per_topic.items()):
             lines.append(f"  {topic}: {count}")
         if self.damage:
-            lost = ("unknown (log times are not wall-clock; at most the recorder's flush "
-                    "interval)" if self.lost_span_s is None else f"~{self.lost_span_s:.3f} s")
             lines.append(f"discarded {self.discarded_bytes} bytes after the last intact record "
-                         f"({self.damage}); time span lost after the last saved message: {lost}")
+                         f"({self.damage})")
+            lines.append(self._loss_line())
         else:
             lines.append("the source was intact: nothing lost")
         return "\n".join(lines)
+
+
+    def _loss_line(self) -> str:
+        note = self.last_flush
+        if note is None:
+            return ("lost after the last saved message: unknown (the bag holds no flush notes "
+                    "of the ductbot recorder)")
+        at = ("" if note.last_log_time_ns is None
+              else f" up to log time {note.last_log_time_ns * 1e-9:.3f} s")
+        line = (f"the recorder's last flush had made {note.messages_written} messages "
+                f"durable{at}; lost: what arrived after it, at most its flush period "
+                f"({note.flush_period_s:g} s of wall time)")
+        bound = self.lost_log_bound_s
+        if bound is not None:
+            line += (f", at most ~{bound:.3f} s of log time at the recording's pace "
+                     f"({self.pace:.3g} log s per wall s)")
+        return line
 
 
 def _source_files(source: Path) -> list[Path]:
@@ -120,6 +145,13 @@ class _Copied:
     end_ns: int | None = None
     discarded_bytes: int = 0
     damage: str = ""
+    notes: list[FlushNote] = field(default_factory=list)  # the last two flush notes
+
+
+def _note(done: _Copied, record: Any) -> None:
+    note = FlushNote.from_map(record.metadata) if record.name == FLUSH_NOTE else None
+    if note is not None:
+        done.notes = [*done.notes[-1:], note]
 
 
 def _count(done: _Copied, topic: str, t: int) -> None:
@@ -130,13 +162,12 @@ def _count(done: _Copied, topic: str, t: int) -> None:
 
 def _copy_file(path: Path, writer: Any, conns: dict[tuple[str, str], Any], done: _Copied) -> None:
     """Copy the intact records of one MCAP file into ``writer`` (updates ``done``)."""
-    from mcap.records import Channel, Footer, Message, Schema
+    from mcap.records import Channel, Footer, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
     from rosbags.rosbag2.metadata import parse_qos
 
     schemas: dict[int, Any] = {}
     channels: dict[int, Any] = {}
-    size = path.stat().st_size
     good, finished = 0, False
     with path.open("rb") as fh:
         try:
@@ -144,6 +175,8 @@ def _copy_file(path: Path, writer: Any, conns: dict[tuple[str, str], Any], done:
                 good = fh.tell()  # end of the last record read whole
                 if isinstance(record, Footer):
                     finished = True
+                elif isinstance(record, Metadata):
+                    _note(done, record)
                 elif isinstance(record, Schema):
                     schemas[record.id] = record
                 elif isinstance(record, Channel) and record.id not in channels:
@@ -169,11 +202,11 @@ def _copy_file(path: Path, writer: Any, conns: dict[tuple[str, str], Any], done:
             raise
         except Exception as exc:  # the mcap reader's errors at the cut: keep what came before
             done.damage = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-            done.discarded_bytes += size - good
-            return
-    if not finished:  # the stream ended without a footer
-        done.damage = "no MCAP footer"
-        done.discarded_bytes += size - good
+        # the size of the file as read (the reader may have buffered past ``good``)
+        size = os.fstat(fh.fileno()).st_size
+    if not finished:
+        done.damage = done.damage or "no MCAP footer"
+        done.discarded_bytes += max(0, size - good)
 
 
 def _copy_db3(path: Path, writer: Any, conns: dict[tuple[str, str], Any], done: _Copied) -> None:
@@ -285,13 +318,10 @@ def recover(source: str | Path, output: str | Path | None = None) -> RecoverResu
     except BaseException:
         shutil.rmtree(output, ignore_errors=True)  # no half-written output bag
         raise
-    lost: float | None = None
-    mtime = max(os.stat(p).st_mtime for p in files)
-    if done.damage and done.end_ns is not None and (
-            abs(mtime - done.end_ns * 1e-9) < _WALL_CLOCK_TOLERANCE_S):
-        lost = max(0.0, mtime - done.end_ns * 1e-9)
+    last = done.notes[-1] if done.notes else None
+    previous = done.notes[-2] if len(done.notes) > 1 else None
     return RecoverResult(source=source, output=output,
                          messages_saved=sum(done.per_topic.values()), per_topic=done.per_topic,
                          start_ns=done.start_ns, end_ns=done.end_ns,
                          discarded_bytes=done.discarded_bytes, damage=done.damage,
-                         lost_span_s=lost)
+                         last_flush=last, pace=log_pace(previous, last))

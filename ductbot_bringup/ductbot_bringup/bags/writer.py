@@ -16,15 +16,17 @@ waits, at most ``MAX_PENDING`` of them, and is logged at the first usable stamp 
 receive time if none ever comes). So metadata's ``starting_time`` and ``duration`` are those
 of the recording, and ``ros_distro`` is ``jazzy``.
 
-Crash bound: ``flush()`` closes the pending MCAP chunk and fsyncs the file; the recorder calls it
-every ``flush_period_s``, so a SIGKILL loses at most that interval (plus the unfinished footer,
-which ``ductbot recover`` rebuilds).
+Crash bound: ``flush()`` closes the pending MCAP chunk, appends a flush note (bags.flush_note:
+what is durable, when) and fsyncs the file; the recorder calls it every ``flush_period_s``, so a
+SIGKILL loses at most that interval (plus the unfinished footer, which ``ductbot recover``
+rebuilds; it reads the last note to bound the loss).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,6 +36,7 @@ from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.storage_mcap import McapWriter
 
+from ductbot_bringup.bags.flush_note import FlushNote, write_note
 from ductbot_bringup.bags.typestore import ductbot_typestore, starts_with_stamp
 
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -114,6 +117,7 @@ class BagWriter:
         self._clock_topics: set[str] = set()
         self.clock_ns: int | None = None  # latest /clock recorded
         self.latest_log_ns: int | None = None
+        self.messages_written = 0
         self._pending: list[tuple[str, bytes, int]] = []  # (topic, data, receive time)
         self._closed = False
 
@@ -172,6 +176,7 @@ class BagWriter:
 
     def _write(self, topic: str, log_time_ns: int, data: bytes) -> None:
         self._writer.write(self._connections[topic], log_time_ns, data)
+        self.messages_written += 1
         self.latest_log_ns = log_time_ns if self.latest_log_ns is None else max(
             self.latest_log_ns, log_time_ns)
 
@@ -181,14 +186,18 @@ class BagWriter:
         for topic, data, receive_time_ns in pending:
             self._write(topic, receive_time_ns if log_time_ns is None else log_time_ns, data)
 
-    def flush(self) -> None:
-        """Makes everything written so far durable (closes the open MCAP chunk, fsyncs)."""
+    def flush(self, flush_period_s: float) -> None:
+        """Makes everything written so far durable (closes the open MCAP chunk, notes the flush
+        and its period, fsyncs)."""
         storage = self._mcap()
+        if storage is None:
+            return
         # rosbags' McapWriter keeps the open chunk in memory; closing it early is what bounds
         # the loss on SIGKILL. A chunk that holds no message yet is left open.
-        if storage is None or not storage.chunk.msgs:
-            return
-        storage.close_chunk()
+        if storage.chunk.msgs:
+            storage.close_chunk()
+        write_note(storage.bio, FlushNote(time.time_ns(), flush_period_s, self.messages_written,
+                                          self.latest_log_ns))
         storage.bio.flush()
         os.fsync(storage.bio.fileno())
 

@@ -150,16 +150,37 @@ def test_a_full_disk_names_the_recorder_and_the_bag_and_suggests_recover(
     assert "Traceback" not in log_of(recorder)
 
 
-def test_recover_refuses_a_bag_whose_writer_is_alive(
+def test_recover_refuses_a_bag_whose_writer_is_alive_and_bounds_the_loss_of_a_copy(
         ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any, tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
+    import shutil
+
+    from rclpy.duration import Duration
+
+    from ductbot_bringup.bags.recover import recover
+    from ductbot_control.ros.qos import qos_for
+    from ductbot_msgs.msg import WheelTorques
+
     bag = tmp_path / "bag"
-    recorder = start_recorder(processes, ros_env, bag, "--topics", WHEEL_TORQUES.name)
-    assert wait_until(lambda: next(bag.glob("*.mcap"), None) is not None, 30.0)
+    recorder = start_recorder(processes, ros_env, bag, "--topics", WHEEL_TORQUES.name,
+                              "--flush-period-s", "0.2")
+    pub = ros_node.create_publisher(WheelTorques, WHEEL_TORQUES.name, qos_for(WHEEL_TORQUES))
+    assert spin_until(ros_node, lambda: pub.get_subscription_count() >= 1, 30.0), log_of(recorder)
+    for sec in range(1, 6):
+        pub.publish(torques(sec))
+    assert pub.wait_for_all_acked(Duration(seconds=20))
+    assert wait_until(lambda: flushed_messages(next(bag.glob("*.mcap"))) == 5, 20.0)
     assert main(["recover", str(bag), "--out", str(tmp_path / "rescued")]) == 2
     err = capsys.readouterr().err
     assert "still being written by process" in err and str(recorder.pid) in err
     assert not (tmp_path / "rescued").exists()
+    # a copy taken while it is written has no writer: recovered, the loss bounded by its notes
+    shutil.copytree(bag, tmp_path / "copy")
+    result = recover(tmp_path / "copy")
+    assert result.messages_saved == 5 and result.discarded_bytes >= 0
+    assert result.last_flush is not None and result.last_flush.messages_written == 5
+    assert result.last_flush.last_log_time_ns == 5 * 10**9  # the stamps of the 5 messages
+    assert "at most its flush period (0.2 s of wall time)" in result.summary()
 
 
 def test_replay_of_a_damaged_bag_is_one_line_and_exit_2(
