@@ -153,8 +153,12 @@ def test_recover_bad_inputs_exit_2_with_one_line(
     (tmp_path / "bag_recovered").mkdir()
     empty = tmp_path / "empty"
     empty.mkdir()
+    unwritten = tmp_path / "unwritten"  # its writer was killed before writing a byte
+    unwritten.mkdir()
+    (unwritten / "unwritten.mcap").write_bytes(b"")
     cases = {tmp_path / "nope": "no such file", text: "not an MCAP or sqlite3 file",
-             bag: "already exists", empty: "no .mcap or .db3 file"}
+             bag: "already exists", empty: "no .mcap or .db3 file",
+             unwritten: "empty (0 bytes): its writer died before writing anything"}
     for path, needle in cases.items():
         code = verb_recover.run(argparse.Namespace(bag=path, out=None))
         err = capsys.readouterr().err
@@ -209,3 +213,14 @@ def test_the_loss_is_bounded_by_the_recorders_last_flush_note_not_file_times(
     assert "at most its flush period (1 s of wall time)" in summaries[0]
     assert "at most ~0.100 s of log time" in summaries[0]
     assert "saved log time 0.000 s .. 0.199 s" in summaries[0]
+
+
+def test_a_bag_killed_right_after_it_was_created_recovers_empty(tmp_path: Path) -> None:
+    from ductbot_bringup.bags.writer import BagWriter
+
+    BagWriter(tmp_path / "new").add_topic("/clock", "rosgraph_msgs/msg/Clock")  # never closed
+    snapshot = tmp_path / "snapshot"
+    snapshot.mkdir()
+    (snapshot / "snapshot.mcap").write_bytes(next((tmp_path / "new").glob("*.mcap")).read_bytes())
+    result = recover(snapshot)  # the header reached the disk at creation
+    assert result.messages_saved == 0 and result.damage and result.discarded_bytes == 0

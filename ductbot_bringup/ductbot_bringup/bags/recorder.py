@@ -56,7 +56,7 @@ from ductbot_control.ros.topics import BY_NAME, GRAPH_TOPICS, Topic
 POLL_PERIOD_S = 0.005  # the recorder takes waiting messages at least this often
 DRAIN_QUIET_S = 0.3  # after a stop, take in-flight messages until this long without one
 ORPHAN_DRAIN_QUIET_S = 0.1  # the same when the supervisor died (the peers are stopping too)
-ORPHAN_GRACE_S = 2.0  # an orphaned recorder still finalising after this long exits hard
+ORPHAN_GRACE_S = 1.5  # an orphaned recorder still finalising after this long exits hard
 INFINITE = QosTime(2147483647, 4294967295)  # rosbag2's spelling of an infinite duration
 
 

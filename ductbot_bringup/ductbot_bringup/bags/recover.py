@@ -118,6 +118,9 @@ def _copier(path: Path) -> Callable[[Path, Any, dict[tuple[str, str], Any], _Cop
     """The copy function for ``path`` by its magic bytes (BagError if neither format)."""
     with path.open("rb") as fh:
         head = fh.read(max(len(MCAP_MAGIC), len(SQLITE_MAGIC)))
+    if MCAP_MAGIC.startswith(head):  # empty, or cut inside the magic
+        raise BagError(f"{path}: empty ({len(head)} bytes): its writer died before writing "
+                       "anything; nothing to recover")
     if head.startswith(MCAP_MAGIC):
         return _copy_file
     if head.startswith(SQLITE_MAGIC):

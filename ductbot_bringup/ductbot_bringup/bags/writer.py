@@ -120,6 +120,9 @@ class BagWriter:
         self.messages_written = 0
         self._pending: list[tuple[str, bytes, int]] = []  # (topic, data, receive time)
         self._closed = False
+        storage = self._mcap()
+        if storage is not None:  # the header on disk at once: a SIGKILL leaves an MCAP prefix
+            storage.bio.flush()
 
     def add_topic(self, topic: str, type_name: str, offered_qos: Sequence[Qos] = ()) -> None:
         """Registers a topic (schema + channel) before its first message."""

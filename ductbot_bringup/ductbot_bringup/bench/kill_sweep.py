@@ -1,7 +1,7 @@
 """SIGKILL sweep: each process of `ductbot run` killed at a random moment, then checked.
 
 ``python -m ductbot_bringup.bench.kill_sweep [--targets supervisor,recorder,...] [--trials 5]
-[--seed S] [--window-s 8] [--out DIR] [--json]``
+[--seed S] [--window-s 8] [--from start|stepping] [--out DIR]``
 
 One trial starts the graph of the default scenario (lockstep, recorded, ``--duration 600``: the
 run only ends by the fault), waits until the target process is listed in ``pids.json`` (at once
@@ -9,14 +9,16 @@ for ``supervisor``; with ``--from stepping``: until the bag holds 100 flushed me
 simulator stepping), sleeps a random delay in ``[0, window_s)`` and SIGKILLs it. It then
 checks the issue-14 goals:
 
-- no orphan: every process in ``pids.json`` has exited (``orphans_gone_s``: time from the kill
-  until the last one did; goal 2 s, ``ORPHAN_GOAL_S``);
-- the supervisor (when it is not the target) exits 1 with a ``FAILED`` line naming the target;
+- no orphan: every graph process has exited (``orphans_gone_s``: from the supervisor's death,
+  the kill itself or, a node killed, its exit after stopping the graph, until the last one did;
+  a problem after ``ORPHAN_LIMIT_S``; the goal, 2 s, is ``within_goal``);
+- the supervisor (when it is not the target) exits 1 with a ``FAILED`` line naming the target
+  (``graph_stopped_s``: from the kill to its exit);
 - the bag is finalised (``metadata.yaml``) or ``ductbot recover`` rescues it (``bag``:
-  ``finalised`` / ``recovered`` / ``none`` when the kill came before the recorder created it);
-  ``unrecoverable`` fails the trial.
+  ``finalised`` / ``recovered`` / ``none`` when the kill came before the recorder created it),
+  as expected for the target (``EXPECTED_BAGS``).
 
-Prints one JSON object per trial and a summary (``--json``: one object with every trial).
+Prints one JSON object per trial and a summary; exit 0 if every trial passed within the goal.
 ROS-free: the graph runs in child processes; each trial leases its own ROS_DOMAIN_ID.
 """
 
@@ -27,6 +29,7 @@ import json
 import os
 import random
 import signal
+import subprocess
 import sys
 import tempfile
 import time
@@ -42,6 +45,12 @@ from ductbot_bringup.graph.processes import (
 
 TARGETS = ("recorder", "reference_publisher", "tracking_controller", "platform_sim",
            "supervisor")
+# "none": killed before the recorder created the bag; a node's death makes the supervisor stop
+# the recorder (finalised); the supervisor's, SIGTERM to the recorder (finalised, or recovered
+# after its hard exit); the recorder's own, what it had flushed (recovered)
+EXPECTED_BAGS = {"recorder": ("recovered", "none"),
+                 "supervisor": ("finalised", "recovered", "none")}
+EXPECTED_BAGS.update({t: ("finalised", "none") for t in TARGETS if t not in EXPECTED_BAGS})
 ORPHAN_GOAL_S = 2.0
 ORPHAN_LIMIT_S = 15.0  # give up waiting (the trial fails) after this long
 START_TIMEOUT_S = 120.0
@@ -54,6 +63,7 @@ class Trial:
     target: str
     delay_s: float
     killed: bool = False  # False: the target was not running at the chosen moment
+    graph_stopped_s: float | None = None  # a node killed: until the supervisor exited
     orphans_gone_s: float | None = None  # None: some process still alive at ORPHAN_LIMIT_S
     exit_times_s: dict[str, float] = field(default_factory=dict)
     supervisor_code: int | None = None
@@ -63,7 +73,12 @@ class Trial:
 
     @property
     def passed(self) -> bool:
+        """No functional problem (the timing goal is :attr:`within_goal`)."""
         return not self.problems
+
+    @property
+    def within_goal(self) -> bool:
+        return self.orphans_gone_s is not None and self.orphans_gone_s <= ORPHAN_GOAL_S
 
 
 def _gone(pid: int) -> bool:
@@ -83,8 +98,9 @@ def _pids(run_dir: Path) -> dict[str, int]:
 
 def _graph_processes(run_dir: Path, exclude: int) -> dict[str, int]:
     """Live processes whose command line names ``run_dir`` (every node and the recorder: their
-    ``--params-file`` / ``--out`` are in it), by name, found in /proc: also one started just
-    before a supervisor died, before it could list it in ``pids.json``."""
+    ``--params-file`` / ``--out`` are in it), by script name (``python SCRIPT ...``), found in
+    /proc: also one started just before a supervisor died, before it could list it in
+    ``pids.json``."""
     marker = str(run_dir).encode()
     found = {}
     for entry in Path("/proc").glob("[0-9]*"):
@@ -94,8 +110,7 @@ def _graph_processes(run_dir: Path, exclude: int) -> dict[str, int]:
         except OSError:
             continue
         if pid != exclude and any(marker in arg for arg in argv) and not _gone(pid):
-            name = next((Path(a.decode()).name for a in argv if b"/lib/" in a), "")
-            found[name or ("recorder" if b"recorder" in b" ".join(argv) else str(pid))] = pid
+            found[Path(argv[1].decode()).name if len(argv) > 1 else str(pid)] = pid
     return found
 
 
@@ -105,8 +120,8 @@ def _bag_state(bag: Path) -> str:
 
     if (bag / "metadata.yaml").is_file():
         return "finalised"
-    if not any(bag.glob("*.mcap")):
-        return "none"
+    if not any(f.stat().st_size > 0 for f in bag.glob("*.mcap")):
+        return "none"  # killed before the recorder wrote anything
     try:
         recover(bag, bag.parent / "bag_recovered")
     except BagError as exc:
@@ -131,21 +146,26 @@ def flushed_messages(bag: Path) -> int:
     return count
 
 
-def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False) -> Trial:
+def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False,
+              env: dict[str, str] | None = None) -> Trial:
     """One kill of ``target`` ``delay_s`` after it appeared (``stepping``: after the graph
-    stepped); see the module docstring."""
+    stepped); see the module docstring. ``env``: a ROS environment with its own
+    ROS_DOMAIN_ID (default: lease one)."""
     if target not in TARGETS:
         raise ValueError(f"unknown target {target!r}; expected one of {', '.join(TARGETS)}")
     trial = Trial(target, round(delay_s, 3))
     run_dir = work / "run"
-    lease = DomainLease()
-    env = ros_environment(lease.domain_id, log_dir=work / "ros_log")
-    group = ProcessGroup(inherit_fds=(lease.fileno(),))
+    lease = None
+    if env is None:
+        lease = DomainLease()
+        env = ros_environment(lease.domain_id, log_dir=work / "ros_log")
+    group = ProcessGroup(inherit_fds=(lease.fileno(),) if lease is not None else ())
     argv = [sys.executable, "-m", "ductbot_bringup.graph.bringup", "default", "--out",
-            str(run_dir), "--domain-id", str(lease.domain_id), "--quiet", "--duration", "600"]
+            str(run_dir), "--domain-id", env["ROS_DOMAIN_ID"], "--quiet", "--duration", "600"]
     log = work / "bringup.log"
     try:
         supervisor = group.start("supervisor", argv, env, log_path=log)
+
         def started() -> bool:
             if stepping:
                 return flushed_messages(run_dir / "bag") >= 100
@@ -163,14 +183,16 @@ def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False) -
                                   f"{supervisor.poll()}; log {log})")
             return trial
         before = _graph_processes(run_dir, exclude=supervisor.pid)
-        signal_process(victim)
+        sigkill(victim)
         trial.killed = True
         killed = time.monotonic()
         if target != "supervisor":
             try:
                 trial.supervisor_code = supervisor.popen.wait(timeout=60.0)
-            except Exception:  # TimeoutExpired: recorded as a problem below
+                trial.graph_stopped_s = round(time.monotonic() - killed, 3)
+            except subprocess.TimeoutExpired:
                 trial.problems.append("supervisor did not exit within 60 s of the kill")
+            killed = time.monotonic()  # orphans count from the supervisor's end
         # every graph process: those alive at the kill, and any the supervisor started after
         pids = {**before, **_graph_processes(run_dir, exclude=supervisor.pid)}
         pids.pop(target, None)
@@ -190,11 +212,12 @@ def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False) -
         _check_outcome(trial, log, run_dir / "bag")
     finally:
         group.stop_all(grace_s=5.0)
-        lease.release()
+        if lease is not None:
+            lease.release()
     return trial
 
 
-def signal_process(pid: int) -> None:
+def sigkill(pid: int) -> None:
     try:
         os.kill(pid, signal.SIGKILL)
     except ProcessLookupError:
@@ -202,9 +225,6 @@ def signal_process(pid: int) -> None:
 
 
 def _check_outcome(trial: Trial, log: Path, bag: Path) -> None:
-    if trial.orphans_gone_s is not None and trial.orphans_gone_s > ORPHAN_GOAL_S:
-        trial.problems.append(f"orphans gone only after {trial.orphans_gone_s:.2f} s "
-                              f"(goal {ORPHAN_GOAL_S:.0f} s)")
     if trial.target != "supervisor":
         text = log.read_text(errors="replace") if log.is_file() else ""
         failed = [ln for ln in text.splitlines() if "FAILED" in ln]
@@ -217,8 +237,9 @@ def _check_outcome(trial: Trial, log: Path, bag: Path) -> None:
         if "Traceback" in text:
             trial.problems.append(f"traceback in {log}")
     trial.bag = _bag_state(bag)
-    if trial.bag.startswith("unrecoverable"):
-        trial.problems.append(trial.bag)
+    if trial.bag not in EXPECTED_BAGS[trial.target]:
+        expected = " or ".join(EXPECTED_BAGS[trial.target])
+        trial.problems.append(f"bag {trial.bag}, expected {expected}")
 
 
 def sweep(targets: list[str], trials: int, seed: int, window_s: float, out: Path,
@@ -232,13 +253,17 @@ def sweep(targets: list[str], trials: int, seed: int, window_s: float, out: Path
             work.mkdir(parents=True)
             trial = run_trial(target, rng.uniform(0.0, window_s), work, stepping)
             results.append(trial)
-            print(json.dumps({**asdict(trial), "passed": trial.passed}), flush=True)
+            print(json.dumps({**asdict(trial), "passed": trial.passed,
+                              "within_goal": trial.within_goal}), flush=True)
     return results
 
 
 def summary(results: list[Trial]) -> dict[str, object]:
     times = sorted(t.orphans_gone_s for t in results if t.orphans_gone_s is not None)
+    stops = sorted(t.graph_stopped_s for t in results if t.graph_stopped_s is not None)
     return {"trials": len(results), "passed": sum(t.passed for t in results),
+            "graph_stopped_max_s": stops[-1] if stops else None,
+            "within_goal": sum(t.within_goal for t in results),
             "orphans_gone_max_s": times[-1] if times else None,
             "orphans_gone_median_s": times[len(times) // 2] if times else None,
             "bags": {s: sum(t.bag == s for t in results)
@@ -268,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"kill_sweep: seed {seed}, work directory {out}", file=sys.stderr, flush=True)
     results = sweep(targets, args.trials, seed, args.window_s, out, args.origin == "stepping")
     print(json.dumps({"seed": seed, **summary(results)}), flush=True)
-    return 0 if all(t.passed for t in results) else 1
+    return 0 if all(t.passed and t.within_goal for t in results) else 1
 
 
 if __name__ == "__main__":

@@ -169,6 +169,7 @@ class Bringup:
         files = write_params_files(params, run.directory / "params")
         probe = Probe(self.domain_id)
         self.probe = probe
+        failed = True
         try:
             if run.record:
                 names = [t.name for t in graph_topics(run.scenario.feedback)]
@@ -222,16 +223,27 @@ class Bringup:
                         print(line, file=sys.stderr, flush=True)
                 if done:
                     break
+            failed = False
         finally:
-            codes = self.stop()  # the probe stays until the nodes flushed their last messages
+            # the probe stays until the nodes flushed their last messages
+            codes = self.stop(at_once=failed)
             probe.close()
         return codes
 
-    def stop(self) -> dict[str, int]:
-        """Stops the nodes in order (plant, controller, reference), the recorder last."""
+    def stop(self, at_once: bool = False) -> dict[str, int]:
+        """Stops the nodes in order (plant, controller, reference), the recorder last.
+
+        ``at_once`` (the run failed, e.g. a node died): every node but the recorder is sent
+        SIGINT first, so that their waits for the last acknowledgements (up to 2 s each: a dead
+        peer's readers stay matched until its DDS lease expires) overlap instead of adding up
+        (8-15 s measured under load with one node killed)."""
         codes: dict[str, int] = {}
         order = ["platform_sim", "tracking_controller", "duct_localizer", "reference_publisher",
                  "recorder"]
+        if at_once:
+            for proc in self.group.processes:
+                if proc.name != "recorder" and proc.poll() is None:
+                    proc.popen.send_signal(signal.SIGINT)
         for name in order:
             for proc in self.group.processes:
                 if proc.name == name:
