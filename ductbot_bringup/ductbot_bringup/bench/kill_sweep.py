@@ -9,11 +9,11 @@ for ``supervisor``; with ``--from stepping``: until the bag holds 100 flushed me
 simulator stepping), sleeps a random delay in ``[0, window_s)`` and SIGKILLs it. It then
 checks the issue-14 goals:
 
-- no orphan: every graph process has exited (``orphans_gone_s``: from the supervisor's death,
-  the kill itself or, a node killed, its exit after stopping the graph, until the last one did;
-  a problem after ``ORPHAN_LIMIT_S``; the goal, 2 s, is ``within_goal``);
-- the supervisor (when it is not the target) exits 1 with a ``FAILED`` line naming the target
-  (``graph_stopped_s``: from the kill to its exit);
+- no orphan: every graph process has exited (``orphans_gone_s``: the supervisor killed, from the
+  kill until the last one did; a node killed, the same from the supervisor's exit for what it
+  left behind; a problem after ``ORPHAN_LIMIT_S``; the goal, 2 s, is ``within_goal``);
+- a node killed: the supervisor stops its peers (``graph_stopped_s``, from the kill), prints the
+  summary and exits 1 with a ``FAILED`` line naming the target (``supervisor_exit_s``);
 - the bag is finalised (``metadata.yaml``) or ``ductbot recover`` rescues it (``bag``:
   ``finalised`` / ``recovered`` / ``none`` when the kill came before the recorder created it),
   as expected for the target (``EXPECTED_BAGS``).
@@ -63,7 +63,8 @@ class Trial:
     target: str
     delay_s: float
     killed: bool = False  # False: the target was not running at the chosen moment
-    graph_stopped_s: float | None = None  # a node killed: until the supervisor exited
+    graph_stopped_s: float | None = None  # a node killed: until its peers were stopped
+    supervisor_exit_s: float | None = None  # a node killed: until the supervisor exited
     orphans_gone_s: float | None = None  # None: some process still alive at ORPHAN_LIMIT_S
     exit_times_s: dict[str, float] = field(default_factory=dict)
     supervisor_code: int | None = None
@@ -183,38 +184,52 @@ def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False,
                                   f"{supervisor.poll()}; log {log})")
             return trial
         before = _graph_processes(run_dir, exclude=supervisor.pid)
+        before.pop(target, None)
         sigkill(victim)
         trial.killed = True
         killed = time.monotonic()
-        if target != "supervisor":
+        if target == "supervisor":  # every process left is an orphan from now on
+            trial.orphans_gone_s = _exit_times(before, killed, trial)
+        else:  # the supervisor stops the others, summarises the bag, exits
+            trial.graph_stopped_s = _exit_times(before, killed, trial)
             try:
                 trial.supervisor_code = supervisor.popen.wait(timeout=60.0)
-                trial.graph_stopped_s = round(time.monotonic() - killed, 3)
+                trial.supervisor_exit_s = round(time.monotonic() - killed, 3)
             except subprocess.TimeoutExpired:
                 trial.problems.append("supervisor did not exit within 60 s of the kill")
-            killed = time.monotonic()  # orphans count from the supervisor's end
-        # every graph process: those alive at the kill, and any the supervisor started after
-        pids = {**before, **_graph_processes(run_dir, exclude=supervisor.pid)}
-        pids.pop(target, None)
-
-        def all_gone() -> bool:
-            for name, pid in pids.items():
-                if name not in trial.exit_times_s and _gone(pid):
-                    trial.exit_times_s[name] = round(time.monotonic() - killed, 3)
-            return len(trial.exit_times_s) == len(pids)
-
-        if wait_until(all_gone, ORPHAN_LIMIT_S, poll_s=0.005):
-            trial.orphans_gone_s = max(trial.exit_times_s.values(), default=0.0)
-        else:
-            alive = sorted(set(pids) - set(trial.exit_times_s))
-            trial.problems.append(f"orphans alive {ORPHAN_LIMIT_S:.0f} s after the kill: "
-                                  f"{', '.join(alive)}")
+            # anything it started after the kill and left behind is an orphan
+            late = _graph_processes(run_dir, exclude=supervisor.pid)
+            late.pop(target, None)
+            trial.orphans_gone_s = _exit_times(late, time.monotonic(), trial)
+        stuck = trial.orphans_gone_s is None or (target != "supervisor"
+                                                 and trial.graph_stopped_s is None)
+        if stuck:
+            alive = [name for name, pid in {**before, **_graph_processes(
+                run_dir, exclude=supervisor.pid)}.items() if name != target and not _gone(pid)]
+            trial.problems.append(f"alive {ORPHAN_LIMIT_S:.0f} s after the kill: "
+                                  f"{', '.join(sorted(alive))}")
         _check_outcome(trial, log, run_dir / "bag")
     finally:
         group.stop_all(grace_s=5.0)
         if lease is not None:
             lease.release()
     return trial
+
+
+def _exit_times(pids: dict[str, int], since: float, trial: Trial) -> float | None:
+    """Waits (at most ``ORPHAN_LIMIT_S``) until every process of ``pids`` exited, noting each
+    one's time from ``since`` in ``trial.exit_times_s``; the last one's (None: some alive)."""
+    times: dict[str, float] = {}
+
+    def all_gone() -> bool:
+        for name, pid in pids.items():
+            if name not in times and _gone(pid):
+                times[name] = round(time.monotonic() - since, 3)
+        return len(times) == len(pids)
+
+    done = wait_until(all_gone, ORPHAN_LIMIT_S, poll_s=0.005)
+    trial.exit_times_s.update(times)
+    return max(times.values(), default=0.0) if done else None
 
 
 def sigkill(pid: int) -> None:
@@ -261,8 +276,10 @@ def sweep(targets: list[str], trials: int, seed: int, window_s: float, out: Path
 def summary(results: list[Trial]) -> dict[str, object]:
     times = sorted(t.orphans_gone_s for t in results if t.orphans_gone_s is not None)
     stops = sorted(t.graph_stopped_s for t in results if t.graph_stopped_s is not None)
+    exits = sorted(t.supervisor_exit_s for t in results if t.supervisor_exit_s is not None)
     return {"trials": len(results), "passed": sum(t.passed for t in results),
             "graph_stopped_max_s": stops[-1] if stops else None,
+            "supervisor_exit_max_s": exits[-1] if exits else None,
             "within_goal": sum(t.within_goal for t in results),
             "orphans_gone_max_s": times[-1] if times else None,
             "orphans_gone_median_s": times[len(times) // 2] if times else None,
