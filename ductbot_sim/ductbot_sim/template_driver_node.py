@@ -12,6 +12,11 @@ period (``rate_hz``, wall clock) it:
 4. applies (:meth:`TemplateDriver.write_torques`) the newest valid command, zero before the
    first one and while the watchdog is active.
 
+Commands come only from the commander (``commander_node``, default /tracking_controller) and,
+with ``command_key_file``, only tagged with the run's key (the one-commander rule and the
+authenticated commands of docs/security.md, through the simulator's own
+:class:`~ductbot_sim.commander_watch.CommanderWatch`).
+
 Port it: replace ``read_wheels`` and ``write_torques`` with your motor controller's API and the
 odometry covariances with your encoders' (``odom_variance``); keep the command checks and the
 watchdog (:class:`~ductbot_sim.core.command_gate.CommandChecker` and
@@ -29,13 +34,16 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from ductbot_control.core.command_auth import CommandKey, read_key
 from ductbot_control.ros import topics
 from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
 from ductbot_control.ros.lifecycle import run_node
 from ductbot_control.ros.parameters import DeclaredParameters, flatten
 from ductbot_control.ros.qos import qos_for
 from ductbot_msgs.msg import WheelTorques
+from ductbot_sim.commander_watch import CommanderWatch
 from ductbot_sim.core.command_gate import ACCEPTED, CommandChecker, Watchdog
+from ductbot_sim.core.commander import CommanderGuard
 from ductbot_sim.core.motor_driver import MotorModel, MotorParams
 from ductbot_sim.sim_messages import WHEEL_JOINTS, header, yaw_quaternion
 
@@ -47,6 +55,10 @@ DOCS = {
     "rate_hz": "odometry and control rate [Hz] (read-only)",
     "odom_variance": "variance declared on the diagonal of the /odom covariances "
                      "[m^2, rad^2, (m/s)^2, (rad/s)^2]",
+    "commander_node": "the one node whose /wheel_torques are applied (fully qualified); "
+                      "empty: any publisher (docs/security.md) (read-only)",
+    "command_key_file": "file holding the command key (0600, 64 hex digits): only commands "
+                        "tagged with it are applied; empty: no tags checked (read-only)",
 }
 
 
@@ -58,6 +70,8 @@ class DriverConfig:
     rate_hz: float
     odom_variance: float
     motor: MotorParams
+    commander_node: str
+    command_key: CommandKey | None  # from command_key_file; its repr hides the bytes
 
 
 def build_config(c: dict[str, Any]) -> DriverConfig:
@@ -68,14 +82,18 @@ def build_config(c: dict[str, Any]) -> DriverConfig:
         raise ValueError(f"command_future_tolerance_s must be >= 0, "
                          f"got {c['command_future_tolerance_s']!r}")
     motor = MotorParams(**{k: float(v) for k, v in c["motor"].items()})
+    CommanderGuard(str(c["commander_node"]))  # validates the name
+    key = read_key(c["command_key_file"]) if c["command_key_file"] else None
     return DriverConfig(*(float(c[k]) for k in ("tau_max_nm", "command_timeout_s",
                                                 "command_future_tolerance_s", "rate_hz",
-                                                "odom_variance")), motor=motor)
+                                                "odom_variance")), motor=motor,
+                        commander_node=str(c["commander_node"]), command_key=key)
 
 
 def default_parameters() -> dict[str, Any]:
     return {"tau_max_nm": 0.95, "command_timeout_s": 0.2, "command_future_tolerance_s": 0.05,
-            "rate_hz": 100.0, "odom_variance": 1e-4,
+            "rate_hz": 100.0, "odom_variance": 1e-4, "commander_node": "/tracking_controller",
+            "command_key_file": "",
             **flatten({"motor": dataclasses.asdict(MotorParams())})}
 
 
@@ -83,7 +101,9 @@ class TemplateDriver(Node):
     def __init__(self, name: str = "template_driver") -> None:
         super().__init__(name)
         self.params = DeclaredParameters(self, default_parameters(), DOCS, build_config,
-                                         on_change=self._on_params, read_only=("rate_hz",))
+                                         on_change=self._on_params,
+                                         read_only=("rate_hz", "commander_node",
+                                                    "command_key_file"))
         self.cfg: DriverConfig = self.params.built
         self.model = MotorModel(self.cfg.motor)
         self.checker = CommandChecker(0.0, 0, 0)  # limits set from the parameters below
@@ -97,8 +117,11 @@ class TemplateDriver(Node):
                                                qos_for(topics.JOINT_STATES))
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
                                               qos_for(topics.DIAGNOSTICS))
-        self.create_subscription(WheelTorques, topics.WHEEL_TORQUES.name, self._on_command,
-                                 qos_for(topics.WHEEL_TORQUES))
+        sub = self.create_subscription(WheelTorques, topics.WHEEL_TORQUES.name,
+                                       self._on_command, qos_for(topics.WHEEL_TORQUES))
+        self.commander = CommanderWatch(self, sub, self.cfg.commander_node, self.cfg.command_key,
+                                        lambda: self.publish_status(
+                                            self.get_clock().now().nanoseconds))
         self.period_s = 1.0 / self.cfg.rate_hz
         self.ticks = 0
         self.create_timer(self.period_s, self._on_timer)
@@ -131,6 +154,10 @@ class TemplateDriver(Node):
         tau = (float(msg.left_nm), float(msg.right_nm))
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         now_ns = self.get_clock().now().nanoseconds
+        if not self.commander.admit(msg):
+            self.get_logger().warn("command not from the commander: rejected",
+                                   throttle_duration_sec=1.0)
+            return
         verdict = self.checker.check(tau, stamp_ns, now_ns)
         if verdict != ACCEPTED:
             self.get_logger().warn(f"command {verdict}", throttle_duration_sec=1.0)
@@ -145,7 +172,8 @@ class TemplateDriver(Node):
         (no valid command for command_timeout_s, counted from the start until the first)."""
         if self.watchdog.poll(self.now_s()):
             self.publish_status(self.get_clock().now().nanoseconds)
-        if self.last_tau is None or self.watchdog.active:
+        self.commander.refresh()
+        if self.last_tau is None or self.watchdog.active or self.commander.blocked:
             return (0.0, 0.0)
         return self.last_tau
 
@@ -182,7 +210,10 @@ class TemplateDriver(Node):
             position=[angles[s] for s in sides], velocity=[speeds[s] for s in sides]))
 
     def publish_status(self, stamp_ns: int) -> None:
-        if self.watchdog.active:
+        commander_level, commander_message = self.commander.guard.status()
+        if commander_level != "OK":
+            level, message = (ERROR if commander_level == "ERROR" else WARN), commander_message
+        elif self.watchdog.active:
             level, message = ERROR, "no valid command: zero torque applied"
         elif self.checker.rejected:
             level, message = WARN, "commands were rejected (see values)"
@@ -191,7 +222,7 @@ class TemplateDriver(Node):
         values = {"watchdog_active": self.watchdog.active, "watchdog_trips": self.watchdog.trips,
                   "tau_max_nm": self.cfg.tau_max_nm,
                   "command_timeout_s": self.cfg.command_timeout_s, "rate_hz": self.cfg.rate_hz,
-                  "accepted": self.accepted, **self.checker.counts}
+                  "accepted": self.accepted, **self.checker.counts, **self.commander.counts()}
         self.diag_pub.publish(diagnostic_array(header(stamp_ns, "").stamp,
                                                f"{self.get_name()}: command", "ductbot_driver",
                                                level, message, values))

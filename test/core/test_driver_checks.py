@@ -22,6 +22,7 @@ from ductbot_bringup.driver_check.checks import (
 )
 from ductbot_bringup.driver_check.runner import Plan
 from ductbot_sim.core.command_gate import ACCEPTED, CommandChecker, Watchdog
+from ductbot_sim.core.commander import CommanderGuard
 from ductbot_sim.core.motor_driver import MotorModel, MotorParams
 
 DT_S = 0.01
@@ -35,6 +36,7 @@ class Faults:
     no_watchdog: bool = False
     future_lead_s: float = 0.0       # odometry stamped this far ahead
     zero_covariance: bool = False
+    no_commander_rule: bool = False  # applies a foreign node's commands
 
 
 def synthetic_run(faults: Faults = Faults()) -> Recording:
@@ -44,6 +46,7 @@ def synthetic_run(faults: Faults = Faults()) -> Recording:
     checker = CommandChecker(PLAN.tau_max_nm, round(PLAN.command_timeout_s * 1e9), 50_000_000)
     watchdog = Watchdog(PLAN.command_timeout_s)
     watchdog.start(0.0)
+    guard = CommanderGuard(PLAN.commander)
     last_tau: tuple[float, float] | None = None
     model = MotorModel(MotorParams())
     rec = Recording(command_timeout_s=PLAN.command_timeout_s)
@@ -51,15 +54,17 @@ def synthetic_run(faults: Faults = Faults()) -> Recording:
     stamp = 0.0
 
     def play(duration_s: float, command: tuple[float, float] | None, shift_s: float = 0.0,
-             ) -> Window:
+             foreign: bool = False) -> Window:
         nonlocal t, stamp, last_tau
         start, sent = t, 0
+        guard.update([PLAN.commander, "/ductbot_check_foreign"] if foreign else [PLAN.commander])
         while t < start + duration_s - 1e-9:
             if command is not None:
                 sent += 1
                 stamp_ns = round((stamp + shift_s) * 1e9)
-                if faults.apply_everything or checker.check(
-                        command, stamp_ns, round(t * 1e9)) == ACCEPTED:
+                admitted = faults.no_commander_rule or guard.admit()
+                if admitted and (faults.apply_everything or checker.check(
+                        command, stamp_ns, round(t * 1e9)) == ACCEPTED):
                     last_tau = command
                     watchdog.feed(t)
             if not faults.no_watchdog:  # without it: the last valid command for ever
@@ -77,7 +82,8 @@ def synthetic_run(faults: Faults = Faults()) -> Recording:
             if round(t / DT_S) % 50 == 0:
                 rec.diagnostics.append(DiagSample(t, {
                     "watchdog_active": str(watchdog.active),
-                    **{k: str(v) for k, v in checker.counts.items()}}))
+                    **{k: str(v) for k, v in checker.counts.items()},
+                    "rejected_foreign": str(guard.rejected_foreign)}))
         return Window(start, t, sent)
 
     w = rec.windows
@@ -96,6 +102,8 @@ def synthetic_run(faults: Faults = Faults()) -> Recording:
     play(1.0, (0.0, 0.0))
     w["recovery"] = play(PLAN.window_s, (valid, valid))
     play(1.0, (0.0, 0.0))
+    w["foreign"] = play(PLAN.window_s, (valid, valid), foreign=True)
+    play(1.0, (0.0, 0.0))
     w["nonfinite"] = play(PLAN.window_s, (math.nan, valid))
     play(1.2, (0.0, 0.0))
     return rec
@@ -108,7 +116,7 @@ def failed(rec: Recording) -> set[str]:
 def test_conformant_driver_passes_every_check() -> None:
     results = checks.evaluate(synthetic_run())
     assert [r.name for r in results if not r.passed] == []
-    assert len(results) == 16  # the optional counter and watchdog-report checks are included
+    assert len(results) == 17  # the optional counter and watchdog-report checks are included
 
 
 def test_driver_applying_everything_fails_the_rejection_checks() -> None:
@@ -116,6 +124,11 @@ def test_driver_applying_everything_fails_the_rejection_checks() -> None:
     assert {"over-limit command not applied", "stale command not applied",
             "future command not applied", "nonfinite command not applied",
             "rejections counted in /diagnostics"} <= bad
+
+
+def test_driver_applying_a_foreign_nodes_commands_fails_the_commander_check() -> None:
+    assert failed(synthetic_run(Faults(no_commander_rule=True))) == {
+        "foreign command not applied", "rejections counted in /diagnostics"}
 
 
 def test_driver_without_watchdog_fails_the_watchdog_check() -> None:

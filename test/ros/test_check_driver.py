@@ -38,11 +38,12 @@ def check_driver(env: dict[str, str], *extra: str) -> tuple[int, str, str]:
 
 
 def start_and_check(processes: ProcessGroup, env: dict[str, str], ros_node: object,
-                    name: str, argv: list[str], log_dir: Path) -> tuple[int, str, str]:
+                    name: str, argv: list[str], log_dir: Path, *extra: str,
+                    ) -> tuple[int, str, str]:
     driver = processes.start(name, argv, env, log_path=log_dir / f"{name}.log")
     assert wait_for_publishers(ros_node, ODOM.name, timeout_s=30.0), (  # type: ignore[arg-type]
         f"{name} published no /odom: {driver.log_path}")
-    result = check_driver(env)
+    result = check_driver(env, *extra)
     assert driver.poll() is None, f"{name} died during the check (log {driver.log_path})"
     return result
 
@@ -62,12 +63,14 @@ def test_check_driver_passes_against_the_simulator_and_the_template(
         driver: str, processes: ProcessGroup, ros_env: dict[str, str], ros_node: object,
         tmp_path: Path) -> None:
     argv = [str(executable("ductbot_sim", driver))]
-    if driver == "platform_sim":
-        argv += ["--ros-args", "-p", "time_mode:=realtime"]
+    if driver == "platform_sim":  # the template's commander_node default is the contract's
+        argv += ["--ros-args", "-p", "time_mode:=realtime",
+                 "-p", "commander_node:=/tracking_controller"]
     code, out, err = start_and_check(processes, ros_env, ros_node, driver, argv, tmp_path)
     verdicts = rows(out)
     assert code == 0, f"{out}\n{err}"
-    assert len(verdicts) == 16 and set(verdicts.values()) == {"PASS"}, out
+    assert len(verdicts) == 17 and set(verdicts.values()) == {"PASS"}, out
+    assert verdicts["foreign command not applied"] == "PASS"
     assert "WHEELS WILL TURN" in err and "20 % of the limit" in err
 
 
@@ -86,6 +89,29 @@ def test_check_driver_fails_against_a_broken_driver_naming_the_failure(
     assert named in err.splitlines()[-1]  # the summary line names it
 
 
+def test_with_a_command_key_the_template_applies_only_tagged_commands(
+        processes: ProcessGroup, ros_env: dict[str, str], ros_node: object,
+        tmp_path: Path) -> None:
+    """docs/security.md: the template driver verifies tags with its key; check-driver tags
+    its commands with the same key and every check passes; without the key nothing it sends
+    is applied."""
+    from ductbot_control.core.command_auth import new_key, write_key
+
+    key_file = write_key(tmp_path / "secrets" / "command_key", new_key())
+    argv = [str(executable("ductbot_sim", "template_driver")), "--ros-args",
+            "-p", f"command_key_file:={key_file}"]
+    code, out, err = start_and_check(processes, ros_env, ros_node, "template_driver", argv,
+                                     tmp_path, "--command-key", str(key_file))
+    command_rows = {name: verdict for name, verdict in rows(out).items()
+                    if "command" in name or name.startswith(("watchdog", "recovers", "rejections"))}
+    # (the /odom timing rows are the driver's, judged in the test above, and load-dependent)
+    assert len(command_rows) == 11 and set(command_rows.values()) == {"PASS"}, \
+        f"{code}\n{out}\n{err}"
+    assert "tagged with the command key" in err
+    code, out, err = check_driver(ros_env)  # untagged: refused, so no valid command applies
+    assert code == 1 and rows(out)["valid command applied"] == "FAIL", out
+
+
 def test_check_driver_without_a_driver_fails_saying_what_it_waited_for(
         ros_env: dict[str, str]) -> None:
     code, out, err = check_driver(ros_env, "--discovery-timeout", "2")
@@ -95,7 +121,8 @@ def test_check_driver_without_a_driver_fails_saying_what_it_waited_for(
 
 @pytest.mark.parametrize("args", [["--tau-max", "nan"], ["--command-timeout", "-1"],
                                   ["--fraction", "0.9"], ["--odom-topic", "odom"],
-                                  ["--domain-id", "999"]])
+                                  ["--domain-id", "999"], ["--commander", "tracking_controller"],
+                                  ["--command-key", "/nonexistent/key"]])
 def test_check_driver_refuses_bad_input_with_exit_2(args: list[str],
                                                     ros_env: dict[str, str]) -> None:
     code, out, err = check_driver(ros_env, *args)

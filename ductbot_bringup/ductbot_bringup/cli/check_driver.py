@@ -2,10 +2,11 @@
 
 A conformance run against a live motor-driver node (docs/interfaces.md, "The motor-driver
 contract"): sends valid commands of a small fraction of the torque limit and invalid ones
-(non-finite, over the limit, stale, stamped in the future), stops commanding to trip the
-watchdog, and judges from the driver's own /odom, /joint_states and /diagnostics; prints a
-pass/fail table with the measured figures. Takes about 15 s after the driver is found and
-leaves it commanded to zero torque.
+(non-finite, over the limit, stale, stamped in the future), valid ones from a foreign node
+(the one-commander rule, docs/security.md), stops commanding to trip the watchdog, and
+judges from the driver's own /odom, /joint_states and /diagnostics; prints a pass/fail table
+with the measured figures. Takes about 16 s after the driver is found and leaves it commanded
+to zero torque.
 
 Exit codes: 0 every check passed; 1 a check failed or no driver was found; 2 bad input;
 130 interrupted.
@@ -17,11 +18,13 @@ import argparse
 import math
 import os
 import sys
+from pathlib import Path
 from typing import Any
 
 from ductbot_bringup.driver_check.checks import evaluate, table
 from ductbot_bringup.driver_check.runner import MIN_WINDOW_SAMPLES, OVER_LIMIT_FACTOR, Plan
 from ductbot_bringup.graph.external import resolve_domain
+from ductbot_control.core.command_auth import read_key
 
 CONTRACT_COMMAND_TIMEOUT_S = 0.2
 CONTRACT_TAU_MAX_NM = 0.95
@@ -42,6 +45,12 @@ def add_parser(subparsers: Any) -> None:
                    help="declared odometry rate to hold /odom to (default: only steadiness)")
     p.add_argument("--fraction", type=float, default=0.2,
                    help="valid commands as a fraction of --tau-max (default 0.2, at most 0.5)")
+    p.add_argument("--commander", default="/tracking_controller", metavar="NODE",
+                   help="the driver's commander_node: check-driver's own node takes this "
+                        "name (default /tracking_controller)")
+    p.add_argument("--command-key", type=Path, default=None, metavar="FILE",
+                   help="the driver's command key file: tag every command with it "
+                        "(docs/security.md)")
     p.add_argument("--discovery-timeout", type=float, default=15.0, metavar="S",
                    help="wait this long for the driver (default 15)")
     p.set_defaults(run=run)
@@ -59,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
     domain = domain_from(args)
     plan = Plan(command_timeout_s=args.command_timeout, tau_max_nm=args.tau_max,
                 fraction=args.fraction, discovery_timeout_s=args.discovery_timeout,
-                odom_topic=args.odom_topic)
+                odom_topic=args.odom_topic, commander=args.commander)
+    key = read_key(args.command_key) if args.command_key is not None else None
     if args.rate_hz is not None and not (math.isfinite(args.rate_hz) and args.rate_hz > 0):
         raise ValueError(f"--rate-hz must be finite and > 0, got {args.rate_hz!r}")
     print(f"check-driver: domain {domain}, command_timeout_s {plan.command_timeout_s:g}, "
@@ -67,8 +77,10 @@ def run(args: argparse.Namespace) -> int:
           "On a real robot the WHEELS WILL TURN: put it on blocks. Valid commands are "
           f"{100 * plan.fraction:.0f} % of the limit ({plan.valid_nm:.3g} N*m per side, "
           f"{plan.window_s:g} s at a time); over-limit commands ({OVER_LIMIT_FACTOR:g} x the "
-          "limit) are sent briefly and must be rejected.", file=sys.stderr, flush=True)
-    session = Session(domain, plan)
+          "limit) are sent briefly and must be rejected. Commands come from node "
+          f"{plan.commander}" + (", tagged with the command key" if key else "") + ".",
+          file=sys.stderr, flush=True)
+    session = Session(domain, plan, key)
     try:
         if not session.wait_for_driver():
             print(f"check-driver: FAILED: no driver on domain {domain}: no {plan.odom_topic} "

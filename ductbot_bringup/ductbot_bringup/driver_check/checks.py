@@ -29,7 +29,8 @@ DECLARED_RATE_TOLERANCE = 0.05  # measured odometry rate within 5 % of the decla
 POSE_DIAGONAL = (0, 7, 35)   # x, y, yaw in the 6x6 row-major covariance
 TWIST_DIAGONAL = (0, 7, 35)  # v_x, v_y, omega
 
-BAD_WINDOWS = ("over_limit", "stale", "future", "nonfinite")
+# commands a driver must not apply; "foreign": valid, but from a node other than the commander
+BAD_WINDOWS = ("over_limit", "stale", "future", "foreign", "nonfinite")
 
 
 @dataclass(frozen=True)

@@ -12,14 +12,21 @@ the stamp of the newest odometry, shifted for the stale and future windows):
 4. ``drive`` (valid, as the baseline) then ``gap``: no command for
    max(3 * command_timeout_s, command_timeout_s + 0.5 s): the watchdog must zero the torque;
 5. ``recovery``: valid again, as the baseline;
-6. ``nonfinite``: NaN / inf on one side or both, last (a driver that applies NaN may be
+6. ``foreign``: the baseline's torque from a second node (``ductbot_check_foreign``, untagged)
+   while the checker, the commander, sends nothing: the one-commander rule must refuse it;
+   the foreign node leaves the graph after the window;
+7. ``nonfinite``: NaN / inf on one side or both, last (a driver that applies NaN may be
    broken for good after it);
-7. zero torque until the driver's next /diagnostics (or 1.5 s): the robot is left commanded
+8. zero torque until the driver's next /diagnostics (or 1.5 s): the robot is left commanded
    to zero torque.
 
 Before each window the robot is brought to rest with valid zero-torque commands (until
 |v_x| < :data:`REST_MPS` or ``rest_max_s``); a window in which too little odometry arrived is
 played again (:meth:`Session._judged`).
+
+The checker's node is named like the driver's commander (``Plan.commander``, the contract's
+/tracking_controller), so a driver that applies the one-commander rule takes its commands;
+with a command key it tags them (ductbot_control.core.command_auth).
 """
 
 from __future__ import annotations
@@ -38,6 +45,8 @@ from ductbot_bringup.driver_check.checks import (
     WheelSample,
     Window,
 )
+from ductbot_control.core.command_auth import CommandKey, CommandSigner
+from ductbot_sim.core.commander import CommanderGuard
 
 COMMAND_RATE_HZ = 100.0
 CLOCK_TOPIC = "/clock"
@@ -61,8 +70,12 @@ class Plan:
     rest_max_s: float = 1.5          # longest wait for the robot to come to rest [s]
     discovery_timeout_s: float = 15.0
     odom_topic: str = "/odom"
+    commander: str = "/tracking_controller"  # the checker's node: the driver's commander
 
     def __post_init__(self) -> None:
+        if not self.commander:
+            raise ValueError("the commander must be a node name like /tracking_controller")
+        CommanderGuard(self.commander)  # a fully qualified node name, else ValueError
         for name in ("command_timeout_s", "tau_max_nm", "window_s", "rest_max_s",
                      "discovery_timeout_s"):
             value = getattr(self, name)
@@ -94,7 +107,7 @@ class Session:
     """One rclpy context on ``domain_id``: the checker's subscriptions and its command
     publisher. Call :meth:`wait_for_driver`, then :meth:`run`, then :meth:`close`."""
 
-    def __init__(self, domain_id: int, plan: Plan) -> None:
+    def __init__(self, domain_id: int, plan: Plan, key: CommandKey | None = None) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
@@ -111,15 +124,21 @@ class Session:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("ductbot_check_driver", context=self.context)
+        namespace, name = plan.commander.rsplit("/", 1)
+        self.node = rclpy.create_node(name, namespace=namespace or "/", context=self.context)
+        self.signer = CommandSigner(key) if key is not None else None
+        import ductbot_control.control_messages as control_messages
+
+        self.sign = control_messages.sign
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.rec = Recording(command_timeout_s=plan.command_timeout_s)
         self.clock_stamps_s: list[float] = []
         self.latest_stamp_ns: int | None = None
         self.repeated = 0  # windows played again (starved of odometry)
+        self.torque_qos = qos_for(topics.WHEEL_TORQUES)
         self.pub = self.node.create_publisher(WheelTorques, topics.WHEEL_TORQUES.name,
-                                              qos_for(topics.WHEEL_TORQUES))
+                                              self.torque_qos)
         node = self.node
         node.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, qos_for(topics.CLOCK))
         node.create_subscription(Odometry, plan.odom_topic, self._on_odom, qos_for(topics.ODOM))
@@ -169,7 +188,7 @@ class Session:
         msg.header.frame_id = "base_link"
         msg.left_nm = msg.left_requested_nm = float(left_nm)
         msg.right_nm = msg.right_requested_nm = float(right_nm)
-        self.pub.publish(msg)
+        self.pub.publish(self.sign(msg, self.signer))
 
     def _spin_for(self, duration_s: float, command: Callable[[int], tuple[float, float]] | None,
                   shift_s: float = 0.0, until: Callable[[], bool] | None = None) -> Window:
@@ -261,12 +280,35 @@ class Session:
 
         w["gap"] = self._judged(drive_and_gap)
         w["recovery"] = self._judged(lambda: self._hold(valid, valid))
+        w["foreign"] = self._judged(lambda: self._foreign(valid))
         w["nonfinite"] = self._judged(nonfinite_window)
         self.finish()
         steps = [b - a for a, b in zip(self.clock_stamps_s, self.clock_stamps_s[1:],
                                        strict=False) if b > a]
         self.rec.clock_step_s = sorted(steps)[len(steps) // 2] if steps else 0.0
         return self.rec
+
+    def _foreign(self, torque_nm: float) -> Window:
+        """Rest, then one window of ``torque_nm`` from a foreign node (untagged) while the
+        checker sends nothing; the foreign node is gone afterwards."""
+        self._rest()
+        node = self.rclpy.create_node("ductbot_check_foreign", context=self.context)
+        try:
+            pub = node.create_publisher(self.msg_type, self.pub.topic_name, self.torque_qos)
+            self._spin_for(self.plan.discovery_timeout_s, None,
+                           until=lambda: pub.get_subscription_count() >= 1)
+            start, sent = time.monotonic(), 0
+            while time.monotonic() - start < self.plan.window_s:
+                msg = self.msg_type(left_nm=torque_nm, right_nm=torque_nm)
+                stamp_ns = self.latest_stamp_ns or 0
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+                msg.header.frame_id = "base_link"
+                pub.publish(msg)
+                sent += 1
+                self._spin_for(1.0 / COMMAND_RATE_HZ, None)
+            return Window(start, time.monotonic(), sent)
+        finally:
+            node.destroy_node()
 
     def finish(self) -> None:
         """Zero torque until the driver's next /diagnostics (its counters after the last
