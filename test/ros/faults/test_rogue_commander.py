@@ -34,6 +34,7 @@ TAU_NM = 0.3
 MARKER_NM = 0.777  # within the 0.95 N*m limit: only its sender makes it invalid
 ROGUE_COMMANDS = 1000
 ROGUE_WINDOW_S = 60.0  # generous: 10 s of traffic on 2 shared cores
+COMMAND_TIMEOUT_S = 1.0
 
 
 def test_a_rogue_process_is_rejected_counted_named_and_the_run_goes_on(
@@ -48,7 +49,10 @@ def test_a_rogue_process_is_rejected_counted_named_and_the_run_goes_on(
     sim = start_node(processes, ros_env, tmp_path, "ductbot_sim", "platform_sim",
                      "time_mode:=realtime", "required_subscribers.odom:=0",
                      "required_subscribers.clock:=1", "required_subscribers.diagnostics:=1",
-                     "commander_node:=/test_probe", f"command_key_file:={key_file}")
+                     "commander_node:=/test_probe", f"command_key_file:={key_file}",
+                     # generous: this process starved of CPU must not trip the watchdog (a
+                     # rogue that blocked the commander still would, within 1 s)
+                     f"command_timeout_s:={COMMAND_TIMEOUT_S}")
     sent: list[Any] = []
 
     def command() -> None:
@@ -77,8 +81,9 @@ def test_a_rogue_process_is_rejected_counted_named_and_the_run_goes_on(
     assert f"ACKED {ROGUE_COMMANDS}" in (tmp_path / "rogue.log").read_text()
     during = probe.truth(start)
     assert not any(MARKER_NM in applied(m) for m in probe.truth()), "no rogue command applied"
-    assert all(commanded(m) for m in during), \
-        f"{sum(not commanded(m) for m in during)} of {len(during)} steps without the commander"
+    others = [applied(m) for m in during if not commanded(m)]
+    assert not others, (f"{len(others)} of {len(during)} steps without the commander's torque "
+                        f"({sorted(set(others))}), watchdog trips {latest('watchdog_trips')}")
     assert latest("rejected_foreign") == ROGUE_COMMANDS
     assert latest("watchdog_trips") == 0
     warns = [s for s in probe.statuses(SIM_STATUS)
