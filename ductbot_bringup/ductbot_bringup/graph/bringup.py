@@ -126,7 +126,10 @@ class Bringup:
         self.env["RCUTILS_COLORIZED_OUTPUT"] = "0"
 
     def _start(self, name: str, argv: list[str]) -> ManagedProcess:
-        proc = self.group.start(name, argv, self.env, self.run.log(name))
+        # if this process dies, the kernel kills the nodes at once (an orphan has nothing to
+        # flush) and asks the recorder to finalise the bag (graph.processes)
+        death = signal.SIGTERM if name == "recorder" else signal.SIGKILL
+        proc = self.group.start(name, argv, self.env, self.run.log(name), death_signal=death)
         write_pids(self.run.directory / "pids.json", self.group.processes)
         return proc
 
@@ -359,10 +362,14 @@ def run(args: argparse.Namespace) -> int:
         if lease is not None:
             lease.release()
     print(f"run directory: {directory}", file=sys.stderr)
-    (directory / "exit_codes.json").write_text(json.dumps(codes, indent=2))
+    try:
+        (directory / "exit_codes.json").write_text(json.dumps(codes, indent=2))
+        if graph.record:
+            write_layout(directory, scenario.build_platform_params().tau_max_nm)  # next to the bag
+    except OSError as exc:  # the run's own failure, if any, stays the reported cause
+        failure = failure or f"cannot write the run's outputs in {directory}: {exc}"
     if graph.record:
-        print_summary(graph)
-        write_layout(directory, scenario.build_platform_params().tau_max_nm)  # next to the bag
+        print_summary(graph)  # never raises
     if failure is not None:
         print(f"ductbot run: FAILED: {failure}", file=sys.stderr)
         return 1
