@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -55,7 +56,7 @@ from ductbot_control.ros.topics import BY_NAME, GRAPH_TOPICS, Topic
 POLL_PERIOD_S = 0.005  # the recorder takes waiting messages at least this often
 DRAIN_QUIET_S = 0.3  # after a stop, take in-flight messages until this long without one
 ORPHAN_DRAIN_QUIET_S = 0.1  # the same when the supervisor died (the peers are stopping too)
-ORPHAN_GRACE_S = 2.0  # an orphaned recorder still finalising after this long exits hard
+ORPHAN_GRACE_S = 1.5  # an orphaned recorder still finalising after this long exits hard
 INFINITE = QosTime(2147483647, 4294967295)  # rosbag2's spelling of an infinite duration
 
 
@@ -155,10 +156,10 @@ class Recorder(Node):
                 self.get_logger().error(f"{topic.name}: message not recorded ({exc!r}); "
                                         "counted as unwritable")
 
-    def flush(self) -> None:
+    def flush(self, flush_period_s: float) -> None:
         """Makes the bag durable so far and notes the publisher counts (loss accounting)."""
         self.writer.note_publishers({t.name: self.count_publishers(t.name) for t in self.topics})
-        self.writer.flush()
+        self.writer.flush(flush_period_s)
 
     def maybe_split(self) -> None:
         if not self.split:
@@ -249,7 +250,7 @@ def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> 
         if not recorder.poll():
             time.sleep(POLL_PERIOD_S)  # nothing waiting: the polling period, not a wait
         if time.monotonic() >= next_flush:
-            recorder.flush()
+            recorder.flush(flush_period_s)
             recorder.maybe_split()
             next_flush = time.monotonic() + flush_period_s
     # Take what is still in flight: poll until a quiet period passes without one (at most 5 s).
@@ -263,5 +264,15 @@ def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> 
             time.sleep(POLL_PERIOD_S)
 
 
+def entry() -> None:
+    """The executable: :func:`main`, then exit without the interpreter's teardown (0.4-0.5 s
+    under load after everything is written, closed and rclpy shut down: the bulk of the time
+    an orphaned recorder outlived its supervisor)."""
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    entry()

@@ -1,21 +1,24 @@
 """SIGKILL sweep: each process of `ductbot run` killed at a random moment, then checked.
 
 ``python -m ductbot_bringup.bench.kill_sweep [--targets supervisor,recorder,...] [--trials 5]
-[--seed S] [--window-s 8] [--out DIR] [--json]``
+[--seed S] [--window-s 8] [--from start|stepping] [--out DIR]``
 
 One trial starts the graph of the default scenario (lockstep, recorded, ``--duration 600``: the
 run only ends by the fault), waits until the target process is listed in ``pids.json`` (at once
-for ``supervisor``), sleeps a random delay in ``[0, window_s)`` (start-up, then stepping) and
-SIGKILLs it. It then checks the issue-14 goals:
+for ``supervisor``; with ``--from stepping``: until the bag holds 100 flushed messages, the
+simulator stepping), sleeps a random delay in ``[0, window_s)`` and SIGKILLs it. It then
+checks the issue-14 goals:
 
-- no orphan: every process in ``pids.json`` has exited (``orphans_gone_s``: time from the kill
-  until the last one did; goal 2 s, ``ORPHAN_GOAL_S``);
-- the supervisor (when it is not the target) exits 1 with a ``FAILED`` line naming the target;
+- no orphan: every graph process has exited (``orphans_gone_s``: the supervisor killed, from the
+  kill until the last one did; a node killed, the same from the supervisor's exit for what it
+  left behind; a problem after ``ORPHAN_LIMIT_S``; the goal, 2 s, is ``within_goal``);
+- a node killed: the supervisor stops its peers (``graph_stopped_s``, from the kill), prints the
+  summary and exits 1 with a ``FAILED`` line naming the target (``supervisor_exit_s``);
 - the bag is finalised (``metadata.yaml``) or ``ductbot recover`` rescues it (``bag``:
-  ``finalised`` / ``recovered`` / ``none`` when the kill came before the recorder created it);
-  ``unrecoverable`` fails the trial.
+  ``finalised`` / ``recovered`` / ``none`` when the kill came before the recorder created it),
+  as expected for the target (``EXPECTED_BAGS``).
 
-Prints one JSON object per trial and a summary (``--json``: one object with every trial).
+Prints one JSON object per trial and a summary; exit 0 if every trial passed within the goal.
 ROS-free: the graph runs in child processes; each trial leases its own ROS_DOMAIN_ID.
 """
 
@@ -26,6 +29,7 @@ import json
 import os
 import random
 import signal
+import subprocess
 import sys
 import tempfile
 import time
@@ -41,6 +45,12 @@ from ductbot_bringup.graph.processes import (
 
 TARGETS = ("recorder", "reference_publisher", "tracking_controller", "platform_sim",
            "supervisor")
+# "none": killed before the recorder created the bag; a node's death makes the supervisor stop
+# the recorder (finalised); the supervisor's, SIGTERM to the recorder (finalised, or recovered
+# after its hard exit); the recorder's own, what it had flushed (recovered)
+EXPECTED_BAGS = {"recorder": ("recovered", "none"),
+                 "supervisor": ("finalised", "recovered", "none")}
+EXPECTED_BAGS.update({t: ("finalised", "none") for t in TARGETS if t not in EXPECTED_BAGS})
 ORPHAN_GOAL_S = 2.0
 ORPHAN_LIMIT_S = 15.0  # give up waiting (the trial fails) after this long
 START_TIMEOUT_S = 120.0
@@ -53,6 +63,8 @@ class Trial:
     target: str
     delay_s: float
     killed: bool = False  # False: the target was not running at the chosen moment
+    graph_stopped_s: float | None = None  # a node killed: until its peers were stopped
+    supervisor_exit_s: float | None = None  # a node killed: until the supervisor exited
     orphans_gone_s: float | None = None  # None: some process still alive at ORPHAN_LIMIT_S
     exit_times_s: dict[str, float] = field(default_factory=dict)
     supervisor_code: int | None = None
@@ -62,7 +74,12 @@ class Trial:
 
     @property
     def passed(self) -> bool:
+        """No functional problem (the timing goal is :attr:`within_goal`)."""
         return not self.problems
+
+    @property
+    def within_goal(self) -> bool:
+        return self.orphans_gone_s is not None and self.orphans_gone_s <= ORPHAN_GOAL_S
 
 
 def _gone(pid: int) -> bool:
@@ -82,8 +99,9 @@ def _pids(run_dir: Path) -> dict[str, int]:
 
 def _graph_processes(run_dir: Path, exclude: int) -> dict[str, int]:
     """Live processes whose command line names ``run_dir`` (every node and the recorder: their
-    ``--params-file`` / ``--out`` are in it), by name, found in /proc: also one started just
-    before a supervisor died, before it could list it in ``pids.json``."""
+    ``--params-file`` / ``--out`` are in it), by script name (``python SCRIPT ...``), found in
+    /proc: also one started just before a supervisor died, before it could list it in
+    ``pids.json``."""
     marker = str(run_dir).encode()
     found = {}
     for entry in Path("/proc").glob("[0-9]*"):
@@ -93,8 +111,7 @@ def _graph_processes(run_dir: Path, exclude: int) -> dict[str, int]:
         except OSError:
             continue
         if pid != exclude and any(marker in arg for arg in argv) and not _gone(pid):
-            name = next((Path(a.decode()).name for a in argv if b"/lib/" in a), "")
-            found[name or ("recorder" if b"recorder" in b" ".join(argv) else str(pid))] = pid
+            found[Path(argv[1].decode()).name if len(argv) > 1 else str(pid)] = pid
     return found
 
 
@@ -104,8 +121,8 @@ def _bag_state(bag: Path) -> str:
 
     if (bag / "metadata.yaml").is_file():
         return "finalised"
-    if not any(bag.glob("*.mcap")):
-        return "none"
+    if not any(f.stat().st_size > 0 for f in bag.glob("*.mcap")):
+        return "none"  # killed before the recorder wrote anything
     try:
         recover(bag, bag.parent / "bag_recovered")
     except BagError as exc:
@@ -113,24 +130,51 @@ def _bag_state(bag: Path) -> str:
     return "recovered"
 
 
-def run_trial(target: str, delay_s: float, work: Path) -> Trial:
-    """One kill of ``target`` ``delay_s`` after it appeared; see the module docstring."""
+def flushed_messages(bag: Path) -> int:
+    """Messages already on disk in the bag's MCAP file, which may still be written (no footer)."""
+    from mcap.stream_reader import StreamReader
+
+    mcap = next(bag.glob("*.mcap"), None)
+    count = 0
+    if mcap is None:
+        return 0
+    with mcap.open("rb") as fh:
+        try:
+            for record in StreamReader(fh, skip_magic=False).records:
+                count += type(record).__name__ == "Message"
+        except Exception:  # the file ends mid-record (no footer yet): count what came before
+            pass
+    return count
+
+
+def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False,
+              env: dict[str, str] | None = None) -> Trial:
+    """One kill of ``target`` ``delay_s`` after it appeared (``stepping``: after the graph
+    stepped); see the module docstring. ``env``: a ROS environment with its own
+    ROS_DOMAIN_ID (default: lease one)."""
     if target not in TARGETS:
         raise ValueError(f"unknown target {target!r}; expected one of {', '.join(TARGETS)}")
     trial = Trial(target, round(delay_s, 3))
     run_dir = work / "run"
-    lease = DomainLease()
-    env = ros_environment(lease.domain_id, log_dir=work / "ros_log")
-    group = ProcessGroup(inherit_fds=(lease.fileno(),))
+    lease = None
+    if env is None:
+        lease = DomainLease()
+        env = ros_environment(lease.domain_id, log_dir=work / "ros_log")
+    group = ProcessGroup(inherit_fds=(lease.fileno(),) if lease is not None else ())
     argv = [sys.executable, "-m", "ductbot_bringup.graph.bringup", "default", "--out",
-            str(run_dir), "--domain-id", str(lease.domain_id), "--quiet", "--duration", "600"]
+            str(run_dir), "--domain-id", env["ROS_DOMAIN_ID"], "--quiet", "--duration", "600"]
     log = work / "bringup.log"
     try:
         supervisor = group.start("supervisor", argv, env, log_path=log)
-        if target != "supervisor" and not wait_until(
-                lambda: target in _pids(run_dir) or supervisor.poll() is not None,
-                START_TIMEOUT_S, poll_s=0.01):
-            trial.problems.append(f"{target} never started")
+
+        def started() -> bool:
+            if stepping:
+                return flushed_messages(run_dir / "bag") >= 100
+            return target == "supervisor" or target in _pids(run_dir)
+
+        if not wait_until(lambda: started() or supervisor.poll() is not None, START_TIMEOUT_S,
+                          poll_s=0.01 if not stepping else 0.2):
+            trial.problems.append(f"{target} never started ({'stepping' if stepping else ''})")
             return trial
         time.sleep(delay_s)
         pids = _pids(run_dir)
@@ -139,37 +183,56 @@ def run_trial(target: str, delay_s: float, work: Path) -> Trial:
             trial.problems.append(f"{target} not running at the kill (supervisor code "
                                   f"{supervisor.poll()}; log {log})")
             return trial
-        signal_process(victim)
+        before = _graph_processes(run_dir, exclude=supervisor.pid)
+        before.pop(target, None)
+        sigkill(victim)
         trial.killed = True
         killed = time.monotonic()
-        if target != "supervisor":
+        if target == "supervisor":  # every process left is an orphan from now on
+            trial.orphans_gone_s = _exit_times(before, killed, trial)
+        else:  # the supervisor stops the others, summarises the bag, exits
+            trial.graph_stopped_s = _exit_times(before, killed, trial)
             try:
                 trial.supervisor_code = supervisor.popen.wait(timeout=60.0)
-            except Exception:  # TimeoutExpired: recorded as a problem below
+                trial.supervisor_exit_s = round(time.monotonic() - killed, 3)
+            except subprocess.TimeoutExpired:
                 trial.problems.append("supervisor did not exit within 60 s of the kill")
-        pids = _graph_processes(run_dir, exclude=supervisor.pid)
-        pids.pop(target, None)
-
-        def all_gone() -> bool:
-            for name, pid in pids.items():
-                if name not in trial.exit_times_s and _gone(pid):
-                    trial.exit_times_s[name] = round(time.monotonic() - killed, 3)
-            return len(trial.exit_times_s) == len(pids)
-
-        if wait_until(all_gone, ORPHAN_LIMIT_S, poll_s=0.005):
-            trial.orphans_gone_s = max(trial.exit_times_s.values(), default=0.0)
-        else:
-            alive = sorted(set(pids) - set(trial.exit_times_s))
-            trial.problems.append(f"orphans alive {ORPHAN_LIMIT_S:.0f} s after the kill: "
-                                  f"{', '.join(alive)}")
+            # anything it started after the kill and left behind is an orphan
+            late = _graph_processes(run_dir, exclude=supervisor.pid)
+            late.pop(target, None)
+            trial.orphans_gone_s = _exit_times(late, time.monotonic(), trial)
+        stuck = trial.orphans_gone_s is None or (target != "supervisor"
+                                                 and trial.graph_stopped_s is None)
+        if stuck:
+            alive = [name for name, pid in {**before, **_graph_processes(
+                run_dir, exclude=supervisor.pid)}.items() if name != target and not _gone(pid)]
+            trial.problems.append(f"alive {ORPHAN_LIMIT_S:.0f} s after the kill: "
+                                  f"{', '.join(sorted(alive))}")
         _check_outcome(trial, log, run_dir / "bag")
     finally:
         group.stop_all(grace_s=5.0)
-        lease.release()
+        if lease is not None:
+            lease.release()
     return trial
 
 
-def signal_process(pid: int) -> None:
+def _exit_times(pids: dict[str, int], since: float, trial: Trial) -> float | None:
+    """Waits (at most ``ORPHAN_LIMIT_S``) until every process of ``pids`` exited, noting each
+    one's time from ``since`` in ``trial.exit_times_s``; the last one's (None: some alive)."""
+    times: dict[str, float] = {}
+
+    def all_gone() -> bool:
+        for name, pid in pids.items():
+            if name not in times and _gone(pid):
+                times[name] = round(time.monotonic() - since, 3)
+        return len(times) == len(pids)
+
+    done = wait_until(all_gone, ORPHAN_LIMIT_S, poll_s=0.005)
+    trial.exit_times_s.update(times)
+    return max(times.values(), default=0.0) if done else None
+
+
+def sigkill(pid: int) -> None:
     try:
         os.kill(pid, signal.SIGKILL)
     except ProcessLookupError:
@@ -177,9 +240,6 @@ def signal_process(pid: int) -> None:
 
 
 def _check_outcome(trial: Trial, log: Path, bag: Path) -> None:
-    if trial.orphans_gone_s is not None and trial.orphans_gone_s > ORPHAN_GOAL_S:
-        trial.problems.append(f"orphans gone only after {trial.orphans_gone_s:.2f} s "
-                              f"(goal {ORPHAN_GOAL_S:.0f} s)")
     if trial.target != "supervisor":
         text = log.read_text(errors="replace") if log.is_file() else ""
         failed = [ln for ln in text.splitlines() if "FAILED" in ln]
@@ -192,12 +252,13 @@ def _check_outcome(trial: Trial, log: Path, bag: Path) -> None:
         if "Traceback" in text:
             trial.problems.append(f"traceback in {log}")
     trial.bag = _bag_state(bag)
-    if trial.bag.startswith("unrecoverable"):
-        trial.problems.append(trial.bag)
+    if trial.bag not in EXPECTED_BAGS[trial.target]:
+        expected = " or ".join(EXPECTED_BAGS[trial.target])
+        trial.problems.append(f"bag {trial.bag}, expected {expected}")
 
 
-def sweep(targets: list[str], trials: int, seed: int, window_s: float,
-          out: Path) -> list[Trial]:
+def sweep(targets: list[str], trials: int, seed: int, window_s: float, out: Path,
+          stepping: bool = False) -> list[Trial]:
     """``trials`` kills of each target at delays drawn from ``random.Random(seed)``."""
     rng = random.Random(seed)
     results = []
@@ -205,15 +266,21 @@ def sweep(targets: list[str], trials: int, seed: int, window_s: float,
         for target in targets:
             work = out / f"{target}-{k}"
             work.mkdir(parents=True)
-            trial = run_trial(target, rng.uniform(0.0, window_s), work)
+            trial = run_trial(target, rng.uniform(0.0, window_s), work, stepping)
             results.append(trial)
-            print(json.dumps({**asdict(trial), "passed": trial.passed}), flush=True)
+            print(json.dumps({**asdict(trial), "passed": trial.passed,
+                              "within_goal": trial.within_goal}), flush=True)
     return results
 
 
 def summary(results: list[Trial]) -> dict[str, object]:
     times = sorted(t.orphans_gone_s for t in results if t.orphans_gone_s is not None)
+    stops = sorted(t.graph_stopped_s for t in results if t.graph_stopped_s is not None)
+    exits = sorted(t.supervisor_exit_s for t in results if t.supervisor_exit_s is not None)
     return {"trials": len(results), "passed": sum(t.passed for t in results),
+            "graph_stopped_max_s": stops[-1] if stops else None,
+            "supervisor_exit_max_s": exits[-1] if exits else None,
+            "within_goal": sum(t.within_goal for t in results),
             "orphans_gone_max_s": times[-1] if times else None,
             "orphans_gone_median_s": times[len(times) // 2] if times else None,
             "bags": {s: sum(t.bag == s for t in results)
@@ -228,6 +295,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=None, help="seed of the kill moments")
     p.add_argument("--window-s", type=float, default=8.0,
                    help="kill moments are drawn from [0, window) after the target started")
+    p.add_argument("--from", dest="origin", choices=("start", "stepping"), default="start",
+                   help="count the delay from the target's start (default) or from stepping")
     p.add_argument("--out", type=Path, default=None, help="work directory (default: a temp dir)")
     args = p.parse_args(argv)
     targets = [t for t in args.targets.split(",") if t]
@@ -239,9 +308,9 @@ def main(argv: list[str] | None = None) -> int:
     seed = args.seed if args.seed is not None else random.SystemRandom().randrange(2**31)
     out = args.out or Path(tempfile.mkdtemp(prefix="kill_sweep-"))
     print(f"kill_sweep: seed {seed}, work directory {out}", file=sys.stderr, flush=True)
-    results = sweep(targets, args.trials, seed, args.window_s, out)
+    results = sweep(targets, args.trials, seed, args.window_s, out, args.origin == "stepping")
     print(json.dumps({"seed": seed, **summary(results)}), flush=True)
-    return 0 if all(t.passed for t in results) else 1
+    return 0 if all(t.passed and t.within_goal for t in results) else 1
 
 
 if __name__ == "__main__":
