@@ -118,7 +118,7 @@ def test_rigid_brush_free_line_tracking_converges(name: str) -> None:
 
 def test_series_csv_and_npz_round_trip(tmp_path: Path) -> None:
     series = run_scenario(load_scenario("default", ["duration_s=0.2"])).series
-    series["range_L_m"][3] = np.inf  # no echo
+    series["range_front_left_m"][3] = np.inf  # no echo (NaN elsewhere: did not fire)
     series["icr_x_m"][0] = np.nan  # undefined while not turning
     header = write_csv(series, tmp_path / "timeseries.csv").read_text().splitlines()[0]
     assert header.split(",")[0] == "t_s" and "e_y_m" in header.split(",")
