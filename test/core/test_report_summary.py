@@ -15,6 +15,7 @@ from bag_samples import synthetic_series, write_bag
 from ductbot_bringup.bags.reader import BagRun, load_run, read_bag
 from ductbot_bringup.cli import analyze as verb_analyze
 from ductbot_bringup.cli import simulate
+from ductbot_bringup.offline.scenario import load_scenario
 from ductbot_bringup.reports.identity import NOT_RECORDED, identify
 from ductbot_bringup.reports.report import time_note, write_report
 from ductbot_bringup.reports.summary import (
@@ -116,7 +117,9 @@ def test_identity_of_an_offline_run(tmp_path: Path) -> None:
     ident = identify(source, load_run(source))
     assert ident.scenario.startswith("default: ")
     assert ident.controller == "pd_backstepping, ICR_x fixed 0 m"
-    assert "k4=12" in ident.gains and "kp=[2, 100, 16]" in ident.gains  # merged with the yaml
+    kp = load_scenario("default").build_controller_gains()["pd_backstepping"]["kp"]
+    shipped_kp = "kp=[" + ", ".join(f"{v:g}" for v in kp) + "]"
+    assert "k4=12" in ident.gains and shipped_kp in ident.gains  # merged with the yaml
     assert ident.brush == "F_p = 35 N, arm period 2 s"
     assert ident.seed == "7" and ident.plant == "slip (parameter set default)"
     assert ident.duration.startswith("2.0 s (")

@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from ductbot_bringup.cli import main as cli
+from ductbot_bringup.studies import tune
 
 DASK = str(Path(sys.executable).with_name("dask"))
 SWEEP = ["sweep", "default", "--set", "duration_s=0.5", "--transient-s", "0.1",
@@ -195,7 +196,8 @@ def test_small_tuning_study_on_local_cluster_resumes_from_its_storage(tmp_path: 
     storage = f"sqlite:///{tmp_path / 'study.db'}"
     study = optuna.load_study(study_name="tune-backstepping", storage=storage)
     assert len(study.trials) == 3
-    assert study.trials[0].params["k2"] == 100.0  # the starting gains come first
+    start = tune.merged_start_gains("default", ["duration_s=1"], "backstepping")
+    assert study.trials[0].params["k2"] == start["k2"]  # the starting gains come first
     assert cli.main([*argv, "--budget", "5"]) == 0
     study = optuna.load_study(study_name="tune-backstepping", storage=storage)
     assert len(study.trials) == 5 and [t.number for t in study.trials] == list(range(5))
