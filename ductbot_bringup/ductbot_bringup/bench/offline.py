@@ -44,7 +44,16 @@ from ductbot_bringup.offline.runner import run_batch, run_scenario
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
 from ductbot_control.core.jit import kernel
 from ductbot_sim.core.plant import PlantParams, initial_state, plant_row
-from ductbot_sim.core.plant_kernels import N_Y, rhs, substep_loads
+from ductbot_sim.core.plant_kernels import (
+    LANES,
+    N_Y,
+    W_LOADS,
+    W_TAU_L,
+    W_TAU_R,
+    lane_workspace,
+    rhs_lanes,
+    substep_loads,
+)
 
 SINGLE_GOAL_RTF = 1_000.0
 BATCH_GOAL_SCENARIO_S_PER_S = 10_000.0
@@ -73,27 +82,36 @@ def add_parser(subparsers: Any) -> None:
 
 
 @kernel
-def _rhs_loop(row, y, n):
-    """n slip RHS evaluations (the state nudged each time so none is hoisted); a checksum."""
-    out = np.empty(N_Y)
-    loads = substep_loads(row, 0.3, 0.5)
+def _rhs_loop(prows, n_lanes, n):
+    """n slip RHS evaluations of ``n_lanes`` lanes (the state nudged each time so none is
+    hoisted); a checksum."""
+    members = np.arange(LANES)
+    par, ys = lane_workspace(prows, members, n_lanes)
+    y, out = ys[:N_Y * LANES], ys[N_Y * LANES:2 * N_Y * LANES]
+    for j in range(n_lanes):
+        loads = substep_loads(prows[j], 0.3, 0.5)
+        for i in range(7):
+            par[(W_LOADS + i) * LANES + j] = loads[i]
+        par[W_TAU_L * LANES + j], par[W_TAU_R * LANES + j] = 0.1, 0.12
+        y[2 * LANES + j], y[5 * LANES + j], y[6 * LANES + j] = 1.0, 0.001, 0.02
+        y[7 * LANES + j], y[8 * LANES + j] = 1.0, 1.1
     acc = 0.0
     for i in range(n):
-        y[4] = 0.05 + 1e-9 * i
-        rhs(row, y, loads, 0.1, 0.12, out)
-        acc += out[4] + out[6] + out[7]
+        for j in range(n_lanes):
+            y[4 * LANES + j] = 0.05 + 1e-9 * i
+        rhs_lanes(par, y, out, n_lanes)
+        acc += out[4 * LANES] + out[6 * LANES] + out[7 * LANES]
     return acc
 
 
-def rhs_ns(n: int) -> float:
-    """Wall time of one slip RHS evaluation [ns] (``plant_kernels.rhs``; plain Python when the
-    JIT is disabled)."""
-    row = np.array(plant_row(PlantParams()))
-    y = np.array([0.0, 0.0, 1.0, 0.0, 0.05, 0.001, 0.02, 1.0, 1.1])
-    _rhs_loop(row, y, 10)
+def rhs_ns(n: int, n_lanes: int = LANES) -> float:
+    """Wall time of one slip RHS evaluation of one element [ns], ``n_lanes`` lanes at a time
+    (``plant_kernels.rhs_lanes``; plain Python when the JIT is disabled)."""
+    prows = np.tile(np.array(plant_row(PlantParams())), (LANES, 1))
+    _rhs_loop(prows, n_lanes, 10)
     start = time.perf_counter()
-    _rhs_loop(row, y, n)
-    return (time.perf_counter() - start) / n * 1e9
+    _rhs_loop(prows, n_lanes, n // n_lanes)
+    return (time.perf_counter() - start) / (n // n_lanes * n_lanes) * 1e9
 
 
 def _copies(scenario: Scenario, n: int) -> list[Scenario]:

@@ -3,7 +3,8 @@
 Every kernel of the core (``ductbot_control.core`` and ``ductbot_sim.core``, the closed loop in
 ``ductbot_bringup.offline.closed_loop``) is decorated with :func:`kernel` (``@njit(cache=True,
 error_model="numpy")``: a float division by zero gives inf/NaN as in numpy instead of raising)
-or :func:`parallel_kernel` (``parallel=True`` for the ``prange`` loops over a batch).
+or :func:`parallel_kernel` (``parallel=True`` for the ``prange`` loops over a batch); the
+pieces of a vectorised lane loop use :func:`inline_kernel` (``inline="always"``).
 
 Cache: compiled machine code is written below ``~/.cache/ductbot/numba`` (or the user's
 ``NUMBA_CACHE_DIR``), in a folder named by a hash of every kernel module's source
@@ -60,8 +61,8 @@ import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
 # (a script, a test) would otherwise cache next to the sources, keyed by file times only
 numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]  # type: ignore[attr-defined]
 
-__all__ = ["JIT_DISABLED", "announce_compile", "cache_dir", "kernel", "parallel_kernel", "prange",
-           "warm_up"]
+__all__ = ["JIT_DISABLED", "announce_compile", "cache_dir", "inline_kernel", "kernel",
+           "parallel_kernel", "prange", "warm_up"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 JIT_DISABLED = bool(numba.config.DISABLE_JIT)  # type: ignore[attr-defined]
@@ -71,6 +72,13 @@ prange = numba.prange
 def kernel(fn: F) -> F:
     """``numba.njit(cache=True, error_model="numpy")``: a scalar or per-element kernel."""
     return numba.njit(cache=True, error_model="numpy")(fn)  # type: ignore[return-value]
+
+
+def inline_kernel(fn: F) -> F:
+    """:func:`kernel` inlined into its callers by numba (``inline="always"``): the pieces of a
+    loop body over batch lanes that LLVM must see whole to vectorise it (docs/architecture.md
+    "Lanes")."""
+    return numba.njit(cache=True, error_model="numpy", inline="always")(fn)  # type: ignore
 
 
 def parallel_kernel(fn: F) -> F:

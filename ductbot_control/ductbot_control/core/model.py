@@ -25,7 +25,8 @@ Resistances (F of Eq. (1)) are *resistances*: minus the ground forces on the bod
 moment about the CM. Wheel i at (x_i, y_i) with load F_zi and contact velocity
 (v_x - omega y_i, v_y + omega x_i) resists with R_xi = c_x F_zi tanh(v_cx / v_sx),
 R_yi = mu_y F_zi tanh(v_cy / v_sy), M_r = sum_i x_i R_yi - y_i R_xi, instead of Eq. (2)'s
-hand-signed sums (its F_y has units N/m); tanh replaces sgn. Wheels 1 FL, 2 FR, 3 RR, 4 RL share
+hand-signed sums (its F_y has units N/m); tanh replaces sgn (``vector_math.tanh``: arithmetic,
+within 9 ulp of libm's, so the plant's lane loops vectorise). Wheels 1 FL, 2 FR, 3 RR, 4 RL share
 x per axle and y per side, so the sums need only the side loads z_l = F_z1 + F_z4,
 z_r = F_z2 + F_z3, the axle loads z_f = F_z1 + F_z2, z_b = F_z3 + F_z4 and the wheel lines
 y_l, y_r (exact for any F_z).
@@ -43,7 +44,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ductbot_control.core.jit import kernel
+from ductbot_control.core.jit import inline_kernel, kernel
 from ductbot_control.core.params import (
     P_I,
     P_L,
@@ -57,12 +58,13 @@ from ductbot_control.core.params import (
     P_v_sy,
     P_w,
 )
+from ductbot_control.core.vector_math import tanh
 
 __all__ = ["computed_torque", "icr_from_velocity", "reduced_resistance", "resistances",
            "rigid_acceleration", "slip_ratio", "static_side_loads"]
 
 
-@kernel
+@inline_kernel
 def resistances(c_x, mu_y, v_sx, v_sy, a, b, v_x, v_y, omega, z_l, z_r, z_f, z_b, y_l, y_r):
     """Resistances of the four contacts, summed (Eqs. (1)-(2) read as above).
 
@@ -86,10 +88,10 @@ def resistances(c_x, mu_y, v_sx, v_sy, a, b, v_x, v_y, omega, z_l, z_r, z_f, z_b
     R_x, R_y, M_r : float
         Resistance force [N] (body frame) and moment about the CM [N m].
     """
-    R_L = c_x * z_l * np.tanh((v_x - omega * y_l) / v_sx)
-    R_R = c_x * z_r * np.tanh((v_x - omega * y_r) / v_sx)
-    R_f = mu_y * z_f * np.tanh((v_y + omega * a) / v_sy)
-    R_b = mu_y * z_b * np.tanh((v_y - omega * b) / v_sy)
+    R_L = c_x * z_l * tanh((v_x - omega * y_l) / v_sx)
+    R_R = c_x * z_r * tanh((v_x - omega * y_r) / v_sx)
+    R_f = mu_y * z_f * tanh((v_y + omega * a) / v_sy)
+    R_b = mu_y * z_b * tanh((v_y - omega * b) / v_sy)
     return R_L + R_R, R_f + R_b, a * R_f - b * R_b - y_l * R_L - y_r * R_R
 
 

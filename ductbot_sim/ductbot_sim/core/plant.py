@@ -19,8 +19,8 @@ from ``rng`` (one value per batch element) and held; the brush loads are evaluat
 of each physics substep and held over its RK4 stages (zero-order hold at physics_dt_s). The
 heading is integrated as (cos phi, sin phi), so RK stages need no trigonometry.
 
-Kernels (numba, ``ductbot_sim.core.plant_kernels``): ``plant_period`` advances one element's
-state row (``X_*`` indices: the PlantState fields in order) given its plant row
+Kernels (numba, ``ductbot_sim.core.plant_kernels``): ``block_period`` advances the elements'
+state rows (a block of SIMD lanes) (``X_*`` indices: the PlantState fields in order) given its plant row
 (:func:`plant_row`: platform, brush, then ``K_FIDELITY``, ``K_ICR_X``, ``K_PHYSICS_DT``); the
 rigid fidelity's
 right-hand side is the nominal model's ``model.rigid_acceleration`` and both fidelities take
@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ductbot_control.core import jit, model
+from ductbot_control.core import jit, model, vector_math
 from ductbot_control.core.params import PlatformParams, platform_row
 from ductbot_sim.core import brush, plant_kernels
 from ductbot_sim.core.brush import BrushLoads, BrushParams, brush_loads, brush_row
@@ -151,7 +151,8 @@ def initial_state(
 
     The first call in a process also loads (or compiles) the plant's kernels (``jit.warm_up``),
     so a simulator's first period does not."""
-    jit.warm_up("plant", [model.__file__, brush.__file__, plant_kernels.__file__, __file__],
+    jit.warm_up("plant", [model.__file__, vector_math.__file__, brush.__file__,
+                          plant_kernels.__file__, __file__],
                 _warm_up, 3.0)
     r_m = (params.platform if params is not None else PlatformParams()).r_m
     shape = np.broadcast_shapes(batch_shape, *(np.shape(a) for a in (x_m, y_m, yaw_rad, v_x_mps)))
@@ -218,7 +219,7 @@ def step(
     rng: np.random.Generator,
 ) -> PlantState:
     """Advance one control period ``dt_s`` (an integer multiple of physics_dt_s) with RK4
-    (``plant_kernels.plant_period`` per element). Without ``inputs.r_n`` one r_n per element
+    (``plant_kernels.step_all``: blocks of ``plant_kernels.LANES`` elements). Without ``inputs.r_n`` one r_n per element
     is drawn from ``rng`` (a scalar draw for one platform)."""
     n_sub = _substeps(dt_s, params.physics_dt_s)
     shape = state.batch_shape

@@ -1,5 +1,13 @@
 """The plant's compiled kernels: both fidelities' right-hand sides, the RK4 control period, truth.
 
+Lanes: the RK4 advances a block of up to ``LANES`` elements of one fidelity and one number of
+substeps together (:func:`block_period`); a lane's numbers live at ``[row * LANES + lane]`` of
+the block's flat workspaces (``par``: the plant rows transposed, the held loads and torques;
+``ys``: y, the stage argument, k1..k4), so the slip right-hand side over the lanes
+(:func:`rhs_lanes`) is a loop LLVM turns into SIMD instructions (4 lanes of AVX2). Each lane
+does the same IEEE operations whatever the block's size or its place in it (no fast-math, no
+reduction across lanes), so an element's result does not depend on its batch.
+
 Row layouts: the plant row (``plant.plant_row``) holds the platform row (``params.P_*``), the
 brush row (``brush.B_*``), then ``K_FIDELITY`` (0 rigid, 1 slip), ``K_ICR_X``,
 ``K_PHYSICS_DT``; the state row holds the ``PlantState`` fields in order (``X_*``). The RK4
@@ -18,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ductbot_control.core.jit import kernel
+from ductbot_control.core.jit import inline_kernel, kernel
 from ductbot_control.core.model import (
     icr_from_velocity,
     resistances,
@@ -43,10 +51,11 @@ from ductbot_control.core.params import (
     P_w,
     P_x_joint,
 )
+from ductbot_control.core.vector_math import max3, tanh
 from ductbot_sim.core.brush import N_BRUSH, N_PLATFORM, brush_components
 
-__all__ = ["N_PLANT", "N_STATE", "N_Y", "plant_period", "rhs", "saturate", "step_all",
-           "substep_loads", "truth", "truth_all"]
+__all__ = ["LANES", "N_PAR", "N_PLANT", "N_STATE", "N_Y", "block_period", "lane_workspace",
+           "rhs_lanes", "saturate", "step_all", "substep_loads", "truth", "truth_all"]
 
 # Eq. (9) slip ratio reported as truth: regularised only in a +-1 mm/s band around r omega = 0.
 _SLIP_REPORT_REG_MPS = 1e-3
@@ -58,6 +67,17 @@ N_PLANT = N_PLATFORM + N_BRUSH + 3
 N_STATE = 12
 # integrated vector of the RK4: x, y, cos yaw, sin yaw, v_x, v_y, omega, omega_L, omega_R
 N_Y = 9
+# lanes of a block (two AVX2 vectors of float64)
+LANES = 8
+# par rows: the plant row, the held substep loads (substep_loads), the saturated torques, the
+# wheel speeds and angles of the last substep, the period's r_n
+W_LOADS = N_PLANT
+W_TAU_L, W_TAU_R = W_LOADS + 7, W_LOADS + 8
+W_WL, W_WR, W_THL, W_THR, W_RN = range(W_LOADS + 9, W_LOADS + 14)
+N_PAR = W_LOADS + 14
+# ys rows (N_Y each): y, the stage argument, k1..k4
+S_Y, S_TMP, S_K1, S_K2, S_K3, S_K4 = (i * N_Y for i in range(6))
+N_YS = 6 * N_Y
 
 @kernel
 def saturate(tau_nm, tau_max_nm):
@@ -77,106 +97,194 @@ def substep_loads(row, t_s, r_n):
     return z_l, z_r, (L - a) / L * z, a / L * z, -f_y, -row[P_x_joint] * f_y, W_L
 
 
-@kernel
-def rhs(row, y, loads, tau_L, tau_R, out):
-    """Right-hand side ẏ of the integrated vector y (N_Y,) for the row's fidelity.
+@inline_kernel
+def _slip_rhs(par, src, dst, j):
+    """Slip right-hand side ẏ of lane j: y at rows ``src`` of ``ys``, ẏ to rows ``dst``.
 
-    Slip: per side s the slip ratio lambda_s = (r w_s - v_cs) / max(|r w_s|, |v_cs|, v_reg),
+    Per side s the slip ratio lambda_s = (r w_s - v_cs) / max(|r w_s|, |v_cs|, v_reg),
     traction T_s = mu_x z_s tanh(C_s lambda_s / mu_x), the wheels' resistances from
     ``model.resistances`` (actual v_y), Newton-Euler in the body frame (see module docstring)
-    and J_side w_s_dot = tau_s - r T_s. Rigid: ``model.rigid_acceleration`` at the row's ICR_x.
+    and J_side w_s_dot = tau_s - r T_s.
     """
-    z_l, z_r, z_f, z_b, F_y, M_z, y_l = loads
-    c, s, v_x, v_y, w = y[2], y[3], y[4], y[5], y[6]
-    a, r, m = row[P_a], row[P_r], row[P_m]
-    if row[K_FIDELITY] == 0.0:
-        icr = row[K_ICR_X]
-        v_y = -icr * w
-        out[4], out[6] = rigid_acceleration(row, row[P_c_rr], v_x, w, tau_L, tau_R, icr, z_l,
-                                            z_r, z_f, z_b, y_l, F_y, M_z)
-        out[5] = out[7] = out[8] = 0.0
+    n = LANES
+    z_l, z_r = par[W_LOADS * n + j], par[(W_LOADS + 1) * n + j]
+    z_f, z_b = par[(W_LOADS + 2) * n + j], par[(W_LOADS + 3) * n + j]
+    F_y, M_z, y_l = (par[(W_LOADS + 4) * n + j], par[(W_LOADS + 5) * n + j],
+                     par[(W_LOADS + 6) * n + j])
+    c, s = src[2 * n + j], src[3 * n + j]
+    v_x, v_y, w = src[4 * n + j], src[5 * n + j], src[6 * n + j]
+    a, r, m = par[P_a * n + j], par[P_r * n + j], par[P_m * n + j]
+    y_r = y_l - par[P_w * n + j]
+    mu_x, v_reg = par[P_mu_x * n + j], par[P_v_slip_reg * n + j]
+    cs_mu = par[P_C_s * n + j] / mu_x
+    v_cl, v_cr = v_x - w * y_l, v_x - w * y_r
+    rw_l, rw_r = r * src[7 * n + j], r * src[8 * n + j]
+    T_L = mu_x * z_l * tanh(cs_mu * (rw_l - v_cl) / max3(abs(rw_l), abs(v_cl), v_reg))
+    T_R = mu_x * z_r * tanh(cs_mu * (rw_r - v_cr) / max3(abs(rw_r), abs(v_cr), v_reg))
+    R_x, R_y, M_r = resistances(par[P_c_rr * n + j], par[P_mu_y * n + j], par[P_v_sx * n + j],
+                                par[P_v_sy * n + j], a, par[P_L * n + j] - a, v_x, v_y, w, z_l,
+                                z_r, z_f, z_b, y_l, y_r)
+    J_side = par[P_J_side * n + j]
+    dst[j] = c * v_x - s * v_y
+    dst[n + j] = s * v_x + c * v_y
+    dst[2 * n + j] = -s * w
+    dst[3 * n + j] = c * w
+    dst[4 * n + j] = (T_L + T_R - R_x) / m + w * v_y
+    dst[5 * n + j] = (F_y - R_y) / m - w * v_x
+    dst[6 * n + j] = (M_z - M_r - y_l * T_L - y_r * T_R) / par[P_I * n + j]
+    dst[7 * n + j] = (par[W_TAU_L * n + j] - r * T_L) / J_side
+    dst[8 * n + j] = (par[W_TAU_R * n + j] - r * T_R) / J_side
+
+
+@kernel
+def rhs_lanes(par, src, dst, n_lanes):
+    """:func:`_slip_rhs` of lanes 0 <= j < n_lanes (a SIMD loop): y (N_Y * LANES,) in
+    ``src``, ẏ into ``dst``; parameters, held loads and torques from ``par`` (N_PAR * LANES,)."""
+    for j in range(n_lanes):
+        _slip_rhs(par, src, dst, j)
+
+
+@kernel
+def _rigid_rhs(row, par, src, dst, j):
+    """Rigid right-hand side of lane j (``model.rigid_acceleration`` at the row's ICR_x)."""
+    n = LANES
+    c, s, v_x, w = src[2 * n + j], src[3 * n + j], src[4 * n + j], src[6 * n + j]
+    icr = row[K_ICR_X]
+    v_y = -icr * w
+    dst[4 * n + j], dst[6 * n + j] = rigid_acceleration(
+        row, row[P_c_rr], v_x, w, par[W_TAU_L * n + j], par[W_TAU_R * n + j], icr,
+        par[W_LOADS * n + j], par[(W_LOADS + 1) * n + j], par[(W_LOADS + 2) * n + j],
+        par[(W_LOADS + 3) * n + j], par[(W_LOADS + 6) * n + j], par[(W_LOADS + 4) * n + j],
+        par[(W_LOADS + 5) * n + j])
+    dst[5 * n + j] = dst[7 * n + j] = dst[8 * n + j] = 0.0
+    dst[j] = c * v_x - s * v_y
+    dst[n + j] = s * v_x + c * v_y
+    dst[2 * n + j] = -s * w
+    dst[3 * n + j] = c * w
+
+
+@kernel
+def _stage(prows, members, n_lanes, par, src, dst):
+    """Right-hand side of every lane of the block (its fidelity is the first lane's)."""
+    if par[K_FIDELITY * LANES] == 0.0:
+        for j in range(n_lanes):
+            _rigid_rhs(prows[members[j]], par, src, dst, j)
     else:
-        y_r = y_l - row[P_w]
-        mu_x, v_reg = row[P_mu_x], row[P_v_slip_reg]
-        cs_mu = row[P_C_s] / mu_x
-        v_cl, v_cr = v_x - w * y_l, v_x - w * y_r
-        rw_l, rw_r = r * y[7], r * y[8]
-        T_L = mu_x * z_l * np.tanh(cs_mu * (rw_l - v_cl) / max(abs(rw_l), abs(v_cl), v_reg))
-        T_R = mu_x * z_r * np.tanh(cs_mu * (rw_r - v_cr) / max(abs(rw_r), abs(v_cr), v_reg))
-        R_x, R_y, M_r = resistances(row[P_c_rr], row[P_mu_y], row[P_v_sx], row[P_v_sy], a,
-                                    row[P_L] - a, v_x, v_y, w, z_l, z_r, z_f, z_b, y_l, y_r)
-        out[4] = (T_L + T_R - R_x) / m + w * v_y
-        out[5] = (F_y - R_y) / m - w * v_x
-        out[6] = (M_z - M_r - y_l * T_L - y_r * T_R) / row[P_I]
-        out[7] = (tau_L - r * T_L) / row[P_J_side]
-        out[8] = (tau_R - r * T_R) / row[P_J_side]
-    out[0], out[1] = c * v_x - s * v_y, s * v_x + c * v_y
-    out[2], out[3] = -s * w, c * w
+        rhs_lanes(par, src, dst, n_lanes)
 
 
 @kernel
-def _wheel_speeds(row, y):
-    """Wheel speeds [rad/s]: integrated (slip) or rolling on the nominal lines y = +-w/2."""
-    if row[K_FIDELITY] == 0.0:
-        half_w, r = 0.5 * row[P_w], row[P_r]
-        return (y[4] - half_w * y[6]) / r, (y[4] + half_w * y[6]) / r
-    return y[7], y[8]
+def _axpy(par, y, k, out, scale, n_lanes):
+    """out = y + scale h k on every row and lane (h: each lane's physics step)."""
+    n = LANES
+    for i in range(N_Y):
+        for j in range(n_lanes):
+            out[i * n + j] = y[i * n + j] + (scale * par[K_PHYSICS_DT * n + j]) * k[i * n + j]
 
 
 @kernel
-def plant_period(row, xs, tau_L_cmd, tau_R_cmd, r_n, n_sub, work):
-    """Advance one element's state row ``xs`` (N_STATE,) in place by ``n_sub`` RK4 substeps of
-    the row's physics_dt_s, torques saturated and held, ``r_n`` held (Eq. (13)); ``work`` is a
-    (6, N_Y) scratch array."""
-    tau_max = row[P_tau_max]
-    tau_L, tau_R = saturate(tau_L_cmd, tau_max), saturate(tau_R_cmd, tau_max)
-    h = row[K_PHYSICS_DT]
-    h2, h6 = 0.5 * h, h / 6.0
-    y, tmp, k1, k2, k3, k4 = work[0], work[1], work[2], work[3], work[4], work[5]
-    phi0, t0 = xs[X_YAW], xs[X_T]
-    c0, s0 = np.cos(phi0), np.sin(phi0)
-    y[0], y[1], y[2], y[3] = xs[X_X], xs[X_Y], c0, s0
-    y[4], y[5], y[6], y[7], y[8] = xs[X_VX], xs[X_VY], xs[X_W], xs[X_WL], xs[X_WR]
-    th_L, th_R = xs[X_THL], xs[X_THR]
-    w_L, w_R = _wheel_speeds(row, y)
+def _wheels(par, y, n_lanes, first):
+    """Wheel speeds [rad/s] of every lane (integrated (slip) or rolling on y = +-w/2 (rigid));
+    after a substep (``first`` False) the wheel angles advance by the trapezoidal rule."""
+    n = LANES
+    for j in range(n_lanes):
+        if par[K_FIDELITY * n + j] == 0.0:
+            half_w, r = 0.5 * par[P_w * n + j], par[P_r * n + j]
+            w_L, w_R = (y[4 * n + j] - half_w * y[6 * n + j]) / r, (
+                y[4 * n + j] + half_w * y[6 * n + j]) / r
+        else:
+            w_L, w_R = y[7 * n + j], y[8 * n + j]
+        if not first:
+            h2 = 0.5 * par[K_PHYSICS_DT * n + j]
+            par[W_THL * n + j] += h2 * (par[W_WL * n + j] + w_L)
+            par[W_THR * n + j] += h2 * (par[W_WR * n + j] + w_R)
+        par[W_WL * n + j], par[W_WR * n + j] = w_L, w_R
+
+
+@kernel
+def lane_workspace(prows, members, n_lanes):
+    """The workspaces of a block: ``par`` (N_PAR * LANES,) with the plant rows of
+    ``prows[members[j]]`` transposed in, ``ys`` (N_YS * LANES,)."""
+    par = np.zeros(N_PAR * LANES)
+    for j in range(n_lanes):
+        for i in range(N_PLANT):
+            par[i * LANES + j] = prows[members[j], i]
+    return par, np.zeros(N_YS * LANES)
+
+
+@kernel
+def block_period(prows, members, n_lanes, par, ys, xs, tau_cmd, r_n, n_sub):
+    """Advance the state rows ``xs[members[j]]`` (N_STATE,) of lanes j < n_lanes in place by
+    ``n_sub`` RK4 substeps of their physics_dt_s, torques ``tau_cmd[j]`` (2,) saturated and
+    held, ``r_n[j]`` held (Eq. (13)); ``par``, ``ys`` from :func:`lane_workspace`."""
+    n = LANES
+    k1, k2 = ys[S_K1 * n:(S_K1 + N_Y) * n], ys[S_K2 * n:(S_K2 + N_Y) * n]
+    k3, k4 = ys[S_K3 * n:(S_K3 + N_Y) * n], ys[S_K4 * n:(S_K4 + N_Y) * n]
+    y, tmp = ys[S_Y * n:(S_Y + N_Y) * n], ys[S_TMP * n:(S_TMP + N_Y) * n]
+    for j in range(n_lanes):
+        xs_j = xs[members[j]]
+        tau_max = par[P_tau_max * n + j]
+        par[W_TAU_L * n + j] = saturate(tau_cmd[j, 0], tau_max)
+        par[W_TAU_R * n + j] = saturate(tau_cmd[j, 1], tau_max)
+        par[W_RN * n + j] = r_n[j]
+        phi0 = xs_j[X_YAW]
+        y[j], y[n + j], y[2 * n + j], y[3 * n + j] = xs_j[X_X], xs_j[X_Y], np.cos(phi0), np.sin(
+            phi0)
+        y[4 * n + j], y[5 * n + j], y[6 * n + j] = xs_j[X_VX], xs_j[X_VY], xs_j[X_W]
+        y[7 * n + j], y[8 * n + j] = xs_j[X_WL], xs_j[X_WR]
+        par[W_THL * n + j], par[W_THR * n + j] = xs_j[X_THL], xs_j[X_THR]
+    _wheels(par, y, n_lanes, True)
     for k in range(n_sub):
-        loads = substep_loads(row, t0 + h * k, r_n)
-        rhs(row, y, loads, tau_L, tau_R, k1)
+        for j in range(n_lanes):
+            row = prows[members[j]]
+            loads = substep_loads(row, xs[members[j], X_T] + row[K_PHYSICS_DT] * k,
+                                  par[W_RN * n + j])
+            for i in range(7):
+                par[(W_LOADS + i) * n + j] = loads[i]
+        _stage(prows, members, n_lanes, par, y, k1)
+        _axpy(par, y, k1, tmp, 0.5, n_lanes)
+        _stage(prows, members, n_lanes, par, tmp, k2)
+        _axpy(par, y, k2, tmp, 0.5, n_lanes)
+        _stage(prows, members, n_lanes, par, tmp, k3)
+        _axpy(par, y, k3, tmp, 1.0, n_lanes)
+        _stage(prows, members, n_lanes, par, tmp, k4)
         for i in range(N_Y):
-            tmp[i] = y[i] + h2 * k1[i]
-        rhs(row, tmp, loads, tau_L, tau_R, k2)
-        for i in range(N_Y):
-            tmp[i] = y[i] + h2 * k2[i]
-        rhs(row, tmp, loads, tau_L, tau_R, k3)
-        for i in range(N_Y):
-            tmp[i] = y[i] + h * k3[i]
-        rhs(row, tmp, loads, tau_L, tau_R, k4)
-        for i in range(N_Y):
-            y[i] = y[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-        # wheel angles (display only): trapezoidal rule on the wheel speeds
-        w_L0, w_R0 = w_L, w_R
-        w_L, w_R = _wheel_speeds(row, y)
-        th_L, th_R = th_L + h2 * (w_L0 + w_L), th_R + h2 * (w_R0 + w_R)
-    c1, s1 = y[2], y[3]
-    xs[X_X], xs[X_Y], xs[X_VX], xs[X_W] = y[0], y[1], y[4], y[6]
-    # unwrapped yaw: phi0 + the period's rotation angle (|omega dt_s| < pi assumed)
-    xs[X_YAW] = phi0 + np.arctan2(c0 * s1 - s0 * c1, c0 * c1 + s0 * s1)
-    if row[K_FIDELITY] == 0.0:
-        xs[X_VY] = -row[K_ICR_X] * y[6]
-    else:
-        xs[X_VY] = y[5]
-    xs[X_WL], xs[X_WR] = w_L, w_R
-    xs[X_THL], xs[X_THR] = th_L, th_R
-    xs[X_T] = t0 + n_sub * h
-    xs[X_RN] = r_n
+            for j in range(n_lanes):
+                h6 = par[K_PHYSICS_DT * n + j] / 6.0
+                y[i * n + j] = y[i * n + j] + h6 * (k1[i * n + j] + 2.0 * (
+                    k2[i * n + j] + k3[i * n + j]) + k4[i * n + j])
+        _wheels(par, y, n_lanes, False)
+    for j in range(n_lanes):
+        xs_j = xs[members[j]]
+        phi0, c1, s1 = xs_j[X_YAW], y[2 * n + j], y[3 * n + j]
+        c0, s0 = np.cos(phi0), np.sin(phi0)
+        xs_j[X_X], xs_j[X_Y], xs_j[X_VX], xs_j[X_W] = y[j], y[n + j], y[4 * n + j], y[6 * n + j]
+        # unwrapped yaw: phi0 + the period's rotation angle (|omega dt_s| < pi assumed)
+        xs_j[X_YAW] = phi0 + np.arctan2(c0 * s1 - s0 * c1, c0 * c1 + s0 * s1)
+        if par[K_FIDELITY * n + j] == 0.0:
+            xs_j[X_VY] = -par[K_ICR_X * n + j] * y[6 * n + j]
+        else:
+            xs_j[X_VY] = y[5 * n + j]
+        xs_j[X_WL], xs_j[X_WR] = par[W_WL * n + j], par[W_WR * n + j]
+        xs_j[X_THL], xs_j[X_THR] = par[W_THL * n + j], par[W_THR * n + j]
+        xs_j[X_T] = xs_j[X_T] + n_sub * par[K_PHYSICS_DT * n + j]
+        xs_j[X_RN] = r_n[j]
 
 
 @kernel
 def step_all(row, xs, tau, r_n, n_sub):
-    """:func:`plant_period` for every state row of xs (N, N_STATE) with torques tau (N, 2)."""
-    work = np.empty((6, N_Y))
-    for b in range(xs.shape[0]):
-        plant_period(row, xs[b], tau[b, 0], tau[b, 1], r_n[b], n_sub, work)
+    """:func:`block_period` for every state row of xs (N, N_STATE) with torques tau (N, 2),
+    one plant row for all, in blocks of LANES."""
+    n_el = xs.shape[0]
+    prows = np.empty((n_el, row.shape[0]))
+    for b in range(n_el):
+        prows[b] = row
+    members = np.arange(min(LANES, n_el))
+    par, ys = lane_workspace(prows, members, members.shape[0])
+    for b0 in range(0, n_el, LANES):
+        n_lanes = min(LANES, n_el - b0)
+        block_period(prows, members[:n_lanes] + b0, n_lanes, par, ys, xs, tau[b0:b0 + n_lanes],
+                     r_n[b0:b0 + n_lanes], n_sub)
 
 
 @kernel
