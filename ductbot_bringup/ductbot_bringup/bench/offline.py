@@ -8,8 +8,13 @@ Speed of the compiled core (warm cache; the first run of a new build compiles, w
 - ``batch_scenario_s_per_s``: ``--batch-size`` copies (own seeds) in one parallel closed loop on
   all cores (numba threads): N * simulated s / wall s; ``batch_runner_scenario_s_per_s`` the
   same batch through ``run_batch`` (series of every element).
-- ``rhs_ns``: one slip right-hand-side evaluation (``plant_kernels.rhs``) in a compiled loop;
-  ``period_us`` one control period of the loop (10 RK4 substeps = 40 RHS + controller).
+- ``batch_one_lane_scenario_s_per_s``: the same batch with one lane per block (the scalar
+  path, same results); ``lane_speedup`` = its wall time / the 8-lane batch's (same run).
+- ``rhs_ns``: one slip right-hand-side evaluation per element, 8 SIMD lanes at a time
+  (``plant_kernels.rhs_lanes``) in a compiled loop; ``rhs_one_lane_ns`` one lane at a time,
+  ``rhs_lane_speedup`` their ratio; ``period_us`` one control period of the single loop (10 RK4
+  substeps = 40 RHS + brush loads + controller).
+- ``load_average_1min``: the machine's load at the end (timings scale with it; ratios less).
 - ``batch_peak_rss_mb``: peak resident memory of this process after a metrics-only batch of
   ``--metrics-batch`` scenarios (run in chunks of ``--batch-size``, each chunk's series reduced
   to ``compute_metrics`` and dropped), e.g. ``--metrics-batch 10000`` for 10,000 x 60 s.
@@ -119,8 +124,9 @@ def _copies(scenario: Scenario, n: int) -> list[Scenario]:
             for i in range(n)]
 
 
-def _loop_wall(scenarios: list[Scenario]) -> float:
-    """Wall time of the closed loop alone for these scenarios (rows built beforehand)."""
+def _loop_wall(scenarios: list[Scenario], lanes: int = LANES) -> float:
+    """Wall time of the closed loop alone for these scenarios (rows built beforehand), blocks
+    of ``lanes`` SIMD lanes."""
     s0 = scenarios[0]
     platform = s0.build_platform_params()
     plants = [s.build_plant_params(platform) for s in scenarios]
@@ -131,7 +137,7 @@ def _loop_wall(scenarios: list[Scenario]) -> float:
     n = len(scenarios)
     init = initial_state(np.full(n, p.x_m), np.full(n, p.y_m), np.full(n, p.yaw_rad))
     start = time.perf_counter()
-    closed_loop(plants, ctrls, refs, init, r_n, s0.n_steps, s0.dt_s)
+    closed_loop(plants, ctrls, refs, init, r_n, s0.n_steps, s0.dt_s, lanes=lanes)
     return time.perf_counter() - start
 
 
@@ -203,6 +209,7 @@ def run(args: argparse.Namespace) -> int:
     single_loop_wall = _loop_wall([scenario])
     batch = _copies(scenario, args.batch_size)
     batch_wall = _loop_wall(batch)
+    scalar_wall = _loop_wall(batch, lanes=1)
     start = time.perf_counter()
     run_batch(batch)
     runner_wall = time.perf_counter() - start
@@ -210,6 +217,7 @@ def run(args: argparse.Namespace) -> int:
     metrics_wall = _metrics_batch(scenario, args.metrics_batch, args.batch_size)
     rss_peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     rhs = rhs_ns(2_000_000)
+    rhs_one = rhs_ns(500_000, 1)
     second_out, second_wall, second_cpu = _child(_SECOND)
     base_out, _, _ = _child(_BASELINE, args.scenario, str(args.baseline_duration_s),
                          env={"NUMBA_DISABLE_JIT": "1"})
@@ -221,7 +229,12 @@ def run(args: argparse.Namespace) -> int:
         "single_loop_rtf": sim_s / single_loop_wall,
         "batch_scenario_s_per_s": batch_rate,
         "batch_runner_scenario_s_per_s": args.batch_size * sim_s / runner_wall,
+        "batch_one_lane_scenario_s_per_s": args.batch_size * sim_s / scalar_wall,
+        "lane_speedup": scalar_wall / batch_wall,
         "rhs_ns": rhs,
+        "rhs_one_lane_ns": rhs_one,
+        "rhs_lane_speedup": rhs_one / rhs,
+        "lanes": LANES,
         "period_us": single_loop_wall / scenario.n_steps * 1e6,
         "batch_peak_rss_mb": rss_peak,
         "rss_before_metrics_batch_mb": rss_before,
@@ -236,6 +249,7 @@ def run(args: argparse.Namespace) -> int:
         "rhs_speedup": py_rhs / rhs,
         "batch_speedup": batch_rate / py_rtf,
         "threads": numba.get_num_threads(),
+        "load_average_1min": os.getloadavg()[0],
         "scenario": scenario.name,
         "sim_duration_s": sim_s,
         "control_rate_hz": scenario.control_rate_hz,
@@ -255,8 +269,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"batch:  {args.batch_size} x {sim_s:.0f} s on {r['threads']} threads -> "
           f"{batch_rate:.0f} scenario-s/s (with series {r['batch_runner_scenario_s_per_s']:.0f}; "
           f"goal {BATCH_GOAL_SCENARIO_S_PER_S:.0f})")
-    print(f"rhs:    {rhs:.0f} ns per slip RHS (plain Python {py_rhs:.0f} ns); "
-          f"{r['period_us']:.2f} us per control period")
+    print(f"lanes:  the same batch one lane per block (scalar path) "
+          f"{r['batch_one_lane_scenario_s_per_s']:.0f} scenario-s/s -> {LANES} lanes "
+          f"{r['lane_speedup']:.2f}x faster")
+    print(f"rhs:    {rhs:.1f} ns per slip RHS and element in {LANES} lanes, {rhs_one:.1f} ns in "
+          f"one (plain Python {py_rhs:.0f} ns); {r['period_us']:.2f} us per control period")
+    print(f"load:   {r['load_average_1min']:.2f} (1-min load average at the end; timings above "
+          f"are inflated by other processes)")
     print(f"memory: peak RSS {rss_peak:.0f} MB after a metrics-only batch of "
           f"{args.metrics_batch} ({r['metrics_batch_scenario_s_per_s']:.0f} scenario-s/s)")
     print(f"start:  second process import + first step {r['second_process_first_step_s']:.2f} s "

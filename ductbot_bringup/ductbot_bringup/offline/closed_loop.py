@@ -142,16 +142,19 @@ def loop_batch(prows, crows, rrows, xs, cs, r_n, members, n_lanes, k0, k1, dt_s,
                    n_sub[i], rec_x, rec_ref, rec_d)
 
 
-def lane_blocks(fidelity: ArrayLike, n_sub: ArrayLike
+def lane_blocks(fidelity: ArrayLike, n_sub: ArrayLike, width: int = LANES
                 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-    """Blocks of at most LANES elements of equal (fidelity, n_sub), in batch order within each
-    group: (members (n_blocks, LANES), n_lanes (n_blocks,), n_sub (n_blocks,))."""
+    """Blocks of at most ``width`` (<= LANES) elements of equal (fidelity, n_sub), in batch
+    order within each group: (members (n_blocks, LANES), n_lanes (n_blocks,), n_sub
+    (n_blocks,))."""
+    if not 1 <= width <= LANES:
+        raise ValueError(f"lane width must be in 1..{LANES}, got {width}")
     groups: dict[tuple[float, int], list[int]] = {}
     for b, (fid, n) in enumerate(zip(np.asarray(fidelity, float).tolist(),
                                      np.asarray(n_sub, int).tolist(), strict=True)):
         groups.setdefault((fid, n), []).append(b)
-    blocks = [(key[1], idx[i:i + LANES]) for key, idx in groups.items()
-              for i in range(0, len(idx), LANES)]
+    blocks = [(key[1], idx[i:i + width]) for key, idx in groups.items()
+              for i in range(0, len(idx), width)]
     members = np.zeros((len(blocks), LANES), dtype=np.int64)
     for i, (_, idx) in enumerate(blocks):
         members[i, :len(idx)] = idx
@@ -194,13 +197,16 @@ def closed_loop(
     n_steps: int,
     dt_s: float,
     progress: Progress | None = None,
+    lanes: int = LANES,
 ) -> Record:
     """Run B elements for ``n_steps`` control periods of ``dt_s`` (module docstring).
 
     ``plants``, ``controllers`` and ``refs`` hold one entry per element (``controllers`` as
     ``make_controller`` builds them: their kernel rows and initial ICR_x are used, their state
     is not touched); ``initial`` has batch shape (B,) (or () for B = 1); ``r_n`` is (B, n_steps).
-    ``progress(k, n_steps)`` is called after each chunk of periods.
+    ``progress(k, n_steps)`` is called after each chunk of periods. ``lanes`` (1..LANES) caps
+    the block width: 1 runs every element on the scalar path (the benchmark's baseline; the
+    results are the same).
     """
     xs = state_array(initial)
     n_el = xs.shape[0]
@@ -215,7 +221,7 @@ def closed_loop(
         if n < 1 or abs(n * p.physics_dt_s - dt_s) > 1e-9 * dt_s:
             raise ValueError(f"dt_s={dt_s} is not a multiple of physics_dt_s={p.physics_dt_s}")
     prows = np.stack([plant_row(p) for p in plants])
-    members, n_lanes, block_n_sub = lane_blocks(prows[:, K_FIDELITY], n_sub)
+    members, n_lanes, block_n_sub = lane_blocks(prows[:, K_FIDELITY], n_sub, lanes)
     crows = np.stack([c.row for c in controllers])  # type: ignore[attr-defined]
     rrows = _padded([r.row() for r in refs])
     cs = initial_controller_state(n_el, [c.icr_estimator.config.initial_icr_x_m

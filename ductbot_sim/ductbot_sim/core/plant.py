@@ -19,13 +19,13 @@ from ``rng`` (one value per batch element) and held; the brush loads are evaluat
 of each physics substep and held over its RK4 stages (zero-order hold at physics_dt_s). The
 heading is integrated as (cos phi, sin phi), so RK stages need no trigonometry.
 
-Kernels (numba, ``ductbot_sim.core.plant_kernels``): ``block_period`` advances the elements'
-state rows (a block of SIMD lanes) (``X_*`` indices: the PlantState fields in order) given its plant row
-(:func:`plant_row`: platform, brush, then ``K_FIDELITY``, ``K_ICR_X``, ``K_PHYSICS_DT``); the
-rigid fidelity's
-right-hand side is the nominal model's ``model.rigid_acceleration`` and both fidelities take
-their rolling and lateral resistances from ``model.resistances``. ``step``/``observe`` wrap
-them for PlantState batches of any shape (0-d for one platform).
+Kernels (numba, ``ductbot_sim.core.plant_kernels``): ``block_period`` advances a block of
+elements' state rows (SIMD lanes; ``X_*`` indices: the PlantState fields in order) given their
+plant rows (:func:`plant_row`: platform, brush, then ``K_FIDELITY``, ``K_ICR_X``,
+``K_PHYSICS_DT``); the rigid fidelity's right-hand side is the nominal model's
+``model.rigid_acceleration`` and both fidelities take their rolling and lateral resistances
+from ``model.resistances``. ``step``/``observe`` wrap them for PlantState batches of any shape
+(0-d for one platform).
 
 References
 ----------
@@ -219,8 +219,8 @@ def step(
     rng: np.random.Generator,
 ) -> PlantState:
     """Advance one control period ``dt_s`` (an integer multiple of physics_dt_s) with RK4
-    (``plant_kernels.step_all``: blocks of ``plant_kernels.LANES`` elements). Without ``inputs.r_n`` one r_n per element
-    is drawn from ``rng`` (a scalar draw for one platform)."""
+    (``plant_kernels.step_all``: blocks of ``plant_kernels.LANES`` elements). Without
+    ``inputs.r_n`` one r_n per element is drawn from ``rng`` (a scalar draw for one platform)."""
     n_sub = _substeps(dt_s, params.physics_dt_s)
     shape = state.batch_shape
     tau = np.ascontiguousarray(np.broadcast_to(np.asarray(inputs.tau_cmd_nm, float),
