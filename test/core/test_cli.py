@@ -67,6 +67,7 @@ def test_simulate_grid_runs_the_product(tmp_path: Path) -> None:
         ["simulate"],
         [],
         ["bench", "offline", "--batch-size", "0"],
+        ["bench", "graph", "--hogs", "-1"],
         ["study", "reproduction", "--duration", "0"],
     ],
 )

@@ -1,4 +1,5 @@
-"""``ductbot bench graph [--json] [--duration-s 60] [--realtime-duration-s 20]``.
+"""``ductbot bench graph [--json] [--duration-s 60] [--realtime-duration-s 20] [--hogs 2]
+[--loaded-duration-s 60] [--rss-duration-s 0]``.
 
 1. Lockstep: the default scenario through the whole graph (recorder on) for ``--duration-s``
    sim seconds at 100 Hz: ``lockstep_steps_per_s`` = steps / wall time from the simulator's
@@ -8,25 +9,50 @@
    Goal: ratio >= 0.5 (RTF >= 10x).
 3. Realtime: the same graph on wall-clock timers for ``--realtime-duration-s``; the simulator
    measures odometry-publish to command-arrival latency: ``realtime_latency_p50_ms`` and
-   ``realtime_latency_p99_ms`` (goal p99 <= 2 ms at 100 Hz).
+   ``realtime_latency_p99_ms`` (goal p99 <= 2 ms at 100 Hz); from its last /diagnostics status
+   also ``realtime_stale_commands`` (rejected as stale), ``realtime_watchdog_trips`` and
+   ``realtime_deadline_misses``.
+4. Loaded realtime (``--hogs N``, default 2; 0 skips it): the same realtime run for
+   ``--loaded-duration-s`` with N CPU hogs (busy-loop processes this benchmark starts and kills
+   by PID): ``realtime_latency_p50_loaded_ms``, ``realtime_latency_p99_loaded_ms`` (goal <= 5
+   ms), ``realtime_stale_commands_loaded``, ``realtime_watchdog_trips_loaded`` (goals 0, 0),
+   ``realtime_deadline_misses_loaded``.
+5. Memory (``--rss-duration-s S`` > 0; 3600 for the goal's hour): a lockstep run of S sim
+   seconds; every node's resident memory at its first status and at the end:
+   ``rss_start_mb``, ``rss_end_mb``, ``rss_growth_pct`` by node (goal: growth <= 5 %).
+``load_average_1min`` is the machine's load at the end (timings scale with it).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from ductbot_bringup.graph.bringup import Bringup, GraphRun, RunFailed
-from ductbot_bringup.graph.processes import DomainLease, ProcessGroup, ros_environment
+from ductbot_bringup.graph.processes import (
+    DomainLease,
+    ProcessGroup,
+    die_with_parent,
+    ros_environment,
+)
 from ductbot_bringup.offline.scenario import load_scenario
 
 RATIO_GOAL = 0.5
 P99_GOAL_MS = 2.0
+P99_LOADED_GOAL_MS = 5.0
+RSS_GROWTH_GOAL_PCT = 5.0
+# the simulator's counters of a realtime run (its /diagnostics values) reported by the benchmark
+_COUNTERS = {"stale_commands": "rejected_stale", "watchdog_trips": "watchdog_trips",
+             "deadline_misses": "deadline_misses"}
 
 
 def add_kind(kinds: Any) -> None:
@@ -37,13 +63,69 @@ def add_kind(kinds: Any) -> None:
     q.add_argument("--realtime-duration-s", type=float, default=20.0,
                    help="realtime run length [s] (20)")
     q.add_argument("--exchanges", type=int, default=3000, help="ping-pong exchanges (3000)")
+    q.add_argument("--hogs", type=int, default=2,
+                   help="CPU hogs of the loaded realtime run (2; 0 skips it)")
+    q.add_argument("--loaded-duration-s", type=float, default=60.0,
+                   help="loaded realtime run length [s] (60)")
+    q.add_argument("--rss-duration-s", type=float, default=0.0,
+                   help="lockstep sim seconds of the memory run (0 skips it; 3600 = the goal)")
     q.set_defaults(run=run)
 
 
-def _graph(directory: Path, domain_id: int, time_mode: str, duration_s: float) -> Bringup:
+class _RssBringup(Bringup):
+    """A bringup that samples every node's resident memory while it runs (the run loop's
+    liveness check, about every 50 ms, samples at most once a second)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.rss_start_mb: dict[str, float] = {}
+        self.rss_end_mb: dict[str, float] = {}
+        self._sampled = 0.0
+
+    def _check_alive(self) -> None:
+        super()._check_alive()
+        now = time.monotonic()
+        probe = getattr(self, "probe", None)
+        if probe is None or probe.first_status_wall is None or now - self._sampled < 1.0:
+            return
+        self._sampled = now
+        for proc in self.group.processes:
+            rss = _rss_mb(proc.pid)
+            if rss is not None:
+                self.rss_start_mb.setdefault(proc.name, rss)
+                self.rss_end_mb[proc.name] = rss
+
+
+def _rss_mb(pid: int) -> float | None:
+    """VmRSS of a live process [MB] (None once it is gone)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return None
+
+
+@contextmanager
+def _cpu_hogs(n: int) -> Iterator[list[int]]:
+    """n busy-loop processes for the block's duration (killed by PID afterwards; they die
+    with this process too)."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"],
+                             preexec_fn=die_with_parent(os.getpid())) for _ in range(n)]
+    try:
+        yield [h.pid for h in hogs]
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+
+
+def _graph(directory: Path, domain_id: int, time_mode: str, duration_s: float,
+           kind: type[Bringup] = Bringup) -> Bringup:
     scenario = load_scenario("default", [f"duration_s={duration_s}"])
-    bringup = Bringup(GraphRun(scenario, directory, time_mode, False, True), domain_id,
-                      progress=False)
+    bringup = kind(GraphRun(scenario, directory, time_mode, False, True), domain_id,
+                   progress=False)
     codes = bringup.execute()
     if any(codes.values()):
         raise RunFailed(f"graph did not stop cleanly: {codes} (logs in {directory / 'logs'})")
@@ -65,8 +147,8 @@ def _pingpong(domain_id: int, exchanges: int, log_dir: Path) -> dict[str, float]
     return result
 
 
-def _latency(bag: Path) -> tuple[float, float]:
-    """p50, p99 [ms] from the simulator's last /diagnostics status in the bag."""
+def _sim_values(bag: Path) -> dict[str, str]:
+    """The simulator's last /diagnostics status values in the bag."""
     from rosbags.highlevel import AnyReader
 
     from ductbot_bringup.bags.typestore import ductbot_typestore
@@ -81,11 +163,32 @@ def _latency(bag: Path) -> tuple[float, float]:
                     values = {kv.key: kv.value for kv in status.values}
     if "latency_p99_ms" not in values:
         raise RunFailed(f"no latency figures in {bag}")
-    return float(values["latency_p50_ms"]), float(values["latency_p99_ms"])
+    return values
+
+
+def _realtime(directory: Path, domain_id: int, duration_s: float, suffix: str
+              ) -> dict[str, float]:
+    """Latency percentiles and counters of one realtime run, keys ending in ``suffix``."""
+    values = _sim_values(_graph(directory, domain_id, "realtime", duration_s).run.bag)
+    out = {f"realtime_latency_p50{suffix}_ms": float(values["latency_p50_ms"]),
+           f"realtime_latency_p99{suffix}_ms": float(values["latency_p99_ms"])}
+    for key, name in _COUNTERS.items():
+        out[f"realtime_{key}{suffix}"] = float(values.get(name, "nan"))
+    return out
+
+
+def _check(args: argparse.Namespace) -> None:
+    for name in ("duration_s", "realtime_duration_s", "loaded_duration_s"):
+        if not getattr(args, name) > 0.0:
+            raise ValueError(f"--{name.replace('_', '-')} must be > 0, got {getattr(args, name)}")
+    if args.exchanges < 1 or args.hogs < 0 or args.rss_duration_s < 0.0:
+        raise ValueError("need --exchanges >= 1, --hogs >= 0 and --rss-duration-s >= 0")
 
 
 def run(args: argparse.Namespace) -> int:
+    _check(args)
     lease = DomainLease()
+    result: dict[str, Any] = {}
     try:
         with tempfile.TemporaryDirectory(prefix="ductbot-bench-") as tmp:
             root = Path(tmp)
@@ -95,31 +198,60 @@ def run(args: argparse.Namespace) -> int:
             wall = probe.finished_wall - probe.first_status_wall
             steps = round(args.duration_s * lock.run.scenario.control_rate_hz)
             pp = _pingpong(lease.domain_id, args.exchanges, root)
-            realtime = _graph(root / "realtime", lease.domain_id, "realtime",
-                              args.realtime_duration_s)
-            p50, p99 = _latency(realtime.run.bag)
+            result.update({
+                "lockstep_steps_per_s": steps / wall,
+                "pingpong_exchanges_per_s": pp["exchanges_per_s"],
+                "ratio": steps / wall / pp["exchanges_per_s"],
+                "rtf": args.duration_s / wall,
+                "lockstep_sim_s": args.duration_s,
+                "lockstep_wall_s": wall,
+            })
+            result.update(_realtime(root / "realtime", lease.domain_id,
+                                    args.realtime_duration_s, ""))
+            if args.hogs > 0:
+                with _cpu_hogs(args.hogs):
+                    result.update(_realtime(root / "loaded", lease.domain_id,
+                                            args.loaded_duration_s, "_loaded"))
+                result["hogs"] = args.hogs
+                result["loaded_duration_s"] = args.loaded_duration_s
+            if args.rss_duration_s > 0.0:
+                mem = _graph(root / "memory", lease.domain_id, "lockstep", args.rss_duration_s,
+                             _RssBringup)
+                assert isinstance(mem, _RssBringup)
+                result["rss_duration_s"] = args.rss_duration_s
+                result["rss_start_mb"] = mem.rss_start_mb
+                result["rss_end_mb"] = mem.rss_end_mb
+                result["rss_growth_pct"] = {
+                    name: 100.0 * (mem.rss_end_mb[name] / start - 1.0)
+                    for name, start in mem.rss_start_mb.items()}
     finally:
         lease.release()
-    result = {
-        "lockstep_steps_per_s": steps / wall,
-        "pingpong_exchanges_per_s": pp["exchanges_per_s"],
-        "ratio": steps / wall / pp["exchanges_per_s"],
-        "rtf": args.duration_s / wall,
-        "realtime_latency_p50_ms": p50,
-        "realtime_latency_p99_ms": p99,
-        "lockstep_sim_s": args.duration_s,
-        "lockstep_wall_s": wall,
-        "ratio_goal": RATIO_GOAL,
-        "realtime_latency_p99_goal_ms": P99_GOAL_MS,
-    }
+    result.update({"ratio_goal": RATIO_GOAL, "realtime_latency_p99_goal_ms": P99_GOAL_MS,
+                   "realtime_latency_p99_loaded_goal_ms": P99_LOADED_GOAL_MS,
+                   "rss_growth_goal_pct": RSS_GROWTH_GOAL_PCT,
+                   "load_average_1min": os.getloadavg()[0]})
     if args.json:
         print(json.dumps(result))
-    else:
-        print(f"lockstep:  {steps} steps in {wall:.1f} s wall -> "
-              f"{result['lockstep_steps_per_s']:.0f} steps/s, real-time factor "
-              f"{result['rtf']:.1f}x")
-        print(f"ping-pong: {pp['exchanges_per_s']:.0f} exchanges/s -> ratio "
-              f"{result['ratio']:.2f} (goal >= {RATIO_GOAL})")
-        print(f"realtime:  odom -> command latency p50 {p50:.2f} ms, p99 {p99:.2f} ms "
-              f"(goal p99 <= {P99_GOAL_MS} ms)")
+        return 0
+    r = result
+    print(f"lockstep:  {steps} steps in {wall:.1f} s wall -> {r['lockstep_steps_per_s']:.0f} "
+          f"steps/s, real-time factor {r['rtf']:.1f}x")
+    print(f"ping-pong: {r['pingpong_exchanges_per_s']:.0f} exchanges/s -> ratio "
+          f"{r['ratio']:.2f} (goal >= {RATIO_GOAL})")
+    for suffix, what in (("", "quiet"), ("_loaded", f"{args.hogs} CPU hogs")):
+        if f"realtime_latency_p99{suffix}_ms" not in r:
+            continue
+        goal = P99_GOAL_MS if suffix == "" else P99_LOADED_GOAL_MS
+        print(f"realtime ({what}): odom -> command latency p50 "
+              f"{r[f'realtime_latency_p50{suffix}_ms']:.2f} ms, p99 "
+              f"{r[f'realtime_latency_p99{suffix}_ms']:.2f} ms (goal p99 <= {goal} ms); stale "
+              f"commands {r[f'realtime_stale_commands{suffix}']:.0f}, watchdog trips "
+              f"{r[f'realtime_watchdog_trips{suffix}']:.0f}, deadline misses "
+              f"{r[f'realtime_deadline_misses{suffix}']:.0f}")
+    if "rss_start_mb" in r:
+        for name, start in r["rss_start_mb"].items():
+            print(f"memory ({r['rss_duration_s']:.0f} sim s lockstep): {name} RSS {start:.1f} -> "
+                  f"{r['rss_end_mb'][name]:.1f} MB ({r['rss_growth_pct'][name]:+.1f} %, goal "
+                  f"<= {RSS_GROWTH_GOAL_PCT:.0f} %)")
+    print(f"load:      {r['load_average_1min']:.2f} (1-min load average at the end)")
     return 0
