@@ -21,7 +21,9 @@ Speed of the compiled core (warm cache; the first run of a new build compiles, w
 - ``second_process_first_step_s``: a fresh process's import of the core + building the plant
   and controller + the first compiled closed-loop step, measured inside it (goal <= 1 s);
   ``second_process_wall_s`` the same process from the outside (interpreter start included),
-  ``second_process_cpu_s`` its CPU time (the figure a loaded machine does not inflate).
+  ``second_process_cpu_s`` its CPU time (the figure a loaded machine does not inflate),
+  ``second_process_numpy_numba_import_s`` the part of the first figure spent importing numpy
+  and numba (a floor this project cannot cut).
 - Baseline: the same kernels as plain Python (``NUMBA_DISABLE_JIT=1``, a subprocess, a
   ``--baseline-duration-s`` scenario): ``python_single_rtf``, ``python_rhs_ns``; the ratios
   ``single_speedup``, ``rhs_speedup``, ``batch_speedup`` (batch vs one plain-Python core).
@@ -157,6 +159,8 @@ _SECOND = """
 import time
 t0 = time.perf_counter()
 import numpy as np
+import numba
+t_numba = time.perf_counter() - t0
 from ductbot_bringup.offline.closed_loop import closed_loop
 from ductbot_bringup.offline.scenario import load_scenario
 from ductbot_sim.core.plant import initial_state
@@ -164,7 +168,7 @@ s = load_scenario("default")
 p = s.build_platform_params()
 closed_loop([s.build_plant_params(p)], [s.build_controller(p)], [s.build_reference()],
             initial_state(-0.02, 0.05, 0.0), np.zeros((1, 1)), 1, s.dt_s)
-print(time.perf_counter() - t0)
+print(t_numba, time.perf_counter() - t0)
 """
 
 _BASELINE = """
@@ -241,6 +245,7 @@ def run(args: argparse.Namespace) -> int:
         "metrics_batch_size": args.metrics_batch,
         "metrics_batch_scenario_s_per_s": args.metrics_batch * sim_s / metrics_wall,
         "second_process_first_step_s": float(second_out.split()[-1]),
+        "second_process_numpy_numba_import_s": float(second_out.split()[-2]),
         "second_process_wall_s": second_wall,
         "second_process_cpu_s": second_cpu,
         "python_single_rtf": py_rtf,
@@ -279,6 +284,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"memory: peak RSS {rss_peak:.0f} MB after a metrics-only batch of "
           f"{args.metrics_batch} ({r['metrics_batch_scenario_s_per_s']:.0f} scenario-s/s)")
     print(f"start:  second process import + first step {r['second_process_first_step_s']:.2f} s "
-          f"({second_wall:.2f} s with interpreter start, {second_cpu:.2f} s CPU; goal "
+          f"(numpy + numba import {r['second_process_numpy_numba_import_s']:.2f} s; "
+          f"{second_wall:.2f} s with interpreter start, {second_cpu:.2f} s CPU; goal "
           f"{START_GOAL_S:.0f} s)")
     return 0

@@ -76,6 +76,9 @@ Progress = Callable[[int, int], None]
 # every module whose kernels the loop compiles (the compile message's cache stamp)
 _KERNEL_MODULES = (backstepping, control_law, icr_estimator, jit, model, pd_backstepping,
                    references, vector_math, brush, plant, plant_kernels)
+# loop_batch carries compiled copies of every kernel it calls: the nodes' start-up warm-ups
+# (plant, controller, duct) would load kernels this process does not call (jit.skip_warm_ups)
+jit.skip_warm_ups()
 
 
 @kernel
