@@ -190,16 +190,23 @@ def plant_row(params: PlantParams) -> Array:
     return _plant_row(params)
 
 
+_STATE_FIELDS = tuple(f.name for f in dataclasses.fields(PlantState))
+
+
 def state_array(state: PlantState) -> Array:
-    """(N, N_STATE) float64 rows of a PlantState of batch shape (...,), N = its size."""
+    """(N, N_STATE) float64 rows of a PlantState of batch shape (...,), N = its size (fields
+    broadcast by assignment: no per-field broadcast_to, which cost ~20 µs each per step of a
+    node)."""
     shape = state.batch_shape
-    return np.stack([np.broadcast_to(np.asarray(getattr(state, f.name), float), shape).ravel()
-                     for f in dataclasses.fields(PlantState)], axis=-1)
+    out = np.empty(shape + (N_STATE,))
+    for j, name in enumerate(_STATE_FIELDS):
+        out[..., j] = getattr(state, name)
+    return out.reshape(-1, N_STATE)
 
 
 def _state_of(xs: Array, shape: tuple[int, ...]) -> PlantState:
-    return PlantState(**{f.name: xs[:, j].reshape(shape).copy()
-                         for j, f in enumerate(dataclasses.fields(PlantState))})
+    return PlantState(**{name: xs[:, j].reshape(shape).copy()
+                         for j, name in enumerate(_STATE_FIELDS)})
 
 
 def _warm_up() -> None:
