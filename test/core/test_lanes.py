@@ -10,10 +10,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.testing import assert_array_equal
 
-from ductbot_bringup.offline.closed_loop import lane_blocks
 from ductbot_bringup.offline.runner import run_batch, run_scenario
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
-from ductbot_sim.core.plant_kernels import LANES
+from ductbot_sim.core.plant_kernels import LANES, lane_blocks
 
 
 def _slip_batch(n: int) -> list[Scenario]:

@@ -37,6 +37,7 @@ import yaml
 
 from ductbot_bringup.errors import RunFailed, guarded
 from ductbot_bringup.graph import external as driver_side
+from ductbot_bringup.graph.network import NETWORKS, choose_network
 from ductbot_bringup.graph.node_params import node_parameters, write_params_files
 from ductbot_bringup.graph.probe import Probe
 from ductbot_bringup.graph.processes import (
@@ -50,6 +51,7 @@ from ductbot_bringup.graph.processes import (
 from ductbot_bringup.graph.summary import print_summary
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
 from ductbot_bringup.reports.foxglove import write_layout
+from ductbot_control.core.command_auth import new_key, write_key
 from ductbot_control.ros.parameters import node_defaults
 from ductbot_control.ros.topics import ODOM, WHEEL_TORQUES, graph_topics
 
@@ -84,6 +86,11 @@ class GraphRun:
     record: bool
 
     @property
+    def command_key_file(self) -> Path:
+        """The run's command key (0600; removed when the run ends: worthless afterwards)."""
+        return self.directory / "secrets" / "command_key"
+
+    @property
     def bag(self) -> Path:
         return self.directory / "bag"
 
@@ -104,7 +111,8 @@ def last_error_line(log: Path | None) -> str:
 
 class Bringup:
     def __init__(self, run: GraphRun, domain_id: int, progress: bool = True,
-                 lease: DomainLease | None = None, driver_timeout_s: float = 60.0) -> None:
+                 lease: DomainLease | None = None, driver_timeout_s: float = 60.0,
+                 discovery_range: str = "LOCALHOST") -> None:
         self.run = run
         self.driver_timeout_s = driver_timeout_s
         self.domain_id = domain_id
@@ -113,11 +121,15 @@ class Bringup:
         self.group = ProcessGroup(inherit_fds=(lease.fileno(),) if lease is not None else ())
         self.interrupted = False
         (run.directory / "logs").mkdir(parents=True, exist_ok=True)
-        self.env = ros_environment(domain_id, log_dir=run.directory / "ros_log")
+        self.env = ros_environment(domain_id, log_dir=run.directory / "ros_log",
+                                   discovery_range=discovery_range)
         self.env["RCUTILS_COLORIZED_OUTPUT"] = "0"
 
     def _start(self, name: str, argv: list[str]) -> ManagedProcess:
-        proc = self.group.start(name, argv, self.env, self.run.log(name))
+        # if this process dies, the kernel kills the nodes at once (an orphan has nothing to
+        # flush) and asks the recorder to finalise the bag (graph.processes)
+        death = signal.SIGTERM if name == "recorder" else signal.SIGKILL
+        proc = self.group.start(name, argv, self.env, self.run.log(name), death_signal=death)
         write_pids(self.run.directory / "pids.json", self.group.processes)
         return proc
 
@@ -162,7 +174,11 @@ class Bringup:
     def execute(self) -> dict[str, int]:
         """Runs the graph to the end (or failure/interruption); returns exit codes by node."""
         run = self.run
-        params = node_parameters(run.scenario, run.time_mode, run.record, run.external_plant)
+        # a fresh key per run, by path only: the controller signs, the simulator verifies
+        key_file = (None if run.external_plant
+                    else write_key(run.command_key_file, new_key()))
+        params = node_parameters(run.scenario, run.time_mode, run.record, run.external_plant,
+                                 command_key_file=key_file)
         files = write_params_files(params, run.directory / "params")
         probe = Probe(self.domain_id)
         self.probe = probe
@@ -222,6 +238,7 @@ class Bringup:
         finally:
             codes = self.stop()  # the probe stays until the nodes flushed their last messages
             probe.close()
+            run.command_key_file.unlink(missing_ok=True)
         return codes
 
     def stop(self) -> dict[str, int]:
@@ -278,6 +295,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "leased machine-wide); printed at start, in RUN/ros_domain.yaml")
     p.add_argument("--driver-timeout", type=float, default=60.0, metavar="S",
                    help="--plant external: wait this long for the driver (default 60)")
+    p.add_argument("--network", choices=NETWORKS, default=None,
+                   help="allow discovery beyond this computer (ROS_AUTOMATIC_DISCOVERY_RANGE, "
+                        "default SUBNET; ROS_STATIC_PEERS): trusted = a network you control, "
+                        "secured = SROS2 enforced (docs/security.md); without it: LOCALHOST")
     p.add_argument("--out", type=Path, default=None, help="run directory (default runs/...)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
 
@@ -301,6 +322,7 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.driver_timeout) and args.driver_timeout > 0.0):
         raise ValueError(f"--driver-timeout must be > 0, got {args.driver_timeout!r}")
     chosen, source = driver_side.resolve_domain(args.domain_id, os.environ)
+    network = choose_network(args.network, os.environ)
     for package, name in (*NODES, ("ductbot_bringup", "recorder")):
         executable(package, name)
     directory = run_directory(scenario, args.out)
@@ -312,10 +334,12 @@ def run(args: argparse.Namespace) -> int:
         directory.mkdir(parents=True, exist_ok=True)
         (directory / "scenario.yaml").write_text(
             yaml.safe_dump(scenario.to_dict(), sort_keys=False))
-        print(driver_side.announce_domain(domain_id, source, directory), file=sys.stderr,
-              flush=True)
+        print(driver_side.announce_domain(domain_id, source, directory, network),
+              file=sys.stderr, flush=True)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = network.discovery_range  # the probe's
         bringup = Bringup(graph, domain_id, progress=not args.quiet, lease=lease,
-                          driver_timeout_s=args.driver_timeout)
+                          driver_timeout_s=args.driver_timeout,
+                          discovery_range=network.discovery_range)
     except OSError:
         shutil.rmtree(directory, ignore_errors=True)
         if lease is not None:
@@ -338,10 +362,14 @@ def run(args: argparse.Namespace) -> int:
         if lease is not None:
             lease.release()
     print(f"run directory: {directory}", file=sys.stderr)
-    (directory / "exit_codes.json").write_text(json.dumps(codes, indent=2))
+    try:
+        (directory / "exit_codes.json").write_text(json.dumps(codes, indent=2))
+        if graph.record:
+            write_layout(directory, scenario.build_platform_params().tau_max_nm)  # next to the bag
+    except OSError as exc:  # the run's own failure, if any, stays the reported cause
+        failure = failure or f"cannot write the run's outputs in {directory}: {exc}"
     if graph.record:
-        print_summary(graph)
-        write_layout(directory, scenario.build_platform_params().tau_max_nm)  # next to the bag
+        print_summary(graph)  # never raises
     if failure is not None:
         print(f"ductbot run: FAILED: {failure}", file=sys.stderr)
         return 1

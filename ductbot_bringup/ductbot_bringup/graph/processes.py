@@ -2,18 +2,21 @@
 
 Used by the bringup script and by the integration tests. ROS-free (no rclpy import).
 
-No orphans: each child asks the kernel for SIGTERM when its supervisor dies (``prctl``
-``PR_SET_PDEATHSIG``, set between fork and exec), and the ductbot nodes also watch their parent
-(ductbot_control.ros.supervisor): a SIGKILLed ``ductbot run`` takes
-its nodes with it, and SIGTERM lets the recorder finalise the bag. A domain lease handed to the
-children (``inherit_fds``) stays locked until the last of them exits.
+No orphans: each child asks the kernel for a signal when its supervisor dies (``prctl``
+``PR_SET_PDEATHSIG``, set between fork and exec): SIGTERM by default (the recorder finalises the
+bag on it, and also watches its parent: ductbot_control.ros.supervisor), SIGKILL for the nodes
+the bringup starts. A Python-level SIGTERM handler only runs when the main thread gets back to
+the interpreter loop, and a node can hold it for seconds inside one callback (a first JIT compile
+on a fresh clone: 2-10 s measured here under load; the CI run whose controller outlived its
+supervisor by > 15 s was a fresh clone), so an orphaned node is killed by the kernel, not
+asked. A domain lease handed to the children (``inherit_fds``) stays locked until the last of
+them exits.
 """
 
 from __future__ import annotations
 
 import ctypes
 import fcntl
-import itertools
 import json
 import os
 import signal
@@ -30,7 +33,7 @@ LEASE_DIR = Path("/tmp/ductbot-ros-domains")
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
-_LEASES = itertools.count()
+_last_leased: list[int] = []  # the domain this process leased last (empty: none yet)
 
 
 class DomainLease:
@@ -41,10 +44,10 @@ class DomainLease:
 
     def __init__(self, first: int = 1, last: int = 101) -> None:
         LEASE_DIR.mkdir(parents=True, exist_ok=True)
-        # spread concurrent callers (pid) and consecutive leases of one process (a counter): a
-        # domain just released is the last to be handed out again, so processes of the previous
-        # lease that are still exiting never share a graph with the next one
-        start = first + (os.getpid() + next(_LEASES)) % (last - first + 1)
+        # spread concurrent callers (pid); a process's next lease starts after the domain it
+        # leased last, so a domain just released is the last it hands out again and processes of
+        # the previous lease that are still exiting never share a graph with the next one
+        start = _last_leased[0] + 1 if _last_leased else first + os.getpid() % (last - first + 1)
         for k in range(last - first + 1):
             domain_id = first + (start - first + k) % (last - first + 1)
             handle = open(LEASE_DIR / f"{domain_id}.lock", "w")  # noqa: SIM115
@@ -55,6 +58,7 @@ class DomainLease:
                 continue
             self.domain_id = domain_id
             self._handle: IO[str] | None = handle
+            _last_leased[:] = [domain_id]
             return
         raise RuntimeError(f"no free ROS_DOMAIN_ID in {first}..{last}")
 
@@ -72,16 +76,17 @@ class DomainLease:
             self._handle = None
 
 
-def die_with_parent(parent_pid: int) -> Callable[[], None]:
-    """A ``preexec_fn``: SIGTERM to the child when its parent dies (and at once if the parent
-    died before the request took effect). The C function is looked up here, in the parent:
-    between fork and exec the child only calls it (no dlopen in a forked threaded process)."""
+def die_with_parent(parent_pid: int, death_signal: int = signal.SIGTERM) -> Callable[[], None]:
+    """A ``preexec_fn``: ``death_signal`` to the child when its parent dies (and at once if the
+    parent died before the request took effect). The C function is looked up here, in the
+    parent: between fork and exec the child only calls it (no dlopen in a forked threaded
+    process)."""
     prctl = ctypes.CDLL(None, use_errno=True).prctl
 
     def preexec() -> None:
-        prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+        prctl(PR_SET_PDEATHSIG, death_signal, 0, 0, 0)
         if os.getppid() != parent_pid:
-            os.kill(os.getpid(), signal.SIGTERM)
+            os.kill(os.getpid(), death_signal)
 
     return preexec
 
@@ -93,12 +98,16 @@ def check_domain_id(domain_id: int) -> None:
 
 
 def ros_environment(domain_id: int, base: Mapping[str, str] | None = None,
-                    log_dir: Path | None = None) -> dict[str, str]:
-    """Environment for a ROS process: its own domain, discovery on loopback only."""
+                    log_dir: Path | None = None,
+                    discovery_range: str = "LOCALHOST") -> dict[str, str]:
+    """Environment for a ROS process: its own domain, discovery on loopback only (another
+    ``discovery_range`` only as ``ductbot run --network`` chose it: graph/network.py)."""
     check_domain_id(domain_id)
     env = dict(os.environ if base is None else base)
     env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery_range
+    if discovery_range == "LOCALHOST":
+        env.pop("ROS_STATIC_PEERS", None)  # peers reach beyond this computer
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; would conflict
     env["PYTHONUNBUFFERED"] = "1"
     if log_dir is not None:
@@ -130,15 +139,16 @@ class ManagedProcess:
 
 class ProcessGroup:
     """Starts child processes and guarantees each is stopped, by PID, in reverse start order;
-    each child dies with this process (see the module docstring) and inherits ``inherit_fds``
-    (a :meth:`DomainLease.fileno`)."""
+    each child dies with this process (its ``death_signal``, see the module docstring) and
+    inherits ``inherit_fds`` (a :meth:`DomainLease.fileno`)."""
 
     def __init__(self, inherit_fds: Sequence[int] = ()) -> None:
         self.processes: list[ManagedProcess] = []
         self.inherit_fds = tuple(inherit_fds)
 
     def start(self, name: str, argv: Sequence[str], env: Mapping[str, str],
-              log_path: Path | None = None, cwd: Path | None = None) -> ManagedProcess:
+              log_path: Path | None = None, cwd: Path | None = None,
+              death_signal: int = signal.SIGTERM) -> ManagedProcess:
         log_file = open(log_path, "wb") if log_path is not None else None  # noqa: SIM115
         child_env = {**env, SUPERVISOR_ENV: str(os.getpid())}
         popen = subprocess.Popen(
@@ -147,7 +157,7 @@ class ProcessGroup:
             stderr=subprocess.STDOUT if log_file else subprocess.DEVNULL,
             # Own session: a terminal's Ctrl-C reaches only the parent, which stops us in order.
             start_new_session=True, pass_fds=self.inherit_fds,
-            preexec_fn=die_with_parent(os.getpid()),
+            preexec_fn=die_with_parent(os.getpid(), death_signal),
         )
         proc = ManagedProcess(name, popen, log_path, log_file)
         self.processes.append(proc)

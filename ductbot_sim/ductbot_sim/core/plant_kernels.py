@@ -25,6 +25,7 @@ References
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ductbot_control.core.jit import inline_kernel, kernel
 from ductbot_control.core.model import (
@@ -54,8 +55,9 @@ from ductbot_control.core.params import (
 from ductbot_control.core.vector_math import max3, tanh
 from ductbot_sim.core.brush import N_BRUSH, N_PLATFORM, brush_components
 
-__all__ = ["LANES", "N_PAR", "N_PLANT", "N_STATE", "N_Y", "block_period", "lane_workspace",
-           "rhs_lanes", "saturate", "step_all", "substep_loads", "truth", "truth_all"]
+__all__ = ["LANES", "N_PAR", "N_PLANT", "N_STATE", "N_Y", "block_period", "lane_blocks",
+           "lane_workspace", "rhs_lanes", "saturate", "step_all", "substep_loads", "truth",
+           "truth_all"]
 
 # Eq. (9) slip ratio reported as truth: regularised only in a +-1 mm/s band around r omega = 0.
 _SLIP_REPORT_REG_MPS = 1e-3
@@ -199,6 +201,26 @@ def _wheels(par, y, n_lanes, first):
             par[W_THL * n + j] += h2 * (par[W_WL * n + j] + w_L)
             par[W_THR * n + j] += h2 * (par[W_WR * n + j] + w_R)
         par[W_WL * n + j], par[W_WR * n + j] = w_L, w_R
+
+
+def lane_blocks(fidelity: ArrayLike, n_sub: ArrayLike, width: int = LANES
+                ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Blocks of at most ``width`` (<= LANES) elements of equal (fidelity, n_sub), in batch
+    order within each group: (members (n_blocks, LANES), n_lanes (n_blocks,), n_sub
+    (n_blocks,)) for :func:`block_period`."""
+    if not 1 <= width <= LANES:
+        raise ValueError(f"lane width must be in 1..{LANES}, got {width}")
+    groups: dict[tuple[float, int], list[int]] = {}
+    for b, (fid, n) in enumerate(zip(np.asarray(fidelity, float).tolist(),
+                                     np.asarray(n_sub, int).tolist(), strict=True)):
+        groups.setdefault((fid, n), []).append(b)
+    blocks = [(key[1], idx[i:i + width]) for key, idx in groups.items()
+              for i in range(0, len(idx), width)]
+    members = np.zeros((len(blocks), LANES), dtype=np.int64)
+    for i, (_, idx) in enumerate(blocks):
+        members[i, :len(idx)] = idx
+    return (members, np.array([len(idx) for _, idx in blocks], dtype=np.int64),
+            np.array([n for n, _ in blocks], dtype=np.int64))
 
 
 @kernel
