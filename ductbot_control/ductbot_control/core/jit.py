@@ -3,7 +3,8 @@
 Every kernel of the core (``ductbot_control.core`` and ``ductbot_sim.core``, the closed loop in
 ``ductbot_bringup.offline.closed_loop``) is decorated with :func:`kernel` (``@njit(cache=True,
 error_model="numpy")``: a float division by zero gives inf/NaN as in numpy instead of raising)
-or :func:`parallel_kernel` (``parallel=True`` for the ``prange`` loops over a batch).
+or :func:`parallel_kernel` (``parallel=True`` for the ``prange`` loops over a batch); the
+pieces of a vectorised lane loop use :func:`inline_kernel` (``inline="always"``).
 
 Cache: compiled machine code is written below ``~/.cache/ductbot/numba`` (or the user's
 ``NUMBA_CACHE_DIR``), in a folder named by a hash of every kernel module's source
@@ -17,6 +18,8 @@ any change of any kernel module start a fresh cache.
 Warm-up: the Python entry points the nodes use (``plant.initial_state``, ``Duct``, the
 controllers of ``make_controller``) call :func:`warm_up` when they are built, so their kernels
 are loaded from the cache (or compiled) at start-up, never on a node's first control period.
+The offline closed loop (``ductbot_bringup.offline.closed_loop``, imported by no node) calls
+:func:`skip_warm_ups` when it is imported: its own compiled loop needs none of them.
 
 Compile message: :func:`announce_compile` prints one line to stderr the first time a process
 finds no stamp for the current kernel sources in the cache ("compiling the ductbot core (once,
@@ -60,8 +63,8 @@ import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
 # (a script, a test) would otherwise cache next to the sources, keyed by file times only
 numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]  # type: ignore[attr-defined]
 
-__all__ = ["JIT_DISABLED", "announce_compile", "cache_dir", "kernel", "parallel_kernel", "prange",
-           "warm_up"]
+__all__ = ["JIT_DISABLED", "announce_compile", "cache_dir", "inline_kernel", "kernel",
+           "parallel_kernel", "prange", "skip_warm_ups", "warm_up"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 JIT_DISABLED = bool(numba.config.DISABLE_JIT)  # type: ignore[attr-defined]
@@ -71,6 +74,13 @@ prange = numba.prange
 def kernel(fn: F) -> F:
     """``numba.njit(cache=True, error_model="numpy")``: a scalar or per-element kernel."""
     return numba.njit(cache=True, error_model="numpy")(fn)  # type: ignore[return-value]
+
+
+def inline_kernel(fn: F) -> F:
+    """:func:`kernel` inlined into its callers by numba (``inline="always"``): the pieces of a
+    loop body over batch lanes that LLVM must see whole to vectorise it (docs/architecture.md
+    "Lanes")."""
+    return numba.njit(cache=True, error_model="numpy", inline="always")(fn)  # type: ignore
 
 
 def parallel_kernel(fn: F) -> F:
@@ -121,14 +131,25 @@ def announce_compile(
 
 
 _warmed: set[str] = set()
+_warm_ups_skipped = False
+
+
+def skip_warm_ups() -> None:
+    """Make :func:`warm_up` a no-op in this process: for processes that run the offline closed
+    loop, whose compiled ``loop_batch`` carries its own copies of every kernel it calls, so the
+    nodes' start-up warm-ups would only load kernels it never calls (~0.1-0.2 s CPU per
+    process, measured). A kernel called later from Python still loads on its first call."""
+    global _warm_ups_skipped
+    _warm_ups_skipped = True
 
 
 def warm_up(
     name: str, sources: Iterable[str], run: Callable[[], Any], estimate_s: float
 ) -> None:
     """Once per process: ``run()`` (the kernels of ``sources`` called on tiny inputs of the
-    real argument types) under the compile message of :func:`announce_compile`."""
-    if name in _warmed:
+    real argument types) under the compile message of :func:`announce_compile` (nothing after
+    :func:`skip_warm_ups`)."""
+    if name in _warmed or _warm_ups_skipped:
         return
     _warmed.add(name)
     done = announce_compile(sources, f"the ductbot {name} kernels", estimate_s)
