@@ -86,3 +86,17 @@ def test_run_refuses_subnet_discovery_with_exit_2_one_line_and_creates_nothing(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("ductbot: error: ROS_AUTOMATIC_DISCOVERY_RANGE")
     assert not out.exists()
+
+
+def test_run_refuses_an_unusable_command_key_with_exit_2_and_creates_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    loose = tmp_path / "key"
+    loose.write_text("ab" * 32)
+    loose.chmod(0o644)
+    for path in (tmp_path / "missing", loose):
+        out = tmp_path / "run"
+        assert cli.main(["run", "default", "--out", str(out), "--domain-id", "5", "--quiet",
+                         "--command-key", str(path)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("ductbot: error: ") and "key" in err[0]
+        assert "ab" * 32 not in err[0] and not out.exists()

@@ -124,3 +124,33 @@ def test_controller_reports_the_odometry_rate_and_ages_against_its_control_rate(
     assert float(values["command_age_p99_ms"]) >= float(values["odom_age_p99_ms"]) - 1.0
     os.kill(proc.pid, signal.SIGINT)
     assert finish(proc)[0] == 130
+
+
+def test_a_driver_holding_the_given_command_key_applies_the_signed_commands(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    """--command-key FILE: the controller tags its commands with the key the driver holds
+    (the template driver, command_key_file); the driver applies them and rejects none; the
+    given key file is left in place (docs/security.md)."""
+    from test_graph import read_bag
+
+    from ductbot_control.core.command_auth import new_key, write_key
+
+    key_file = write_key(tmp_path / "keys" / "robot_key", new_key())
+    driver = HERE.parents[1] / "install" / "ductbot_sim" / "lib" / "ductbot_sim" / "template_driver"
+    processes.start("driver", [str(driver), "--ros-args", "-p", f"command_key_file:={key_file}"],
+                    ros_env, log_path=tmp_path / "driver.log")
+    code, log = finish(bringup(processes, ros_env, tmp_path / "run", "--duration", "3",
+                               "--command-key", str(key_file)))
+    assert code == 0, log
+    msgs = read_bag(tmp_path / "run" / "bag")
+    commands = [m for _, m in msgs["/wheel_torques"]]
+    assert commands and all(len(m.auth_tag) == 16 for m in commands)
+    statuses = [{kv.key: kv.value for kv in s.values} for _, a in msgs["/diagnostics"]
+                for s in a.status if s.name == "template_driver: command"]
+    assert statuses, "the driver's status was recorded"
+    last = statuses[-1]
+    assert int(last["accepted"]) > 50, last
+    assert (last["rejected_foreign"], last["rejected_replayed"]) == ("0", "0"), last
+    assert key_file.exists()
+    params = yaml.safe_load((tmp_path / "run" / "params" / "tracking_controller.yaml").read_text())
+    assert params["tracking_controller"]["ros__parameters"]["command_key_file"] == str(key_file)

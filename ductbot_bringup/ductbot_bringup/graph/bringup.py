@@ -37,6 +37,7 @@ import yaml
 
 from ductbot_bringup.errors import RunFailed, guarded
 from ductbot_bringup.graph import external as driver_side
+from ductbot_bringup.graph import run_key
 from ductbot_bringup.graph.network import NETWORKS, choose_network
 from ductbot_bringup.graph.node_params import node_parameters, write_params_files
 from ductbot_bringup.graph.probe import Probe
@@ -51,7 +52,6 @@ from ductbot_bringup.graph.processes import (
 from ductbot_bringup.graph.summary import print_summary
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
 from ductbot_bringup.reports.foxglove import write_layout
-from ductbot_control.core.command_auth import new_key, write_key
 from ductbot_control.ros.parameters import node_defaults
 from ductbot_control.ros.topics import ODOM, WHEEL_TORQUES, graph_topics
 
@@ -84,11 +84,7 @@ class GraphRun:
     time_mode: str
     external_plant: bool
     record: bool
-
-    @property
-    def command_key_file(self) -> Path:
-        """The run's command key (0600; removed when the run ends: worthless afterwards)."""
-        return self.directory / "secrets" / "command_key"
+    command_key: Path | None = None  # --command-key (graph/run_key.py)
 
     @property
     def bag(self) -> Path:
@@ -174,9 +170,8 @@ class Bringup:
     def execute(self) -> dict[str, int]:
         """Runs the graph to the end (or failure/interruption); returns exit codes by node."""
         run = self.run
-        # a fresh key per run, by path only: the controller signs, the simulator verifies
-        key_file = (None if run.external_plant
-                    else write_key(run.command_key_file, new_key()))
+        # by path only: the controller signs, the simulator (or the driver) verifies
+        key_file = run_key.prepare(run.directory, run.command_key, run.external_plant)
         params = node_parameters(run.scenario, run.time_mode, run.record, run.external_plant,
                                  command_key_file=key_file)
         files = write_params_files(params, run.directory / "params")
@@ -238,7 +233,7 @@ class Bringup:
         finally:
             codes = self.stop()  # the probe stays until the nodes flushed their last messages
             probe.close()
-            run.command_key_file.unlink(missing_ok=True)
+            run_key.discard(run.directory)
         return codes
 
     def stop(self) -> dict[str, int]:
@@ -299,6 +294,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="allow discovery beyond this computer (ROS_AUTOMATIC_DISCOVERY_RANGE, "
                         "default SUBNET; ROS_STATIC_PEERS): trusted = a network you control, "
                         "secured = SROS2 enforced (docs/security.md); without it: LOCALHOST")
+    p.add_argument("--command-key", type=Path, default=None, metavar="FILE",
+                   help="command key file (0600) instead of a fresh one per run (docs/security.md)")
     p.add_argument("--out", type=Path, default=None, help="run directory (default runs/...)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
 
@@ -323,11 +320,12 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--driver-timeout must be > 0, got {args.driver_timeout!r}")
     chosen, source = driver_side.resolve_domain(args.domain_id, os.environ)
     network = choose_network(args.network, os.environ)
+    key = run_key.checked(args.command_key)
     for package, name in (*NODES, ("ductbot_bringup", "recorder")):
         executable(package, name)
     directory = run_directory(scenario, args.out)
     node_parameters(scenario, time_mode, not args.no_record, external)
-    graph = GraphRun(scenario, directory, time_mode, external, not args.no_record)
+    graph = GraphRun(scenario, directory, time_mode, external, not args.no_record, key)
     lease = DomainLease() if chosen is None else None
     domain_id = lease.domain_id if lease is not None else int(chosen or 0)
     try:
