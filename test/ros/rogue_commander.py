@@ -1,6 +1,7 @@
 """Separate process: a rogue node that sends N valid torque commands on /wheel_torques.
 
-usage: rogue_commander.py N TORQUE_NM [PERIOD_S]
+usage: rogue_commander.py N TORQUE_NM [PERIOD_S] [NODE_NAME]
+NODE_NAME (default ``rogue``) may be the commander's own name: a duplicate commander.
 Once /clock arrives and the topic has a subscriber, it publishes N commands of TORQUE_NM on
 both sides (within the motor limit, stamped with the latest /clock: valid but for who sent
 them), one per PERIOD_S (default 0.01 s), without a key. Prints ``ACKED <n>`` once every
@@ -23,8 +24,8 @@ from ductbot_msgs.msg import WheelTorques
 
 
 class Rogue(Node):
-    def __init__(self, count: int, torque_nm: float, period_s: float) -> None:
-        super().__init__("rogue")
+    def __init__(self, count: int, torque_nm: float, period_s: float, name: str) -> None:
+        super().__init__(name)
         self.count, self.torque_nm, self.sent = count, torque_nm, 0
         self.clock_ns: int | None = None
         self.pub = self.create_publisher(WheelTorques, topics.WHEEL_TORQUES.name,
@@ -51,4 +52,5 @@ class Rogue(Node):
 if __name__ == "__main__":
     args = sys.argv[1:]
     run_node(lambda: Rogue(int(args[0]), float(args[1]),
-                           float(args[2]) if len(args) > 2 else 0.01), "rogue")
+                           float(args[2]) if len(args) > 2 else 0.01,
+                           args[3] if len(args) > 3 else "rogue"), "rogue")

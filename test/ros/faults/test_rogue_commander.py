@@ -97,3 +97,50 @@ def test_a_rogue_process_is_rejected_counted_named_and_the_run_goes_on(
     assert len(probe.statuses(SIM_STATUS)) > replay_mark
     processes.stop(rogue, grace_s=5.0)
     assert sim.poll() is None
+
+
+def test_a_second_commander_is_an_error_with_zero_torque_until_it_is_gone(
+        ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any, tmp_path: Path) -> None:
+    """Two publishers named like the commander (both could hold the key): ERROR, zero torque
+    held while both publish, the commander's torque again once the second one is gone. The
+    delay from the second one's discovery to the ERROR is printed (liveness bound only)."""
+    import time
+
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    key = new_key()
+    key_file = write_key(tmp_path / "secrets" / "command_key", key)
+    signer = CommandSigner(key)
+    probe = Probe(ros_node).listen(topics.CLOCK, topics.SIM_TRUTH, topics.DIAGNOSTICS)
+    pub = probe.publisher(topics.WHEEL_TORQUES)
+    start_node(processes, ros_env, tmp_path, "ductbot_sim", "platform_sim",
+               "time_mode:=realtime", "required_subscribers.odom:=0",
+               "required_subscribers.clock:=1", "required_subscribers.diagnostics:=1",
+               "commander_node:=/test_probe", f"command_key_file:={key_file}",
+               f"command_timeout_s:={COMMAND_TIMEOUT_S}")
+    ros_node.create_timer(0.02, lambda: probe.clock_ns >= 0 and pub.publish(
+        cm.sign(torques(probe.clock_ns, TAU_NM, TAU_NM), signer)))
+
+    def applying(since: int) -> bool:
+        return any(applied(m) == (TAU_NM, TAU_NM) for m in probe.truth(since))
+    assert probe.until(lambda: applying(0), DISCOVERY_S)
+    second = processes.start("second", [sys.executable, str(HERE / "rogue_commander.py"),
+                                        str(ROGUE_COMMANDS), str(TAU_NM), "0.01", "test_probe"],
+                             ros_env, log_path=tmp_path / "second.log")
+    assert probe.until(lambda: ros_node.count_publishers(topics.WHEEL_TORQUES.name) >= 2,
+                       DISCOVERY_S)
+    seen_s = time.monotonic()
+
+    def error_count() -> int:
+        return sum(s.level == DiagnosticStatus.ERROR and "two publishers named /test_probe"
+                   in s.message for s in probe.statuses(SIM_STATUS))
+    assert probe.until(lambda: error_count() > 0, DISCOVERY_S)
+    print(f"duplicate commander: ERROR {time.monotonic() - seen_s:.3f} s after the probe "
+          "discovered it")
+    mark = len(probe.truth())
+    assert probe.until(lambda: len(probe.truth()) > mark + 100, DISCOVERY_S)
+    held = probe.truth(mark)
+    assert all(applied(m) == (0.0, 0.0) for m in held), "zero torque while both publish"
+    processes.stop(second, grace_s=5.0)
+    mark = len(probe.truth())
+    assert probe.until(lambda: applying(mark), DISCOVERY_S), "recovers once it is gone"
