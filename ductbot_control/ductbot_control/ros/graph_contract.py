@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 from ductbot_control.ros import topics as t
 
-RANGERS = tuple(t.ultrasonic(name).name for name in t.RANGER_NAMES)
+# every ranger topic a layout may use (/ultrasonic/left and /right among them)
+RANGERS = tuple(t.ultrasonic(name).name for name in t.RANGER_LAYOUT_NAMES)
 
 
 @dataclass(frozen=True)
@@ -32,9 +33,8 @@ class NodeContract:
 _ALL = tuple(sorted(t.BY_NAME))
 GRAPH_NODES: tuple[NodeContract, ...] = (
     NodeContract("platform_sim", publishes=(
-        t.CLOCK.name, t.ODOM.name, t.JOINT_STATES.name, t.ULTRASONIC_LEFT.name,
-        t.ULTRASONIC_RIGHT.name, t.BRUSH_STATE.name, t.SIM_TRUTH.name, t.DIAGNOSTICS.name,
-        t.DUCT_MARKERS.name, t.IMU.name, t.SIM_TRUTH_ODOM.name, *RANGERS),
+        t.CLOCK.name, t.ODOM.name, t.JOINT_STATES.name, t.BRUSH_STATE.name, t.SIM_TRUTH.name,
+        t.DIAGNOSTICS.name, t.DUCT_MARKERS.name, t.IMU.name, t.SIM_TRUTH_ODOM.name, *RANGERS),
         subscribes=(t.WHEEL_TORQUES.name,)),
     # realtime: the simulator takes its commands through a second node of its process
     NodeContract("platform_sim_commands", publishes=(), subscribes=(t.WHEEL_TORQUES.name,),
