@@ -238,8 +238,9 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"far can be rescued with `ductbot recover {args.out}`", file=sys.stderr)
         return RUNTIME_FAILURE
     finally:
-        recorder.destroy_node()
-        rclpy.try_shutdown()
+        if not supervisor_gone():  # an orphan's peers are gone: no DDS goodbye (0.1-0.5 s)
+            recorder.destroy_node()
+            rclpy.try_shutdown()
     return 0
 
 
