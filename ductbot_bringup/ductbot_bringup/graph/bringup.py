@@ -126,8 +126,7 @@ class Bringup:
         self.env["RCUTILS_COLORIZED_OUTPUT"] = "0"
 
     def _start(self, name: str, argv: list[str]) -> ManagedProcess:
-        # if this process dies, the kernel kills the nodes at once (an orphan has nothing to
-        # flush) and asks the recorder to finalise the bag (graph.processes)
+        # if we die, the kernel kills the nodes, and asks the recorder to finalise (processes)
         death = signal.SIGTERM if name == "recorder" else signal.SIGKILL
         proc = self.group.start(name, argv, self.env, self.run.log(name), death_signal=death)
         write_pids(self.run.directory / "pids.json", self.group.processes)
@@ -245,12 +244,8 @@ class Bringup:
         return codes
 
     def stop(self, at_once: bool = False) -> dict[str, int]:
-        """Stops the nodes in order (plant, controller, reference), the recorder last.
-
-        ``at_once`` (the run failed, e.g. a node died): every node but the recorder is sent
-        SIGINT first, so that their waits for the last acknowledgements (up to 2 s each: a dead
-        peer's readers stay matched until its DDS lease expires) overlap instead of adding up
-        (8-15 s measured under load with one node killed)."""
+        """Stops the nodes in order (plant, controller, reference), the recorder last; ``at_once``
+        (a node died): SIGINT to all first, so their 2 s waits on the dead peer's acks overlap."""
         codes: dict[str, int] = {}
         order = ["platform_sim", "tracking_controller", "duct_localizer", "reference_publisher",
                  "recorder"]
