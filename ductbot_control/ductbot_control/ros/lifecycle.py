@@ -5,13 +5,15 @@ in try/except KeyboardInterrupt / ExternalShutdownException, finally destroy and
 ``try_shutdown``) with two changes so that a stopped node delivers what it published last (the
 recorder must get the answer to the final odometry): SIGINT/SIGTERM set a stop flag that the
 spin loop checks, instead of rclpy's handler shutting the context down first, and ``finally``
-waits for acknowledgements. Refused parameters end the process with exit code 2 and the message.
+waits for acknowledgements, after which the process exits 0 at once (no interpreter teardown).
+Refused parameters end the process with exit code 2 and the message.
 The spin loop also stops, as on SIGTERM, once the node's supervisor died
 (ductbot_control.ros.supervisor).
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -100,7 +102,8 @@ def stop_on_signals() -> None:
 
 
 def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
-    """Creates the node with ``factory`` and spins it until SIGINT/SIGTERM (see module doc)."""
+    """Creates the node with ``factory`` and spins it until SIGINT/SIGTERM (see module doc);
+    after a clean stop the process exits with 0 (``os._exit``: a node's process ends here)."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop_on_signals()
     node = None
@@ -120,3 +123,8 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
                           else 2.0)
             node.destroy_node()
         rclpy.try_shutdown()
+    # A clean stop ends here without the interpreter's teardown (0.4-0.5 s under load, for
+    # every node at every stop of a graph): everything was delivered and rclpy is shut down.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
