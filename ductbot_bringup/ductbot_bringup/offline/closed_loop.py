@@ -1,7 +1,8 @@
 """The one closed loop of the offline tools: plant, reference and controller kernels, compiled.
 
-Per control period k of element b (t_k = k dt), :func:`loop_element` does what
-docs/architecture.md "One control period" prescribes:
+Per control period k of element b (t_k = k dt), :func:`loop_block` does what
+docs/architecture.md "One control period" prescribes (1-3: :func:`control_step`, one element at
+a time):
 
 1. record the plant state at t_k;
 2. the feedback: the true pose and body velocity (``feedback`` truth), or what the sensors give
@@ -9,15 +10,18 @@ docs/architecture.md "One control period" prescribes:
    and rangers; docs/sensing.md), exactly as the simulator and ``duct_localizer`` nodes do;
 3. sample the reference at t_k and run ``control_law.control_period`` on the feedback ->
    requested torque;
-4. ``plant_kernels.plant_period`` holds the torque (saturated) over the period's substeps, with the
-   period's r_n (Eq. (13)) taken from the element's pre-drawn row.
+4. ``plant_kernels.block_period`` holds the torque (saturated) over the period's substeps, with
+   the period's r_n (Eq. (13)) taken from the element's pre-drawn row; it integrates a block's
+   elements together (SIMD lanes, see ``plant_kernels``).
 
 Every element carries its own rows (plant: platform, brush, fidelity, ICR_x, physics step;
 controller: nominal platform, type, gains, ICR_x mode; reference: type and parameters; initial
 state; r_n series), so anything may differ inside one batch; only the number of periods and the
-control period are shared. :func:`loop_batch` runs the elements in parallel (``prange``): each
-element touches only its own rows, so the result does not depend on the batch's size, order or
-thread count. Random numbers never come from inside the kernel: the caller draws each element's
+control period are shared. ``plant_kernels.lane_blocks`` groups the elements into blocks of up
+to ``plant_kernels.LANES`` of one fidelity and one number of substeps; :func:`loop_batch` runs
+the blocks in parallel (``prange``). Each element touches only its own rows and each lane does
+the same operations wherever it sits, so the result does not depend on the batch's size, order
+or thread count. Random numbers never come from inside the kernel: the caller draws each element's
 r_n series and sensor noise from that element's own generators before the loop.
 
 Recorded per period (``Record``): the state row (``plant_kernels.X_*``), the reference sample
@@ -46,6 +50,7 @@ from ductbot_control.core import (
     pd_backstepping,
     range_model,
     references,
+    vector_math,
 )
 from ductbot_control.core.control_law import (
     D_TAU_REQ_L,
@@ -67,8 +72,9 @@ from ductbot_control.core.references import N_SAMPLE, Reference, reference_sampl
 from ductbot_sim.core import brush, duct, plant, plant_kernels, sensor_kernels
 from ductbot_sim.core.plant import PlantParams, PlantState, plant_row, state_array
 from ductbot_sim.core.plant_kernels import (
+    K_FIDELITY,
+    LANES,
     N_STATE,
-    N_Y,
     X_THL,
     X_THR,
     X_VX,
@@ -77,7 +83,9 @@ from ductbot_sim.core.plant_kernels import (
     X_X,
     X_Y,
     X_YAW,
-    plant_period,
+    block_period,
+    lane_blocks,
+    lane_workspace,
 )
 from ductbot_sim.core.sensor_kernels import (
     MAX_RANGERS,
@@ -94,15 +102,16 @@ from ductbot_sim.core.sensor_kernels import (
 )
 
 __all__ = ["FEEDBACK_CODES", "RS_PSI_D", "RS_RANGE", "RS_S", "RS_STATUS", "RS_STD_PSI_D",
-           "RS_STD_Y_D", "RS_Y_D", "Record", "Sensing", "closed_loop", "loop_batch",
-           "loop_element", "sense_period"]
+           "RS_STD_Y_D", "RS_Y_D", "Record", "Sensing", "closed_loop", "control_step",
+           "loop_batch", "loop_block", "sense_period"]
 
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
 # every module whose kernels the loop compiles (the compile message's cache stamp)
 _KERNEL_MODULES = (backstepping, control_law, duct_map, icr_estimator, jit, localizer_kernels,
-                   model, pd_backstepping, range_model, references, brush, duct, plant,
-                   plant_kernels, sensor_kernels)
+                   model, pd_backstepping, range_model, references, vector_math, brush, duct,
+                   plant, plant_kernels, sensor_kernels)
+jit.skip_warm_ups()  # loop_batch carries its own compiled kernels: no node warm-ups needed
 FEEDBACK_CODES = {"truth": 0, "wheel_odometry": 1, "localizer": 2}
 # sensing record of a sensed element: the localizer's estimate, stds, status; the readings
 RS_S, RS_Y_D, RS_PSI_D, RS_STD_Y_D, RS_STD_PSI_D, RS_STATUS = range(6)
@@ -149,15 +158,14 @@ def sense_period(srow, lrow, walls, table, feedback, xs, ss, lx, lP, ls, noise, 
 
 
 @kernel
-def loop_element(prow, crow, rrow, srow, lrow, walls, table, feedback, xs, cs, ss, lx, lP,
-                 ls, r_n, noise, k0, k1, dt_s, n_sub, rec_x, rec_ref, rec_d, rec_fb, rec_sense,
-                 work, ref):
-    """Periods k0 <= k < k1 of one element; the state rows advance in place.
+def control_step(crow, rrow, srow, lrow, walls, table, feedback, xs, cs, ss, lx, lP, ls, noise,
+                 k, dt_s, rec_x, rec_ref, rec_d, rec_fb, rec_sense, ref, fb):
+    """Steps 1-3 of period k of one element (module docstring); state rows advance in place.
 
     Parameters
     ----------
-    prow, crow, rrow : 1-D float64
-        Plant, controller and reference rows of the element.
+    crow, rrow : 1-D float64
+        Controller and reference rows of the element.
     srow, lrow : 1-D float64
         Sensor and localizer rows (``sensors.sensor_row``, ``localizer.localizer_row``).
     walls, table : (n_w, 2, 2), (n_t, 4) float64
@@ -166,62 +174,74 @@ def loop_element(prow, crow, rrow, srow, lrow, walls, table, feedback, xs, cs, s
         0 truth, 1 wheel odometry, 2 localizer (0: no sensor runs, the rows after ``ls``
         that only sensing uses are not touched).
     xs : (N_STATE,) float64
-        Plant state row at t_k0.
+        Plant state row at t_k.
     cs : (control_law.N_CS,) float64
         Controller state row.
     ss, lx, lP, ls : float64 rows
         Sensor state, localizer state (6,), covariance (6, 6) and localizer row state.
-    r_n : (n,) float64
-        Eq. (13)'s draw of every period.
     noise : (n, N_NOISE) float64
         The sensors' pre-drawn noise of every period.
-    k0, k1 : int
-        Period range; t_k = k dt_s.
-    dt_s : float
-        Control period [s]; n_sub physics substeps each.
-    rec_x, rec_ref, rec_d : (n, N_STATE), (n, N_SAMPLE), (n, N_DIAG) float64
-        Records, row k written.
-    rec_fb, rec_sense : (n, 6), (n, N_SENSE) float64
-        Sensed elements: the feedback the controller had, the sensing record (``RS_*``).
-    work, ref : (6, N_Y), (N_SAMPLE,) float64
+    k : int
+        Period; t_k = k dt_s [s].
+    rec_x, rec_ref, rec_d, rec_fb, rec_sense : (n, N_STATE / N_SAMPLE / N_DIAG / 6 / N_SENSE)
+        Records (row k written); fb, sense: the feedback the controller had and the sensing
+        record (``RS_*``) of a sensed element.
+    ref, fb : (N_SAMPLE,), (6,) float64
         Scratch.
     """
+    t = k * dt_s
+    for i in range(N_STATE):
+        rec_x[k, i] = xs[i]
+    (ref[0], ref[1], ref[2], ref[3], ref[4], ref[5], ref[6]) = reference_sample(rrow, t)
+    for i in range(N_SAMPLE):
+        rec_ref[k, i] = ref[i]
+    if feedback == 0:
+        fb[0], fb[1], fb[2] = xs[X_X], xs[X_Y], xs[X_YAW]
+        fb[3], fb[4], fb[5] = xs[X_VX], xs[X_VY], xs[X_W]
+    else:
+        sense_period(srow, lrow, walls, table, feedback, xs, ss, lx, lP, ls, noise[k], k,
+                     dt_s, fb, rec_sense[k])
+        for i in range(6):
+            rec_fb[k, i] = fb[i]
+    control_period(crow, cs, fb[0], fb[1], fb[2], fb[3], fb[4], fb[5], ref, dt_s, rec_d[k])
+
+
+@kernel
+def loop_block(prows, crows, rrows, srows, lrows, walls, n_walls, tables, n_table, sensed,
+               feedback, xs, cs, ss, lx, lP, ls, r_n, noise, members, n_lanes, k0, k1, dt_s,
+               n_sub, rec_x, rec_ref, rec_d, rec_fb, rec_sense):
+    """Periods k0 <= k < k1 of the block of elements ``members[:n_lanes]`` (one fidelity, one
+    ``n_sub``): :func:`control_step` per element, then ``block_period`` for the block. Arrays
+    as :func:`loop_batch`'s; ``r_n`` (B, n) Eq. (13)'s draw of every period."""
+    par, ys = lane_workspace(prows, members, n_lanes)
+    ref = np.empty(N_SAMPLE)
     fb = np.empty(6)
+    tau = np.empty((LANES, 2))
+    r_n_k = np.empty(LANES)
     for k in range(k0, k1):
-        t = k * dt_s
-        for i in range(N_STATE):
-            rec_x[k, i] = xs[i]
-        (ref[0], ref[1], ref[2], ref[3], ref[4], ref[5], ref[6]) = reference_sample(rrow, t)
-        for i in range(N_SAMPLE):
-            rec_ref[k, i] = ref[i]
-        if feedback == 0:
-            fb[0], fb[1], fb[2] = xs[X_X], xs[X_Y], xs[X_YAW]
-            fb[3], fb[4], fb[5] = xs[X_VX], xs[X_VY], xs[X_W]
-        else:
-            sense_period(srow, lrow, walls, table, feedback, xs, ss, lx, lP, ls, noise[k], k,
-                         dt_s, fb, rec_sense[k])
-            for i in range(6):
-                rec_fb[k, i] = fb[i]
-        control_period(crow, cs, fb[0], fb[1], fb[2], fb[3], fb[4], fb[5], ref, dt_s, rec_d[k])
-        plant_period(prow, xs, rec_d[k, D_TAU_REQ_L], rec_d[k, D_TAU_REQ_R], r_n[k], n_sub,
-                     work)
+        for i in range(n_lanes):
+            b = members[i]
+            j = max(sensed[b], 0)
+            control_step(crows[b], rrows[b], srows[b], lrows[b], walls[j, :n_walls[b]],
+                         tables[j, :n_table[b]], feedback[b], xs[b], cs[b], ss[b], lx[b], lP[b],
+                         ls[b], noise[j], k, dt_s, rec_x[b], rec_ref[b], rec_d[b], rec_fb[j],
+                         rec_sense[j], ref, fb)
+            tau[i, 0], tau[i, 1] = rec_d[b, k, D_TAU_REQ_L], rec_d[b, k, D_TAU_REQ_R]
+            r_n_k[i] = r_n[b, k]
+        block_period(prows, members, n_lanes, par, ys, xs, tau, r_n_k, n_sub)
 
 
 @parallel_kernel
 def loop_batch(prows, crows, rrows, srows, lrows, walls, n_walls, tables, n_table, sensed,
-               feedback, xs, cs, ss, lx, lP, ls, r_n, noise, k0, k1, dt_s, n_sub, rec_x,
-               rec_ref, rec_d, rec_fb, rec_sense):
-    """:func:`loop_element` for every element b of the batch (rows indexed [b]; the sensing
-    arrays ``walls``, ``tables``, ``noise``, ``rec_fb``, ``rec_sense`` by ``sensed[b]``, the
-    element's index among the sensed ones), in parallel."""
-    for b in prange(xs.shape[0]):
-        work = np.empty((6, N_Y))
-        ref = np.empty(N_SAMPLE)
-        j = max(sensed[b], 0)
-        loop_element(prows[b], crows[b], rrows[b], srows[b], lrows[b], walls[j, :n_walls[b]],
-                     tables[j, :n_table[b]], feedback[b], xs[b], cs[b], ss[b], lx[b], lP[b],
-                     ls[b], r_n[b], noise[j], k0, k1, dt_s, n_sub[b], rec_x[b], rec_ref[b],
-                     rec_d[b], rec_fb[j], rec_sense[j], work, ref)
+               feedback, xs, cs, ss, lx, lP, ls, r_n, noise, members, n_lanes, k0, k1, dt_s,
+               n_sub, rec_x, rec_ref, rec_d, rec_fb, rec_sense):
+    """:func:`loop_block` for every block i (``members[i]``, ``n_lanes[i]``, ``n_sub[i]``), in
+    parallel (rows indexed [b]; the sensing arrays ``walls``, ``tables``, ``noise``,
+    ``rec_fb``, ``rec_sense`` by ``sensed[b]``, the element's index among the sensed ones)."""
+    for i in prange(members.shape[0]):
+        loop_block(prows, crows, rrows, srows, lrows, walls, n_walls, tables, n_table, sensed,
+                   feedback, xs, cs, ss, lx, lP, ls, r_n, noise, members[i], n_lanes[i], k0, k1,
+                   dt_s, n_sub[i], rec_x, rec_ref, rec_d, rec_fb, rec_sense)
 
 
 @dataclass(frozen=True)
@@ -325,6 +345,7 @@ def closed_loop(
     dt_s: float,
     progress: Progress | None = None,
     sensing: Sequence[Sensing | None] | None = None,
+    lanes: int = LANES,
 ) -> Record:
     """Run B elements for ``n_steps`` control periods of ``dt_s`` (module docstring).
 
@@ -333,6 +354,8 @@ def closed_loop(
     is not touched); ``initial`` has batch shape (B,) (or () for B = 1); ``r_n`` is (B, n_steps).
     ``sensing`` (default: none) gives each element whose controller runs on its sensors its
     :class:`Sensing` (None: the truth). ``progress(k, n_steps)`` is called after each chunk.
+    ``lanes`` (1..LANES) caps the block width: 1 runs every element on the scalar path (the
+    benchmark's baseline; the results are the same).
     """
     xs = state_array(initial)
     n_el = xs.shape[0]
@@ -350,6 +373,7 @@ def closed_loop(
             raise ValueError(f"dt_s={dt_s} is not a multiple of physics_dt_s={p.physics_dt_s}")
     sa = _sensing_arrays(sensing, n_steps)
     prows = np.stack([plant_row(p) for p in plants])
+    members, n_lanes, block_n_sub = lane_blocks(prows[:, K_FIDELITY], n_sub, lanes)
     crows = np.stack([c.row for c in controllers])  # type: ignore[attr-defined]
     rrows = _padded([r.row() for r in refs])
     cs = initial_controller_state(n_el, [c.icr_estimator.config.initial_icr_x_m
@@ -364,8 +388,9 @@ def closed_loop(
         k1 = min(n_steps, k0 + chunk)
         loop_batch(prows, crows, rrows, sa["srows"], sa["lrows"], sa["walls"], sa["n_walls"],
                    sa["tables"], sa["n_table"], sa["sensed"], sa["feedback"], xs, cs, sa["ss"],
-                   sa["lx"], sa["lP"], sa["ls"], r_n, sa["noise"], k0, k1, float(dt_s), n_sub,
-                   rec_x, rec_ref, rec_d, sa["rec_fb"], sa["rec_sense"])
+                   sa["lx"], sa["lP"], sa["ls"], r_n, sa["noise"], members, n_lanes, k0, k1,
+                   float(dt_s), block_n_sub, rec_x, rec_ref, rec_d, sa["rec_fb"],
+                   sa["rec_sense"])
         done()
         if progress is not None:
             progress(k1, n_steps)
