@@ -111,7 +111,6 @@ Progress = Callable[[int, int], None]
 _KERNEL_MODULES = (backstepping, control_law, duct_map, icr_estimator, jit, localizer_kernels,
                    model, pd_backstepping, range_model, references, vector_math, brush, duct,
                    plant, plant_kernels, sensor_kernels)
-jit.skip_warm_ups()  # loop_batch carries its own compiled kernels: no node warm-ups needed
 FEEDBACK_CODES = {"truth": 0, "wheel_odometry": 1, "localizer": 2}
 # sensing record of a sensed element: the localizer's estimate, stds, status; the readings
 RS_S, RS_Y_D, RS_PSI_D, RS_STD_Y_D, RS_STD_PSI_D, RS_STATUS = range(6)

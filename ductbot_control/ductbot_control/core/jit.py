@@ -18,8 +18,6 @@ any change of any kernel module start a fresh cache.
 Warm-up: the Python entry points the nodes use (``plant.initial_state``, ``Duct``, the
 controllers of ``make_controller``) call :func:`warm_up` when they are built, so their kernels
 are loaded from the cache (or compiled) at start-up, never on a node's first control period.
-The offline closed loop (``ductbot_bringup.offline.closed_loop``, imported by no node) calls
-:func:`skip_warm_ups` when it is imported: its own compiled loop needs none of them.
 
 Compile message: :func:`announce_compile` prints one line to stderr the first time a process
 finds no stamp for the current kernel sources in the cache ("compiling the ductbot core (once,
@@ -64,7 +62,7 @@ import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
 numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]  # type: ignore[attr-defined]
 
 __all__ = ["JIT_DISABLED", "announce_compile", "cache_dir", "inline_kernel", "kernel",
-           "parallel_kernel", "prange", "skip_warm_ups", "warm_up"]
+           "parallel_kernel", "prange", "warm_up"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 JIT_DISABLED = bool(numba.config.DISABLE_JIT)  # type: ignore[attr-defined]
@@ -131,25 +129,14 @@ def announce_compile(
 
 
 _warmed: set[str] = set()
-_warm_ups_skipped = False
-
-
-def skip_warm_ups() -> None:
-    """Make :func:`warm_up` a no-op in this process: for processes that run the offline closed
-    loop, whose compiled ``loop_batch`` carries its own copies of every kernel it calls, so the
-    nodes' start-up warm-ups would only load kernels it never calls (~0.1-0.2 s CPU per
-    process, measured). A kernel called later from Python still loads on its first call."""
-    global _warm_ups_skipped
-    _warm_ups_skipped = True
 
 
 def warm_up(
     name: str, sources: Iterable[str], run: Callable[[], Any], estimate_s: float
 ) -> None:
     """Once per process: ``run()`` (the kernels of ``sources`` called on tiny inputs of the
-    real argument types) under the compile message of :func:`announce_compile` (nothing after
-    :func:`skip_warm_ups`)."""
-    if name in _warmed or _warm_ups_skipped:
+    real argument types) under the compile message of :func:`announce_compile`."""
+    if name in _warmed:
         return
     _warmed.add(name)
     done = announce_compile(sources, f"the ductbot {name} kernels", estimate_s)
