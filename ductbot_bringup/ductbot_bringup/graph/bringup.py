@@ -38,7 +38,7 @@ import yaml
 from ductbot_bringup.errors import RunFailed, guarded
 from ductbot_bringup.graph import external as driver_side
 from ductbot_bringup.graph import run_key
-from ductbot_bringup.graph.network import NETWORKS, choose_network
+from ductbot_bringup.graph.network import choose_network
 from ductbot_bringup.graph.node_params import node_parameters, write_params_files
 from ductbot_bringup.graph.probe import Probe
 from ductbot_bringup.graph.processes import (
@@ -49,8 +49,9 @@ from ductbot_bringup.graph.processes import (
     stop_stale,
     write_pids,
 )
+from ductbot_bringup.graph.run_args import add_arguments, scenario_from_args
 from ductbot_bringup.graph.summary import print_summary
-from ductbot_bringup.offline.scenario import Scenario, load_scenario
+from ductbot_bringup.offline.scenario import Scenario
 from ductbot_bringup.reports.foxglove import write_layout
 from ductbot_control.ros.parameters import node_defaults
 from ductbot_control.ros.topics import ODOM, WHEEL_TORQUES, graph_topics
@@ -283,44 +284,6 @@ def add_parser(subparsers: Any) -> None:
                               description=__doc__.split("\n\n")[0])
     add_arguments(p)
     p.set_defaults(run=run)
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", nargs="?", default="default",
-                   help="scenario name or YAML file (default: default)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key (repeatable)")
-    p.add_argument("--controller", choices=("pd_backstepping", "backstepping"))
-    p.add_argument("--brush-force", type=float, metavar="N", help="brush F_p [N]")
-    p.add_argument("--duration", type=float, metavar="S", help="sim seconds to run")
-    p.add_argument("--plant", choices=("sim", "external"), default="sim",
-                   help="external: start no simulator (a motor-driver node takes its place)")
-    p.add_argument("--time-mode", choices=("lockstep", "realtime"), default="lockstep")
-    p.add_argument("--no-record", action="store_true", help="start no recorder")
-    p.add_argument("--domain-id", type=int, default=None,
-                   help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID if exported, else a free one, "
-                        "leased machine-wide); printed at start, in RUN/ros_domain.yaml")
-    p.add_argument("--driver-timeout", type=float, default=60.0, metavar="S",
-                   help="--plant external: wait this long for the driver (default 60)")
-    p.add_argument("--network", choices=NETWORKS, default=None,
-                   help="allow discovery beyond this computer (ROS_AUTOMATIC_DISCOVERY_RANGE, "
-                        "default SUBNET; ROS_STATIC_PEERS): trusted = a network you control, "
-                        "secured = SROS2 enforced (docs/security.md); without it: LOCALHOST")
-    p.add_argument("--command-key", type=Path, default=None, metavar="FILE",
-                   help="command key file (0600) instead of a fresh one per run (docs/security.md)")
-    p.add_argument("--out", type=Path, default=None, help="run directory (default runs/...)")
-    p.add_argument("--quiet", action="store_true", help="no progress line")
-
-
-def scenario_from_args(args: argparse.Namespace) -> Scenario:
-    overrides = list(args.overrides)
-    if args.controller:
-        overrides.append(f"controller.type={args.controller}")
-    if args.brush_force is not None:
-        overrides.append(f"brush.F_p_n={args.brush_force}")
-    if args.duration is not None:
-        overrides.append(f"duration_s={args.duration}")
-    return load_scenario(args.scenario, overrides)
 
 
 def run(args: argparse.Namespace) -> int:
