@@ -21,6 +21,7 @@ gain_sets:
                   creep_observer: false, creep_bandwidth_radps: 2.0,
                   resistance_observer: false, resistance_bandwidth_radps: 5.0,
                   observer_damping: 1.0}
+    arm_feedforward: {mode: none}
   paper_printed:                # Eq. (18) as printed: ONE k_p with the channel factors (1, 5, 1/4)
     backstepping:               # Eq. (16) is printed unambiguously: as paper_read
       k1: 2.0
@@ -38,6 +39,7 @@ gain_sets:
                   creep_observer: false, creep_bandwidth_radps: 2.0,
                   resistance_observer: false, resistance_bandwidth_radps: 5.0,
                   observer_damping: 1.0}
+    arm_feedforward: {mode: none}
   product:                      # Eq. (18') + integral, lateral loop tuned for the creep (docs/control.md)
     backstepping:               # same lateral loop as the PD below (switching stays bumpless)
       k1: 2.0
@@ -61,6 +63,8 @@ gain_sets:
       resistance_observer: false  # tightens the yaw-rate loop: raises rms e_y (docs/control.md)
       resistance_bandwidth_radps: 5.0
       observer_damping: 1.0
+    arm_feedforward:            # brush loads from the measured arm state into Eq. (7) (docs/control.md)
+      mode: loads               # none | loads | sliding (stick-slip aware: measured worse)
 icr_estimator:                  # used when icr_x_mode = estimated; limit_m defaults to L/2
   omega_threshold_radps: 0.05   # update only while |omega| exceeds this
   time_constant_s: 2.0          # low-pass time constant of the estimate

@@ -9,6 +9,8 @@ tracking_controller:
     command_key_file: ""          # the run's command key (0600): each /wheel_torques is numbered
                                   # and tagged with it (ductbot run writes one); "": not signed
     feedback_topic: /odom         # odometry the law runs on (/localizer/odom: the localizer)
+    arm_state_topic: /brush/state # measured arm angle, rate, normal force (arm-state feed-forward)
+    arm_state_wait_s: 0.1         # longest wait for the arm sample of an odometry's stamp [s]
     control_rate_hz: 100.0        # expected odometry rate: dt of the first sample
     odom_timeout_s: 0.5           # no odometry for this long -> zero torque, ERROR status
     required_subscribers:         # subscribe /odom only once the outputs have this many matched

@@ -9,6 +9,10 @@ not use (``odom_timeout_s``, ``required_subscribers.*``) keeps the law and its P
 Which odometry the law computes on is decided by ductbot_control.core.odometry_gate (non-finite,
 stale, future or before the reference: rejected and counted); no accepted odometry for
 ``odom_timeout_s`` -> zero torque and an ERROR status.
+With the gain set's arm-state feed-forward on, the measurable fields of ``arm_state_topic``
+(ductbot_msgs/BrushState: arm_angle_rad, arm_rate_radps, normal_force_n; nothing else) feed it;
+which arm sample answers which odometry: ductbot_control.core.arm_state_link (without one the
+feed-forward is off for that sample, counted ``arm_missing``).
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from ductbot_control import control_messages as cm
+from ductbot_control.core.arm_feedforward import ArmMeasurement
+from ductbot_control.core.arm_state_link import ArmStateLink, Waiting
 from ductbot_control.core.command_auth import CommandKey, CommandSigner, read_key
 from ductbot_control.core.controller import (
     CONTROLLER_NAMES,
@@ -52,7 +58,9 @@ from ductbot_control.ros.parameters import (
 )
 from ductbot_control.ros.qos import qos_for
 from ductbot_control.ros.readiness import matched
-from ductbot_msgs.msg import ReferenceTrajectory, TrackingError, WheelTorques
+from ductbot_msgs.msg import BrushState, ReferenceTrajectory, TrackingError, WheelTorques
+
+ARM_DISCOVERY_GRACE_S = 2.0  # wait this long for an arm-state publisher before /odom
 
 DOCS = {
     "command_key_file": "file holding the run's command key (0600, 64 hex digits): every "
@@ -61,6 +69,12 @@ DOCS = {
     "controller": f"tracking law, one of {CONTROLLER_NAMES}",
     "feedback_topic": "nav_msgs/Odometry the law runs on: /odom (truth or wheel odometry) or "
                       "/localizer/odom (the duct localizer); read-only",
+    "arm_state_topic": "ductbot_msgs/BrushState with the measured arm angle, rate and normal "
+                       "force (the arm-state feed-forward's input; other fields unused); "
+                       "read-only",
+    "arm_state_wait_s": "longest wait of an odometry sample for the arm sample of its stamp "
+                        "while an arm-state publisher is matched [s] (then answered without "
+                        "the feed-forward)",
     "icr_x_mode": "fixed (icr_x_m) or estimated online from odometry (Eq. 8)",
     "icr_x_m": "ICR_x of the nominal model in fixed mode",
     "control_rate_hz": "expected odometry rate (dt of the first sample)",
@@ -77,6 +91,8 @@ DOCS = {
     "gains.pd_backstepping.kd": "D gains on the low-passed error rates, Eq. (18) [-, s/m^2, s/m]",
     "gains.pd_backstepping.k4": "velocity-loop gain K4 = k4 I, Eq. (17) [1/s]",
     "gains.pd_backstepping.derivative_cutoff_hz": "cut-off of the derivative low-pass [Hz]",
+    "gains.arm_feedforward.mode": "arm-state feed-forward: none, loads (brush loads into "
+                                  "Eq. 7) or sliding (stick-slip aware); docs/control.md",
     "gains.icr_estimator.omega_threshold_radps": "ICR_x updates only above this abs(omega)",
     "gains.icr_estimator.time_constant_s": "low-pass time constant of the ICR_x estimate",
     **dataclass_docs("platform", PlatformParams),
@@ -95,6 +111,8 @@ class ControlConfig:
     required_torque_subscribers: int
     required_error_subscribers: int
     feedback_topic: str
+    arm_state_topic: str
+    arm_state_wait_s: float
     command_key: CommandKey | None  # from command_key_file; its repr hides the bytes
 
     def law_key(self) -> tuple[object, ...]:
@@ -104,12 +122,14 @@ class ControlConfig:
 
 def build_config(c: dict[str, Any]) -> ControlConfig:
     platform = build_section("platform", PlatformParams, c["platform"])
-    if not c["control_rate_hz"] > 0.0 or not c["odom_timeout_s"] > 0.0:
-        raise ValueError("control_rate_hz and odom_timeout_s must be > 0")
+    if not (c["control_rate_hz"] > 0.0 and c["odom_timeout_s"] > 0.0
+            and c["arm_state_wait_s"] > 0.0):
+        raise ValueError("control_rate_hz, odom_timeout_s and arm_state_wait_s must be > 0")
     cfg = ControlConfig(c["controller"], platform, c["gains"], c["icr_x_mode"],
                         float(c["icr_x_m"]), 1.0 / float(c["control_rate_hz"]),
                         float(c["odom_timeout_s"]), int(c["required_subscribers"]["torques"]),
                         int(c["required_subscribers"]["errors"]), str(c["feedback_topic"]),
+                        str(c["arm_state_topic"]), float(c["arm_state_wait_s"]),
                         read_key(c["command_key_file"]) if c["command_key_file"] else None)
     make_controller(cfg.name, platform, cfg.gains, cfg.icr_x_mode, cfg.icr_x_m)  # validates
     return cfg
@@ -127,7 +147,8 @@ class TrackingControllerNode(Node):
         super().__init__("tracking_controller")
         self.params = DeclaredParameters(self, default_parameters(), DOCS, build_config,
                                          on_change=self._on_params,
-                                         read_only=("feedback_topic", "command_key_file"))
+                                         read_only=("feedback_topic", "command_key_file",
+                                                    "arm_state_topic"))
         self.cfg: ControlConfig = self.params.built
         self.law: TrackingController = self._make_law(None)
         self.reference: Reference | None = None
@@ -147,6 +168,12 @@ class TrackingControllerNode(Node):
         self.create_subscription(ReferenceTrajectory, topics.REFERENCE_TRAJECTORY.name,
                                  self._on_trajectory, qos_for(topics.REFERENCE_TRAJECTORY))
         self.odom_sub: Any = None
+        self.arm = ArmStateLink(self.cfg.arm_state_wait_s)
+        # subscribed at once: discovered long before /odom is subscribed (a lockstep plant's
+        # first arm sample must not go into the void)
+        self.arm_sub = self.create_subscription(BrushState, self.cfg.arm_state_topic,
+                                                self._on_arm, qos_for(topics.BRUSH_STATE))
+        self.outputs_ready_since: float | None = None
         # Wall-clock (steady) timers: under use_sim_time a stopped /clock must not stop them.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._on_watchdog, clock=steady)
@@ -162,6 +189,7 @@ class TrackingControllerNode(Node):
         self.gate.first_dt_s = cfg.first_dt_s
         self.link.control_rate_hz = 1.0 / cfg.first_dt_s
         self.gate.timeout_s = self.gate.future_tolerance_s = cfg.odom_timeout_s
+        self.arm.wait_s = cfg.arm_state_wait_s
         if cfg.law_key() != old.law_key():
             self.law = self._make_law(self.law)
         if cfg.name != old.name:
@@ -180,11 +208,17 @@ class TrackingControllerNode(Node):
         outputs_ready = (
             matched(self, self.torque_pub, self.cfg.required_torque_subscribers)
             and matched(self, self.error_pub, self.cfg.required_error_subscribers))
-        if self.odom_sub is None and self.reference is not None and outputs_ready:
+        if self.odom_sub is None and self.reference is not None and outputs_ready \
+                and self._arm_ready():
             self._warm_up(self.reference)
             # Subscribing only now makes "/odom has a subscriber" mean "controller ready".
             self.odom_sub = self.create_subscription(Odometry, self.cfg.feedback_topic,
                                                      self._on_odom, qos_for(topics.ODOM))
+        if self.arm.waiting is not None:  # arm samples already in the queue count first
+            self._drain_arm()
+            overdue = self.arm.overdue(time.monotonic())
+            if overdue is not None:
+                self._answer_waiting(overdue)
         if self.gate.poll(time.monotonic()):
             self.get_logger().error("odometry stale: commanding zero torque")
             # Just after the last odometry stamp: never equal to an answered one.
@@ -216,8 +250,54 @@ class TrackingControllerNode(Node):
             self.torque_pub.publish(cm.sign(cm.wheel_torques(t_ns, None), self.signer))
         if verdict != ANSWER or state is None or self.reference is None:
             return
+        if self.law.arm_ff.mode == "none":
+            self._answer(t_ns, state, dt_s, None)
+        elif self.arm.has(t_ns) or self.arm_sub.get_publisher_count() == 0:
+            self._answer(t_ns, state, dt_s, self.arm.take(t_ns))
+        else:  # its arm sample follows (the simulator publishes it after /odom)
+            earlier = self.arm.wait(t_ns, (state, dt_s), time.monotonic())
+            if earlier is not None:
+                self._answer_waiting(earlier)
+
+    def _arm_ready(self) -> bool:
+        """The arm-state publishers in the graph are matched (or the feed-forward is off, or
+        none appeared within ARM_DISCOVERY_GRACE_S of the rest being ready: a robot without
+        one runs without the feed-forward)."""
+        now = time.monotonic()
+        if self.outputs_ready_since is None:
+            self.outputs_ready_since = now
+        in_graph = self.count_publishers(self.cfg.arm_state_topic)
+        if self.law.arm_ff.mode == "none" or (in_graph == 0 and now - self.outputs_ready_since
+                                               >= ARM_DISCOVERY_GRACE_S):
+            return True
+        return in_graph >= 1 and self.arm_sub.get_publisher_count() >= in_graph
+
+    def _on_arm(self, msg: BrushState) -> None:
+        resolved = self.arm.offer(cm.stamp_ns(msg.header.stamp), float(msg.arm_angle_rad),
+                                  float(msg.arm_rate_radps), float(msg.normal_force_n))
+        if resolved is not None:
+            self._answer_waiting(resolved)
+
+    def _drain_arm(self) -> None:
+        """Take the arm samples already received (before a timeout decides without them)."""
+        while self.arm.waiting is not None:
+            with self.arm_sub.handle:
+                taken = self.arm_sub.handle.take_message(BrushState, False)
+            if taken is None:
+                return
+            self._on_arm(taken[0])
+
+    def _answer_waiting(self, waiting: Waiting) -> None:
+        state, dt_s = waiting.payload
+        self._answer(waiting.stamp_ns, state, dt_s, self.arm.take(waiting.stamp_ns))
+
+    def _answer(self, t_ns: int, state: ControllerInput, dt_s: float,
+                arm: ArmMeasurement | None) -> None:
+        """Compute and publish the torque answering the odometry stamped ``t_ns``."""
+        if self.reference is None:
+            return
         _, diag = self.law.compute(state, self.reference.sample(
-            cm.reference_time_s(t_ns, self.reference_start_ns)), dt_s)
+            cm.reference_time_s(t_ns, self.reference_start_ns)), dt_s, arm)
         self.torque_pub.publish(cm.sign(cm.wheel_torques(t_ns, diag), self.signer))
         self.link.command(t_ns * 1e-9, time.time())
         self.error_pub.publish(cm.tracking_error(t_ns, diag))
@@ -236,7 +316,8 @@ class TrackingControllerNode(Node):
         else:
             level, message = OK, "tracking"
         values = {"controller": self.cfg.name, "icr_x_mode": self.cfg.icr_x_mode,
-                  **self.gate.counts, "saturated": self.saturated, **link_values}
+                  **self.gate.counts, "saturated": self.saturated, **link_values,
+                  "arm_feedforward": self.law.arm_ff.mode, **self.arm.counts}
         self.diag_pub.publish(diagnostic_array(cm.time_msg(self._time_ns()),
                                                "tracking_controller", "ductbot_control", level,
                                                message, values))

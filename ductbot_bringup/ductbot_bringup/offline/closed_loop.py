@@ -4,7 +4,9 @@ Per control period k of element b (t_k = k dt), :func:`loop_element` does what
 docs/architecture.md "One control period" prescribes:
 
 1. record the plant state at t_k (the odometry is the true pose and body velocity);
-2. sample the reference at t_k and run ``control_law.control_period`` -> requested torque;
+2. sample the reference at t_k and run ``control_law.control_period`` -> requested torque; the
+   measured arm state it gets is the brush's θ, θ̇ and F_s at t_k (``brush.brush_components``
+   at the state's time and last r_n, what /brush/state reports);
 3. ``plant_kernels.plant_period`` holds the torque (saturated) over the period's substeps, with the
    period's r_n (Eq. (13)) taken from the element's pre-drawn row.
 
@@ -30,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ductbot_control.core import (
+    arm_feedforward,
     backstepping,
     control_law,
     icr_estimator,
@@ -37,6 +40,13 @@ from ductbot_control.core import (
     model,
     pd_backstepping,
     references,
+)
+from ductbot_control.core.arm_feedforward import (
+    ARM_F_S,
+    ARM_THETA,
+    ARM_THETA_DOT,
+    ARM_VALID,
+    N_ARM,
 )
 from ductbot_control.core.control_law import (
     D_TAU_REQ_L,
@@ -49,10 +59,13 @@ from ductbot_control.core.controller import TrackingController
 from ductbot_control.core.jit import kernel, parallel_kernel, prange
 from ductbot_control.core.references import N_SAMPLE, Reference, reference_sample
 from ductbot_sim.core import brush, plant, plant_kernels
+from ductbot_sim.core.brush import brush_components
 from ductbot_sim.core.plant import PlantParams, PlantState, plant_row, state_array
 from ductbot_sim.core.plant_kernels import (
     N_STATE,
     N_Y,
+    X_RN,
+    X_T,
     X_VX,
     X_VY,
     X_W,
@@ -67,13 +80,13 @@ __all__ = ["Record", "closed_loop", "loop_batch", "loop_element"]
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
 # every module whose kernels the loop compiles (the compile message's cache stamp)
-_KERNEL_MODULES = (backstepping, control_law, icr_estimator, jit, model, pd_backstepping,
-                   references, brush, plant, plant_kernels)
+_KERNEL_MODULES = (arm_feedforward, backstepping, control_law, icr_estimator, jit, model,
+                   pd_backstepping, references, brush, plant, plant_kernels)
 
 
 @kernel
 def loop_element(prow, crow, rrow, xs, cs, r_n, k0, k1, dt_s, n_sub, rec_x, rec_ref, rec_d,
-                 work, ref):
+                 work, ref, arm):
     """Periods k0 <= k < k1 of one element; ``xs``, ``cs`` (state rows) advance in place.
 
     Parameters
@@ -92,7 +105,7 @@ def loop_element(prow, crow, rrow, xs, cs, r_n, k0, k1, dt_s, n_sub, rec_x, rec_
         Control period [s]; n_sub physics substeps each.
     rec_x, rec_ref, rec_d : (n, N_STATE), (n, N_SAMPLE), (n, N_DIAG) float64
         Records, row k written.
-    work, ref : (6, N_Y), (N_SAMPLE,) float64
+    work, ref, arm : (6, N_Y), (N_SAMPLE,), (N_ARM,) float64
         Scratch.
     """
     for k in range(k0, k1):
@@ -102,8 +115,11 @@ def loop_element(prow, crow, rrow, xs, cs, r_n, k0, k1, dt_s, n_sub, rec_x, rec_
         (ref[0], ref[1], ref[2], ref[3], ref[4], ref[5], ref[6]) = reference_sample(rrow, t)
         for i in range(N_SAMPLE):
             rec_ref[k, i] = ref[i]
+        arm[ARM_VALID] = 1.0
+        arm[ARM_THETA], arm[ARM_THETA_DOT], arm[ARM_F_S] = brush_components(prow, xs[X_T],
+                                                                            xs[X_RN])[:3]
         control_period(crow, cs, xs[X_X], xs[X_Y], xs[X_YAW], xs[X_VX], xs[X_VY], xs[X_W], ref,
-                       dt_s, rec_d[k])
+                       arm, dt_s, rec_d[k])
         plant_period(prow, xs, rec_d[k, D_TAU_REQ_L], rec_d[k, D_TAU_REQ_R], r_n[k], n_sub,
                      work)
 
@@ -114,8 +130,9 @@ def loop_batch(prows, crows, rrows, xs, cs, r_n, k0, k1, dt_s, n_sub, rec_x, rec
     for b in prange(xs.shape[0]):
         work = np.empty((6, N_Y))
         ref = np.empty(N_SAMPLE)
+        arm = np.empty(N_ARM)
         loop_element(prows[b], crows[b], rrows[b], xs[b], cs[b], r_n[b], k0, k1, dt_s, n_sub[b],
-                     rec_x[b], rec_ref[b], rec_d[b], work, ref)
+                     rec_x[b], rec_ref[b], rec_d[b], work, ref, arm)
 
 
 @dataclass(frozen=True)

@@ -238,11 +238,11 @@ class Scenario:
     def build_controller_gains(self) -> dict[str, Any]:
         """The gain set ``controller.gain_set`` of controller.yaml with ``controller.gains``
         merged in: plain keys override the section of ``controller.type``, an
-        ``icr_estimator`` or ``disturbance`` mapping overrides that section."""
+        ``icr_estimator``, ``disturbance`` or ``arm_feedforward`` mapping overrides that section."""
         config = load_controller_config(gain_set=self.controller.gain_set)
         merged = {k: dict(v or {}) for k, v in config.items()}
         for key, value in _thawed(self.controller.gains).items():
-            if key in ("icr_estimator", "disturbance"):
+            if key in ("icr_estimator", "disturbance", "arm_feedforward"):
                 if not isinstance(value, dict):
                     raise ValueError(f"{key} must be a mapping, got {value!r}")
                 merged.setdefault(key, {}).update(value)

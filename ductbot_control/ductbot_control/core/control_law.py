@@ -7,7 +7,9 @@ type, gains, resistance velocity, ICR_x mode and the estimator's settings) and u
 element's controller state row in place (``CS_*``: the PD channels of
 ``pd_backstepping.CS_*``, the last saturation signs, the ICR_x estimate, then the disturbance
 extension's state ``disturbance.DS_*`` from ``CS_DIST``); the extension's switch and row follow
-the gains in the controller row (``C_EXT``, ``C_DIST``). Outputs: the ``D_*`` entries of one
+the gains in the controller row (``C_EXT``, ``C_DIST``), then the arm-state feed-forward's mode
+(``C_ARM_FF``, :mod:`ductbot_control.core.arm_feedforward`), which acts only where the period's
+measured arm row is valid. Outputs: the ``D_*`` entries of one
 diagnostics row.
 
 References
@@ -24,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ductbot_control.core import (
+    arm_feedforward,
     backstepping,
     disturbance,
     icr_estimator,
@@ -31,6 +34,12 @@ from ductbot_control.core import (
     model,
     pd_backstepping,
     references,
+)
+from ductbot_control.core.arm_feedforward import (
+    ARM_VALID,
+    N_ARM,
+    ArmFeedforwardConfig,
+    arm_feedforward_resistance,
 )
 from ductbot_control.core.backstepping import (
     BacksteppingGains,
@@ -86,7 +95,9 @@ RESISTANCE_VELOCITIES = ("commanded", "measured")
                                                                13, 14))
 # then the disturbance extension: on/off, and its row (disturbance.D_*)
 C_EXT, C_DIST = N_PLATFORM + 15, N_PLATFORM + 16
-N_CONTROLLER = C_DIST + N_DIST_ROW
+# then the arm-state feed-forward's mode (arm_feedforward.ARM_FEEDFORWARD_MODES: 0 none)
+C_ARM_FF = C_DIST + N_DIST_ROW
+N_CONTROLLER = C_ARM_FF + 1
 # controller state row: the PD channels (pd_backstepping.CS_*: 0-9), then
 CS_SAT_L, CS_SAT_R, CS_ICR_X = 10, 11, 12
 CS_DIST = 13  # the extension's state (disturbance.DS_*)
@@ -98,7 +109,7 @@ N_DIAG = 17
 
 
 @kernel
-def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, dt_s, out):
+def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, arm, dt_s, out):
     """One control period of one element (module docstring): torque and diagnostics.
 
     Parameters
@@ -111,6 +122,8 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, dt_s, out):
         Measured odometry: CM pose [m, m, rad], body velocity [m/s, m/s, rad/s].
     ref : (references.N_SAMPLE,) float64
         Reference sample (``references.reference_sample``).
+    arm : (arm_feedforward.N_ARM,) float64
+        Measured arm state (``arm_feedforward.ARM_*``); zeros (not valid): no feed-forward.
     dt_s : float
         Control period [s] (> 0, checked by the caller).
     out : (N_DIAG,) float64
@@ -157,10 +170,11 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, dt_s, out):
     if ext:
         a_x, a_w = disturbance_acceleration(dr, ds)
         u_x, u_w = u_x - a_x, u_w - a_w
-    if cr[C_COMMANDED] != 0.0:  # R̄ at v_c instead of v (docs/control.md)
-        R_x, R_w = reduced_resistance(cr, vc_x, vc_w, icr)
+    r_vx, r_w = (vc_x, vc_w) if cr[C_COMMANDED] != 0.0 else (v_x, omega)  # R̄ at v_c or v
+    if cr[C_ARM_FF] != 0.0 and arm[ARM_VALID] != 0.0:  # the brush's loads (docs/control.md)
+        R_x, R_w = arm_feedforward_resistance(cr, arm, cr[C_ARM_FF], r_vx, r_w, icr, dt_s)
     else:
-        R_x, R_w = reduced_resistance(cr, v_x, omega, icr)
+        R_x, R_w = reduced_resistance(cr, r_vx, r_w, icr)
     tau_max = cr[P_tau_max]
     tau_L, tau_R = computed_torque(cr, v_x, omega, u_x, u_w, icr, R_x, R_w)  # Eq. (7)
     out[D_TAU_REQ_L], out[D_TAU_REQ_R] = tau_L, tau_R
@@ -173,7 +187,10 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, dt_s, out):
         cs[CS_SAT_L + j] = np.sign(tau) if saturated else 0.0
     if ext:
         # nominal acceleration of the applied τ: M̄⁻¹(B̄τ - C̄v - R̄(v)) = u + M̄⁻¹(ΔR̄ + B̄Δτ)
-        Rv_x, Rv_w = reduced_resistance(cr, v_x, omega, icr)
+        if cr[C_ARM_FF] != 0.0 and arm[ARM_VALID] != 0.0:
+            Rv_x, Rv_w = arm_feedforward_resistance(cr, arm, cr[C_ARM_FF], v_x, omega, icr, dt_s)
+        else:
+            Rv_x, Rv_w = reduced_resistance(cr, v_x, omega, icr)
         dtau_L, dtau_R = out[D_TAU_L] - tau_L, out[D_TAU_R] - tau_R
         m = cr[P_m]
         a_nom_x = u_x + (R_x - Rv_x + (dtau_L + dtau_R) / cr[P_r]) / m
@@ -187,12 +204,12 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, dt_s, out):
 
 
 @kernel
-def control_batch(cr, cs, odom, ref, dt_s, out):
+def control_batch(cr, cs, odom, ref, arm, dt_s, out):
     """:func:`control_period` for every row b of cs (N, N_CS), odom (N, 6) = (x, y, yaw, v_x,
-    v_y, omega), ref (N, N_SAMPLE), into out (N, N_DIAG)."""
+    v_y, omega), ref (N, N_SAMPLE), arm (N, N_ARM), into out (N, N_DIAG)."""
     for b in range(cs.shape[0]):
         control_period(cr, cs[b], odom[b, 0], odom[b, 1], odom[b, 2], odom[b, 3], odom[b, 4],
-                       odom[b, 5], ref[b], dt_s, out[b])
+                       odom[b, 5], ref[b], arm[b], dt_s, out[b])
 
 
 def controller_row(
@@ -204,6 +221,7 @@ def controller_row(
     icr_config: IcrEstimatorConfig | None = None,
     resistance_velocity: str = "commanded",
     disturbance: DisturbanceConfig | None = None,
+    arm_ff: ArmFeedforwardConfig | None = None,
 ) -> FloatArray:
     """The controller as the kernel takes it: (N_CONTROLLER,) float64 (module docstring)."""
     if icr_x_mode not in ("fixed", "estimated"):
@@ -223,7 +241,7 @@ def controller_row(
             icr_x_m, est.omega_threshold_radps, est.time_constant_s, est.limit_m]
     dist = disturbance or DisturbanceConfig()
     return np.concatenate([platform_row(params), ctrl, [float(dist.enabled)],
-                           disturbance_row(dist)])
+                           disturbance_row(dist), [(arm_ff or ArmFeedforwardConfig()).code]])
 
 
 def initial_controller_state(n: int, icr_x_m: ArrayLike = 0.0) -> FloatArray:
@@ -233,8 +251,8 @@ def initial_controller_state(n: int, icr_x_m: ArrayLike = 0.0) -> FloatArray:
     return cs
 
 
-_SOURCES = [str(m.__file__) for m in (backstepping, icr_estimator, jit, model, pd_backstepping,
-                                      references, disturbance)] + [__file__]
+_SOURCES = [str(m.__file__) for m in (arm_feedforward, backstepping, icr_estimator, jit, model,
+                                      pd_backstepping, references, disturbance)] + [__file__]
 
 
 def warm_up() -> None:
@@ -250,6 +268,7 @@ def _warm_up() -> None:
                          PDBacksteppingGains((1.0, 1.0, 1.0), (0.0, 0.0, 0.0), 1.0, 1.0))
     odom = np.zeros((1, 6))
     refs = np.stack([getattr(ref, f) for f in references.SAMPLE_FIELDS], axis=-1)
-    control_batch(row, initial_controller_state(1), odom, refs, 0.01, np.empty((1, N_DIAG)))
+    control_batch(row, initial_controller_state(1), odom, refs, np.zeros((1, N_ARM)), 0.01,
+                  np.empty((1, N_DIAG)))
 
 

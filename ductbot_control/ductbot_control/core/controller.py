@@ -52,6 +52,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ductbot_control.core.arm_feedforward import ArmFeedforwardConfig, ArmMeasurement, arm_row
 from ductbot_control.core.backstepping import BacksteppingGains
 from ductbot_control.core.control_law import (
     CONTROLLER_NAMES,
@@ -151,9 +152,11 @@ class TrackingController(Protocol):
 
     name: str
     icr_estimator: IcrEstimator
+    arm_ff: ArmFeedforwardConfig
 
     def compute(
-        self, state: ControllerInput, reference: ReferenceSample, dt_s: float
+        self, state: ControllerInput, reference: ReferenceSample, dt_s: float,
+        arm: ArmMeasurement | None = None,
     ) -> tuple[FloatArray, ControllerDiagnostics]: ...
 
     def reset(self) -> None: ...
@@ -173,9 +176,11 @@ class _Controller:
         icr_estimator: IcrEstimator | None = None,
         resistance_velocity: str = "commanded",
         disturbance: DisturbanceConfig | None = None,
+        arm_ff: ArmFeedforwardConfig | None = None,
     ) -> None:
         self.params = params
         self.disturbance = disturbance or DisturbanceConfig()
+        self.arm_ff = arm_ff or ArmFeedforwardConfig()
         self.gains = gains
         self.icr_x_mode = icr_x_mode
         self.icr_x_m = icr_x_m
@@ -183,7 +188,7 @@ class _Controller:
         self.icr_estimator = icr_estimator or IcrEstimator()
         self.row = controller_row(self.name, params, gains, icr_x_mode, icr_x_m,
                                   self.icr_estimator.config, resistance_velocity,
-                                  self.disturbance)
+                                  self.disturbance, self.arm_ff)
         self._sat: FloatArray = np.zeros(2)  # the last saturation signs (..., 2)
         self._cs: FloatArray | None = None
         warm_up()
@@ -203,9 +208,12 @@ class _Controller:
         return None if self._cs is None else self._cs[:, CS_DIST:].copy()
 
     def compute(
-        self, state: ControllerInput, reference: ReferenceSample, dt_s: float
+        self, state: ControllerInput, reference: ReferenceSample, dt_s: float,
+        arm: ArmMeasurement | None = None,
     ) -> tuple[FloatArray, ControllerDiagnostics]:
-        """Torque [τ_L, τ_R] ``(..., 2)`` for one control period of ``dt_s`` and diagnostics."""
+        """Torque [τ_L, τ_R] ``(..., 2)`` for one control period of ``dt_s`` and diagnostics;
+        ``arm`` (the measured arm state, None: not measured) feeds the arm-state feed-forward
+        when the gain set turns it on."""
         if not (math.isfinite(dt_s) and dt_s > 0.0):
             raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
         odom_in = [np.asarray(getattr(state, f.name), float)
@@ -229,7 +237,8 @@ class _Controller:
         elif self.icr_x_mode == "estimated":  # the estimator may have been handed over
             self._cs[:, CS_ICR_X] = np.broadcast_to(self.icr_estimator.icr_x_m, shape).ravel()
         out = np.empty((n, N_DIAG))
-        control_batch(self.row, self._cs, odom, np.ascontiguousarray(ref), float(dt_s), out)
+        control_batch(self.row, self._cs, odom, np.ascontiguousarray(ref), arm_row(arm, shape),
+                      float(dt_s), out)
         if self.icr_x_mode == "estimated":
             self.icr_estimator.set(self._cs[:, CS_ICR_X].reshape(shape))
         self._sat = self._cs[:, CS_SAT_L:CS_SAT_R + 1].reshape(shape + (2,)).copy()
@@ -297,13 +306,15 @@ def make_controller(
     the default file when None): the section named ``name`` is required (its gains plus an
     optional ``resistance_velocity``: ``commanded`` (default) or ``measured``),
     ``icr_estimator`` is optional (its ``limit_m`` defaults to L/2), so is ``disturbance``
-    (:class:`DisturbanceConfig`, all off by default: the paper's laws). ``previous`` hands
-    over the ICR estimator, the last saturation state and the extension's state (integral,
-    estimates) for a runtime switch."""
+    (:class:`DisturbanceConfig`, all off by default: the paper's laws), and so is
+    ``arm_feedforward`` (:class:`ArmFeedforwardConfig`, ``mode: none`` by default).
+    ``previous`` hands over the ICR estimator, the last saturation state and the extension's
+    state (integral, estimates) for a runtime switch."""
     if name not in CONTROLLER_NAMES:
         raise ValueError(f"unknown controller {name!r} (expected one of {CONTROLLER_NAMES})")
     cfg = load_controller_config() if gains is None else gains
-    unknown = sorted(set(cfg) - {*CONTROLLER_NAMES, "icr_estimator", "disturbance"})
+    unknown = sorted(set(cfg) - {*CONTROLLER_NAMES, "icr_estimator", "disturbance",
+                                 "arm_feedforward"})
     if unknown:
         raise ValueError(f"unknown gains section(s) {unknown}")
     icr_cfg = {"limit_m": 0.5 * params.L_m}
@@ -316,16 +327,18 @@ def make_controller(
     section = _section(cfg, name, gains_cls, required=True, extra=frozenset({_RV}))
     resistance_velocity = str(section.pop(_RV, "commanded"))
     disturbance = DisturbanceConfig(**_section(cfg, "disturbance", DisturbanceConfig, False))
+    arm_ff = ArmFeedforwardConfig(**_section(cfg, "arm_feedforward", ArmFeedforwardConfig,
+                                             False))
     controller: _Controller
     if name == "backstepping":
         controller = BacksteppingController(
             params, BacksteppingGains(**section), icr_x_mode, icr_x_m, estimator,
-            resistance_velocity, disturbance,
+            resistance_velocity, disturbance, arm_ff,
         )
     else:
         controller = PDBacksteppingController(
             params, PDBacksteppingGains(**section), icr_x_mode, icr_x_m, estimator,
-            resistance_velocity, disturbance,
+            resistance_velocity, disturbance, arm_ff,
         )
     if isinstance(previous, _Controller):
         controller._sat = previous._sat.copy()

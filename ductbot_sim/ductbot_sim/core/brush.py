@@ -28,15 +28,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ductbot_control.core.arm_feedforward import arm_loads
 from ductbot_control.core.jit import kernel
 from ductbot_control.core.params import (
     N_PLATFORM,
     P_g,
-    P_l_arm,
     P_m,
-    P_m_1,
-    P_m_b,
-    P_r_b,
     P_w,
     PlatformParams,
     platform_row,
@@ -153,20 +150,16 @@ def brush_components(row, t_s, r_n):
     half_weight = 0.5 * row[P_m] * row[P_g]
     if row[B_enabled] == 0.0:
         return 0.5 * math.pi, 0.0, 0.0, half_weight, half_weight, 0.0, t
-    arm = row[P_m_b] + 0.5 * row[P_m_1]
     wt = (2.0 * math.pi * row[B_f]) * t_s
     theta = row[B_theta_0] - row[B_dtheta] * np.cos(wt)
     theta_dot = 2.0 * math.pi * row[B_f] * row[B_dtheta] * np.sin(wt)
     F_s = abs(row[B_F_p] * (2.0 / math.pi) * np.arctan(row[B_k_s] * np.sin(wt))
               * (1.0 + row[B_noise] * r_n))
-    c, s = np.cos(theta), np.sin(theta)
-    common = half_weight + 0.5 * F_s * s
-    # Paper's z_r prints +m_1 g l/2: the arm weight's roll moment loads the left side (like the
-    # brush weight), so it enters z_r with a minus; then z_l + z_r = m g + F_s sin(theta).
-    roll = (c / (2.0 * t)) * (F_s * row[P_r_b] - arm * (row[P_g] * row[P_l_arm]))
-    W_L = t - arm * row[P_l_arm] * c / row[P_m]
-    return (theta, theta_dot, F_s, max(common - roll, 0.0), max(common + roll, 0.0), F_s * c,
-            W_L)
+    # Eqs. (10)-(11): the one kernel the controller's arm-state feed-forward uses too. Paper's
+    # z_r prints +m_1 g l/2: the arm weight's roll moment loads the left side (like the brush
+    # weight), so it enters z_r with a minus; then z_l + z_r = m g + F_s sin(theta).
+    z_l, z_r, f_y, W_L = arm_loads(row, theta, F_s)
+    return theta, theta_dot, F_s, z_l, z_r, f_y, W_L
 
 
 @kernel
