@@ -172,6 +172,20 @@ def test_graph_matches_the_offline_simulator(lockstep_run: dict[str, Any]) -> No
     np.testing.assert_allclose(tau, offline["tau_L_nm"], rtol=0, atol=1e-6)
 
 
+def test_the_controller_feeds_forward_the_arm_state_of_every_odometry_sample(
+        lockstep_run: dict[str, Any]) -> None:
+    """The product's arm-state feed-forward gets the /brush/state sample of each odometry's
+    stamp in lockstep (none answered without it), as the offline loop does."""
+    values: dict[str, str] = {}
+    for _, msg in read_bag(lockstep_run["bag"])["/diagnostics"]:
+        for status in msg.status:
+            if status.name == "tracking_controller":
+                values = {kv.key: kv.value for kv in status.values}
+    assert values["arm_feedforward"] == "loads"
+    assert int(values["arm_used"]) == int(values["answered"]) > 0
+    assert values["arm_missing"] == "0" and values["arm_rejected"] == "0"
+
+
 WRONG_MASS = ("--set", "plant.overrides.m_kg=11.7345", "--set", "controller.nominal_model=true")
 
 
