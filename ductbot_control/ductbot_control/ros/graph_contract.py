@@ -41,7 +41,8 @@ GRAPH_NODES: tuple[NodeContract, ...] = (
                  process="platform_sim"),
     NodeContract("tracking_controller",
                  publishes=(t.WHEEL_TORQUES.name, t.TRACKING_ERROR.name, t.DIAGNOSTICS.name),
-                 subscribes=(t.ODOM.name, t.LOCALIZER_ODOM.name, t.REFERENCE_TRAJECTORY.name)),
+                 subscribes=(t.ODOM.name, t.LOCALIZER_ODOM.name, t.REFERENCE_TRAJECTORY.name,
+                             t.BRUSH_STATE.name)),  # the arm state (feed-forward)
     NodeContract("reference_publisher", publishes=(
         t.REFERENCE_TRAJECTORY.name, t.REFERENCE_PATH.name, t.REFERENCE_STATE.name),
         subscribes=(t.CLOCK.name,)),
