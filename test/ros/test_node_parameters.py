@@ -54,3 +54,16 @@ def test_refused_change_has_no_side_effect(controller: Any) -> None:
     assert controller.law is law and controller.cfg is cfg
     assert controller.params.built is cfg
     assert controller.gate.timeout_s == cfg.odom_timeout_s
+
+
+def test_arm_feedforward_mode_switches_at_runtime_and_a_bad_mode_is_refused(
+        controller: Any) -> None:
+    assert controller.law.arm_ff.mode == "loads"  # the product default
+    assert set_param(controller, "gains.arm_feedforward.mode", "none").successful
+    assert controller.law.arm_ff.mode == "none"
+    law = controller.law
+    result = set_param(controller, "gains.arm_feedforward.mode", "bogus")
+    assert not result.successful and "arm_feedforward.mode" in result.reason
+    assert controller.law is law and controller.law.arm_ff.mode == "none"
+    assert set_param(controller, "arm_state_wait_s", 0.2).successful
+    assert controller.arm.wait_s == 0.2 and controller.law is law
