@@ -82,4 +82,19 @@ if [ "$(cat "$build_stamp" 2>/dev/null)" != "$build_hash" ]; then
   fi
   echo "$build_hash" > "$build_stamp"
 fi
+# --- 5. the nodes' compiled kernels ------------------------------------------------------------
+# Compiled once into the numba cache (~/.cache/ductbot/numba, keyed by the kernel sources), so a
+# first `ductbot run` does not compile inside its stall timeout; again when a core module changes.
+kernel_hash=$(cat "$build_stamp" ductbot_control/ductbot_control/core/*.py \
+  ductbot_sim/ductbot_sim/core/*.py | sha256sum | cut -d' ' -f1)
+kernel_stamp="$root/install/.ductbot-kernels"
+if [ "$(cat "$kernel_stamp" 2>/dev/null)" != "$kernel_hash" ]; then
+  say "loading the nodes' compiled kernels (the first time: compiling, about a minute)"
+  # shellcheck disable=SC1091
+  if ! (source scripts/env.sh && python -m ductbot_bringup.graph.kernels); then
+    say "compiling the kernels failed (see above)"
+    exit 1
+  fi
+  echo "$kernel_hash" > "$kernel_stamp"
+fi
 say "ready (run tools with ./ductbot, or: source scripts/env.sh)"

@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from ductbot_bringup.graph.bringup import Bringup, GraphRun, RunFailed
+from ductbot_bringup.graph.kernels import warm_node_kernels
 from ductbot_bringup.graph.processes import (
     DomainLease,
     ProcessGroup,
@@ -177,18 +178,6 @@ def _realtime(directory: Path, domain_id: int, duration_s: float, suffix: str
     return out
 
 
-def _warm_kernels() -> None:
-    """Load (or compile, with the one-line message) the kernels the nodes load at start-up, so
-    no node compiles while the graph's stall timeout runs."""
-    from ductbot_control.core import control_law
-    from ductbot_sim.core.plant import initial_state
-
-    initial_state(0.0, 0.0, 0.0)
-    control_law.warm_up()
-    for name in ("default", "duct_bend"):
-        load_scenario(name).build_duct()
-
-
 def _check(args: argparse.Namespace) -> None:
     for name in ("duration_s", "realtime_duration_s", "loaded_duration_s"):
         if not getattr(args, name) > 0.0:
@@ -199,7 +188,7 @@ def _check(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     _check(args)
-    _warm_kernels()
+    warm_node_kernels()
     lease = DomainLease()
     result: dict[str, Any] = {}
     try:

@@ -38,6 +38,7 @@ import yaml
 from ductbot_bringup.errors import RunFailed, guarded
 from ductbot_bringup.graph import external as driver_side
 from ductbot_bringup.graph import run_key
+from ductbot_bringup.graph.kernels import warm_node_kernels
 from ductbot_bringup.graph.network import choose_network
 from ductbot_bringup.graph.node_params import node_parameters, write_params_files
 from ductbot_bringup.graph.probe import Probe
@@ -296,6 +297,7 @@ def run(args: argparse.Namespace) -> int:
     directory = run_directory(scenario, args.out)
     node_parameters(scenario, time_mode, not args.no_record, external)
     graph = GraphRun(scenario, directory, time_mode, external, not args.no_record, key)
+    warm_node_kernels()  # a cold cache compiles here, not inside the stall timeout
     lease = DomainLease() if chosen is None else None
     domain_id = lease.domain_id if lease is not None else int(chosen or 0)
     try:

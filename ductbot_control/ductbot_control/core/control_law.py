@@ -258,7 +258,7 @@ _SOURCES = [str(m.__file__) for m in (arm_feedforward, backstepping, icr_estimat
 def warm_up() -> None:
     """Load (or compile) the kernels once per process (``jit.warm_up``): controllers call it
     when built, so a node's first control period does not compile."""
-    jit.warm_up("controller", _SOURCES, _warm_up, 3.0)
+    jit.warm_up("controller")
 
 
 def _warm_up() -> None:
@@ -272,3 +272,4 @@ def _warm_up() -> None:
                   np.empty((1, N_DIAG)))
 
 
+jit.register_warm_up("controller", _SOURCES, _warm_up, 3.0)

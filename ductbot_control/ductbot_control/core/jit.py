@@ -15,9 +15,12 @@ function, not by the kernels it inlines from other modules: after an update that
 callee only (a ``git pull``, a merge), it would load stale machine code. The source hash makes
 any change of any kernel module start a fresh cache.
 
-Warm-up: the Python entry points the nodes use (``plant.initial_state``, ``Duct``, the
-controllers of ``make_controller``) call :func:`warm_up` when they are built, so their kernels
-are loaded from the cache (or compiled) at start-up, never on a node's first control period.
+Warm-up: each kernel module registers its warm-up (:func:`register_warm_up`); the Python entry
+points the nodes use (``plant.initial_state``, ``Duct``, the controllers of ``make_controller``)
+call :func:`warm_up` when they are built, so their kernels are loaded from the cache (or
+compiled) at start-up, never on a node's first control period. :func:`warm_up_all` runs every
+registered one: ``ductbot run`` and scripts/setup.sh do, before any node starts
+(``ductbot_bringup.graph.kernels``), so no node compiles inside the bringup's stall timeout.
 
 Compile message: :func:`announce_compile` prints one line to stderr the first time a process
 finds no stamp for the current kernel sources in the cache ("compiling the ductbot core (once,
@@ -62,7 +65,7 @@ import numba  # noqa: E402  (after NUMBA_CACHE_DIR is set)
 numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]  # type: ignore[attr-defined]
 
 __all__ = ["JIT_DISABLED", "announce_compile", "cache_dir", "inline_kernel", "kernel",
-           "parallel_kernel", "prange", "warm_up"]
+           "parallel_kernel", "prange", "register_warm_up", "warm_up", "warm_up_all"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 JIT_DISABLED = bool(numba.config.DISABLE_JIT)  # type: ignore[attr-defined]
@@ -131,13 +134,36 @@ def announce_compile(
 _warmed: set[str] = set()
 
 
-def warm_up(
+_registry: dict[str, tuple[list[str], Callable[[], Any], float]] = {}
+
+
+def register_warm_up(
     name: str, sources: Iterable[str], run: Callable[[], Any], estimate_s: float
 ) -> None:
-    """Once per process: ``run()`` (the kernels of ``sources`` called on tiny inputs of the
-    real argument types) under the compile message of :func:`announce_compile`."""
+    """Declare the warm-up ``name``: ``run()`` calls the kernels of ``sources`` (module files) on
+    tiny inputs of the real argument types; ``estimate_s`` is its cold compile time."""
+    _registry[name] = (list(sources), run, estimate_s)
+
+
+def warm_up(name: str) -> None:
+    """Once per process: the registered warm-up ``name`` under the compile message of
+    :func:`announce_compile`."""
     if name in _warmed:
         return
+    _run_warm_up(name)
+
+
+def warm_up_all() -> list[str]:
+    """Every registered warm-up not yet run in this process, e.g. before a graph starts nodes
+    that would otherwise compile while its stall timeout runs; returns the names."""
+    names = [name for name in _registry if name not in _warmed]
+    for name in names:
+        _run_warm_up(name)
+    return names
+
+
+def _run_warm_up(name: str) -> None:
+    sources, run, estimate_s = _registry[name]
     _warmed.add(name)
     done = announce_compile(sources, f"the ductbot {name} kernels", estimate_s)
     run()

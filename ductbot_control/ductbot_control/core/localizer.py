@@ -178,7 +178,7 @@ class DuctLocalizer:
         self.row = localizer_row(params, mounts, duct_map)
         self.x, self.P, self.ls = initial_localizer_state(self.row, duct_map, initial_pose)
         # kernels loaded (or compiled) now, not on a node's first step of a lockstep graph
-        jit.warm_up("localizer", _SOURCES, _warm_up, 10.0)
+        jit.warm_up("localizer")
 
     @property
     def counts(self) -> dict[str, int]:
@@ -270,3 +270,6 @@ def _warm_up() -> None:
     loc.predict(0.01, 0.0, 0.0)
     loc.status()
     loc.feedback()
+
+
+jit.register_warm_up("localizer", _SOURCES, _warm_up, 10.0)

@@ -51,7 +51,7 @@ class Duct:
         if not (math.isfinite(self.width_m) and self.width_m > 0.0):
             raise ValueError(f"width_m must be finite and > 0, got {self.width_m!r}")
         object.__setattr__(self, "walls_m", walls)
-        jit.warm_up("duct", [__file__], _warm_up, 1.0)  # kernels loaded before the first reading
+        jit.warm_up("duct")  # kernels loaded before the first reading
 
 
 def polyline_duct(centreline_m: ArrayLike, width_m: float) -> Duct:
@@ -270,3 +270,6 @@ def footprint_contact(
     out = np.empty(pose.shape[:-1], bool)
     _contact_all(duct.walls_m, np.ascontiguousarray(pose).reshape(-1, 3), box, out.reshape(-1))
     return out
+
+
+jit.register_warm_up("duct", [__file__], _warm_up, 1.0)

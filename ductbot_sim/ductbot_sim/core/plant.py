@@ -151,9 +151,7 @@ def initial_state(
 
     The first call in a process also loads (or compiles) the plant's kernels (``jit.warm_up``),
     so a simulator's first period does not."""
-    jit.warm_up("plant", [model.__file__, vector_math.__file__, brush.__file__,
-                          plant_kernels.__file__, __file__],
-                _warm_up, 3.0)
+    jit.warm_up("plant")
     r_m = (params.platform if params is not None else PlatformParams()).r_m
     shape = np.broadcast_shapes(batch_shape, *(np.shape(a) for a in (x_m, y_m, yaw_rad, v_x_mps)))
 
@@ -257,3 +255,7 @@ def observe(state: PlantState, inputs: PlantInputs, params: PlantParams) -> Plan
     return PlantOutputs(tau_applied_nm=np.array(tau), slip_ratio=out[:, :4].reshape(shape + (4,)),
                         icr_x_m=out[:, 4].reshape(shape), icr_y_m=out[:, 5].reshape(shape),
                         brush=brush)
+
+
+jit.register_warm_up("plant", [model.__file__, vector_math.__file__, brush.__file__,
+                                  plant_kernels.__file__, __file__], _warm_up, 3.0)

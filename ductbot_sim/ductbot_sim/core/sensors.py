@@ -272,7 +272,7 @@ class SensorSuite:
         self._rows = np.empty((0, sk.N_NOISE))
         self._next = 0
         # the kernel loaded (or compiled) now, not during a lockstep graph's first step
-        jit.warm_up("sensor", [sk.__file__, duct_module.__file__, jit.__file__], _warm_up, 5.0)
+        jit.warm_up("sensor")
 
     def sample(self, x_m: float, y_m: float, yaw_rad: float, omega_radps: float,
                theta_L_rad: float, theta_R_rad: float) -> SensorSample:
@@ -301,3 +301,6 @@ def _warm_up() -> None:
                         straight_duct(0.8, 1.0), 0.01, (0.0, 0.0, 0.0),
                         SensorNoise(np.random.SeedSequence(0)))
     suite.sample(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+jit.register_warm_up("sensor", [sk.__file__, duct_module.__file__, jit.__file__], _warm_up, 5.0)
