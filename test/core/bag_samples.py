@@ -127,7 +127,7 @@ def _messages(store: Any, topic: str, t_ns: int, row: Mapping[str, float]) -> An
         return make(store, "sensor_msgs/msg/JointState", header=h, name=list(WHEEL_JOINTS),
                     position=np.zeros(4), velocity=np.array([left, right, right, left]),
                     effort=np.zeros(0))
-    side = "L" if topic.endswith("left") else "R"
+    side = topic.rsplit("/", 1)[1]  # /ultrasonic/<name>
     return make(store, "sensor_msgs/msg/Range", header=h, min_range=0.02, max_range=4.0,
                 range=row[f"range_{side}_m"], field_of_view=0.5)
 
@@ -168,7 +168,7 @@ def synthetic_series(n: int = 200, dt_s: float = 0.1) -> dict[str, np.ndarray]:
         "wall_contact": (k >= n - 10).astype(float),
         "F_s_n": 40.0 + np.sin(t), "theta_rad": 0.5 * np.sin(2 * np.pi * t / 2.0),
         "omega_L_radps": 1.0 + 0.1 * np.sin(t), "omega_R_radps": np.full(n, 1.05),
-        "range_L_m": np.where(k % 10 == 5, np.nan, 0.12), "range_R_m": np.full(n, 0.15),
+        "range_left_m": np.where(k % 10 == 5, np.nan, 0.12), "range_right_m": np.full(n, 0.15),
     }
     out["tau_L_nm"] = np.clip(out["tau_req_L_nm"], -0.95, 0.95)
     out["tau_R_nm"] = out["tau_req_R_nm"]

@@ -77,7 +77,7 @@ def test_metrics_from_a_bag_have_the_known_answers(tmp_path: Path) -> None:
 def test_bag_without_truth_has_no_truth_columns_and_none_metrics(tmp_path: Path) -> None:
     run = read_bag(write_bag(tmp_path / "bag", synthetic_series(150), topics=REQUIRED))
     assert not TRUTH_COLUMNS & set(run.series)
-    assert not {"range_L_m", "omega_r_radps", "e_omega_r_radps"} & set(run.series)
+    assert not {"range_left_m", "omega_r_radps", "e_omega_r_radps"} & set(run.series)
     metrics = compute_metrics(run.series)
     assert metrics["max_abs_slip"] is None and metrics["wall_contact_any"] is None
     assert metrics["rms_e_omega_r_radps"] is None
@@ -129,10 +129,10 @@ def test_reading_a_topic_the_bag_lacks_gives_nothing_not_every_topic(tmp_path: P
 
 def test_ultrasonic_dropout_is_nan(tmp_path: Path) -> None:
     series = synthetic_series(20)
-    series["range_R_m"] = np.where(np.arange(20) == 3, 9.0, 0.15)  # beyond max_range 4 m
+    series["range_right_m"] = np.where(np.arange(20) == 3, 9.0, 0.15)  # beyond max_range 4 m
     run = read_bag(write_bag(tmp_path / "bag", series))
-    assert np.isnan(run.series["range_L_m"][5]) and np.isnan(run.series["range_R_m"][3])
-    assert np.isfinite(run.series["range_R_m"][2])
+    assert np.isnan(run.series["range_left_m"][5]) and np.isnan(run.series["range_right_m"][3])
+    assert np.isfinite(run.series["range_right_m"][2])
 
 
 def test_load_run_reads_offline_run_dirs_and_run_dirs_holding_a_bag(tmp_path: Path) -> None:

@@ -73,10 +73,10 @@ def test_analyze_verb_writes_the_report(tmp_path: Path, capsys: pytest.CaptureFi
 
 def test_ultrasonic_points_lie_beside_the_body() -> None:
     series = {"x_m": np.array([0.0, 1.0]), "y_m": np.array([0.0, 2.0]),
-              "yaw_rad": np.array([0.0, np.pi / 2]), "range_L_m": np.array([0.1, 0.3]),
-              "range_R_m": np.array([np.nan, 0.3])}
-    assert_allclose(ultrasonic_points(series, 0.1, "L"), [[0.0, 0.2], [0.6, 2.0]], atol=1e-12)
-    right = ultrasonic_points(series, 0.1, "R")
+              "yaw_rad": np.array([0.0, np.pi / 2]), "range_left_m": np.array([0.1, 0.3]),
+              "range_right_m": np.array([np.nan, 0.3])}
+    assert_allclose(ultrasonic_points(series, 0.1, "left"), [[0.0, 0.2], [0.6, 2.0]], atol=1e-12)
+    right = ultrasonic_points(series, 0.1, "right")
     assert np.all(np.isnan(right[0]))
     assert_allclose(right[1], [1.4, 2.0], atol=1e-12)
 

@@ -31,7 +31,8 @@ def _variant(base: Scenario, i: int) -> Scenario:
 
 SENSED_ONLY = {"x_est_m", "y_est_m", "yaw_est_rad", "y_d_m", "y_d_est_m", "std_y_d_m",
                "localizer_status", "lateral_est_error_m", "yaw_est_error_rad",
-               *(f"range_{name}_m" for name in RANGER_LAYOUT_NAMES)}
+               *(f"range_{name}_m" for name in RANGER_LAYOUT_NAMES
+                 if name not in ("left", "right"))}  # the truth mode has the left/right pair
 
 
 def test_series_has_every_column_one_row_per_control_period() -> None:
@@ -39,7 +40,7 @@ def test_series_has_every_column_one_row_per_control_period() -> None:
     series = run_scenario(s).series
     assert set(series) == set(COLUMN_NAMES) - SENSED_ONLY
     sensed = run_scenario(s.with_overrides(["feedback=localizer"])).series
-    left_right = {"range_L_m", "range_R_m", "range_left_m", "range_right_m"}
+    left_right = {"range_left_m", "range_right_m"}  # the truth mode's left/right pair
     assert set(sensed) == set(COLUMN_NAMES) - left_right
     assert validate(series) == s.n_steps == 100
     assert_allclose(series["t_s"], np.arange(100) * 0.01)
@@ -102,7 +103,7 @@ def test_no_duct_leaves_the_duct_columns_out_and_progress_reaches_the_end() -> N
     s = load_scenario("straight_no_brush", [*SHORT, "duct.enabled=false"])
     calls: list[tuple[int, int]] = []
     series = run_scenario(s, progress=lambda done, total: calls.append((done, total))).series
-    assert not {"range_L_m", "range_R_m", "wall_contact"} & set(series)
+    assert not {"range_left_m", "range_right_m", "wall_contact"} & set(series)
     assert calls[-1] == (s.n_steps, s.n_steps)
     assert len(calls) >= 2 and [c[0] for c in calls] == sorted({c[0] for c in calls})
 

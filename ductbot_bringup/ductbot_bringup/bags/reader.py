@@ -29,7 +29,8 @@ Column sources (see ``series.COLUMNS``):
     /joint_states               omega_L/R_radps (velocity of wheel_front_left/right_joint;
                                 ``series`` files them under /sim/truth, but encoders give them
                                 on a real robot too)
-    /ultrasonic/left|right      range_L_m, range_R_m (NaN outside [min_range, max_range])
+    /ultrasonic/<name>          range_<name>_m, every ranger of the layouts (NaN outside
+                                [min_range, max_range])
 
 Without either, the reference pose is rebuilt from the errors by inverting
 Eq. (16): [x_r - x, y_r - y] = R(phi) [e_x, e_y], phi_r = phi + e_phi, and v_r = e_v_r + v_x;
@@ -48,6 +49,7 @@ import yaml
 
 from ductbot_bringup.offline import series as series_mod
 from ductbot_control.core.references import Reference, make_reference
+from ductbot_control.ros.topics import RANGER_LAYOUT_NAMES, ultrasonic
 
 ODOM = "/odom"
 JOINT_STATES = "/joint_states"
@@ -59,14 +61,12 @@ REFERENCE_PATH = "/reference/path"
 SIM_TRUTH = "/sim/truth"
 SIM_TRUTH_ODOM = "/sim/truth/odom"  # true pose when /odom is a driver's (docs/sensing.md)
 BRUSH_STATE = "/brush/state"
-ULTRASONIC_LEFT = "/ultrasonic/left"
-ULTRASONIC_RIGHT = "/ultrasonic/right"
 DUCT_MARKERS = "/duct/markers"
 
 REQUIRED_TOPICS: tuple[str, ...] = (ODOM, TRACKING_ERROR, WHEEL_TORQUES)
 OPTIONAL_TOPICS: tuple[str, ...] = (
     JOINT_STATES, REFERENCE_TRAJECTORY, REFERENCE_STATE, REFERENCE_PATH, SIM_TRUTH, BRUSH_STATE,
-    ULTRASONIC_LEFT, ULTRASONIC_RIGHT, DUCT_MARKERS, SIM_TRUTH_ODOM,
+    DUCT_MARKERS, SIM_TRUTH_ODOM, *(ultrasonic(name).name for name in RANGER_LAYOUT_NAMES),
 )
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -334,9 +334,9 @@ def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
             "omega_L_radps": lambda m: m.velocity[list(m.name).index(WHEEL_JOINT_L)],
             "omega_R_radps": lambda m: m.velocity[list(m.name).index(WHEEL_JOINT_R)],
         }))
-    for topic, name in ((ULTRASONIC_LEFT, "range_L_m"), (ULTRASONIC_RIGHT, "range_R_m")):
-        if messages.get(topic):
-            out.update(_held(messages[topic], t_ns, {name: _range}))
+    for name in RANGER_LAYOUT_NAMES:
+        if messages.get(topic := ultrasonic(name).name):
+            out.update(_held(messages[topic], t_ns, {f"range_{name}_m": _range}))
     series_mod.validate(out)
     return out
 

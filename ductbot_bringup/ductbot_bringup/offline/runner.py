@@ -159,7 +159,7 @@ def _series(scenario: Scenario, params: Any, rec: Record, b: int, t_grid: np.nda
         if scenario.feedback == "truth":  # the left/right pair (outputs: truth)
             # sensor noise: the scenario's own generator, so batch == single
             r = ranges(duct, poses, scenario.build_sensors(params.platform), sensor_rng)
-            out["range_L_m"], out["range_R_m"] = r[:, 0], r[:, 1]
+            out["range_left_m"], out["range_right_m"] = r[:, 0], r[:, 1]
     if rec.sensed[b] >= 0:
         out.update(_sensed_columns(scenario, rec, b, out))
     return {name: np.array(v, dtype=float) for name in COLUMN_NAMES

@@ -75,8 +75,6 @@ COLUMNS: tuple[Column, ...] = (
     # brush (truth) and duct sensing
     Column("F_s_n", "brush normal force F_s, Eq. (13)", topics.BRUSH_STATE.name, truth=True),
     Column("theta_rad", "upper-arm angle theta", topics.BRUSH_STATE.name, truth=True),
-    Column("range_L_m", "left ultrasonic range (+inf: no echo)", topics.ULTRASONIC_LEFT.name),
-    Column("range_R_m", "right ultrasonic range (+inf: no echo)", topics.ULTRASONIC_RIGHT.name),
     Column("wall_contact", "footprint touches a wall (0/1)", topics.SIM_TRUTH.name, truth=True),
     # driver-like sensing (feedback wheel_odometry / localizer; docs/sensing.md)
     Column("x_est_m", "X of the pose the controller ran on", topics.LOCALIZER_ODOM.name),

@@ -156,9 +156,9 @@ def _robust_ylim(ax: Axes, arrays: Sequence[np.ndarray]) -> None:
 
 def ultrasonic_points(series: Mapping[str, np.ndarray], sensor_offset_m: float,
                       side: str) -> np.ndarray:
-    """Wall points (n, 2) [m] marked by the ``side`` ('L' or 'R') readings (module docstring);
-    NaN rows where the reading dropped out."""
-    sign = {"L": 1.0, "R": -1.0}[side]
+    """Wall points (n, 2) [m] marked by the ``side`` ('left' or 'right') readings (module
+    docstring); NaN rows where the reading dropped out."""
+    sign = {"left": 1.0, "right": -1.0}[side]
     d = sign * (sensor_offset_m + np.asarray(series[f"range_{side}_m"], dtype=float))
     yaw = np.asarray(series["yaw_rad"], dtype=float)
     return np.stack([series["x_m"] - np.sin(yaw) * d, series["y_m"] + np.cos(yaw) * d], axis=-1)
@@ -176,7 +176,7 @@ def path_frame(runs: Sequence[BagRun], sensor_offset_m: float) -> tuple[np.ndarr
         s = run.series
         drawn += [np.column_stack([s[x], s[y]]) for x, y in (("x_m", "y_m"), ("x_r_m", "y_r_m"))
                   if x in s]
-        drawn += [ultrasonic_points(s, sensor_offset_m, side) for side in "LR"
+        drawn += [ultrasonic_points(s, sensor_offset_m, side) for side in ("left", "right")
                   if f"range_{side}_m" in s and "x_m" in s]
         walls += list(run.wall_lines_xy)
     box = _finite(np.concatenate(drawn)) if drawn else np.zeros((0, 2))
@@ -220,7 +220,7 @@ def _path_figure(runs: Sequence[BagRun], sensor_offset_m: float) -> Figure:
         if "x_m" not in s:
             continue
         ax.plot(s["x_m"], s["y_m"], color=color, lw=1.6, label=f"{run.name}: driven")
-        sides = [side for side in "LR" if f"range_{side}_m" in s]
+        sides = [side for side in ("left", "right") if f"range_{side}_m" in s]
         for i, side in enumerate(sides):
             pts = ultrasonic_points(s, sensor_offset_m, side)
             ax.plot(pts[:, 0], pts[:, 1], ".", ms=1.5, color=color, alpha=0.35,
