@@ -81,6 +81,15 @@ def test_scenarios_group_by_duration_and_rate_and_keep_input_order() -> None:
             assert_array_equal(r.series[name], single[name], err_msg=name)
 
 
+def test_without_ranges_only_the_range_columns_are_left_out() -> None:
+    s = load_scenario("duct_bend", SHORT)
+    full = run_batch([s])[0].series
+    lean = run_batch([s], with_ranges=False)[0].series
+    assert set(full) - set(lean) == {"range_L_m", "range_R_m"}
+    for name in lean:  # the ranges never feed back: every other column is the same
+        assert_array_equal(lean[name], full[name], err_msg=name)
+
+
 def test_seed_reproducibility() -> None:
     s = load_scenario("default", SHORT)
     first, again = run_scenario(s).series, run_scenario(s).series

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
@@ -87,7 +88,9 @@ def test_chunk_rows_hold_params_metrics_and_failure_reasons() -> None:
     ok_spec, wall_spec = d.runs
     bad = dsg.RunSpec("bad0000000000000", "bad", "straight_no_brush", 0, {"seed": 1},
                       {**ok_spec.data, "duration_s": -1.0})
+    threads = numba.get_num_threads()
     rows = {r["run_id"]: r for r in sweep.run_chunk([ok_spec, wall_spec, bad], 0.1)}
+    assert numba.get_num_threads() == threads  # one thread inside the task, restored after
     ok, wall, invalid = rows[ok_spec.run_id], rows[wall_spec.run_id], rows[bad.run_id]
     assert ok["status"] == "ok" and ok["duct.width_m"] == 0.8
     series = run_batch([scenario_from_dict(ok_spec.data)])[0].series
@@ -138,6 +141,16 @@ def test_chunks_keep_vectorisable_runs_together() -> None:
     parts = sweep.chunks(d.runs, 3)
     assert [len(p) for p in parts] == [3, 3]
     assert all(len({s.params["brush.F_p_n"] for s in p}) == 1 for p in parts)
+
+
+def test_chunks_are_a_multiple_of_the_workers_and_differ_by_at_most_one_run() -> None:
+    d = dsg.build_design(["default"], SHORT, (), (), runs=10)
+    for batch, workers, sizes in ((32, 2, [5, 5]), (3, 2, [2, 3, 2, 3]), (4, 1, [3, 3, 4]),
+                                  (2, 4, [1, 1, 1, 2, 1, 1, 1, 2]), (1, 3, [1] * 10)):
+        parts = sweep.chunks(d.runs, batch, workers)
+        assert [len(p) for p in parts] == sizes
+        assert [s.run_id for p in parts for s in p] == [s.run_id for s in d.runs]
+    assert sweep.chunks([], 4, 2) == []
 
 
 @pytest.mark.parametrize("argv, message", [

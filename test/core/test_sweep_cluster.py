@@ -94,7 +94,8 @@ def test_local_cluster_sweep_writes_table_summary_and_plots(
     assert {r["brush.F_p_n"] for r in rows} == {"20", "40"}
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 6 and summary["planned"] == 6 and summary["complete"] is True
-    assert summary["workers"] == 2 and summary["chunks"] == 3 and summary["wall_s"] > 0
+    # 6 runs, batch size 2, 2 workers: 4 chunks (a multiple of the workers) of 1-2 runs
+    assert summary["workers"] == 2 and summary["chunks"] == 4 and summary["wall_s"] > 0
     assert summary["failed"] == sum(r["status"] != "ok" for r in rows)
     rms = sorted(float(r["rms_e_y_m"]) for r in rows)
     stats = summary["metrics"]["rms_e_y_m"]

@@ -82,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(study_name=name, storage=storage, direction="minimize",
+    study = optuna.create_study(study_name=name, storage=tune.open_storage(storage),
+                                direction="minimize",
                                 sampler=_sampler(args.sampler, args.seed, start),
                                 load_if_exists=True)
     if not study.trials:

@@ -13,7 +13,8 @@ wall contact) do not feed back into the loop, so they are evaluated after it fro
 states; the ultrasonic noise is drawn per scenario from its own sensor generator as one
 ``(n, 2)`` block (statistically the same as per-period draws). A scenario gives the same series
 alone and inside any batch. Without a duct the ``range_*`` and ``wall_contact`` columns are
-left out.
+left out; ``with_ranges=False`` leaves out the ``range_*`` columns alone (no metric reads them, and
+the ray casting costs as much as the loop in a long bent duct: sweeps and tuning skip it).
 """
 
 from __future__ import annotations
@@ -75,8 +76,10 @@ def run_scenario(scenario: Scenario, progress: Progress | None = None) -> RunRes
     return _run_group([scenario], progress, 0, scenario.n_steps)[0]
 
 
-def run_batch(scenarios: Sequence[Scenario], progress: Progress | None = None) -> list[RunResult]:
-    """Run scenarios, one parallel batch per ``batch_key`` group; results in input order."""
+def run_batch(scenarios: Sequence[Scenario], progress: Progress | None = None,
+              with_ranges: bool = True) -> list[RunResult]:
+    """Run scenarios, one parallel batch per ``batch_key`` group; results in input order.
+    ``with_ranges=False``: no ultrasonic ``range_*`` columns (module docstring)."""
     groups: dict[tuple[int, float], list[int]] = {}
     for i, s in enumerate(scenarios):
         groups.setdefault(batch_key(s), []).append(i)
@@ -85,14 +88,15 @@ def run_batch(scenarios: Sequence[Scenario], progress: Progress | None = None) -
     done = 0
     for idx in groups.values():
         group = [scenarios[i] for i in idx]
-        for i, r in zip(idx, _run_group(group, progress, done, total), strict=True):
+        for i, r in zip(idx, _run_group(group, progress, done, total, with_ranges), strict=True):
             results[i] = r
         done += group[0].n_steps
     return [r for r in results if r is not None]
 
 
 def _run_group(
-    scenarios: Sequence[Scenario], progress: Progress | None, done: int, total: int
+    scenarios: Sequence[Scenario], progress: Progress | None, done: int, total: int,
+    with_ranges: bool = True,
 ) -> list[RunResult]:
     start = time.perf_counter()
     s0 = scenarios[0]
@@ -112,15 +116,16 @@ def _run_group(
     t_grid = np.arange(n) * dt
     results = []
     for b, s in enumerate(scenarios):
-        results.append(_series(s, plants[b], rec, b, t_grid, rngs[b][1]))
+        results.append(_series(s, plants[b], rec, b, t_grid, rngs[b][1] if with_ranges else None))
     wall = time.perf_counter() - start
     return [RunResult(scenario=s, series=series, wall_time_s=wall, batch_size=len(scenarios))
             for s, series in zip(scenarios, results, strict=True)]
 
 
 def _series(scenario: Scenario, params: Any, rec: Any, b: int, t_grid: np.ndarray,
-            sensor_rng: np.random.Generator) -> dict[str, np.ndarray]:
-    """Element b's series: recorded loop rows, then truth and sensing from its states."""
+            sensor_rng: np.random.Generator | None) -> dict[str, np.ndarray]:
+    """Element b's series: recorded loop rows, then truth and sensing from its states (no
+    ranges without ``sensor_rng``)."""
     states = rec.state(b)
     diag = rec.diag[b]
     ref = {name: rec.ref[b][:, j] for j, name in enumerate(SAMPLE_FIELDS)}
@@ -143,8 +148,8 @@ def _series(scenario: Scenario, params: Any, rec: Any, b: int, t_grid: np.ndarra
     if duct is not None:
         poses = states.pose  # (n, 3)
         out["wall_contact"] = footprint_contact(duct, poses, params.platform).astype(float)
-        # sensor noise: the scenario's own generator, so batch == single
-        r = ranges(duct, poses, scenario.build_sensors(params.platform), sensor_rng)
-        out["range_L_m"], out["range_R_m"] = r[:, 0], r[:, 1]
+        if sensor_rng is not None:  # the scenario's own noise generator: batch == single
+            r = ranges(duct, poses, scenario.build_sensors(params.platform), sensor_rng)
+            out["range_L_m"], out["range_R_m"] = r[:, 0], r[:, 1]
     return {name: np.array(v, dtype=float) for name in COLUMN_NAMES
             if (v := out.get(name)) is not None}

@@ -12,6 +12,13 @@ A run fails, and its row says why in ``reason``, when its scenario data does not
 (``invalid: ...``), the runner raises (``error: ...``), the tracking error is non-finite or
 diverges (``diverged``, the metrics' ``diverged`` flag) or the footprint touches a wall
 (``wall_contact``). Workers spawn and import this module again: it does no work at import.
+
+Throughput: a task runs its chunk on one numba thread (the Dask worker threads are the
+parallelism; a worker's default of one numba thread per core oversubscribes the cores once there
+is a worker per core), without the ultrasonic ranges no metric reads (``run_batch(...,
+with_ranges=False)``), and the chunks are cut so that their number is a multiple of the workers
+and their sizes differ by at most one run (equal chunks end together: no worker idles at the
+tail). docs/sweeps.md "Where the time goes" has the measured budget.
 """
 
 from __future__ import annotations
@@ -123,7 +130,19 @@ def _one_line(exc: BaseException) -> str:
 def run_chunk(specs: Sequence[RunSpec], transient_s: float) -> list[dict[str, Any]]:
     """One Dask task: validate, run (``run_batch``) and measure a chunk; one row per run.
 
-    If the batch raises, each run is retried alone so one bad run fails only its own row."""
+    If the batch raises, each run is retried alone so one bad run fails only its own row. The
+    compiled loop runs on one thread (module docstring); the caller's thread count is restored."""
+    import numba  # here: ductbot_control.core.jit sets numba's cache folder before its import
+
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        return _run_chunk(specs, transient_s)
+    finally:
+        numba.set_num_threads(threads)
+
+
+def _run_chunk(specs: Sequence[RunSpec], transient_s: float) -> list[dict[str, Any]]:
     start = time.perf_counter()
     rows: list[dict[str, Any]] = []
     valid: list[tuple[RunSpec, Scenario]] = []
@@ -135,12 +154,14 @@ def run_chunk(specs: Sequence[RunSpec], transient_s: float) -> list[dict[str, An
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
-            results: list[RunResult | BaseException] = list(run_batch([s for _, s in valid]))
+            scenarios = [s for _, s in valid]
+            results: list[RunResult | BaseException] = list(run_batch(scenarios,
+                                                                      with_ranges=False))
         except Exception:  # noqa: BLE001 - isolate the run that raised
             results = []
             for _, scenario in valid:
                 try:
-                    results.extend(run_batch([scenario]))
+                    results.extend(run_batch([scenario], with_ranges=False))
                 except Exception as exc:  # noqa: BLE001 - a raised error is a failed row
                     results.append(exc)
         wall_s = (time.perf_counter() - start) / max(1, len(specs))
@@ -159,11 +180,15 @@ def _group(spec: RunSpec) -> tuple[float, float]:
     return float(data.get("duration_s", 0.0)), float(data.get("control_rate_hz", 0.0))
 
 
-def chunks(specs: Sequence[RunSpec], batch_size: int) -> list[list[RunSpec]]:
-    """Chunks of at most ``batch_size`` runs, runs of one batchable group side by side (the
-    sort is stable: design order inside a group)."""
+def chunks(specs: Sequence[RunSpec], batch_size: int, workers: int = 1) -> list[list[RunSpec]]:
+    """The fewest chunks of at most ``batch_size`` runs whose number is a multiple of
+    ``workers`` (or every run its own chunk), sizes differing by at most one; runs of one
+    batchable group side by side (the sort is stable: design order inside a group)."""
     ordered = sorted(specs, key=_group)
-    return [ordered[i:i + batch_size] for i in range(0, len(ordered), batch_size)]
+    n = len(ordered)
+    count = min(n, workers * math.ceil(n / (workers * batch_size)))
+    bounds = [i * n // count for i in range(count + 1)] if n else [0]
+    return [ordered[a:b] for a, b in zip(bounds, bounds[1:], strict=False)]
 
 
 @contextlib.contextmanager
@@ -242,10 +267,11 @@ def execute(design: Design, out: Path, client: Any, batch_size: int, transient_s
     todo = [s for s in design.runs if s.run_id not in writer.rows]
     failed = sum(1 for r in writer.rows.values() if r.get("status") != "ok")
     progress = Progress(len(design.runs), len(writer.rows), failed, stream)
-    parts = chunks(todo, batch_size)
+    workers = max(1, sum(client.nthreads().values()))
+    parts = chunks(todo, batch_size, workers)
     extra = {"engine_start_s": engine_start_s, "batch_size": batch_size, "chunks": len(parts),
              "resumed": len(writer.rows), "merged_duplicates": design.merged,
-             "workers": len(client.nthreads())}
+             "workers": len(client.nthreads()), "worker_threads": workers}
     interrupted = False
     try:
         if parts:

@@ -13,14 +13,17 @@ diverged, raised or did not validate. The training set is the sweep design of th
 with ``training.random`` and ``training.runs`` draws; the held-out set is the next
 ``validation_runs`` draws of the same generators (never seen by the study).
 
-Parallelism: ask/tell. As many trials as the cluster has worker threads are asked, submitted,
-and told as each finishes (only one while no trial is complete: CMA-ES learns the search space
+Parallelism: ask/tell. Twice as many trials as the cluster has worker threads are in flight
+(the queued ones start while the client tells and asks, so no worker waits on the storage),
+told as each finishes (only one while no trial is complete: CMA-ES learns the search space
 from a complete trial and would sample the others at random). The study lives in Optuna storage
 (SQLite file by default, any Optuna storage URL otherwise) under its name: the same command
 continues it until ``budget`` trials are complete. Trials left RUNNING by a killed client are
 marked FAIL and their parameters queued again (so only one client may drive a study at a time).
 The starting gains are queued as the first trial of a new study, so the best trial is never
-worse than them on the training set. CMA-ES starts at the starting gains.
+worse than them on the training set. CMA-ES starts at the starting gains. A SQLite file is opened
+in WAL mode with ``synchronous=NORMAL`` (:func:`open_storage`): a commit survives a killed
+client (not a power cut), at half the per-trial storage time of SQLite's default.
 """
 
 from __future__ import annotations
@@ -45,6 +48,28 @@ SAMPLERS = ("cmaes", "tpe")
 REPORTED = ("rms_e_x_m", "rms_e_y_m", "peak_abs_e_y_m", ISE, "saturation_fraction",
             "settling_time_s")
 OBJECTIVE_KEYS = ("transient_s", "saturation_weight_m2s", "wall_contact_m2s", "failure_m2s")
+IN_FLIGHT_PER_THREAD = 2  # trials in flight per worker thread (module docstring)
+
+
+def open_storage(url: str) -> Any:
+    """An Optuna storage for ``url``; a ``sqlite:///`` file in WAL mode with
+    ``synchronous=NORMAL`` (module docstring), any other URL as Optuna opens it."""
+    if not url.startswith("sqlite:///"):
+        return url
+    import optuna
+    import sqlalchemy
+
+    storage = optuna.storages.RDBStorage(url)
+
+    def pragmas(connection: Any, _record: Any) -> None:
+        cursor = connection.cursor()
+        cursor.execute("PRAGMA journal_mode=WAL")
+        cursor.execute("PRAGMA synchronous=NORMAL")
+        cursor.close()
+
+    sqlalchemy.event.listen(storage.engine, "connect", pragmas)
+    storage.engine.dispose()  # the connections opened before the listener
+    return storage
 
 
 @dataclasses.dataclass(frozen=True)
@@ -203,7 +228,7 @@ def optimize(study: Any, space: Sequence[GainRange], controller: str,
         study.tell(stale.number, state=state.FAIL)
         if set(stale.params) == set(dists):
             study.enqueue_trial(stale.params)
-    parallel = max(1, sum(client.nthreads().values()))
+    parallel = IN_FLIGHT_PER_THREAD * max(1, sum(client.nthreads().values()))
     transient_s = float(objective["transient_s"])
     pending: dict[Any, Any] = {}
 
