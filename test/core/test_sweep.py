@@ -3,6 +3,7 @@ the multi-process tests are in test_sweep_cluster.py)."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -103,6 +104,36 @@ def test_chunk_rows_hold_params_metrics_and_failure_reasons() -> None:
     assert invalid["status"] == "failed" and invalid["reason"].startswith("invalid:")
     assert "duration_s" in invalid["reason"]
     assert set(sweep.columns(d)) >= set(ok)
+
+
+def test_schema_gives_types_and_units_and_reads_the_table_back_typed(tmp_path: Path) -> None:
+    d = dsg.build_design(["straight_no_brush"], SHORT, ["duct.width_m=0.8,0.2"],
+                         ["controller.gains.k4=uniform:5:15"], runs=1)
+    rows = sweep.run_chunk(d.runs, 0.1)
+    cols = sweep.columns(d)
+    writer = output.ResultsWriter(tmp_path, cols)
+    writer.append(rows)
+    writer.close()
+    output.write_schema(tmp_path, cols, rows, sweep.DESCRIPTIONS)
+    schema = {c["name"]: c for c in json.loads((tmp_path / output.SCHEMA).read_text())["columns"]}
+    assert list(schema) == cols
+    expect = {"run_id": ("string", "1"), "draw": ("int", "1"), "seed": ("int", "1"),
+              "duct.width_m": ("float", "m"), "controller.gains.k4": ("float", None),
+              "wall_contact_any": ("bool", "1"), "rms_e_omega_r_radps": ("float", "rad/s"),
+              sweep.ISE: ("float", "m^2 s"), "settling_time_s": ("float", "s"),
+              "saturation_fraction": ("float", "1"), "reason": ("string", "1")}
+    for name, (kind, unit) in expect.items():
+        assert (schema[name]["type"], schema[name]["unit"]) == (kind, unit), name
+    table = output.read_results(tmp_path)
+    assert [r["run_id"] for r in table] == [r["run_id"] for r in rows]
+    types = {"bool": bool, "int": int, "float": float, "string": str}
+    for got, want in zip(table, rows, strict=True):
+        for name, value in got.items():  # every cell of its declared type, or null
+            assert value is None or type(value) is types[schema[name]["type"]], name
+            if isinstance(value, float) and math.isfinite(value):
+                assert value == want[name], name  # repr round trip: exact
+    assert table[1]["wall_contact_any"] is True and table[1]["reason"] == "wall_contact"
+    assert table[0]["reason"] is None  # an empty cell: null
 
 
 def test_writer_dedups_drops_a_torn_line_and_refuses_another_sweep(tmp_path: Path) -> None:

@@ -20,6 +20,9 @@ import pytest
 from ductbot_bringup.cli import main as cli
 
 DASK = str(Path(sys.executable).with_name("dask"))
+# without a dashboard the scheduler and workers still serve HTTP (health, metrics), on every
+# interface (the scheduler on :8787, shared by parallel runs) unless told otherwise
+LOOPBACK_HTTP = "127.0.0.1:0"
 SWEEP = ["sweep", "default", "--set", "duration_s=0.5", "--transient-s", "0.1",
          "--grid", "brush.F_p_n=20,40", "--random", "brush.arm_period_s=uniform:1:2",
          "--runs", "3"]
@@ -44,7 +47,7 @@ def _stop(proc: subprocess.Popen[bytes]) -> None:
 
 def _worker(scheduler_file: Path, nanny: bool = True) -> subprocess.Popen[bytes]:
     args = [DASK, "worker", "--scheduler-file", str(scheduler_file), "--nthreads", "1",
-            "--host", "127.0.0.1", "--no-dashboard"]
+            "--host", "127.0.0.1", "--no-dashboard", "--dashboard-address", LOOPBACK_HTTP]
     return subprocess.Popen([*args, "--nanny" if nanny else "--no-nanny"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
@@ -62,7 +65,8 @@ def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, P
     d = tmp_path_factory.mktemp("dask")
     sfile = d / "scheduler.json"
     procs = [subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", "0",
-                               "--no-dashboard", "--scheduler-file", str(sfile)],
+                               "--no-dashboard", "--dashboard-address", LOOPBACK_HTTP,
+                               "--scheduler-file", str(sfile)],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
         deadline = time.monotonic() + 60

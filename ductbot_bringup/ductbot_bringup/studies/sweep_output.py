@@ -131,16 +131,64 @@ def column_type(values: Iterable[Any]) -> str:
     return "string"
 
 
+# SI unit of a name by its suffix (docs/architecture.md vocabulary), longest suffix first
+UNITS = (("_radps", "rad/s"), ("_mps2", "m/s^2"), ("_mps", "m/s"), ("_m2s", "m^2 s"),
+         ("_kgm2", "kg m^2"), ("_rad", "rad"), ("_nm", "N m"), ("_kg", "kg"), ("_hz", "Hz"),
+         ("_n", "N"), ("_m", "m"), ("_s", "s"))
+# paper symbols whose last letter is not a unit (docs/model.md): dimensionless
+SYMBOLS = {"C_s", "k_s", "mu_x", "mu_y", "c_rr"}
+
+
+def unit(name: str, kind: str) -> str | None:
+    """The column's SI unit from the suffix of its name's last part; ``"1"`` for flags,
+    strings, ids, counts, the dimensionless metrics and the paper's dimensionless symbols
+    (``C_s``, ``mu_y``, ...); None for a varied key whose name carries no unit (a gain such as
+    ``controller.gains.k4``: its unit is in controller.yaml)."""
+    last = name.rsplit(".", 1)[-1]
+    if last in SYMBOLS or kind in ("bool", "string"):
+        return "1"
+    for suffix, text in UNITS:
+        if last.endswith(suffix):
+            return text
+    return "1" if "." not in name else None
+
+
 def write_schema(directory: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]],
                  descriptions: Mapping[str, str]) -> None:
-    """``results.schema.json``: format, key, and each column's name, type and meaning."""
+    """``results.schema.json``: format, key, and each column's name, type, unit, meaning."""
+    kinds = {c: column_type(r.get(c) for r in rows) for c in columns}
     schema = {
         "format": "csv", "file": RESULTS, "key": "run_id",
-        "null": "empty cell", "read_with": "pandas.read_csv(path, keep_default_na=True)",
-        "columns": [{"name": c, "type": column_type(r.get(c) for r in rows),
+        "null": "empty cell", "read_with": "pandas.read_csv(path, keep_default_na=True), or "
+        "ductbot_bringup.studies.sweep_output.read_results(directory)",
+        "columns": [{"name": c, "type": kinds[c], "unit": unit(c, kinds[c]),
                      "description": descriptions.get(c, "")} for c in columns],
     }
     (directory / SCHEMA).write_text(json.dumps(schema, indent=2) + "\n")
+
+
+_READERS = {"bool": lambda t: t == "True", "int": int, "float": float, "string": str}
+
+
+def read_results(directory: Path) -> list[dict[str, Any]]:
+    """``results.csv`` typed by ``results.schema.json`` (empty cell = None); ValueError if the
+    header differs from the schema or a cell is not of its column's type."""
+    schema = json.loads((directory / SCHEMA).read_text())
+    kinds = {c["name"]: c["type"] for c in schema["columns"]}
+    with (directory / RESULTS).open(newline="", encoding="utf-8") as handle:
+        reader = csv.reader(handle)
+        header = next(reader, [])
+        if header != list(kinds):
+            raise ValueError(f"{directory / RESULTS}: header differs from {SCHEMA}")
+        rows = []
+        for cells in reader:
+            row = {}
+            for name, text in zip(header, cells, strict=True):
+                if kinds[name] == "bool" and text not in ("True", "False", ""):
+                    raise ValueError(f"column {name!r}: {text!r} is not a bool")
+                row[name] = None if text == "" else _READERS[kinds[name]](text)
+            rows.append(row)
+    return rows
 
 
 def _finite(values: Iterable[Any]) -> np.ndarray:
