@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import signal
 import sys
 from pathlib import Path
@@ -116,6 +117,31 @@ def test_bag_holds_every_topic_with_sane_values(lockstep_run: dict[str, Any]) ->
         assert sum(1 for _ in read_ros2_messages(f)) == sum(len(v) for v in msgs.values())
 
 
+def test_commands_are_signed_with_a_run_key_handed_by_path_and_removed_after(
+        lockstep_run: dict[str, Any]) -> None:
+    """docs/security.md: every recorded command carries a tag and a counter 1, 2, 3, ...; the
+    parameters name only the key's file; the key is gone once the run ended; the plant
+    rejected nothing as foreign or replayed."""
+    import yaml
+
+    out = lockstep_run["out"]
+    commands = [m for _, m in read_bag(lockstep_run["bag"])["/wheel_torques"]]
+    assert [int(m.auth_counter) for m in commands] == list(range(1, len(commands) + 1))
+    assert all(len(m.auth_tag) == 16 for m in commands)
+    key_file = out / "secrets" / "command_key"
+    for node in ("platform_sim", "tracking_controller"):
+        params = yaml.safe_load((out / "params" / f"{node}.yaml").read_text())
+        assert params[node]["ros__parameters"]["command_key_file"] == str(key_file)
+    assert (out / "secrets").is_dir() and not key_file.exists()
+    sim_log = (out / "logs" / "platform_sim.log").read_text()
+    assert "'rejected_foreign': 0, 'rejected_replayed': 0" in sim_log, sim_log[-2000:]
+    # the key as it is written (64 hex digits) is in no log, params or run file left (the
+    # bag's content hashes have that form too: the bag only holds tags by construction)
+    hex_key = re.compile(rb"[0-9a-fA-F]{64}")
+    assert not [p for p in out.rglob("*") if p.is_file() and "bag" not in p.parts
+                and hex_key.search(p.read_bytes())]
+
+
 def test_bag_metadata_has_one_timeline_and_every_topic(lockstep_run: dict[str, Any]) -> None:
     """starting_time = first log time, duration = the recorded span (sim time, the latched
     /duct/markers included), every recorded topic listed, ros_distro jazzy."""
@@ -144,6 +170,29 @@ def test_graph_matches_the_offline_simulator(lockstep_run: dict[str, Any]) -> No
     tau = np.array([m.left_nm for _, m in read_bag(lockstep_run["bag"])["/wheel_torques"][:n]])
     # the commands answering odometry 0..n-1 come first (log time = the odometry stamp)
     np.testing.assert_allclose(tau, offline["tau_L_nm"], rtol=0, atol=1e-6)
+
+
+WRONG_MASS = ("--set", "plant.overrides.m_kg=11.7345", "--set", "controller.nominal_model=true")
+
+
+def test_graph_controller_keeps_the_nominal_model_of_a_wrong_model_scenario(
+        ros_env: dict[str, str], processes: ProcessGroup, tmp_path: Path) -> None:
+    """controller.nominal_model reaches the node: a plant 50 % heavier than the controller's
+    model runs through the graph exactly as through `ductbot simulate` (which builds the
+    controller on the nominal mass), and differs from the run whose model knows the mass."""
+    code, log = run_bringup(processes, ros_env, tmp_path / "run", "--duration",
+                            str(DURATION_S), *WRONG_MASS)
+    assert code == 0, log
+    overrides = [f"duration_s={DURATION_S}", *WRONG_MASS[1::2]]
+    offline = run_scenario(load_scenario("default", overrides)).series
+    knows_mass = run_scenario(load_scenario("default", overrides[:-1])).series
+    n = len(offline["t_s"])
+    bag = read_bag(tmp_path / "run" / "bag")
+    tau = np.array([m.left_nm for _, m in bag["/wheel_torques"][:n]])
+    np.testing.assert_allclose(tau, offline["tau_L_nm"], rtol=0, atol=1e-6)
+    assert np.max(np.abs(tau - knows_mass["tau_L_nm"])) > 1e-3  # the mass matters to the torque
+    y = np.array([m.pose.pose.position.y for _, m in bag["/odom"][:n]])
+    np.testing.assert_allclose(y, offline["y_m"], rtol=0, atol=1e-6)
 
 
 def test_bag_series_equal_the_offline_series(lockstep_run: dict[str, Any]) -> None:

@@ -13,7 +13,17 @@ if TYPE_CHECKING:
 
 
 def print_summary(graph: GraphRun) -> None:
-    """Metrics of the recording (same definitions as `ductbot simulate`) and its loss report."""
+    """Metrics of the recording (same definitions as `ductbot simulate`) and its loss report.
+
+    Never raises: whatever goes wrong here is one line on stderr, so it can never mask the
+    run's own outcome (a node that died, an interruption) printed after it."""
+    try:
+        _print_summary(graph)
+    except Exception as exc:  # a defect here must not replace the run's own cause
+        print(f"summary unavailable: {type(exc).__name__}: {exc}", file=sys.stderr)
+
+
+def _print_summary(graph: GraphRun) -> None:
     from ductbot_bringup.bags.reader import read_bag
     from ductbot_bringup.bags.recorder import report_path
     from ductbot_bringup.cli.simulate import summary_table
@@ -30,6 +40,8 @@ def print_summary(graph: GraphRun) -> None:
         print(f"summary unavailable: {exc}", file=sys.stderr)
         return
     metrics = compute_metrics(recorded.series)
+    # what the controller ran on; the metrics are of the truth (/sim/truth/odom)
+    metrics["feedback"] = graph.scenario.feedback
     (graph.directory / "metrics.json").write_text(
         json.dumps(to_json_safe(metrics), indent=2, sort_keys=True))
     print(summary_table([(graph.scenario.name, metrics)]))
