@@ -4,13 +4,13 @@ gains:                        # per controller: gain -> {low, high, log} (a list
   backstepping:
     k1: {low: 0.2, high: 10.0, log: true}     # [1/s]
     k2: {low: 5.0, high: 800.0, log: true}    # [1/m^2]
-    k3: {low: 1.0, high: 80.0, log: true}     # [1/m]
+    k3: {low: 1.0, high: 200.0, log: true}    # [1/m] (the product's 84 inside)
     k4: {low: 1.0, high: 50.0, log: true}     # [1/s]
   pd_backstepping:
     kp:                                       # [1/s, 1/m^2, 1/m]
       - {low: 0.2, high: 10.0, log: true}
       - {low: 5.0, high: 800.0, log: true}
-      - {low: 1.0, high: 80.0, log: true}
+      - {low: 1.0, high: 200.0, log: true}
     kd:                                       # [-, s/m^2, s/m]; 0 allowed, so linear
       - {low: 0.0, high: 3.0, log: false}
       - {low: 0.0, high: 60.0, log: false}

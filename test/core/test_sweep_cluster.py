@@ -200,7 +200,10 @@ def test_small_tuning_study_on_local_cluster_resumes_from_its_storage(tmp_path: 
     storage = f"sqlite:///{tmp_path / 'study.db'}"
     study = optuna.load_study(study_name="tune-backstepping", storage=storage)
     assert len(study.trials) == 3
-    assert study.trials[0].params["k2"] == 100.0  # the starting gains come first
+    from ductbot_bringup.studies.tune import merged_start_gains
+
+    start = merged_start_gains("default", ["duration_s=1"], "backstepping")
+    assert study.trials[0].params["k2"] == start["k2"]  # the starting gains come first
     assert cli.main([*argv, "--budget", "5"]) == 0
     study = optuna.load_study(study_name="tune-backstepping", storage=storage)
     assert len(study.trials) == 5 and [t.number for t in study.trials] == list(range(5))

@@ -1,5 +1,9 @@
 """``ductbot study reproduction [--out docs] [--duration S]``: the paper's Sec. 4.1 study.
 
+Then (unless ``--tune-budget 0``) the fair comparison of ``fair_reproduction``: each law tuned
+with the same budget on the same training set, compared on the same held-out set, and the
+claims judged again with the tuned gains.
+
 Runs both controllers x F_p in {20, 30, 40} N (arm period 2 s) and x arm period in
 {2, 1.5, 1} s (F_p = 20 N), on both plant fidelities, with ONE gain set for all runs (the
 defaults of ``ductbot_control/config/controller.yaml``), as parallel batches of the one
@@ -25,6 +29,7 @@ from ductbot_bringup.cli.simulate import Progress
 from ductbot_bringup.offline.metrics import compute_metrics
 from ductbot_bringup.offline.runner import RunResult, batch_key, run_batch
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
+from ductbot_bringup.studies import fair_reproduction
 
 CONTROLLERS = ("backstepping", "pd_backstepping")
 FIDELITIES = ("slip", "rigid")
@@ -75,10 +80,13 @@ def cases() -> list[Case]:
     return list(out)
 
 
-def scenario_for(case: Case, duration_s: float, twin: bool = False) -> Scenario:
+def scenario_for(case: Case, duration_s: float, twin: bool = False,
+                 gains: Mapping[str, Any] | None = None) -> Scenario:
     """The default scenario with the case's fidelity, controller, F_p and arm period; a
     ``twin`` starts on the reference pose at t = 0 (same seed): its errors are the periodic
-    steady state e_ss that settling is measured against (docs/metrics.md)."""
+    steady state e_ss that settling is measured against (docs/metrics.md). ``gains``
+    (controller -> gains) override the paper's gains (the fair comparison's tuned ones)."""
+    tuned = [f"controller.gains={json.dumps(gains[case.controller])}"] if gains else []
     s = load_scenario("default", [
         f"plant.fidelity={case.fidelity}",
         f"controller.type={case.controller}",
@@ -86,6 +94,7 @@ def scenario_for(case: Case, duration_s: float, twin: bool = False) -> Scenario:
         f"brush.F_p_n={case.F_p_n}",
         f"brush.arm_period_s={case.arm_period_s}",
         f"duration_s={duration_s}",
+        *tuned,
     ])
     s = s.with_overrides([f"name={case.name}{'-twin' if twin else ''}"])
     if twin:
@@ -106,11 +115,14 @@ def overshoot(series: Mapping[str, np.ndarray]) -> float:
     return float(np.max(np.abs(e_y[crossed[0]:]))) if crossed.size else float("nan")
 
 
-def run_study(duration_s: float) -> dict[Case, Outcome]:
+def run_study(duration_s: float,
+              gains: Mapping[str, Any] | None = None) -> dict[Case, Outcome]:
     """Run every case and its twin (one batched call) and compute metrics; settling is
-    measured against the twin's errors (the periodic steady state)."""
+    measured against the twin's errors (the periodic steady state). ``gains``: see
+    :func:`scenario_for`."""
     all_cases = cases()
-    scenarios = [scenario_for(c, duration_s, twin) for twin in (False, True) for c in all_cases]
+    scenarios = [scenario_for(c, duration_s, twin, gains) for twin in (False, True)
+                 for c in all_cases]
     results = run_batch(scenarios, progress=Progress("study reproduction"))
     runs, twins = results[:len(all_cases)], results[len(all_cases):]
     transient = min(TRANSIENT_S, 0.5 * duration_s)
@@ -300,16 +312,20 @@ def add_study(kinds: Any) -> None:
 
     q = study_parser(kinds, "reproduction", "reproduce the paper's Sec. 4.1 study", __doc__,
                      "reproduction.md")
+    fair_reproduction.add_arguments(q)
     q.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     if not args.duration > 0.0:
         raise ValueError(f"--duration must be > 0, got {args.duration}")
+    fair_reproduction.check_arguments(args)
     start = time.perf_counter()
     outcomes = run_study(args.duration)
     wall = time.perf_counter() - start
     figures = write_figures(outcomes, args.out / "figures")
     report = write_report(outcomes, args.out, args.duration, wall, figures)
+    if args.tune_budget:
+        fair_reproduction.append_to(report, args, outcomes)
     print(f"wrote {report} and {len(figures)} figures ({len(outcomes)} runs, {wall:.0f} s)")
     return 0

@@ -16,7 +16,7 @@ import csv
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -167,7 +167,8 @@ def write_schema(directory: Path, columns: Sequence[str], rows: Sequence[Mapping
     (directory / SCHEMA).write_text(json.dumps(schema, indent=2) + "\n")
 
 
-_READERS = {"bool": lambda t: t == "True", "int": int, "float": float, "string": str}
+_READERS: dict[str, Callable[[str], Any]] = {"bool": lambda t: t == "True", "int": int,
+                                             "float": float, "string": str}
 
 
 def read_results(directory: Path) -> list[dict[str, Any]]:
