@@ -218,6 +218,21 @@ def survives(tuned: Sequence[Tuned]) -> list[str]:
     out.append("- The product default (PD-backstepping + integral action): "
                f"{_cost(prod, 'as read'):.4g} as shipped, {_cost(prod, 'tuned'):.4g} m² s "
                f"tuned, against {best_paper:.4g} for the better tuned paper law.")
+    for t in tuned:
+        a, b = (t.held_out[k]["metrics"]["rms_e_y_m"]["median"] for k in ("as read", "tuned"))
+        fa, fb = (t.held_out[k]["failed"] for k in ("as read", "tuned"))
+        if a is not None and b is not None:
+            out.append(f"- {t.contestant.label}: tuning moved the held-out median rms e_y "
+                       f"{1e3 * a:.1f} -> {1e3 * b:.1f} mm and the failed runs {fa} -> {fb} of "
+                       f"{t.held_out['tuned']['runs']}.")
+    n = bs.held_out["tuned"]["runs"]
+    objective = tune.load_tuning_config()["objective"]
+    out.append(f"- Scale of these differences: with {n} held-out draws one wall contact more or "
+               f"less moves J by {float(objective['wall_contact_m2s']) / n:.3g} m² s and one "
+               f"failed run by {float(objective['failure_m2s']) / n:.3g} m² s; J is dominated by "
+               "these penalties, so a gap smaller than that is one draw, not a law. The tuner "
+               "minimises J, i.e. first the failures: where the median error rose, it bought "
+               "fewer or cheaper failures with it.")
     return out
 
 
