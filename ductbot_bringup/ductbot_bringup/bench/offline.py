@@ -8,15 +8,22 @@ Speed of the compiled core (warm cache; the first run of a new build compiles, w
 - ``batch_scenario_s_per_s``: ``--batch-size`` copies (own seeds) in one parallel closed loop on
   all cores (numba threads): N * simulated s / wall s; ``batch_runner_scenario_s_per_s`` the
   same batch through ``run_batch`` (series of every element).
-- ``rhs_ns``: one slip right-hand-side evaluation (``plant_kernels.rhs``) in a compiled loop;
-  ``period_us`` one control period of the loop (10 RK4 substeps = 40 RHS + controller).
+- ``batch_one_lane_scenario_s_per_s``: the same batch with one lane per block (the scalar
+  path, same results); ``lane_speedup`` = its wall time / the 8-lane batch's (same run).
+- ``rhs_ns``: one slip right-hand-side evaluation per element, 8 SIMD lanes at a time
+  (``plant_kernels.rhs_lanes``) in a compiled loop; ``rhs_one_lane_ns`` one lane at a time,
+  ``rhs_lane_speedup`` their ratio; ``period_us`` one control period of the single loop (10 RK4
+  substeps = 40 RHS + brush loads + controller).
+- ``load_average_1min``: the machine's load at the end (timings scale with it; ratios less).
 - ``batch_peak_rss_mb``: peak resident memory of this process after a metrics-only batch of
   ``--metrics-batch`` scenarios (run in chunks of ``--batch-size``, each chunk's series reduced
   to ``compute_metrics`` and dropped), e.g. ``--metrics-batch 10000`` for 10,000 x 60 s.
 - ``second_process_first_step_s``: a fresh process's import of the core + building the plant
   and controller + the first compiled closed-loop step, measured inside it (goal <= 1 s);
   ``second_process_wall_s`` the same process from the outside (interpreter start included),
-  ``second_process_cpu_s`` its CPU time (the figure a loaded machine does not inflate).
+  ``second_process_cpu_s`` its CPU time (the figure a loaded machine does not inflate),
+  ``second_process_numpy_numba_import_s`` the part of the first figure spent importing numpy
+  and numba (a floor this project cannot cut).
 - Baseline: the same kernels as plain Python (``NUMBA_DISABLE_JIT=1``, a subprocess, a
   ``--baseline-duration-s`` scenario): ``python_single_rtf``, ``python_rhs_ns``; the ratios
   ``single_speedup``, ``rhs_speedup``, ``batch_speedup`` (batch vs one plain-Python core).
@@ -44,7 +51,16 @@ from ductbot_bringup.offline.runner import run_batch, run_scenario
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
 from ductbot_control.core.jit import kernel
 from ductbot_sim.core.plant import PlantParams, initial_state, plant_row
-from ductbot_sim.core.plant_kernels import N_Y, rhs, substep_loads
+from ductbot_sim.core.plant_kernels import (
+    LANES,
+    N_Y,
+    W_LOADS,
+    W_TAU_L,
+    W_TAU_R,
+    lane_workspace,
+    rhs_lanes,
+    substep_loads,
+)
 
 SINGLE_GOAL_RTF = 1_000.0
 BATCH_GOAL_SCENARIO_S_PER_S = 10_000.0
@@ -73,27 +89,36 @@ def add_parser(subparsers: Any) -> None:
 
 
 @kernel
-def _rhs_loop(row, y, n):
-    """n slip RHS evaluations (the state nudged each time so none is hoisted); a checksum."""
-    out = np.empty(N_Y)
-    loads = substep_loads(row, 0.3, 0.5)
+def _rhs_loop(prows, n_lanes, n):
+    """n slip RHS evaluations of ``n_lanes`` lanes (the state nudged each time so none is
+    hoisted); a checksum."""
+    members = np.arange(LANES)
+    par, ys = lane_workspace(prows, members, n_lanes)
+    y, out = ys[:N_Y * LANES], ys[N_Y * LANES:2 * N_Y * LANES]
+    for j in range(n_lanes):
+        loads = substep_loads(prows[j], 0.3, 0.5)
+        for i in range(7):
+            par[(W_LOADS + i) * LANES + j] = loads[i]
+        par[W_TAU_L * LANES + j], par[W_TAU_R * LANES + j] = 0.1, 0.12
+        y[2 * LANES + j], y[5 * LANES + j], y[6 * LANES + j] = 1.0, 0.001, 0.02
+        y[7 * LANES + j], y[8 * LANES + j] = 1.0, 1.1
     acc = 0.0
     for i in range(n):
-        y[4] = 0.05 + 1e-9 * i
-        rhs(row, y, loads, 0.1, 0.12, out)
-        acc += out[4] + out[6] + out[7]
+        for j in range(n_lanes):
+            y[4 * LANES + j] = 0.05 + 1e-9 * i
+        rhs_lanes(par, y, out, n_lanes)
+        acc += out[4 * LANES] + out[6 * LANES] + out[7 * LANES]
     return acc
 
 
-def rhs_ns(n: int) -> float:
-    """Wall time of one slip RHS evaluation [ns] (``plant_kernels.rhs``; plain Python when the
-    JIT is disabled)."""
-    row = np.array(plant_row(PlantParams()))
-    y = np.array([0.0, 0.0, 1.0, 0.0, 0.05, 0.001, 0.02, 1.0, 1.1])
-    _rhs_loop(row, y, 10)
+def rhs_ns(n: int, n_lanes: int = LANES) -> float:
+    """Wall time of one slip RHS evaluation of one element [ns], ``n_lanes`` lanes at a time
+    (``plant_kernels.rhs_lanes``; plain Python when the JIT is disabled)."""
+    prows = np.tile(np.array(plant_row(PlantParams())), (LANES, 1))
+    _rhs_loop(prows, n_lanes, 10)
     start = time.perf_counter()
-    _rhs_loop(row, y, n)
-    return (time.perf_counter() - start) / n * 1e9
+    _rhs_loop(prows, n_lanes, n // n_lanes)
+    return (time.perf_counter() - start) / (n // n_lanes * n_lanes) * 1e9
 
 
 def _copies(scenario: Scenario, n: int) -> list[Scenario]:
@@ -101,8 +126,9 @@ def _copies(scenario: Scenario, n: int) -> list[Scenario]:
             for i in range(n)]
 
 
-def _loop_wall(scenarios: list[Scenario]) -> float:
-    """Wall time of the closed loop alone for these scenarios (rows built beforehand)."""
+def _loop_wall(scenarios: list[Scenario], lanes: int = LANES) -> float:
+    """Wall time of the closed loop alone for these scenarios (rows built beforehand), blocks
+    of ``lanes`` SIMD lanes."""
     s0 = scenarios[0]
     platform = s0.build_platform_params()
     plants = [s.build_plant_params(platform) for s in scenarios]
@@ -113,7 +139,7 @@ def _loop_wall(scenarios: list[Scenario]) -> float:
     n = len(scenarios)
     init = initial_state(np.full(n, p.x_m), np.full(n, p.y_m), np.full(n, p.yaw_rad))
     start = time.perf_counter()
-    closed_loop(plants, ctrls, refs, init, r_n, s0.n_steps, s0.dt_s)
+    closed_loop(plants, ctrls, refs, init, r_n, s0.n_steps, s0.dt_s, lanes=lanes)
     return time.perf_counter() - start
 
 
@@ -133,6 +159,8 @@ _SECOND = """
 import time
 t0 = time.perf_counter()
 import numpy as np
+import numba
+t_numba = time.perf_counter() - t0
 from ductbot_bringup.offline.closed_loop import closed_loop
 from ductbot_bringup.offline.scenario import load_scenario
 from ductbot_sim.core.plant import initial_state
@@ -140,7 +168,7 @@ s = load_scenario("default")
 p = s.build_platform_params()
 closed_loop([s.build_plant_params(p)], [s.build_controller(p)], [s.build_reference()],
             initial_state(-0.02, 0.05, 0.0), np.zeros((1, 1)), 1, s.dt_s)
-print(time.perf_counter() - t0)
+print(t_numba, time.perf_counter() - t0)
 """
 
 _BASELINE = """
@@ -185,6 +213,7 @@ def run(args: argparse.Namespace) -> int:
     single_loop_wall = _loop_wall([scenario])
     batch = _copies(scenario, args.batch_size)
     batch_wall = _loop_wall(batch)
+    scalar_wall = _loop_wall(batch, lanes=1)
     start = time.perf_counter()
     run_batch(batch)
     runner_wall = time.perf_counter() - start
@@ -192,6 +221,7 @@ def run(args: argparse.Namespace) -> int:
     metrics_wall = _metrics_batch(scenario, args.metrics_batch, args.batch_size)
     rss_peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     rhs = rhs_ns(2_000_000)
+    rhs_one = rhs_ns(500_000, 1)
     second_out, second_wall, second_cpu = _child(_SECOND)
     base_out, _, _ = _child(_BASELINE, args.scenario, str(args.baseline_duration_s),
                          env={"NUMBA_DISABLE_JIT": "1"})
@@ -203,13 +233,19 @@ def run(args: argparse.Namespace) -> int:
         "single_loop_rtf": sim_s / single_loop_wall,
         "batch_scenario_s_per_s": batch_rate,
         "batch_runner_scenario_s_per_s": args.batch_size * sim_s / runner_wall,
+        "batch_one_lane_scenario_s_per_s": args.batch_size * sim_s / scalar_wall,
+        "lane_speedup": scalar_wall / batch_wall,
         "rhs_ns": rhs,
+        "rhs_one_lane_ns": rhs_one,
+        "rhs_lane_speedup": rhs_one / rhs,
+        "lanes": LANES,
         "period_us": single_loop_wall / scenario.n_steps * 1e6,
         "batch_peak_rss_mb": rss_peak,
         "rss_before_metrics_batch_mb": rss_before,
         "metrics_batch_size": args.metrics_batch,
         "metrics_batch_scenario_s_per_s": args.metrics_batch * sim_s / metrics_wall,
         "second_process_first_step_s": float(second_out.split()[-1]),
+        "second_process_numpy_numba_import_s": float(second_out.split()[-2]),
         "second_process_wall_s": second_wall,
         "second_process_cpu_s": second_cpu,
         "python_single_rtf": py_rtf,
@@ -218,6 +254,7 @@ def run(args: argparse.Namespace) -> int:
         "rhs_speedup": py_rhs / rhs,
         "batch_speedup": batch_rate / py_rtf,
         "threads": numba.get_num_threads(),
+        "load_average_1min": os.getloadavg()[0],
         "scenario": scenario.name,
         "sim_duration_s": sim_s,
         "control_rate_hz": scenario.control_rate_hz,
@@ -237,11 +274,17 @@ def run(args: argparse.Namespace) -> int:
     print(f"batch:  {args.batch_size} x {sim_s:.0f} s on {r['threads']} threads -> "
           f"{batch_rate:.0f} scenario-s/s (with series {r['batch_runner_scenario_s_per_s']:.0f}; "
           f"goal {BATCH_GOAL_SCENARIO_S_PER_S:.0f})")
-    print(f"rhs:    {rhs:.0f} ns per slip RHS (plain Python {py_rhs:.0f} ns); "
-          f"{r['period_us']:.2f} us per control period")
+    print(f"lanes:  the same batch one lane per block (scalar path) "
+          f"{r['batch_one_lane_scenario_s_per_s']:.0f} scenario-s/s -> {LANES} lanes "
+          f"{r['lane_speedup']:.2f}x faster")
+    print(f"rhs:    {rhs:.1f} ns per slip RHS and element in {LANES} lanes, {rhs_one:.1f} ns in "
+          f"one (plain Python {py_rhs:.0f} ns); {r['period_us']:.2f} us per control period")
+    print(f"load:   {r['load_average_1min']:.2f} (1-min load average at the end; timings above "
+          f"are inflated by other processes)")
     print(f"memory: peak RSS {rss_peak:.0f} MB after a metrics-only batch of "
           f"{args.metrics_batch} ({r['metrics_batch_scenario_s_per_s']:.0f} scenario-s/s)")
     print(f"start:  second process import + first step {r['second_process_first_step_s']:.2f} s "
-          f"({second_wall:.2f} s with interpreter start, {second_cpu:.2f} s CPU; goal "
+          f"(numpy + numba import {r['second_process_numpy_numba_import_s']:.2f} s; "
+          f"{second_wall:.2f} s with interpreter start, {second_cpu:.2f} s CPU; goal "
           f"{START_GOAL_S:.0f} s)")
     return 0
