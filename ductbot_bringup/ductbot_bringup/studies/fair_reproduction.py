@@ -207,7 +207,13 @@ def survives(tuned: Sequence[Tuned]) -> list[str]:
     """Plain sentences on the held-out costs: which law wins as read and each tuned."""
     by = {t.contestant.label: t for t in tuned}
     bs, pd = by["backstepping"], by["PD-backstepping"]
-    out = []
+    one_draw = float(tune.load_tuning_config()["objective"]["wall_contact_m2s"]) / max(
+        1, int(bs.held_out["tuned"]["runs"]))
+    holds = _cost(bs, "tuned") - _cost(pd, "tuned") > one_draw
+    out = [f"- **The paper's central claim, PD-backstepping better than backstepping, "
+           f"{'survives' if holds else 'does not survive'} the fair comparison** (criterion: "
+           f"tuned PD-backstepping's held-out J lower than tuned backstepping's by more than one "
+           f"wall contact, {one_draw:.3g} m² s)."]
     for label in ("as read", "tuned"):
         a, b = _cost(bs, label), _cost(pd, label)
         better = "PD-backstepping" if b < a else "backstepping"
