@@ -9,7 +9,8 @@ a time):
    (:func:`sense_period`: the driver's wheel odometry, or the duct localizer on encoders, gyro
    and rangers; docs/sensing.md), exactly as the simulator and ``duct_localizer`` nodes do;
 3. sample the reference at t_k and run ``control_law.control_period`` on the feedback ->
-   requested torque;
+   requested torque; the measured arm state it gets is the brush's θ, θ̇ and F_s at t_k
+   (``brush.brush_components`` at the state's time and last r_n, what /brush/state reports);
 4. ``plant_kernels.block_period`` holds the torque (saturated) over the period's substeps, with
    the period's r_n (Eq. (13)) taken from the element's pre-drawn row; it integrates a block's
    elements together (SIMD lanes, see ``plant_kernels``).
@@ -40,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ductbot_control.core import (
+    arm_feedforward,
     backstepping,
     control_law,
     duct_map,
@@ -51,6 +53,13 @@ from ductbot_control.core import (
     range_model,
     references,
     vector_math,
+)
+from ductbot_control.core.arm_feedforward import (
+    ARM_F_S,
+    ARM_THETA,
+    ARM_THETA_DOT,
+    ARM_VALID,
+    N_ARM,
 )
 from ductbot_control.core.control_law import (
     D_TAU_REQ_L,
@@ -70,11 +79,14 @@ from ductbot_control.core.localizer_kernels import (
 )
 from ductbot_control.core.references import N_SAMPLE, Reference, reference_sample
 from ductbot_sim.core import brush, duct, plant, plant_kernels, sensor_kernels
+from ductbot_sim.core.brush import brush_components
 from ductbot_sim.core.plant import PlantParams, PlantState, plant_row, state_array
 from ductbot_sim.core.plant_kernels import (
     K_FIDELITY,
     LANES,
     N_STATE,
+    X_RN,
+    X_T,
     X_THL,
     X_THR,
     X_VX,
@@ -108,10 +120,9 @@ __all__ = ["FEEDBACK_CODES", "RS_PSI_D", "RS_RANGE", "RS_S", "RS_STATUS", "RS_ST
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
 # every module whose kernels the loop compiles (the compile message's cache stamp)
-_KERNEL_MODULES = (backstepping, control_law, duct_map, icr_estimator, jit, localizer_kernels,
-                   model, pd_backstepping, range_model, references, vector_math, brush, duct,
-                   plant, plant_kernels, sensor_kernels)
-jit.skip_warm_ups()  # loop_batch carries its own compiled kernels: no node warm-ups needed
+_KERNEL_MODULES = (arm_feedforward, backstepping, control_law, duct_map, icr_estimator, jit,
+                   localizer_kernels, model, pd_backstepping, range_model, references,
+                   vector_math, brush, duct, plant, plant_kernels, sensor_kernels)
 FEEDBACK_CODES = {"truth": 0, "wheel_odometry": 1, "localizer": 2}
 # sensing record of a sensed element: the localizer's estimate, stds, status; the readings
 RS_S, RS_Y_D, RS_PSI_D, RS_STD_Y_D, RS_STD_PSI_D, RS_STATUS = range(6)
@@ -158,14 +169,14 @@ def sense_period(srow, lrow, walls, table, feedback, xs, ss, lx, lP, ls, noise, 
 
 
 @kernel
-def control_step(crow, rrow, srow, lrow, walls, table, feedback, xs, cs, ss, lx, lP, ls, noise,
-                 k, dt_s, rec_x, rec_ref, rec_d, rec_fb, rec_sense, ref, fb):
+def control_step(prow, crow, rrow, srow, lrow, walls, table, feedback, xs, cs, ss, lx, lP, ls,
+                 noise, k, dt_s, rec_x, rec_ref, rec_d, rec_fb, rec_sense, ref, fb, arm):
     """Steps 1-3 of period k of one element (module docstring); state rows advance in place.
 
     Parameters
     ----------
-    crow, rrow : 1-D float64
-        Controller and reference rows of the element.
+    prow, crow, rrow : 1-D float64
+        Plant (its brush gives the measured arm state), controller and reference rows.
     srow, lrow : 1-D float64
         Sensor and localizer rows (``sensors.sensor_row``, ``localizer.localizer_row``).
     walls, table : (n_w, 2, 2), (n_t, 4) float64
@@ -186,7 +197,7 @@ def control_step(crow, rrow, srow, lrow, walls, table, feedback, xs, cs, ss, lx,
     rec_x, rec_ref, rec_d, rec_fb, rec_sense : (n, N_STATE / N_SAMPLE / N_DIAG / 6 / N_SENSE)
         Records (row k written); fb, sense: the feedback the controller had and the sensing
         record (``RS_*``) of a sensed element.
-    ref, fb : (N_SAMPLE,), (6,) float64
+    ref, fb, arm : (N_SAMPLE,), (6,), (N_ARM,) float64
         Scratch.
     """
     t = k * dt_s
@@ -203,7 +214,11 @@ def control_step(crow, rrow, srow, lrow, walls, table, feedback, xs, cs, ss, lx,
                      dt_s, fb, rec_sense[k])
         for i in range(6):
             rec_fb[k, i] = fb[i]
-    control_period(crow, cs, fb[0], fb[1], fb[2], fb[3], fb[4], fb[5], ref, dt_s, rec_d[k])
+    arm[ARM_VALID] = 1.0  # the arm encoder and motor current: exact, as /brush/state
+    arm[ARM_THETA], arm[ARM_THETA_DOT], arm[ARM_F_S] = brush_components(prow, xs[X_T],
+                                                                        xs[X_RN])[:3]
+    control_period(crow, cs, fb[0], fb[1], fb[2], fb[3], fb[4], fb[5], ref, arm, dt_s,
+                   rec_d[k])
 
 
 @kernel
@@ -216,16 +231,17 @@ def loop_block(prows, crows, rrows, srows, lrows, walls, n_walls, tables, n_tabl
     par, ys = lane_workspace(prows, members, n_lanes)
     ref = np.empty(N_SAMPLE)
     fb = np.empty(6)
+    arm = np.empty(N_ARM)
     tau = np.empty((LANES, 2))
     r_n_k = np.empty(LANES)
     for k in range(k0, k1):
         for i in range(n_lanes):
             b = members[i]
             j = max(sensed[b], 0)
-            control_step(crows[b], rrows[b], srows[b], lrows[b], walls[j, :n_walls[b]],
-                         tables[j, :n_table[b]], feedback[b], xs[b], cs[b], ss[b], lx[b], lP[b],
-                         ls[b], noise[j], k, dt_s, rec_x[b], rec_ref[b], rec_d[b], rec_fb[j],
-                         rec_sense[j], ref, fb)
+            control_step(prows[b], crows[b], rrows[b], srows[b], lrows[b],
+                         walls[j, :n_walls[b]], tables[j, :n_table[b]], feedback[b], xs[b],
+                         cs[b], ss[b], lx[b], lP[b], ls[b], noise[j], k, dt_s, rec_x[b],
+                         rec_ref[b], rec_d[b], rec_fb[j], rec_sense[j], ref, fb, arm)
             tau[i, 0], tau[i, 1] = rec_d[b, k, D_TAU_REQ_L], rec_d[b, k, D_TAU_REQ_R]
             r_n_k[i] = r_n[b, k]
         block_period(prows, members, n_lanes, par, ys, xs, tau, r_n_k, n_sub)
