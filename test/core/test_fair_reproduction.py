@@ -31,15 +31,15 @@ def test_survives_names_the_lower_held_out_cost_for_each_gain_set() -> None:
     rows = [_tuned("backstepping", 2.0, 1.0), _tuned("PD-backstepping", 1.5, 1.2),
             _tuned("product default", 0.9, 0.8)]
     lines = fair.survives(rows)
-    assert "does not survive" in lines[0]  # tuned: backstepping is the lower one
+    assert "is not settled" in lines[0]  # tuned gap 0.2 < one failed run (10 / 4 m^2 s)
     assert "**PD-backstepping is lower by 25 %**" in lines[1]  # as read: 1.5 vs 2.0
     assert "**backstepping is lower by 17 %**" in lines[2]  # tuned: 1.0 vs 1.2
     assert "0.9 as shipped, 0.8 m² s tuned, against 1 for the better tuned" in lines[3]
-    # PD lower by more than one wall contact over the 4 held-out runs (1.0 / 4 m^2 s): survives
-    better_pd = [_tuned("backstepping", 2.0, 1.0), _tuned("PD-backstepping", 1.5, 0.7),
-                 rows[2]]
-    assert "**The paper's central claim, PD-backstepping better than backstepping, survives" \
-        in fair.survives(better_pd)[0]
+    # apart by more than one failed run over the 4 held-out runs (10 / 4 m^2 s)
+    better_pd = [_tuned("backstepping", 2.0, 4.0), _tuned("PD-backstepping", 1.5, 1.0), rows[2]]
+    assert "PD-backstepping better than backstepping, survives" in fair.survives(better_pd)[0]
+    better_bs = [_tuned("backstepping", 2.0, 1.0), _tuned("PD-backstepping", 1.5, 4.0), rows[2]]
+    assert "backstepping, is reversed" in fair.survives(better_bs)[0]
     table = fair.held_out_table(rows)
     assert table.count("\n") == 1 + 2 * len(rows)  # header, rule, two rows per law
     assert "| PD-backstepping | tuned | 1.2 | 1 of 4 | 10.0 / 20.0 |" in table

@@ -207,13 +207,14 @@ def survives(tuned: Sequence[Tuned]) -> list[str]:
     """Plain sentences on the held-out costs: which law wins as read and each tuned."""
     by = {t.contestant.label: t for t in tuned}
     bs, pd = by["backstepping"], by["PD-backstepping"]
-    one_draw = float(tune.load_tuning_config()["objective"]["wall_contact_m2s"]) / max(
+    one_draw = float(tune.load_tuning_config()["objective"]["failure_m2s"]) / max(
         1, int(bs.held_out["tuned"]["runs"]))
-    holds = _cost(bs, "tuned") - _cost(pd, "tuned") > one_draw
+    gap = _cost(bs, "tuned") - _cost(pd, "tuned")
+    verdict = ("survives" if gap > one_draw else "is reversed" if gap < -one_draw
+               else "is not settled (the tuned gap is within one failed draw)")
     out = [f"- **The paper's central claim, PD-backstepping better than backstepping, "
-           f"{'survives' if holds else 'does not survive'} the fair comparison** (criterion: "
-           f"tuned PD-backstepping's held-out J lower than tuned backstepping's by more than one "
-           f"wall contact, {one_draw:.3g} m² s)."]
+           f"{verdict} in the fair comparison** (criterion: the tuned laws' held-out J apart by "
+           f"more than one failed run, {one_draw:.3g} m² s; gap {gap:+.3g} m² s)."]
     for label in ("as read", "tuned"):
         a, b = _cost(bs, label), _cost(pd, label)
         better = "PD-backstepping" if b < a else "backstepping"
