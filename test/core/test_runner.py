@@ -91,12 +91,15 @@ def test_scenarios_group_by_duration_and_rate_and_keep_input_order() -> None:
 
 
 def test_without_ranges_only_the_range_columns_are_left_out() -> None:
-    s = load_scenario("duct_bend", SHORT)
+    s = load_scenario("duct_bend", [*SHORT, "feedback=truth"])  # ranges after the loop
     full = run_batch([s])[0].series
     lean = run_batch([s], with_ranges=False)[0].series
     assert set(full) - set(lean) == {"range_L_m", "range_R_m"}
     for name in lean:  # the ranges never feed back: every other column is the same
         assert_array_equal(lean[name], full[name], err_msg=name)
+    sensed = load_scenario("duct_bend", [*SHORT, "feedback=localizer"])
+    readings = {k for k in run_batch([sensed])[0].series if k.startswith("range_")}
+    assert readings and readings <= set(run_batch([sensed], with_ranges=False)[0].series)
 
 
 def test_seed_reproducibility() -> None:
