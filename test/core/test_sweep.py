@@ -3,9 +3,11 @@ the multi-process tests are in test_sweep_cluster.py)."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
@@ -87,7 +89,9 @@ def test_chunk_rows_hold_params_metrics_and_failure_reasons() -> None:
     ok_spec, wall_spec = d.runs
     bad = dsg.RunSpec("bad0000000000000", "bad", "straight_no_brush", 0, {"seed": 1},
                       {**ok_spec.data, "duration_s": -1.0})
+    threads = numba.get_num_threads()
     rows = {r["run_id"]: r for r in sweep.run_chunk([ok_spec, wall_spec, bad], 0.1)}
+    assert numba.get_num_threads() == threads  # one thread inside the task, restored after
     ok, wall, invalid = rows[ok_spec.run_id], rows[wall_spec.run_id], rows[bad.run_id]
     assert ok["status"] == "ok" and ok["duct.width_m"] == 0.8
     series = run_batch([scenario_from_dict(ok_spec.data)])[0].series
@@ -100,6 +104,36 @@ def test_chunk_rows_hold_params_metrics_and_failure_reasons() -> None:
     assert invalid["status"] == "failed" and invalid["reason"].startswith("invalid:")
     assert "duration_s" in invalid["reason"]
     assert set(sweep.columns(d)) >= set(ok)
+
+
+def test_schema_gives_types_and_units_and_reads_the_table_back_typed(tmp_path: Path) -> None:
+    d = dsg.build_design(["straight_no_brush"], SHORT, ["duct.width_m=0.8,0.2"],
+                         ["controller.gains.k4=uniform:5:15"], runs=1)
+    rows = sweep.run_chunk(d.runs, 0.1)
+    cols = sweep.columns(d)
+    writer = output.ResultsWriter(tmp_path, cols)
+    writer.append(rows)
+    writer.close()
+    output.write_schema(tmp_path, cols, rows, sweep.DESCRIPTIONS)
+    schema = {c["name"]: c for c in json.loads((tmp_path / output.SCHEMA).read_text())["columns"]}
+    assert list(schema) == cols
+    expect = {"run_id": ("string", "1"), "draw": ("int", "1"), "seed": ("int", "1"),
+              "duct.width_m": ("float", "m"), "controller.gains.k4": ("float", None),
+              "wall_contact_any": ("bool", "1"), "rms_e_omega_r_radps": ("float", "rad/s"),
+              sweep.ISE: ("float", "m^2 s"), "settling_time_s": ("float", "s"),
+              "saturation_fraction": ("float", "1"), "reason": ("string", "1")}
+    for name, (kind, unit) in expect.items():
+        assert (schema[name]["type"], schema[name]["unit"]) == (kind, unit), name
+    table = output.read_results(tmp_path)
+    assert [r["run_id"] for r in table] == [r["run_id"] for r in rows]
+    types = {"bool": bool, "int": int, "float": float, "string": str}
+    for got, want in zip(table, rows, strict=True):
+        for name, value in got.items():  # every cell of its declared type, or null
+            assert value is None or type(value) is types[schema[name]["type"]], name
+            if isinstance(value, float) and math.isfinite(value):
+                assert value == want[name], name  # repr round trip: exact
+    assert table[1]["wall_contact_any"] is True and table[1]["reason"] == "wall_contact"
+    assert table[0]["reason"] is None  # an empty cell: null
 
 
 def test_writer_dedups_drops_a_torn_line_and_refuses_another_sweep(tmp_path: Path) -> None:
@@ -138,6 +172,16 @@ def test_chunks_keep_vectorisable_runs_together() -> None:
     parts = sweep.chunks(d.runs, 3)
     assert [len(p) for p in parts] == [3, 3]
     assert all(len({s.params["brush.F_p_n"] for s in p}) == 1 for p in parts)
+
+
+def test_chunks_are_a_multiple_of_the_workers_and_differ_by_at_most_one_run() -> None:
+    d = dsg.build_design(["default"], SHORT, (), (), runs=10)
+    for batch, workers, sizes in ((32, 2, [5, 5]), (3, 2, [2, 3, 2, 3]), (4, 1, [3, 3, 4]),
+                                  (2, 4, [1, 1, 1, 2, 1, 1, 1, 2]), (1, 3, [1] * 10)):
+        parts = sweep.chunks(d.runs, batch, workers)
+        assert [len(p) for p in parts] == sizes
+        assert [s.run_id for p in parts for s in p] == [s.run_id for s in d.runs]
+    assert sweep.chunks([], 4, 2) == []
 
 
 @pytest.mark.parametrize("argv, message", [
