@@ -73,7 +73,8 @@ class Case:
 def _overrides(case: Case, duration_s: float) -> list[str]:
     ctype, gain_set = LAWS[case.law]
     out = [f"controller.type={ctype}", f"controller.gain_set={gain_set}",
-           f"brush.F_p_n={case.F_p_n}", f"brush.arm_period_s={case.period_s}"]
+           f"brush.F_p_n={case.F_p_n}", f"brush.arm_period_s={case.period_s}",
+           "feedback=truth"]  # issue 9's goals are for the true pose fed back
     # duct_bend's path takes 80 s at 0.05 m/s: its runs last 4/3 of the others
     out.append(f"duration_s={duration_s * (4.0 / 3.0 if case.base == 'duct_bend' else 1.0)}")
     if case.variant in WRONG_MODELS:

@@ -46,10 +46,12 @@ class Contestant:
     overrides: tuple[str, ...]
 
 
+TRUE_POSE = "feedback=truth"  # the paper's setup, as in the rest of the study
 CONTESTANTS = (
-    Contestant("backstepping", "backstepping", ("controller.gain_set=paper_read",)),
-    Contestant("PD-backstepping", "pd_backstepping", ("controller.gain_set=paper_read",)),
-    Contestant("product default", "pd_backstepping", ("controller.gain_set=product",)),
+    Contestant("backstepping", "backstepping", ("controller.gain_set=paper_read", TRUE_POSE)),
+    Contestant("PD-backstepping", "pd_backstepping",
+               ("controller.gain_set=paper_read", TRUE_POSE)),
+    Contestant("product default", "pd_backstepping", ("controller.gain_set=product", TRUE_POSE)),
 )
 DEFAULT_BUDGET = 40
 DEFAULT_TRAIN_RUNS = 8

@@ -91,6 +91,7 @@ def scenario_for(case: Case, duration_s: float, twin: bool = False,
         f"plant.fidelity={case.fidelity}",
         f"controller.type={case.controller}",
         "controller.gain_set=paper_read",  # the paper's laws, not the product default
+        "feedback=truth",  # the paper's setup: the controller has the true pose
         f"brush.F_p_n={case.F_p_n}",
         f"brush.arm_period_s={case.arm_period_s}",
         f"duration_s={duration_s}",
