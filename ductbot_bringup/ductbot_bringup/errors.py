@@ -23,6 +23,25 @@ OK, RUNTIME_FAILURE, BAD_INPUT, INTERRUPTED = 0, 1, 2, 130
 RUNTIME_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO, errno.EROFS}
 
 
+_PROMPT_EXIT = [False]  # set by a verb that ended a failed run with everything written
+
+
+def request_prompt_exit() -> None:
+    """The process may end without the interpreter's teardown (see :func:`exit_with`)."""
+    _PROMPT_EXIT[0] = True
+
+
+def exit_with(code: int) -> None:
+    """The end of an entry point's ``__main__``: ``sys.exit(code)``, or, after
+    :func:`request_prompt_exit`, ductbot_control.ros.supervisor.exit_promptly (a failed run's
+    exit is not delayed by the teardown). In-process callers of the verbs never get here."""
+    if _PROMPT_EXIT[0]:
+        from ductbot_control.ros.supervisor import exit_promptly
+
+        exit_promptly(code)
+    sys.exit(code)
+
+
 class RunFailed(RuntimeError):
     """A failure while running (not bad input): the message says what failed and where."""
 

@@ -8,14 +8,18 @@ is finalised and the exit code is 1 with the cause named.
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
 import signal
 import sys
 import time
 from pathlib import Path
 
+import pytest
 import yaml
 
+from ductbot_bringup.cli import analyze as verb_analyze
 from ductbot_bringup.graph.processes import ManagedProcess, ProcessGroup
 from ductbot_control.ros.topics import WHEEL_TORQUES
 
@@ -68,7 +72,7 @@ def test_no_driver_fails_after_the_driver_timeout_saying_what_is_missing(
 
 def test_killed_driver_stops_the_graph_and_exits_1_naming_the_cause(
         ros_env: dict[str, str], processes: ProcessGroup, ros_node: object,
-        tmp_path: Path) -> None:
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from rclpy.node import Node
 
     from ductbot_control.ros.qos import message_class, qos_for
@@ -88,8 +92,26 @@ def test_killed_driver_stops_the_graph_and_exits_1_naming_the_cause(
     code, log = finish(proc)
     assert code == 1, log
     assert "FAILED: driver lost: no /odom for" in log and "driver dead or silent" in log
-    assert time.monotonic() - killed < 30.0  # well before the 60 s duration
+    assert "driver dead or silent); stopping the graph" in log  # said at once, before the stop
+    assert time.monotonic() - killed < 30.0  # liveness only (bench driver-lost times it)
     assert (tmp_path / "run" / "bag" / "metadata.yaml").is_file()  # finalised
+    # the prompt stop: every node and the recorder exited cleanly (no SIGKILL escalation)
+    codes = json.loads((tmp_path / "run" / "exit_codes.json").read_text())
+    assert codes == {"tracking_controller": 0, "reference_publisher": 0, "recorder": 0}, codes
+    assert json.loads((tmp_path / "run" / "stop_timeline.json").read_text())["prompt"] is True
+    # cut short: the summary, outcome.json and `ductbot analyze` (exit 1) say how far it got
+    outcome = json.loads((tmp_path / "run" / "outcome.json").read_text())
+    assert outcome["cut_short"] and outcome["exit_code"] == 1 and outcome["planned_s"] == 60.0
+    assert 0.5 < outcome["reached_s"] < 60.0 and outcome["cause"].startswith("driver lost")
+    reached = f"{outcome['reached_s']:.1f}"
+    assert f"run cut short at t = {reached} s of 60.0 s planned (driver lost" in log
+    args = argparse.Namespace(inputs=[tmp_path / "run"], out=tmp_path / "report", format="md",
+                              transient_s=10.0, settle_band_m=0.01, tau_max_nm=0.95,
+                              sensor_offset_m=0.115, thresholds=None, layout=False)
+    assert verb_analyze.run(args) == 1
+    assert "run: run cut short at t = " in capsys.readouterr().err
+    assert "Cut short (the time axis ends early): run: cut short at" in (
+        tmp_path / "report" / "report.md").read_text()
 
 
 def test_controller_reports_the_odometry_rate_and_ages_against_its_control_rate(

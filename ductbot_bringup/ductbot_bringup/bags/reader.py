@@ -38,6 +38,7 @@ omega_r (and e_omega_r) then stay absent, TrackingError does not carry it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -89,6 +90,7 @@ class BagRun:
     reference_path_xy: np.ndarray | None = None  # (n, 2) from /reference/path [m]
     wall_lines_xy: tuple[np.ndarray, ...] = ()   # each (k, 2) polyline from /duct/markers [m]
     topics: dict[str, int] = field(default_factory=dict)  # message count per topic
+    horizon_s: float | None = None  # the reference's planned end (last trajectory sample) [s]
 
 
 def _tail(path: Path, n: int) -> bytes:
@@ -362,7 +364,17 @@ def read_bag(path: str | Path, name: str | None = None) -> BagRun:
         reference_path_xy=_path_xy(path_msgs[-1]) if path_msgs else None,
         wall_lines_xy=_wall_lines(marker_msgs[-1]) if marker_msgs else (),
         topics={topic: len(msgs) for topic, msgs in messages.items()},
+        horizon_s=_horizon_s(messages.get(REFERENCE_TRAJECTORY, [])),
     )
+
+
+def _horizon_s(trajectories: Sequence[Any]) -> float | None:
+    """The reference time of the last sample of the last /reference/trajectory [s]."""
+    if not trajectories or not trajectories[-1].samples:
+        return None
+    last = trajectories[-1]
+    horizon = (len(last.samples) - 1) * float(last.sample_period_s)
+    return horizon if math.isfinite(horizon) and horizon >= 0.0 else None
 
 
 def load_run(path: str | Path) -> BagRun:

@@ -3,7 +3,9 @@
 usage: recorder --out BAG_DIR [--topics T ...] [--flush-period-s S]
                 [--split-duration-s S] [--split-size-mb MB]
 
-SIGINT and SIGTERM finalise the bag (footer + metadata.yaml); a SIGKILL loses at most
+SIGINT and SIGTERM finalise the bag (footer + metadata.yaml) after taking what is still in
+flight (until no message came for ``DRAIN_QUIET_S``; SIGTERM, the prompt stop, for
+``PROMPT_DRAIN_QUIET_S``: sent once the publishers have exited); a SIGKILL loses at most
 ``--flush-period-s`` (then ``ductbot recover`` rebuilds the rest). With splitting, BAG_DIR holds
 ``part_0000``, ``part_0001``, ... each a complete bag. The loss report (messages per topic, messages
 lost by publisher sequence number, messages published before the first one recorded) goes into
@@ -49,10 +51,12 @@ from ductbot_bringup.bags.writer import BagWriter, TopicStats
 from ductbot_bringup.errors import RUNTIME_FAILURE
 from ductbot_bringup.errors import report as report_error
 from ductbot_control.ros.qos import NO_SUBSCRIPTION_EVENTS, message_class, qos_for
-from ductbot_control.ros.supervisor import supervisor_gone
+from ductbot_control.ros.supervisor import exit_promptly, supervisor_gone
 from ductbot_control.ros.topics import BY_NAME, GRAPH_TOPICS, Topic
 
 POLL_PERIOD_S = 0.005  # the recorder takes waiting messages at least this often
+DRAIN_QUIET_S = 0.3  # after SIGINT: the graph's last messages may still be on their way
+PROMPT_DRAIN_QUIET_S = 0.05  # after SIGTERM: what arrived is taken, nothing more is coming
 INFINITE = QosTime(2147483647, 4294967295)  # rosbag2's spelling of an infinite duration
 
 
@@ -204,10 +208,11 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> int:
     raw_argv = list(sys.argv if argv is None else ["recorder", *argv])
     args = parse_args(remove_ros_args(raw_argv)[1:])
-    stop = {"requested": False}
+    stop = {"requested": False, "prompt": False}
 
     def request_stop(signum: int, frame: FrameType | None) -> None:
         stop["requested"] = True
+        stop["prompt"] = stop["prompt"] or signum == signal.SIGTERM
 
     # Our own handlers (a background process may start with SIGINT ignored; and rclpy's default
     # handler would shut the context down before the bag is finalised).
@@ -221,6 +226,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         rclpy.try_shutdown()
         return report_error("recorder", exc)
     recorder.get_logger().info(f"recording {len(args.topics)} topics to {args.out}")
+    code = 0
     try:
         record(recorder, stop, args.flush_period_s)
         report = recorder.finish()
@@ -230,11 +236,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:  # disk full, I/O error: what was flushed is on disk
         print(f"recorder: error: cannot write the bag {args.out}: {exc}; the part flushed so "
               f"far can be rescued with `ductbot recover {args.out}`", file=sys.stderr)
-        return RUNTIME_FAILURE
+        code = RUNTIME_FAILURE
     finally:
         recorder.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    if stop["prompt"] or supervisor_gone():  # the bag is closed: skip the interpreter teardown
+        exit_promptly(code)
+    return code
 
 
 def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> None:
@@ -247,10 +255,11 @@ def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> 
             recorder.flush()
             recorder.maybe_split()
             next_flush = time.monotonic() + flush_period_s
-    # Take what is still in flight: poll until 0.3 s pass without a message (at most 5 s).
+    # Take what is still in flight: poll until a quiet interval passes (at most 5 s).
+    quiet_s = PROMPT_DRAIN_QUIET_S if stop["prompt"] else DRAIN_QUIET_S
     deadline = time.monotonic() + 5.0
     quiet_since = time.monotonic()
-    while time.monotonic() < deadline and time.monotonic() - quiet_since < 0.3:
+    while time.monotonic() < deadline and time.monotonic() - quiet_since < quiet_s:
         if recorder.poll():
             quiet_since = time.monotonic()
         else:

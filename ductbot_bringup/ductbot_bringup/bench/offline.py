@@ -52,12 +52,14 @@ START_GOAL_S = 1.0
 
 
 def add_parser(subparsers: Any) -> None:
-    """``ductbot bench offline`` and ``ductbot bench graph``."""
+    """``ductbot bench offline``, ``graph`` and ``driver-lost``."""
+    from ductbot_bringup.bench import driver_lost
     from ductbot_bringup.bench import graph as bench_graph
 
     p = subparsers.add_parser("bench", help="benchmarks", description="benchmarks")
     kinds = p.add_subparsers(dest="bench_kind", metavar="KIND", required=True)
     bench_graph.add_kind(kinds)
+    driver_lost.add_kind(kinds)
     q = kinds.add_parser("offline", help="offline core speed (no ROS)", description=__doc__,
                          formatter_class=argparse.RawDescriptionHelpFormatter)
     q.add_argument("--json", action="store_true", help="print one JSON object")

@@ -5,6 +5,10 @@ offline run dir (``timeseries.csv``), computes the offline runner's metrics (one
 ``metrics.compute_metrics``) and writes a report with PNG figures; with several inputs, a
 side-by-side comparison and one metrics table. Default ``--out``: ``runs/<timestamp>-analysis``.
 Bad input (not a bag, missing topics, truncated bag) exits with code 2 and one line on stderr.
+A run that was cut short (its recording ends before the reference horizon, or its run
+directory's ``outcome.json`` names what ended it: reports/outcome.py) still gets its full
+report, which says so, and a line on stderr; the exit code is then 1 (the run failed, the
+analysis did not), so that a script does not take a cut-short run for a good one.
 """
 
 from __future__ import annotations
@@ -17,9 +21,10 @@ from pathlib import Path
 from typing import Any
 
 from ductbot_bringup.bags.reader import load_run
-from ductbot_bringup.errors import guarded
+from ductbot_bringup.errors import RUNTIME_FAILURE, guarded
 from ductbot_bringup.offline.metrics import SETTLE_BAND_M
 from ductbot_bringup.reports.foxglove import layout_directory, write_layout
+from ductbot_bringup.reports.outcome import run_outcomes
 from ductbot_bringup.reports.render import format_value
 from ductbot_bringup.reports.report import unique_names, write_report
 from ductbot_bringup.reports.summary import load_thresholds
@@ -52,7 +57,8 @@ def add_parser(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Analyze ``args.inputs``; 0 on success, 2 (one line on stderr) on bad input."""
+    """Analyze ``args.inputs``; 0 on success, 1 when a run was cut short (its report is
+    written), 2 (one line on stderr) on bad input."""
     return guarded("ductbot", lambda: _analyze(args))
 
 
@@ -71,7 +77,11 @@ def _analyze(args: argparse.Namespace) -> int:
             metrics["settling_time_s"] = float("inf")
         summary = ", ".join(f"{k}={format_value(metrics.get(k))}" for k in SUMMARY_KEYS)
         print(f"  {name}: {summary}")
-    return 0
+    short = [(name, o) for name, o in zip(unique_names(runs), run_outcomes(runs, args.inputs),
+                                          strict=True) if o.cut_short]
+    for name, outcome in short:
+        print(f"ductbot analyze: {name}: run {outcome.describe()}", file=sys.stderr)
+    return RUNTIME_FAILURE if short else 0
 
 
 def write_layouts(inputs: list[Path], tau_max_nm: float) -> None:

@@ -9,14 +9,13 @@ documented exit code (2 bad input, 1 runtime failure, 130 interrupted), no trace
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Sequence
 from types import ModuleType
 
 from ductbot_bringup import studies
 from ductbot_bringup.bench import offline as bench_offline
 from ductbot_bringup.cli import analyze, check_driver, recover, replay, simulate, sweep, tune
-from ductbot_bringup.errors import guarded
+from ductbot_bringup.errors import exit_with, guarded
 from ductbot_bringup.graph import bringup
 
 VERBS: tuple[ModuleType, ...] = (simulate, bringup, analyze, replay, recover, studies,
@@ -46,4 +45,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_with(main())

@@ -28,14 +28,13 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from datetime import datetime
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
 import yaml
 
-from ductbot_bringup.errors import RunFailed, guarded
+from ductbot_bringup.errors import RunFailed, exit_with, guarded, request_prompt_exit
 from ductbot_bringup.graph import external as driver_side
 from ductbot_bringup.graph.node_params import node_parameters, write_params_files
 from ductbot_bringup.graph.probe import Probe
@@ -44,12 +43,13 @@ from ductbot_bringup.graph.processes import (
     ManagedProcess,
     ProcessGroup,
     ros_environment,
-    stop_stale,
     write_pids,
 )
-from ductbot_bringup.graph.summary import print_summary
-from ductbot_bringup.offline.scenario import Scenario, load_scenario
+from ductbot_bringup.graph.run_args import add_arguments, run_directory, scenario_from_args
+from ductbot_bringup.graph.summary import preload, print_summary
+from ductbot_bringup.offline.scenario import Scenario
 from ductbot_bringup.reports.foxglove import write_layout
+from ductbot_bringup.reports.outcome import Outcome, write_outcome
 from ductbot_control.ros.parameters import node_defaults
 from ductbot_control.ros.topics import ODOM, WHEEL_TORQUES, graph_topics
 
@@ -112,6 +112,8 @@ class Bringup:
         # the children hold the lease too: the domain stays taken while any of them lives
         self.group = ProcessGroup(inherit_fds=(lease.fileno(),) if lease is not None else ())
         self.interrupted = False
+        self.codes: dict[str, int] = {}
+        self.stop_timeline: dict[str, float] = {}  # seconds from the stop's start
         (run.directory / "logs").mkdir(parents=True, exist_ok=True)
         self.env = ros_environment(domain_id, log_dir=run.directory / "ros_log")
         self.env["RCUTILS_COLORIZED_OUTPUT"] = "0"
@@ -166,6 +168,7 @@ class Bringup:
         files = write_params_files(params, run.directory / "params")
         probe = Probe(self.domain_id)
         self.probe = probe
+        failed = False
         try:
             if run.record:
                 names = [t.name for t in graph_topics(run.scenario.feedback)]
@@ -219,39 +222,44 @@ class Bringup:
                         print(line, file=sys.stderr, flush=True)
                 if done:
                     break
+        except RunFailed as exc:
+            failed = True
+            print(f"ductbot run: {exc}; stopping the graph", file=sys.stderr, flush=True)
+            raise
         finally:
-            codes = self.stop()  # the probe stays until the nodes flushed their last messages
+            # the probe stays until the nodes flushed their last messages
+            self.codes = self.stop(prompt=failed)
             probe.close()
-        return codes
+        return self.codes
 
-    def stop(self) -> dict[str, int]:
-        """Stops the nodes in order (plant, controller, reference), the recorder last."""
-        codes: dict[str, int] = {}
+    def stop(self, prompt: bool = False) -> dict[str, int]:
+        """Stops the nodes, the recorder last (so the bag holds their last messages).
+
+        Orderly (the end of a run, an interruption): SIGINT to one node at a time, plant,
+        controller, reference, each flushing its last messages up to 2 s. Prompt (a failed
+        run: a lost driver, a dead node, a stall): SIGTERM to every node at once (each flushes
+        for at most 0.3 s: a dead driver never acknowledges), then the recorder with SIGTERM
+        (it takes what arrived and finalises the bag).
+        """
+        started = time.monotonic()
+        self.stop_timeline["stop_started_monotonic_s"] = started  # CLOCK_MONOTONIC: comparable
         order = ["platform_sim", "tracking_controller", "duct_localizer", "reference_publisher",
                  "recorder"]
-        for name in order:
-            for proc in self.group.processes:
-                if proc.name == name:
-                    codes[name] = self.group.stop(proc, grace_s=10.0)
+        procs = sorted((p for p in self.group.processes if p.name in order),
+                       key=lambda p: order.index(p.name))
+        nodes = [p for p in procs if p.name != "recorder"]
+        recorder = [p for p in procs if p.name == "recorder"]
+        codes: dict[str, int] = {}
+        if prompt:
+            codes.update(self.group.stop_together(nodes, grace_s=5.0, first=signal.SIGTERM))
+        else:
+            for proc in nodes:
+                codes[proc.name] = self.group.stop(proc, grace_s=10.0)
+        self.stop_timeline["nodes_stopped_s"] = time.monotonic() - started
+        codes.update(self.group.stop_together(recorder, grace_s=10.0,
+                                              first=signal.SIGTERM if prompt else signal.SIGINT))
+        self.stop_timeline["recorder_stopped_s"] = time.monotonic() - started
         return codes
-
-
-def run_directory(scenario: Scenario, out: Path | None) -> Path:
-    """The run directory to create (checked, not created). A directory left by a supervisor
-    that died first has its stale nodes (``pids.json``) stopped; a non-empty one is refused."""
-    if out is None:
-        stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-        out = Path("runs") / f"{stamp}-{scenario.name}-graph"
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"output directory {out} exists and is not a directory")
-    if out.is_dir():
-        stale = stop_stale(out / "pids.json", str(out.resolve()))
-        if stale:
-            print(f"ductbot run: stopped stale node(s) of an earlier run in {out}: "
-                  f"{', '.join(stale)}", file=sys.stderr)
-        if any(out.iterdir()):
-            raise ValueError(f"output directory {out} exists and is not empty")
-    return out
 
 
 def add_parser(subparsers: Any) -> None:
@@ -259,38 +267,6 @@ def add_parser(subparsers: Any) -> None:
                               description=__doc__.split("\n\n")[0])
     add_arguments(p)
     p.set_defaults(run=run)
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", nargs="?", default="default",
-                   help="scenario name or YAML file (default: default)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key (repeatable)")
-    p.add_argument("--controller", choices=("pd_backstepping", "backstepping"))
-    p.add_argument("--brush-force", type=float, metavar="N", help="brush F_p [N]")
-    p.add_argument("--duration", type=float, metavar="S", help="sim seconds to run")
-    p.add_argument("--plant", choices=("sim", "external"), default="sim",
-                   help="external: start no simulator (a motor-driver node takes its place)")
-    p.add_argument("--time-mode", choices=("lockstep", "realtime"), default="lockstep")
-    p.add_argument("--no-record", action="store_true", help="start no recorder")
-    p.add_argument("--domain-id", type=int, default=None,
-                   help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID if exported, else a free one, "
-                        "leased machine-wide); printed at start, in RUN/ros_domain.yaml")
-    p.add_argument("--driver-timeout", type=float, default=60.0, metavar="S",
-                   help="--plant external: wait this long for the driver (default 60)")
-    p.add_argument("--out", type=Path, default=None, help="run directory (default runs/...)")
-    p.add_argument("--quiet", action="store_true", help="no progress line")
-
-
-def scenario_from_args(args: argparse.Namespace) -> Scenario:
-    overrides = list(args.overrides)
-    if args.controller:
-        overrides.append(f"controller.type={args.controller}")
-    if args.brush_force is not None:
-        overrides.append(f"brush.F_p_n={args.brush_force}")
-    if args.duration is not None:
-        overrides.append(f"duration_s={args.duration}")
-    return load_scenario(args.scenario, overrides)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -328,10 +304,12 @@ def run(args: argparse.Namespace) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     failure: str | None = None
     try:
+        if graph.record:
+            preload()
         codes = bringup.execute()
     except RunFailed as exc:
         failure = str(exc)
-        codes = bringup.stop()
+        codes = bringup.codes  # stopped promptly by execute()
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
@@ -339,13 +317,30 @@ def run(args: argparse.Namespace) -> int:
             lease.release()
     print(f"run directory: {directory}", file=sys.stderr)
     (directory / "exit_codes.json").write_text(json.dumps(codes, indent=2))
+    cause = failure or ("interrupted" if bringup.interrupted else None)
+    outcome = None
     if graph.record:
-        print_summary(graph)
+        started = time.monotonic()
+        outcome = print_summary(graph, cause)
         write_layout(directory, scenario.build_platform_params().tau_max_nm)  # next to the bag
+        bringup.stop_timeline["summary_s"] = time.monotonic() - started
+    (directory / "stop_timeline.json").write_text(json.dumps(
+        {"prompt": failure is not None, **bringup.stop_timeline}, indent=2))
+    code = exit_code(graph, failure, bringup.interrupted, codes)
+    write_outcome(directory, outcome or Outcome(float("nan"), scenario.duration_s, cause), code)
+    if failure is not None:
+        request_prompt_exit()
+    return code
+
+
+def exit_code(graph: GraphRun, failure: str | None, interrupted: bool,
+              codes: dict[str, int]) -> int:
+    """The run's exit code, with its last line: 1 failed, 130 interrupted, 1 a node that did
+    not stop cleanly, else 0."""
     if failure is not None:
         print(f"ductbot run: FAILED: {failure}", file=sys.stderr)
         return 1
-    if bringup.interrupted:
+    if interrupted:
         print("ductbot run: interrupted; the bag was finalised", file=sys.stderr)
         return 130
     bad = {name: code for name, code in codes.items() if code != 0}
@@ -363,7 +358,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
     add_arguments(parser)
     args = parser.parse_args(remove_ros_args(list(sys.argv[1:] if argv is None else argv)))
-    sys.exit(guarded("bringup", lambda: run(args)))
+    exit_with(guarded("bringup", lambda: run(args)))
 
 
 if __name__ == "__main__":

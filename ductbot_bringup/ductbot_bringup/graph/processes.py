@@ -28,6 +28,7 @@ from ductbot_control.ros.supervisor import SUPERVISOR_ENV
 
 LEASE_DIR = Path("/tmp/ductbot-ros-domains")
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
+ESCALATION = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)  # orderly, prompt, forced
 
 
 _LEASES = itertools.count()
@@ -157,22 +158,34 @@ class ProcessGroup:
         """The first process that has exited, if any."""
         return next((p for p in self.processes if p.poll() is not None), None)
 
-    def stop(self, proc: ManagedProcess, grace_s: float = 5.0) -> int:
-        """SIGINT, then SIGTERM after ``grace_s``, then SIGKILL; returns the exit code."""
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            if proc.poll() is not None:
-                break
-            try:
-                os.kill(proc.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                proc.popen.wait(timeout=grace_s)
-            except subprocess.TimeoutExpired:
-                continue
-        code = proc.popen.wait()
-        proc.close_log()
-        return code
+    def stop(self, proc: ManagedProcess, grace_s: float = 5.0,
+             first: signal.Signals = signal.SIGINT) -> int:
+        """``first`` (SIGINT), then SIGTERM after ``grace_s``, then SIGKILL; returns the exit
+        code."""
+        return self.stop_together([proc], grace_s, first)[proc.name]
+
+    def stop_together(self, procs: Sequence[ManagedProcess], grace_s: float = 5.0,
+                      first: signal.Signals = signal.SIGINT) -> dict[str, int]:
+        """:meth:`stop` of several processes at once: each escalation step is sent to every
+        one still running, then awaited for ``grace_s`` in all; returns name -> exit code."""
+        for sig in ESCALATION[ESCALATION.index(first):]:
+            running = [p for p in procs if p.poll() is None]
+            for proc in running:
+                try:
+                    os.kill(proc.pid, sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + grace_s
+            for proc in running:
+                try:
+                    proc.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    continue
+        codes = {}
+        for proc in procs:
+            codes[proc.name] = proc.popen.wait()
+            proc.close_log()
+        return codes
 
     def stop_all(self, grace_s: float = 5.0) -> dict[str, int]:
         """Stops every process, last started first; returns name -> exit code."""

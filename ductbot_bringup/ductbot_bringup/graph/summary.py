@@ -8,12 +8,24 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ductbot_bringup.reports.outcome import Outcome, run_outcome
+
 if TYPE_CHECKING:
     from ductbot_bringup.graph.bringup import GraphRun
 
 
-def print_summary(graph: GraphRun) -> None:
-    """Metrics of the recording (same definitions as `ductbot simulate`) and its loss report."""
+def preload() -> None:
+    """Imports what :func:`print_summary` needs (~0.4 s on a loaded machine), at the start of
+    a run rather than on the way out of a failed one."""
+    import ductbot_bringup.bags.reader  # noqa: F401
+    import ductbot_bringup.cli.simulate  # noqa: F401
+    import ductbot_bringup.offline.metrics  # noqa: F401
+
+
+def print_summary(graph: GraphRun, cause: str | None = None) -> Outcome | None:
+    """Metrics of the recording (same definitions as `ductbot simulate`), its loss report and,
+    for a run cut short (``cause``: what ended it early), how far it got; returns the run's
+    :class:`Outcome` (None: the bag could not be read)."""
     from ductbot_bringup.bags.reader import read_bag
     from ductbot_bringup.bags.recorder import report_path
     from ductbot_bringup.cli.simulate import summary_table
@@ -28,14 +40,18 @@ def print_summary(graph: GraphRun) -> None:
         recorded = read_bag(graph.bag, name=graph.scenario.name)
     except (ValueError, OSError) as exc:
         print(f"summary unavailable: {exc}", file=sys.stderr)
-        return
+        return None
+    outcome = run_outcome(recorded, cause)
+    if outcome.cut_short:
+        print(f"run {outcome.describe()}")
     metrics = compute_metrics(recorded.series)
     (graph.directory / "metrics.json").write_text(
         json.dumps(to_json_safe(metrics), indent=2, sort_keys=True))
     print(summary_table([(graph.scenario.name, metrics)]))
-    status = simulator_status(graph.bag)
+    status = {} if graph.external_plant else simulator_status(graph.bag)  # no simulator
     if status:
         print(simulator_summary(status))
+    return outcome
 
 
 SIM_STATUS = "platform_sim: command"

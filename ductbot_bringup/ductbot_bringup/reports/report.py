@@ -32,6 +32,7 @@ from ductbot_bringup.reports.figures import (
     save_png,
 )
 from ductbot_bringup.reports.identity import identify, read_scenario, software_version
+from ductbot_bringup.reports.outcome import cut_short_note, run_outcomes
 from ductbot_bringup.reports.render import Page, html_page, markdown
 from ductbot_bringup.reports.summary import judge, load_thresholds, verdict
 
@@ -128,7 +129,8 @@ def write_report(runs: Sequence[BagRun], out_dir: str | Path, fmt: str = "md", *
     page = Page(names=names, colors=[run_color(k) for k in range(len(runs))],
                 identities=[identify(p, r) for p, r in zip(paths, runs, strict=True)],
                 cells=cells, verdicts=[verdict(c) for c in cells], thresholds=limits,
-                metrics=metrics, figures=figures, time_note=time_note(runs, transient_s),
+                metrics=metrics, figures=figures, time_note=time_note(runs, transient_s)
+                + cut_short_note(names, run_outcomes(runs, paths)),
                 software=software_version(), topics=[r.topics for r in runs])
     report = out / f"report.{fmt}"
     report.write_text(markdown(page) if fmt == "md" else html_page(page))

@@ -5,9 +5,14 @@ in try/except KeyboardInterrupt / ExternalShutdownException, finally destroy and
 ``try_shutdown``) with two changes so that a stopped node delivers what it published last (the
 recorder must get the answer to the final odometry): SIGINT/SIGTERM set a stop flag that the
 spin loop checks, instead of rclpy's handler shutting the context down first, and ``finally``
-waits for acknowledgements. Refused parameters end the process with exit code 2 and the message.
-The spin loop also stops, as on SIGTERM, once the node's supervisor died
-(ductbot_control.ros.supervisor).
+waits for acknowledgements. SIGINT is the orderly stop (acknowledgements awaited up to
+``ACK_TIMEOUT_S``); SIGTERM is the prompt one (up to ``PROMPT_ACK_TIMEOUT_S``): a reader
+that died without leaving the graph (a killed driver stays matched until its DDS lease
+expires) never acknowledges, and the bringup stops a failed run with SIGTERM. After a prompt
+stop the process ends without the interpreter's teardown (:func:`exit_promptly`: 1-2 s of
+module and DDS finalisation on a loaded machine, measured). Refused
+parameters end the process with exit code 2 and the message. The spin loop also stops, as on
+SIGTERM, once the node's supervisor died (ductbot_control.ros.supervisor).
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from ductbot_control.ros.parameters import ParameterError
-from ductbot_control.ros.supervisor import supervisor_gone
+from ductbot_control.ros.supervisor import exit_promptly, supervisor_gone
 
 
 def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 2.0) -> bool:
@@ -47,11 +52,13 @@ def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 2.0) -> bool:
     return ok
 
 
-# Set by SIGINT/SIGTERM; spin() returns when it is set.
+# Set by SIGINT/SIGTERM; spin() returns when it is set. _PROMPT: SIGTERM (a short flush).
 _STOP = threading.Event()
+_PROMPT = threading.Event()
 DRAIN_IDLE_S = 0.1
 DRAIN_MAX_S = 2.0
-ORPHAN_ACK_TIMEOUT_S = 0.3
+ACK_TIMEOUT_S = 2.0
+PROMPT_ACK_TIMEOUT_S = 0.3  # live readers acknowledge within milliseconds
 
 
 def spin(node: Node, wake_period_s: float = 0.1) -> None:
@@ -93,10 +100,17 @@ def stop_on_signals() -> None:
     """
 
     def stop(signum: int, frame: FrameType | None) -> None:
+        if signum == signal.SIGTERM:
+            _PROMPT.set()
         _STOP.set()
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
+
+
+def prompt_stop_requested() -> bool:
+    """SIGTERM came, or the supervisor died: stop without waiting long on anyone."""
+    return _PROMPT.is_set() or supervisor_gone()
 
 
 def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
@@ -115,8 +129,10 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
         pass
     finally:
         if node is not None:
-            # orphaned (supervisor died): the peers are stopping too, do not wait long on them
-            wait_for_acks(node.publishers, timeout_s=ORPHAN_ACK_TIMEOUT_S if supervisor_gone()
-                          else 2.0)
+            # SIGTERM or orphaned (supervisor died): do not wait long on readers that may be dead
+            wait_for_acks(node.publishers, timeout_s=PROMPT_ACK_TIMEOUT_S
+                          if prompt_stop_requested() else ACK_TIMEOUT_S)
             node.destroy_node()
         rclpy.try_shutdown()
+    if prompt_stop_requested():  # a clean stop (an exception or exit code went out above)
+        exit_promptly(0)

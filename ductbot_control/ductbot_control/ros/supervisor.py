@@ -5,6 +5,7 @@ stops, as on SIGTERM, once that process is no longer its parent (it died: no orp
 from __future__ import annotations
 
 import os
+import sys
 
 SUPERVISOR_ENV = "DUCTBOT_SUPERVISOR_PID"
 
@@ -16,3 +17,16 @@ def supervisor_gone() -> bool:
     except ValueError:
         return False
     return os.getppid() != supervisor
+
+
+def exit_promptly(code: int) -> None:
+    """Ends the process now, after flushing stdio, without the interpreter's teardown (module
+    and DDS finalisation: 1-2 s on a loaded machine, measured). For a process whose output
+    is all written (a node that flushed, a closed bag, a supervisor that printed its summary)
+    and that is ending a failed or interrupted run, where those seconds count."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
