@@ -145,4 +145,8 @@ def test_controller_reports_the_odometry_rate_and_ages_against_its_control_rate(
     assert 0.0 <= float(values["odom_age_p99_ms"]) < 200.0
     assert float(values["command_age_p99_ms"]) >= float(values["odom_age_p99_ms"]) - 1.0
     os.kill(proc.pid, signal.SIGINT)
-    assert finish(proc)[0] == 130
+    code, log = finish(proc)
+    assert code == 130, log
+    outcome = json.loads((tmp_path / "run" / "outcome.json").read_text())
+    assert outcome["cut_short"] and outcome["cause"] == "interrupted", outcome
+    assert outcome["exit_code"] == 130 and "run cut short at t = " in log
