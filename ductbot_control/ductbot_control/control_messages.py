@@ -30,6 +30,24 @@ def yaw_of(q: object) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+def anchor_pose(t_ns: int, x_m: float, y_m: float, yaw_rad: float) -> PoseStamped:
+    """/reference/anchor: the robot's pose at the reference's t = 0 (stamp) in ``odom``."""
+    msg = PoseStamped(header=Header(stamp=time_msg(t_ns), frame_id="odom"))
+    msg.pose.position.x, msg.pose.position.y = float(x_m), float(y_m)
+    msg.pose.orientation.z, msg.pose.orientation.w = math.sin(yaw_rad / 2), math.cos(yaw_rad / 2)
+    return msg
+
+
+def anchor_of(msg: PoseStamped) -> tuple[int, float, float, float] | None:
+    """(stamp [ns], x [m], y [m], yaw [rad]) of a /reference/anchor; None if not finite. Both
+    the controller and the reference publisher anchor from these values (the same spec)."""
+    p, q = msg.pose.position, msg.pose.orientation
+    values = (p.x, p.y, q.x, q.y, q.z, q.w)
+    if not all(math.isfinite(v) for v in values) or stamp_ns(msg.header.stamp) < 0:
+        return None
+    return stamp_ns(msg.header.stamp), float(p.x), float(p.y), yaw_of(q)
+
+
 def controller_input(odom: Odometry) -> ControllerInput | None:
     """Odometry -> ControllerInput; None if any used field is not finite."""
     p, tw = odom.pose.pose, odom.twist.twist

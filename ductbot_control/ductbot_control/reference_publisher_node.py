@@ -17,6 +17,13 @@ time next to a real motor driver, so the reference starts when the graph does). 
 ReferenceState is stamped origin + t; the controller samples the reference at
 (odometry stamp - origin).
 
+With ``start: at_robot`` in the spec (next to a driver) the trajectory first goes out as it is
+(the controller needs it to get ready) and /reference/state waits: the tracking controller
+anchors the reference at the first odometry it answers and publishes /reference/anchor; this
+node then takes that stamp as t = 0, moves the reference to the anchor pose
+(core/reference_anchor.py, from the same message values, so both hold the same reference) and
+re-publishes the trajectory and the path, which the recorder and ``ductbot analyze`` use.
+
 Either way every period boundary crossed since the previous publication gets its sample
 (a sim-time timer fires once per wake-up however far /clock jumped), so a lockstep run records
 exactly one /reference/state per control period. The trigger starts only once /reference/state
@@ -27,15 +34,18 @@ into the void.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import numpy as np
 import yaml
+from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ductbot_control import control_messages as cm
+from ductbot_control.core.reference_anchor import anchor_spec
 from ductbot_control.core.references import Reference, make_reference
 from ductbot_control.ros import topics
 from ductbot_control.ros.lifecycle import run_node
@@ -120,7 +130,12 @@ class ReferencePublisher(Node):
         # run_node handles the /clock messages already received when a stop signal comes
         self.drain_on_stop = self.on_clock
         self.start_ns = self._now_ns()  # the reference's t = 0
+        self.anchor: tuple[int, float, float, float] | None = None  # start: at_robot
+        self.placement: tuple[ReferenceConfig, dict[str, Any], Reference] | None = None
         self._publish_trajectory(cfg)
+        if cfg.spec.get("start") == "at_robot":
+            self.create_subscription(PoseStamped, topics.REFERENCE_ANCHOR.name, self._on_anchor,
+                                     qos_for(topics.REFERENCE_ANCHOR))
         # A steady timer, so that a stopped /clock cannot stop the start check.
         self.start_check = self.create_timer(
             0.02, self._start_when_subscribed, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -130,11 +145,32 @@ class ReferencePublisher(Node):
             return self.clock_ns or 0
         return self.get_clock().now().nanoseconds
 
+    def _placed(self, cfg: ReferenceConfig) -> tuple[dict[str, Any], Reference]:
+        """The spec and reference as they run: moved to the anchor once there is one."""
+        if cfg.spec.get("start") != "at_robot" or self.anchor is None:
+            return cfg.spec, cfg.reference
+        if self.placement is None or self.placement[0] is not cfg:
+            spec = anchor_spec(cfg.spec, *self.anchor[1:])
+            self.placement = (cfg, spec, make_reference(spec))
+        return self.placement[1], self.placement[2]
+
+    def _on_anchor(self, msg: PoseStamped) -> None:
+        anchor = cm.anchor_of(msg)
+        if anchor is None or self.anchor is not None:
+            self.get_logger().warning("ignored a /reference/anchor (not finite, or a second "
+                                      "one: the reference is placed once)")
+            return
+        self.anchor, self.start_ns = anchor, anchor[0]
+        self._publish_trajectory(self.params.built)
+        self.get_logger().info(f"reference anchored at the robot, t = 0 at {anchor[0]} ns")
+
     def _start_when_subscribed(self) -> None:
         cfg: ReferenceConfig = self.params.built
         if not matched(self, self.pubs[topics.REFERENCE_STATE.name],
                        cfg.required_state_subscribers):
             return
+        if cfg.spec.get("start") == "at_robot" and self.anchor is None:
+            return  # no t = 0 yet
         self.destroy_timer(self.start_check)
         if self.on_clock:
             self.create_subscription(ClockMsg, topics.CLOCK.name, self._on_clock,
@@ -147,10 +183,14 @@ class ReferencePublisher(Node):
         self._publish_states()
 
     def _publish_trajectory(self, cfg: ReferenceConfig) -> None:
-        n = int(round(cfg.duration_s / cfg.sample_period_s)) + 1
-        sample = cfg.reference.sample(np.arange(n) * cfg.sample_period_s)
+        # samples up to the first at or after duration_s: the horizon never falls short of it
+        n = math.ceil(cfg.duration_s / cfg.sample_period_s - 1e-9) + 1
+        spec, reference = self._placed(cfg)
+        sample = reference.sample(np.arange(n) * cfg.sample_period_s)
+        spec_yaml = cfg.spec_yaml if spec is cfg.spec else yaml.safe_dump(
+            spec, default_flow_style=True).strip()
         self.pubs[topics.REFERENCE_TRAJECTORY.name].publish(
-            cm.trajectory(str(cfg.spec.get("type", "")), cfg.spec_yaml, sample,
+            cm.trajectory(str(cfg.spec.get("type", "")), spec_yaml, sample,
                           cfg.sample_period_s, self.start_ns))
         self.pubs[topics.REFERENCE_PATH.name].publish(cm.path(sample, self.start_ns))
 
@@ -163,7 +203,7 @@ class ReferencePublisher(Node):
             self.get_logger().warning(f"time jumped from period {self.last_k} to {k_now}: "
                                       "restarting /reference/state")
         cfg: ReferenceConfig = self.params.built
-        sample = cfg.reference.sample(np.asarray(ks, dtype=float) * (self.period_ns * 1e-9))
+        sample = self._placed(cfg)[1].sample(np.asarray(ks, dtype=float) * (self.period_ns * 1e-9))
         pub = self.pubs[topics.REFERENCE_STATE.name]
         for i in range(len(ks)):
             pub.publish(cm.reference_state(sample, i, self.start_ns))

@@ -9,16 +9,25 @@ not use (``odom_timeout_s``, ``required_subscribers.*``) keeps the law and its P
 Which odometry the law computes on is decided by ductbot_control.core.odometry_gate (non-finite,
 stale, future or before the reference: rejected and counted); no accepted odometry for
 ``odom_timeout_s`` -> zero torque and an ERROR status.
+
+A reference with ``start: at_robot`` (next to a driver) is anchored at the first odometry the
+node answers: that stamp becomes t = 0 and the reference is moved to the robot's pose there
+(core/reference_anchor.py); the anchor goes out on /reference/anchor (latched) for the
+reference publisher, which re-publishes the anchored trajectory. Odometry past the reference
+horizon (the trajectory's last sample) is answered with zero torque and counted
+(``beyond_horizon``): the robot is not driven past the end of the path.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from typing import Any
 
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -38,6 +47,7 @@ from ductbot_control.core.odometry_gate import (
 )
 from ductbot_control.core.odometry_link import OdometryLink
 from ductbot_control.core.params import PlatformParams, load_platform_params
+from ductbot_control.core.reference_anchor import anchor_spec
 from ductbot_control.core.references import Reference, make_reference
 from ductbot_control.ros import topics
 from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
@@ -52,6 +62,8 @@ from ductbot_control.ros.parameters import (
 from ductbot_control.ros.qos import qos_for
 from ductbot_control.ros.readiness import matched
 from ductbot_msgs.msg import ReferenceTrajectory, TrackingError, WheelTorques
+
+HORIZON_TOLERANCE_S = 1e-6  # stamps in ns against a horizon of (n - 1) sample periods
 
 DOCS = {
     "controller": f"tracking law, one of {CONTROLLER_NAMES}",
@@ -126,6 +138,9 @@ class TrackingControllerNode(Node):
         self.law: TrackingController = self._make_law(None)
         self.reference: Reference | None = None
         self.reference_start_ns = 0  # plant-clock time of the reference's t = 0
+        self.unanchored_spec: dict[str, Any] | None = None  # start: at_robot, not yet placed
+        self.horizon_s: float | None = None  # reference time of the trajectory's last sample
+        self.beyond_horizon = 0
         self.gate = OdometryGate(self.cfg.first_dt_s, self.cfg.odom_timeout_s,
                                  self.cfg.odom_timeout_s)
         self.saturated = 0
@@ -136,6 +151,8 @@ class TrackingControllerNode(Node):
             TrackingError, topics.TRACKING_ERROR.name, qos_for(topics.TRACKING_ERROR))
         self.diag_pub = self.create_publisher(
             DiagnosticArray, topics.DIAGNOSTICS.name, qos_for(topics.DIAGNOSTICS))
+        self.anchor_pub = self.create_publisher(
+            PoseStamped, topics.REFERENCE_ANCHOR.name, qos_for(topics.REFERENCE_ANCHOR))
         self.create_subscription(ReferenceTrajectory, topics.REFERENCE_TRAJECTORY.name,
                                  self._on_trajectory, qos_for(topics.REFERENCE_TRAJECTORY))
         self.odom_sub: Any = None
@@ -161,12 +178,30 @@ class TrackingControllerNode(Node):
 
     def _on_trajectory(self, msg: ReferenceTrajectory) -> None:
         try:
-            self.reference = make_reference(yaml.safe_load(msg.spec_yaml))
-            self.reference_start_ns = cm.stamp_ns(msg.header.stamp)
-        except (ValueError, TypeError, yaml.YAMLError) as exc:
+            spec = yaml.safe_load(msg.spec_yaml)
+            reference = make_reference(spec)
+            horizon = (len(msg.samples) - 1) * float(msg.sample_period_s)
+        except (ValueError, TypeError, AttributeError, yaml.YAMLError) as exc:
             self.get_logger().error(f"unusable reference trajectory: {exc}")
             return
+        if self.unanchored_spec is None and self.gate.last_stamp_ns is not None \
+                and spec.get("start") == "at_robot":
+            return  # anchored already; the publisher's re-publication is on its way
+        self.reference, self.reference_start_ns = reference, cm.stamp_ns(msg.header.stamp)
+        self.horizon_s = horizon if math.isfinite(horizon) and horizon > 0.0 else None
+        self.unanchored_spec = spec if spec.get("start") == "at_robot" else None
         self.get_logger().info(f"reference {msg.kind!r} received")
+
+    def _anchor(self, t_ns: int, state: ControllerInput) -> None:
+        """``start: at_robot``: t = 0 and the reference's pose at this odometry sample."""
+        assert self.unanchored_spec is not None
+        anchor = cm.anchor_pose(t_ns, state.x_m, state.y_m, state.yaw_rad)
+        stamp_ns, x_m, y_m, yaw_rad = cm.anchor_of(anchor) or (t_ns, 0.0, 0.0, 0.0)
+        self.reference = make_reference(anchor_spec(self.unanchored_spec, x_m, y_m, yaw_rad))
+        self.reference_start_ns, self.unanchored_spec = stamp_ns, None
+        self.anchor_pub.publish(anchor)
+        self.get_logger().info(f"reference anchored at the robot: x {x_m:.3f} m, y {y_m:.3f} "
+                               f"m, yaw {yaw_rad:.3f} rad, t = 0 at stamp {stamp_ns} ns")
 
     def _on_watchdog(self) -> None:
         outputs_ready = (
@@ -207,8 +242,14 @@ class TrackingControllerNode(Node):
             self.torque_pub.publish(cm.wheel_torques(t_ns, None))
         if verdict != ANSWER or state is None or self.reference is None:
             return
-        _, diag = self.law.compute(state, self.reference.sample(
-            cm.reference_time_s(t_ns, self.reference_start_ns)), dt_s)
+        if self.unanchored_spec is not None:
+            self._anchor(t_ns, state)
+        t_s = cm.reference_time_s(t_ns, self.reference_start_ns)
+        if self.horizon_s is not None and t_s > self.horizon_s + HORIZON_TOLERANCE_S:
+            self.beyond_horizon += 1  # the path has ended: hold zero torque
+            self.torque_pub.publish(cm.wheel_torques(t_ns, None))
+            return
+        _, diag = self.law.compute(state, self.reference.sample(t_s), dt_s)
         self.torque_pub.publish(cm.wheel_torques(t_ns, diag))
         self.link.command(t_ns * 1e-9, time.time())
         self.error_pub.publish(cm.tracking_error(t_ns, diag))
@@ -227,7 +268,9 @@ class TrackingControllerNode(Node):
         else:
             level, message = OK, "tracking"
         values = {"controller": self.cfg.name, "icr_x_mode": self.cfg.icr_x_mode,
-                  **self.gate.counts, "saturated": self.saturated, **link_values}
+                  **self.gate.counts, "saturated": self.saturated,
+                  "beyond_horizon": self.beyond_horizon,
+                  "anchored": self.unanchored_spec is None, **link_values}
         self.diag_pub.publish(diagnostic_array(cm.time_msg(self._time_ns()),
                                                "tracking_controller", "ductbot_control", level,
                                                message, values))

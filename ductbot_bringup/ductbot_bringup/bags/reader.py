@@ -91,6 +91,7 @@ class BagRun:
     wall_lines_xy: tuple[np.ndarray, ...] = ()   # each (k, 2) polyline from /duct/markers [m]
     topics: dict[str, int] = field(default_factory=dict)  # message count per topic
     horizon_s: float | None = None  # the reference's planned end (last trajectory sample) [s]
+    reference_start: str | None = None  # its spec's ``start`` (anchored: t = 0 at the robot)
 
 
 def _tail(path: Path, n: int) -> bytes:
@@ -365,7 +366,17 @@ def read_bag(path: str | Path, name: str | None = None) -> BagRun:
         wall_lines_xy=_wall_lines(marker_msgs[-1]) if marker_msgs else (),
         topics={topic: len(msgs) for topic, msgs in messages.items()},
         horizon_s=_horizon_s(messages.get(REFERENCE_TRAJECTORY, [])),
+        reference_start=_reference_start(messages.get(REFERENCE_TRAJECTORY, [])),
     )
+
+
+def _reference_start(trajectories: Sequence[Any]) -> str | None:
+    """``start`` of the last /reference/trajectory's spec (default origin; None: no spec)."""
+    try:
+        spec = yaml.safe_load(trajectories[-1].spec_yaml) if trajectories else None
+    except yaml.YAMLError:
+        return None
+    return str(spec.get("start", "origin")) if isinstance(spec, dict) else None
 
 
 def _horizon_s(trajectories: Sequence[Any]) -> float | None:

@@ -91,6 +91,12 @@ class GraphRun:
         return self.directory / "logs" / f"{name}.log"
 
 
+def at_robot(params: dict[str, dict[str, Any]]) -> bool:
+    """The reference is anchored at the robot by the controller (``start: at_robot``)."""
+    spec = yaml.safe_load(params["reference_publisher"]["spec_yaml"])
+    return isinstance(spec, dict) and spec.get("start") == "at_robot"
+
+
 def last_error_line(log: Path | None) -> str:
     """The last line of a node's log that reports an error (else its last line), or ''."""
     try:
@@ -181,6 +187,7 @@ class Bringup:
                 if name in files:
                     self._start_node(package, name, files[name])
             duration = run.scenario.duration_s
+            anchoring = run.external_plant and at_robot(params)
             watch = None
             if run.external_plant:
                 self._wait_for_driver(probe)
@@ -193,6 +200,8 @@ class Bringup:
                         "ductbot_control", "tracking_controller.yaml", "tracking_controller")),
                     first_timeout_s=10.0, started_s=time.monotonic())
                 probe.watch_odometry(watch)
+                if anchoring:
+                    probe.watch_anchor()
             started = time.monotonic()
             last_print = 0.0
             while not self.interrupted:
@@ -200,7 +209,14 @@ class Bringup:
                 probe.spin(0.05)
                 now = time.monotonic()
                 if watch is not None:
-                    done = now - started >= duration  # no simulator: wall time
+                    # no simulator: wall time, from the reference's t = 0 when it is anchored
+                    origin = probe.anchored_s if anchoring else started
+                    if origin is None and now - started > watch.first_timeout_s:
+                        raise RunFailed(f"no answered odometry within {watch.first_timeout_s:g}"
+                                        " s: the controller never anchored the reference (its "
+                                        "/diagnostics count the rejected samples)")
+                    started = started if origin is None else origin
+                    done = origin is not None and now - origin >= duration
                     cause = watch.lost(now)
                     if cause is not None:
                         raise RunFailed(cause)

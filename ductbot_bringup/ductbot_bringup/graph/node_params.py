@@ -113,7 +113,7 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "use_sim_time": False,
         "state_trigger": "timer" if external_plant else "clock",
         "required_subscribers": {"state": recorders},
-        "spec_yaml": yaml.safe_dump(dict(scenario.to_dict()["reference"]),
+        "spec_yaml": yaml.safe_dump(reference_spec(scenario, external_plant),
                                     default_flow_style=True).strip(),
         "duration_s": scenario.duration_s,
         "sample_period_s": 0.1,
@@ -125,6 +125,16 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
     if not external_plant:
         nodes["platform_sim"] = sim
     return {name: _flatten(params) for name, params in nodes.items()}
+
+
+def reference_spec(scenario: Scenario, external_plant: bool) -> dict[str, Any]:
+    """The spec the reference publisher gets. With the simulator: the scenario's, anchored at
+    the initial pose if ``start: at_robot`` (as ``ductbot simulate`` runs it). Next to a
+    driver: ``start: at_robot`` unless the scenario says otherwise, left for the controller to
+    anchor at the first odometry it answers (core/reference_anchor.py)."""
+    if not external_plant:
+        return scenario.reference_spec()
+    return {"start": "at_robot", **scenario.to_dict()["reference"]}
 
 
 def localizer_parameters(scenario: Scenario, sensing: SensorConfig, recorders: int

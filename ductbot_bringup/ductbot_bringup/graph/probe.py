@@ -36,6 +36,7 @@ class Probe:
         self.first_status_wall: float | None = None  # wall time of the simulator's step-0 status
         self.finished_wall: float | None = None  # wall time the plant reported its finish
         self.plant_finished = False
+        self.anchored_s: float | None = None  # see watch_anchor
 
         def on_diagnostics(msg: DiagnosticArray) -> None:
             for status in msg.status:
@@ -62,6 +63,20 @@ class Probe:
 
         self.node.create_subscription(Odometry, ODOM.name,
                                       lambda msg: watch.received(time.monotonic()), qos_for(ODOM))
+
+    def watch_anchor(self) -> None:
+        """``anchored_s``: wall time (monotonic) the controller's /reference/anchor arrived."""
+        from geometry_msgs.msg import PoseStamped
+
+        from ductbot_control.ros.qos import qos_for
+        from ductbot_control.ros.topics import REFERENCE_ANCHOR
+
+        def on_anchor(msg: PoseStamped) -> None:
+            if self.anchored_s is None:
+                self.anchored_s = time.monotonic()
+
+        self.node.create_subscription(PoseStamped, REFERENCE_ANCHOR.name, on_anchor,
+                                      qos_for(REFERENCE_ANCHOR))
 
     def spin(self, timeout_s: float) -> None:
         self.executor.spin_once(timeout_sec=timeout_s)

@@ -34,6 +34,7 @@ from ductbot_control.core.controller import (
 )
 from ductbot_control.core.duct_map import DuctMap, make_duct_map
 from ductbot_control.core.params import PlatformParams, load_platform_params
+from ductbot_control.core.reference_anchor import anchor_spec
 from ductbot_control.core.references import Reference, make_reference
 from ductbot_sim.core.brush import BrushParams
 from ductbot_sim.core.duct import Duct, UltrasonicSensor, default_sensors, polyline_duct
@@ -225,9 +226,18 @@ class Scenario:
         """Number of control periods in ``duration_s`` (rounded to the nearest period)."""
         return max(1, round(self.duration_s * self.control_rate_hz))
 
+    def reference_spec(self) -> dict[str, Any]:
+        """The reference spec as it runs here: ``start: at_robot`` anchored at the initial pose
+        at t = 0 (core/reference_anchor.py), as the graph's simulator starts there."""
+        spec = _thawed(self.reference)
+        if spec.get("start") != "at_robot":
+            return dict(spec)
+        p = self.initial_pose
+        return anchor_spec(spec, p.x_m, p.y_m, p.yaw_rad)
+
     def build_reference(self) -> Reference:
-        """The reference trajectory, ``references.make_reference(self.reference)``."""
-        return make_reference(_thawed(self.reference))
+        """The reference trajectory, ``references.make_reference(self.reference_spec())``."""
+        return make_reference(self.reference_spec())
 
     def build_platform_params(self) -> PlatformParams:
         """``load_platform_params(set_name=plant.parameter_set, overrides=plant.overrides)``."""
@@ -293,17 +303,19 @@ class Scenario:
         None if the duct is disabled.
 
         The paper gives no duct geometry. ``paper_sine``: a straight duct along +X centred on
-        the sine's axis y0 (the platform weaves inside it). ``line`` / ``duct_path``: the duct
-        centre line follows the reference path (sampled every second). Both extend 2 m beyond
+        the sine's axis y0 (the platform weaves inside it); a sine turned by ``yaw0_rad``
+        (``start: at_robot``), a ``line`` or a ``duct_path``: the duct centre line follows the
+        reference path (sampled every second). Both extend 2 m beyond
         the path ends so the start pose and overruns stay inside.
         """
         if not self.duct.enabled:
             return None
         ext = 2.0
         ref = self.build_reference()
-        if self.reference["type"] == "paper_sine":
-            x0 = float(self.reference.get("x0_m", 0.0))
-            y0 = float(self.reference.get("y0_m", 0.0))
+        spec = self.reference_spec()
+        if spec["type"] == "paper_sine" and float(spec.get("yaw0_rad", 0.0)) == 0.0:
+            x0 = float(spec.get("x0_m", 0.0))
+            y0 = float(spec.get("y0_m", 0.0))
             length = float(ref.sample(self.duration_s).x_m) - x0 + 2.0 * ext
             return make_duct_map([(x0 - ext, y0), (x0 - ext + length, y0)], self.duct.width_m)
         smp = ref.sample(np.linspace(0.0, self.duration_s, max(2, round(self.duration_s) + 1)))

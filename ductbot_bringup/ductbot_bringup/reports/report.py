@@ -42,6 +42,9 @@ _T0 = {
     "offline": "simulation start (the reference's t = 0)",
     "trajectory": "the reference trajectory's start (its /reference/trajectory header stamp: "
                   "sim time 0 in the simulator, the reference publisher's start on a robot)",
+    "anchored": "the first odometry the controller answered, where the reference was placed at "
+                "the robot's pose (reference.start: at_robot; the /reference/trajectory header "
+                "stamp)",
     "stamps": "the first /controller/tracking_error sample (the bag has no "
               "/reference/trajectory)",
 }
@@ -60,7 +63,8 @@ def unique_names(runs: Sequence[BagRun]) -> list[str]:
 def time_note(runs: Sequence[BagRun], transient_s: float) -> str:
     """The sentence defining the figures' t = 0 (one clause per kind of run) and the shading."""
     kinds = dict.fromkeys("offline" if not r.topics else
-                          "trajectory" if has_reference_time(r) else "stamps" for r in runs)
+                          ("anchored" if r.reference_start == "anchored" else "trajectory")
+                          if has_reference_time(r) else "stamps" for r in runs)
     return ("Time axis: t = 0 is " + "; or ".join(_T0[k] for k in kinds) + ". Shaded: the "
             f"first {transient_s:g} s, which the metrics leave out.")
 

@@ -47,6 +47,7 @@ FloatArray = NDArray[np.float64]
 
 __all__ = [
     "N_REF_HEAD",
+    "START_MODES",
     "N_SAMPLE",
     "DuctPathReference",
     "LineReference",
@@ -64,6 +65,9 @@ SINE, LINE, DUCT_PATH = 0.0, 1.0, 2.0
 SAMPLE_FIELDS = ("x_m", "y_m", "yaw_rad", "v_mps", "omega_radps", "v_dot_mps2",
                  "omega_dot_radps2")
 N_SAMPLE = 7
+# reference.start: "origin" the spec's own pose at t = 0 (the default); "at_robot" to be placed
+# at the robot's pose (ductbot_control.core.reference_anchor); "anchored" placed so already
+START_MODES = ("origin", "at_robot", "anchored")
 
 
 @dataclass(frozen=True)
@@ -132,11 +136,16 @@ def reference_sample(rr, t_s):
     ω_r [rad/s], v̇_r [m/s²], ω̇_r [rad/s²]); see the classes for each type's equations."""
     kind = rr[REF_TYPE]
     if kind == SINE:
-        v_r, a, x0, y0 = rr[1], rr[2], rr[4], rr[5]
+        v_r, a, x0, y0, psi = rr[1], rr[2], rr[4], rr[5], rr[6]
         w = 2.0 * np.pi * rr[3] / 60.0
         s, c = np.sin(w * t_s), np.cos(w * t_s)
-        return _from_curve(x0 + v_r * t_s, y0 + a * s, v_r, a * w * c, 0.0, -a * w * w * s,
-                           0.0, -a * w * w * w * c)
+        lx, ly, yaw, v, omega, v_dot, omega_dot = _from_curve(
+            v_r * t_s, a * s, v_r, a * w * c, 0.0, -a * w * w * s, 0.0, -a * w * w * w * c)
+        # the curve rotated by psi about (x0, y0): speeds and rates are unchanged (psi = 0
+        # gives the unrotated values bit for bit: 1.0 * u - 0.0 * v == u)
+        cp, sp = np.cos(psi), np.sin(psi)
+        return (x0 + (cp * lx - sp * ly), y0 + (sp * lx + cp * ly), yaw + psi, v, omega, v_dot,
+                omega_dot)
     if kind == LINE:
         x0, y0, yaw, speed, t0 = rr[1], rr[2], rr[3], rr[4], rr[5]
         d = speed * max(t_s - t0, 0.0)
@@ -182,9 +191,13 @@ class _Sampled:
 
 @dataclass(frozen=True)
 class PaperSineReference(_Sampled):
-    """The paper's test trajectory (Sec. 4.1):
+    """The paper's test trajectory (Sec. 4.1), rotated by ``yaw0_rad`` (ψ) about its start:
 
-        X_r(t) = x0 + v_r t,    Y_r(t) = y0 + A sin(Ω t),    Ω = 2π f / 60  [rad/s]
+        .. math::
+
+            [X_r, Y_r](t) = [x_0, y_0] + R(ψ) [v_r t, A \\sin(Ω t)],    Ω = 2π f / 60  [rad/s]
+
+    (Eq. of Sec. 4.1 for ψ = 0; ψ ≠ 0 only places the path elsewhere: ``anchor_spec``).
 
     with ``f`` in cycles per 60 s (the paper writes ``t/60`` and never gives f; f = 1 gives
     a 60 s period, i.e. 3 m of duct per period at v_r = 0.05 m/s).
@@ -200,9 +213,10 @@ class PaperSineReference(_Sampled):
     f: float = 1.0
     x0_m: float = 0.0
     y0_m: float = 0.0
+    yaw0_rad: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("v_r_mps", "amplitude_m", "f", "x0_m", "y0_m"):
+        for name in ("v_r_mps", "amplitude_m", "f", "x0_m", "y0_m", "yaw0_rad"):
             _finite(name, getattr(self, name))
         if self.v_r_mps <= 0.0:
             # the heading atan2(Ẏ, Ẋ) is undefined at zero x-speed
@@ -216,8 +230,9 @@ class PaperSineReference(_Sampled):
         return 2.0 * math.pi * self.f / 60.0
 
     def row(self) -> FloatArray:
-        """Kernel row: [SINE, v_r, A, f, x0, y0]."""
-        return np.array([SINE, self.v_r_mps, self.amplitude_m, self.f, self.x0_m, self.y0_m])
+        """Kernel row: [SINE, v_r, A, f, x0, y0, ψ]."""
+        return np.array([SINE, self.v_r_mps, self.amplitude_m, self.f, self.x0_m, self.y0_m,
+                         self.yaw0_rad])
 
 
 
@@ -377,14 +392,18 @@ def make_reference(spec: Mapping[str, Any]) -> Reference:
     ``{"type": "duct_path", "segments": [{"line": 1.0},
     {"arc": {"radius_m": 0.5, "angle_rad": 1.57}}], "speed_mps": 0.05}``.
 
-    Omitted keys take the dataclass defaults. Unknown types or keys raise ValueError.
+    Omitted keys take the dataclass defaults; ``start`` (:data:`START_MODES`) is where the
+    graph places the reference (``reference_anchor.anchor_spec``), not part of its shape.
+    Unknown types or keys raise ValueError.
     """
     if "type" not in spec:
         raise ValueError(f"reference spec needs a 'type', got keys {sorted(spec)}")
     kind = spec["type"]
-    args = {k: v for k, v in spec.items() if k != "type"}
+    if spec.get("start", "origin") not in START_MODES:  # where the graph places it
+        raise ValueError(f"reference start must be one of {START_MODES}, got {spec['start']!r}")
+    args = {k: v for k, v in spec.items() if k not in ("type", "start")}
     if kind == "paper_sine":
-        _check_keys(kind, args, {"v_r_mps", "amplitude_m", "f", "x0_m", "y0_m"})
+        _check_keys(kind, args, {"v_r_mps", "amplitude_m", "f", "x0_m", "y0_m", "yaw0_rad"})
         return PaperSineReference(**{k: float(v) for k, v in args.items()})
     if kind == "line":
         _check_keys(kind, args, {"x0_m", "y0_m", "yaw_rad", "speed_mps", "t0_s"})
@@ -400,3 +419,4 @@ def make_reference(spec: Mapping[str, Any]) -> Reference:
             segments=tuple(_segment(s) for s in raw), **{k: float(v) for k, v in args.items()}
         )
     raise ValueError(f"unknown reference type {kind!r} (expected paper_sine, line, duct_path)")
+

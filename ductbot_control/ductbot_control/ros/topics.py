@@ -27,6 +27,8 @@ REFERENCE_STATE = Topic("/reference/state", "ductbot_msgs/msg/ReferenceState")
 REFERENCE_TRAJECTORY = Topic("/reference/trajectory", "ductbot_msgs/msg/ReferenceTrajectory",
                              latched=True)
 REFERENCE_PATH = Topic("/reference/path", "nav_msgs/msg/Path", latched=True)
+# reference.start: at_robot next to a driver: the robot's pose at the first answered odometry
+REFERENCE_ANCHOR = Topic("/reference/anchor", "geometry_msgs/msg/PoseStamped", latched=True)
 DUCT_MARKERS = Topic("/duct/markers", "visualization_msgs/msg/MarkerArray", latched=True)
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
 # driver-like sensing and the duct localizer (docs/sensing.md)
