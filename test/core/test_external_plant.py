@@ -61,3 +61,23 @@ def test_odom_timeout_from_the_params_else_the_default() -> None:
     assert external.odom_timeout_s({}, {"odom_timeout_s": 0.5}) == 0.5
     with pytest.raises(ValueError, match="odom_timeout_s"):
         external.odom_timeout_s({"odom_timeout_s": float("nan")}, {})
+
+
+def test_reference_start_defaults_to_at_robot_next_to_a_driver_only() -> None:
+    import yaml
+
+    from ductbot_bringup.graph.node_params import node_parameters
+    from ductbot_bringup.offline.scenario import load_scenario
+
+    def spec(overrides: list[str], external: bool) -> dict[str, object]:
+        params = node_parameters(load_scenario("default", overrides), "realtime", True, external)
+        loaded = yaml.safe_load(params["reference_publisher"]["spec_yaml"])
+        assert isinstance(loaded, dict)
+        return loaded
+
+    assert spec([], external=True)["start"] == "at_robot"  # anchored by the controller
+    assert spec(["reference.start=origin"], external=True)["start"] == "origin"
+    assert "start" not in spec([], external=False)  # the simulator: today's reference
+    anchored = spec(["reference.start=at_robot"], external=False)  # at the initial pose
+    assert anchored["start"] == "anchored"
+    assert (anchored["x0_m"], anchored["y0_m"]) == (-0.02, 0.05)

@@ -57,6 +57,40 @@ def test_exported_domain_is_used_printed_and_written(
     assert "wall time" in log and "sim time" not in log
     record = yaml.safe_load((tmp_path / "run" / "ros_domain.yaml").read_text())
     assert record["ros_domain_id"] == int(domain) and record["source"] == "$ROS_DOMAIN_ID"
+    assert_anchored_at_the_robot_and_ended_with_the_path(tmp_path / "run")  # driver first
+
+
+def assert_anchored_at_the_robot_and_ended_with_the_path(run: Path) -> None:
+    """The recording starts at zero tracking error (reference.start: at_robot, the default
+    next to a driver) and ends at the reference horizon, never past it."""
+    from ductbot_bringup.bags.reader import read_bag
+
+    recorded = read_bag(run / "bag")
+    s = recorded.series
+    assert recorded.reference_start == "anchored" and s["t_s"][0] == 0.0
+    assert max(abs(s["e_x_m"][0]), abs(s["e_y_m"][0]), abs(s["e_yaw_rad"][0])) < 1e-9
+    assert recorded.horizon_s is not None and s["t_s"][-1] <= recorded.horizon_s + 1e-6
+    outcome = json.loads((run / "outcome.json").read_text())
+    assert not outcome["cut_short"] and outcome["exit_code"] == 0, outcome
+
+
+def test_a_driver_started_after_the_stack_is_tracked_from_its_first_command(
+        ros_env: dict[str, str], processes: ProcessGroup, ros_node: object,
+        tmp_path: Path) -> None:
+    from rclpy.node import Node
+
+    from ductbot_control.ros.topics import ODOM, REFERENCE_TRAJECTORY
+
+    assert isinstance(ros_node, Node)
+    proc = bringup(processes, ros_env, tmp_path / "run", "--duration", "3")
+    # the stack is up (recorder on /odom, the reference published) before the driver starts
+    assert spin_until(ros_node, lambda: ros_node.count_subscribers(ODOM.name) >= 1
+                      and ros_node.count_publishers(REFERENCE_TRAJECTORY.name) >= 1, 90.0)
+    processes.start("driver", python_argv(HERE / "fake_driver.py"), ros_env,
+                    log_path=tmp_path / "driver.log")
+    code, log = finish(proc)
+    assert code == 0, log
+    assert_anchored_at_the_robot_and_ended_with_the_path(tmp_path / "run")
 
 
 def test_no_driver_fails_after_the_driver_timeout_saying_what_is_missing(

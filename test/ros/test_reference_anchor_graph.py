@@ -1,0 +1,120 @@
+"""reference.start: at_robot over DDS: the tracking controller anchors the reference at the
+first odometry it answers, the reference publisher re-publishes it there, and odometry past
+the horizon is answered with zero torque and counted.
+
+reference_publisher and tracking_controller run as separate processes; the test node plays
+the driver (odometry with chosen stamps and pose) and listens to everything they publish.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from ductbot_bringup.graph.processes import ProcessGroup
+from ductbot_control.ros import topics
+
+from discovery import spin_until
+
+ROOT = Path(__file__).resolve().parents[2]
+POSE = (1.0, -2.0, 0.5)  # the robot: x [m], y [m], yaw [rad]
+HORIZON_S = 1.0
+PERIOD_NS = 10_000_000
+SAMPLES = 150  # 1.49 s of stamps: 49 past the horizon
+
+
+def start(processes: ProcessGroup, env: dict[str, str], tmp_path: Path, name: str,
+          params: dict[str, Any]) -> None:
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump({name: {"ros__parameters": params}}))
+    exe = ROOT / "install" / "ductbot_control" / "lib" / "ductbot_control" / name
+    processes.start(name, [str(exe), "--ros-args", "--params-file", str(path)], env,
+                    log_path=tmp_path / f"{name}.log")
+
+
+def odometry(stamp_ns: int) -> Any:
+    from builtin_interfaces.msg import Time
+    from nav_msgs.msg import Odometry
+
+    msg = Odometry()
+    msg.header.stamp = Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
+    msg.header.frame_id, msg.child_frame_id = "odom", "base_link"
+    msg.pose.pose.position.x, msg.pose.pose.position.y = POSE[0], POSE[1]
+    msg.pose.pose.orientation.z = math.sin(POSE[2] / 2)
+    msg.pose.pose.orientation.w = math.cos(POSE[2] / 2)
+    return msg
+
+
+def stamp_ns(stamp: Any) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def test_the_controller_anchors_the_reference_and_holds_zero_past_its_horizon(
+        ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any,
+        tmp_path: Path) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from ductbot_control.ros.qos import message_class, qos_for
+
+    spec = {"type": "line", "speed_mps": 0.05, "start": "at_robot"}
+    start(processes, ros_env, tmp_path, "reference_publisher",
+          {"spec_yaml": yaml.safe_dump(spec, default_flow_style=True), "duration_s": HORIZON_S})
+    start(processes, ros_env, tmp_path, "tracking_controller", {})
+    got: dict[str, list[Any]] = {t.name: [] for t in (
+        topics.WHEEL_TORQUES, topics.TRACKING_ERROR, topics.REFERENCE_ANCHOR,
+        topics.REFERENCE_TRAJECTORY)}
+    for t in (topics.WHEEL_TORQUES, topics.TRACKING_ERROR, topics.REFERENCE_ANCHOR,
+              topics.REFERENCE_TRAJECTORY):
+        ros_node.create_subscription(message_class(t.type_name), t.name, got[t.name].append,
+                                     qos_for(t))
+    status: list[dict[str, str]] = []
+    ros_node.create_subscription(
+        DiagnosticArray, topics.DIAGNOSTICS.name,
+        lambda m: status.extend({kv.key: kv.value for kv in s.values} for s in m.status
+                                if s.name == "tracking_controller"), qos_for(topics.DIAGNOSTICS))
+    odom_pub = ros_node.create_publisher(message_class(topics.ODOM.type_name), topics.ODOM.name,
+                                         qos_for(topics.ODOM))
+    # the controller subscribes /odom once it has the (unanchored) trajectory: ready
+    assert spin_until(ros_node, lambda: odom_pub.get_subscription_count() >= 1, 60.0), (
+        (tmp_path / "tracking_controller.log").read_text())
+    t0_ns = time.time_ns()
+    stamps = [t0_ns + k * PERIOD_NS for k in range(SAMPLES)]
+    for s in stamps:
+        odom_pub.publish(odometry(s))
+    answers = got[topics.WHEEL_TORQUES.name]
+
+    def answered() -> bool:
+        return len({stamp_ns(m.header.stamp) for m in answers} & set(stamps)) == SAMPLES
+
+    assert spin_until(ros_node, answered, 30.0), len(answers)
+    # the anchor: the first odometry's stamp and the robot's pose
+    assert spin_until(ros_node, lambda: bool(got[topics.REFERENCE_ANCHOR.name]), 10.0)
+    anchor = got[topics.REFERENCE_ANCHOR.name][-1]
+    assert stamp_ns(anchor.header.stamp) == t0_ns
+    assert (anchor.pose.position.x, anchor.pose.position.y) == POSE[:2]
+    # the reference publisher re-publishes the trajectory there, t = 0 at the anchor
+    trajectories = got[topics.REFERENCE_TRAJECTORY.name]
+    assert spin_until(ros_node, lambda: any(stamp_ns(m.header.stamp) == t0_ns
+                                            for m in trajectories), 10.0)
+    placed = trajectories[-1]
+    assert yaml.safe_load(placed.spec_yaml)["start"] == "anchored"
+    first = placed.samples[0]
+    assert (first.x_m, first.y_m, first.yaw_rad) == pytest.approx(POSE, abs=1e-12)
+    # zero initial tracking error; no errors (no law) past the horizon
+    errors = sorted(got[topics.TRACKING_ERROR.name], key=lambda m: stamp_ns(m.header.stamp))
+    assert stamp_ns(errors[0].header.stamp) == t0_ns
+    assert max(abs(errors[0].e_x_m), abs(errors[0].e_y_m), abs(errors[0].e_yaw_rad)) < 1e-9
+    horizon_ns = t0_ns + round(HORIZON_S * 1e9)
+    assert [stamp_ns(m.header.stamp) for m in errors] == [s for s in stamps if s <= horizon_ns]
+    by_stamp = {stamp_ns(m.header.stamp): m for m in answers}
+    past = [by_stamp[s] for s in stamps if s > horizon_ns]
+    assert len(past) == 49 and all(m.left_nm == m.right_nm == 0.0 for m in past)
+    assert any(by_stamp[s].left_nm != 0.0 for s in stamps if s <= horizon_ns)  # it drove
+    assert spin_until(ros_node, lambda: any(v.get("beyond_horizon") == "49" for v in status),
+                      10.0), status[-1:]
+    assert status[-1]["anchored"] == "True"
