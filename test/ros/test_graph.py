@@ -277,15 +277,16 @@ def test_external_plant_runs_the_graph_against_a_driver_node(
     answers = [m for t, m in msgs["/wheel_torques"] if t in odom_stamps]
     assert len(answers) >= 50  # 3 s of 50 Hz odometry, the first ones before readiness
     assert all(abs(m.left_nm) <= TAU_MAX_NM and abs(m.right_nm) <= TAU_MAX_NM for m in answers)
-    # The reference's t = 0 is the reference publisher's start on the wall clock the driver
-    # stamps with, so the controller tracks a reference near the creeping platform (sampled at
-    # absolute wall time, x_r would be 0.05 m/s * 1.7e9 s away).
+    # reference.start: at_robot (the default next to a driver): t = 0 is the first odometry the
+    # controller answered, on the wall clock the driver stamps with, and the reference starts
+    # at the platform's pose there (sampled at absolute wall time, x_r would be 0.05 m/s *
+    # 1.7e9 s away)
     start = msgs["/reference/trajectory"][-1][1].header.stamp
     start_ns = start.sec * 10**9 + start.nanosec
     answered_ns = [t for t, _ in msgs["/controller/tracking_error"]]
-    assert 0 < min(answered_ns) - start_ns < 30 * 10**9
+    assert min(answered_ns) == start_ns
     errors = [m for _, m in msgs["/controller/tracking_error"]]
     assert errors and all(abs(m.e_x_m) < 0.5 and abs(m.e_y_m) < 0.5 for m in errors)
     from ductbot_bringup.bags.reader import read_bag as read_bag_series
     t_s = read_bag_series(tmp_path / "run" / "bag").series["t_s"]
-    assert 0.0 < t_s[0] < 30.0 and np.all(np.diff(t_s) > 0)  # seconds since t = 0
+    assert t_s[0] == 0.0 and np.all(np.diff(t_s) > 0)  # seconds since t = 0
