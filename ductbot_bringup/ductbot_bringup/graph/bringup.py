@@ -36,6 +36,7 @@ import yaml
 
 from ductbot_bringup.errors import RunFailed, exit_with, guarded, request_prompt_exit
 from ductbot_bringup.graph import external as driver_side
+from ductbot_bringup.graph.network import choose_network
 from ductbot_bringup.graph.node_params import node_parameters, write_params_files
 from ductbot_bringup.graph.probe import Probe
 from ductbot_bringup.graph.processes import (
@@ -45,11 +46,18 @@ from ductbot_bringup.graph.processes import (
     ros_environment,
     write_pids,
 )
-from ductbot_bringup.graph.run_args import add_arguments, run_directory, scenario_from_args
+from ductbot_bringup.graph.robot import Robot, offer_driver_limits
+from ductbot_bringup.graph.run_args import (
+    add_arguments,
+    exit_code,
+    run_directory,
+    scenario_from_args,
+)
 from ductbot_bringup.graph.summary import preload, print_summary
 from ductbot_bringup.offline.scenario import Scenario
 from ductbot_bringup.reports.foxglove import write_layout
 from ductbot_bringup.reports.outcome import Outcome, write_outcome
+from ductbot_control.core.command_auth import new_key, write_key
 from ductbot_control.ros.parameters import node_defaults
 from ductbot_control.ros.topics import ODOM, WHEEL_TORQUES, graph_topics
 
@@ -82,6 +90,12 @@ class GraphRun:
     time_mode: str
     external_plant: bool
     record: bool
+    robot: Robot | None = None  # --robot: the nominal model (in the scenario) and the limits
+
+    @property
+    def command_key_file(self) -> Path:
+        """The run's command key (0600; removed when the run ends: worthless afterwards)."""
+        return self.directory / "secrets" / "command_key"
 
     @property
     def bag(self) -> Path:
@@ -89,12 +103,6 @@ class GraphRun:
 
     def log(self, name: str) -> Path:
         return self.directory / "logs" / f"{name}.log"
-
-
-def at_robot(params: dict[str, dict[str, Any]]) -> bool:
-    """The reference is anchored at the robot by the controller (``start: at_robot``)."""
-    spec = yaml.safe_load(params["reference_publisher"]["spec_yaml"])
-    return isinstance(spec, dict) and spec.get("start") == "at_robot"
 
 
 def last_error_line(log: Path | None) -> str:
@@ -110,7 +118,8 @@ def last_error_line(log: Path | None) -> str:
 
 class Bringup:
     def __init__(self, run: GraphRun, domain_id: int, progress: bool = True,
-                 lease: DomainLease | None = None, driver_timeout_s: float = 60.0) -> None:
+                 lease: DomainLease | None = None, driver_timeout_s: float = 60.0,
+                 discovery_range: str = "LOCALHOST") -> None:
         self.run = run
         self.driver_timeout_s = driver_timeout_s
         self.domain_id = domain_id
@@ -121,11 +130,15 @@ class Bringup:
         self.codes: dict[str, int] = {}
         self.stop_timeline: dict[str, float] = {}  # seconds from the stop's start
         (run.directory / "logs").mkdir(parents=True, exist_ok=True)
-        self.env = ros_environment(domain_id, log_dir=run.directory / "ros_log")
+        self.env = ros_environment(domain_id, log_dir=run.directory / "ros_log",
+                                   discovery_range=discovery_range)
         self.env["RCUTILS_COLORIZED_OUTPUT"] = "0"
 
     def _start(self, name: str, argv: list[str]) -> ManagedProcess:
-        proc = self.group.start(name, argv, self.env, self.run.log(name))
+        # if this process dies, the kernel kills the nodes at once (an orphan has nothing to
+        # flush) and asks the recorder to finalise the bag (graph.processes)
+        death = signal.SIGTERM if name == "recorder" else signal.SIGKILL
+        proc = self.group.start(name, argv, self.env, self.run.log(name), death_signal=death)
         write_pids(self.run.directory / "pids.json", self.group.processes)
         return proc
 
@@ -170,8 +183,18 @@ class Bringup:
     def execute(self) -> dict[str, int]:
         """Runs the graph to the end (or failure/interruption); returns exit codes by node."""
         run = self.run
-        params = node_parameters(run.scenario, run.time_mode, run.record, run.external_plant)
+        # a fresh key per run, by path only: the controller signs, the simulator verifies
+        key_file = (None if run.external_plant
+                    else write_key(run.command_key_file, new_key()))
+        params = node_parameters(run.scenario, run.time_mode, run.record, run.external_plant,
+                                 command_key_file=key_file)
+        if run.robot is not None and "platform_sim" in params:  # the simulator as its driver
+            params["platform_sim"]["command_timeout_s"] = run.robot.command_timeout_s
         files = write_params_files(params, run.directory / "params")
+        if run.robot is not None and run.external_plant:
+            tau_max_nm = run.scenario.build_platform_params().tau_max_nm
+            print(offer_driver_limits(run.robot, tau_max_nm, files["tracking_controller"].parent),
+                  file=sys.stderr, flush=True)
         probe = Probe(self.domain_id)
         self.probe = probe
         failed = False
@@ -187,7 +210,7 @@ class Bringup:
                 if name in files:
                     self._start_node(package, name, files[name])
             duration = run.scenario.duration_s
-            anchoring = run.external_plant and at_robot(params)
+            anchoring = run.external_plant and driver_side.at_robot(params)
             watch = None
             if run.external_plant:
                 self._wait_for_driver(probe)
@@ -246,6 +269,7 @@ class Bringup:
             # the probe stays until the nodes flushed their last messages
             self.codes = self.stop(prompt=failed)
             probe.close()
+            run.command_key_file.unlink(missing_ok=True)
         return self.codes
 
     def stop(self, prompt: bool = False) -> dict[str, int]:
@@ -287,27 +311,30 @@ def add_parser(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     # The whole input is checked before anything is created (a refusal leaves nothing behind).
-    scenario = scenario_from_args(args)
+    scenario, robot = scenario_from_args(args)
     external = args.plant == "external"
     time_mode = "realtime" if external else args.time_mode
     if not (math.isfinite(args.driver_timeout) and args.driver_timeout > 0.0):
         raise ValueError(f"--driver-timeout must be > 0, got {args.driver_timeout!r}")
     chosen, source = driver_side.resolve_domain(args.domain_id, os.environ)
+    network = choose_network(args.network, os.environ)
     for package, name in (*NODES, ("ductbot_bringup", "recorder")):
         executable(package, name)
     directory = run_directory(scenario, args.out)
     node_parameters(scenario, time_mode, not args.no_record, external)
-    graph = GraphRun(scenario, directory, time_mode, external, not args.no_record)
+    graph = GraphRun(scenario, directory, time_mode, external, not args.no_record, robot)
     lease = DomainLease() if chosen is None else None
     domain_id = lease.domain_id if lease is not None else int(chosen or 0)
     try:
         directory.mkdir(parents=True, exist_ok=True)
         (directory / "scenario.yaml").write_text(
             yaml.safe_dump(scenario.to_dict(), sort_keys=False))
-        print(driver_side.announce_domain(domain_id, source, directory), file=sys.stderr,
-              flush=True)
+        print(driver_side.announce_domain(domain_id, source, directory, network),
+              file=sys.stderr, flush=True)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = network.discovery_range  # the probe's
         bringup = Bringup(graph, domain_id, progress=not args.quiet, lease=lease,
-                          driver_timeout_s=args.driver_timeout)
+                          driver_timeout_s=args.driver_timeout,
+                          discovery_range=network.discovery_range)
     except OSError:
         shutil.rmtree(directory, ignore_errors=True)
         if lease is not None:
@@ -332,39 +359,30 @@ def run(args: argparse.Namespace) -> int:
         if lease is not None:
             lease.release()
     print(f"run directory: {directory}", file=sys.stderr)
-    (directory / "exit_codes.json").write_text(json.dumps(codes, indent=2))
     cause = failure or ("interrupted" if bringup.interrupted else None)
     outcome = None
+    try:
+        (directory / "exit_codes.json").write_text(json.dumps(codes, indent=2))
+        if graph.record:
+            write_layout(directory, scenario.build_platform_params().tau_max_nm)  # next to the bag
+    except OSError as exc:  # the run's own failure, if any, stays the reported cause
+        failure = failure or f"cannot write the run's outputs in {directory}: {exc}"
     if graph.record:
         started = time.monotonic()
-        outcome = print_summary(graph, cause)
-        write_layout(directory, scenario.build_platform_params().tau_max_nm)  # next to the bag
+        outcome = print_summary(graph, cause)  # never raises
         bringup.stop_timeline["summary_s"] = time.monotonic() - started
-    (directory / "stop_timeline.json").write_text(json.dumps(
-        {"prompt": failure is not None, **bringup.stop_timeline}, indent=2))
-    code = exit_code(graph, failure, bringup.interrupted, codes)
-    write_outcome(directory, outcome or Outcome(float("nan"), scenario.duration_s, cause), code)
+    code = exit_code(failure, bringup.interrupted, codes, graph.log)
+    try:
+        (directory / "stop_timeline.json").write_text(json.dumps(
+            {"prompt": failure is not None, **bringup.stop_timeline}, indent=2))
+        write_outcome(directory, outcome or Outcome(float("nan"), scenario.duration_s, cause),
+                      code)
+    except OSError as exc:
+        print(f"ductbot run: warning: cannot write the run's outcome in {directory}: {exc}",
+              file=sys.stderr)
     if failure is not None:
         request_prompt_exit()
     return code
-
-
-def exit_code(graph: GraphRun, failure: str | None, interrupted: bool,
-              codes: dict[str, int]) -> int:
-    """The run's exit code, with its last line: 1 failed, 130 interrupted, 1 a node that did
-    not stop cleanly, else 0."""
-    if failure is not None:
-        print(f"ductbot run: FAILED: {failure}", file=sys.stderr)
-        return 1
-    if interrupted:
-        print("ductbot run: interrupted; the bag was finalised", file=sys.stderr)
-        return 130
-    bad = {name: code for name, code in codes.items() if code != 0}
-    if bad:
-        logs = ", ".join(f"{n} (code {c}, log {graph.log(n)})" for n, c in bad.items())
-        print(f"ductbot run: FAILED: node(s) did not stop cleanly: {logs}", file=sys.stderr)
-        return 1
-    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -25,7 +25,18 @@ def preload() -> None:
 def print_summary(graph: GraphRun, cause: str | None = None) -> Outcome | None:
     """Metrics of the recording (same definitions as `ductbot simulate`), its loss report and,
     for a run cut short (``cause``: what ended it early), how far it got; returns the run's
-    :class:`Outcome` (None: the bag could not be read)."""
+    :class:`Outcome` (None: the bag could not be read).
+
+    Never raises: whatever goes wrong here is one line on stderr, so it can never mask the
+    run's own outcome (a node that died, an interruption) printed after it."""
+    try:
+        return _print_summary(graph, cause)
+    except Exception as exc:  # a defect here must not replace the run's own cause
+        print(f"summary unavailable: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return None
+
+
+def _print_summary(graph: GraphRun, cause: str | None) -> Outcome | None:
     from ductbot_bringup.bags.reader import read_bag
     from ductbot_bringup.bags.recorder import report_path
     from ductbot_bringup.cli.simulate import summary_table
@@ -45,6 +56,8 @@ def print_summary(graph: GraphRun, cause: str | None = None) -> Outcome | None:
     if outcome.cut_short:
         print(f"run {outcome.describe()}")
     metrics = compute_metrics(recorded.series)
+    # what the controller ran on; the metrics are of the truth (/sim/truth/odom)
+    metrics["feedback"] = graph.scenario.feedback
     (graph.directory / "metrics.json").write_text(
         json.dumps(to_json_safe(metrics), indent=2, sort_keys=True))
     print(summary_table([(graph.scenario.name, metrics)]))
