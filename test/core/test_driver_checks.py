@@ -180,3 +180,14 @@ def test_plan_refuses_bad_input() -> None:
         Plan(fraction=0.9)
     with pytest.raises(ValueError, match="odom topic"):
         Plan(odom_topic="odom")
+
+
+def test_only_finite_positive_declared_limits_are_used() -> None:
+    from ductbot_bringup.driver_check.declared import usable
+
+    assert usable({"tau_max_nm": 0.8, "command_timeout_s": 0.3}) == {
+        "tau_max_nm": 0.8, "command_timeout_s": 0.3}
+    assert usable({"platform.tau_max_nm": 0.95}) == {"tau_max_nm": 0.95}  # the simulator's
+    assert usable({"tau_max_nm": 0.7, "platform.tau_max_nm": 0.95}) == {"tau_max_nm": 0.7}
+    for hostile in (math.nan, math.inf, -0.2, 0.0):
+        assert usable({"tau_max_nm": hostile, "command_timeout_s": hostile}) == {}

@@ -62,13 +62,18 @@ def test_check_driver_passes_against_the_simulator_and_the_template(
         driver: str, processes: ProcessGroup, ros_env: dict[str, str], ros_node: object,
         tmp_path: Path) -> None:
     argv = [str(executable("ductbot_sim", driver))]
-    if driver == "platform_sim":
+    if driver == "platform_sim":  # declares platform.tau_max_nm 0.95, command_timeout_s 0.2
         argv += ["--ros-args", "-p", "time_mode:=realtime"]
+        declared = "command_timeout_s 0.2, tau_max_nm 0.95"
+    else:  # limits of its own, which check-driver reads from its parameters
+        argv += ["--ros-args", "-p", "tau_max_nm:=0.8", "-p", "command_timeout_s:=0.3"]
+        declared = "command_timeout_s 0.3, tau_max_nm 0.8"
     code, out, err = start_and_check(processes, ros_env, ros_node, driver, argv, tmp_path)
     verdicts = rows(out)
     assert code == 0, f"{out}\n{err}"
     assert len(verdicts) == 16 and set(verdicts.values()) == {"PASS"}, out
     assert "WHEELS WILL TURN" in err and "20 % of the limit" in err
+    assert f"/{driver} declares {declared}; checking against command_timeout_s " in err, err
 
 
 @pytest.mark.parametrize(("fault", "named"), [

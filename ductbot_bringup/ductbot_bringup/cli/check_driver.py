@@ -7,6 +7,10 @@ watchdog, and judges from the driver's own /odom, /joint_states and /diagnostics
 pass/fail table with the measured figures. Takes about 15 s after the driver is found and
 leaves it commanded to zero torque.
 
+The limits checked against are the flags, else what the driver declares in its ROS parameters
+(``tau_max_nm`` or ``platform.tau_max_nm``, ``command_timeout_s``: driver_check/declared.py),
+else the contract's 0.95 N*m and 0.2 s.
+
 Exit codes: 0 every check passed; 1 a check failed or no driver was found; 2 bad input;
 130 interrupted.
 """
@@ -14,6 +18,7 @@ Exit codes: 0 every check passed; 1 a check failed or no driver was found; 2 bad
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import sys
@@ -33,10 +38,12 @@ def add_parser(subparsers: Any) -> None:
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--domain-id", type=int, default=None,
                    help="ROS_DOMAIN_ID of the driver (default: $ROS_DOMAIN_ID, else 0)")
-    p.add_argument("--command-timeout", type=float, default=CONTRACT_COMMAND_TIMEOUT_S,
-                   metavar="S", help="the driver's command_timeout_s (default 0.2)")
-    p.add_argument("--tau-max", type=float, default=CONTRACT_TAU_MAX_NM, metavar="NM",
-                   help="the driver's torque limit per side [N*m] (default 0.95)")
+    p.add_argument("--command-timeout", type=float, default=None, metavar="S",
+                   help="the driver's command_timeout_s (default: what the driver declares "
+                        "in its parameters, else the contract's 0.2)")
+    p.add_argument("--tau-max", type=float, default=None, metavar="NM",
+                   help="the driver's torque limit per side [N*m] (default: what the driver "
+                        "declares, tau_max_nm or platform.tau_max_nm, else 0.95)")
     p.add_argument("--odom-topic", default="/odom", metavar="T", help="default /odom")
     p.add_argument("--rate-hz", type=float, default=None, metavar="HZ",
                    help="declared odometry rate to hold /odom to (default: only steadiness)")
@@ -45,6 +52,10 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--discovery-timeout", type=float, default=15.0, metavar="S",
                    help="wait this long for the driver (default 15)")
     p.set_defaults(run=run)
+
+
+def _or(flag: float | None, contract: float) -> float:
+    return contract if flag is None else flag
 
 
 def domain_from(args: argparse.Namespace) -> int:
@@ -57,17 +68,13 @@ def run(args: argparse.Namespace) -> int:
     from ductbot_bringup.driver_check.runner import Session
 
     domain = domain_from(args)
-    plan = Plan(command_timeout_s=args.command_timeout, tau_max_nm=args.tau_max,
-                fraction=args.fraction, discovery_timeout_s=args.discovery_timeout,
-                odom_topic=args.odom_topic)
+    flags = {"command_timeout_s": args.command_timeout, "tau_max_nm": args.tau_max}
+    plan = Plan(command_timeout_s=_or(args.command_timeout, CONTRACT_COMMAND_TIMEOUT_S),
+                tau_max_nm=_or(args.tau_max, CONTRACT_TAU_MAX_NM), fraction=args.fraction,
+                discovery_timeout_s=args.discovery_timeout, odom_topic=args.odom_topic)
     if args.rate_hz is not None and not (math.isfinite(args.rate_hz) and args.rate_hz > 0):
         raise ValueError(f"--rate-hz must be finite and > 0, got {args.rate_hz!r}")
-    print(f"check-driver: domain {domain}, command_timeout_s {plan.command_timeout_s:g}, "
-          f"tau_max {plan.tau_max_nm:g} N*m\n"
-          "On a real robot the WHEELS WILL TURN: put it on blocks. Valid commands are "
-          f"{100 * plan.fraction:.0f} % of the limit ({plan.valid_nm:.3g} N*m per side, "
-          f"{plan.window_s:g} s at a time); over-limit commands ({OVER_LIMIT_FACTOR:g} x the "
-          "limit) are sent briefly and must be rejected.", file=sys.stderr, flush=True)
+    print(f"check-driver: domain {domain}: waiting for a driver", file=sys.stderr, flush=True)
     session = Session(domain, plan)
     try:
         if not session.wait_for_driver():
@@ -75,6 +82,18 @@ def run(args: argparse.Namespace) -> int:
                   f"message and /wheel_torques subscriber within "
                   f"{plan.discovery_timeout_s:g} s", file=sys.stderr)
             return 1
+        driver, declared = session.declared_limits()
+        plan = dataclasses.replace(plan, **{k: v for k, v in declared.items()
+                                            if flags[k] is None})
+        session.use_plan(plan)
+        print(f"check-driver: driver {driver or '?'} declares "
+              + (", ".join(f"{k} {v:g}" for k, v in sorted(declared.items())) or "no limits")
+              + f"; checking against command_timeout_s {plan.command_timeout_s:g} s, "
+              f"tau_max {plan.tau_max_nm:g} N*m\n"
+              "On a real robot the WHEELS WILL TURN: put it on blocks. Valid commands are "
+              f"{100 * plan.fraction:.0f} % of the limit ({plan.valid_nm:.3g} N*m per side, "
+              f"{plan.window_s:g} s at a time); over-limit commands ({OVER_LIMIT_FACTOR:g} x "
+              "the limit) are sent briefly and must be rejected.", file=sys.stderr, flush=True)
         recording = session.run()
     except KeyboardInterrupt:
         session.finish()

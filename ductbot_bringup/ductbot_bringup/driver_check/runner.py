@@ -128,6 +128,20 @@ class Session:
         node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, self._on_diagnostics,
                                  qos_for(topics.DIAGNOSTICS))
 
+    def declared_limits(self, timeout_s: float = 3.0) -> tuple[str | None, dict[str, float]]:
+        """The driver's name and the limits it declares (driver_check/declared.py)."""
+        from ductbot_bringup.driver_check.declared import declared_limits, driver_node_name
+
+        driver = driver_node_name(self.node, self.plan.odom_topic)
+        if driver is None:
+            return None, {}
+        return driver, declared_limits(self.node, self.executor, driver, timeout_s)
+
+    def use_plan(self, plan: Plan) -> None:
+        """Runs with ``plan`` (the driver's declared limits) from now on."""
+        self.plan = plan
+        self.rec.command_timeout_s = plan.command_timeout_s
+
     # --- recording ----------------------------------------------------------------------------
     def _on_clock(self, msg: Any) -> None:
         self.clock_stamps_s.append(_stamp_ns(msg.clock) * 1e-9)
