@@ -47,19 +47,21 @@ def declared_limits(node: Any, executor: Any, driver: str, timeout_s: float
     from rcl_interfaces.msg import ParameterType
     from rcl_interfaces.srv import GetParameters
 
-    names = [name for group in LIMIT_PARAMETERS.values() for name in group]
     client = node.create_client(GetParameters, f"{driver}/get_parameters")
+    values: dict[str, Any] = {}
     try:
         if not client.wait_for_service(timeout_sec=timeout_s):
             return {}
-        future = client.call_async(GetParameters.Request(names=names))
         deadline = time.monotonic() + timeout_s
-        while not future.done() and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-        result = future.result() if future.done() else None
-        if result is None or len(result.values) != len(names):
-            return {}
-        return usable({name: v.double_value for name, v in zip(names, result.values, strict=True)
-                       if v.type == ParameterType.PARAMETER_DOUBLE})
+        # one name per request: rclpy answers nothing at all if one of them is not declared
+        for name in (n for group in LIMIT_PARAMETERS.values() for n in group):
+            future = client.call_async(GetParameters.Request(names=[name]))
+            while not future.done() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+            result = future.result() if future.done() else None
+            if result is not None and len(result.values) == 1 and \
+                    result.values[0].type == ParameterType.PARAMETER_DOUBLE:
+                values[name] = result.values[0].double_value
+        return usable(values)
     finally:
         node.destroy_client(client)
