@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -58,7 +59,7 @@ POLL_PERIOD_S = 0.005  # the recorder takes waiting messages at least this often
 DRAIN_QUIET_S = 0.3  # after SIGINT: the graph's last messages may still be on their way
 PROMPT_DRAIN_QUIET_S = 0.05  # after SIGTERM: what arrived is taken, nothing more is coming
 ORPHAN_DRAIN_QUIET_S = 0.1  # the same when the supervisor died (the peers are stopping too)
-ORPHAN_GRACE_S = 2.0  # an orphaned recorder still finalising after this long exits hard
+ORPHAN_GRACE_S = 1.5  # an orphaned recorder still finalising after this long exits hard
 INFINITE = QosTime(2147483647, 4294967295)  # rosbag2's spelling of an infinite duration
 
 
@@ -158,10 +159,10 @@ class Recorder(Node):
                 self.get_logger().error(f"{topic.name}: message not recorded ({exc!r}); "
                                         "counted as unwritable")
 
-    def flush(self) -> None:
+    def flush(self, flush_period_s: float) -> None:
         """Makes the bag durable so far and notes the publisher counts (loss accounting)."""
         self.writer.note_publishers({t.name: self.count_publishers(t.name) for t in self.topics})
-        self.writer.flush()
+        self.writer.flush(flush_period_s)
 
     def maybe_split(self) -> None:
         if not self.split:
@@ -256,7 +257,7 @@ def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> 
         if not recorder.poll():
             time.sleep(POLL_PERIOD_S)  # nothing waiting: the polling period, not a wait
         if time.monotonic() >= next_flush:
-            recorder.flush()
+            recorder.flush(flush_period_s)
             recorder.maybe_split()
             next_flush = time.monotonic() + flush_period_s
     # Take what is still in flight: poll until a quiet period passes without one (at most 5 s).
@@ -271,5 +272,15 @@ def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> 
             time.sleep(POLL_PERIOD_S)
 
 
+def entry() -> None:
+    """The executable: :func:`main`, then exit without the interpreter's teardown (0.4-0.5 s
+    under load after everything is written, closed and rclpy shut down: the bulk of the time
+    an orphaned recorder outlived its supervisor)."""
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    entry()

@@ -36,6 +36,7 @@ import yaml
 
 from ductbot_bringup.errors import RunFailed, exit_with, guarded, request_prompt_exit
 from ductbot_bringup.graph import external as driver_side
+from ductbot_bringup.graph import run_key
 from ductbot_bringup.graph.network import choose_network
 from ductbot_bringup.graph.node_params import node_parameters, write_params_files
 from ductbot_bringup.graph.probe import Probe
@@ -57,7 +58,6 @@ from ductbot_bringup.graph.summary import preload, print_summary
 from ductbot_bringup.offline.scenario import Scenario
 from ductbot_bringup.reports.foxglove import write_layout
 from ductbot_bringup.reports.outcome import Outcome, write_outcome
-from ductbot_control.core.command_auth import new_key, write_key
 from ductbot_control.ros.parameters import node_defaults
 from ductbot_control.ros.topics import ODOM, WHEEL_TORQUES, graph_topics
 
@@ -90,12 +90,8 @@ class GraphRun:
     time_mode: str
     external_plant: bool
     record: bool
+    command_key: Path | None = None  # --command-key (graph/run_key.py)
     robot: Robot | None = None  # --robot: the nominal model (in the scenario) and the limits
-
-    @property
-    def command_key_file(self) -> Path:
-        """The run's command key (0600; removed when the run ends: worthless afterwards)."""
-        return self.directory / "secrets" / "command_key"
 
     @property
     def bag(self) -> Path:
@@ -183,9 +179,8 @@ class Bringup:
     def execute(self) -> dict[str, int]:
         """Runs the graph to the end (or failure/interruption); returns exit codes by node."""
         run = self.run
-        # a fresh key per run, by path only: the controller signs, the simulator verifies
-        key_file = (None if run.external_plant
-                    else write_key(run.command_key_file, new_key()))
+        # by path only: the controller signs, the simulator (or the driver) verifies
+        key_file = run_key.prepare(run.directory, run.command_key, run.external_plant)
         params = node_parameters(run.scenario, run.time_mode, run.record, run.external_plant,
                                  command_key_file=key_file)
         if run.robot is not None and "platform_sim" in params:  # the simulator as its driver
@@ -197,7 +192,7 @@ class Bringup:
                   file=sys.stderr, flush=True)
         probe = Probe(self.domain_id)
         self.probe = probe
-        failed = False
+        failed = True  # until the run ends normally (or is interrupted)
         try:
             if run.record:
                 names = [t.name for t in graph_topics(run.scenario.feedback)]
@@ -261,15 +256,15 @@ class Bringup:
                         print(line, file=sys.stderr, flush=True)
                 if done:
                     break
+            failed = False
         except RunFailed as exc:
-            failed = True
             print(f"ductbot run: {exc}; stopping the graph", file=sys.stderr, flush=True)
             raise
         finally:
             # the probe stays until the nodes flushed their last messages
             self.codes = self.stop(prompt=failed)
             probe.close()
-            run.command_key_file.unlink(missing_ok=True)
+            run_key.discard(run.directory)
         return self.codes
 
     def stop(self, prompt: bool = False) -> dict[str, int]:
@@ -318,11 +313,12 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--driver-timeout must be > 0, got {args.driver_timeout!r}")
     chosen, source = driver_side.resolve_domain(args.domain_id, os.environ)
     network = choose_network(args.network, os.environ)
+    key = run_key.checked(args.command_key)
     for package, name in (*NODES, ("ductbot_bringup", "recorder")):
         executable(package, name)
     directory = run_directory(scenario, args.out)
     node_parameters(scenario, time_mode, not args.no_record, external)
-    graph = GraphRun(scenario, directory, time_mode, external, not args.no_record, robot)
+    graph = GraphRun(scenario, directory, time_mode, external, not args.no_record, key, robot)
     lease = DomainLease() if chosen is None else None
     domain_id = lease.domain_id if lease is not None else int(chosen or 0)
     try:

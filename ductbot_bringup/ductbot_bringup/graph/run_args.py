@@ -56,6 +56,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="allow discovery beyond this computer (ROS_AUTOMATIC_DISCOVERY_RANGE, "
                         "default SUBNET; ROS_STATIC_PEERS): trusted = a network you control, "
                         "secured = SROS2 enforced (docs/security.md); without it: LOCALHOST")
+    p.add_argument("--command-key", type=Path, default=None, metavar="FILE",
+                   help="command key file (0600) instead of a fresh one per run (docs/security.md)")
     p.add_argument("--robot", type=Path, default=None, metavar="FILE",
                    help="robot description YAML: the controller's nominal model and the "
                         "driver's limits (docs/robot.md)")
