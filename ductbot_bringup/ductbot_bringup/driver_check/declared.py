@@ -21,8 +21,8 @@ LIMIT_PARAMETERS = {"tau_max_nm": ("tau_max_nm", "platform.tau_max_nm"),
 def driver_node_name(node: Any, odom_topic: str) -> str | None:
     """The fully qualified name of the one node publishing ``odom_topic`` (None: not one)."""
     infos = node.get_publishers_info_by_topic(odom_topic)
-    if len(infos) != 1:
-        return None
+    if len(infos) != 1 or "_UNKNOWN_" in infos[0].node_name + infos[0].node_namespace:
+        return None  # several, none, or its node's name not discovered yet
     namespace = infos[0].node_namespace.rstrip("/")
     return f"{namespace}/{infos[0].node_name}"
 
@@ -50,9 +50,11 @@ def declared_limits(node: Any, executor: Any, driver: str, timeout_s: float
     client = node.create_client(GetParameters, f"{driver}/get_parameters")
     values: dict[str, Any] = {}
     try:
-        if not client.wait_for_service(timeout_sec=timeout_s):
-            return {}
         deadline = time.monotonic() + timeout_s
+        while not client.service_is_ready():  # spinning: the odometry keeps being taken
+            if time.monotonic() > deadline:
+                return {}
+            executor.spin_once(timeout_sec=0.05)
         # one name per request: rclpy answers nothing at all if one of them is not declared
         for name in (n for group in LIMIT_PARAMETERS.values() for n in group):
             future = client.call_async(GetParameters.Request(names=[name]))

@@ -151,10 +151,15 @@ class Session:
         """The driver's name and the limits it declares (driver_check/declared.py)."""
         from ductbot_bringup.driver_check.declared import declared_limits, driver_node_name
 
+        deadline = time.monotonic() + timeout_s
         driver = driver_node_name(self.node, self.plan.odom_topic)
+        while driver is None and time.monotonic() < deadline:  # its node name comes later
+            self.executor.spin_once(timeout_sec=0.05)
+            driver = driver_node_name(self.node, self.plan.odom_topic)
         if driver is None:
             return None, {}
-        return driver, declared_limits(self.node, self.executor, driver, timeout_s)
+        return driver, declared_limits(self.node, self.executor, driver,
+                                       max(0.5, deadline - time.monotonic()))
 
     def use_plan(self, plan: Plan) -> None:
         """Runs with ``plan`` (the driver's declared limits) from now on."""
