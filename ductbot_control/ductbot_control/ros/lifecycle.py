@@ -132,6 +132,10 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
             # SIGTERM or orphaned (supervisor died): do not wait long on readers that may be dead
             wait_for_acks(node.publishers, timeout_s=PROMPT_ACK_TIMEOUT_S
                           if prompt_stop_requested() else ACK_TIMEOUT_S)
+            if prompt_stop_requested() and sys.exc_info()[0] is None:
+                # delivered: skip destroying the node and the DDS participant too (suspected,
+                # not confirmed, in one 2.4 s node stop of 4 measured next to a dead driver)
+                exit_promptly(0)
             node.destroy_node()
         rclpy.try_shutdown()
     if prompt_stop_requested():  # a clean stop (an exception or exit code went out above)
