@@ -31,7 +31,8 @@ def _variant(base: Scenario, i: int) -> Scenario:
 
 SENSED_ONLY = {"x_est_m", "y_est_m", "yaw_est_rad", "y_d_m", "y_d_est_m", "std_y_d_m",
                "localizer_status", "lateral_est_error_m", "yaw_est_error_rad",
-               *(f"range_{name}_m" for name in RANGER_LAYOUT_NAMES)}
+               *(f"range_{name}_m" for name in RANGER_LAYOUT_NAMES
+                 if name not in ("left", "right"))}  # the truth mode has the left/right pair
 
 
 def test_series_has_every_column_one_row_per_control_period() -> None:
@@ -39,7 +40,7 @@ def test_series_has_every_column_one_row_per_control_period() -> None:
     series = run_scenario(s).series
     assert set(series) == set(COLUMN_NAMES) - SENSED_ONLY
     sensed = run_scenario(s.with_overrides(["feedback=localizer"])).series
-    left_right = {"range_L_m", "range_R_m", "range_left_m", "range_right_m"}
+    left_right = {"range_left_m", "range_right_m"}  # the truth mode's left/right pair
     assert set(sensed) == set(COLUMN_NAMES) - left_right
     assert validate(series) == s.n_steps == 100
     assert_allclose(series["t_s"], np.arange(100) * 0.01)
@@ -90,6 +91,18 @@ def test_scenarios_group_by_duration_and_rate_and_keep_input_order() -> None:
             assert_array_equal(r.series[name], single[name], err_msg=name)
 
 
+def test_without_ranges_only_the_range_columns_are_left_out() -> None:
+    s = load_scenario("duct_bend", [*SHORT, "feedback=truth"])  # ranges after the loop
+    full = run_batch([s])[0].series
+    lean = run_batch([s], with_ranges=False)[0].series
+    assert set(full) - set(lean) == {"range_left_m", "range_right_m"}
+    for name in lean:  # the ranges never feed back: every other column is the same
+        assert_array_equal(lean[name], full[name], err_msg=name)
+    sensed = load_scenario("duct_bend", [*SHORT, "feedback=localizer"])
+    readings = {k for k in run_batch([sensed])[0].series if k.startswith("range_")}
+    assert readings and readings <= set(run_batch([sensed], with_ranges=False)[0].series)
+
+
 def test_seed_reproducibility() -> None:
     s = load_scenario("default", SHORT)
     first, again = run_scenario(s).series, run_scenario(s).series
@@ -102,7 +115,7 @@ def test_no_duct_leaves_the_duct_columns_out_and_progress_reaches_the_end() -> N
     s = load_scenario("straight_no_brush", [*SHORT, "duct.enabled=false"])
     calls: list[tuple[int, int]] = []
     series = run_scenario(s, progress=lambda done, total: calls.append((done, total))).series
-    assert not {"range_L_m", "range_R_m", "wall_contact"} & set(series)
+    assert not {"range_left_m", "range_right_m", "wall_contact"} & set(series)
     assert calls[-1] == (s.n_steps, s.n_steps)
     assert len(calls) >= 2 and [c[0] for c in calls] == sorted({c[0] for c in calls})
 
@@ -118,7 +131,7 @@ def test_rigid_brush_free_line_tracking_converges(name: str) -> None:
 
 def test_series_csv_and_npz_round_trip(tmp_path: Path) -> None:
     series = run_scenario(load_scenario("default", ["duration_s=0.2"])).series
-    series["range_L_m"][3] = np.inf  # no echo
+    series["range_front_left_m"][3] = np.inf  # no echo (NaN elsewhere: did not fire)
     series["icr_x_m"][0] = np.nan  # undefined while not turning
     header = write_csv(series, tmp_path / "timeseries.csv").read_text().splitlines()[0]
     assert header.split(",")[0] == "t_s" and "e_y_m" in header.split(",")

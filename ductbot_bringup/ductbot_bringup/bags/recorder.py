@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
 import sys
 import time
@@ -243,10 +242,10 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"far can be rescued with `ductbot recover {args.out}`", file=sys.stderr)
         code = RUNTIME_FAILURE
     finally:
-        recorder.destroy_node()
-        rclpy.try_shutdown()
-    if stop["prompt"] or supervisor_gone():  # the bag is closed: skip the interpreter teardown
-        exit_promptly(code)
+        # stopped last (SIGTERM) or orphaned: the peers are gone, no DDS goodbye (0.1-0.5 s)
+        if not (stop["prompt"] or supervisor_gone()):
+            recorder.destroy_node()
+            rclpy.try_shutdown()
     return code
 
 
@@ -274,12 +273,9 @@ def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> 
 
 def entry() -> None:
     """The executable: :func:`main`, then exit without the interpreter's teardown (0.4-0.5 s
-    under load after everything is written, closed and rclpy shut down: the bulk of the time
-    an orphaned recorder outlived its supervisor)."""
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    under load once the bag is closed: the bulk of the time an orphaned recorder outlived its
+    supervisor)."""
+    exit_promptly(main())
 
 
 if __name__ == "__main__":

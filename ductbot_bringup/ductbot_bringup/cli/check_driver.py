@@ -94,8 +94,8 @@ def run(args: argparse.Namespace) -> int:
                   f"{plan.discovery_timeout_s:g} s", file=sys.stderr)
             return 1
         driver, declared = session.declared_limits()
-        plan = dataclasses.replace(plan, **{k: v for k, v in declared.items()
-                                            if flags[k] is None})
+        unflagged: dict[str, Any] = {k: v for k, v in declared.items() if flags[k] is None}
+        plan = dataclasses.replace(plan, **unflagged)
         session.use_plan(plan)
         print(f"check-driver: driver {driver or '?'} declares "
               + (", ".join(f"{k} {v:g}" for k, v in sorted(declared.items())) or "no limits")

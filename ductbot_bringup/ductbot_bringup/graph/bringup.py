@@ -37,6 +37,7 @@ import yaml
 from ductbot_bringup.errors import RunFailed, exit_with, guarded, request_prompt_exit
 from ductbot_bringup.graph import external as driver_side
 from ductbot_bringup.graph import run_key
+from ductbot_bringup.graph.kernels import warm_node_kernels
 from ductbot_bringup.graph.network import choose_network
 from ductbot_bringup.graph.node_params import node_parameters, write_params_files
 from ductbot_bringup.graph.probe import Probe
@@ -131,8 +132,7 @@ class Bringup:
         self.env["RCUTILS_COLORIZED_OUTPUT"] = "0"
 
     def _start(self, name: str, argv: list[str]) -> ManagedProcess:
-        # if this process dies, the kernel kills the nodes at once (an orphan has nothing to
-        # flush) and asks the recorder to finalise the bag (graph.processes)
+        # if we die, the kernel kills the nodes, and asks the recorder to finalise (processes)
         death = signal.SIGTERM if name == "recorder" else signal.SIGKILL
         proc = self.group.start(name, argv, self.env, self.run.log(name), death_signal=death)
         write_pids(self.run.directory / "pids.json", self.group.processes)
@@ -319,6 +319,7 @@ def run(args: argparse.Namespace) -> int:
     directory = run_directory(scenario, args.out)
     node_parameters(scenario, time_mode, not args.no_record, external)
     graph = GraphRun(scenario, directory, time_mode, external, not args.no_record, key, robot)
+    warm_node_kernels()  # a cold cache compiles here, not inside the stall timeout
     lease = DomainLease() if chosen is None else None
     domain_id = lease.domain_id if lease is not None else int(chosen or 0)
     try:

@@ -8,11 +8,12 @@ spin loop checks, instead of rclpy's handler shutting the context down first, an
 waits for acknowledgements. SIGINT is the orderly stop (acknowledgements awaited up to
 ``ACK_TIMEOUT_S``); SIGTERM is the prompt one (up to ``PROMPT_ACK_TIMEOUT_S``): a reader
 that died without leaving the graph (a killed driver stays matched until its DDS lease
-expires) never acknowledges, and the bringup stops a failed run with SIGTERM. After a prompt
-stop the process ends without the interpreter's teardown (:func:`exit_promptly`: 1-2 s of
-module and DDS finalisation on a loaded machine, measured). Refused
-parameters end the process with exit code 2 and the message. The spin loop also stops, as on
-SIGTERM, once the node's supervisor died (ductbot_control.ros.supervisor).
+expires) never acknowledges, and the bringup stops a failed run with SIGTERM. After every
+clean stop the process exits 0 without the interpreter's teardown (:func:`exit_promptly`:
+0.4-2 s of module and DDS finalisation per node on a loaded machine, measured); after a
+prompt one it also skips destroying the node and its DDS participant. Refused parameters
+end the process with exit code 2 and the message. The spin loop also stops, as on SIGTERM,
+once the node's supervisor died (ductbot_control.ros.supervisor).
 """
 
 from __future__ import annotations
@@ -114,7 +115,8 @@ def prompt_stop_requested() -> bool:
 
 
 def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
-    """Creates the node with ``factory`` and spins it until SIGINT/SIGTERM (see module doc)."""
+    """Creates the node with ``factory`` and spins it until SIGINT/SIGTERM (see module doc);
+    after a clean stop the process exits with 0 (:func:`exit_promptly`: its process ends here)."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop_on_signals()
     node = None
@@ -138,5 +140,6 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
                 exit_promptly(0)
             node.destroy_node()
         rclpy.try_shutdown()
-    if prompt_stop_requested():  # a clean stop (an exception or exit code went out above)
-        exit_promptly(0)
+    # A clean stop (an exception or exit code went out above) ends here without the
+    # interpreter's teardown: everything was delivered and rclpy is shut down.
+    exit_promptly(0)
