@@ -95,7 +95,7 @@ def test_without_ranges_only_the_range_columns_are_left_out() -> None:
     s = load_scenario("duct_bend", [*SHORT, "feedback=truth"])  # ranges after the loop
     full = run_batch([s])[0].series
     lean = run_batch([s], with_ranges=False)[0].series
-    assert set(full) - set(lean) == {"range_L_m", "range_R_m"}
+    assert set(full) - set(lean) == {"range_left_m", "range_right_m"}
     for name in lean:  # the ranges never feed back: every other column is the same
         assert_array_equal(lean[name], full[name], err_msg=name)
     sensed = load_scenario("duct_bend", [*SHORT, "feedback=localizer"])

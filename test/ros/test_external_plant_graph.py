@@ -8,14 +8,18 @@ is finalised and the exit code is 1 with the cause named.
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
 import signal
 import sys
 import time
 from pathlib import Path
 
+import pytest
 import yaml
 
+from ductbot_bringup.cli import analyze as verb_analyze
 from ductbot_bringup.graph.processes import ManagedProcess, ProcessGroup
 from ductbot_control.ros.topics import WHEEL_TORQUES
 
@@ -54,6 +58,40 @@ def test_exported_domain_is_used_printed_and_written(
     assert "wall time" in log and "sim time" not in log
     record = yaml.safe_load((tmp_path / "run" / "ros_domain.yaml").read_text())
     assert record["ros_domain_id"] == int(domain) and record["source"] == "$ROS_DOMAIN_ID"
+    assert_anchored_at_the_robot_and_ended_with_the_path(tmp_path / "run")  # driver first
+
+
+def assert_anchored_at_the_robot_and_ended_with_the_path(run: Path) -> None:
+    """The recording starts at zero tracking error (reference.start: at_robot, the default
+    next to a driver) and ends at the reference horizon, never past it."""
+    from ductbot_bringup.bags.reader import read_bag
+
+    recorded = read_bag(run / "bag")
+    s = recorded.series
+    assert recorded.reference_start == "anchored" and s["t_s"][0] == 0.0
+    assert max(abs(s["e_x_m"][0]), abs(s["e_y_m"][0]), abs(s["e_yaw_rad"][0])) < 1e-9
+    assert recorded.horizon_s is not None and s["t_s"][-1] <= recorded.horizon_s + 1e-6
+    outcome = json.loads((run / "outcome.json").read_text())
+    assert not outcome["cut_short"] and outcome["exit_code"] == 0, outcome
+
+
+def test_a_driver_started_after_the_stack_is_tracked_from_its_first_command(
+        ros_env: dict[str, str], processes: ProcessGroup, ros_node: object,
+        tmp_path: Path) -> None:
+    from rclpy.node import Node
+
+    from ductbot_control.ros.topics import ODOM, REFERENCE_TRAJECTORY
+
+    assert isinstance(ros_node, Node)
+    proc = bringup(processes, ros_env, tmp_path / "run", "--duration", "3")
+    # the stack is up (recorder on /odom, the reference published) before the driver starts
+    assert spin_until(ros_node, lambda: ros_node.count_subscribers(ODOM.name) >= 1
+                      and ros_node.count_publishers(REFERENCE_TRAJECTORY.name) >= 1, 90.0)
+    processes.start("driver", python_argv(HERE / "fake_driver.py"), ros_env,
+                    log_path=tmp_path / "driver.log")
+    code, log = finish(proc)
+    assert code == 0, log
+    assert_anchored_at_the_robot_and_ended_with_the_path(tmp_path / "run")
 
 
 def test_no_driver_fails_after_the_driver_timeout_saying_what_is_missing(
@@ -69,7 +107,7 @@ def test_no_driver_fails_after_the_driver_timeout_saying_what_is_missing(
 
 def test_killed_driver_stops_the_graph_and_exits_1_naming_the_cause(
         ros_env: dict[str, str], processes: ProcessGroup, ros_node: object,
-        tmp_path: Path) -> None:
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from rclpy.node import Node
 
     from ductbot_control.ros.qos import message_class, qos_for
@@ -89,8 +127,26 @@ def test_killed_driver_stops_the_graph_and_exits_1_naming_the_cause(
     code, log = finish(proc)
     assert code == 1, log
     assert "FAILED: driver lost: no /odom for" in log and "driver dead or silent" in log
-    assert time.monotonic() - killed < 30.0  # well before the 60 s duration
+    assert "driver dead or silent); stopping the graph" in log  # said at once, before the stop
+    assert time.monotonic() - killed < 30.0  # liveness only (bench driver-lost times it)
     assert (tmp_path / "run" / "bag" / "metadata.yaml").is_file()  # finalised
+    # the prompt stop: every node and the recorder exited cleanly (no SIGKILL escalation)
+    codes = json.loads((tmp_path / "run" / "exit_codes.json").read_text())
+    assert codes == {"tracking_controller": 0, "reference_publisher": 0, "recorder": 0}, codes
+    assert json.loads((tmp_path / "run" / "stop_timeline.json").read_text())["prompt"] is True
+    # cut short: the summary, outcome.json and `ductbot analyze` (exit 1) say how far it got
+    outcome = json.loads((tmp_path / "run" / "outcome.json").read_text())
+    assert outcome["cut_short"] and outcome["exit_code"] == 1 and outcome["planned_s"] == 60.0
+    assert 0.5 < outcome["reached_s"] < 60.0 and outcome["cause"].startswith("driver lost")
+    reached = f"{outcome['reached_s']:.1f}"
+    assert f"run cut short at t = {reached} s of 60.0 s planned (driver lost" in log
+    args = argparse.Namespace(inputs=[tmp_path / "run"], out=tmp_path / "report", format="md",
+                              transient_s=10.0, settle_band_m=0.01, tau_max_nm=0.95,
+                              sensor_offset_m=0.115, thresholds=None, layout=False)
+    assert verb_analyze.run(args) == 1
+    assert "run: run cut short at t = " in capsys.readouterr().err
+    assert "Cut short (the time axis ends early): run: cut short at" in (
+        tmp_path / "report" / "report.md").read_text()
 
 
 def test_controller_reports_the_odometry_rate_and_ages_against_its_control_rate(
@@ -124,7 +180,11 @@ def test_controller_reports_the_odometry_rate_and_ages_against_its_control_rate(
     assert 0.0 <= float(values["odom_age_p99_ms"]) < 200.0
     assert float(values["command_age_p99_ms"]) >= float(values["odom_age_p99_ms"]) - 1.0
     os.kill(proc.pid, signal.SIGINT)
-    assert finish(proc)[0] == 130
+    code, log = finish(proc)
+    assert code == 130, log
+    outcome = json.loads((tmp_path / "run" / "outcome.json").read_text())
+    assert outcome["cut_short"] and outcome["cause"] == "interrupted", outcome
+    assert outcome["exit_code"] == 130 and "run cut short at t = " in log
 
 
 def test_a_driver_holding_the_given_command_key_applies_the_signed_commands(

@@ -3,7 +3,9 @@
 usage: recorder --out BAG_DIR [--topics T ...] [--flush-period-s S]
                 [--split-duration-s S] [--split-size-mb MB]
 
-SIGINT and SIGTERM finalise the bag (footer + metadata.yaml); a SIGKILL loses at most
+SIGINT and SIGTERM finalise the bag (footer + metadata.yaml) after taking what is still in
+flight (until no message came for ``DRAIN_QUIET_S``; SIGTERM, the prompt stop, for
+``PROMPT_DRAIN_QUIET_S``: sent once the publishers have exited); a SIGKILL loses at most
 ``--flush-period-s`` (then ``ductbot recover`` rebuilds the rest). With splitting, BAG_DIR holds
 ``part_0000``, ``part_0001``, ... each a complete bag. The loss report (messages per topic, messages
 lost by publisher sequence number, messages published before the first one recorded) goes into
@@ -23,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
 import sys
 import time
@@ -50,11 +51,12 @@ from ductbot_bringup.bags.writer import BagWriter, TopicStats
 from ductbot_bringup.errors import RUNTIME_FAILURE
 from ductbot_bringup.errors import report as report_error
 from ductbot_control.ros.qos import NO_SUBSCRIPTION_EVENTS, message_class, qos_for
-from ductbot_control.ros.supervisor import supervisor_gone, watch_supervisor
+from ductbot_control.ros.supervisor import exit_promptly, supervisor_gone, watch_supervisor
 from ductbot_control.ros.topics import BY_NAME, GRAPH_TOPICS, Topic
 
 POLL_PERIOD_S = 0.005  # the recorder takes waiting messages at least this often
-DRAIN_QUIET_S = 0.3  # after a stop, take in-flight messages until this long without one
+DRAIN_QUIET_S = 0.3  # after SIGINT: the graph's last messages may still be on their way
+PROMPT_DRAIN_QUIET_S = 0.05  # after SIGTERM: what arrived is taken, nothing more is coming
 ORPHAN_DRAIN_QUIET_S = 0.1  # the same when the supervisor died (the peers are stopping too)
 ORPHAN_GRACE_S = 1.5  # an orphaned recorder still finalising after this long exits hard
 INFINITE = QosTime(2147483647, 4294967295)  # rosbag2's spelling of an infinite duration
@@ -208,10 +210,11 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> int:
     raw_argv = list(sys.argv if argv is None else ["recorder", *argv])
     args = parse_args(remove_ros_args(raw_argv)[1:])
-    stop = {"requested": False}
+    stop = {"requested": False, "prompt": False}
 
     def request_stop(signum: int, frame: FrameType | None) -> None:
         stop["requested"] = True
+        stop["prompt"] = stop["prompt"] or signum == signal.SIGTERM
 
     # Our own handlers (a background process may start with SIGINT ignored; and rclpy's default
     # handler would shut the context down before the bag is finalised).
@@ -227,6 +230,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         rclpy.try_shutdown()
         return report_error("recorder", exc)
     recorder.get_logger().info(f"recording {len(args.topics)} topics to {args.out}")
+    code = 0
     try:
         record(recorder, stop, args.flush_period_s)
         report = recorder.finish()
@@ -236,12 +240,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:  # disk full, I/O error: what was flushed is on disk
         print(f"recorder: error: cannot write the bag {args.out}: {exc}; the part flushed so "
               f"far can be rescued with `ductbot recover {args.out}`", file=sys.stderr)
-        return RUNTIME_FAILURE
+        code = RUNTIME_FAILURE
     finally:
-        if not supervisor_gone():  # an orphan's peers are gone: no DDS goodbye (0.1-0.5 s)
+        # stopped last (SIGTERM) or orphaned: the peers are gone, no DDS goodbye (0.1-0.5 s)
+        if not (stop["prompt"] or supervisor_gone()):
             recorder.destroy_node()
             rclpy.try_shutdown()
-    return 0
+    return code
 
 
 def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> None:
@@ -255,7 +260,8 @@ def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> 
             recorder.maybe_split()
             next_flush = time.monotonic() + flush_period_s
     # Take what is still in flight: poll until a quiet period passes without one (at most 5 s).
-    quiet_s = ORPHAN_DRAIN_QUIET_S if supervisor_gone() else DRAIN_QUIET_S
+    quiet_s = (PROMPT_DRAIN_QUIET_S if stop["prompt"] else ORPHAN_DRAIN_QUIET_S
+               if supervisor_gone() else DRAIN_QUIET_S)
     deadline = time.monotonic() + 5.0
     quiet_since = time.monotonic()
     while time.monotonic() < deadline and time.monotonic() - quiet_since < quiet_s:
@@ -267,12 +273,9 @@ def record(recorder: Recorder, stop: dict[str, bool], flush_period_s: float) -> 
 
 def entry() -> None:
     """The executable: :func:`main`, then exit without the interpreter's teardown (0.4-0.5 s
-    under load after everything is written, closed and rclpy shut down: the bulk of the time
-    an orphaned recorder outlived its supervisor)."""
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    under load once the bag is closed: the bulk of the time an orphaned recorder outlived its
+    supervisor)."""
+    exit_promptly(main())
 
 
 if __name__ == "__main__":

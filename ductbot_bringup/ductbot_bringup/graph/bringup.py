@@ -28,14 +28,13 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from datetime import datetime
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
 import yaml
 
-from ductbot_bringup.errors import RunFailed, guarded
+from ductbot_bringup.errors import RunFailed, exit_with, guarded, request_prompt_exit
 from ductbot_bringup.graph import external as driver_side
 from ductbot_bringup.graph import run_key
 from ductbot_bringup.graph.kernels import warm_node_kernels
@@ -47,13 +46,19 @@ from ductbot_bringup.graph.processes import (
     ManagedProcess,
     ProcessGroup,
     ros_environment,
-    stop_stale,
     write_pids,
 )
-from ductbot_bringup.graph.run_args import add_arguments, scenario_from_args
-from ductbot_bringup.graph.summary import print_summary
+from ductbot_bringup.graph.robot import Robot, offer_driver_limits
+from ductbot_bringup.graph.run_args import (
+    add_arguments,
+    exit_code,
+    run_directory,
+    scenario_from_args,
+)
+from ductbot_bringup.graph.summary import preload, print_summary
 from ductbot_bringup.offline.scenario import Scenario
 from ductbot_bringup.reports.foxglove import write_layout
+from ductbot_bringup.reports.outcome import Outcome, write_outcome
 from ductbot_control.ros.parameters import node_defaults
 from ductbot_control.ros.topics import ODOM, WHEEL_TORQUES, graph_topics
 
@@ -87,6 +92,7 @@ class GraphRun:
     external_plant: bool
     record: bool
     command_key: Path | None = None  # --command-key (graph/run_key.py)
+    robot: Robot | None = None  # --robot: the nominal model (in the scenario) and the limits
 
     @property
     def bag(self) -> Path:
@@ -118,6 +124,8 @@ class Bringup:
         # the children hold the lease too: the domain stays taken while any of them lives
         self.group = ProcessGroup(inherit_fds=(lease.fileno(),) if lease is not None else ())
         self.interrupted = False
+        self.codes: dict[str, int] = {}
+        self.stop_timeline: dict[str, float] = {}  # seconds from the stop's start
         (run.directory / "logs").mkdir(parents=True, exist_ok=True)
         self.env = ros_environment(domain_id, log_dir=run.directory / "ros_log",
                                    discovery_range=discovery_range)
@@ -175,10 +183,16 @@ class Bringup:
         key_file = run_key.prepare(run.directory, run.command_key, run.external_plant)
         params = node_parameters(run.scenario, run.time_mode, run.record, run.external_plant,
                                  command_key_file=key_file)
+        if run.robot is not None and "platform_sim" in params:  # the simulator as its driver
+            params["platform_sim"]["command_timeout_s"] = run.robot.command_timeout_s
         files = write_params_files(params, run.directory / "params")
+        if run.robot is not None and run.external_plant:
+            tau_max_nm = run.scenario.build_platform_params().tau_max_nm
+            print(offer_driver_limits(run.robot, tau_max_nm, files["tracking_controller"].parent),
+                  file=sys.stderr, flush=True)
         probe = Probe(self.domain_id)
         self.probe = probe
-        failed = True
+        failed = True  # until the run ends normally (or is interrupted)
         try:
             if run.record:
                 names = [t.name for t in graph_topics(run.scenario.feedback)]
@@ -191,6 +205,7 @@ class Bringup:
                 if name in files:
                     self._start_node(package, name, files[name])
             duration = run.scenario.duration_s
+            anchoring = run.external_plant and driver_side.at_robot(params)
             watch = None
             if run.external_plant:
                 self._wait_for_driver(probe)
@@ -203,6 +218,8 @@ class Bringup:
                         "ductbot_control", "tracking_controller.yaml", "tracking_controller")),
                     first_timeout_s=10.0, started_s=time.monotonic())
                 probe.watch_odometry(watch)
+                if anchoring:
+                    probe.watch_anchor()
             started = time.monotonic()
             last_print = 0.0
             while not self.interrupted:
@@ -210,7 +227,14 @@ class Bringup:
                 probe.spin(0.05)
                 now = time.monotonic()
                 if watch is not None:
-                    done = now - started >= duration  # no simulator: wall time
+                    # no simulator: wall time, from the reference's t = 0 when it is anchored
+                    origin = probe.anchored_s if anchoring else started
+                    if origin is None and now - started > watch.first_timeout_s:
+                        raise RunFailed(f"no answered odometry within {watch.first_timeout_s:g}"
+                                        " s: the controller never anchored the reference (its "
+                                        "/diagnostics count the rejected samples)")
+                    started = started if origin is None else origin
+                    done = origin is not None and now - origin >= duration
                     cause = watch.lost(now)
                     if cause is not None:
                         raise RunFailed(cause)
@@ -233,46 +257,44 @@ class Bringup:
                 if done:
                     break
             failed = False
+        except RunFailed as exc:
+            print(f"ductbot run: {exc}; stopping the graph", file=sys.stderr, flush=True)
+            raise
         finally:
             # the probe stays until the nodes flushed their last messages
-            codes = self.stop(at_once=failed)
+            self.codes = self.stop(prompt=failed)
             probe.close()
             run_key.discard(run.directory)
-        return codes
+        return self.codes
 
-    def stop(self, at_once: bool = False) -> dict[str, int]:
-        """Stops the nodes in order (plant, controller, reference), the recorder last; ``at_once``
-        (a node died): SIGINT to all first, so their 2 s waits on the dead peer's acks overlap."""
-        codes: dict[str, int] = {}
+    def stop(self, prompt: bool = False) -> dict[str, int]:
+        """Stops the nodes, the recorder last (so the bag holds their last messages).
+
+        Orderly (the end of a run, an interruption): SIGINT to one node at a time, plant,
+        controller, reference, each flushing its last messages up to 2 s. Prompt (a failed
+        run: a lost driver, a dead node, a stall): SIGTERM to every node at once (each flushes
+        for at most 0.3 s: a dead driver never acknowledges), then the recorder with SIGTERM
+        (it takes what arrived and finalises the bag).
+        """
+        started = time.monotonic()
+        self.stop_timeline["stop_started_monotonic_s"] = started  # CLOCK_MONOTONIC: comparable
         order = ["platform_sim", "tracking_controller", "duct_localizer", "reference_publisher",
                  "recorder"]
-        if at_once:
-            for proc in self.group.processes:
-                if proc.name != "recorder" and proc.poll() is None:
-                    proc.popen.send_signal(signal.SIGINT)
-        for name in order:
-            for proc in self.group.processes:
-                if proc.name == name:
-                    codes[name] = self.group.stop(proc, grace_s=10.0)
+        procs = sorted((p for p in self.group.processes if p.name in order),
+                       key=lambda p: order.index(p.name))
+        nodes = [p for p in procs if p.name != "recorder"]
+        recorder = [p for p in procs if p.name == "recorder"]
+        codes: dict[str, int] = {}
+        if prompt:
+            codes.update(self.group.stop_together(nodes, grace_s=5.0, first=signal.SIGTERM))
+        else:
+            for proc in nodes:
+                codes[proc.name] = self.group.stop(proc, grace_s=10.0)
+        self.stop_timeline["nodes_stopped_s"] = time.monotonic() - started
+        codes.update(self.group.stop_together(recorder, grace_s=10.0,
+                                              first=signal.SIGTERM if prompt else signal.SIGINT))
+        self.stop_timeline["recorder_stopped_s"] = time.monotonic() - started
         return codes
-
-
-def run_directory(scenario: Scenario, out: Path | None) -> Path:
-    """The run directory to create (checked, not created). A directory left by a supervisor
-    that died first has its stale nodes (``pids.json``) stopped; a non-empty one is refused."""
-    if out is None:
-        stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-        out = Path("runs") / f"{stamp}-{scenario.name}-graph"
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"output directory {out} exists and is not a directory")
-    if out.is_dir():
-        stale = stop_stale(out / "pids.json", str(out.resolve()))
-        if stale:
-            print(f"ductbot run: stopped stale node(s) of an earlier run in {out}: "
-                  f"{', '.join(stale)}", file=sys.stderr)
-        if any(out.iterdir()):
-            raise ValueError(f"output directory {out} exists and is not empty")
-    return out
 
 
 def add_parser(subparsers: Any) -> None:
@@ -284,7 +306,7 @@ def add_parser(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     # The whole input is checked before anything is created (a refusal leaves nothing behind).
-    scenario = scenario_from_args(args)
+    scenario, robot = scenario_from_args(args)
     external = args.plant == "external"
     time_mode = "realtime" if external else args.time_mode
     if not (math.isfinite(args.driver_timeout) and args.driver_timeout > 0.0):
@@ -296,7 +318,7 @@ def run(args: argparse.Namespace) -> int:
         executable(package, name)
     directory = run_directory(scenario, args.out)
     node_parameters(scenario, time_mode, not args.no_record, external)
-    graph = GraphRun(scenario, directory, time_mode, external, not args.no_record, key)
+    graph = GraphRun(scenario, directory, time_mode, external, not args.no_record, key, robot)
     warm_node_kernels()  # a cold cache compiles here, not inside the stall timeout
     lease = DomainLease() if chosen is None else None
     domain_id = lease.domain_id if lease is not None else int(chosen or 0)
@@ -322,16 +344,20 @@ def run(args: argparse.Namespace) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     failure: str | None = None
     try:
+        if graph.record:
+            preload()
         codes = bringup.execute()
     except RunFailed as exc:
         failure = str(exc)
-        codes = bringup.stop()
+        codes = bringup.codes  # stopped promptly by execute()
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
         if lease is not None:
             lease.release()
     print(f"run directory: {directory}", file=sys.stderr)
+    cause = failure or ("interrupted" if bringup.interrupted else None)
+    outcome = None
     try:
         (directory / "exit_codes.json").write_text(json.dumps(codes, indent=2))
         if graph.record:
@@ -339,19 +365,21 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:  # the run's own failure, if any, stays the reported cause
         failure = failure or f"cannot write the run's outputs in {directory}: {exc}"
     if graph.record:
-        print_summary(graph)  # never raises
+        started = time.monotonic()
+        outcome = print_summary(graph, cause)  # never raises
+        bringup.stop_timeline["summary_s"] = time.monotonic() - started
+    code = exit_code(failure, bringup.interrupted, codes, graph.log)
+    try:
+        (directory / "stop_timeline.json").write_text(json.dumps(
+            {"prompt": failure is not None, **bringup.stop_timeline}, indent=2))
+        write_outcome(directory, outcome or Outcome(float("nan"), scenario.duration_s, cause),
+                      code)
+    except OSError as exc:
+        print(f"ductbot run: warning: cannot write the run's outcome in {directory}: {exc}",
+              file=sys.stderr)
     if failure is not None:
-        print(f"ductbot run: FAILED: {failure}", file=sys.stderr)
-        return 1
-    if bringup.interrupted:
-        print("ductbot run: interrupted; the bag was finalised", file=sys.stderr)
-        return 130
-    bad = {name: code for name, code in codes.items() if code != 0}
-    if bad:
-        logs = ", ".join(f"{n} (code {c}, log {graph.log(n)})" for n, c in bad.items())
-        print(f"ductbot run: FAILED: node(s) did not stop cleanly: {logs}", file=sys.stderr)
-        return 1
-    return 0
+        request_prompt_exit()
+    return code
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -361,7 +389,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
     add_arguments(parser)
     args = parser.parse_args(remove_ros_args(list(sys.argv[1:] if argv is None else argv)))
-    sys.exit(guarded("bringup", lambda: run(args)))
+    exit_with(guarded("bringup", lambda: run(args)))
 
 
 if __name__ == "__main__":

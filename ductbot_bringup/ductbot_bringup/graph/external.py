@@ -119,3 +119,9 @@ class OdometryWatch:
         return (f"driver lost: no /odom for {silence:.2f} s (odom_timeout_s "
                 f"{self.odom_timeout_s:g}) at {self.last_s - self.started_s:.1f} s into the "
                 f"run, after {self.samples} samples (driver dead or silent)")
+
+
+def at_robot(params: dict[str, dict[str, Any]]) -> bool:
+    """The reference is anchored at the robot by the controller (``start: at_robot``)."""
+    spec = yaml.safe_load(params["reference_publisher"]["spec_yaml"])
+    return isinstance(spec, dict) and spec.get("start") == "at_robot"

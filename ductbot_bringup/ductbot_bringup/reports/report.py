@@ -32,6 +32,7 @@ from ductbot_bringup.reports.figures import (
     save_png,
 )
 from ductbot_bringup.reports.identity import identify, read_scenario, software_version
+from ductbot_bringup.reports.outcome import cut_short_note, run_outcomes
 from ductbot_bringup.reports.render import Page, html_page, markdown
 from ductbot_bringup.reports.summary import judge, load_thresholds, verdict
 
@@ -41,6 +42,9 @@ _T0 = {
     "offline": "simulation start (the reference's t = 0)",
     "trajectory": "the reference trajectory's start (its /reference/trajectory header stamp: "
                   "sim time 0 in the simulator, the reference publisher's start on a robot)",
+    "anchored": "the first odometry the controller answered, where the reference was placed at "
+                "the robot's pose (reference.start: at_robot; the /reference/trajectory header "
+                "stamp)",
     "stamps": "the first /controller/tracking_error sample (the bag has no "
               "/reference/trajectory)",
 }
@@ -59,7 +63,8 @@ def unique_names(runs: Sequence[BagRun]) -> list[str]:
 def time_note(runs: Sequence[BagRun], transient_s: float) -> str:
     """The sentence defining the figures' t = 0 (one clause per kind of run) and the shading."""
     kinds = dict.fromkeys("offline" if not r.topics else
-                          "trajectory" if has_reference_time(r) else "stamps" for r in runs)
+                          ("anchored" if r.reference_start == "anchored" else "trajectory")
+                          if has_reference_time(r) else "stamps" for r in runs)
     return ("Time axis: t = 0 is " + "; or ".join(_T0[k] for k in kinds) + ". Shaded: the "
             f"first {transient_s:g} s, which the metrics leave out.")
 
@@ -128,7 +133,8 @@ def write_report(runs: Sequence[BagRun], out_dir: str | Path, fmt: str = "md", *
     page = Page(names=names, colors=[run_color(k) for k in range(len(runs))],
                 identities=[identify(p, r) for p, r in zip(paths, runs, strict=True)],
                 cells=cells, verdicts=[verdict(c) for c in cells], thresholds=limits,
-                metrics=metrics, figures=figures, time_note=time_note(runs, transient_s),
+                metrics=metrics, figures=figures, time_note=time_note(runs, transient_s)
+                + cut_short_note(names, run_outcomes(runs, paths)),
                 software=software_version(), topics=[r.topics for r in runs])
     report = out / f"report.{fmt}"
     report.write_text(markdown(page) if fmt == "md" else html_page(page))

@@ -40,12 +40,13 @@ GRAPH_NODES: tuple[NodeContract, ...] = (
     NodeContract("platform_sim_commands", publishes=(), subscribes=(t.WHEEL_TORQUES.name,),
                  process="platform_sim"),
     NodeContract("tracking_controller",
-                 publishes=(t.WHEEL_TORQUES.name, t.TRACKING_ERROR.name, t.DIAGNOSTICS.name),
+                 publishes=(t.WHEEL_TORQUES.name, t.TRACKING_ERROR.name, t.DIAGNOSTICS.name,
+                            t.REFERENCE_ANCHOR.name),  # reference.start: at_robot
                  subscribes=(t.ODOM.name, t.LOCALIZER_ODOM.name, t.REFERENCE_TRAJECTORY.name,
                              t.BRUSH_STATE.name)),  # the arm state (feed-forward)
     NodeContract("reference_publisher", publishes=(
         t.REFERENCE_TRAJECTORY.name, t.REFERENCE_PATH.name, t.REFERENCE_STATE.name),
-        subscribes=(t.CLOCK.name,)),
+        subscribes=(t.CLOCK.name, t.REFERENCE_ANCHOR.name)),
     NodeContract("duct_localizer", publishes=(
         t.LOCALIZER_ODOM.name, t.LOCALIZER_MAP_ODOM.name, t.DIAGNOSTICS.name,
         t.DUCT_MARKERS.name), subscribes=(t.ODOM.name, t.IMU.name, *RANGERS)),
@@ -53,7 +54,7 @@ GRAPH_NODES: tuple[NodeContract, ...] = (
 TOOL_NODES: tuple[NodeContract, ...] = (
     NodeContract("recorder", publishes=(), subscribes=_ALL),
     NodeContract("ductbot_bringup", publishes=(),
-                 subscribes=(t.DIAGNOSTICS.name, t.ODOM.name)),
+                 subscribes=(t.DIAGNOSTICS.name, t.ODOM.name, t.REFERENCE_ANCHOR.name)),
 )
 # a motor driver in place of platform_sim (the template driver's name)
 DRIVER_NODES: tuple[NodeContract, ...] = (

@@ -5,15 +5,19 @@ in try/except KeyboardInterrupt / ExternalShutdownException, finally destroy and
 ``try_shutdown``) with two changes so that a stopped node delivers what it published last (the
 recorder must get the answer to the final odometry): SIGINT/SIGTERM set a stop flag that the
 spin loop checks, instead of rclpy's handler shutting the context down first, and ``finally``
-waits for acknowledgements, after which the process exits 0 at once (no interpreter teardown).
-Refused parameters end the process with exit code 2 and the message.
-The spin loop also stops, as on SIGTERM, once the node's supervisor died
-(ductbot_control.ros.supervisor).
+waits for acknowledgements. SIGINT is the orderly stop (acknowledgements awaited up to
+``ACK_TIMEOUT_S``); SIGTERM is the prompt one (up to ``PROMPT_ACK_TIMEOUT_S``): a reader
+that died without leaving the graph (a killed driver stays matched until its DDS lease
+expires) never acknowledges, and the bringup stops a failed run with SIGTERM. After every
+clean stop the process exits 0 without the interpreter's teardown (:func:`exit_promptly`:
+0.4-2 s of module and DDS finalisation per node on a loaded machine, measured); after a
+prompt one it also skips destroying the node and its DDS participant. Refused parameters
+end the process with exit code 2 and the message. The spin loop also stops, as on SIGTERM,
+once the node's supervisor died (ductbot_control.ros.supervisor).
 """
 
 from __future__ import annotations
 
-import os
 import signal
 import sys
 import threading
@@ -29,7 +33,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from ductbot_control.ros.parameters import ParameterError
-from ductbot_control.ros.supervisor import supervisor_gone
+from ductbot_control.ros.supervisor import exit_promptly, supervisor_gone
 
 
 def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 2.0) -> bool:
@@ -49,11 +53,13 @@ def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 2.0) -> bool:
     return ok
 
 
-# Set by SIGINT/SIGTERM; spin() returns when it is set.
+# Set by SIGINT/SIGTERM; spin() returns when it is set. _PROMPT: SIGTERM (a short flush).
 _STOP = threading.Event()
+_PROMPT = threading.Event()
 DRAIN_IDLE_S = 0.1
 DRAIN_MAX_S = 2.0
-ORPHAN_ACK_TIMEOUT_S = 0.3
+ACK_TIMEOUT_S = 2.0
+PROMPT_ACK_TIMEOUT_S = 0.3  # live readers acknowledge within milliseconds
 
 
 def spin(node: Node, wake_period_s: float = 0.1) -> None:
@@ -95,15 +101,22 @@ def stop_on_signals() -> None:
     """
 
     def stop(signum: int, frame: FrameType | None) -> None:
+        if signum == signal.SIGTERM:
+            _PROMPT.set()
         _STOP.set()
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
 
 
+def prompt_stop_requested() -> bool:
+    """SIGTERM came, or the supervisor died: stop without waiting long on anyone."""
+    return _PROMPT.is_set() or supervisor_gone()
+
+
 def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
     """Creates the node with ``factory`` and spins it until SIGINT/SIGTERM (see module doc);
-    after a clean stop the process exits with 0 (``os._exit``: a node's process ends here)."""
+    after a clean stop the process exits with 0 (:func:`exit_promptly`: its process ends here)."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop_on_signals()
     node = None
@@ -118,13 +131,15 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
         pass
     finally:
         if node is not None:
-            # orphaned (supervisor died): the peers are stopping too, do not wait long on them
-            wait_for_acks(node.publishers, timeout_s=ORPHAN_ACK_TIMEOUT_S if supervisor_gone()
-                          else 2.0)
+            # SIGTERM or orphaned (supervisor died): do not wait long on readers that may be dead
+            wait_for_acks(node.publishers, timeout_s=PROMPT_ACK_TIMEOUT_S
+                          if prompt_stop_requested() else ACK_TIMEOUT_S)
+            if prompt_stop_requested() and sys.exc_info()[0] is None:
+                # delivered: skip destroying the node and the DDS participant too (suspected,
+                # not confirmed, in one 2.4 s node stop of 4 measured next to a dead driver)
+                exit_promptly(0)
             node.destroy_node()
         rclpy.try_shutdown()
-    # A clean stop ends here without the interpreter's teardown (0.4-0.5 s under load, for
-    # every node at every stop of a graph): everything was delivered and rclpy is shut down.
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)
+    # A clean stop (an exception or exit code went out above) ends here without the
+    # interpreter's teardown: everything was delivered and rclpy is shut down.
+    exit_promptly(0)

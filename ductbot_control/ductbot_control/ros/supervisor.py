@@ -54,3 +54,16 @@ def watch_supervisor(name: str, on_orphan: Callable[[], None], grace_s: float,
     thread = threading.Thread(target=watch, name="supervisor-watch", daemon=True)
     thread.start()
     return thread
+
+
+def exit_promptly(code: int) -> None:
+    """Ends the process now, after flushing stdio, without the interpreter's teardown (module
+    and DDS finalisation: 1-2 s on a loaded machine, measured). For a process whose output
+    is all written (a node that flushed, a closed bag, a supervisor that printed its summary)
+    and that is ending a failed or interrupted run, where those seconds count."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
