@@ -186,5 +186,8 @@ def test_the_node_containers_on_the_host_network_are_recorded_on_the_host(
         assert messages[topic] > 0, f"nothing recorded on {topic}: {messages}"
     assert report["lost_total"] == 0
     assert recorded_span_s(bag) >= 10.0
-    assert analyze(bag, tmp_path / "analysis").returncode == 0
+    # the test stops the 60 s scenario after >= 10 s: analyze reports it, says "cut short", exits 1
+    analysis = analyze(bag, tmp_path / "analysis")
+    assert analysis.returncode == 1 and "run cut short at t = " in analysis.stderr
+    assert (tmp_path / "analysis" / "report.md").is_file()
     assert docker("ps", "-aq", "--filter", f"label=org.ductbot.project={project}").stdout == ""
