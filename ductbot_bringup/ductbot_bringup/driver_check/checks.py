@@ -39,7 +39,8 @@ class OdomSample:
 
     recv_s: float                 # checker's monotonic time at receipt [s]
     stamp_s: float                # header.stamp [s]
-    now_s: float                  # the driver's clock at receipt (latest /clock or ROS time) [s]
+    now_s: float                  # the driver's clock at receipt: latest /clock, else the
+    #                               system clock at the middleware's reception [s]
     v_x_mps: float                # twist.linear.x [m/s]
     finite: bool                  # every pose and twist field finite
     pose_cov: tuple[float, ...]   # pose.covariance, 36 values
@@ -281,7 +282,8 @@ def check_stamps_not_future(rec: Recording) -> CheckResult:
 
 
 def check_stamp_age(rec: Recording) -> CheckResult:
-    """Odometry age at receipt (p99, including this checker's own delays) below the command
+    """Odometry age at receipt (p99; on the system clock, at the middleware's reception, so
+    this checker's own callback delays do not count) below the command
     timeout: commands carry the odometry stamp, so an old stamp eats into the driver's own
     command_timeout_s, and one older than it makes every answer stale on arrival."""
     ages = [s.now_s - s.stamp_s for s in rec.odom]

@@ -170,12 +170,14 @@ class Session:
     def _on_clock(self, msg: Any) -> None:
         self.clock_stamps_s.append(_stamp_ns(msg.clock) * 1e-9)
 
-    def _on_odom(self, msg: Any) -> None:
+    def _on_odom(self, msg: Any, info: dict[str, Any]) -> None:
         recv = time.monotonic()
         if self.clock_stamps_s:
             now_s = self.clock_stamps_s[-1]
-        else:
-            now_s = self.node.get_clock().now().nanoseconds * 1e-9
+        else:  # the system clock when the middleware received it: this checker's own
+            # callback delays (a busy interpreter on a loaded machine) are not the driver's
+            received_ns = int(info.get("received_timestamp") or 0)  # 0: rmw does not tell
+            now_s = (received_ns or self.node.get_clock().now().nanoseconds) * 1e-9
         self.latest_stamp_ns = _stamp_ns(msg.header.stamp)
         p, tw = msg.pose.pose, msg.twist.twist
         fields = (p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y,
