@@ -18,6 +18,8 @@ import errno
 import sys
 from collections.abc import Callable
 
+import yaml
+
 OK, RUNTIME_FAILURE, BAD_INPUT, INTERRUPTED = 0, 1, 2, 130
 # I/O errors that are the machine's state, not the input's fault
 RUNTIME_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO, errno.EROFS}
@@ -57,18 +59,25 @@ def exit_code(exc: BaseException) -> int:
     return BAD_INPUT
 
 
+def one_line(text: str) -> str:
+    """``text`` on one line: its lines joined by "; " (a YAML error's position block, its
+    caret line dropped)."""
+    return "; ".join(part for line in text.splitlines() if (part := line.strip()) not in ("", "^"))
+
+
 def report(prog: str, exc: BaseException) -> int:
-    """Prints ``prog: error: exc`` (``prog: interrupted``) on stderr; returns its exit code."""
+    """Prints ``prog: error: exc`` (``prog: interrupted``) on one line on stderr; returns its
+    exit code."""
     code = exit_code(exc)
-    text = "interrupted" if code == INTERRUPTED else f"error: {exc}"
+    text = "interrupted" if code == INTERRUPTED else f"error: {one_line(str(exc))}"
     print(f"{prog}: {text}", file=sys.stderr)
     return code
 
 
 def guarded(prog: str, body: Callable[[], int]) -> int:
-    """``body()``'s exit code; a ValueError, OSError, RunFailed or interrupt raised by it is
-    reported by :func:`report` instead of a traceback."""
+    """``body()``'s exit code; a ValueError, OSError, YAML syntax error (bad input), RunFailed
+    or interrupt raised by it is reported by :func:`report` instead of a traceback."""
     try:
         return body()
-    except (ValueError, OSError, RunFailed, KeyboardInterrupt) as exc:
+    except (ValueError, OSError, yaml.YAMLError, RunFailed, KeyboardInterrupt) as exc:
         return report(prog, exc)

@@ -14,7 +14,9 @@ the newest gyro rate, counted ``imu_missing``), fuses the range readings stamped
 (at the state of the previous step, so in time: a reading is fused one period after it was
 taken, by which time it has arrived even in lockstep; one arriving later still is fused at
 the next step, counted ``late_readings``), predicts over the stamp difference and publishes
-the estimate with the odometry's stamp.
+the estimate with the odometry's stamp. Every input is checked first
+(ductbot_control.core.localizer_inputs: non-finite, out-of-range, stale and future samples
+are rejected and counted, never fed to the filter).
 The inputs are subscribed only once the estimate has its required subscribers (so "/odom has a
 subscriber" means "the chain is ready", as for the controller). Parameters are read-only: a
 running filter is not rebuilt.
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -39,6 +42,7 @@ from ductbot_control import control_messages as cm
 from ductbot_control import localizer_messages as lm
 from ductbot_control.core.duct_map import DuctMap, make_duct_map
 from ductbot_control.core.localizer import DuctLocalizer, LocalizerParams, RangerMount
+from ductbot_control.core.localizer_inputs import LocalizerInputs
 from ductbot_control.ros import topics
 from ductbot_control.ros.diagnostics import diagnostic_array
 from ductbot_control.ros.lifecycle import run_node
@@ -128,7 +132,8 @@ class DuctLocalizerNode(Node):
         cfg: LocalizerConfig = self.params.built
         self.cfg = cfg
         self.loc = DuctLocalizer(cfg.duct_map, cfg.mounts, cfg.params, cfg.initial_pose)
-        self.counts = {"steps": 0, "rejected_stale": 0, "imu_missing": 0, "late_readings": 0}
+        self.counts = {"steps": 0, "imu_missing": 0, "late_readings": 0}
+        self.inputs = LocalizerInputs(cfg.first_dt_s)
         self.last_stamp_ns: int | None = None
         self.waiting: tuple[int, Odometry] | None = None  # odometry waiting for its gyro
         self.imu: dict[int, float] = {}  # stamp -> gyro z rate
@@ -148,6 +153,7 @@ class DuctLocalizerNode(Node):
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
 
     def _on_readiness(self) -> None:
+        self.inputs.poll(time.monotonic())
         if self.subscribed or not matched(self, self.estimate_pub, self.cfg.required_estimate):
             return
         self.subscribed = True
@@ -163,12 +169,16 @@ class DuctLocalizerNode(Node):
     # --- inputs -------------------------------------------------------------------------------
     def _on_range(self, i: int, msg: Range) -> None:
         stamp = cm.stamp_ns(msg.header.stamp)
+        if not self.inputs.range_stamp(stamp):
+            return
         if self.last_stamp_ns is not None and stamp < self.last_stamp_ns:
             self.counts["late_readings"] += 1  # the step after it was processed already
         self.pending.append((stamp, i, float(msg.range)))
 
     def _on_imu(self, msg: Imu) -> None:
         stamp = cm.stamp_ns(msg.header.stamp)
+        if not self.inputs.imu(stamp, float(msg.angular_velocity.z)):
+            return
         self.imu[stamp] = float(msg.angular_velocity.z)
         while len(self.imu) > 100:
             self.imu.pop(next(iter(self.imu)))
@@ -177,6 +187,11 @@ class DuctLocalizerNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         stamp = cm.stamp_ns(msg.header.stamp)
+        p, tw = msg.pose.pose, msg.twist.twist
+        used = (p.position.x, p.position.y, p.orientation.x, p.orientation.y, p.orientation.z,
+                p.orientation.w, tw.linear.x, tw.angular.z)
+        if not self.inputs.odometry(stamp, used, tw.linear.x, tw.angular.z, time.monotonic()):
+            return
         if self.waiting is not None:  # its gyro sample never came: newest rate instead
             self.counts["imu_missing"] += 1
             self._step(*self.waiting)
@@ -188,9 +203,6 @@ class DuctLocalizerNode(Node):
     # --- one step -----------------------------------------------------------------------------
     def _step(self, stamp: int, msg: Odometry) -> None:
         self.waiting = None
-        if self.last_stamp_ns is not None and stamp <= self.last_stamp_ns:
-            self.counts["rejected_stale"] += 1
-            return
         tw = msg.twist.twist
         if self.cfg.use_imu:
             gyro = self.imu.get(stamp, self.imu[max(self.imu)] if self.imu else math.nan)
@@ -200,21 +212,23 @@ class DuctLocalizerNode(Node):
         self.pending = [r for r in self.pending if r[0] >= stamp]
         for _, i, reading in due:
             self.loc.update_range(i, reading)
-        if self.last_stamp_ns is not None:  # the first sample only anchors the time
+        # the first sample (or the first on a new clock: LocalizerInputs) only anchors the time
+        if self.last_stamp_ns is not None and stamp > self.last_stamp_ns:
             self.loc.predict((stamp - self.last_stamp_ns) * 1e-9, tw.linear.x, gyro)
         self.last_stamp_ns = stamp
         self.counts["steps"] += 1
         self.estimate_pub.publish(lm.estimate_odometry(self.loc, stamp))
         p = msg.pose.pose
-        odom_pose = (p.position.x, p.position.y, cm.yaw_of(p.orientation))
-        if all(math.isfinite(v) for v in odom_pose):
-            self.tf_pub.publish(lm.map_to_odom(self.loc.map_pose(), odom_pose, stamp))
+        odom_pose = (p.position.x, p.position.y, cm.yaw_of(p.orientation))  # finite: checked
+        self.tf_pub.publish(lm.map_to_odom(self.loc.map_pose(), odom_pose, stamp))
 
     def _publish_diagnostics(self) -> None:
         level, message = self.loc.status()
         if not self.subscribed:
             level, message = 1, "waiting for the estimate's subscribers"
-        values = {**self.loc.diagnostics(), **self.counts}
+        values = {**self.loc.diagnostics(), **self.counts, **self.inputs.counts,
+                  **{k: v for k, v in self.inputs.gate.counts.items()
+                     if k.startswith("rejected_") and k != "rejected_no_reference"}}
         self.diag_pub.publish(diagnostic_array(
             cm.time_msg(self.last_stamp_ns or 0), "duct_localizer", "ductbot_control",
             bytes([level]), message, values))

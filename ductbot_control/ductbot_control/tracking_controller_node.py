@@ -168,6 +168,7 @@ class TrackingControllerNode(Node):
         self.unanchored_spec: dict[str, Any] | None = None  # start: at_robot, not yet placed
         self.horizon_s: float | None = None  # reference time of the trajectory's last sample
         self.beyond_horizon = 0
+        self.rejected_trajectories = 0
         self.gate = OdometryGate(self.cfg.first_dt_s, self.cfg.odom_timeout_s,
                                  self.cfg.odom_timeout_s)
         self.saturated = 0
@@ -185,7 +186,7 @@ class TrackingControllerNode(Node):
         self.create_subscription(ReferenceTrajectory, topics.REFERENCE_TRAJECTORY.name,
                                  self._on_trajectory, qos_for(topics.REFERENCE_TRAJECTORY))
         self.odom_sub: Any = None
-        self.arm = ArmStateLink(self.cfg.arm_state_wait_s)
+        self.arm = ArmStateLink(self.cfg.arm_state_wait_s, self.cfg.odom_timeout_s)
         # subscribed at once: discovered long before /odom is subscribed (a lockstep plant's
         # first arm sample must not go into the void)
         self.arm_sub = self.create_subscription(BrushState, self.cfg.arm_state_topic,
@@ -206,7 +207,7 @@ class TrackingControllerNode(Node):
         self.gate.first_dt_s = cfg.first_dt_s
         self.link.control_rate_hz = 1.0 / cfg.first_dt_s
         self.gate.timeout_s = self.gate.future_tolerance_s = cfg.odom_timeout_s
-        self.arm.wait_s = cfg.arm_state_wait_s
+        self.arm.wait_s, self.arm.future_tolerance_s = cfg.arm_state_wait_s, cfg.odom_timeout_s
         if cfg.law_key() != old.law_key():
             self.law = self._make_law(self.law)
         if cfg.name != old.name:
@@ -215,16 +216,23 @@ class TrackingControllerNode(Node):
     def _on_trajectory(self, msg: ReferenceTrajectory) -> None:
         try:
             spec = yaml.safe_load(msg.spec_yaml)
+            if not isinstance(spec, dict):
+                raise ValueError("spec_yaml is not a mapping")
             reference = make_reference(spec)
             horizon = (len(msg.samples) - 1) * float(msg.sample_period_s)
+            if not (math.isfinite(horizon) and horizon > 0.0) \
+                    or cm.stamp_ns(msg.header.stamp) < 0:
+                raise ValueError("no samples, a period that is not finite and > 0, or a "
+                                 "negative stamp")
         except (ValueError, TypeError, AttributeError, yaml.YAMLError) as exc:
+            self.rejected_trajectories += 1
             self.get_logger().error(f"unusable reference trajectory: {exc}")
             return
         if self.unanchored_spec is None and self.gate.last_stamp_ns is not None \
                 and spec.get("start") == "at_robot":
             return  # anchored already; the publisher's re-publication is on its way
         self.reference, self.reference_start_ns = reference, cm.stamp_ns(msg.header.stamp)
-        self.horizon_s = horizon if math.isfinite(horizon) and horizon > 0.0 else None
+        self.horizon_s = horizon
         self.unanchored_spec = spec if spec.get("start") == "at_robot" else None
         self.get_logger().info(f"reference {msg.kind!r} received")
 
@@ -309,7 +317,8 @@ class TrackingControllerNode(Node):
 
     def _on_arm(self, msg: BrushState) -> None:
         resolved = self.arm.offer(cm.stamp_ns(msg.header.stamp), float(msg.arm_angle_rad),
-                                  float(msg.arm_rate_radps), float(msg.normal_force_n))
+                                  float(msg.arm_rate_radps), float(msg.normal_force_n),
+                                  self.gate.last_stamp_ns)
         if resolved is not None:
             self._answer_waiting(resolved)
 
@@ -359,6 +368,7 @@ class TrackingControllerNode(Node):
         values = {"controller": self.cfg.name, "icr_x_mode": self.cfg.icr_x_mode,
                   **self.gate.counts, "saturated": self.saturated,
                   "beyond_horizon": self.beyond_horizon,
+                  "rejected_trajectories": self.rejected_trajectories,
                   "anchored": self.unanchored_spec is None, **link_values,
                   "arm_feedforward": self.law.arm_ff.mode, **self.arm.counts}
         self.diag_pub.publish(diagnostic_array(cm.time_msg(self._time_ns()),

@@ -121,6 +121,20 @@ def test_the_link_answers_with_the_arm_sample_of_the_same_stamp() -> None:
     assert link.counts["arm_used"] == 1
 
 
+def test_the_link_rejects_stamps_on_no_clock_and_values_no_arm_reaches() -> None:
+    link = ArmStateLink(wait_s=0.1, future_tolerance_s=0.5)
+    latest_ns = 10 * 10**9  # the controller's time: the latest answered odometry
+    for stamp_ns, angle, rate, force in ((-1, 1.0, 0.0, 30.0),  # negative stamp
+                                         (latest_ns + 10**9, 1.0, 0.0, 30.0),  # 1 s ahead
+                                         (latest_ns, 1e308, 0.0, 30.0),
+                                         (latest_ns, 1.0, -math.inf, 30.0),
+                                         (latest_ns, 1.0, 0.0, 1e308)):
+        assert link.offer(stamp_ns, angle, rate, force, latest_ns) is None
+    assert link.counts["arm_rejected"] == 5 and not link.samples
+    link.offer(latest_ns + 10**8, 1.0, 0.0, 30.0, latest_ns)  # 0.1 s ahead: kept
+    assert link.has(latest_ns + 10**8) and link.counts["arm_rejected"] == 5
+
+
 def test_the_link_gives_up_on_a_missing_arm_sample_and_counts_it() -> None:
     link = ArmStateLink(wait_s=0.1)
     link.wait(30, "odom 30", now_s=1.0)

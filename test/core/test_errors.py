@@ -5,6 +5,7 @@ from __future__ import annotations
 import errno
 
 import pytest
+import yaml
 
 from ductbot_bringup.errors import RunFailed, guarded
 
@@ -22,6 +23,9 @@ def raising(exc: BaseException) -> int:
     (RunFailed("node 'recorder' exited with code 1"), 1,
      "prog: error: node 'recorder' exited with code 1"),
     (KeyboardInterrupt(), 130, "prog: interrupted"),
+    (ValueError("first line\n    ^\nsecond line"), 2, "prog: error: first line; second line"),
+    (yaml.YAMLError("while parsing\n  in x.yaml, line 1"), 2,
+     "prog: error: while parsing; in x.yaml, line 1"),
 ])
 def test_guarded_prints_one_line_and_returns_the_documented_code(
         exc: BaseException, code: int, line: str, capsys: pytest.CaptureFixture[str]) -> None:

@@ -77,13 +77,24 @@ def test_hostile_inputs_are_counted_and_the_estimate_stays_finite(node: Any) -> 
     node._on_odom(_odom(0))
     for k, value in enumerate((math.nan, math.inf, -math.inf), start=1):
         node._on_range(1, _range(k * 10_000_000 - 1, value))
-        node._on_imu(_imu(k * 10_000_000, math.nan))
-        node._on_odom(_odom(k * 10_000_000, v=math.nan))
+        node._on_imu(_imu(k * 10_000_000, value))  # rejected: the step takes the newest rate
+        node._on_odom(_odom(k * 10_000_000, v=value))  # rejected: no step
+        node._on_odom(_odom(k * 10_000_000))
     node._on_imu(_imu(5_000_000))
     node._on_odom(_odom(5_000_000))  # older than the last step: stale
-    c = node.loc.counts
+    node._on_odom(_odom(3_600 * 10**9))  # an hour ahead: future
+    node._on_odom(_odom(40_000_000, v=1e308))  # no robot's speed
+    node._on_imu(_imu(-1))
+    node._on_range(0, _range(3_600 * 10**9, 0.235))  # would wait for a step that never comes
+    node._on_odom(_odom(40_000_000))  # steps the one waiting for its (rejected) gyro
+    c, inputs, gate = node.loc.counts, node.inputs.counts, node.inputs.gate.counts
     assert (c["rejected_nan"], c["no_echo"], c["too_close"]) == (1, 1, 1)
-    assert c["rejected_inputs"] == 3 and node.counts["rejected_stale"] == 1
+    assert c["rejected_inputs"] == 0  # nothing non-finite reached the filter
+    assert (gate["rejected_nonfinite"], gate["rejected_stale"],
+            gate["rejected_future"]) == (3, 1, 1)
+    assert (inputs["rejected_out_of_range"], inputs["rejected_imu"],
+            inputs["rejected_range_stamps"]) == (1, 4, 1)
+    assert node.counts["steps"] == 4 and node.counts["imu_missing"] == 3
     est = node.published[-1]
     assert all(math.isfinite(v) for v in (est.pose.pose.position.x, est.pose.pose.position.y,
                                           *est.pose.covariance))

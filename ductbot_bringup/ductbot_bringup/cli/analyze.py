@@ -22,7 +22,7 @@ from typing import Any
 
 from ductbot_bringup.bags.reader import load_run
 from ductbot_bringup.errors import RUNTIME_FAILURE, guarded
-from ductbot_bringup.offline.metrics import SETTLE_BAND_M
+from ductbot_bringup.offline.metrics import SETTLE_BAND_M, check_settings
 from ductbot_bringup.reports.foxglove import layout_directory, write_layout
 from ductbot_bringup.reports.outcome import run_outcomes
 from ductbot_bringup.reports.render import format_value
@@ -63,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _analyze(args: argparse.Namespace) -> int:
+    check_settings(args.transient_s, args.settle_band_m)  # before any bag is read
     runs = [load_run(path) for path in args.inputs]
     thresholds = load_thresholds(args.thresholds)
     out = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-analysis"

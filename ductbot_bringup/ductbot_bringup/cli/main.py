@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 from types import ModuleType
+from typing import NoReturn
 
 from ductbot_bringup import studies
 from ductbot_bringup.bench import offline as bench_offline
@@ -24,16 +25,26 @@ from ductbot_bringup.cli import (
     sweep,
     tune,
 )
-from ductbot_bringup.errors import exit_with, guarded
+from ductbot_bringup.errors import BAD_INPUT, exit_with, guarded
 from ductbot_bringup.graph import bringup
 
 VERBS: tuple[ModuleType, ...] = (simulate, bringup, analyze, replay, recover, studies,
                                  bench_offline, sweep, tune, check_driver, security)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """A usage error is one line too, ``ductbot: error: VERB: ... (ductbot VERB --help)``,
+    exit 2 (argparse's own prints the usage block first); the verbs' sub-parsers inherit it."""
+
+    def error(self, message: str) -> NoReturn:
+        verb = self.prog.removeprefix("ductbot").strip()
+        where = f"{verb}: " if verb else ""
+        self.exit(BAD_INPUT, f"ductbot: error: {where}{message} ({self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with one subcommand per module in :data:`VERBS`."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="ductbot", description="ductbot: simulate, study and benchmark the duct robot"
     )
     subparsers = parser.add_subparsers(dest="verb", metavar="VERB", required=True)

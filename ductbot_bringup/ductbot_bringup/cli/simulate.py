@@ -18,7 +18,12 @@ from typing import Any
 
 import yaml
 
-from ductbot_bringup.offline.metrics import SETTLE_BAND_M, compute_metrics, to_json_safe
+from ductbot_bringup.offline.metrics import (
+    SETTLE_BAND_M,
+    check_settings,
+    compute_metrics,
+    to_json_safe,
+)
 from ductbot_bringup.offline.runner import RunResult, run_batch
 from ductbot_bringup.offline.scenario import Scenario, expand_grid, load_scenario
 from ductbot_bringup.offline.series import write_csv
@@ -127,6 +132,7 @@ def summary_table(rows: Sequence[tuple[str, Mapping[str, Any]]]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_settings(args.transient_s, args.settle_band_m)  # before anything runs
     scenarios = resolve_scenarios(args.scenarios, args.overrides, args.grid)
     label = scenarios[0].name if len(scenarios) == 1 else f"{scenarios[0].name}-batch"
     out: Path = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-{label}"

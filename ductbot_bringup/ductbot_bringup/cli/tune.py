@@ -14,12 +14,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from ductbot_bringup.cli.sweep import add_engine_arguments, check_engine_arguments
+from ductbot_bringup.errors import RunFailed
 from ductbot_bringup.studies import tune
 from ductbot_bringup.studies.sweep import open_client, run_chunk
 from ductbot_control.core.controller import CONTROLLER_NAMES
@@ -57,8 +59,27 @@ def _sampler(name: str, seed: int, x0: dict[str, float]) -> Any:
     import optuna
 
     if name == "cmaes":
-        return optuna.samplers.CmaEsSampler(x0=x0, seed=seed, n_startup_trials=0)
+        with warnings.catch_warnings():  # x0 is deprecated in optuna 4.9 but still the mean
+            warnings.filterwarnings("ignore", "`x0` has been deprecated", FutureWarning)
+            return optuna.samplers.CmaEsSampler(x0=x0, seed=seed, n_startup_trials=0)
     return optuna.samplers.TPESampler(seed=seed)
+
+
+def _open_study(name: str, storage: str, sampler: Any) -> Any:
+    """The study ``name`` in ``storage``, created if missing; a URL of no known database (or
+    whose driver is not installed) is bad input, one that cannot be reached a runtime
+    failure."""
+    import optuna
+    import sqlalchemy.exc
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    try:
+        return optuna.create_study(study_name=name, storage=tune.open_storage(storage),
+                                   direction="minimize", sampler=sampler, load_if_exists=True)
+    except (sqlalchemy.exc.ArgumentError, sqlalchemy.exc.NoSuchModuleError, ImportError) as exc:
+        raise ValueError(f"--storage {storage!r}: not a usable database URL ({exc})") from exc
+    except sqlalchemy.exc.OperationalError as exc:
+        raise RunFailed(f"--storage {storage!r}: cannot open the database ({exc})") from exc
 
 
 def run(args: argparse.Namespace) -> int:
@@ -76,16 +97,13 @@ def run(args: argparse.Namespace) -> int:
         args.scenarios[0], args.overrides, args.controller))
     name = args.study or f"tune-{args.controller}"
     out: Path = args.out or Path("runs") / name
-    out.mkdir(parents=True, exist_ok=True)
+    if args.storage is None:  # the default study.db lives in out; a given storage is opened
+        out.mkdir(parents=True, exist_ok=True)  # (checked) before out is created
     storage = args.storage or f"sqlite:///{out / 'study.db'}"
+    study = _open_study(name, storage, _sampler(args.sampler, args.seed, start))
+    out.mkdir(parents=True, exist_ok=True)
 
     import optuna
-
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(study_name=name, storage=tune.open_storage(storage),
-                                direction="minimize",
-                                sampler=_sampler(args.sampler, args.seed, start),
-                                load_if_exists=True)
     if not study.trials:
         study.enqueue_trial(start)
     try:

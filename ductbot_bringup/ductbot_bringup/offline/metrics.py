@@ -154,8 +154,10 @@ def _stability(
             "diverged": diverged, "error_growing": growing, "unstable": diverged or growing}
 
 
-def _check_settings(transient_s: float, settle_band_m: float, icr_omega_min_radps: float,
-                    growth_ratio: float, divergence_m: float) -> None:
+def check_settings(transient_s: float, settle_band_m: float, icr_omega_min_radps: float = 0.02,
+                   growth_ratio: float = 2.0, divergence_m: float = 0.5) -> None:
+    """Raises ValueError for settings :func:`compute_metrics` refuses (a verb checks its
+    flags with this before it runs or writes anything)."""
     if transient_s < 0.0 or not np.isfinite(transient_s):
         raise ValueError(f"transient_s must be finite and >= 0, got {transient_s!r}")
     for name, value in (("settle_band_m", settle_band_m), ("growth_ratio", growth_ratio),
@@ -184,7 +186,7 @@ def compute_metrics(
     the reference, the periodic steady state e_ss for ``settling_time_s``; without it,
     ``period_s`` folds the last ``fold_periods`` periods of this run; without both, e_ss is the
     steady-window mean."""
-    _check_settings(transient_s, settle_band_m, icr_omega_min_radps, growth_ratio, divergence_m)
+    check_settings(transient_s, settle_band_m, icr_omega_min_radps, growth_ratio, divergence_m)
     if "t_s" not in series:
         raise ValueError("series: missing column 't_s'")
     t = np.asarray(series["t_s"], dtype=float)

@@ -6,8 +6,9 @@ feed-forward of the odometry sample stamped t uses the arm sample stamped exactl
 simulator, and a driver that samples the arm encoder and motor current with the wheels, stamp
 both alike). Rules (docs/interfaces.md, "Arm state"):
 
-* an arm sample with a non-finite field or a negative force is rejected and counted
-  (``arm_rejected``);
+* an arm sample with a non-finite field, a field out of :data:`LIMITS` (a negative force, a
+  value no arm reaches) or a stamp that is negative or more than ``future_tolerance_s`` after
+  the latest odometry the controller answered is rejected and counted (``arm_rejected``);
 * odometry whose arm sample is already there is answered at once (``arm_used``);
 * while an arm-state publisher is matched, odometry without its arm sample waits for it
   (:meth:`ArmStateLink.wait`); it is answered without the feed-forward (``arm_missing``) when a
@@ -26,6 +27,8 @@ from ductbot_control.core.arm_feedforward import ArmMeasurement
 __all__ = ["ArmStateLink", "Waiting"]
 
 _KEPT = 100  # arm samples kept (by stamp)
+# accepted ranges of (angle [rad], rate [rad/s], normal force [N]): generous physical bounds
+LIMITS = ((-2.0 * math.pi, 2.0 * math.pi), (-100.0, 100.0), (0.0, 1e4))
 
 
 @dataclass
@@ -43,17 +46,21 @@ class ArmStateLink:
     """Arm samples by stamp, the odometry sample waiting for one, and the counts."""
 
     wait_s: float
+    future_tolerance_s: float = math.inf
     samples: dict[int, ArmMeasurement] = field(default_factory=dict)
     waiting: Waiting | None = None
     counts: dict[str, int] = field(default_factory=lambda: {
         "arm_used": 0, "arm_missing": 0, "arm_rejected": 0})
 
-    def offer(self, stamp_ns: int, angle_rad: float, rate_radps: float,
-              force_n: float) -> Waiting | None:
+    def offer(self, stamp_ns: int, angle_rad: float, rate_radps: float, force_n: float,
+              latest_ns: int | None = None) -> Waiting | None:
         """Store an arm sample; returns the waiting odometry it resolves (its own or a newer
-        stamp: answer it now, :meth:`take`), else None."""
+        stamp: answer it now, :meth:`take`), else None. ``latest_ns``: the stamp of the latest
+        answered odometry (the controller's time), None before the first."""
         values = (angle_rad, rate_radps, force_n)
-        if not all(math.isfinite(v) for v in values) or force_n < 0.0:
+        in_range = all(lo <= v <= hi for v, (lo, hi) in zip(values, LIMITS, strict=True))
+        future = latest_ns is not None and stamp_ns - latest_ns > self.future_tolerance_s * 1e9
+        if not in_range or stamp_ns < 0 or future:  # NaN fails every comparison
             self.counts["arm_rejected"] += 1
             return None
         self.samples[stamp_ns] = ArmMeasurement(*values)

@@ -1,0 +1,91 @@
+"""The duct localizer's input checks, ROS-free: which odometry, gyro and range samples it uses.
+
+The localizer runs on its wheel odometry's clock: its time is the stamp of the latest accepted
+odometry sample. Every input is untrusted and checked against that time in both directions
+(docs/interfaces.md, "duct_localizer"):
+
+- odometry: :class:`ductbot_control.core.odometry_gate.OdometryGate` (``rejected_nonfinite``,
+  ``rejected_stale``: a negative stamp or one not after the latest, ``rejected_future``: more
+  than ``future_tolerance_s`` after it; no accepted sample for ``timeout_s`` of wall time and
+  the next one is a new start, e.g. a driver restarted on a new clock), plus
+  ``rejected_out_of_range`` for a speed or yaw rate beyond :data:`MAX_SPEED_MPS` /
+  :data:`MAX_RATE_RADPS` (a value no duct robot reaches; one such sample fed to the filter
+  would leave its estimate non-finite for good);
+- gyro: ``rejected_imu`` for a non-finite or out-of-range rate or a stamp that is negative or
+  more than ``future_tolerance_s`` ahead (it would wait in the buffer for an odometry sample
+  that never comes);
+- ranges: ``rejected_range_stamps`` for a negative or future stamp (the same reason); the
+  reading itself (NaN, +-inf "no echo / too close", a value the gate refuses) is judged and
+  counted by the filter when it is fused.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from ductbot_control.core.odometry_gate import ANSWER, OdometryGate
+
+MAX_SPEED_MPS = 10.0    # |encoder speed| above this: not a measurement [m/s]
+MAX_RATE_RADPS = 35.0   # |yaw rate| above this (2000 deg/s, a MEMS gyro's full scale) [rad/s]
+FUTURE_TOLERANCE_S = 1.0  # largest stamp step ahead of the latest odometry [s]
+
+COUNTERS = ("rejected_out_of_range", "rejected_imu", "rejected_range_stamps")
+
+
+@dataclass
+class LocalizerInputs:
+    """The checks of every localizer input; ``counts`` and ``gate.counts`` are reported.
+
+    Parameters
+    ----------
+    first_dt_s : float
+        Nominal odometry period [s].
+    future_tolerance_s : float
+        Largest accepted stamp step ahead of the latest odometry stamp [s]; also the wall
+        time without accepted odometry after which the next sample is a new start.
+    """
+
+    first_dt_s: float
+    future_tolerance_s: float = FUTURE_TOLERANCE_S
+    gate: OdometryGate = field(init=False)
+    counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNTERS, 0))
+
+    def __post_init__(self) -> None:
+        self.gate = OdometryGate(self.first_dt_s, self.future_tolerance_s,
+                                 self.future_tolerance_s)
+
+    def _future(self, stamp_ns: int) -> bool:
+        last = self.gate.last_stamp_ns
+        return stamp_ns < 0 or (last is not None and not self.gate.stale
+                                and stamp_ns - last > self.future_tolerance_s * 1e9)
+
+    def odometry(self, stamp_ns: int, values: tuple[float, ...], v_mps: float,
+                 omega_radps: float, now_s: float) -> bool:
+        """Whether the odometry sample stamped ``stamp_ns`` with the used fields ``values``
+        (finite?) and speed / yaw rate is used; ``now_s``: monotonic arrival time [s]."""
+        finite = all(math.isfinite(v) for v in values)
+        if finite and (abs(v_mps) > MAX_SPEED_MPS or abs(omega_radps) > MAX_RATE_RADPS):
+            self.counts["rejected_out_of_range"] += 1
+            return False
+        return self.gate.offer(stamp_ns, finite, True, now_s)[0] == ANSWER
+
+    def imu(self, stamp_ns: int, rate_radps: float) -> bool:
+        """Whether the gyro sample is kept."""
+        if not (math.isfinite(rate_radps) and abs(rate_radps) <= MAX_RATE_RADPS) \
+                or self._future(stamp_ns):
+            self.counts["rejected_imu"] += 1
+            return False
+        return True
+
+    def range_stamp(self, stamp_ns: int) -> bool:
+        """Whether a range reading stamped ``stamp_ns`` is kept for fusion."""
+        if self._future(stamp_ns):
+            self.counts["rejected_range_stamps"] += 1
+            return False
+        return True
+
+    def poll(self, now_s: float) -> None:
+        """After ``future_tolerance_s`` of wall time without accepted odometry the next
+        sample is a new start (monotonic ``now_s`` [s])."""
+        self.gate.poll(now_s)
