@@ -86,6 +86,7 @@ def test_hostile_inputs_are_counted_and_the_estimate_stays_finite(node: Any) -> 
     node._on_odom(_odom(40_000_000, v=1e308))  # no robot's speed
     node._on_imu(_imu(-1))
     node._on_range(0, _range(3_600 * 10**9, 0.235))  # would wait for a step that never comes
+    node._on_range(0, _range(0, 0.235))  # 30 ms behind: fused late
     node._on_odom(_odom(40_000_000))  # steps the one waiting for its (rejected) gyro
     c, inputs, gate = node.loc.counts, node.inputs.counts, node.inputs.gate.counts
     assert (c["rejected_nan"], c["no_echo"], c["too_close"]) == (1, 1, 1)
@@ -95,6 +96,7 @@ def test_hostile_inputs_are_counted_and_the_estimate_stays_finite(node: Any) -> 
     assert (inputs["rejected_out_of_range"], inputs["rejected_imu"],
             inputs["rejected_range_stamps"]) == (1, 4, 1)
     assert node.counts["steps"] == 4 and node.counts["imu_missing"] == 3
+    assert node.counts["late_readings"] == 1
     est = node.published[-1]
     assert all(math.isfinite(v) for v in (est.pose.pose.position.x, est.pose.pose.position.y,
                                           *est.pose.covariance))

@@ -11,12 +11,14 @@ odometry sample. Every input is untrusted and checked against that time in both 
   ``rejected_out_of_range`` for a speed or yaw rate beyond :data:`MAX_SPEED_MPS` /
   :data:`MAX_RATE_RADPS` (a value no duct robot reaches; one such sample fed to the filter
   would leave its estimate non-finite for good);
-- gyro: ``rejected_imu`` for a non-finite or out-of-range rate or a stamp that is negative or
-  more than ``future_tolerance_s`` ahead (it would wait in the buffer for an odometry sample
-  that never comes);
-- ranges: ``rejected_range_stamps`` for a negative or future stamp (the same reason); the
-  reading itself (NaN, +-inf "no echo / too close", a value the gate refuses) is judged and
-  counted by the filter when it is fused.
+- gyro: ``rejected_imu`` for a non-finite or out-of-range rate or a stamp off the clock:
+  negative, or more than ``future_tolerance_s`` ahead of or behind the latest odometry (ahead,
+  it would wait in the buffer for an odometry sample that never comes; behind, no step is
+  left that could use it);
+- ranges: ``rejected_range_stamps`` for a stamp off the clock (the same reasons; one behind by
+  less is fused late, counted ``late_readings`` by the node); the reading itself (NaN, +-inf
+  "no echo / too close", a value the gate refuses) is judged and counted by the filter when
+  it is fused.
 """
 
 from __future__ import annotations
@@ -42,8 +44,9 @@ class LocalizerInputs:
     first_dt_s : float
         Nominal odometry period [s].
     future_tolerance_s : float
-        Largest accepted stamp step ahead of the latest odometry stamp [s]; also the wall
-        time without accepted odometry after which the next sample is a new start.
+        Largest accepted stamp step ahead of the latest odometry stamp [s] (for gyro and
+        range samples also behind it); also the wall time without accepted odometry after
+        which the next sample is a new start.
     """
 
     first_dt_s: float
@@ -55,10 +58,10 @@ class LocalizerInputs:
         self.gate = OdometryGate(self.first_dt_s, self.future_tolerance_s,
                                  self.future_tolerance_s)
 
-    def _future(self, stamp_ns: int) -> bool:
+    def _off_clock(self, stamp_ns: int) -> bool:
         last = self.gate.last_stamp_ns
         return stamp_ns < 0 or (last is not None and not self.gate.stale
-                                and stamp_ns - last > self.future_tolerance_s * 1e9)
+                                and abs(stamp_ns - last) > self.future_tolerance_s * 1e9)
 
     def odometry(self, stamp_ns: int, values: tuple[float, ...], v_mps: float,
                  omega_radps: float, now_s: float) -> bool:
@@ -73,14 +76,14 @@ class LocalizerInputs:
     def imu(self, stamp_ns: int, rate_radps: float) -> bool:
         """Whether the gyro sample is kept."""
         if not (math.isfinite(rate_radps) and abs(rate_radps) <= MAX_RATE_RADPS) \
-                or self._future(stamp_ns):
+                or self._off_clock(stamp_ns):
             self.counts["rejected_imu"] += 1
             return False
         return True
 
     def range_stamp(self, stamp_ns: int) -> bool:
         """Whether a range reading stamped ``stamp_ns`` is kept for fusion."""
-        if self._future(stamp_ns):
+        if self._off_clock(stamp_ns):
             self.counts["rejected_range_stamps"] += 1
             return False
         return True

@@ -1,0 +1,209 @@
+"""Randomised bad content on every topic the nodes of a live `ductbot run` subscribe: the
+simulator's /wheel_torques, the controller's /brush/state and /reference/trajectory, the duct
+localizer's /odom, /imu and every /ultrasonic/<name> (the recorder records them all). Every node
+stays alive, counts each bad message exactly once in its /diagnostics, the applied torque stays
+finite and within 0.95 N*m, and the interrupted run (exit 130) leaves a finalised, readable bag.
+
+N = 1000 per stream topic (their subscription queues hold 1000: none can be lost between);
+/reference/trajectory is latched with depth 1, so a newer message may replace an unread one:
+its few bad trajectories go one at a time, each after the previous one was counted.
+
+Not flooded: /clock (every sim-time node's time source: rclpy's, not a callback of ours) and
+the reference publisher's /reference/anchor (subscribed only next to a driver,
+``start: at_robot``; test_reference_anchor_graph.py); frame ids are random on every message
+but checked by no node (the topic contract fixes none a driver must use).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rclpy.duration import Duration
+from rosbags.highlevel import AnyReader
+from test_random_bad_input import BAD_FLOATS, bad_command
+
+from ductbot_bringup.bags.typestore import ductbot_typestore
+from ductbot_bringup.graph.processes import ProcessGroup
+
+from conftest import SimProbe
+from discovery import spin_until
+
+N = 1000
+N_TRAJECTORIES = 4
+HOUR_NS = 3_600 * 10**9
+WALL_NS = 1_797_398_580_881_000_000  # a wall-clock stamp on a sim-time graph
+FRAMES = ["", "odom", "map", "base_link", "x" * 300]
+SIM, CONTROLLER, LOCALIZER = "platform_sim: command", "tracking_controller", "duct_localizer"
+TAU_MAX_NM = 0.95
+TIMEOUT_S = 120.0  # start-up (kernels compiled after a change) and traffic on 2 shared cores
+
+
+def stamp(msg: Any, t_ns: int, rng: np.random.Generator) -> Any:
+    msg.header.stamp.sec, msg.header.stamp.nanosec = t_ns // 10**9, t_ns % 10**9
+    msg.header.frame_id = str(rng.choice(FRAMES))
+    return msg
+
+
+def bad_stamp(rng: np.random.Generator, now_ns: int) -> int:
+    """Negative, an hour ahead, wall time on sim time, or two seconds old."""
+    return int(rng.choice([-10**9, now_ns + HOUR_NS, WALL_NS, now_ns - 2 * 10**9]))
+
+
+def bad_odometry(rng: np.random.Generator, now_ns: int) -> Any:
+    """Non-finite or out of range somewhere (any stamp), or finite with a bad stamp."""
+    from nav_msgs.msg import Odometry
+
+    msg = Odometry()
+    msg.pose.pose.orientation.w = 1.0
+    msg.twist.twist.linear.x = 0.05
+    kind = rng.integers(3)
+    if kind == 0:
+        holder, name = [(msg.pose.pose.position, "x"), (msg.pose.pose.orientation, "w"),
+                        (msg.twist.twist.linear, "x"), (msg.twist.twist.angular, "z")][
+            rng.integers(4)]
+        setattr(holder, name, float(rng.choice(BAD_FLOATS[:3])))
+    elif kind == 1:  # beyond any robot's speed or yaw rate
+        holder, name = ((msg.twist.twist.linear, "x") if rng.uniform() < 0.5
+                        else (msg.twist.twist.angular, "z"))
+        setattr(holder, name, float(rng.choice([1e308, -1e308, 50.0, -50.0])))
+    t_ns = now_ns + 10**7 if kind < 2 else bad_stamp(rng, now_ns)
+    return stamp(msg, t_ns, rng)
+
+
+def bad_imu(rng: np.random.Generator, now_ns: int) -> Any:
+    """A rate that is non-finite or beyond a gyro's range, or a negative or future stamp."""
+    from sensor_msgs.msg import Imu
+
+    msg = Imu()
+    msg.orientation.w = 1.0
+    if rng.uniform() < 0.5:
+        msg.angular_velocity.z = float(rng.choice([*BAD_FLOATS[:5], 50.0]))
+        return stamp(msg, now_ns + 10**7, rng)
+    msg.angular_velocity.z = 0.01
+    return stamp(msg, bad_stamp(rng, now_ns), rng)
+
+
+def bad_range(rng: np.random.Generator, now_ns: int) -> Any:
+    """Any reading, good or not, stamped negative, in the future or two seconds late."""
+    from sensor_msgs.msg import Range
+
+    msg = Range()
+    msg.range = float(rng.choice([*BAD_FLOATS, 0.235, 0.0]))
+    msg.min_range, msg.max_range = float(rng.choice([0.02, math.nan])), 4.0
+    return stamp(msg, bad_stamp(rng, now_ns), rng)
+
+
+def bad_arm(rng: np.random.Generator, now_ns: int) -> Any:
+    """A non-finite or impossible field (angle, rate, force), or a negative or future stamp."""
+    from ductbot_msgs.msg import BrushState
+
+    msg = BrushState()
+    msg.arm_angle_rad, msg.arm_rate_radps, msg.normal_force_n = 0.1, 0.0, 30.0
+    if rng.uniform() < 0.5:
+        field = str(rng.choice(["arm_angle_rad", "arm_rate_radps", "normal_force_n"]))
+        setattr(msg, field, float(rng.choice([*BAD_FLOATS[:5], -1.0 if field ==
+                                              "normal_force_n" else 1e4])))
+        return stamp(msg, now_ns, rng)
+    return stamp(msg, int(rng.choice([-10**9, now_ns + HOUR_NS, WALL_NS])), rng)
+
+
+def bad_trajectories(good: Any) -> list[Any]:
+    """Copies of the real trajectory, each broken in one way."""
+    broken = []
+    for spec, period, samples, sec in (("not: [valid", None, None, None),
+                                       ("[1, 2]", None, None, None),
+                                       (None, math.nan, None, None),
+                                       (None, None, [], -5)):
+        msg = copy.deepcopy(good)
+        msg.spec_yaml = spec if spec is not None else msg.spec_yaml
+        msg.sample_period_s = period if period is not None else msg.sample_period_s
+        msg.samples = samples if samples is not None else msg.samples
+        msg.header.stamp.sec = sec if sec is not None else msg.header.stamp.sec
+        broken.append(msg)
+    assert len(broken) == N_TRAJECTORIES
+    return broken
+
+
+def rejected(values: dict[str, str], keys: tuple[str, ...]) -> int:
+    return sum(int(values.get(k, 0)) for k in keys)
+
+
+SIM_KEYS = ("rejected_foreign", "rejected_future", "rejected_nonfinite", "rejected_out_of_range",
+            "rejected_replayed", "rejected_stale")
+ODOM_KEYS = ("rejected_nonfinite", "rejected_stale", "rejected_future", "rejected_out_of_range")
+RANGE_KEYS = ("rejected_range_stamps",)
+
+
+def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
+        ros_env: dict[str, str], ros_domain: int, processes: ProcessGroup, ros_node: Any,
+        tmp_path: Path) -> None:
+    import ductbot_control.ros.topics as topics
+    from ductbot_control.ros.qos import message_class, qos_for
+
+    probe = SimProbe(ros_node, [SIM, CONTROLLER, LOCALIZER])
+    trajectories: list[Any] = []
+    ros_node.create_subscription(message_class(topics.REFERENCE_TRAJECTORY.type_name),
+                                 topics.REFERENCE_TRAJECTORY.name, trajectories.append,
+                                 qos_for(topics.REFERENCE_TRAJECTORY))
+    run_dir = tmp_path / "run"
+    run = processes.start("ductbot run", [
+        sys.executable, "-m", "ductbot_bringup.cli", "run", "default", "--duration", "300",
+        "--domain-id", str(ros_domain), "--out", str(run_dir), "--quiet"], ros_env,
+        log_path=tmp_path / "run.log")
+    rangers = [topics.ultrasonic(name) for name in topics.RANGER_NAMES]
+    floods = [(topics.WHEEL_TORQUES, lambda rng, now: bad_command(rng, now)),
+              (topics.ODOM, bad_odometry), (topics.IMU, bad_imu), (topics.BRUSH_STATE, bad_arm),
+              *((r, bad_range) for r in rangers)]
+    pubs = {t.name: ros_node.create_publisher(message_class(t.type_name), t.name, qos_for(t))
+            for t, _ in floods + [(topics.REFERENCE_TRAJECTORY, None)]}
+    # every subscriber of each topic matched (its node and the recorder; the trajectory's
+    # also ours), the graph stepping
+    assert spin_until(ros_node, lambda: probe.clock_ns > 3e9 and trajectories and all(
+        p.get_subscription_count() >= 2 + (t == topics.REFERENCE_TRAJECTORY.name)
+        for t, p in pubs.items()), TIMEOUT_S), \
+        (tmp_path / "run.log").read_text()
+    rng = np.random.default_rng(14)
+    for topic, make in floods:
+        for _ in range(N):
+            pubs[topic.name].publish(make(rng, probe.clock_ns))
+        assert pubs[topic.name].wait_for_all_acked(Duration(seconds=30)), topic.name
+
+    def latest(name: str) -> dict[str, str]:
+        return probe.statuses[name][-1] if probe.statuses[name] else {}
+
+    for k, msg in enumerate(bad_trajectories(trajectories[0]), start=1):
+        pubs[topics.REFERENCE_TRAJECTORY.name].publish(msg)
+        assert spin_until(ros_node, lambda k=k: rejected(
+            latest(CONTROLLER), ("rejected_trajectories",)) >= k, TIMEOUT_S), latest(CONTROLLER)
+
+    def counted() -> bool:
+        sim, ctl, loc = latest(SIM), latest(CONTROLLER), latest(LOCALIZER)
+        return (rejected(sim, SIM_KEYS) >= N and rejected(ctl, ("arm_rejected",)) >= N
+                and rejected(loc, ODOM_KEYS) >= N and rejected(loc, ("rejected_imu",)) >= N
+                and rejected(loc, RANGE_KEYS) >= N * len(rangers))
+    spin_until(ros_node, counted, TIMEOUT_S)
+    sim, ctl, loc = latest(SIM), latest(CONTROLLER), latest(LOCALIZER)
+    # exactly once each: the graph's own traffic is never rejected
+    assert rejected(sim, SIM_KEYS) == N, sim
+    assert rejected(ctl, ("arm_rejected",)) == N, ctl
+    assert rejected(ctl, ("rejected_trajectories",)) == N_TRAJECTORIES, ctl
+    assert rejected(loc, ODOM_KEYS) == N and rejected(loc, ("rejected_imu",)) == N, loc
+    assert rejected(loc, RANGE_KEYS) == N * len(rangers), loc
+    assert int(loc["steps"]) > 0 and ctl["answered"] != "0"
+    assert probe.applied and all(math.isfinite(a) and abs(a) <= TAU_MAX_NM
+                                 for pair in probe.applied for a in pair)
+    assert run.poll() is None, (tmp_path / "run.log").read_text()  # no node died
+    assert processes.stop(run, grace_s=30.0) == 130, (tmp_path / "run.log").read_text()
+    counts: dict[str, int] = {}
+    with AnyReader([run_dir / "bag"], default_typestore=ductbot_typestore()) as reader:
+        for conn, _, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+    for topic, _ in floods:
+        assert counts[topic.name] >= N, (topic.name, counts)
+    assert counts[topics.REFERENCE_TRAJECTORY.name] >= 1 + N_TRAJECTORIES
