@@ -4,7 +4,10 @@ localizer's /odom, /imu and every /ultrasonic/<name> (the recorder records them 
 stays alive, counts each bad message exactly once in its /diagnostics, the applied torque stays
 finite and within 0.95 N*m, and the interrupted run (exit 130) leaves a finalised, readable bag.
 
-N = 1000 per stream topic (their subscription queues hold 1000: none can be lost between);
+N = 1000 per stream topic, CHUNK of each per simulator step (/clock): a node takes one message
+per subscription per executor round, so a whole burst ahead of the graph's own messages would
+delay those past the localizer's 1 s stamp tolerance, which then rejects them too (rightly, but
+they could no longer be told apart from ours; bursts: test_command_faults.py).
 /reference/trajectory is latched with depth 1, so a newer message may replace an unread one:
 its few bad trajectories go one at a time, each after the previous one was counted.
 
@@ -34,6 +37,7 @@ from conftest import SimProbe
 from discovery import spin_until
 
 N = 1000
+CHUNK = 20  # messages per topic per simulator step
 N_TRAJECTORIES = 4
 HOUR_NS = 3_600 * 10**9
 WALL_NS = 1_797_398_580_881_000_000  # a wall-clock stamp on a sim-time graph
@@ -168,9 +172,13 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
         for t, p in pubs.items()), TIMEOUT_S), \
         (tmp_path / "run.log").read_text()
     rng = np.random.default_rng(14)
-    for topic, make in floods:
-        for _ in range(N):
-            pubs[topic.name].publish(make(rng, probe.clock_ns))
+    for _ in range(N // CHUNK):
+        stepped_ns = probe.clock_ns
+        assert spin_until(ros_node, lambda t=stepped_ns: probe.clock_ns > t, TIMEOUT_S)
+        for topic, make in floods:
+            for _ in range(CHUNK):
+                pubs[topic.name].publish(make(rng, probe.clock_ns))
+    for topic, _ in floods:
         assert pubs[topic.name].wait_for_all_acked(Duration(seconds=30)), topic.name
 
     def latest(name: str) -> dict[str, str]:
