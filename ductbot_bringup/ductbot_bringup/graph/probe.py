@@ -3,6 +3,7 @@ and progress from the simulator's /diagnostics (used by graph/bringup.py)."""
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 
@@ -13,7 +14,11 @@ from ductbot_control.ros.topics import ODOM
 class Probe:
     """The bringup's own rclpy node: discovery checks, and progress from the simulator's
     /diagnostics (sim time once per sim second, and its finish). It deliberately does not
-    subscribe /clock: one more process woken at every step would slow the lockstep graph."""
+    subscribe /clock: one more process woken at every step would slow the lockstep graph.
+
+    Any node may publish /diagnostics, so a status is untrusted: a ``sim_time_s`` that is no
+    finite number is ignored, and progress is any change of it (not only an increase: one
+    stamp far ahead must not make the true ones look like a stall)."""
 
     def __init__(self, domain_id: int) -> None:
         import rclpy
@@ -46,8 +51,11 @@ class Probe:
                 now = time.monotonic()
                 if self.first_status_wall is None:
                     self.first_status_wall = now
-                t = float(values.get("sim_time_s", "nan"))
-                if t > self.sim_time_s:
+                try:
+                    t = float(values.get("sim_time_s", "nan"))
+                except ValueError:
+                    continue
+                if math.isfinite(t) and t != self.sim_time_s:
                     self.sim_time_s, self.last_progress = t, now
                 if values.get("finished") == "True" and not self.plant_finished:
                     self.plant_finished, self.finished_wall = True, now

@@ -1,8 +1,10 @@
 """Randomised bad content on every topic the nodes of a live `ductbot run` subscribe: the
 simulator's /wheel_torques, the controller's /brush/state and /reference/trajectory, the duct
-localizer's /odom, /imu and every /ultrasonic/<name> (the recorder records them all). Every node
+localizer's /odom, /imu and every /ultrasonic/<name> (the recorder records them all), and the
+supervisor's /diagnostics (simulator-named statuses with garbage progress values). Every node
 stays alive, counts each bad message exactly once in its /diagnostics, the applied torque stays
-finite and within 0.95 N*m, and the interrupted run (exit 130) leaves a finalised, readable bag.
+finite and within 0.95 N*m, the supervisor neither fails nor stops the run, and the interrupted
+run (exit 130) leaves a finalised, readable bag.
 
 N = 1000 per stream topic, CHUNK of each per simulator step (/clock): a node takes one message
 per subscription per executor round, so a whole burst ahead of the graph's own messages would
@@ -116,6 +118,18 @@ def bad_arm(rng: np.random.Generator, now_ns: int) -> Any:
     return stamp(msg, int(rng.choice([-10**9, now_ns + HOUR_NS, WALL_NS])), rng)
 
 
+def bad_status(rng: np.random.Generator, now_ns: int) -> Any:
+    """A simulator-named status whose progress value is no number, not finite or far ahead
+    (never ``finished``: rclpy gives no publisher identity, so that one is not defended)."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    value = str(rng.choice(["abc", "", "nan", "-inf", "1e308", "3600", "-1"]))
+    status = DiagnosticStatus(name=str(rng.choice(["platform_sim", "platform_sim: hostile"])),
+                              level=DiagnosticStatus.OK, message="x" * int(rng.integers(300)),
+                              values=[KeyValue(key="sim_time_s", value=value)])
+    return stamp(DiagnosticArray(status=[status]), bad_stamp(rng, now_ns), rng)
+
+
 def bad_trajectories(good: Any) -> list[Any]:
     """Copies of the real trajectory, each broken in one way."""
     broken = []
@@ -162,14 +176,14 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
     rangers = [topics.ultrasonic(name) for name in topics.RANGER_NAMES]
     floods = [(topics.WHEEL_TORQUES, lambda rng, now: bad_command(rng, now)),
               (topics.ODOM, bad_odometry), (topics.IMU, bad_imu), (topics.BRUSH_STATE, bad_arm),
-              *((r, bad_range) for r in rangers)]
+              *((r, bad_range) for r in rangers), (topics.DIAGNOSTICS, bad_status)]
     pubs = {t.name: ros_node.create_publisher(message_class(t.type_name), t.name, qos_for(t))
             for t, _ in floods + [(topics.REFERENCE_TRAJECTORY, None)]}
-    # every subscriber of each topic matched (its node and the recorder; the trajectory's
-    # also ours), the graph stepping
+    # every subscriber of each topic matched (its node and the recorder; the trajectory's and
+    # /diagnostics' also ours), the graph stepping
+    ours = (topics.REFERENCE_TRAJECTORY.name, topics.DIAGNOSTICS.name)
     assert spin_until(ros_node, lambda: probe.clock_ns > 3e9 and trajectories and all(
-        p.get_subscription_count() >= 2 + (t == topics.REFERENCE_TRAJECTORY.name)
-        for t, p in pubs.items()), TIMEOUT_S), \
+        p.get_subscription_count() >= 2 + (t in ours) for t, p in pubs.items()), TIMEOUT_S), \
         (tmp_path / "run.log").read_text()
     rng = np.random.default_rng(14)
     for _ in range(N // CHUNK):
