@@ -37,7 +37,7 @@ BAD_WINDOWS = ("over_limit", "stale", "future", "foreign", "nonfinite")
 class OdomSample:
     """One /odom message as the checker received it."""
 
-    recv_s: float                 # checker's monotonic time at receipt [s]
+    recv_s: float                 # checker monotonic time at the middleware's reception [s]
     stamp_s: float                # header.stamp [s]
     now_s: float                  # the driver's clock at receipt: latest /clock, else the
     #                               system clock at the middleware's reception [s]

@@ -99,6 +99,20 @@ def _stamp_ns(stamp: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+def _received_ns(info: dict[str, Any]) -> int:
+    """System-clock time [ns] at which the middleware received the message (0: not known)."""
+    return int(info.get("received_timestamp") or 0)
+
+
+def _receipt_s(info: dict[str, Any]) -> float:
+    """This checker's monotonic time at the middleware's reception of a message [s]: the time
+    the callback runs, minus how long the message waited for it (this checker's own delays on
+    a loaded machine are not the driver's)."""
+    received_ns = _received_ns(info)
+    waited_s = (time.time_ns() - received_ns) * 1e-9 if received_ns else 0.0
+    return time.monotonic() - min(max(waited_s, 0.0), 1.0)
+
+
 def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
@@ -171,13 +185,11 @@ class Session:
         self.clock_stamps_s.append(_stamp_ns(msg.clock) * 1e-9)
 
     def _on_odom(self, msg: Any, info: dict[str, Any]) -> None:
-        recv = time.monotonic()
+        recv = _receipt_s(info)
         if self.clock_stamps_s:
             now_s = self.clock_stamps_s[-1]
-        else:  # the system clock when the middleware received it: this checker's own
-            # callback delays (a busy interpreter on a loaded machine) are not the driver's
-            received_ns = int(info.get("received_timestamp") or 0)  # 0: rmw does not tell
-            now_s = (received_ns or self.node.get_clock().now().nanoseconds) * 1e-9
+        else:  # the system clock at the middleware's reception
+            now_s = (_received_ns(info) or self.node.get_clock().now().nanoseconds) * 1e-9
         self.latest_stamp_ns = _stamp_ns(msg.header.stamp)
         p, tw = msg.pose.pose, msg.twist.twist
         fields = (p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y,
@@ -189,14 +201,14 @@ class Session:
             pose_cov=tuple(float(c) for c in msg.pose.covariance),
             twist_cov=tuple(float(c) for c in msg.twist.covariance)))
 
-    def _on_joints(self, msg: Any) -> None:
+    def _on_joints(self, msg: Any, info: dict[str, Any]) -> None:
         speeds = [float(v) for v in msg.velocity]
         finite = _finite(*speeds, *(float(q) for q in msg.position))
         mean = sum(speeds) / len(speeds) if speeds and finite else math.nan
-        self.rec.wheels.append(WheelSample(time.monotonic(), mean, finite and bool(speeds)))
+        self.rec.wheels.append(WheelSample(_receipt_s(info), mean, finite and bool(speeds)))
 
-    def _on_diagnostics(self, msg: Any) -> None:
-        recv = time.monotonic()
+    def _on_diagnostics(self, msg: Any, info: dict[str, Any]) -> None:
+        recv = _receipt_s(info)
         for status in msg.status:
             self.rec.diagnostics.append(
                 DiagSample(recv, {kv.key: kv.value for kv in status.values}))
