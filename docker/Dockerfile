@@ -29,6 +29,7 @@ RUN apt-get update \
     ros-jazzy-rosidl-default-runtime \
     ros-jazzy-sensor-msgs \
     ros-jazzy-std-msgs \
+    ros-jazzy-tf2-msgs \
     ros-jazzy-visualization-msgs \
     python3-colcon-common-extensions \
     python3-matplotlib \

@@ -17,7 +17,7 @@ rm -rf "$context"
 mkdir -p "$context"
 cp -al "$wheelhouse" "$context/wheelhouse" 2>/dev/null || cp -a "$wheelhouse" "$context/wheelhouse"
 tar -C "$docker_root" --exclude=__pycache__ --exclude='*.pyc' --exclude='*.egg-info' -cf - \
-    ductbot_msgs ductbot_control ductbot_sim ductbot_bringup requirements.txt \
+    ductbot_msgs ductbot_control ductbot_sim ductbot_bringup vendor/tf2_msgs requirements.txt \
     scripts/fix_wheel_cmake.py docker/Dockerfile.pypi docker/entrypoint-pypi.sh \
   | tar -C "$context" -xf -
 start=$(now_s)

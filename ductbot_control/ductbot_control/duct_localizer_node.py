@@ -3,8 +3,7 @@
 Subscribes the motor driver's wheel odometry (/odom), the gyro (/imu) and one
 sensor_msgs/Range topic per ranger (/ultrasonic/<name>); publishes the estimate as
 nav_msgs/Odometry on /localizer/odom (frame ``map``, pose and twist covariances), the map ->
-odom correction on /localizer/map_to_odom (geometry_msgs/TransformStamped: /tf needs tf2_msgs,
-which the PyPI ROS wheels lack; a tf relay republishes it on a full install), the duct map on
+odom correction on /tf (tf2_msgs/TFMessage, as robot_localization and AMCL do), the duct map on
 /duct/markers (ns ``duct_map``) and /diagnostics at 1 Hz (innovation statistics, rejection
 counts, quarantined rangers).
 
@@ -28,11 +27,11 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, Range
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from ductbot_control import control_messages as cm
@@ -135,8 +134,7 @@ class DuctLocalizerNode(Node):
         self.pending: list[tuple[int, int, float]] = []  # (stamp, ranger, reading)
         self.estimate_pub = self.create_publisher(Odometry, cfg.estimate_topic,
                                                   qos_for(topics.LOCALIZER_ODOM))
-        self.tf_pub = self.create_publisher(TransformStamped, topics.LOCALIZER_MAP_ODOM.name,
-                                            qos_for(topics.LOCALIZER_MAP_ODOM))
+        self.tf_pub = self.create_publisher(TFMessage, topics.TF.name, qos_for(topics.TF))
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
                                               qos_for(topics.DIAGNOSTICS))
         markers = self.create_publisher(MarkerArray, topics.DUCT_MARKERS.name,
@@ -208,7 +206,8 @@ class DuctLocalizerNode(Node):
         p = msg.pose.pose
         odom_pose = (p.position.x, p.position.y, cm.yaw_of(p.orientation))
         if all(math.isfinite(v) for v in odom_pose):
-            self.tf_pub.publish(lm.map_to_odom(self.loc.map_pose(), odom_pose, stamp))
+            self.tf_pub.publish(TFMessage(transforms=[
+                lm.map_to_odom(self.loc.map_pose(), odom_pose, stamp)]))
 
     def _publish_diagnostics(self) -> None:
         level, message = self.loc.status()

@@ -51,3 +51,15 @@ def test_received_intact_from_another_process(
     assert peer.poll() is None, "peer exited early"
     for t in DUCTBOT_TYPES:
         assert messages_equal(received[t], sample_message(message_class(f"ductbot_msgs/msg/{t}")))
+
+
+def test_the_vendored_tf2_msgs_has_jazzys_type_hash(ros_node: Any) -> None:
+    """vendor/tf2_msgs: /tf's type as RViz, Foxglove and tf2 know it (rosbags bundles Jazzy's
+    definitions: an independent source of the hash)."""
+    from rosbags.typesys import Stores, get_typestore
+    from tf2_msgs.msg import TFMessage
+
+    ros_node.create_publisher(TFMessage, "/hash_probe/tf", 1)
+    (info,) = ros_node.get_publishers_info_by_topic("/hash_probe/tf")
+    expected = get_typestore(Stores.ROS2_JAZZY).hash_rihs01("tf2_msgs/msg/TFMessage")
+    assert str(info.topic_type_hash) == expected

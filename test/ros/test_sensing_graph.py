@@ -65,7 +65,8 @@ def test_bag_holds_the_driver_topics(sensing_run: dict[str, Any]) -> None:
         est = msgs["/localizer/odom"]
         assert len(est) == steps and est[0].header.frame_id == "map"
         assert est[-1].pose.covariance[7] > 0.0  # y variance published
-        assert msgs["/localizer/map_to_odom"][-1].child_frame_id == "odom"
+        tf = msgs["/tf"][-1].transforms
+        assert [(t.header.frame_id, t.child_frame_id) for t in tf] == [("map", "odom")]
     for topic in ("/imu", "/ultrasonic/front_left", "/sim/truth/odom"):
         assert "RELIABLE" in sensing_run["qos"][topic], sensing_run["qos"][topic]
 

@@ -48,7 +48,7 @@ GRAPH_NODES: tuple[NodeContract, ...] = (
         t.REFERENCE_TRAJECTORY.name, t.REFERENCE_PATH.name, t.REFERENCE_STATE.name),
         subscribes=(t.CLOCK.name, t.REFERENCE_ANCHOR.name)),
     NodeContract("duct_localizer", publishes=(
-        t.LOCALIZER_ODOM.name, t.LOCALIZER_MAP_ODOM.name, t.DIAGNOSTICS.name,
+        t.LOCALIZER_ODOM.name, t.TF.name, t.DIAGNOSTICS.name,
         t.DUCT_MARKERS.name), subscribes=(t.ODOM.name, t.IMU.name, *RANGERS)),
 )
 TOOL_NODES: tuple[NodeContract, ...] = (

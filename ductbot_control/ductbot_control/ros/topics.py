@@ -35,8 +35,8 @@ DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
 IMU = Topic("/imu", "sensor_msgs/msg/Imu")
 SIM_TRUTH_ODOM = Topic("/sim/truth/odom", "nav_msgs/msg/Odometry")
 LOCALIZER_ODOM = Topic("/localizer/odom", "nav_msgs/msg/Odometry")
-# map -> odom correction: /tf needs tf2_msgs, which the PyPI ROS wheels lack
-LOCALIZER_MAP_ODOM = Topic("/localizer/map_to_odom", "geometry_msgs/msg/TransformStamped")
+# the map -> odom correction (REP 105); tf2_msgs is vendored (vendor/README.md)
+TF = Topic("/tf", "tf2_msgs/msg/TFMessage", depth=100)
 RANGER_NAMES = ("front_left", "rear_left", "front_right", "rear_right")
 # every name a ranger layout uses (two per side: RANGER_NAMES; one per side: left, right)
 RANGER_LAYOUT_NAMES = (*RANGER_NAMES, "left", "right")
@@ -55,7 +55,7 @@ GRAPH_TOPICS: tuple[Topic, ...] = (
 # the simulator's driver-like outputs (they replace the left/right pair) and the localizer's
 SENSING_TOPICS: tuple[Topic, ...] = (IMU, SIM_TRUTH_ODOM,
                                      *(ultrasonic(name) for name in RANGER_NAMES))
-LOCALIZER_TOPICS: tuple[Topic, ...] = (LOCALIZER_ODOM, LOCALIZER_MAP_ODOM)
+LOCALIZER_TOPICS: tuple[Topic, ...] = (LOCALIZER_ODOM, TF)
 BY_NAME = {t.name: t for t in GRAPH_TOPICS + SENSING_TOPICS + LOCALIZER_TOPICS}
 
 
