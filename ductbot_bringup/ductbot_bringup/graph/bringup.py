@@ -182,7 +182,8 @@ class Bringup:
         # by path only: the controller signs, the simulator (or the driver) verifies
         key_file = run_key.prepare(run.directory, run.command_key, run.external_plant)
         params = node_parameters(run.scenario, run.time_mode, run.record, run.external_plant,
-                                 command_key_file=key_file)
+                                 command_key_file=key_file,
+                                 sensing=run.robot.sensing(run.scenario) if run.robot else None)
         if run.robot is not None and "platform_sim" in params:  # the simulator as its driver
             params["platform_sim"]["command_timeout_s"] = run.robot.command_timeout_s
         files = write_params_files(params, run.directory / "params")

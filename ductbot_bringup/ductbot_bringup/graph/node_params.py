@@ -49,12 +49,14 @@ LOCKSTEP_ODOM_TIMEOUT_S = 5.0  # = platform_sim's lockstep_timeout_s default
 
 def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
                     external_plant: bool = False, watchers: int = 1,
-                    command_key_file: Path | None = None) -> dict[str, dict[str, Any]]:
+                    command_key_file: Path | None = None,
+                    sensing: SensorConfig | None = None) -> dict[str, dict[str, Any]]:
     """``{node_name: {dotted.parameter: value}}`` for the graph running ``scenario``.
 
     ``watchers``: subscribers of /diagnostics outside the graph (the bringup's own probe).
     ``command_key_file``: the run's command key, handed to the controller (it signs) and the
     simulator (it verifies) by path only (docs/security.md).
+    ``sensing``: the driver models (default: the scenario's; a robot file's: graph/robot.py).
     """
     key_file = str(command_key_file) if command_key_file is not None else ""
     if time_mode not in TIME_MODES:
@@ -63,7 +65,7 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
     platform = dataclasses.asdict(scenario.build_platform_params())
     duct = scenario.build_duct()
     sensors = dataclasses.asdict(scenario.sensors)
-    sensing = sensor_config(scenario)
+    sensing = sensing or sensor_config(scenario)
     sim: dict[str, Any] = {
         "use_sim_time": False,  # the simulator owns /clock
         "time_mode": time_mode,

@@ -80,6 +80,8 @@ def scenario_from_args(args: argparse.Namespace) -> tuple[Scenario, Robot | None
     if robot is not None and scenario.controller.nominal_model:
         raise ValueError("--robot gives the controller its nominal model; "
                          "controller.nominal_model: true would drop it")
+    if robot is not None:
+        robot.sensing(scenario)  # refused now, not once the run directory exists
     return scenario, robot
 
 

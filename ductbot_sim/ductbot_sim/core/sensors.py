@@ -119,21 +119,46 @@ class RangerParams:
     fault_value_m: float = 0.25  # reading of a stuck ranger [m]
     fault_start_s: float = 0.0  # fault from this time [s]
     fault_duration_s: float = 0.0  # for this long [s] (0: to the end)
+    # an explicit layout (a robot file's, docs/robot.md) replaces n_per_side and x_mount_m
+    names: str = ""  # comma-separated ranger names of an explicit layout (empty: n_per_side)
+    mounts_xyyaw: tuple[float, ...] = (0.0, 0.0, 0.0)  # x y yaw per name [m, m, rad]
+    fov_rad: float = math.radians(15.0)  # cone width of every ranger [rad]
+    n_rays: int = 5  # rays sampling each cone
+    min_range_m: float = 0.02  # below: -inf (REP 117) [m]
 
     def __post_init__(self) -> None:
         if self.n_per_side not in (1, 2):
             raise ValueError(f"n_per_side must be 1 or 2, got {self.n_per_side!r}")
-        _check(self, positive=("rate_hz", "max_range_m"),
+        _check(self, positive=("rate_hz", "max_range_m", "fov_rad"),
                non_negative=("x_mount_m", "noise_std_m", "dropout_prob", "fault_value_m",
-                             "fault_start_s", "fault_duration_s"))
+                             "fault_start_s", "fault_duration_s", "min_range_m"))
         if self.dropout_prob > 1.0:
             raise ValueError(f"dropout_prob must be in [0, 1], got {self.dropout_prob!r}")
         if self.fault not in sk.FAULTS:
             raise ValueError(f"fault must be one of {list(sk.FAULTS)}, got {self.fault!r}")
-        names = ("all", *RANGER_NAMES[self.n_per_side])
-        if self.fault_ranger not in names:
-            raise ValueError(f"fault_ranger must be one of {list(names)}, "
+        if isinstance(self.n_rays, bool) or not isinstance(self.n_rays, int) or \
+                not 1 <= self.n_rays <= sk.MAX_RAYS:
+            raise ValueError(f"n_rays must be an integer in [1, {sk.MAX_RAYS}], "
+                             f"got {self.n_rays!r}")
+        mounts = tuple(float(v) for v in self.mounts_xyyaw)
+        object.__setattr__(self, "mounts_xyyaw", mounts)  # a ROS parameter arrives as a list
+        names = self.layout_names
+        if self.names and (not all(names) or len(set(names)) != len(names)
+                           or len(mounts) != 3 * len(names) or not 1 <= len(names) <= sk.MAX_RANGERS
+                           or not all(map(math.isfinite, mounts))):
+            raise ValueError(f"names and mounts_xyyaw need 1 to {sk.MAX_RANGERS} distinct "
+                             f"names and finite x y yaw for each, got {self.names!r} and "
+                             f"{len(mounts)} numbers")
+        if self.fault_ranger not in ("all", *names):
+            raise ValueError(f"fault_ranger must be one of {['all', *names]}, "
                              f"got {self.fault_ranger!r}")
+
+    @property
+    def layout_names(self) -> tuple[str, ...]:
+        """The rangers' names: the explicit layout's, else the n_per_side layout's."""
+        if self.names:
+            return tuple(n.strip() for n in self.names.split(","))
+        return RANGER_NAMES[self.n_per_side]
 
 
 RANGER_NAMES = {1: ("left", "right"),
@@ -141,21 +166,27 @@ RANGER_NAMES = {1: ("left", "right"),
 
 
 def ranger_layout(params: RangerParams, platform: PlatformParams) -> tuple[UltrasonicSensor, ...]:
-    """Side sensors on the body sides (y = +-t), pointing +-90 deg.
+    """The rangers: an explicit layout (``names``, ``mounts_xyyaw``) as given, else side
+    sensors on the body sides (y = +-t), pointing +-90 deg; every one with the cone, range
+    limits and noise of ``params``.
 
     ``n_per_side`` 1: ``left``, ``right`` at the CM station (x = 0: lateral offset only;
     the heading to the wall is not observable from them). 2: ``front_left``, ``rear_left``,
     ``front_right``, ``rear_right`` at x = +-``x_mount_m`` (their difference measures it).
     """
     t, x = platform.t_m, params.x_mount_m
-    mounts = ([(0.0, t), (0.0, -t)] if params.n_per_side == 1
-              else [(x, t), (-x, t), (x, -t), (-x, -t)])
-    return tuple(UltrasonicSensor(name, x_m, y_m, math.copysign(0.5 * math.pi, y_m),
+    if params.names:
+        m = params.mounts_xyyaw
+        mounts = [(m[i], m[i + 1], m[i + 2]) for i in range(0, len(m), 3)]
+    else:
+        mounts = [(x_m, y_m, math.copysign(0.5 * math.pi, y_m)) for x_m, y_m in
+                  ([(0.0, t), (0.0, -t)] if params.n_per_side == 1
+                   else [(x, t), (-x, t), (x, -t), (-x, -t)])]
+    return tuple(UltrasonicSensor(name, x_m, y_m, yaw_rad, min_range_m=params.min_range_m,
+                                  max_range_m=params.max_range_m, fov_rad=params.fov_rad,
                                   noise_std_m=params.noise_std_m,
-                                  dropout_prob=params.dropout_prob,
-                                  max_range_m=params.max_range_m)
-                 for name, (x_m, y_m) in zip(RANGER_NAMES[params.n_per_side], mounts,
-                                             strict=True))
+                                  dropout_prob=params.dropout_prob, n_rays=params.n_rays)
+                 for name, (x_m, y_m, yaw_rad) in zip(params.layout_names, mounts, strict=True))
 
 
 def ranger_phases(n_sensors: int, period_steps: int) -> tuple[int, ...]:
