@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 
@@ -204,3 +205,54 @@ def test_only_finite_positive_declared_limits_are_used() -> None:
     assert usable({"tau_max_nm": 0.7, "platform.tau_max_nm": 0.95}) == {"tau_max_nm": 0.7}
     for hostile in (math.nan, math.inf, -0.2, 0.0):
         assert usable({"tau_max_nm": hostile, "command_timeout_s": hostile}) == {}
+    assert usable({"encoder.ticks_per_rev": 4096.0}) == {"ticks_per_rev": 4096.0}
+
+
+ROBOT_LIMITS = {"tau_max_nm": 1.2, "command_timeout_s": 0.3, "ticks_per_rev": 1024.0}
+
+
+def test_limits_the_driver_declares_as_in_the_robot_file_pass() -> None:
+    results = checks.check_robot_file(dict(ROBOT_LIMITS), ROBOT_LIMITS)
+    assert [(r.name, r.passed) for r in results] == [
+        ("torque limit is the robot file's", True), ("command timeout is the robot file's", True),
+        ("encoder resolution is the robot file's", True)]
+
+
+def test_a_limit_other_than_the_robot_files_fails_with_both_figures() -> None:
+    declared = {**ROBOT_LIMITS, "tau_max_nm": 0.95, "ticks_per_rev": 4096.0}
+    by_name = {r.name: r for r in checks.check_robot_file(declared, ROBOT_LIMITS)}
+    torque = by_name["torque limit is the robot file's"]
+    assert not torque.passed and torque.measured == "driver 0.95 N*m" and \
+        torque.limit == "robot file 1.2 N*m"
+    encoder = by_name["encoder resolution is the robot file's"]
+    assert not encoder.passed and "4096" in encoder.measured and "1024" in encoder.limit
+    assert by_name["command timeout is the robot file's"].passed
+    row = next(line for line in checks.table(list(by_name.values())).splitlines()
+               if line.startswith("torque limit"))
+    assert "FAIL" in row and "0.95" in row and "1.2" in row
+
+
+def test_an_undeclared_torque_or_timeout_fails_and_an_undeclared_encoder_is_not_checked(
+        ) -> None:
+    results = checks.check_robot_file({}, ROBOT_LIMITS)
+    assert [(r.name, r.passed, r.measured) for r in results] == [
+        ("torque limit is the robot file's", False, "not declared"),
+        ("command timeout is the robot file's", False, "not declared")]
+    # a robot file without encoders: the driver's resolution is not compared
+    assert len(checks.check_robot_file(dict(ROBOT_LIMITS), {"tau_max_nm": 1.2,
+                                                            "command_timeout_s": 0.3})) == 2
+
+
+def test_the_robot_files_limits_for_check_driver(tmp_path: Path) -> None:
+    import yaml
+
+    from ductbot_bringup.cli.check_driver import robot_limits
+    from ductbot_bringup.graph.robot import load_robot
+
+    path = tmp_path / "robot.yaml"
+    path.write_text(yaml.safe_dump({"platform": {"tau_max_nm": 1.2}, "encoders": {
+        "ticks_per_rev": 1024}}))
+    assert robot_limits(load_robot(path)) == {"tau_max_nm": 1.2, "command_timeout_s": 0.2,
+                                              "ticks_per_rev": 1024.0}
+    path.write_text(yaml.safe_dump({"name": "no limits"}))  # the default set's and contract's
+    assert robot_limits(load_robot(path)) == {"tau_max_nm": 0.95, "command_timeout_s": 0.2}

@@ -64,10 +64,10 @@ def test_check_driver_passes_against_the_simulator_and_the_template(
         tmp_path: Path) -> None:
     argv = [str(executable("ductbot_sim", driver))]
     if driver == "platform_sim":  # declares platform.tau_max_nm 0.95, command_timeout_s 0.2
-        # the template's commander_node default is the contract's
+        # (and encoder.ticks_per_rev); the template's commander_node default is the contract's
         argv += ["--ros-args", "-p", "time_mode:=realtime",
                  "-p", "commander_node:=/tracking_controller"]
-        declared = "command_timeout_s 0.2, tau_max_nm 0.95"
+        declared = "command_timeout_s 0.2, tau_max_nm 0.95, ticks_per_rev 4096"
     else:  # limits of its own, which check-driver reads from its parameters
         argv += ["--ros-args", "-p", "tau_max_nm:=0.8", "-p", "command_timeout_s:=0.3"]
         declared = "command_timeout_s 0.3, tau_max_nm 0.8"
@@ -78,6 +78,34 @@ def test_check_driver_passes_against_the_simulator_and_the_template(
     assert verdicts["foreign command not applied"] == "PASS"
     assert "WHEELS WILL TURN" in err and "20 % of the limit" in err
     assert f"/{driver} declares {declared}; checking against command_timeout_s " in err, err
+
+
+def test_check_driver_against_a_robot_file_fails_a_driver_with_another_torque_limit(
+        processes: ProcessGroup, ros_env: dict[str, str], ros_node: object,
+        tmp_path: Path) -> None:
+    """The template started with 0.8 N*m and 0.3 s against a robot file of 0.95 N*m and 0.3 s:
+    the torque row fails with both figures, the timeout row passes, and the encoder resolution
+    (which the template does not declare) is not compared."""
+    import yaml
+
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(yaml.safe_dump({"platform": {"tau_max_nm": 0.95},
+                                     "driver": {"command_timeout_s": 0.3},
+                                     "encoders": {"ticks_per_rev": 1024}}))
+    argv = [str(executable("ductbot_sim", "template_driver")), "--ros-args",
+            "-p", "tau_max_nm:=0.8", "-p", "command_timeout_s:=0.3"]
+    code, out, err = start_and_check(processes, ros_env, ros_node, "template_driver", argv,
+                                     tmp_path, "--robot", str(robot))
+    verdicts = rows(out)
+    assert code == 1, f"{out}\n{err}"
+    assert verdicts["torque limit is the robot file's"] == "FAIL", out
+    row = next(line for line in out.splitlines() if line.startswith("torque limit"))
+    assert "driver 0.8 N*m" in row and "robot file 0.95 N*m" in row, row
+    assert verdicts["command timeout is the robot file's"] == "PASS", out
+    assert not any(name.startswith("encoder resolution") for name in verdicts), out
+    # the behaviour is checked against the limits the driver declares, as without --robot
+    assert verdicts["over-limit command not applied"] == "PASS", out
+    assert "torque limit is the robot file's" in err.splitlines()[-1]
 
 
 @pytest.mark.parametrize(("fault", "named"), [
@@ -128,7 +156,8 @@ def test_check_driver_without_a_driver_fails_saying_what_it_waited_for(
 @pytest.mark.parametrize("args", [["--tau-max", "nan"], ["--command-timeout", "-1"],
                                   ["--fraction", "0.9"], ["--odom-topic", "odom"],
                                   ["--domain-id", "999"], ["--commander", "tracking_controller"],
-                                  ["--command-key", "/nonexistent/key"]])
+                                  ["--command-key", "/nonexistent/key"],
+                                  ["--robot", "/nonexistent/robot.yaml"]])
 def test_check_driver_refuses_bad_input_with_exit_2(args: list[str],
                                                     ros_env: dict[str, str]) -> None:
     code, out, err = check_driver(ros_env, *args)

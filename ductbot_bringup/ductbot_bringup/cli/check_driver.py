@@ -1,4 +1,4 @@
-"""``ductbot check-driver [--domain-id N] [--command-timeout S] [--tau-max NM] [--odom-topic T]``.
+"""``ductbot check-driver [--domain-id N] [--command-timeout S] [--tau-max NM] [--robot FILE]``.
 
 A conformance run against a live motor-driver node (docs/interfaces.md, "The motor-driver
 contract"): sends valid commands of a small fraction of the torque limit and invalid ones
@@ -10,7 +10,10 @@ to zero torque.
 
 The limits checked against are the flags, else what the driver declares in its ROS parameters
 (``tau_max_nm`` or ``platform.tau_max_nm``, ``command_timeout_s``: driver_check/declared.py),
-else the contract's 0.95 N*m and 0.2 s.
+else a robot file's (``--robot FILE``, docs/robot.md), else the contract's 0.95 N*m and 0.2 s.
+With ``--robot`` the table has a row per limit comparing what the driver declares with the
+robot file's (torque limit, command timeout, and the encoder resolution if the driver
+declares one): a mismatch, or a limit not declared, fails with both figures.
 
 Exit codes: 0 every check passed; 1 a check failed or no driver was found; 2 bad input;
 130 interrupted.
@@ -26,9 +29,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ductbot_bringup.driver_check.checks import evaluate, table
+from ductbot_bringup.driver_check.checks import check_robot_file, evaluate, table
 from ductbot_bringup.driver_check.runner import MIN_WINDOW_SAMPLES, OVER_LIMIT_FACTOR, Plan
 from ductbot_bringup.graph.external import resolve_domain
+from ductbot_bringup.graph.robot import Robot, load_robot
 from ductbot_control.core.command_auth import read_key
 
 CONTRACT_COMMAND_TIMEOUT_S = 0.2
@@ -43,10 +47,15 @@ def add_parser(subparsers: Any) -> None:
                    help="ROS_DOMAIN_ID of the driver (default: $ROS_DOMAIN_ID, else 0)")
     p.add_argument("--command-timeout", type=float, default=None, metavar="S",
                    help="the driver's command_timeout_s (default: what the driver declares "
-                        "in its parameters, else the contract's 0.2)")
+                        "in its parameters, else --robot's, else the contract's 0.2)")
     p.add_argument("--tau-max", type=float, default=None, metavar="NM",
                    help="the driver's torque limit per side [N*m] (default: what the driver "
-                        "declares, tau_max_nm or platform.tau_max_nm, else 0.95)")
+                        "declares, tau_max_nm or platform.tau_max_nm, else --robot's, else "
+                        "0.95)")
+    p.add_argument("--robot", type=Path, default=None, metavar="FILE",
+                   help="robot description YAML (docs/robot.md): check the limits the driver "
+                        "declares against it, and use its limits where the driver declares "
+                        "none")
     p.add_argument("--odom-topic", default="/odom", metavar="T", help="default /odom")
     p.add_argument("--rate-hz", type=float, default=None, metavar="HZ",
                    help="declared odometry rate to hold /odom to (default: only steadiness)")
@@ -67,6 +76,14 @@ def _or(flag: float | None, contract: float) -> float:
     return contract if flag is None else flag
 
 
+def robot_limits(robot: Robot) -> dict[str, float]:
+    """The limits of a robot file that a driver can declare (checks.ROBOT_FILE_LIMITS)."""
+    limits = {"tau_max_nm": robot.tau_max_nm(), "command_timeout_s": robot.command_timeout_s}
+    if "ticks_per_rev" in robot.encoder:
+        limits["ticks_per_rev"] = robot.encoder["ticks_per_rev"]
+    return limits
+
+
 def domain_from(args: argparse.Namespace) -> int:
     """--domain-id, else $ROS_DOMAIN_ID, else 0 (the ROS default)."""
     domain, _ = resolve_domain(args.domain_id, os.environ)
@@ -77,9 +94,12 @@ def run(args: argparse.Namespace) -> int:
     from ductbot_bringup.driver_check.runner import Session
 
     domain = domain_from(args)
+    robot = robot_limits(load_robot(args.robot)) if args.robot is not None else None
     flags = {"command_timeout_s": args.command_timeout, "tau_max_nm": args.tau_max}
-    plan = Plan(command_timeout_s=_or(args.command_timeout, CONTRACT_COMMAND_TIMEOUT_S),
-                tau_max_nm=_or(args.tau_max, CONTRACT_TAU_MAX_NM), fraction=args.fraction,
+    defaults = robot or {"command_timeout_s": CONTRACT_COMMAND_TIMEOUT_S,
+                         "tau_max_nm": CONTRACT_TAU_MAX_NM}
+    plan = Plan(command_timeout_s=_or(args.command_timeout, defaults["command_timeout_s"]),
+                tau_max_nm=_or(args.tau_max, defaults["tau_max_nm"]), fraction=args.fraction,
                 discovery_timeout_s=args.discovery_timeout, odom_topic=args.odom_topic,
                 commander=args.commander)
     key = read_key(args.command_key) if args.command_key is not None else None
@@ -94,7 +114,8 @@ def run(args: argparse.Namespace) -> int:
                   f"{plan.discovery_timeout_s:g} s", file=sys.stderr)
             return 1
         driver, declared = session.declared_limits()
-        unflagged: dict[str, Any] = {k: v for k, v in declared.items() if flags[k] is None}
+        unflagged: dict[str, Any] = {k: v for k, v in declared.items()
+                                     if k in flags and flags[k] is None}
         plan = dataclasses.replace(plan, **unflagged)
         session.use_plan(plan)
         print(f"check-driver: driver {driver or '?'} declares "
@@ -116,6 +137,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         session.close()
     results = evaluate(recording, args.rate_hz)
+    if robot is not None:
+        results += check_robot_file(declared, robot)
     print(table(results))
     if session.repeated:
         print(f"check-driver: {session.repeated} window(s) played again: fewer than "

@@ -313,6 +313,32 @@ def check_diagnostics(rec: Recording) -> CheckResult:
                        f"{len(rec.diagnostics)} statuses", ">= 1")
 
 
+# a robot file's limit -> (what it is, unit), in the order of the table
+ROBOT_FILE_LIMITS = {"tau_max_nm": ("torque limit", "N*m"),
+                     "command_timeout_s": ("command timeout", "s"),
+                     "ticks_per_rev": ("encoder resolution", "counts/rev")}
+ROBOT_FILE_REL_TOL = 1e-9  # both are the same decimal through YAML and a double parameter
+
+
+def check_robot_file(declared: Mapping[str, float], robot: Mapping[str, float]
+                     ) -> list[CheckResult]:
+    """The limits the driver declares against the robot file's (``check-driver --robot``):
+    a row for each limit in ``robot``, the encoder resolution only if the driver declares
+    one. A torque limit or command timeout the driver does not declare fails: it cannot be
+    shown to be the robot's."""
+    results = []
+    for limit, (what, unit) in ROBOT_FILE_LIMITS.items():
+        if limit not in robot or (limit == "ticks_per_rev" and limit not in declared):
+            continue
+        want, got = robot[limit], declared.get(limit)
+        ok = got is not None and math.isclose(got, want, rel_tol=ROBOT_FILE_REL_TOL)
+        results.append(CheckResult(
+            f"{what} is the robot file's", ok,
+            "not declared" if got is None else f"driver {got:g} {unit}",
+            f"robot file {want:g} {unit}"))
+    return results
+
+
 def evaluate(rec: Recording, declared_rate_hz: float | None = None) -> list[CheckResult]:
     """Every check, in the order of the table."""
     results = [check_odom_rate(rec, declared_rate_hz), check_stamps_monotonic(rec),

@@ -1,8 +1,10 @@
 """The limits a driver declares: its ROS parameters, read through its parameter services.
 
 ``check-driver`` asks the node that publishes the odometry topic (exactly one; several or none:
-nothing declared) for ``tau_max_nm`` (or the simulator's ``platform.tau_max_nm``) and
-``command_timeout_s`` with ``rcl_interfaces/srv/GetParameters``. A value counts only if it is
+nothing declared) for ``tau_max_nm`` (or the simulator's ``platform.tau_max_nm``),
+``command_timeout_s`` and the encoder resolution ``ticks_per_rev`` (or the simulator's
+``encoder.ticks_per_rev``; compared with a robot file's only) with
+``rcl_interfaces/srv/GetParameters``. A value counts only if it is
 a finite double > 0 (a driver's answer is input like any other); a driver without parameter
 services, or without these parameters, declares nothing and the contract's values apply.
 """
@@ -15,7 +17,8 @@ from typing import Any
 
 # what check-driver needs -> the parameter names that may declare it, first found wins
 LIMIT_PARAMETERS = {"tau_max_nm": ("tau_max_nm", "platform.tau_max_nm"),
-                    "command_timeout_s": ("command_timeout_s",)}
+                    "command_timeout_s": ("command_timeout_s",),
+                    "ticks_per_rev": ("ticks_per_rev", "encoder.ticks_per_rev")}
 
 
 def driver_node_name(node: Any, odom_topic: str) -> str | None:
