@@ -4,8 +4,8 @@ layout, through the real graph (lockstep, real processes over DDS on loopback, 3
 The nodes get the robot's values (their params files in RUN/params, what they were started
 with) and the recorded run shows them: wheel odometry on the 1024-count lattice, only the
 robot's rangers with its cone and range limit, torques beyond the default 0.95 N*m limit up to
-the robot's 1.5 N*m, and about twice the default robot's torque (the offline run of the same
-scenario without the file: the graph equals it, test_graph.py) for twice the mass.
+the robot's 1.5 N*m, and more than 1.5 times the default robot's mean torque (the offline run
+of the same scenario without the file: the graph equals it, test_graph.py) for twice the mass.
 """
 
 from __future__ import annotations
