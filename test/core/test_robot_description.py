@@ -141,6 +141,14 @@ def test_a_scenario_fault_on_a_ranger_the_robot_lacks_is_refused(tmp_path: Path)
                                     "sensors.ranger_fault_ranger=rear_left"))
 
 
+def test_range_limits_contradicting_the_scenarios_are_refused(tmp_path: Path) -> None:
+    path = tmp_path / "robot.yaml"
+    path.write_text(yaml.safe_dump({"sensors": {"min_range_m": 1.0}}))  # < the default 4 m
+    with pytest.raises(ValueError, match="robot file and scenario: rangers: need 0 <= "
+                                         "min_range_m < max_range_m"):
+        scenario_from_args(args_for(path, "sensors.ultrasonic_max_range_m=0.5"))  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize("raw, message", [
     ({"platfrom": {}}, "unknown key(s) ['platfrom']"),
     ({"platform": {"mass_kg": 16}}, "platform: unknown key(s) ['mass_kg']"),

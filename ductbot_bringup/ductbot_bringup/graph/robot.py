@@ -49,7 +49,7 @@ from typing import Any
 
 import yaml
 
-from ductbot_bringup.offline.scenario import Scenario
+from ductbot_bringup.offline.scenario import Scenario, SensorsSection
 from ductbot_bringup.offline.sensing import SensorConfig, sensor_config
 from ductbot_control.core.params import PlatformParams, load_platform_params
 from ductbot_control.ros.topics import RANGER_LAYOUT_NAMES
@@ -86,10 +86,12 @@ class Robot:
 
     def sensing(self, scenario: Scenario) -> SensorConfig:
         """The scenario's driver models with this robot's encoders and ranger layout
-        (ValueError if the scenario's ranger fault names a ranger the robot lacks)."""
+        (ValueError if the scenario's ranger fault names a ranger the robot lacks, or its
+        ranger range limits contradict the robot's)."""
         base = sensor_config(scenario)
         try:
             rangers = dataclasses.replace(base.rangers, **self.rangers)
+            ranger_layout(rangers, scenario.build_platform_params())
         except ValueError as exc:
             raise ValueError(f"robot file and scenario: rangers: {exc}") from None
         return dataclasses.replace(base, encoder=dataclasses.replace(base.encoder,
@@ -202,9 +204,15 @@ def parse_robot(raw: Any, source: str = "robot file") -> Robot:
         rangers.update(_layout(source, sensors_raw["rangers"]))
     scenario_sensors = {key: _number(f"{source}: sensors.{name}", sensors_raw[name])
                         for name, key in SCENARIO_SENSOR_KEYS.items() if name in sensors_raw}
-    model = {name: sensors_raw[name] for name in SCENARIO_SENSOR_KEYS if name in sensors_raw}
+    # the scenario schema's defaults where the file gives none (the robot is checked alone
+    # here, and again with the run's scenario in Robot.sensing)
+    defaults = SensorsSection()
+    model: dict[str, Any] = {"noise_std_m": defaults.ultrasonic_noise_std_m,
+                             "max_range_m": defaults.ultrasonic_max_range_m}
+    model.update({name: scenario_sensors[key] for name, key in SCENARIO_SENSOR_KEYS.items()
+                  if key in scenario_sensors})
     try:  # the simulator's ranger model: ranges, cone, ray count, layout
-        layout_params = RangerParams(**rangers, **{k: float(v) for k, v in model.items()})
+        layout_params = RangerParams(**rangers, **model)
         _check_footprint(source, layout_params, params)
     except ValueError as exc:
         message = str(exc)
