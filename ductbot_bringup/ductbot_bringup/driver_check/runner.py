@@ -155,11 +155,14 @@ class Session:
                                               self.torque_qos)
         node = self.node
         node.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, qos_for(topics.CLOCK))
-        node.create_subscription(Odometry, plan.odom_topic, self._on_odom, qos_for(topics.ODOM))
-        node.create_subscription(JointState, topics.JOINT_STATES.name, self._on_joints,
-                                 qos_for(topics.JOINT_STATES))
-        node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, self._on_diagnostics,
-                                 qos_for(topics.DIAGNOSTICS))
+        # rclpy passes the message info (reception time) to a two-argument callback; its type
+        # hint names only the one-argument form
+        with_info: Any = node.create_subscription
+        with_info(Odometry, plan.odom_topic, self._on_odom, qos_for(topics.ODOM))
+        with_info(JointState, topics.JOINT_STATES.name, self._on_joints,
+                  qos_for(topics.JOINT_STATES))
+        with_info(DiagnosticArray, topics.DIAGNOSTICS.name, self._on_diagnostics,
+                  qos_for(topics.DIAGNOSTICS))
 
     def declared_limits(self, timeout_s: float = 3.0) -> tuple[str | None, dict[str, float]]:
         """The driver's name and the limits it declares (driver_check/declared.py)."""
