@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from ductbot_control.core.duct_path import N_PATH_HEAD, SEGMENT_STRIDE
 from ductbot_control.core.references import (
     DuctPathReference,
     LineReference,
@@ -38,20 +39,26 @@ def _refs() -> dict[str, object]:
         "fast_sine": PaperSineReference(v_r_mps=0.1, amplitude_m=0.3, f=7.0),
         "line": LineReference(x0_m=1.0, y0_m=2.0, yaw_rad=2.0, speed_mps=0.07, t0_s=1.0),
         "duct_path": make_reference(DUCT_SPEC),
+        "duct_path_eased": make_reference(
+            {**DUCT_SPEC, "segments": [*DUCT_SPEC["segments"], {"line": 0.5}],  # type: ignore[misc]
+             "transition_m": 0.3}),
     }
 
 
 def _times_away_from_joints(name: str) -> np.ndarray:
     t = np.linspace(1.5, 70.0, 157)
-    if name == "duct_path":
+    if name.startswith("duct_path"):
         ref = _refs()[name]
         assert isinstance(ref, DuctPathReference)
-        joints = np.cumsum([s.length_m for s in ref.segments]) / ref.speed_mps
+        # segment starts of the path as traversed (the eased one has more segments)
+        starts_m = ref.row()[N_PATH_HEAD::SEGMENT_STRIDE]
+        joints = np.r_[starts_m[1:], ref.length_m] / ref.speed_mps
         t = t[np.min(np.abs(t[:, None] - joints[None, :]), axis=1) > 10 * H]
     return t
 
 
-@pytest.mark.parametrize("name", ["paper_sine", "fast_sine", "line", "duct_path"])
+@pytest.mark.parametrize("name", ["paper_sine", "fast_sine", "line", "duct_path",
+                                  "duct_path_eased"])
 def test_derivatives_match_finite_differences(name: str) -> None:
     ref = _refs()[name]
     t = _times_away_from_joints(name)

@@ -17,13 +17,18 @@ def test_the_study_covers_every_law_period_and_wrong_model() -> None:
     for law in study.LAWS:
         for period in (2.0, 1.0):
             variants = {c.variant for c in cases if c.law == law and c.period_s == period}
-            assert {"nominal", "twin", "duct_bend", *study.WRONG_MODELS} <= variants
+            assert {"nominal", "twin", "duct_bend", "duct_bend_exact",
+                    *study.WRONG_MODELS} <= variants
     twin = study.scenario_for(study.Case("product", 2.0, 40.0, "twin"), 10.0)
     r0 = twin.build_reference().sample(0.0)
     assert (twin.initial_pose.x_m, twin.initial_pose.y_m) == (float(r0.x_m), float(r0.y_m))
     wrong = study.scenario_for(study.Case("PD as read", 2.0, 40.0, "mass +50 %"), 10.0)
     assert wrong.build_platform_params().m_kg == pytest.approx(1.5 * study.M_KG)
     assert wrong.controller.nominal_model  # the controller keeps the nominal mass
+    eased = study.scenario_for(study.Case("product", 2.0, 40.0, "duct_bend", "duct_bend"), 10.0)
+    exact = study.scenario_for(study.Case("product", 2.0, 40.0, "duct_bend_exact", "duct_bend"),
+                               10.0)
+    assert eased.reference["transition_m"] > 0.0 and exact.reference["transition_m"] == 0.0
 
 
 def test_study_control_writes_the_goal_table_and_figures(tmp_path: Path) -> None:
@@ -33,7 +38,8 @@ def test_study_control_writes_the_goal_table_and_figures(tmp_path: Path) -> None
     assert "| figure | " + " | ".join(study.LAWS) + " |" in text
     for row in ("rms e_y at 40 / 20 N", "settling to the periodic steady state",
                 *study.WRONG_MODELS,
-                "duct_bend at 40 N", "`v_slip_reg_mps`", "`C_s`", "## Creep coupling",
+                "duct_bend at 40 N, clothoid-eased", "duct_bend at 40 N, exact arc",
+                "`v_slip_reg_mps`", "`C_s`", "## Creep coupling",
                 "max push / capacity", "model keeps 0.3"):
         assert row in text, row
     assert {p.name for p in (tmp_path / "figures").iterdir()} == {

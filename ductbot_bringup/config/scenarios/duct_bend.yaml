@@ -11,9 +11,12 @@ duct: {enabled: true, width_m: 0.8}
 # side rangers (docs/sensing.md); metrics stay of the truth. feedback=truth: the paper's setup
 feedback: localizer
 controller: {type: pd_backstepping, gain_set: product}
+# the reference eases the duct's curvature steps with 0.9 m clothoids (a planner's path, 44 mm
+# inside the duct centre line at mid-bend; docs/control.md "References"); 0: the exact arc
 reference:
   type: duct_path
   speed_mps: 0.05
+  transition_m: 0.9
   segments:
     - line: 1.0
     - arc: {radius_m: 0.8, angle_rad: 1.5707963267948966}

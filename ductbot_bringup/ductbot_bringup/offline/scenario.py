@@ -35,7 +35,7 @@ from ductbot_control.core.controller import (
 from ductbot_control.core.duct_map import DuctMap, make_duct_map
 from ductbot_control.core.params import PlatformParams, load_platform_params
 from ductbot_control.core.reference_anchor import anchor_spec
-from ductbot_control.core.references import Reference, make_reference
+from ductbot_control.core.references import DuctPathReference, Reference, make_reference
 from ductbot_sim.core.brush import BrushParams
 from ductbot_sim.core.duct import Duct, UltrasonicSensor, default_sensors, polyline_duct
 from ductbot_sim.core.plant import FIDELITIES, PlantParams, PlantState, initial_state
@@ -323,13 +323,16 @@ class Scenario:
         The paper gives no duct geometry. ``paper_sine``: a straight duct along +X centred on
         the sine's axis y0 (the platform weaves inside it); a sine turned by ``yaw0_rad``
         (``start: at_robot``), a ``line`` or a ``duct_path``: the duct centre line follows the
-        reference path (sampled every second). Both extend 2 m beyond
-        the path ends so the start pose and overruns stay inside.
+        reference path (sampled every second; a ``duct_path``'s exact centre line, not its
+        clothoid-eased path). Both extend 2 m beyond the path ends so the start pose and
+        overruns stay inside.
         """
         if not self.duct.enabled:
             return None
         ext = 2.0
         ref = self.build_reference()
+        if isinstance(ref, DuctPathReference):
+            ref = ref.centreline()
         spec = self.reference_spec()
         if spec["type"] == "paper_sine" and float(spec.get("yaw0_rad", 0.0)) == 0.0:
             x0 = float(spec.get("x0_m", 0.0))

@@ -5,12 +5,12 @@ and the product default (``product`` gain set: Eq. 18 as read, creep-tuned later
 integral), on the slip plant with the true pose fed back, at arm periods 2, 1.5 and 1 s: rms
 e_y at 40 / 20 N, the bias mean e_y, rms e_x, settling to the periodic steady state (from a twin
 run that starts on the reference), saturation after the transient, the wrong-model cases (mass
-+50 %, c_rr x2, mu_y -/+30 %, ICR_x offset in the controller's model) and ``duct_bend`` at 40 N.
-Plus a
-sensitivity table of the plant's regularisation constants. Every run goes through one
-``run_batch`` call (one parallel batch per duration). Writes ``<out>/control-study.md`` and
-``<out>/figures/control_*.png``; metrics as in docs/metrics.md. The creep-slope and lateral
-friction capacity tables come from ``studies.control_physics``.
++50 %, c_rr x2, mu_y -/+30 %, ICR_x offset in the controller's model) and ``duct_bend`` at 40 N
+(its clothoid-eased reference and the exact arc). Plus a sensitivity table of the plant's
+regularisation constants. Every run goes through one ``run_batch`` call (one parallel batch
+per duration). Writes ``<out>/control-study.md`` and ``<out>/figures/control_*.png``; metrics
+as in docs/metrics.md. The creep-slope and lateral friction capacity tables come from
+``studies.control_physics``.
 """
 
 from __future__ import annotations
@@ -66,7 +66,8 @@ class Case:
     law: str
     period_s: float
     F_p_n: float
-    variant: str = "nominal"  # nominal | twin | a WRONG_MODELS key | duct_bend | sens:KEY=V
+    # nominal | twin | a WRONG_MODELS key | duct_bend | duct_bend_exact | sens:KEY=V | mu:V
+    variant: str = "nominal"
     base: str = "default"
 
 
@@ -79,6 +80,8 @@ def _overrides(case: Case, duration_s: float) -> list[str]:
     out.append(f"duration_s={duration_s * (4.0 / 3.0 if case.base == 'duct_bend' else 1.0)}")
     if case.variant in WRONG_MODELS:
         out += WRONG_MODELS[case.variant]
+    if case.variant == "duct_bend_exact":  # the duct's exact arc, its curvature steps unsmoothed
+        out.append("reference.transition_m=0")
     if case.variant.startswith("mu:"):  # the plant's mu_y, known to the controller's model
         out.append(f"plant.overrides.mu_y={case.variant[3:]}")
     if case.variant.startswith("sens:"):
@@ -104,7 +107,8 @@ def cases(periods: Sequence[float] = PERIODS_S) -> list[Case]:
     for law in LAWS:
         for T in periods:
             out += [Case(law, T, 40.0), Case(law, T, 40.0, "twin"), Case(law, T, 20.0),
-                    Case(law, T, 40.0, "duct_bend", base="duct_bend")]
+                    Case(law, T, 40.0, "duct_bend", base="duct_bend"),
+                    Case(law, T, 40.0, "duct_bend_exact", base="duct_bend")]
             out += [Case(law, T, 40.0, w) for w in WRONG_MODELS]
         for key, values in SENSITIVITY.items():
             out += [Case(law, 2.0, 40.0, f"sens:{key}={v}") for v in values]
@@ -151,7 +155,7 @@ def goal_table(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]], period
     """The issue's goal table, one column per law, at one arm period."""
     def m(law: str, variant: str = "nominal", F: float = 40.0) -> dict[str, Any]:
         return outcomes[Case(law, period_s, F, variant,
-                             "duct_bend" if variant == "duct_bend" else "default")][1]
+                             "duct_bend" if variant.startswith("duct_bend") else "default")][1]
 
     def res(law: str) -> RunResult:
         return outcomes[Case(law, period_s, 40.0)][0]
@@ -178,11 +182,13 @@ def goal_table(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]], period
     for w in WRONG_MODELS:
         rows.append((f"{w}: rms e_y [mm], wall contact (goal ≤ {GOALS['wrong']:g}, none)",
                      [_wrong_cell(m(law, w)) for law in LAWS]))
-    rows.append((f"duct_bend at 40 N: rms / peak e_y [mm], wall contact (goal ≤ "
-                 f"{GOALS['bend']:g}, none); rms while the reference moves",
-                 [_bend_cell(m(L, 'duct_bend'), outcomes[Case(L, period_s, 40.0, 'duct_bend',
-                                                              'duct_bend')][0], transient_s)
-                  for L in LAWS]))
+    for variant, what in (("duct_bend", "clothoid-eased reference (the scenario's)"),
+                          ("duct_bend_exact", "exact arc (`reference.transition_m=0`)")):
+        rows.append((f"duct_bend at 40 N, {what}: rms / peak e_y [mm], wall contact (goal ≤ "
+                     f"{GOALS['bend']:g}, none); rms while the reference moves",
+                     [_bend_cell(m(L, variant), outcomes[Case(L, period_s, 40.0, variant,
+                                                               'duct_bend')][0], transient_s)
+                      for L in LAWS]))
     head = "| figure | " + " | ".join(LAWS) + " |"
     sep = "| --- |" + " --- |" * len(LAWS)
     return "\n".join([head, sep, *(f"| {lab} | " + " | ".join(c) + " |" for lab, c in rows)])
@@ -320,11 +326,13 @@ def write_report(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]], out_
         "|e − e_ss| within 5 mm for good, e_ss from a twin run that starts on the reference "
         "(same seed). Wrong models: the plant gets the change, the controller keeps the "
         "nominal model (`controller.nominal_model`); ICR_x: the controller's model assumes "
-        "ICR_x = +5 cm, the plant is unchanged. Laws: `BS` = Eq. (16) (gain set `paper_read`), "
-        "`PD as printed` = Eq. (18) with one k_p and the 5 and 1/4 factors (`paper_printed`), "
-        "`PD as read` = Eq. (18') (`paper_read`), `product` = Eq. (18') with the lateral loop "
-        "tuned for the creep coupling + integral action (`product`, docs/control.md "
-        "\"Product default\"). ✓/✗: the issue's goal met or not.", "",
+        "ICR_x = +5 cm, the plant is unchanged. `duct_bend`: its reference eased by clothoids "
+        "(the scenario's `reference.transition_m`), and the exact arc with curvature steps "
+        "(`transition_m = 0`; docs/control.md \"References\"). Laws: `BS` = Eq. (16) (gain "
+        "set `paper_read`), `PD as printed` = Eq. (18) with one k_p and the 5 and 1/4 factors "
+        "(`paper_printed`), `PD as read` = Eq. (18') (`paper_read`), `product` = Eq. (18') "
+        "with the lateral loop tuned for the creep coupling + integral action (`product`, "
+        "docs/control.md \"Product default\"). ✓/✗: the issue's goal met or not.", "",
     ]
     for T in periods:
         parts += [f"## Arm period {T:g} s", "", goal_table(outcomes, T, transient), ""]

@@ -17,13 +17,15 @@ Implementations:
 
 * :class:`PaperSineReference` -- Sec. 4.1, [X_r, Y_r] = [v_r t, A sin(2π f t / 60)].
 * :class:`LineReference` -- a straight line at constant speed.
-* :class:`DuctPathReference` -- line and arc segments at constant speed.
+* :class:`DuctPathReference` -- line and arc segments at constant speed, optionally eased
+  by clothoids (``transition_m``; geometry and kernel in :mod:`ductbot_control.core.duct_path`).
 
 :func:`make_reference` builds one from a scenario mapping.
 
 Kernel: every reference is also a flat row (``Reference.row()``: ``REF_TYPE`` then its
-parameters, a duct path's segment starts after ``N_REF_HEAD``) that :func:`reference_sample`
-evaluates in compiled code; ``sample`` is that kernel over an array of times.
+parameters, a duct path's segment starts after ``duct_path.N_PATH_HEAD``) that
+:func:`reference_sample` evaluates in compiled code; ``sample`` is that kernel over an array
+of times.
 
 References
 ----------
@@ -33,6 +35,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -41,12 +44,19 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ductbot_control.core.duct_path import (
+    ArcSegment,
+    LineSegment,
+    Segment,
+    duct_path_sample,
+    ease_segments,
+    path_row,
+)
 from ductbot_control.core.jit import kernel
 
 FloatArray = NDArray[np.float64]
 
 __all__ = [
-    "N_REF_HEAD",
     "START_MODES",
     "N_SAMPLE",
     "DuctPathReference",
@@ -58,8 +68,8 @@ __all__ = [
     "reference_sample",
 ]
 
-# reference row: type code, parameters (see each class's ``row``), duct segments from N_REF_HEAD
-REF_TYPE, N_REF_HEAD = 0, 6
+# reference row: type code, then parameters (see each class's ``row``)
+REF_TYPE = 0
 SINE, LINE, DUCT_PATH = 0.0, 1.0, 2.0
 # reference_sample's outputs (ReferenceSample fields after t_s)
 SAMPLE_FIELDS = ("x_m", "y_m", "yaw_rad", "v_mps", "omega_radps", "v_dot_mps2",
@@ -121,16 +131,6 @@ def _from_curve(x, y, xd, yd, xdd, ydd, xddd, yddd):
 
 
 @kernel
-def advance(kappa, d, x, y, yaw):
-    """Pose after arc length ``d`` [m] along constant curvature ``kappa`` [1/m] (0 = straight)."""
-    yaw_end = yaw + kappa * d
-    if abs(kappa) < 1e-12:
-        return x + d * np.cos(yaw), y + d * np.sin(yaw), yaw_end
-    return (x + (np.sin(yaw_end) - np.sin(yaw)) / kappa,
-            y + (np.cos(yaw) - np.cos(yaw_end)) / kappa, yaw_end)
-
-
-@kernel
 def reference_sample(rr, t_s):
     """The reference of row ``rr`` at time ``t_s`` [s]: (x [m], y [m], φ_r [rad], v_r [m/s],
     ω_r [rad/s], v̇_r [m/s²], ω̇_r [rad/s²]); see the classes for each type's equations."""
@@ -151,16 +151,7 @@ def reference_sample(rr, t_s):
         d = speed * max(t_s - t0, 0.0)
         return (x0 + d * np.cos(yaw), y0 + d * np.sin(yaw), yaw,
                 speed if t_s >= t0 else 0.0, 0.0, 0.0, 0.0)
-    speed, t0, total, n_seg, duration = rr[1], rr[2], rr[3], int(rr[4]), rr[5]
-    s = min(max(speed * (t_s - t0), 0.0), total)
-    moving = t_s >= t0 and t_s < t0 + duration
-    i = 0
-    while i + 1 < n_seg and rr[N_REF_HEAD + 5 * (i + 1)] <= s:
-        i += 1
-    k = N_REF_HEAD + 5 * i
-    kappa = rr[k + 4]
-    x, y, yaw = advance(kappa, s - rr[k], rr[k + 1], rr[k + 2], rr[k + 3])
-    return (x, y, yaw, speed if moving else 0.0, speed * kappa if moving else 0.0, 0.0, 0.0)
+    return duct_path_sample(rr, t_s)
 
 
 @kernel
@@ -235,7 +226,6 @@ class PaperSineReference(_Sampled):
                          self.yaw0_rad])
 
 
-
 @dataclass(frozen=True)
 class LineReference(_Sampled):
     """Straight line from (x0, y0) with heading ``yaw_rad`` at constant ``speed_mps``.
@@ -260,57 +250,17 @@ class LineReference(_Sampled):
         return np.array([LINE, self.x0_m, self.y0_m, self.yaw_rad, self.speed_mps, self.t0_s])
 
 
-
-@dataclass(frozen=True)
-class LineSegment:
-    """Straight segment of ``length_m`` > 0."""
-
-    length_m: float
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.length_m) and self.length_m > 0.0):
-            raise ValueError(f"line length_m must be finite and > 0, got {self.length_m!r}")
-
-    @property
-    def curvature_1pm(self) -> float:
-        return 0.0
-
-
-@dataclass(frozen=True)
-class ArcSegment:
-    """Circular arc of ``radius_m`` > 0 turning by ``angle_rad`` (> 0 left/CCW, < 0 right)."""
-
-    radius_m: float
-    angle_rad: float
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.radius_m) and self.radius_m > 0.0):
-            raise ValueError(f"arc radius_m must be finite and > 0, got {self.radius_m!r}")
-        if not (math.isfinite(self.angle_rad) and self.angle_rad != 0.0):
-            raise ValueError(f"arc angle_rad must be finite and non-zero, got {self.angle_rad!r}")
-
-    @property
-    def length_m(self) -> float:
-        return self.radius_m * abs(self.angle_rad)
-
-    @property
-    def curvature_1pm(self) -> float:
-        return math.copysign(1.0 / self.radius_m, self.angle_rad)
-
-
-Segment = LineSegment | ArcSegment
-
-
 @dataclass(frozen=True)
 class DuctPathReference(_Sampled):
-    """Line and arc segments traversed at constant ``speed_mps`` from pose
-    (x0, y0, yaw0) starting at ``t0_s``.
+    """A duct centre line of line and arc ``segments`` traversed at constant ``speed_mps``
+    from pose (x0, y0, yaw0) starting at ``t0_s``, its arcs eased by clothoids of
+    ``transition_m`` [m] (:func:`duct_path.ease_segments`; 0: the exact centre line).
 
-    v_r is constant and ω_r = v_r κ is piecewise constant (κ the segment curvature); we do
-    not smooth the curvature steps, so v̇_r = ω̇_r = 0 everywhere (ω_r jumps at line/arc
-    joints -- Eq. (16)'s feed-forward sees the step). Before ``t0_s`` the reference waits at
-    the start pose; after the end it stops at the end pose (v_r = ω_r = 0), it does not
-    extrapolate."""
+    v_r is constant, v̇_r = 0. Exact centre line (``transition_m`` = 0): ω_r = v_r κ is
+    piecewise constant and jumps at line/arc joints (Eq. (16)'s feed-forward sees the step),
+    ω̇_r = 0. Eased: ω_r is continuous, ω̇_r = v_r² dκ/ds on the clothoids. Before ``t0_s`` the
+    reference waits at the start pose; after the end it stops at the end pose
+    (v_r = ω_r = 0), it does not extrapolate."""
 
     segments: tuple[Segment, ...]
     speed_mps: float = 0.05
@@ -318,45 +268,39 @@ class DuctPathReference(_Sampled):
     y0_m: float = 0.0
     yaw0_rad: float = 0.0
     t0_s: float = 0.0
-    _starts: FloatArray = field(init=False, repr=False, compare=False)
+    transition_m: float = 0.0
+    _row: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        for name in ("speed_mps", "x0_m", "y0_m", "yaw0_rad", "t0_s"):
+        for name in ("speed_mps", "x0_m", "y0_m", "yaw0_rad", "t0_s", "transition_m"):
             _finite(name, getattr(self, name))
         if self.speed_mps <= 0.0:
             raise ValueError(f"speed_mps must be > 0, got {self.speed_mps!r}")
         if len(self.segments) == 0:
             raise ValueError("segments must not be empty")
         object.__setattr__(self, "segments", tuple(self.segments))
-        object.__setattr__(self, "_starts", self._segment_starts())  # cached segment starts
+        path = ease_segments(self.segments, self.transition_m)
+        object.__setattr__(self, "_row", path_row(path, self.speed_mps, self.t0_s, self.x0_m,
+                                                  self.y0_m, self.yaw0_rad, DUCT_PATH))
 
     @property
     def length_m(self) -> float:
-        """Total path length [m]."""
-        return float(sum(seg.length_m for seg in self.segments))
+        """Length of the path traversed (eased if ``transition_m`` > 0) [m]."""
+        return float(self._row[3])
 
     @property
     def duration_s(self) -> float:
         """Time to traverse the whole path [s]."""
-        return self.length_m / self.speed_mps
+        return float(self._row[5])
 
-    def _segment_starts(self) -> FloatArray:
-        """(n, 5): arc length, x, y, yaw at the start of each segment and its curvature."""
-        out = np.empty((len(self.segments), 5))
-        s, x, y, yaw = 0.0, self.x0_m, self.y0_m, self.yaw0_rad
-        for i, seg in enumerate(self.segments):
-            out[i] = s, x, y, yaw, seg.curvature_1pm
-            x, y, yaw = advance(seg.curvature_1pm, seg.length_m, x, y, yaw)
-            s += seg.length_m
-        return out
+    def centreline(self) -> DuctPathReference:
+        """The duct centre line this path is eased from (``transition_m`` = 0)."""
+        return dataclasses.replace(self, transition_m=0.0)
 
     def row(self) -> FloatArray:
-        """Kernel row: [DUCT_PATH, speed, t0, length, n_segments, duration], then per segment
-        (s0, x0, y0, yaw0, kappa)."""
-        head = [DUCT_PATH, self.speed_mps, self.t0_s, self.length_m, len(self.segments),
-                self.duration_s]
-        return np.concatenate([head, self._starts.ravel()])
-
+        """Kernel row (:func:`duct_path.path_row`): [DUCT_PATH, speed, t0, length, n_segments,
+        duration], then per segment (s0, x0, y0, yaw0, κ0, dκ/ds)."""
+        return self._row.copy()
 
 
 def _check_keys(kind: str, spec: Mapping[str, Any], allowed: set[str]) -> None:
@@ -390,7 +334,8 @@ def make_reference(spec: Mapping[str, Any]) -> Reference:
     ``{"type": "paper_sine", "v_r_mps": 0.05, "amplitude_m": 0.2, "f": 1.0}``,
     ``{"type": "line", "speed_mps": 0.05, "yaw_rad": 0.0}``,
     ``{"type": "duct_path", "segments": [{"line": 1.0},
-    {"arc": {"radius_m": 0.5, "angle_rad": 1.57}}], "speed_mps": 0.05}``.
+    {"arc": {"radius_m": 0.5, "angle_rad": 1.57}}, {"line": 1.0}], "speed_mps": 0.05,
+    "transition_m": 0.4}``.
 
     Omitted keys take the dataclass defaults; ``start`` (:data:`START_MODES`) is where the
     graph places the reference (``reference_anchor.anchor_spec``), not part of its shape.
@@ -409,7 +354,8 @@ def make_reference(spec: Mapping[str, Any]) -> Reference:
         _check_keys(kind, args, {"x0_m", "y0_m", "yaw_rad", "speed_mps", "t0_s"})
         return LineReference(**{k: float(v) for k, v in args.items()})
     if kind == "duct_path":
-        _check_keys(kind, args, {"segments", "speed_mps", "x0_m", "y0_m", "yaw0_rad", "t0_s"})
+        _check_keys(kind, args, {"segments", "speed_mps", "x0_m", "y0_m", "yaw0_rad", "t0_s",
+                                 "transition_m"})
         if "segments" not in args:
             raise ValueError("reference type 'duct_path' needs 'segments'")
         raw: Sequence[Any] = args.pop("segments")
