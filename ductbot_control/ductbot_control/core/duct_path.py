@@ -40,7 +40,7 @@ _GL_X = np.array([-0.9324695142031521, -0.6612093864662645, -0.2386191860831969,
                   0.2386191860831969, 0.6612093864662645, 0.9324695142031521])
 _GL_W = np.array([0.1713244923791704, 0.3607615730481386, 0.4679139345726910,
                   0.4679139345726910, 0.3607615730481386, 0.1713244923791704])
-_PANEL_RAD = 0.1  # heading change per quadrature panel (error < 1e-13 m per metre)
+_PANEL_RAD = 0.1  # heading change per quadrature panel (< 3e-15 m from 0.001 rad panels)
 
 
 @kernel
