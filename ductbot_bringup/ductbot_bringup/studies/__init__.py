@@ -10,12 +10,12 @@ from typing import Any
 
 def add_parser(subparsers: Any) -> None:
     """The ``study`` verb with one subcommand per study module."""
-    from ductbot_bringup.studies import control, reproduction, sensing
+    from ductbot_bringup.studies import control, reproduction, robustness, sensing
 
     p = subparsers.add_parser("study", help="paper and control studies",
                               description="paper and control studies")
     kinds = p.add_subparsers(dest="study_kind", metavar="STUDY", required=True)
-    for study in (reproduction, control, sensing):
+    for study in (reproduction, control, sensing, robustness):
         study.add_study(kinds)
 
 

@@ -1,0 +1,202 @@
+"""``ductbot study robustness [--out docs] [--duration S] [--runs N] [--seed S] [--no-truth]``:
+how robust the product default is, on the sweep engine.
+
+The ``default`` scenario as shipped (PD-backstepping, ``product`` gain set, ``feedback:
+localizer``) over two Monte-Carlo parts, each with ``--runs`` draws per feedback mode
+(localizer, and the true pose unless ``--no-truth``):
+
+- ``training``: the tuning study's training distribution (``tuning.yaml`` ``training.random``:
+  brush force, arm period, the plant's μ_y, c_rr, C_s, initial offsets, both fidelities) with
+  the scenario seeds; the controller's model follows the plant (``nominal_model: false``).
+- ``wrong_model``: the same draws with the controller's model left at the nominal parameter set
+  (``controller.nominal_model: true``), so the plant's μ_y, c_rr and C_s are model errors, plus
+  the plant mass and the ICR_x the controller assumes (:data:`WRONG_MODEL`, ranges relative to
+  the nominal parameter set; c_rr widened to x0.5-x2).
+
+Both parts run as one design through the sweep engine (``sweep.execute``: the code path of
+``ductbot sweep``, embedded ``LocalCluster`` or ``--scheduler``), into ``runs/robustness-<hash>``
+(resumable like a sweep). A run is classed (:func:`outcome`) as a failure of the sweep
+(wall contact, divergence, error, invalid) or, when it finished, as above the goal if rms e_y >
+:data:`GOAL_RMS_E_Y_M`. ``studies.robustness_report`` writes ``<out>/robustness.md`` and
+``<out>/figures/robustness_*.png`` from the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ductbot_bringup.studies.design import Design, RunSpec, build_design
+
+SCENARIO = "default"
+FEEDBACKS = ("localizer", "truth")
+PARTS = ("training", "wrong_model")
+TRANSIENT_S = 10.0
+# Goal on rms e_y [m]: 6 mm, the sensing issue's goal for the localizer at 40 N and the control
+# issue's for the wrong models and the bend; one figure for every draw (F_p 20-40 N), since the
+# 3 / 4 mm goals of the control study are for the true pose at two fixed forces.
+GOAL_RMS_E_Y_M = 0.006
+# wrong-model axes: key -> (low, high) as factors of the nominal value (``None``: an offset [m])
+WRONG_MODEL: dict[str, tuple[float, float, str | None]] = {
+    "plant.overrides.m_kg": (0.7, 1.5, "m_kg"),
+    "plant.overrides.c_rr": (0.5, 2.0, "c_rr"),
+    "controller.icr_x_m": (-0.05, 0.05, None),
+}
+DEFAULT_RUNS = 150
+DEFAULT_BATCH = 25
+
+
+def training_random() -> dict[str, str]:
+    """The tuning study's training distribution, ``key -> DIST`` (``tuning.yaml``)."""
+    from ductbot_bringup.studies.tune import load_tuning_config
+
+    random = load_tuning_config()["training"].get("random") or {}
+    return {str(k): str(v) for k, v in random.items()}
+
+
+def wrong_model_random() -> dict[str, str]:
+    """The training distribution plus :data:`WRONG_MODEL`, ends from the nominal parameter set
+    of :data:`SCENARIO` (an axis with a parameter name scales it, else it is an offset)."""
+    from ductbot_bringup.offline.scenario import load_scenario
+
+    nominal = load_scenario(SCENARIO).build_platform_params()
+    out = training_random()
+    for key, (low, high, name) in WRONG_MODEL.items():
+        scale = 1.0 if name is None else float(getattr(nominal, name))
+        out[key] = f"uniform:{low * scale!r}:{high * scale!r}"
+    return out
+
+
+def _fixed_wrong_model_keys() -> list[str]:
+    """The training part's values of the wrong-model keys it does not draw (the nominal ones),
+    as grid axes of one value, so both parts share their columns."""
+    from ductbot_bringup.offline.scenario import load_scenario
+
+    base = load_scenario(SCENARIO)
+    nominal = base.build_platform_params()
+    drawn = training_random()
+    out = []
+    for key, (_, _, name) in WRONG_MODEL.items():
+        if key in drawn:
+            continue
+        value = base.controller.icr_x_m if name is None else getattr(nominal, name)
+        out.append(f"{key}={float(value)!r}")
+    return out
+
+
+def build_robustness_design(runs: int, seed: int = 0, duration_s: float = 60.0,
+                            truth: bool = True) -> Design:
+    """Both parts (module docstring) as one design; ``runs`` draws per part and feedback mode.
+
+    Draw i has the same values of the shared keys in both parts (the design's common random
+    numbers), so the parts differ only by the model error."""
+    if not duration_s > TRANSIENT_S:
+        raise ValueError(f"--duration must be > {TRANSIENT_S:g} s, got {duration_s}")
+    feedback = f"feedback={','.join(FEEDBACKS if truth else FEEDBACKS[:1])}"
+    overrides = [f"duration_s={duration_s!r}"]
+    parts = {
+        "training": ([feedback, "controller.nominal_model=false", *_fixed_wrong_model_keys()],
+                     training_random()),
+        "wrong_model": ([feedback, "controller.nominal_model=true"], wrong_model_random()),
+    }
+    runs_all: list[RunSpec] = []
+    keys: list[str] = []
+    merged = 0
+    for grid, random in parts.values():
+        design = build_design([SCENARIO], overrides, grid,
+                              [f"{k}={v}" for k, v in random.items()], runs, seed)
+        runs_all.extend(design.runs)
+        keys.extend(k for k in design.keys if k not in keys)
+        merged += design.merged
+    return Design(tuple(runs_all), tuple(keys), merged)
+
+
+def part_of(row: Mapping[str, Any]) -> str:
+    """``wrong_model`` when the controller kept the nominal model, else ``training``."""
+    return "wrong_model" if row.get("controller.nominal_model") else "training"
+
+
+def outcome(row: Mapping[str, Any], goal_m: float = GOAL_RMS_E_Y_M) -> str:
+    """``ok``, ``above_goal`` (finished, rms e_y > ``goal_m`` [m]) or the failure's reason
+    (``wall_contact``, ``diverged``, ``error``, ``invalid``: the sweep's ``reason`` before any
+    ``:``)."""
+    if row.get("status") != "ok":
+        return str(row.get("reason") or "error").split(":", 1)[0]
+    rms = row.get("rms_e_y_m")
+    if not isinstance(rms, float) or not rms <= goal_m:
+        return "above_goal"
+    return "ok"
+
+
+@dataclass(frozen=True)
+class Meta:
+    """How the study ran, for the report."""
+
+    runs_per_part: int
+    seed: int
+    duration_s: float
+    wall_s: float
+    engine_start_s: float
+    command_s: float
+    load_before: tuple[float, float, float]
+    load_after: tuple[float, float, float]
+    workers: int
+    resumed: int
+    sweep_dir: str
+
+
+def add_study(kinds: Any) -> None:
+    """Register ``robustness`` under ``ductbot study``."""
+    from ductbot_bringup.cli.sweep import add_engine_arguments
+    from ductbot_bringup.studies import study_parser
+
+    q = study_parser(kinds, "robustness", "Monte-Carlo and wrong-model robustness of the "
+                     "product default", __doc__, "robustness.md")
+    q.add_argument("--runs", type=int, default=DEFAULT_RUNS,
+                   help="draws per part and feedback mode (default %(default)s)")
+    q.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
+    q.add_argument("--truth", action=argparse.BooleanOptionalAction, default=True,
+                   help="also run every draw on the true pose (default on)")
+    q.add_argument("--batch-size", type=int, default=DEFAULT_BATCH,
+                   help="runs per Dask task (default %(default)s)")
+    q.add_argument("--sweep-out", type=Path, default=None,
+                   help="the sweep's directory (default runs/robustness-<hash of the design>; "
+                        "the same command resumes)")
+    add_engine_arguments(q)
+    q.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ductbot_bringup.cli.sweep import check_engine_arguments
+    from ductbot_bringup.studies import robustness_report
+    from ductbot_bringup.studies.sweep import execute, open_client
+    from ductbot_bringup.studies.sweep_output import read_results
+
+    if args.batch_size < 1:
+        raise ValueError(f"--batch-size must be >= 1, got {args.batch_size}")
+    check_engine_arguments(args)
+    command_start = time.perf_counter()
+    load_before = os.getloadavg()
+    design = build_robustness_design(args.runs, args.seed, args.duration, args.truth)
+    ids = "".join(s.run_id for s in design.runs)
+    sweep_out: Path = (args.sweep_out or Path("runs")
+                       / f"robustness-{hashlib.sha256(ids.encode()).hexdigest()[:10]}")
+    start = time.perf_counter()
+    with open_client(args.scheduler, args.workers, args.connect_timeout_s) as client:
+        summary = execute(design, sweep_out, client, args.batch_size, TRANSIENT_S,
+                          engine_start_s=time.perf_counter() - start)
+    rows = read_results(sweep_out)
+    meta = Meta(args.runs, args.seed, args.duration, summary["wall_s"],
+                summary["engine_start_s"], time.perf_counter() - command_start, load_before,
+                os.getloadavg(), int(summary["worker_threads"]), int(summary["resumed"]),
+                str(sweep_out))
+    report, figures = robustness_report.write(rows, meta, args.out)
+    print(f"wrote {report} and {len(figures)} figures ({len(rows)} runs, "
+          f"{summary['failed']} failed, {meta.wall_s:.0f} s sweep wall; table in {sweep_out})")
+    return 0
