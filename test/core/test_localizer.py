@@ -11,7 +11,11 @@ import pytest
 from ductbot_bringup.offline.runner import run_scenario
 from ductbot_bringup.offline.scenario import load_scenario
 from ductbot_bringup.offline.sensing import ranger_mounts
-from ductbot_control.core.duct_map import make_duct_map
+from ductbot_control.core.duct_map import (
+    frenet_to_map_rows,
+    make_duct_map,
+    map_to_frenet_rows,
+)
 from ductbot_control.core.localizer import (
     ERROR,
     OK,
@@ -50,6 +54,18 @@ def test_map_round_trip_and_bend_curvature(bend):
     assert m.curvature(3.6) == pytest.approx(1.0 / 0.8, rel=0.01)
     assert m.curvature(1.0) == 0.0
     assert m.to_map(0.0, 0.0, 0.0)[:2] == pytest.approx(tuple(m.centreline_m[0]))
+
+
+def test_row_kernels_equal_the_per_sample_conversions(bend):
+    m, _ = bend
+    rng = np.random.default_rng(4)
+    frenet = np.stack([rng.uniform(-0.5, m.length_m + 0.5, 200), rng.uniform(-0.3, 0.3, 200),
+                       rng.uniform(-3.0, 3.0, 200)], axis=-1)
+    poses = frenet_to_map_rows(m.table, m.step_m, frenet)
+    assert poses.shape == (200, 3)
+    assert np.array_equal(poses, [m.to_map(*row) for row in frenet])
+    assert np.array_equal(map_to_frenet_rows(m.table, m.step_m, poses),
+                          [m.to_duct(*row) for row in poses])
 
 
 def test_bad_map_is_refused():

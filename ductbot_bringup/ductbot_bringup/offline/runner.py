@@ -54,7 +54,7 @@ from ductbot_control.core.control_law import (
     D_VC_ERR_W,
     D_VC_ERR_X,
 )
-from ductbot_control.core.duct_map import frenet_to_map, map_to_frenet
+from ductbot_control.core.duct_map import frenet_to_map_rows, map_to_frenet_rows
 from ductbot_control.core.references import SAMPLE_FIELDS
 from ductbot_sim.core.duct import footprint_contact, ranges
 from ductbot_sim.core.plant import PlantInputs, initial_state, observe
@@ -188,10 +188,11 @@ def _sensed_columns(scenario: Scenario, rec: Record, b: int,
     duct_map = scenario.build_duct_map()
     if duct_map is not None:
         table, step = duct_map.table, duct_map.step_m
-        truth = np.array([map_to_frenet(table, step, x, y, yaw) for x, y, yaw
-                          in zip(out["x_m"], out["y_m"], out["yaw_rad"], strict=True)])
-        est = np.array([frenet_to_map(table, step, s, y, psi) for s, y, psi
-                        in sense[:, [RS_S, RS_Y_D, RS_PSI_D]]])
+        # one compiled call per series (per-sample calls cost as much as the loop itself)
+        truth = map_to_frenet_rows(table, step, np.stack([out["x_m"], out["y_m"],
+                                                          out["yaw_rad"]], axis=-1))
+        est = frenet_to_map_rows(table, step, np.ascontiguousarray(
+            sense[:, [RS_S, RS_Y_D, RS_PSI_D]], dtype=float))
         # the localizer's map-frame error: across the duct (normal at the true s), in yaw
         theta = out["yaw_rad"] - truth[:, 2]
         lateral = (-np.sin(theta) * (est[:, 0] - out["x_m"])

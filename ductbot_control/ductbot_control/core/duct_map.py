@@ -34,8 +34,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ductbot_control.core.jit import kernel
 
-__all__ = ["DuctMap", "GRID_STEP_M", "frenet_to_map", "grid_lookup", "make_duct_map",
-           "map_to_frenet", "wrap_angle"]
+__all__ = ["DuctMap", "GRID_STEP_M", "frenet_to_map", "frenet_to_map_rows", "grid_lookup",
+           "make_duct_map", "map_to_frenet", "map_to_frenet_rows", "wrap_angle"]
 
 Array = NDArray[np.float64]
 GRID_STEP_M = 0.005
@@ -181,6 +181,18 @@ def frenet_to_map(table: Array, step_m: float, s_m: float, y_d_m: float, psi_d_r
 
 
 @kernel
+def nearest_index(table: Array, x_m: float, y_m: float) -> int:
+    """Index of the table point nearest to (x_m, y_m) [m], the first of equals (0 for a NaN
+    point, as ``np.argmin``): one pass, no temporary arrays (it runs once per sample)."""
+    best, i_best = math.inf, 0
+    for i in range(table.shape[0]):
+        d2 = (table[i, 0] - x_m) ** 2 + (table[i, 1] - y_m) ** 2
+        if d2 < best:
+            best, i_best = d2, i
+    return i_best
+
+
+@kernel
 def map_to_frenet(table: Array, step_m: float, x_m: float, y_m: float, yaw_rad: float
                   ) -> tuple[float, float, float]:
     r"""Duct-frame pose of a map pose: nearest table point, refined along its tangent.
@@ -210,11 +222,32 @@ def map_to_frenet(table: Array, step_m: float, x_m: float, y_m: float, yaw_rad: 
     "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
     Platforms" (skid-steering PD-backstepping paper, /work/shared/paper).
     """
-    d2 = (table[:, 0] - x_m) ** 2 + (table[:, 1] - y_m) ** 2
-    i = int(np.argmin(d2))
+    i = nearest_index(table, x_m, y_m)
     th = table[i, 2]
     dx, dy = x_m - table[i, 0], y_m - table[i, 1]
     s_m = i * step_m + math.cos(th) * dx + math.sin(th) * dy
     y_d = -math.sin(th) * dx + math.cos(th) * dy
     th_s = grid_lookup(table, step_m, s_m)[2]
     return s_m, y_d, wrap_angle(yaw_rad - th_s)
+
+
+@kernel
+def map_to_frenet_rows(table: Array, step_m: float, poses: Array) -> Array:
+    """:func:`map_to_frenet` of every row of ``poses`` (n, 3) [m, m, rad]: (n, 3) of
+    ``(s_m, y_d_m, psi_d_rad)`` (one compiled call for a series, not one per sample)."""
+    out = np.empty((poses.shape[0], 3))
+    for k in range(poses.shape[0]):
+        out[k, 0], out[k, 1], out[k, 2] = map_to_frenet(table, step_m, poses[k, 0],
+                                                        poses[k, 1], poses[k, 2])
+    return out
+
+
+@kernel
+def frenet_to_map_rows(table: Array, step_m: float, frenet: Array) -> Array:
+    """:func:`frenet_to_map` of every row of ``frenet`` (n, 3) of ``(s_m, y_d_m, psi_d_rad)``:
+    (n, 3) of ``(x_m, y_m, yaw_rad)``."""
+    out = np.empty((frenet.shape[0], 3))
+    for k in range(frenet.shape[0]):
+        out[k, 0], out[k, 1], out[k, 2] = frenet_to_map(table, step_m, frenet[k, 0],
+                                                        frenet[k, 1], frenet[k, 2])
+    return out
