@@ -42,13 +42,16 @@ TRANSIENT_S = 10.0
 # issue's for the wrong models and the bend; one figure for every draw (F_p 20-40 N), since the
 # 3 / 4 mm goals of the control study are for the true pose at two fixed forces.
 GOAL_RMS_E_Y_M = 0.006
-# wrong-model axes: key -> (low, high) as factors of the nominal value (``None``: an offset [m])
+# wrong-model axes: key -> (low, high, parameter): factors of the nominal parameter, or an
+# offset [m] when the parameter is None. The control study's single cases (mass +50 %, c_rr x2,
+# ICR_x +5 cm; docs/control.md "Wrong models") spread into ranges on both sides of the nominal;
+# mu_y keeps the training range 0.2-0.4 (-33 / +33 %, the study's -/+30 % inside).
 WRONG_MODEL: dict[str, tuple[float, float, str | None]] = {
     "plant.overrides.m_kg": (0.7, 1.5, "m_kg"),
     "plant.overrides.c_rr": (0.5, 2.0, "c_rr"),
     "controller.icr_x_m": (-0.05, 0.05, None),
 }
-DEFAULT_RUNS = 150
+DEFAULT_RUNS = 250
 DEFAULT_BATCH = 25
 
 

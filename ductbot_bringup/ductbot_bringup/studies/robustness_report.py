@@ -270,10 +270,11 @@ def render(rows: Sequence[Mapping[str, Any]], meta: Meta, figures: Sequence[Path
         f"{meta.command_s:.0f} s for the command up to the report, on {meta.workers} worker "
         f"threads (embedded `LocalCluster` unless `--scheduler`); load average (1 / 5 / 15 min) "
         f"{_load(meta.load_before)} before, {_load(meta.load_after)} after. The rows are in "
-        f"`{meta.sweep_dir}/results.csv` (schema beside it, docs/sweeps.md).", "",
+        f"`{meta.sweep_dir}/results.csv` (schema beside it, docs/sweeps.md; the command "
+        "writes them again).", "",
         "**What runs.** The `default` scenario as shipped: PD-backstepping with the `product` "
-        "gain set, slip plant unless drawn otherwise, **`feedback: localizer`** (the controller "
-        "on the duct localizer, the product's default)"
+        "gain set, **`feedback: localizer`** (the controller on the duct localizer, the "
+        "product's default)"
         + (", and every draw again on the true pose (`truth`, the paper's setup) for "
            "comparison" if "truth" in feedbacks else "")
         + ". Metrics are of the true pose after a "
