@@ -81,12 +81,12 @@ def test_thresholds_defaults_override_and_bad_files(tmp_path: Path) -> None:
     for text, match in (("rms_e_y_m: 0.01\n", "unknown threshold 'rms_e_y_m'"),
                         ("rms_e_y_mm: twelve\n", "finite number or null"),
                         ("unstable: 0\n", "true, false or null"),
-                        ("[1, 2]\n", "must be a mapping"),
-                        ("rms_e_y_mm: [\n", "not valid YAML")):
+                        ("[1, 2]\n", "must be a mapping, got list"),
+                        ("rms_e_y_mm: [\n", "limits.yaml: not YAML")):
         override.write_text(text)
         with pytest.raises(ValueError, match=match):
             read_thresholds(override)
-    with pytest.raises(ValueError, match="cannot read thresholds"):
+    with pytest.raises(ValueError, match="^thresholds file .*missing.yaml: cannot read"):
         read_thresholds(tmp_path / "missing.yaml")
 
 

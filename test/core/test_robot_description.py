@@ -68,10 +68,10 @@ def test_a_bad_robot_description_is_refused_naming_the_key(raw: object, message:
 
 
 def test_a_missing_or_unparsable_file_is_bad_input(tmp_path: Path) -> None:
-    with pytest.raises(ValueError, match="cannot read the robot file"):
+    with pytest.raises(ValueError, match="^robot file .*absent.yaml: cannot read"):
         load_robot(tmp_path / "absent.yaml")
     (tmp_path / "bad.yaml").write_text("platform: {m_kg: [")
-    with pytest.raises(ValueError, match="not YAML"):
+    with pytest.raises(ValueError, match="^robot file .*bad.yaml: not YAML [^\n]*$"):
         load_robot(tmp_path / "bad.yaml")
 
 

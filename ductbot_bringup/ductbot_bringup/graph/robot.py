@@ -34,6 +34,7 @@ from typing import Any
 
 import yaml
 
+from ductbot_bringup.yaml_files import read_yaml_mapping
 from ductbot_control.core.params import PlatformParams
 
 DEFAULT_COMMAND_TIMEOUT_S = 0.2  # the contract's (docs/interfaces.md)
@@ -95,13 +96,8 @@ def parse_robot(raw: Any, source: str = "robot file") -> Robot:
 
 def load_robot(path: Path) -> Robot:
     """The robot description in ``path``; ValueError (exit 2) if it is unreadable or invalid."""
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ValueError(f"cannot read the robot file {path}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ValueError(f"robot file {path}: not YAML ({exc})") from None
-    return parse_robot(raw, f"robot file {path}")
+    source = f"robot file {path}"
+    return parse_robot(read_yaml_mapping(path, source), source)
 
 
 def offer_driver_limits(robot: Robot, tau_max_nm: float, params_dir: Path) -> str:

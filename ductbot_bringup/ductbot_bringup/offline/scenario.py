@@ -1,12 +1,13 @@
-"""Scenario files: one plain YAML schema for the offline runner and the ROS graph.
+"""Scenarios: one plain YAML description of a run for the offline runner and the ROS graph.
 
 A scenario is a YAML mapping with the top-level keys of :class:`Scenario` and the sections
 ``initial_pose``, ``plant``, ``brush``, ``duct``, ``sensors``, ``controller``, ``reference``
-(every key, unit and default: docs/scenarios.md). :func:`load_scenario` reads a file or a shipped
-scenario name, applies ``key.path=value`` overrides (values parsed as YAML scalars) and validates
-everything: unknown keys, wrong types and out-of-range values raise ValueError naming the key.
-The result is a tree of frozen dataclasses; the builder methods (``plant_params()``,
-``controller()``, ``reference()``, ``initial_state()``, ...) make the core objects from it, so the
+(every key, unit and default: docs/scenarios.md; the sections and the checks of plain data:
+``scenario_schema``). :func:`load_scenario` reads a file or a shipped scenario name, applies
+``key.path=value`` overrides (values parsed as YAML scalars) and validates everything: unknown
+keys, wrong types and out-of-range values raise ValueError naming the key. The result is a tree
+of frozen dataclasses; the builder methods (``build_plant_params()``, ``build_controller()``,
+``build_reference()``, ``build_initial_state()``, ...) make the core objects from it, so the
 ROS nodes and the offline runner share one interpretation.
 """
 
@@ -19,16 +20,28 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, get_type_hints
+from typing import Any
 
 import numpy as np
 import yaml
 
+from ductbot_bringup.offline.scenario_schema import (
+    FEEDBACKS,
+    ControllerSection,
+    DuctSection,
+    InitialPose,
+    PlantSection,
+    SensorsSection,
+    choice,
+    fields_of,
+    from_data,
+    require,
+    thaw,
+)
+from ductbot_bringup.yaml_files import read_yaml_mapping
 from ductbot_control.core.config_files import config_path
 from ductbot_control.core.controller import (
-    CONTROLLER_NAMES,
     TrackingController,
-    gain_set_names,
     load_controller_config,
     make_controller,
 )
@@ -38,142 +51,7 @@ from ductbot_control.core.reference_anchor import anchor_spec
 from ductbot_control.core.references import Reference, make_reference
 from ductbot_sim.core.brush import BrushParams
 from ductbot_sim.core.duct import Duct, UltrasonicSensor, default_sensors, polyline_duct
-from ductbot_sim.core.plant import FIDELITIES, PlantParams, PlantState, initial_state
-from ductbot_sim.core.sensors import RangerParams
-
-ICR_X_MODES = ("fixed", "estimated")
-FEEDBACKS = ("truth", "wheel_odometry", "localizer")
-
-
-def _frozen(value: Any) -> Any:
-    """Deep-freeze YAML data: mappings -> MappingProxyType, lists -> tuples."""
-    if isinstance(value, Mapping):
-        return MappingProxyType({str(k): _frozen(v) for k, v in value.items()})
-    if isinstance(value, list | tuple):
-        return tuple(_frozen(v) for v in value)
-    return value
-
-
-def _thawed(value: Any) -> Any:
-    """Inverse of :func:`_frozen`: plain dicts and lists (for YAML output)."""
-    if isinstance(value, Mapping):
-        return {k: _thawed(v) for k, v in value.items()}
-    if isinstance(value, tuple):
-        return [_thawed(v) for v in value]
-    return value
-
-
-def _empty() -> Mapping[str, Any]:
-    return MappingProxyType({})
-
-
-def _require(ok: bool, key: str, value: Any, what: str) -> None:
-    if not ok:
-        raise ValueError(f"scenario key {key!r}: {what}, got {value!r}")
-
-
-def _choice(key: str, value: str, choices: Sequence[str]) -> None:
-    _require(value in choices, key, value, f"must be one of {list(choices)}")
-
-
-@dataclass(frozen=True)
-class InitialPose:
-    """Initial CM pose in odom; default Table 1 (X0, Y0) = (-0.02 m, 0.05 m)."""
-
-    x_m: float = -0.02
-    y_m: float = 0.05
-    yaw_rad: float = 0.0
-
-
-@dataclass(frozen=True)
-class PlantSection:
-    """Plant fidelity, platform parameter set (+ overrides) and the rigid plant's ICR_x."""
-
-    fidelity: str = "slip"
-    parameter_set: str = "default"
-    overrides: Mapping[str, Any] = field(default_factory=_empty)
-    icr_x_m: float = 0.0
-
-    def __post_init__(self) -> None:
-        _choice("plant.fidelity", self.fidelity, FIDELITIES)
-        # parameter_set: checked against platform.yaml by load_platform_params
-
-
-@dataclass(frozen=True)
-class DuctSection:
-    """Duct walls: a corridor of ``width_m`` around the reference path (if enabled)."""
-
-    enabled: bool = True
-    width_m: float = 0.8
-
-    def __post_init__(self) -> None:
-        _require(self.width_m > 0.0, "duct.width_m", self.width_m, "must be > 0")
-
-
-@dataclass(frozen=True)
-class SensorsSection:
-    """Ultrasonic side rangers: Gaussian noise, dropout probability, maximum range; an
-    injected fault of the driver-like rangers (``feedback`` other than truth; docs/sensing.md):
-    ``none``, ``dead`` (+inf), ``stuck`` (reads ``ranger_fault_value_m``) or ``nan``, of one
-    ranger (its name) or ``all``, from ``ranger_fault_start_s`` for
-    ``ranger_fault_duration_s`` (0: to the end)."""
-
-    ultrasonic_noise_std_m: float = 0.003
-    ultrasonic_dropout_prob: float = 0.0
-    ultrasonic_max_range_m: float = UltrasonicSensor.max_range_m
-    ranger_fault: str = "none"
-    ranger_fault_ranger: str = "all"
-    ranger_fault_value_m: float = 0.25
-    ranger_fault_start_s: float = 0.0
-    ranger_fault_duration_s: float = 0.0
-
-    def __post_init__(self) -> None:
-        try:
-            RangerParams(fault=self.ranger_fault, fault_ranger=self.ranger_fault_ranger,
-                         fault_value_m=self.ranger_fault_value_m,
-                         fault_start_s=self.ranger_fault_start_s,
-                         fault_duration_s=self.ranger_fault_duration_s)
-        except ValueError as exc:
-            key = "sensors.ranger_" + str(exc).split(" ", 1)[0]
-            raise ValueError(f"scenario key {key!r}: {exc}") from None
-        _require(
-            self.ultrasonic_noise_std_m >= 0.0,
-            "sensors.ultrasonic_noise_std_m",
-            self.ultrasonic_noise_std_m,
-            "must be >= 0",
-        )
-        _require(
-            0.0 <= self.ultrasonic_dropout_prob <= 1.0,
-            "sensors.ultrasonic_dropout_prob",
-            self.ultrasonic_dropout_prob,
-            "must be in [0, 1]",
-        )
-        _require(
-            self.ultrasonic_max_range_m > 0.0,
-            "sensors.ultrasonic_max_range_m",
-            self.ultrasonic_max_range_m,
-            "must be > 0",
-        )
-
-
-@dataclass(frozen=True)
-class ControllerSection:
-    """Controller type, gain set and gain overrides (over controller.yaml) and the ICR_x it
-    assumes."""
-
-    type: str = "pd_backstepping"
-    gain_set: str = "product"
-    gains: Mapping[str, Any] = field(default_factory=_empty)
-    # True: the controller's model is the parameter set WITHOUT plant.overrides (a plant that
-    # differs from the nominal model); the runner and the graph's controller (docs/scenarios.md)
-    nominal_model: bool = False
-    icr_x_mode: str = "fixed"
-    icr_x_m: float = 0.0
-
-    def __post_init__(self) -> None:
-        _choice("controller.type", self.type, CONTROLLER_NAMES)
-        _choice("controller.gain_set", self.gain_set, gain_set_names())
-        _choice("controller.icr_x_mode", self.icr_x_mode, ICR_X_MODES)
+from ductbot_sim.core.plant import PlantParams, PlantState, initial_state
 
 
 @dataclass(frozen=True)
@@ -200,15 +78,15 @@ class Scenario:
     feedback: str = "truth"
 
     def __post_init__(self) -> None:
-        _require(bool(self.name), "name", self.name, "must be a non-empty string")
-        _choice("feedback", self.feedback, FEEDBACKS)
-        _require(self.feedback != "localizer" or self.duct.enabled, "feedback", self.feedback,
+        require(bool(self.name), "name", self.name, "must be a non-empty string")
+        choice("feedback", self.feedback, FEEDBACKS)
+        require(self.feedback != "localizer" or self.duct.enabled, "feedback", self.feedback,
                  "needs a duct to localize in (duct.enabled: true)")
-        _require(self.duration_s > 0.0, "duration_s", self.duration_s, "must be > 0")
-        _require(self.seed >= 0, "seed", self.seed, "must be >= 0")
-        _require(self.control_rate_hz > 0.0, "control_rate_hz", self.control_rate_hz, "must be > 0")
+        require(self.duration_s > 0.0, "duration_s", self.duration_s, "must be > 0")
+        require(self.seed >= 0, "seed", self.seed, "must be >= 0")
+        require(self.control_rate_hz > 0.0, "control_rate_hz", self.control_rate_hz, "must be > 0")
         ratio = self.physics_rate_hz / self.control_rate_hz
-        _require(
+        require(
             ratio >= 1.0 and abs(ratio - round(ratio)) < 1e-9,
             "physics_rate_hz",
             self.physics_rate_hz,
@@ -247,7 +125,7 @@ class Scenario:
     def reference_spec(self) -> dict[str, Any]:
         """The reference spec as it runs here: ``start: at_robot`` anchored at the initial pose
         at t = 0 (core/reference_anchor.py), as the graph's simulator starts there."""
-        spec = _thawed(self.reference)
+        spec = thaw(self.reference)
         if spec.get("start") != "at_robot":
             return dict(spec)
         p = self.initial_pose
@@ -269,7 +147,7 @@ class Scenario:
         ``icr_estimator``, ``disturbance`` or ``arm_feedforward`` mapping overrides that section."""
         config = load_controller_config(gain_set=self.controller.gain_set)
         merged = {k: dict(v or {}) for k, v in config.items()}
-        for key, value in _thawed(self.controller.gains).items():
+        for key, value in thaw(self.controller.gains).items():
             if key in ("icr_estimator", "disturbance", "arm_feedforward"):
                 if not isinstance(value, dict):
                     raise ValueError(f"{key} must be a mapping, got {value!r}")
@@ -374,7 +252,7 @@ class Scenario:
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as plain YAML-able data (loads back to an equal Scenario)."""
         return {
-            f.name: _thawed(_section_dict(getattr(self, f.name)))
+            f.name: thaw(fields_of(getattr(self, f.name)))
             for f in dataclasses.fields(Scenario)
         }
 
@@ -383,64 +261,13 @@ class Scenario:
         return scenario_from_dict(apply_overrides(self.to_dict(), overrides))
 
 
-def _section_dict(value: Any) -> Any:
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
-    return value
-
-
-def _coerce(key: str, value: Any, hint: Any) -> Any:
-    """Check ``value`` against the annotation ``hint``; return the (frozen) value."""
-    if hint is float:
-        ok = isinstance(value, int | float) and not isinstance(value, bool)
-        _require(ok and math.isfinite(value), key, value, "must be a finite number")
-        return float(value)
-    if hint is int:
-        _require(isinstance(value, int) and not isinstance(value, bool), key, value, "must be int")
-        return value
-    if hint is bool:
-        _require(isinstance(value, bool), key, value, "must be true or false")
-        return value
-    if hint is str:
-        _require(isinstance(value, str), key, value, "must be a string")
-        return value
-    if dataclasses.is_dataclass(hint):
-        _require(isinstance(value, Mapping), key, value, "must be a mapping")
-        return _build(hint, value, key + ".")
-    # Mapping[str, Any]: free-form parameters, checked by the module that consumes them.
-    _require(isinstance(value, Mapping), key, value, "must be a mapping")
-    return _frozen(value)
-
-
-def _build(cls: Any, data: Mapping[str, Any], prefix: str = "") -> Any:
-    hints = get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    for key in data:
-        if key not in names:
-            raise ValueError(
-                f"scenario key {prefix + str(key)!r}: unknown key (known: {sorted(names)})"
-            )
-    kwargs = {k: _coerce(prefix + k, v, hints[k]) for k, v in data.items()}
-    try:
-        return cls(**kwargs)
-    except TypeError as exc:  # a required key is missing
-        raise ValueError(f"scenario section {prefix.rstrip('.') or '<top>'!r}: {exc}") from None
-    except ValueError as exc:
-        if not prefix:  # Scenario's own checks name their keys already
-            raise
-        # a core dataclass's own validation (e.g. BrushParams): its messages start with the field
-        name = str(exc).split(" ", 1)[0]
-        key = prefix + name if name in names else prefix.rstrip(".")
-        raise ValueError(f"scenario key {key!r}: {exc}") from None
-
-
 def scenario_from_dict(data: Mapping[str, Any], default_name: str = "scenario") -> Scenario:
     """Validate plain data (as read from YAML) into a :class:`Scenario`."""
     if not isinstance(data, Mapping):
         raise ValueError(f"scenario must be a mapping, got {type(data).__name__}")
     data = dict(data)
     data.setdefault("name", default_name)
-    scenario: Scenario = _build(Scenario, data)
+    scenario: Scenario = from_data(Scenario, data)
     return scenario
 
 
@@ -459,7 +286,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 
 def apply_overrides(data: Mapping[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
     """Return a deep copy of ``data`` with each ``key.path=value`` override set."""
-    out: dict[str, Any] = _thawed(data)
+    out: dict[str, Any] = thaw(data)
     for text in overrides:
         path, value = parse_override(text)
         node = out
@@ -505,12 +332,7 @@ def shipped_scenarios() -> list[str]:
 def load_scenario(path_or_name: str | Path, overrides: Sequence[str] = ()) -> Scenario:
     """Load, override and validate a scenario (see module docstring)."""
     path = resolve_path(path_or_name)
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ValueError(f"scenario file {str(path)!r}: invalid YAML ({exc})") from None
-    if not isinstance(data, Mapping):
-        raise ValueError(f"scenario file {str(path)!r}: top level must be a mapping")
+    data = read_yaml_mapping(path, f"scenario file {str(path)!r}")
     return scenario_from_dict(apply_overrides(data, overrides), default_name=path.stem)
 
 

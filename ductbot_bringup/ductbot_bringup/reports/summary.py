@@ -20,8 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from ductbot_bringup.yaml_files import read_yaml_mapping
 from ductbot_control.core.config_files import config_path
 
 THRESHOLDS_FILE = "report_thresholds.yaml"
@@ -81,19 +80,9 @@ def _check_limit(key: str, value: Any, where: str) -> Any:
 
 def read_thresholds(path: str | Path) -> dict[str, Any]:
     """The limits in the YAML mapping at ``path`` (checked: known keys, numbers / booleans)."""
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read thresholds ({exc.strerror or exc})") from None
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ValueError(f"{path}: thresholds must be a mapping of limit: value, got "
-                         f"{type(data).__name__}")
-    return {str(k): _check_limit(str(k), v, str(path)) for k, v in data.items()}
+    where = f"thresholds file {path}"
+    data = read_yaml_mapping(path, where)
+    return {str(k): _check_limit(str(k), v, where) for k, v in data.items()}
 
 
 def load_thresholds(override: str | Path | None = None) -> dict[str, Any]:

@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 
 from ductbot_bringup.offline.runner import run_batch
-from ductbot_bringup.offline.scenario import FEEDBACKS, load_scenario
+from ductbot_bringup.offline.scenario import load_scenario
+from ductbot_bringup.offline.scenario_schema import FEEDBACKS
 
 SCENARIOS = ("default", "duct_bend")
 FORCES_N = (20.0, 40.0)

@@ -36,12 +36,12 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
-import yaml
 
 from ductbot_bringup.offline.scenario import load_scenario
 from ductbot_bringup.studies.design import Design, RunSpec, build_design, run_id
 from ductbot_bringup.studies.sweep import ISE, run_chunk
 from ductbot_bringup.studies.sweep_output import metric_stats
+from ductbot_bringup.yaml_files import read_yaml_mapping
 from ductbot_control.core.config_files import config_path
 
 SAMPLERS = ("cmaes", "tpe")
@@ -90,13 +90,14 @@ class GainRange:
 def load_tuning_config(path: Path | None = None) -> dict[str, Any]:
     """Read tuning.yaml (default ``ductbot_control/config/tuning.yaml``)."""
     path = path or config_path("ductbot_control", "tuning.yaml")
-    data = yaml.safe_load(path.read_text()) or {}
+    where = f"tuning file {path}"
+    data = read_yaml_mapping(path, where)
     for key in ("gains", "objective", "training"):
         if not isinstance(data.get(key), dict):
-            raise ValueError(f"{path}: section {key!r} missing or not a mapping")
+            raise ValueError(f"{where}: section {key!r} missing or not a mapping")
     missing = [k for k in OBJECTIVE_KEYS if k not in data["objective"]]
     if missing:
-        raise ValueError(f"{path}: objective lacks {missing}")
+        raise ValueError(f"{where}: objective lacks {missing}")
     return data
 
 
