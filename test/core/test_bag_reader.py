@@ -12,13 +12,8 @@ from bag_samples import REQUIRED, synthetic_series, write_bag
 from numpy.testing import assert_allclose
 from rosbags.rosbag2 import StoragePlugin
 
-from ductbot_bringup.bags.reader import (
-    BagError,
-    load_run,
-    read_bag,
-    read_messages,
-    resolve_bag,
-)
+from ductbot_bringup.bags.bag_files import BagError, resolve_bag
+from ductbot_bringup.bags.reader import load_run, read_bag, read_messages
 from ductbot_bringup.cli import analyze as verb_analyze
 from ductbot_bringup.offline.metrics import compute_metrics
 from ductbot_bringup.offline.series import COLUMNS, TRUTH_COLUMNS, write_csv

@@ -21,7 +21,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.interfaces import ConnectionExtRosbag2, QosDurability, QosReliability
 from rosbags.rosbag2 import StoragePlugin
 
-from ductbot_bringup.bags.reader import BagError, read_bag, resolve_bag
+from ductbot_bringup.bags.bag_files import BagError, resolve_bag
+from ductbot_bringup.bags.reader import read_bag
 from ductbot_bringup.bags.recover import recover
 from ductbot_bringup.cli import recover as verb_recover
 

@@ -1,7 +1,8 @@
 """Read rosbag2 bags (MCAP or sqlite3) of a ductbot run into the time-series columns of ``series``.
 
-ROS-free: uses rosbags' ``AnyReader``, which reads the message schemas stored in the bag, so a bag
-from ``ros2 bag record`` on a real robot works as well as one from our recorder.
+ROS-free: uses rosbags' ``AnyReader`` (opened by ``bag_files``), which reads the message schemas
+stored in the bag, so a bag from ``ros2 bag record`` on a real robot works as well as one from
+our recorder.
 
 One sample per control period: the timeline is the header stamps of
 ``/controller/tracking_error`` (one per odometry sample). Every other topic is matched to it by
@@ -40,7 +41,7 @@ omega_r (and e_omega_r) then stay absent, TrackingError does not carry it.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,37 +49,33 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ductbot_bringup.bags.bag_files import BagError, bag_messages, open_reader, resolve_bag
 from ductbot_bringup.offline import series as series_mod
 from ductbot_control.core.references import Reference, make_reference
-from ductbot_control.ros.topics import RANGER_LAYOUT_NAMES, ultrasonic
-
-ODOM = "/odom"
-JOINT_STATES = "/joint_states"
-TRACKING_ERROR = "/controller/tracking_error"
-WHEEL_TORQUES = "/wheel_torques"
-REFERENCE_STATE = "/reference/state"
-REFERENCE_TRAJECTORY = "/reference/trajectory"
-REFERENCE_PATH = "/reference/path"
-SIM_TRUTH = "/sim/truth"
-SIM_TRUTH_ODOM = "/sim/truth/odom"  # true pose when /odom is a driver's (docs/sensing.md)
-BRUSH_STATE = "/brush/state"
-DUCT_MARKERS = "/duct/markers"
-
-REQUIRED_TOPICS: tuple[str, ...] = (ODOM, TRACKING_ERROR, WHEEL_TORQUES)
-OPTIONAL_TOPICS: tuple[str, ...] = (
-    JOINT_STATES, REFERENCE_TRAJECTORY, REFERENCE_STATE, REFERENCE_PATH, SIM_TRUTH, BRUSH_STATE,
-    DUCT_MARKERS, SIM_TRUTH_ODOM, *(ultrasonic(name).name for name in RANGER_LAYOUT_NAMES),
+from ductbot_control.ros.topics import (
+    BRUSH_STATE,
+    DUCT_MARKERS,
+    JOINT_STATES,
+    ODOM,
+    RANGER_LAYOUT_NAMES,
+    REFERENCE_PATH,
+    REFERENCE_STATE,
+    REFERENCE_TRAJECTORY,
+    SIM_TRUTH,
+    SIM_TRUTH_ODOM,
+    TRACKING_ERROR,
+    WHEEL_TORQUES,
+    ultrasonic,
 )
-MCAP_MAGIC = b"\x89MCAP0\r\n"
-SQLITE_MAGIC = b"SQLite format 3\x00"
+
+REQUIRED_TOPICS: tuple[str, ...] = tuple(t.name for t in (ODOM, TRACKING_ERROR, WHEEL_TORQUES))
+OPTIONAL_TOPICS: tuple[str, ...] = tuple(t.name for t in (
+    JOINT_STATES, REFERENCE_TRAJECTORY, REFERENCE_STATE, REFERENCE_PATH, SIM_TRUTH, BRUSH_STATE,
+    DUCT_MARKERS, SIM_TRUTH_ODOM, *(ultrasonic(name) for name in RANGER_LAYOUT_NAMES)))
 _LINE_STRIP, _LINE_LIST = 4, 5  # visualization_msgs/Marker types drawn as duct walls
 # wheel joints as platform_sim names them (ductbot_sim.sim_messages.WHEEL_JOINTS); the front
 # and rear wheel of a side share the belt, so the front one gives the side's speed
 WHEEL_JOINT_L, WHEEL_JOINT_R = "wheel_front_left_joint", "wheel_front_right_joint"
-
-
-class BagError(ValueError):
-    """A path that is not a readable bag, a truncated bag, or a bag missing required topics."""
 
 
 @dataclass(frozen=True)
@@ -94,85 +91,10 @@ class BagRun:
     reference_start: str | None = None  # its spec's ``start`` (anchored: t = 0 at the robot)
 
 
-def _tail(path: Path, n: int) -> bytes:
-    with path.open("rb") as fh:
-        fh.seek(0, 2)
-        size = fh.tell()
-        fh.seek(max(0, size - n))
-        return fh.read()
-
-
-def _head(path: Path, n: int) -> bytes:
-    with path.open("rb") as fh:
-        return fh.read(n)
-
-
-def check_mcap_file(path: Path) -> None:
-    """Raise BagError if ``path`` is not an MCAP file or has no footer (writer killed)."""
-    if _head(path, len(MCAP_MAGIC)) != MCAP_MAGIC:
-        raise BagError(f"{path}: not a bag (no MCAP magic)")
-    if path.stat().st_size < 2 * len(MCAP_MAGIC) or _tail(path, len(MCAP_MAGIC)) != MCAP_MAGIC:
-        raise BagError(
-            f"{path}: truncated bag (no MCAP footer; was the recorder killed?); "
-            f"run `ductbot recover {path}`")
-
-
-def resolve_bag(path: str | Path) -> Path:
-    """The path to hand to ``AnyReader`` for ``path``: a rosbag2 dir, an ``.mcap`` or ``.db3``.
-
-    Raises BagError for a missing path, a path that is not a bag, and a truncated bag (an MCAP
-    file without footer, or a directory of ``.mcap`` / ``.db3`` files without
-    ``metadata.yaml``), suggesting ``ductbot recover``.
-    """
-    path = Path(path)
-    if not path.exists():
-        raise BagError(f"{path}: no such file or directory")
-    if path.is_file():
-        if path.suffix == ".mcap" or _head(path, len(MCAP_MAGIC)) == MCAP_MAGIC:
-            check_mcap_file(path)
-            return path
-        if _head(path, len(SQLITE_MAGIC)) == SQLITE_MAGIC:
-            return path
-        raise BagError(f"{path}: not a bag (expected a rosbag2 directory, .mcap or .db3 file)")
-    mcaps = sorted(path.glob("*.mcap"))
-    if not (path / "metadata.yaml").is_file():
-        if mcaps or any(path.glob("*.db3")):
-            raise BagError(
-                f"{path}: truncated bag (no metadata.yaml; was the recorder killed?); "
-                f"run `ductbot recover {path}`")
-        raise BagError(f"{path}: not a bag (no metadata.yaml in the directory)")
-    for mcap in mcaps:
-        check_mcap_file(mcap)
-    return path
-
 
 def _stamp_ns(msg: Any) -> int:
     stamp = msg.header.stamp
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def open_reader(path: Path) -> Any:
-    from rosbags.highlevel import AnyReader, AnyReaderError
-    from rosbags.rosbag2 import ReaderError
-
-    reader = AnyReader([path])
-    try:
-        reader.open()
-    except (AnyReaderError, ReaderError, OSError, KeyError, ValueError) as exc:
-        raise BagError(f"{path}: cannot read bag: {exc}") from exc
-    return reader
-
-
-def bag_messages(reader: Any, bag: Path, connections: Sequence[Any]) -> Iterator[Any]:
-    """``reader.messages(connections=...)``; a damaged record (rosbags and the mcap reader
-    raise assorted errors: OverflowError, struct.error, ReaderError, ...) becomes one
-    BagError naming the bag and suggesting ``ductbot recover``."""
-    try:
-        yield from reader.messages(connections=connections)
-    except Exception as exc:
-        raise BagError(
-            f"{bag}: damaged bag ({type(exc).__name__}: {exc}); run `ductbot recover {bag}`"
-        ) from exc
 
 
 def read_messages(path: str | Path, topics: Iterable[str]) -> dict[str, list[Any]]:
@@ -254,17 +176,17 @@ def _reference_from_trajectory(messages: Sequence[Any]) -> Reference | None:
 
 def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
     """Series columns (``series.COLUMNS`` names) from deserialized messages by topic."""
-    errors = messages.get(TRACKING_ERROR, [])
+    errors = messages.get(TRACKING_ERROR.name, [])
     if not errors:
-        raise BagError(f"bag has no messages on {TRACKING_ERROR}")
+        raise BagError(f"bag has no messages on {TRACKING_ERROR.name}")
     t_ns, _ = _timeline(errors)
     # t_s is the reference time: stamps minus the trajectory's start (sim time 0 in the
     # simulator; a robot's wall-clock start), else the stamps as recorded
-    trajectories = messages.get(REFERENCE_TRAJECTORY, [])
+    trajectories = messages.get(REFERENCE_TRAJECTORY.name, [])
     origin_ns = _stamp_ns(trajectories[-1]) if trajectories else 0
     out: dict[str, np.ndarray] = {"t_s": (t_ns - origin_ns).astype(float) * 1e-9}
     # the true pose: /sim/truth/odom when the simulator publishes driver-like /odom
-    out.update(_held(messages.get(SIM_TRUTH_ODOM) or messages[ODOM], t_ns, {
+    out.update(_held(messages.get(SIM_TRUTH_ODOM.name) or messages[ODOM.name], t_ns, {
         "x_m": lambda m: m.pose.pose.position.x,
         "y_m": lambda m: m.pose.pose.position.y,
         "yaw_rad": lambda m: _yaw(m.pose.pose.orientation),
@@ -281,7 +203,7 @@ def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
         "e_omega_c_radps": lambda m: m.e_omega_c_radps,
         "icr_x_used_m": lambda m: m.icr_x_m,
     }))
-    out.update(_held(messages[WHEEL_TORQUES], t_ns, {
+    out.update(_held(messages[WHEEL_TORQUES.name], t_ns, {
         "tau_req_L_nm": lambda m: m.left_requested_nm,
         "tau_req_R_nm": lambda m: m.right_requested_nm,
         "tau_L_nm": lambda m: m.left_nm,
@@ -289,14 +211,14 @@ def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
         "sat_L": lambda m: m.left_saturated,
         "sat_R": lambda m: m.right_saturated,
     }))
-    reference = _reference_from_trajectory(messages.get(REFERENCE_TRAJECTORY, []))
+    reference = _reference_from_trajectory(messages.get(REFERENCE_TRAJECTORY.name, []))
     if reference is not None:  # exact: the same reference the controller rebuilt and sampled
         sample = reference.sample(out["t_s"])
         out.update({"x_r_m": sample.x_m, "y_r_m": sample.y_m, "yaw_r_rad": sample.yaw_rad,
                     "v_r_mps": sample.v_mps, "omega_r_radps": sample.omega_radps})
         out["e_omega_r_radps"] = out["omega_r_radps"] - out["omega_radps"]
-    elif messages.get(REFERENCE_STATE):
-        out.update(_held(messages[REFERENCE_STATE], t_ns, {
+    elif messages.get(REFERENCE_STATE.name):
+        out.update(_held(messages[REFERENCE_STATE.name], t_ns, {
             "x_r_m": lambda m: m.x_m,
             "y_r_m": lambda m: m.y_m,
             "yaw_r_rad": lambda m: m.yaw_rad,
@@ -310,13 +232,13 @@ def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
         out["y_r_m"] = out["y_m"] + s * out["e_x_m"] + c * out["e_y_m"]
         out["yaw_r_rad"] = _wrap(out["yaw_rad"] + out["e_yaw_rad"])
         out["v_r_mps"] = out["e_v_r_mps"] + out["v_x_mps"]
-    if messages.get(SIM_TRUTH_ODOM) and "x_r_m" in out:
+    if messages.get(SIM_TRUTH_ODOM.name) and "x_r_m" in out:
         # the controller's TrackingError is of its feedback; Eq. (15) of the true pose
         c, s = np.cos(out["yaw_rad"]), np.sin(out["yaw_rad"])
         dx, dy = out["x_r_m"] - out["x_m"], out["y_r_m"] - out["y_m"]
         out["e_x_m"], out["e_y_m"] = c * dx + s * dy, -s * dx + c * dy
         out["e_yaw_rad"] = _wrap(out["yaw_r_rad"] - out["yaw_rad"])
-    if messages.get(SIM_TRUTH):
+    if messages.get(SIM_TRUTH.name):
         truth: dict[str, Any] = {f"slip_{i + 1}": (lambda m, i=i: m.slip_ratio[i])
                                  for i in range(4)}
         truth.update({
@@ -324,13 +246,13 @@ def messages_to_series(messages: dict[str, list[Any]]) -> dict[str, np.ndarray]:
             "icr_y_m": lambda m: m.icr_y_m,
             "wall_contact": lambda m: m.wall_contact,
         })
-        out.update(_held(messages[SIM_TRUTH], t_ns, truth))
-    if messages.get(BRUSH_STATE):
-        out.update(_held(messages[BRUSH_STATE], t_ns, {
+        out.update(_held(messages[SIM_TRUTH.name], t_ns, truth))
+    if messages.get(BRUSH_STATE.name):
+        out.update(_held(messages[BRUSH_STATE.name], t_ns, {
             "F_s_n": lambda m: m.normal_force_n,
             "theta_rad": lambda m: m.arm_angle_rad,
         }))
-    joints = [m for m in messages.get(JOINT_STATES, [])
+    joints = [m for m in messages.get(JOINT_STATES.name, [])
               if {WHEEL_JOINT_L, WHEEL_JOINT_R} <= set(m.name) and len(m.velocity) == len(m.name)]
     if joints:
         out.update(_held(joints, t_ns, {
@@ -363,16 +285,16 @@ def read_bag(path: str | Path, name: str | None = None) -> BagRun:
     """Read the bag at ``path`` into a :class:`BagRun` (series + reference path + duct walls)."""
     path = Path(path)
     messages = read_messages(path, REQUIRED_TOPICS + OPTIONAL_TOPICS)
-    path_msgs = messages.get(REFERENCE_PATH, [])
-    marker_msgs = messages.get(DUCT_MARKERS, [])
+    path_msgs = messages.get(REFERENCE_PATH.name, [])
+    marker_msgs = messages.get(DUCT_MARKERS.name, [])
     return BagRun(
         name=name or path.stem,
         series=messages_to_series(messages),
         reference_path_xy=_path_xy(path_msgs[-1]) if path_msgs else None,
         wall_lines_xy=_wall_lines(marker_msgs[-1]) if marker_msgs else (),
         topics={topic: len(msgs) for topic, msgs in messages.items()},
-        horizon_s=_horizon_s(messages.get(REFERENCE_TRAJECTORY, [])),
-        reference_start=_reference_start(messages.get(REFERENCE_TRAJECTORY, [])),
+        horizon_s=_horizon_s(messages.get(REFERENCE_TRAJECTORY.name, [])),
+        reference_start=_reference_start(messages.get(REFERENCE_TRAJECTORY.name, [])),
     )
 
 

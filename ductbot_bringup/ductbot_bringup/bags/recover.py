@@ -36,8 +36,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ductbot_bringup.bags.bag_files import MCAP_MAGIC, SQLITE_MAGIC, BagError
 from ductbot_bringup.bags.flush_note import FLUSH_NOTE, FlushNote, log_pace
-from ductbot_bringup.bags.reader import MCAP_MAGIC, SQLITE_MAGIC, BagError
 
 
 @dataclass(frozen=True)

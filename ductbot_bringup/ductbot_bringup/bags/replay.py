@@ -45,7 +45,7 @@ from rclpy.qos import (
 )
 from rclpy.signals import SignalHandlerOptions
 
-from ductbot_bringup.bags.reader import BagError, bag_messages, open_reader, resolve_bag
+from ductbot_bringup.bags.bag_files import BagError, bag_messages, open_reader, resolve_bag
 from ductbot_bringup.errors import guarded
 from ductbot_control.ros.qos import message_class, qos_for
 from ductbot_control.ros.topics import BY_NAME

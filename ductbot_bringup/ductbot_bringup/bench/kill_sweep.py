@@ -116,7 +116,7 @@ def _graph_processes(run_dir: Path, exclude: int) -> dict[str, int]:
 
 
 def _bag_state(bag: Path) -> str:
-    from ductbot_bringup.bags.reader import BagError
+    from ductbot_bringup.bags.bag_files import BagError
     from ductbot_bringup.bags.recover import recover
 
     if (bag / "metadata.yaml").is_file():

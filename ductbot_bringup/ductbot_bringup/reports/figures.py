@@ -46,7 +46,8 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from ductbot_bringup.bags.reader import REFERENCE_TRAJECTORY, BagRun  # noqa: E402
+from ductbot_bringup.bags.reader import BagRun  # noqa: E402
+from ductbot_control.ros.topics import REFERENCE_TRAJECTORY  # noqa: E402
 
 FIGURE_NAMES: tuple[str, ...] = (
     "path", "tracking_errors", "velocity_errors", "torques", "brush", "slip_icr",
@@ -89,7 +90,7 @@ def run_color(k: int) -> str:
 
 def has_reference_time(run: BagRun) -> bool:
     """True if ``t_s`` is the reference's time (offline series, or a bag with the trajectory)."""
-    return not run.topics or REFERENCE_TRAJECTORY in run.topics
+    return not run.topics or REFERENCE_TRAJECTORY.name in run.topics
 
 
 def time_s(run: BagRun) -> np.ndarray:
