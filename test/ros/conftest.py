@@ -65,22 +65,6 @@ def python_argv(script: Path, *args: str) -> list[str]:
     return [sys.executable, str(script), *args]
 
 
-def flushed_messages(mcap_file: Path) -> int:
-    """Messages already on disk in an MCAP file that is still being written (no footer yet)."""
-    from mcap.stream_reader import StreamReader
-
-    count = 0
-    if not mcap_file.is_file():
-        return 0
-    with open(mcap_file, "rb") as f:
-        try:
-            for record in StreamReader(f, skip_magic=False).records:
-                count += type(record).__name__ == "Message"
-        except Exception:  # the file ends mid-record (no footer yet): count what came before
-            pass
-    return count
-
-
 class SimProbe:
     """Subscriptions on ``node`` recording the statuses named ``status_names``, the applied
     torque of every step and the latest /clock [ns]."""

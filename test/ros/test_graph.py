@@ -19,14 +19,13 @@ import pytest
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
+from ductbot_bringup.bags.bag_files import flushed_messages
 from ductbot_bringup.bags.recorder import report_path
 from ductbot_bringup.bags.typestore import ductbot_typestore
 from ductbot_bringup.graph.processes import ProcessGroup, wait_until
 from ductbot_bringup.offline.runner import run_scenario
 from ductbot_bringup.offline.scenario import load_scenario
 from ductbot_control.ros.topics import graph_topics
-
-from conftest import flushed_messages
 
 DURATION_S = 3.0
 TAU_MAX_NM = 0.95

@@ -11,11 +11,12 @@ from typing import Any
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
+from ductbot_bringup.bags.bag_files import flushed_messages
 from ductbot_bringup.bags.recorder import report_path
 from ductbot_bringup.bags.typestore import ductbot_typestore
 from ductbot_bringup.graph.processes import ProcessGroup, wait_until
 
-from conftest import flushed_messages, python_argv
+from conftest import python_argv
 
 HERE = Path(__file__).resolve().parent
 N = 3000

@@ -98,3 +98,20 @@ def bag_messages(reader: Any, bag: Path, connections: Sequence[Any]) -> Iterator
             f"{bag}: damaged bag ({type(exc).__name__}: {exc}); run `ductbot recover {bag}`"
         ) from exc
 
+
+
+def flushed_messages(mcap_file: Path | None) -> int:
+    """Messages already on disk in an MCAP file that may still be written (no footer yet);
+    0 for None or a path that is not a file."""
+    from mcap.stream_reader import StreamReader
+
+    if mcap_file is None or not mcap_file.is_file():
+        return 0
+    count = 0
+    with mcap_file.open("rb") as fh:
+        try:
+            for record in StreamReader(fh, skip_magic=False).records:
+                count += type(record).__name__ == "Message"
+        except Exception:  # the file ends mid-record (no footer yet): count what came before
+            pass
+    return count

@@ -21,9 +21,11 @@ import signal
 import sys
 import tempfile
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from ductbot_bringup.bench.kinds import kind_parser, print_result
 from ductbot_bringup.graph.bringup import executable
 from ductbot_bringup.graph.processes import DomainLease, ProcessGroup, ros_environment
 
@@ -32,13 +34,9 @@ STOP_GOAL_S = 1.0  # graph stopped within this after the odometry timeout
 
 
 def add_kind(kinds: Any) -> None:
-    q = kinds.add_parser("driver-lost", help="stop time of a run whose driver dies",
-                         description=__doc__,
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    q.add_argument("--json", action="store_true", help="print one JSON object")
+    q = kind_parser(kinds, "driver-lost", "stop time of a run whose driver dies", __doc__, run)
     q.add_argument("--kill-after-s", type=float, default=10.0,
                    help="answered odometry before the kill [s of 100 Hz samples] (10)")
-    q.set_defaults(run=run)
 
 
 def _answers_until(domain_id: int, count: int, timeout_s: float) -> bool:
@@ -112,15 +110,14 @@ def run(args: argparse.Namespace) -> int:
             result = measure(Path(tmp), lease.domain_id, args.kill_after_s)
     finally:
         lease.release()
-    if args.json:
-        print(json.dumps(result))
-    else:
-        print(f"driver killed: bringup exit {result['exit_code']} after "
-              f"{result['kill_to_exit_s']:.2f} s (load {result['load_average_1min']:.1f}): "
-              f"detection {result['detection_s']:.2f} s, nodes stopped "
-              f"{result['nodes_stopped_s']:.2f} s, recorder {result['recorder_stopped_s']:.2f} "
-              f"s, summary {result['summary_s']:.2f} s, exit {result['exit_s']:.2f} s; graph "
-              f"stopped "
-              f"{result['graph_stopped_after_timeout_s']:.2f} s after the odometry timeout "
-              f"(goal <= {STOP_GOAL_S} s)")
+    print_result(result, args.json, _lines)
     return 0
+
+
+def _lines(r: Mapping[str, Any]) -> list[str]:
+    return [f"driver killed: bringup exit {r['exit_code']} after {r['kill_to_exit_s']:.2f} s "
+            f"(load {r['load_average_1min']:.1f}): detection {r['detection_s']:.2f} s, nodes "
+            f"stopped {r['nodes_stopped_s']:.2f} s, recorder {r['recorder_stopped_s']:.2f} s, "
+            f"summary {r['summary_s']:.2f} s, exit {r['exit_s']:.2f} s; graph stopped "
+            f"{r['graph_stopped_after_timeout_s']:.2f} s after the odometry timeout "
+            f"(goal <= {STOP_GOAL_S} s)"]

@@ -32,11 +32,12 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from ductbot_bringup.bench.kinds import kind_parser, print_result
 from ductbot_bringup.graph.bringup import Bringup, GraphRun, RunFailed
 from ductbot_bringup.graph.kernels import warm_node_kernels
 from ductbot_bringup.graph.processes import (
@@ -57,9 +58,7 @@ _COUNTERS = {"stale_commands": "rejected_stale", "watchdog_trips": "watchdog_tri
 
 
 def add_kind(kinds: Any) -> None:
-    q = kinds.add_parser("graph", help="ROS graph speed and latency", description=__doc__,
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    q.add_argument("--json", action="store_true", help="print one JSON object")
+    q = kind_parser(kinds, "graph", "ROS graph speed and latency", __doc__, run)
     q.add_argument("--duration-s", type=float, default=60.0, help="lockstep sim seconds (60)")
     q.add_argument("--realtime-duration-s", type=float, default=20.0,
                    help="realtime run length [s] (20)")
@@ -70,7 +69,6 @@ def add_kind(kinds: Any) -> None:
                    help="loaded realtime run length [s] (60)")
     q.add_argument("--rss-duration-s", type=float, default=0.0,
                    help="lockstep sim seconds of the memory run (0 skips it; 3600 = the goal)")
-    q.set_defaults(run=run)
 
 
 class _RssBringup(Bringup):
@@ -232,28 +230,27 @@ def run(args: argparse.Namespace) -> int:
                    "realtime_latency_p99_loaded_goal_ms": P99_LOADED_GOAL_MS,
                    "rss_growth_goal_pct": RSS_GROWTH_GOAL_PCT,
                    "load_average_1min": os.getloadavg()[0]})
-    if args.json:
-        print(json.dumps(result))
-        return 0
-    r = result
-    print(f"lockstep:  {steps} steps in {wall:.1f} s wall -> {r['lockstep_steps_per_s']:.0f} "
-          f"steps/s, real-time factor {r['rtf']:.1f}x")
-    print(f"ping-pong: {r['pingpong_exchanges_per_s']:.0f} exchanges/s -> ratio "
-          f"{r['ratio']:.2f} (goal >= {RATIO_GOAL})")
-    for suffix, what in (("", "quiet"), ("_loaded", f"{args.hogs} CPU hogs")):
-        if f"realtime_latency_p99{suffix}_ms" not in r:
-            continue
-        goal = P99_GOAL_MS if suffix == "" else P99_LOADED_GOAL_MS
-        print(f"realtime ({what}): odom -> command latency p50 "
-              f"{r[f'realtime_latency_p50{suffix}_ms']:.2f} ms, p99 "
-              f"{r[f'realtime_latency_p99{suffix}_ms']:.2f} ms (goal p99 <= {goal} ms); stale "
-              f"commands {r[f'realtime_stale_commands{suffix}']:.0f}, watchdog trips "
-              f"{r[f'realtime_watchdog_trips{suffix}']:.0f}, deadline misses "
-              f"{r[f'realtime_deadline_misses{suffix}']:.0f}")
-    if "rss_start_mb" in r:
-        for name, start in r["rss_start_mb"].items():
-            print(f"memory ({r['rss_duration_s']:.0f} sim s lockstep): {name} RSS {start:.1f} -> "
-                  f"{r['rss_end_mb'][name]:.1f} MB ({r['rss_growth_pct'][name]:+.1f} %, goal "
-                  f"<= {RSS_GROWTH_GOAL_PCT:.0f} %)")
-    print(f"load:      {r['load_average_1min']:.2f} (1-min load average at the end)")
+
+    def lines(r: Mapping[str, Any]) -> Iterator[str]:
+        yield (f"lockstep:  {steps} steps in {wall:.1f} s wall -> "
+               f"{r['lockstep_steps_per_s']:.0f} steps/s, real-time factor {r['rtf']:.1f}x")
+        yield (f"ping-pong: {r['pingpong_exchanges_per_s']:.0f} exchanges/s -> ratio "
+               f"{r['ratio']:.2f} (goal >= {RATIO_GOAL})")
+        for suffix, what in (("", "quiet"), ("_loaded", f"{args.hogs} CPU hogs")):
+            if f"realtime_latency_p99{suffix}_ms" not in r:
+                continue
+            goal = P99_GOAL_MS if suffix == "" else P99_LOADED_GOAL_MS
+            yield (f"realtime ({what}): odom -> command latency p50 "
+                   f"{r[f'realtime_latency_p50{suffix}_ms']:.2f} ms, p99 "
+                   f"{r[f'realtime_latency_p99{suffix}_ms']:.2f} ms (goal p99 <= {goal} ms); "
+                   f"stale commands {r[f'realtime_stale_commands{suffix}']:.0f}, watchdog trips "
+                   f"{r[f'realtime_watchdog_trips{suffix}']:.0f}, deadline misses "
+                   f"{r[f'realtime_deadline_misses{suffix}']:.0f}")
+        for name, start in r.get("rss_start_mb", {}).items():
+            yield (f"memory ({r['rss_duration_s']:.0f} sim s lockstep): {name} RSS {start:.1f} "
+                   f"-> {r['rss_end_mb'][name]:.1f} MB ({r['rss_growth_pct'][name]:+.1f} %, "
+                   f"goal <= {RSS_GROWTH_GOAL_PCT:.0f} %)")
+        yield f"load:      {r['load_average_1min']:.2f} (1-min load average at the end)"
+
+    print_result(result, args.json, lines)
     return 0

@@ -36,10 +36,13 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from ductbot_bringup.bags.bag_files import BagError, flushed_messages
 from ductbot_bringup.graph.processes import (
     DomainLease,
     ProcessGroup,
+    process_gone,
     ros_environment,
+    wait_for_exits,
     wait_until,
 )
 
@@ -82,14 +85,6 @@ class Trial:
         return self.orphans_gone_s is not None and self.orphans_gone_s <= ORPHAN_GOAL_S
 
 
-def _gone(pid: int) -> bool:
-    """Exited (a zombie waiting to be reaped counts as gone)."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
-    except OSError:
-        return True
-
-
 def _pids(run_dir: Path) -> dict[str, int]:
     try:
         return {k: int(v) for k, v in json.loads((run_dir / "pids.json").read_text()).items()}
@@ -110,13 +105,12 @@ def _graph_processes(run_dir: Path, exclude: int) -> dict[str, int]:
             argv = (entry / "cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        if pid != exclude and any(marker in arg for arg in argv) and not _gone(pid):
+        if pid != exclude and any(marker in arg for arg in argv) and not process_gone(pid):
             found[Path(argv[1].decode()).name if len(argv) > 1 else str(pid)] = pid
     return found
 
 
 def _bag_state(bag: Path) -> str:
-    from ductbot_bringup.bags.bag_files import BagError
     from ductbot_bringup.bags.recover import recover
 
     if (bag / "metadata.yaml").is_file():
@@ -128,23 +122,6 @@ def _bag_state(bag: Path) -> str:
     except BagError as exc:
         return f"unrecoverable: {exc}"
     return "recovered"
-
-
-def flushed_messages(bag: Path) -> int:
-    """Messages already on disk in the bag's MCAP file, which may still be written (no footer)."""
-    from mcap.stream_reader import StreamReader
-
-    mcap = next(bag.glob("*.mcap"), None)
-    count = 0
-    if mcap is None:
-        return 0
-    with mcap.open("rb") as fh:
-        try:
-            for record in StreamReader(fh, skip_magic=False).records:
-                count += type(record).__name__ == "Message"
-        except Exception:  # the file ends mid-record (no footer yet): count what came before
-            pass
-    return count
 
 
 def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False,
@@ -169,7 +146,7 @@ def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False,
 
         def started() -> bool:
             if stepping:
-                return flushed_messages(run_dir / "bag") >= 100
+                return flushed_messages(next((run_dir / "bag").glob("*.mcap"), None)) >= 100
             return target == "supervisor" or target in _pids(run_dir)
 
         if not wait_until(lambda: started() or supervisor.poll() is not None, START_TIMEOUT_S,
@@ -179,7 +156,7 @@ def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False,
         time.sleep(delay_s)
         pids = _pids(run_dir)
         victim = supervisor.pid if target == "supervisor" else pids.get(target)
-        if victim is None or _gone(victim) or supervisor.poll() is not None:
+        if victim is None or process_gone(victim) or supervisor.poll() is not None:
             trial.problems.append(f"{target} not running at the kill (supervisor code "
                                   f"{supervisor.poll()}; log {log})")
             return trial
@@ -204,8 +181,9 @@ def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False,
         stuck = trial.orphans_gone_s is None or (target != "supervisor"
                                                  and trial.graph_stopped_s is None)
         if stuck:
-            alive = [name for name, pid in {**before, **_graph_processes(
-                run_dir, exclude=supervisor.pid)}.items() if name != target and not _gone(pid)]
+            left = {**before, **_graph_processes(run_dir, exclude=supervisor.pid)}
+            alive = [name for name, pid in left.items()
+                     if name != target and not process_gone(pid)]
             trial.problems.append(f"alive {ORPHAN_LIMIT_S:.0f} s after the kill: "
                                   f"{', '.join(sorted(alive))}")
         _check_outcome(trial, log, run_dir / "bag")
@@ -219,15 +197,7 @@ def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False,
 def _exit_times(pids: dict[str, int], since: float, trial: Trial) -> float | None:
     """Waits (at most ``ORPHAN_LIMIT_S``) until every process of ``pids`` exited, noting each
     one's time from ``since`` in ``trial.exit_times_s``; the last one's (None: some alive)."""
-    times: dict[str, float] = {}
-
-    def all_gone() -> bool:
-        for name, pid in pids.items():
-            if name not in times and _gone(pid):
-                times[name] = round(time.monotonic() - since, 3)
-        return len(times) == len(pids)
-
-    done = wait_until(all_gone, ORPHAN_LIMIT_S, poll_s=0.005)
+    times, done = wait_for_exits(pids, since, ORPHAN_LIMIT_S)
     trial.exit_times_s.update(times)
     return max(times.values(), default=0.0) if done else None
 

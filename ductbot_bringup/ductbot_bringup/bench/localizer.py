@@ -10,12 +10,14 @@ goal is <= 0.2 ms per update (docs/sensing.md).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
+from ductbot_bringup.bench.kinds import add_json_flag, print_result
 from ductbot_bringup.offline.scenario import load_scenario
 from ductbot_bringup.offline.sensing import ranger_mounts
 from ductbot_control.core.duct_map import DuctMap
@@ -72,21 +74,21 @@ def measure(steps: int) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json_flag(parser)
     parser.add_argument("--steps", type=int, default=6000, help="control periods (default 6000)")
     args = parser.parse_args(argv)
     if args.steps < 1:
         print("bench localizer: --steps must be >= 1", flush=True)
         return 2
-    m = measure(args.steps)
-    if args.json:
-        print(json.dumps(m))
-    else:
-        print(f"localizer: predict {m['predict_ms']:.4f} ms, range update "
-              f"{m['range_update_ms']:.4f} ms, control period {m['period_ms']:.4f} ms "
-              f"({m['range_updates']} updates in {m['steps']} periods; goal <= {GOAL_MS} ms "
-              f"per update)")
+    print_result(measure(args.steps), args.json, _lines)
     return 0
+
+
+def _lines(m: Mapping[str, Any]) -> list[str]:
+    return [f"localizer: predict {m['predict_ms']:.4f} ms, range update "
+            f"{m['range_update_ms']:.4f} ms, control period {m['period_ms']:.4f} ms "
+            f"({m['range_updates']} updates in {m['steps']} periods; goal <= {GOAL_MS} ms "
+            f"per update)"]
 
 
 if __name__ == "__main__":

@@ -34,17 +34,18 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import resource
 import subprocess
 import sys
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import numba
 import numpy as np
 
+from ductbot_bringup.bench.kinds import kind_parser, print_result
 from ductbot_bringup.offline.closed_loop import closed_loop
 from ductbot_bringup.offline.metrics import compute_metrics
 from ductbot_bringup.offline.runner import run_batch, run_scenario
@@ -76,9 +77,7 @@ def add_parser(subparsers: Any) -> None:
     kinds = p.add_subparsers(dest="bench_kind", metavar="KIND", required=True)
     bench_graph.add_kind(kinds)
     driver_lost.add_kind(kinds)
-    q = kinds.add_parser("offline", help="offline core speed (no ROS)", description=__doc__,
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    q.add_argument("--json", action="store_true", help="print one JSON object")
+    q = kind_parser(kinds, "offline", "offline core speed (no ROS)", __doc__, run)
     q.add_argument("--scenario", default="default", help="scenario (default: default)")
     q.add_argument("--duration-s", type=float, default=None,
                    help="override the scenario duration [s]")
@@ -87,7 +86,6 @@ def add_parser(subparsers: Any) -> None:
                    help="scenarios of the metrics-only batch (128; 10000 for the memory goal)")
     q.add_argument("--baseline-duration-s", type=float, default=1.0,
                    help="simulated seconds of the plain-Python baseline (1.0)")
-    q.set_defaults(run=run)
 
 
 @kernel
@@ -266,27 +264,29 @@ def run(args: argparse.Namespace) -> int:
         "batch_goal_scenario_s_per_s": BATCH_GOAL_SCENARIO_S_PER_S,
         "second_process_goal_s": START_GOAL_S,
     }
-    if args.json:
-        print(json.dumps(result))
-        return 0
-    r = result
-    print(f"single: {sim_s:.0f} s in {single_wall:.3f} s -> {single_rtf:.0f}x real time "
-          f"(loop alone {r['single_loop_rtf']:.0f}x; plain Python {py_rtf:.1f}x; goal "
-          f"{SINGLE_GOAL_RTF:.0f}x)")
-    print(f"batch:  {args.batch_size} x {sim_s:.0f} s on {r['threads']} threads -> "
-          f"{batch_rate:.0f} scenario-s/s (with series {r['batch_runner_scenario_s_per_s']:.0f}; "
-          f"goal {BATCH_GOAL_SCENARIO_S_PER_S:.0f})")
-    print(f"lanes:  the same batch one lane per block (scalar path) "
-          f"{r['batch_one_lane_scenario_s_per_s']:.0f} scenario-s/s -> {LANES} lanes "
-          f"{r['lane_speedup']:.2f}x faster")
-    print(f"rhs:    {rhs:.1f} ns per slip RHS and element in {LANES} lanes, {rhs_one:.1f} ns in "
-          f"one (plain Python {py_rhs:.0f} ns); {r['period_us']:.2f} us per control period")
-    print(f"load:   {r['load_average_1min']:.2f} (1-min load average at the end; timings above "
-          f"are inflated by other processes)")
-    print(f"memory: peak RSS {rss_peak:.0f} MB after a metrics-only batch of "
-          f"{args.metrics_batch} ({r['metrics_batch_scenario_s_per_s']:.0f} scenario-s/s)")
-    print(f"start:  second process import + first step {r['second_process_first_step_s']:.2f} s "
-          f"(numpy + numba import {r['second_process_numpy_numba_import_s']:.2f} s; "
-          f"{second_wall:.2f} s with interpreter start, {second_cpu:.2f} s CPU; goal "
-          f"{START_GOAL_S:.0f} s)")
+
+    def lines(r: Mapping[str, Any]) -> list[str]:
+        return [
+            f"single: {sim_s:.0f} s in {single_wall:.3f} s -> {single_rtf:.0f}x real time "
+            f"(loop alone {r['single_loop_rtf']:.0f}x; plain Python {py_rtf:.1f}x; goal "
+            f"{SINGLE_GOAL_RTF:.0f}x)",
+            f"batch:  {args.batch_size} x {sim_s:.0f} s on {r['threads']} threads -> "
+            f"{batch_rate:.0f} scenario-s/s (with series "
+            f"{r['batch_runner_scenario_s_per_s']:.0f}; goal {BATCH_GOAL_SCENARIO_S_PER_S:.0f})",
+            f"lanes:  the same batch one lane per block (scalar path) "
+            f"{r['batch_one_lane_scenario_s_per_s']:.0f} scenario-s/s -> {LANES} lanes "
+            f"{r['lane_speedup']:.2f}x faster",
+            f"rhs:    {rhs:.1f} ns per slip RHS and element in {LANES} lanes, {rhs_one:.1f} ns "
+            f"in one (plain Python {py_rhs:.0f} ns); {r['period_us']:.2f} us per control period",
+            f"load:   {r['load_average_1min']:.2f} (1-min load average at the end; timings "
+            f"above are inflated by other processes)",
+            f"memory: peak RSS {rss_peak:.0f} MB after a metrics-only batch of "
+            f"{args.metrics_batch} ({r['metrics_batch_scenario_s_per_s']:.0f} scenario-s/s)",
+            f"start:  second process import + first step "
+            f"{r['second_process_first_step_s']:.2f} s (numpy + numba import "
+            f"{r['second_process_numpy_numba_import_s']:.2f} s; {second_wall:.2f} s with "
+            f"interpreter start, {second_cpu:.2f} s CPU; goal {START_GOAL_S:.0f} s)",
+        ]
+
+    print_result(result, args.json, lines)
     return 0

@@ -18,6 +18,7 @@ from typing import Any
 
 import yaml
 
+from ductbot_bringup.cli.scenario_arguments import add_scenario_arguments
 from ductbot_bringup.offline.metrics import SETTLE_BAND_M, compute_metrics, to_json_safe
 from ductbot_bringup.offline.runner import RunResult, run_batch
 from ductbot_bringup.offline.scenario import Scenario, expand_grid, load_scenario
@@ -50,12 +51,10 @@ def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser("simulate", help="run scenarios offline (no ROS)",
                               description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
-                   help="scenario file or shipped name (default, duct_bend, ...)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key, e.g. brush.F_p_n=40 (repeatable)")
-    p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
-                   help="run the cartesian product of these values (repeatable)")
+    add_scenario_arguments(
+        p, "scenario file or shipped name (default, duct_bend, ...)",
+        "override a scenario key, e.g. brush.F_p_n=40 (repeatable)",
+        "run the cartesian product of these values (repeatable)")
     p.add_argument("--out", type=Path, default=None, help="output directory")
     p.add_argument("--transient-s", type=float, default=10.0,
                    help="metrics skip this initial transient [s] (default 10)")

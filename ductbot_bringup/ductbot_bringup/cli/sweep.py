@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ductbot_bringup.cli.scenario_arguments import add_scenario_arguments
 from ductbot_bringup.studies.design import build_design
 from ductbot_bringup.studies.sweep import execute, open_client
 
@@ -46,12 +47,9 @@ def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser("sweep", help="grid / Monte-Carlo sweep on Dask",
                               description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
-                   help="scenario file or shipped name")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key for every run (repeatable)")
-    p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
-                   help="grid axis (repeatable; the product is swept)")
+    add_scenario_arguments(p, "scenario file or shipped name",
+                           "override a scenario key for every run (repeatable)",
+                           "grid axis (repeatable; the product is swept)")
     p.add_argument("--random", action="append", default=[], metavar="KEY=DIST",
                    help="random key, DIST uniform:LO:HI | normal:MU:SIGMA | int:LO:HI | "
                         "choice:A,B,... (repeatable)")

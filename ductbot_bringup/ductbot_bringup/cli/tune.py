@@ -19,6 +19,7 @@ from typing import Any
 
 import yaml
 
+from ductbot_bringup.cli.scenario_arguments import add_scenario_arguments
 from ductbot_bringup.cli.sweep import add_engine_arguments, check_engine_arguments
 from ductbot_bringup.studies import tune
 from ductbot_bringup.studies.sweep import open_client, run_chunk
@@ -29,8 +30,8 @@ def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser("tune", help="tune controller gains with Optuna on Dask",
                               description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
-                   help="scenario file or shipped name (the training set's bases)")
+    add_scenario_arguments(p, "scenario file or shipped name (the training set's bases)",
+                           "override a scenario key for every run (repeatable)")
     p.add_argument("--controller", required=True, choices=CONTROLLER_NAMES)
     p.add_argument("--budget", type=int, required=True, help="complete trials in the study")
     p.add_argument("--sampler", choices=tune.SAMPLERS, default="cmaes")
@@ -39,8 +40,6 @@ def add_parser(subparsers: Any) -> None:
                    help="Optuna storage URL (default sqlite:///DIR/study.db)")
     p.add_argument("--out", type=Path, default=None, help="output directory "
                    "(default runs/tune-<study>)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key for every run (repeatable)")
     p.add_argument("--train-runs", type=int, default=None,
                    help="training draws per scenario (default tuning.yaml)")
     p.add_argument("--validation-runs", type=int, default=None,

@@ -235,17 +235,35 @@ def stop_stale(pids_file: Path, marker: str, grace_s: float = 5.0) -> list[str]:
                 os.kill(pid, sig)
             except ProcessLookupError:
                 pass
-        if wait_until(lambda: not any(Path(f"/proc/{p}").exists() and not _zombie(p)
-                                      for p in stale.values()), grace_s):
+        if wait_until(lambda: all(process_gone(p) for p in stale.values()), grace_s):
             break
     return sorted(stale)
 
 
-def _zombie(pid: int) -> bool:
+def process_gone(pid: int) -> bool:
+    """The process ``pid`` has exited: no /proc entry, or a zombie waiting to be reaped."""
     try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
-    except (OSError, IndexError):
-        return False
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return True
+    fields = stat.rsplit(")", 1)[-1].split()  # after the command name, which may hold ')'
+    return bool(fields) and fields[0] == "Z"
+
+
+def wait_for_exits(pids: Mapping[str, int], since_s: float, timeout_s: float,
+                   poll_s: float = 0.005) -> tuple[dict[str, float], bool]:
+    """Waits (at most ``timeout_s``) until every process of ``pids`` (name -> pid) exited
+    (:func:`process_gone`). Returns each exited one's time after ``since_s`` (a
+    ``time.monotonic()`` reading) [s, to the ms] and whether all exited."""
+    times: dict[str, float] = {}
+
+    def all_gone() -> bool:
+        for name, pid in pids.items():
+            if name not in times and process_gone(pid):
+                times[name] = round(time.monotonic() - since_s, 3)
+        return len(times) == len(pids)
+
+    return times, wait_until(all_gone, timeout_s, poll_s)
 
 
 def wait_until(predicate: Callable[[], bool], timeout_s: float, poll_s: float = 0.02) -> bool:

@@ -14,13 +14,18 @@ import numpy as np
 import pytest
 import yaml
 
+from ductbot_bringup.bags.bag_files import flushed_messages
 from ductbot_bringup.bags.recorder import report_path
 from ductbot_bringup.cli.main import main
-from ductbot_bringup.graph.processes import ManagedProcess, ProcessGroup, wait_until
+from ductbot_bringup.graph.processes import (
+    ManagedProcess,
+    ProcessGroup,
+    wait_for_exits,
+    wait_until,
+)
 from ductbot_control.ros.topics import GRAPH_TOPICS, WHEEL_TORQUES
 
 from conftest import HERE as ROS_TESTS
-from conftest import flushed_messages
 from discovery import spin_until
 
 
@@ -34,14 +39,6 @@ def start_recorder(processes: ProcessGroup, env: dict[str, str], bag: Path,
 def log_of(proc: ManagedProcess) -> str:
     assert proc.log_path is not None
     return proc.log_path.read_text(errors="replace")
-
-
-def gone(pid: int) -> bool:
-    """The process exited (a zombie waiting for its new parent to reap it counts as gone)."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
-    except OSError:
-        return True
 
 
 def metadata_counts(bag: Path) -> dict[str, int]:
@@ -116,15 +113,8 @@ def test_sigkill_of_the_supervisor_leaves_no_orphan_and_a_finalised_bag(
     supervisor.popen.wait(timeout=10)
     killed = time.monotonic()
 
-    gone_after: dict[str, float] = {}
-
-    def all_gone() -> bool:
-        for name, pid in pids.items():
-            if name not in gone_after and gone(pid):
-                gone_after[name] = round(time.monotonic() - killed, 2)
-        return len(gone_after) == len(pids)
-
-    assert wait_until(all_gone, 15.0), gone_after
+    gone_after, all_gone = wait_for_exits(pids, killed, 15.0)
+    assert all_gone, gone_after
     print(f"nodes gone after the supervisor's SIGKILL [s]: {gone_after}")
     assert (out / "bag" / "metadata.yaml").is_file()  # the recorder finalised on SIGTERM
 

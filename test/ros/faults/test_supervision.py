@@ -16,18 +16,15 @@ from pathlib import Path
 import pytest
 
 from ductbot_bringup.cli.main import main
-from ductbot_bringup.graph.processes import LEASE_DIR, DomainLease, ProcessGroup, wait_until
+from ductbot_bringup.graph.processes import (
+    LEASE_DIR,
+    DomainLease,
+    ProcessGroup,
+    process_gone,
+    wait_until,
+)
 
 SLEEPER = [sys.executable, "-c", "import time; time.sleep(120)"]
-
-
-def gone(pid: int) -> bool:
-    """The process exited (a zombie waiting for its new parent to reap it counts as gone)."""
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return True
-    return state == "Z"
 
 
 def test_children_die_with_a_sigkilled_supervisor(tmp_path: Path) -> None:
@@ -42,11 +39,11 @@ def test_children_die_with_a_sigkilled_supervisor(tmp_path: Path) -> None:
     try:
         assert supervisor.stdout is not None
         pids = [int(p) for p in supervisor.stdout.readline().split()]
-        assert len(pids) == 3 and not any(gone(p) for p in pids)
+        assert len(pids) == 3 and not any(process_gone(p) for p in pids)
         supervisor.send_signal(signal.SIGKILL)
         supervisor.wait(timeout=10)
         killed = time.monotonic()
-        assert wait_until(lambda: all(gone(p) for p in pids), 2.0), "orphans after 2 s"
+        assert wait_until(lambda: all(process_gone(p) for p in pids), 2.0), "orphans after 2 s"
         print(f"children gone {time.monotonic() - killed:.3f} s after the supervisor's SIGKILL")
     finally:
         supervisor.kill()
@@ -82,7 +79,7 @@ def test_a_child_busy_without_running_its_sigterm_handler_dies_by_its_death_sign
         assert wait_until(lambda: log.is_file() and "ready" in log.read_text(), 30.0)
         supervisor.send_signal(signal.SIGKILL)
         supervisor.wait(timeout=10)
-        assert wait_until(lambda: all(gone(p) for p in pids), 15.0), "orphans after 15 s"
+        assert wait_until(lambda: all(process_gone(p) for p in pids), 15.0), "orphans after 15 s"
         assert (tmp_path / "finalised").is_file()  # the SIGTERM child ran its handler
     finally:
         supervisor.kill()
