@@ -49,8 +49,10 @@ from typing import Any
 
 import yaml
 
-from ductbot_bringup.offline.scenario import Scenario, SensorsSection
+from ductbot_bringup.offline.scenario import Scenario
+from ductbot_bringup.offline.scenario_schema import SensorsSection
 from ductbot_bringup.offline.sensing import SensorConfig, sensor_config
+from ductbot_bringup.yaml_files import read_yaml_mapping
 from ductbot_control.core.params import PlatformParams, load_platform_params
 from ductbot_control.ros.topics import RANGER_LAYOUT_NAMES
 from ductbot_sim.core.sensors import EncoderParams, RangerParams, ranger_layout
@@ -223,13 +225,12 @@ def parse_robot(raw: Any, source: str = "robot file") -> Robot:
 
 def load_robot(path: Path) -> Robot:
     """The robot description in ``path``; ValueError (exit 2) if it is unreadable or invalid."""
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ValueError(f"cannot read the robot file {path}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ValueError(f"robot file {path}: not YAML ({exc})") from None
-    return parse_robot(raw, f"robot file {path}")
+    source = f"robot file {path}"
+    raw = read_yaml_mapping(path, source)
+    if not raw:  # an empty file describes no robot: most likely the wrong file
+        raise ValueError(f"{source}: empty (expected the sections name, platform, driver, "
+                         "encoders, sensors)")
+    return parse_robot(raw, source)
 
 
 def offer_driver_limits(robot: Robot, tau_max_nm: float, params_dir: Path) -> str:
