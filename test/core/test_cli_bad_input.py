@@ -25,7 +25,8 @@ CASES: dict[str, tuple[list[str], str]] = {
     "unknown verb": (["frobnicate"], "invalid choice: 'frobnicate'"),
     "unknown option": (["simulate", "default", "--bogus"], "unrecognized arguments: --bogus"),
     # simulate: scenario files and keys
-    "scenario syntax": (["simulate", "{d}/syntax.yaml", "--out", "{out}"], "invalid YAML"),
+    "scenario syntax": (["simulate", "{d}/syntax.yaml", "--out", "{out}"],
+                        "syntax.yaml': not YAML"),
     "scenario not a mapping": (["simulate", "{d}/list.yaml", "--out", "{out}"], "list.yaml"),
     "scenario unknown key": (["simulate", "{d}/unknown.yaml", "--out", "{out}"], "'foo'"),
     "scenario wrong type": (["simulate", "{d}/wrong_type.yaml", "--out", "{out}"],
@@ -46,7 +47,7 @@ CASES: dict[str, tuple[list[str], str]] = {
     "not a number": (["simulate", "default", "--transient-s", "abc", "--out", "{out}"],
                      "invalid float value: 'abc'"),
     # run: refused before any node starts
-    "run syntax": (["run", "{d}/syntax.yaml", "--out", "{out}"], "invalid YAML"),
+    "run syntax": (["run", "{d}/syntax.yaml", "--out", "{out}"], "syntax.yaml': not YAML"),
     "run infinite duration": (["run", "default", "--duration", "inf", "--out", "{out}"],
                               "duration_s"),
     "run NaN brush force": (["run", "default", "--brush-force", "nan", "--out", "{out}"],
@@ -112,7 +113,7 @@ CASES: dict[str, tuple[list[str], str]] = {
                            "--controller"),
     "tune tuning syntax": (["tune", "default", "--controller", "pd_backstepping", "--budget",
                             "2", "--tuning", "{d}/syntax.yaml", "--out", "{out}"],
-                           "while parsing"),
+                           "syntax.yaml: not YAML"),
     "tune negative train runs": (["tune", "default", "--controller", "pd_backstepping",
                                   "--budget", "2", "--train-runs", "-1", "--out", "{out}"],
                                  "-1"),
