@@ -20,7 +20,7 @@ from ductbot_control.core.localizer import (
     LocalizerParams,
 )
 from ductbot_control.core.params import PlatformParams
-from ductbot_control.core.range_model import predicted_range, ray_offsets
+from ductbot_control.core.range_model import predicted_range, ray_offsets, sensor_range
 from ductbot_sim.core.duct import polyline_duct, ranges
 from ductbot_sim.core.sensors import RangerParams, ranger_layout
 
@@ -36,9 +36,9 @@ def bend():
 
 
 def _predicted(m, s, y, psi, sensors=SENSORS):
-    k = m.curvature(s)
-    return np.array([predicted_range(y, psi, k, 0.5 * m.width_m, q.x_m, q.y_m, q.yaw_rad,
-                                     ray_offsets(q.fov_rad, q.n_rays))[0] for q in sensors])
+    return np.array([predicted_range(m.table, m.step_m, s, y, psi, 0.5 * m.width_m, q.x_m,
+                                     q.y_m, q.yaw_rad, ray_offsets(q.fov_rad, q.n_rays))[0]
+                     for q in sensors])
 
 
 def test_map_round_trip_and_bend_curvature(bend):
@@ -73,31 +73,54 @@ def test_predicted_ranges_match_ray_casting_straight():
 def test_predicted_ranges_match_ray_casting_in_the_bend(bend):
     m, duct = bend
     errors = []
-    for s in np.linspace(3.1, 4.2, 12):
+    for s in np.linspace(2.7, 4.8, 43):  # the entry straight, the arc and the exit straight
         for y in (-0.1, 0.0, 0.1):
             for psi in (-0.1, 0.0, 0.1):
                 cast = ranges(duct, np.array(m.to_map(s, y, psi)), SENSORS)
                 errors.append(_predicted(m, s, y, psi) - cast)
     errors = np.abs(np.array(errors))
-    # constant curvature over each sensor's +-0.1 m: worst at the bend's entry and exit
-    assert errors.max() < 0.007
-    assert np.sqrt(np.mean(errors ** 2)) < 0.002
+    # each sensor at its own station: no error peak where the curvature changes
+    assert errors.max() < 0.002
+    assert np.sqrt(np.mean(errors ** 2)) < 0.0005
 
 
-@pytest.mark.parametrize("y, psi, kappa, rel", [(0.05, 0.02, 0.0, 1e-4),
-                                                (-0.1, -0.05, 1.25, 1e-4)])
-def test_range_jacobian_matches_finite_differences(y, psi, kappa, rel):
+def test_range_slope_along_the_duct_is_the_walls(bend):
+    """The model's range change along the duct is the ray casting's where the bend begins
+    (the rangers see s there), and dr/ds is 0 on a straight."""
+    m, duct = bend
+    h = 0.025  # over one 5 cm segment of the simulator's polyline walls (no chord ripple)
+    slopes = []
+    for s in np.linspace(2.83, 3.23, 9):
+        cast = (ranges(duct, np.array(m.to_map(s + h, 0.02, 0.05)), SENSORS)
+                - ranges(duct, np.array(m.to_map(s - h, 0.02, 0.05)), SENSORS)) / (2 * h)
+        model = (_predicted(m, s + h, 0.02, 0.05) - _predicted(m, s - h, 0.02, 0.05)) / (2 * h)
+        slopes.append((model, cast))
+    model, cast = np.array(slopes).transpose(1, 0, 2)
+    assert np.abs(cast).max() > 0.05  # the walls do change with s at the entry
+    assert model == pytest.approx(cast, abs=0.01)
+    q = SENSORS[0]
+    assert predicted_range(STRAIGHT.table, STRAIGHT.step_m, 3.0, 0.02, 0.05, 0.4, q.x_m, q.y_m,
+                           q.yaw_rad, ray_offsets(q.fov_rad, q.n_rays))[1] == 0.0
+
+
+@pytest.mark.parametrize("s, y, psi", [(1.5, 0.05, 0.02), (3.6, -0.1, -0.05),
+                                       (2.95, 0.03, 0.1)])
+def test_range_jacobian_matches_finite_differences(bend, s, y, psi):
+    m, _ = bend
     for q in SENSORS:
         alphas = ray_offsets(q.fov_rad, q.n_rays)
 
-        def f(yy, pp, q=q, a=alphas, k=kappa):
-            return predicted_range(yy, pp, k, 0.4, q.x_m, q.y_m, q.yaw_rad, a)[0]
+        def f(ss, yy, pp, q=q, a=alphas):
+            return sensor_range(m.table, m.step_m, ss, yy, pp, 0.4, q.x_m, q.y_m, q.yaw_rad, a)
 
-        _, d_y, d_psi = predicted_range(y, psi, kappa, 0.4, q.x_m, q.y_m, q.yaw_rad, alphas)
-        h = 1e-6
-        assert d_y == pytest.approx((f(y + h, psi) - f(y - h, psi)) / (2 * h), rel=rel)
-        assert d_psi == pytest.approx((f(y, psi + h) - f(y, psi - h)) / (2 * h), rel=rel,
-                                      abs=rel * 0.1)
+        _, d_s, d_y, d_psi = predicted_range(m.table, m.step_m, s, y, psi, 0.4, q.x_m, q.y_m,
+                                             q.yaw_rad, alphas)
+        h = 1e-4
+        slope = (f(s + 0.005, y, psi) - f(s - 0.005, y, psi)) / 0.01  # the curve's, not a cell's
+        assert d_s == pytest.approx(slope, abs=5e-3)
+        assert d_y == pytest.approx((f(s, y + h, psi) - f(s, y - h, psi)) / (2 * h), rel=1e-3)
+        assert d_psi == pytest.approx((f(s, y, psi + h) - f(s, y, psi - h)) / (2 * h),
+                                      rel=1e-3, abs=1e-4)
 
 
 def _run_straight(loc, truth_y, truth_psi, seconds, v=0.05, sensors=SENSORS, seed=0):

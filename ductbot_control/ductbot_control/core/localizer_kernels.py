@@ -144,8 +144,8 @@ def ekf_predict(x, P, dt_s, v_mps, omega_g_radps, kappa_1pm, dkappa_ds, q_v, q_o
 
 
 @kernel
-def ekf_scalar_update(x, P, h_y, h_psi, nu, r_var, gate_chi2):
-    r"""Gated scalar EKF update with H = [0, h_y, h_psi, 0, 0, 0], in place if accepted.
+def ekf_scalar_update(x, P, h_s, h_y, h_psi, nu, r_var, gate_chi2):
+    r"""Gated scalar EKF update with H = [h_s, h_y, h_psi, 0, 0, 0], in place if accepted.
 
     .. math::
 
@@ -161,8 +161,8 @@ def ekf_scalar_update(x, P, h_y, h_psi, nu, r_var, gate_chi2):
         State, updated in place when accepted.
     P : ndarray, shape (6, 6)
         Covariance, updated in place when accepted.
-    h_y, h_psi : float
-        dr/dy_d [-] and dr/dpsi_d [m/rad].
+    h_s, h_y, h_psi : float
+        dr/ds [-], dr/dy_d [-] and dr/dpsi_d [m/rad].
     nu : float
         Innovation z - h(x) [m].
     r_var : float
@@ -183,8 +183,8 @@ def ekf_scalar_update(x, P, h_y, h_psi, nu, r_var, gate_chi2):
     """
     ph = np.empty(N_STATES)
     for i in range(N_STATES):
-        ph[i] = P[i, Y] * h_y + P[i, PSI] * h_psi
-    s_var = h_y * ph[Y] + h_psi * ph[PSI] + r_var
+        ph[i] = P[i, S] * h_s + P[i, Y] * h_y + P[i, PSI] * h_psi
+    s_var = h_s * ph[S] + h_y * ph[Y] + h_psi * ph[PSI] + r_var
     d2 = nu * nu / s_var
     if not d2 <= gate_chi2:
         return False, d2
@@ -193,6 +193,7 @@ def ekf_scalar_update(x, P, h_y, h_psi, nu, r_var, gate_chi2):
         x[i] += k[i] * nu
     ikh = np.eye(N_STATES)
     for i in range(N_STATES):
+        ikh[i, S] -= k[i] * h_s
         ikh[i, Y] -= k[i] * h_y
         ikh[i, PSI] -= k[i] * h_psi
     _sandwich(ikh, P)
@@ -229,20 +230,21 @@ def _range_outcome(lr, table, x, P, ls, j, z):
         _record_health(lr, ls, j, False)
         return STUCK
     m = LR_MOUNTS + j * N_LM
-    kappa = grid_lookup(table, lr[LR_STEP], x[S])[3]
-    pred, h_y, h_psi = predicted_range(x[Y], x[PSI], kappa, lr[LR_HALF_W], lr[m + LM_X],
-                                       lr[m + LM_Y], lr[m + LM_YAW],
-                                       lr[m + LM_ALPHAS:m + LM_ALPHAS + int(lr[m + LM_N_RAYS])])
+    pred, h_s, h_y, h_psi = predicted_range(
+        table, lr[LR_STEP], x[S], x[Y], x[PSI], lr[LR_HALF_W], lr[m + LM_X], lr[m + LM_Y],
+        lr[m + LM_YAW], lr[m + LM_ALPHAS:m + LM_ALPHAS + int(lr[m + LM_N_RAYS])])
     if not math.isfinite(pred):
         _record_health(lr, ls, j, False)
         return GATED
     r_var = lr[m + LM_R_VAR]
     if ls[h + LH_QUARANTINED] != 0.0:  # test only: fuse again after recover_count passes
-        s_var = (h_y * h_y * P[Y, Y] + 2.0 * h_y * h_psi * P[Y, PSI]
-                 + h_psi * h_psi * P[PSI, PSI] + r_var)
+        s_var = r_var
+        for a, ha in ((S, h_s), (Y, h_y), (PSI, h_psi)):
+            for b, hb in ((S, h_s), (Y, h_y), (PSI, h_psi)):
+                s_var += ha * P[a, b] * hb
         _record_health(lr, ls, j, (z - pred) ** 2 / s_var <= lr[LR_GATE])
         return QUARANTINED
-    accepted, d2 = ekf_scalar_update(x, P, h_y, h_psi, z - pred, r_var, lr[LR_GATE])
+    accepted, d2 = ekf_scalar_update(x, P, h_s, h_y, h_psi, z - pred, r_var, lr[LR_GATE])
     _record_health(lr, ls, j, accepted)
     if not accepted:
         return GATED
