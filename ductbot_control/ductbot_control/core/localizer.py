@@ -18,13 +18,15 @@ curvature kappa(s) of the map (bends), Euler over the period dt:
 
 with white input noise on v (slip: ``sigma_v_mps`` + ``sigma_v_frac`` |v|) and omega_g, and
 random walks w_b, w_c, w_k; P <- F P F^T + G Q G^T with F = I + A dt (A the Jacobian above,
-with d kappa / ds: s is corrected where the curvature changes, at a bend's entry and exit).
+with d kappa / ds). s is corrected where the curvature changes, at a bend's entry and exit:
+there the rangers, each predicted at its own station of the map, see s (dr/ds in H).
 In a bend the walls look the same at every s, but a wrong k_e makes the predicted psi_d drift
 by kappa (k_e - 1) v: the rangers' psi_d separates the encoder scale from the gyro bias
 (observable on straights only through the bias, in bends through both).
 
 Measurement: each ranger reading r_i against :func:`range_model.predicted_range` (the cone's
-first echo, H = [0, dr/dy_d, dr/dpsi_d, 0, 0, 0]), one scalar update per reading. A reading is
+first echo at the sensor's own station of the map, H = [dr/ds, dr/dy_d, dr/dpsi_d, 0, 0, 0];
+dr/ds = 0 on a straight and in a constant arc), one scalar update per reading. A reading is
 used only if it is finite (NaN, +inf "no echo" and -inf "too close" are counted and skipped),
 is not stuck (``stuck_count`` identical readings in a row), passes the Mahalanobis gate
 :math:`\nu^2 / S \le` ``gate_chi2`` (S = H P H^T + sigma_r^2), and its sensor is healthy (a
