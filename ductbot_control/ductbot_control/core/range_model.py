@@ -27,7 +27,7 @@ centre line curving by kappa(s) xi^2 / 2 over the sensor's along-duct offset xi)
 curvature changes within the sensors' +-0.1 m (a bend's entry and exit) that model was wrong by
 up to 6.5 mm, and it could not say which s the rangers see: at duct_bend's entry the front
 rangers saw the curving walls as a heading error, which the filter's kappa(s) correlation
-turned into a 50-60 mm jump of s the wrong way (docs/sensing.md "Results"). Evaluated at each
+turned into an 80 mm run of s the wrong way (docs/sensing.md "Results"). Evaluated at each
 sensor's own station the prediction depends on s exactly where the walls change, so
 dr/ds enters H. The Jacobian is by central differences (the projection and the map's
 tabulated curve have no convenient closed form): over ``JAC_STEP`` in y_d and psi_d, over half
