@@ -36,7 +36,21 @@ def add_engine_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def check_engine_arguments(args: argparse.Namespace) -> None:
-    """Reject a non-positive ``--workers`` or ``--connect-timeout-s`` (ValueError)."""
+    """Reject a malformed ``--scheduler`` address (Dask's own parser and its transports), a
+    non-positive ``--workers`` or ``--connect-timeout-s`` (ValueError: bad input, exit 2; a
+    well-formed address that does not answer is a runtime failure, exit 1)."""
+    if args.scheduler is not None:
+        from distributed.comm.addressing import parse_address
+        from distributed.comm.registry import backends
+
+        try:
+            protocol, _ = parse_address(args.scheduler, strict=True)
+        except ValueError:
+            protocol = None
+        if protocol not in backends:
+            known = ", ".join(sorted(backends))
+            raise ValueError(f"--scheduler {args.scheduler!r}: not a Dask address "
+                             f"(PROTOCOL://HOST:PORT, PROTOCOL one of {known})")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     if not args.connect_timeout_s > 0.0:
