@@ -211,3 +211,14 @@ def write_bag(path: Path, series: Mapping[str, np.ndarray], topics: Iterable[str
                 writer.write(conns[topic], int(stamp),
                              bytes(store.serialize_cdr(msg, TOPIC_TYPES[topic])))
     return path
+
+
+def damage_middle(mcap: Path, seed: int, blocks: int = 20, size_b: int = 64) -> None:
+    """Overwrite ``blocks`` random ``size_b``-byte blocks in the middle of ``mcap`` (the first
+    and last 1000 bytes, header and footer, intact): a damaged but openable bag."""
+    data = bytearray(mcap.read_bytes())
+    rng = np.random.default_rng(seed)
+    for _ in range(blocks):
+        offset = int(rng.integers(1000, len(data) - 1000))
+        data[offset:offset + size_b] = rng.bytes(size_b)
+    mcap.write_bytes(bytes(data))

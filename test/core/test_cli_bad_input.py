@@ -10,9 +10,8 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
-import numpy as np
 import pytest
-from bag_samples import synthetic_series, write_bag
+from bag_samples import damage_middle, synthetic_series, write_bag
 
 ROOT = Path(__file__).resolve().parents[2]
 DUCTBOT = ROOT / "ductbot"
@@ -163,13 +162,7 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (d / "cut").mkdir()
     (d / "cut" / "cut.mcap").write_bytes(data[: len(data) // 2])
     write_bag(d / "damaged", synthetic_series(2000, 0.01))
-    mcap = next((d / "damaged").glob("*.mcap"))
-    damaged = bytearray(mcap.read_bytes())
-    rng = np.random.default_rng(7)  # 64-byte random blocks in the middle, footer intact
-    for _ in range(20):
-        offset = int(rng.integers(1000, len(damaged) - 1000))
-        damaged[offset:offset + 64] = rng.bytes(64)
-    mcap.write_bytes(bytes(damaged))
+    damage_middle(next((d / "damaged").glob("*.mcap")), seed=7)
     return d
 
 

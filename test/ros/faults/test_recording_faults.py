@@ -10,7 +10,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 import yaml
 
@@ -177,17 +176,11 @@ def test_recover_refuses_a_bag_whose_writer_is_alive_and_bounds_the_loss_of_a_co
 def test_replay_of_a_damaged_bag_is_one_line_and_exit_2(
         tmp_path: Path, ros_env: dict[str, str], capsys: pytest.CaptureFixture[str]) -> None:
     sys.path.append(str(ROS_TESTS.parent / "core"))  # the synthetic-bag helpers
-    from bag_samples import synthetic_series, write_bag
+    from bag_samples import damage_middle, synthetic_series, write_bag
 
     bag = tmp_path / "bag"
     write_bag(bag, synthetic_series(2000, 0.01))
-    mcap = next(bag.glob("*.mcap"))
-    data = bytearray(mcap.read_bytes())
-    rng = np.random.default_rng(0)  # 64-byte random blocks in the middle, footer intact
-    for _ in range(20):
-        offset = int(rng.integers(1000, len(data) - 1000))
-        data[offset:offset + 64] = rng.bytes(64)
-    mcap.write_bytes(bytes(data))
+    damage_middle(next(bag.glob("*.mcap")), seed=0)
     assert main(["replay", str(bag), "--rate", "1000"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "damaged bag" in err and "ductbot recover" in err, err
