@@ -23,6 +23,9 @@ anchors the reference at the first odometry it answers and publishes /reference/
 node then takes that stamp as t = 0, moves the reference to the anchor pose
 (core/reference_anchor.py, from the same message values, so both hold the same reference) and
 re-publishes the trajectory and the path, which the recorder and ``ductbot analyze`` use.
+Anchors that are not finite, stamped before 0, or come after the first are ignored, counted
+(``rejected_anchors``) and reported on /diagnostics (1 Hz and on each rejection; only with
+``start: at_robot``, the one mode that subscribes /reference/anchor).
 
 Either way every period boundary crossed since the previous publication gets its sample
 (a sim-time timer fires once per wake-up however far /clock jumped), so a lockstep run records
@@ -39,6 +42,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -48,6 +52,7 @@ from ductbot_control import control_messages as cm
 from ductbot_control.core.reference_anchor import anchor_spec
 from ductbot_control.core.references import Reference, make_reference
 from ductbot_control.ros import topics
+from ductbot_control.ros.diagnostics import diagnostic_array
 from ductbot_control.ros.lifecycle import run_node
 from ductbot_control.ros.parameters import DeclaredParameters, node_defaults
 from ductbot_control.ros.qos import message_class, qos_for
@@ -133,9 +138,14 @@ class ReferencePublisher(Node):
         self.anchor: tuple[int, float, float, float] | None = None  # start: at_robot
         self.placement: tuple[ReferenceConfig, dict[str, Any], Reference] | None = None
         self._publish_trajectory(cfg)
+        self.rejected_anchors = 0
         if cfg.spec.get("start") == "at_robot":
             self.create_subscription(PoseStamped, topics.REFERENCE_ANCHOR.name, self._on_anchor,
                                      qos_for(topics.REFERENCE_ANCHOR))
+            self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
+                                                  qos_for(topics.DIAGNOSTICS))
+            self.create_timer(1.0, self._publish_diagnostics,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         # A steady timer, so that a stopped /clock cannot stop the start check.
         self.start_check = self.create_timer(
             0.02, self._start_when_subscribed, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -157,12 +167,22 @@ class ReferencePublisher(Node):
     def _on_anchor(self, msg: PoseStamped) -> None:
         anchor = cm.anchor_of(msg)
         if anchor is None or self.anchor is not None:
-            self.get_logger().warning("ignored a /reference/anchor (not finite, or a second "
-                                      "one: the reference is placed once)")
+            self.rejected_anchors += 1
+            self.get_logger().warning("ignored a /reference/anchor (not finite, stamped before "
+                                      "0, or a second one: the reference is placed once)")
+            self._publish_diagnostics()
             return
         self.anchor, self.start_ns = anchor, anchor[0]
         self._publish_trajectory(self.params.built)
         self.get_logger().info(f"reference anchored at the robot, t = 0 at {anchor[0]} ns")
+
+    def _publish_diagnostics(self) -> None:
+        anchored = self.anchor is not None
+        self.diag_pub.publish(diagnostic_array(
+            cm.time_msg(max(self._now_ns(), 0)), "reference_publisher",
+            "ductbot_control", bytes([0 if anchored else 1]),
+            "anchored at the robot" if anchored else "waiting for /reference/anchor",
+            {"anchored": anchored, "rejected_anchors": self.rejected_anchors}))
 
     def _start_when_subscribed(self) -> None:
         cfg: ReferenceConfig = self.params.built

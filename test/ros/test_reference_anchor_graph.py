@@ -118,3 +118,56 @@ def test_the_controller_anchors_the_reference_and_holds_zero_past_its_horizon(
     assert spin_until(ros_node, lambda: any(v.get("beyond_horizon") == "49" for v in status),
                       10.0), status[-1:]
     assert status[-1]["anchored"] == "True"
+
+
+def test_bad_and_second_anchors_are_ignored_and_counted(
+        ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any,
+        tmp_path: Path) -> None:
+    """The test node plays the controller's /reference/anchor: a non-finite pose and a stamp
+    before 0 are refused, the first good anchor places the reference, a second one does not
+    move it; each refusal is counted on /diagnostics."""
+    from builtin_interfaces.msg import Time
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+
+    from ductbot_control.ros.qos import message_class, qos_for
+
+    spec = {"type": "line", "speed_mps": 0.05, "start": "at_robot"}
+    start(processes, ros_env, tmp_path, "reference_publisher",
+          {"spec_yaml": yaml.safe_dump(spec, default_flow_style=True), "duration_s": HORIZON_S})
+    trajectories: list[Any] = []
+    ros_node.create_subscription(message_class(topics.REFERENCE_TRAJECTORY.type_name),
+                                 topics.REFERENCE_TRAJECTORY.name, trajectories.append,
+                                 qos_for(topics.REFERENCE_TRAJECTORY))
+    status: list[dict[str, str]] = []
+    ros_node.create_subscription(
+        DiagnosticArray, topics.DIAGNOSTICS.name,
+        lambda m: status.extend({kv.key: kv.value for kv in s.values} for s in m.status
+                                if s.name == "reference_publisher"), qos_for(topics.DIAGNOSTICS))
+    anchor_pub = ros_node.create_publisher(PoseStamped, topics.REFERENCE_ANCHOR.name,
+                                           qos_for(topics.REFERENCE_ANCHOR))
+    assert spin_until(ros_node, lambda: anchor_pub.get_subscription_count() >= 1
+                      and bool(trajectories) and bool(status), 60.0), (
+        (tmp_path / "reference_publisher.log").read_text())
+
+    def anchor(stamp_s: int, x_m: float) -> PoseStamped:
+        msg = PoseStamped()
+        msg.header.stamp, msg.header.frame_id = Time(sec=stamp_s), "odom"
+        msg.pose.position.x, msg.pose.orientation.w = x_m, 1.0
+        return msg
+
+    def counted(n: int) -> bool:
+        return bool(status) and status[-1]["rejected_anchors"] == str(n)
+
+    for n, msg in enumerate((anchor(5, math.nan), anchor(-1, 1.0)), start=1):
+        anchor_pub.publish(msg)  # one at a time: the anchor's queue holds one message
+        assert spin_until(ros_node, lambda n=n: counted(n), 10.0), status[-1:]
+    assert status[-1]["anchored"] == "False"
+    anchor_pub.publish(anchor(7, 2.0))
+    assert spin_until(ros_node, lambda: any(stamp_ns(m.header.stamp) == 7_000_000_000
+                                            for m in trajectories), 10.0)
+    anchor_pub.publish(anchor(9, 3.0))  # a second anchor: the reference is placed once
+    assert spin_until(ros_node, lambda: counted(3), 10.0), status[-1:]
+    assert status[-1]["anchored"] == "True"
+    placed = trajectories[-1]
+    assert stamp_ns(placed.header.stamp) == 7_000_000_000 and placed.samples[0].x_m == 2.0

@@ -45,7 +45,8 @@ GRAPH_NODES: tuple[NodeContract, ...] = (
                  subscribes=(t.ODOM.name, t.LOCALIZER_ODOM.name, t.REFERENCE_TRAJECTORY.name,
                              t.BRUSH_STATE.name)),  # the arm state (feed-forward)
     NodeContract("reference_publisher", publishes=(
-        t.REFERENCE_TRAJECTORY.name, t.REFERENCE_PATH.name, t.REFERENCE_STATE.name),
+        t.REFERENCE_TRAJECTORY.name, t.REFERENCE_PATH.name, t.REFERENCE_STATE.name,
+        t.DIAGNOSTICS.name),  # reference.start: at_robot (its anchor)
         subscribes=(t.CLOCK.name, t.REFERENCE_ANCHOR.name)),
     NodeContract("duct_localizer", publishes=(
         t.LOCALIZER_ODOM.name, t.TF.name, t.DIAGNOSTICS.name,
