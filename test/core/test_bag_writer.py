@@ -73,7 +73,8 @@ def test_negative_and_future_stamps_are_recorded_at_the_run_clock_and_counted(
 def test_a_stamp_within_the_tolerance_ahead_of_the_clock_is_kept(tmp_path: Path) -> None:
     writer = sim_bag(tmp_path / "bag")
     writer.write("/clock", clock(PERIOD_NS), WALL_NS)
-    writer.write("/wheel_torques", torques(0, PERIOD_NS + FUTURE_TOLERANCE_NS), WALL_NS)
+    writer.write("/wheel_torques", torques(*divmod(PERIOD_NS + FUTURE_TOLERANCE_NS, 10**9)),
+                 WALL_NS)
     writer.close()
     assert log_times(tmp_path / "bag")["/wheel_torques"] == [PERIOD_NS + FUTURE_TOLERANCE_NS]
 

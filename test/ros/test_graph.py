@@ -109,6 +109,7 @@ def test_bag_holds_every_topic_with_sane_values(lockstep_run: dict[str, Any]) ->
                for t, m in msgs["/wheel_torques"] if t not in odom_stamps)
     report = json.loads(report_path(bag).read_text())
     assert report["lost_total"] == 0
+    assert report["log_time_replaced"] == {}  # every message logged at its own stamp
     # and nothing was published before the recorder's first message; /diagnostics and
     # /duct/markers (the simulator's walls, the localizer's map) have several publishers: not
     # measured
@@ -213,6 +214,8 @@ def test_graph_controller_keeps_the_nominal_model_of_a_wrong_model_scenario(
     offline = run_scenario(load_scenario("default", overrides)).series
     knows_mass = run_scenario(load_scenario("default", overrides[:-1])).series
     n = len(offline["t_s"])
+    report = json.loads(report_path(tmp_path / "run" / "bag").read_text())
+    assert report["log_time_replaced"] == {}  # the bag's order is the stamps' order
     bag = read_bag(tmp_path / "run" / "bag")
     tau = np.array([m.left_nm for _, m in bag["/wheel_torques"][:n]])
     np.testing.assert_allclose(tau, offline["tau_L_nm"], rtol=0, atol=1e-6)

@@ -41,7 +41,13 @@ from ductbot_bringup.bags.typestore import ductbot_typestore, starts_with_stamp
 
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 ROS_DISTRO = "jazzy"
-FUTURE_TOLERANCE_NS = 1_000_000_000  # a stamp this far after the run's clock is unusable
+# A stamp this far after the run's clock (the latest /clock recorded) is unusable. It catches
+# stamps on another clock (wall time next to sim time: decades) and absurd ones (an hour ahead);
+# it must exceed how far /clock can lag the other topics at the recorder: one reliable writer's
+# retransmission waits for a heartbeat (Fast DDS: 3 s) while the lockstep graph runs on at
+# several times real time. With 1 s, a CI run logged 162 messages per topic at the run's clock,
+# out of order, while /clock alone was delayed.
+FUTURE_TOLERANCE_NS = 60_000_000_000
 MAX_PENDING = 10_000  # messages held until the timeline is known
 MAX_LOG_TIME_NS = 2**63 - 1  # rosbag2 log times are int64
 
