@@ -100,3 +100,20 @@ def test_run_refuses_an_unusable_command_key_with_exit_2_and_creates_nothing(
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("ductbot: error: ") and "key" in err[0]
         assert "ab" * 32 not in err[0] and not out.exists()
+
+
+def test_secured_puts_every_started_process_in_the_enclave_its_generated_policy_names(
+        tmp_path: Path) -> None:
+    from ductbot_bringup.graph.bringup import NODES
+    from ductbot_bringup.graph.permissions import enclaves
+
+    enforced = {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce",
+                "ROS_SECURITY_KEYSTORE": str(tmp_path)}
+    secured = choose_network("secured", enforced)
+    started = [name for _, name in NODES] + ["recorder", "ductbot_bringup"]
+    args = {name: secured.ros_args(name) for name in started}
+    assert all(a[0] == "--enclave" and len(a) == 2 for a in args.values())
+    # every process the bringup starts has a policy file, and no two share an enclave
+    assert {a[1] for a in args.values()} == set(enclaves()) - {"/ductbot/template_driver"}
+    for choice in (choose_network(None, {}), choose_network("trusted", {})):
+        assert all(choice.ros_args(name) == [] for name in started)

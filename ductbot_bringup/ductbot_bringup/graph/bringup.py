@@ -38,7 +38,7 @@ from ductbot_bringup.errors import RunFailed, exit_with, guarded, request_prompt
 from ductbot_bringup.graph import external as driver_side
 from ductbot_bringup.graph import run_key
 from ductbot_bringup.graph.kernels import warm_node_kernels
-from ductbot_bringup.graph.network import choose_network
+from ductbot_bringup.graph.network import NetworkChoice, choose_network
 from ductbot_bringup.graph.node_params import node_parameters, write_params_files
 from ductbot_bringup.graph.probe import Probe
 from ductbot_bringup.graph.processes import (
@@ -116,11 +116,12 @@ def last_error_line(log: Path | None) -> str:
 class Bringup:
     def __init__(self, run: GraphRun, domain_id: int, progress: bool = True,
                  lease: DomainLease | None = None, driver_timeout_s: float = 60.0,
-                 discovery_range: str = "LOCALHOST") -> None:
+                 network: NetworkChoice = driver_side.LOCAL_NETWORK) -> None:
         self.run = run
         self.driver_timeout_s = driver_timeout_s
         self.domain_id = domain_id
         self.progress = progress
+        self.network = network
         # the children hold the lease too: the domain stays taken while any of them lives
         self.group = ProcessGroup(inherit_fds=(lease.fileno(),) if lease is not None else ())
         self.interrupted = False
@@ -128,7 +129,7 @@ class Bringup:
         self.stop_timeline: dict[str, float] = {}  # seconds from the stop's start
         (run.directory / "logs").mkdir(parents=True, exist_ok=True)
         self.env = ros_environment(domain_id, log_dir=run.directory / "ros_log",
-                                   discovery_range=discovery_range)
+                                   discovery_range=network.discovery_range)
         self.env["RCUTILS_COLORIZED_OUTPUT"] = "0"
 
     def _start(self, name: str, argv: list[str]) -> ManagedProcess:
@@ -139,7 +140,8 @@ class Bringup:
         return proc
 
     def _start_node(self, package: str, name: str, params_file: Path) -> ManagedProcess:
-        argv = [str(executable(package, name)), "--ros-args", "--params-file", str(params_file)]
+        argv = [str(executable(package, name)), "--ros-args", "--params-file", str(params_file),
+                *self.network.ros_args(name)]
         return self._start(name, argv)
 
     def _check_alive(self) -> None:
@@ -191,7 +193,7 @@ class Bringup:
             tau_max_nm = run.scenario.build_platform_params().tau_max_nm
             print(offer_driver_limits(run.robot, tau_max_nm, files["tracking_controller"].parent),
                   file=sys.stderr, flush=True)
-        probe = Probe(self.domain_id)
+        probe = Probe(self.domain_id, self.network.ros_args("ductbot_bringup"))
         self.probe = probe
         failed = True  # until the run ends normally (or is interrupted)
         try:
@@ -199,6 +201,8 @@ class Bringup:
                 names = [t.name for t in graph_topics(run.scenario.feedback)]
                 argv = [str(executable("ductbot_bringup", "recorder")), "--out", str(run.bag),
                         "--topics", *names]
+                enclave = self.network.ros_args("recorder")
+                argv += ["--ros-args", *enclave] if enclave else []
                 self._start("recorder", argv)
                 self._wait(probe, "the recorder's subscriptions", lambda: probe.subscribed(names),
                            60.0)
@@ -332,7 +336,7 @@ def run(args: argparse.Namespace) -> int:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = network.discovery_range  # the probe's
         bringup = Bringup(graph, domain_id, progress=not args.quiet, lease=lease,
                           driver_timeout_s=args.driver_timeout,
-                          discovery_range=network.discovery_range)
+                          network=network)
     except OSError:
         shutil.rmtree(directory, ignore_errors=True)
         if lease is not None:

@@ -5,7 +5,8 @@ network may be reached: an environment asking for more (``ROS_AUTOMATIC_DISCOVER
 SUBNET or SYSTEM_DEFAULT, or ``ROS_STATIC_PEERS``) is refused without ``--network trusted``
 (a network you control: a dedicated robot network, a VPN) or ``--network secured`` (SROS2
 enforced: ``ROS_SECURITY_ENABLE=true``, ``ROS_SECURITY_STRATEGY=Enforce`` and a keystore,
-which the PyPI wheels cannot honour). The choice is printed with the domain at start.
+which the PyPI wheels cannot honour). The choice is printed with the domain at start; with
+``secured`` every process starts in its own enclave (:meth:`NetworkChoice.ros_args`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+
+from ductbot_control.ros.graph_contract import enclave_of
 
 NETWORKS = ("trusted", "secured")
 LOCAL = "LOCALHOST"
@@ -24,6 +27,13 @@ class NetworkChoice:
     network: str          # "local", or the --network given: "trusted" | "secured"
     discovery_range: str  # what every node of the graph gets: LOCALHOST, SUBNET, SYSTEM_DEFAULT
     static_peers: str     # ROS_STATIC_PEERS passed on (only with --network)
+
+    def ros_args(self, process: str) -> list[str]:
+        """The ros-args that put ``process`` (a node executable, ``recorder`` or the bringup's
+        own ``ductbot_bringup``) in its SROS2 enclave ``/ductbot/<process>``, the names the
+        generated policies use (graph/permissions.py): ``--enclave ...`` with
+        ``--network secured``, none otherwise."""
+        return ["--enclave", enclave_of(process)] if self.network == "secured" else []
 
     def describe(self) -> str:
         """The clause printed after the domain at start."""

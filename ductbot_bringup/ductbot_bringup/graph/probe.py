@@ -20,7 +20,7 @@ class Probe:
     finite number is ignored, and progress is any change of it (not only an increase: one
     stamp far ahead must not make the true ones look like a stall)."""
 
-    def __init__(self, domain_id: int) -> None:
+    def __init__(self, domain_id: int, ros_args: Sequence[str] = ()) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
@@ -31,7 +31,9 @@ class Probe:
 
         self.rclpy = rclpy
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id,
+        # ros_args: its SROS2 enclave with --network secured (graph/network.py)
+        rclpy.init(args=["ductbot_bringup", "--ros-args", *ros_args] if ros_args else None,
+                   context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("ductbot_bringup", context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)

@@ -16,6 +16,11 @@ from ductbot_control.ros import topics as t
 RANGERS = tuple(t.ultrasonic(name).name for name in t.RANGER_LAYOUT_NAMES)
 
 
+def enclave_of(process: str) -> str:
+    """The SROS2 enclave of a graph process: one per process (docs/security.md)."""
+    return f"/ductbot/{process}"
+
+
 @dataclass(frozen=True)
 class NodeContract:
     """One node (namespace ``/``): the topics it may publish and subscribe."""
@@ -27,7 +32,7 @@ class NodeContract:
 
     @property
     def enclave(self) -> str:
-        return f"/ductbot/{self.process or self.name}"
+        return enclave_of(self.process or self.name)
 
 
 _ALL = tuple(sorted(t.BY_NAME))
