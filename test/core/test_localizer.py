@@ -139,9 +139,11 @@ def test_range_jacobian_matches_finite_differences(bend, s, y, psi):
                                       rel=1e-3, abs=1e-4)
 
 
-def _run_straight(loc, truth_y, truth_psi, seconds, v=0.05, sensors=SENSORS, seed=0):
-    """Drive the true pose straight along the duct; feed the EKF noisy encoder speed, gyro
-    and the simulator's ranges (4 rangers at 20 Hz, staggered)."""
+def _run_straight(loc, truth_y, truth_psi, seconds, v=0.05, sensors=SENSORS, seed=0,
+                  encoder_scale=1.0):
+    """Drive the true pose straight along the duct; feed the EKF noisy encoder speed (the true
+    speed over ``encoder_scale``), gyro and the simulator's ranges (4 rangers at 20 Hz,
+    staggered)."""
     duct = polyline_duct(STRAIGHT.centreline_m, STRAIGHT.width_m)
     noisy = tuple(q.__class__(**{**q.__dict__, "noise_std_m": 0.003}) for q in sensors)
     rng = np.random.default_rng(seed)
@@ -149,7 +151,8 @@ def _run_straight(loc, truth_y, truth_psi, seconds, v=0.05, sensors=SENSORS, see
     for k in range(round(seconds / 0.01)):
         s += v * math.cos(truth_psi) * 0.01
         truth_y += v * math.sin(truth_psi) * 0.01
-        loc.predict(0.01, v + 0.002 * rng.standard_normal(), 0.002 * rng.standard_normal())
+        loc.predict(0.01, v / encoder_scale + 0.002 * rng.standard_normal(),
+                    0.002 * rng.standard_normal())
         i = k % 5
         if i < len(noisy):
             r = ranges(duct, np.array(STRAIGHT.to_map(s, truth_y, truth_psi)), noisy[i:i + 1],
@@ -167,6 +170,23 @@ def test_converges_from_a_wrong_initial_offset():
     assert abs(loc.x[2] - 0.05) < 0.01
     assert loc.status()[0] == OK
     assert loc.counts["accepted"] > 0.9 * sum(loc.counts[k] for k in ("accepted", "gated"))
+
+
+def test_calibrated_encoder_scale_keeps_s_on_a_straight():
+    """The encoders read 1 / 0.977 of the distance (the skid-steer's slip; docs/sensing.md):
+    on a straight the rangers do not see s. From the calibrated encoder scale the
+    dead-reckoned s stays within 5 mm over 1 m, from 1 it is 2.3 cm off; both within 3 std."""
+    true_scale = 0.977
+    errors = {}
+    for scale_0 in (LocalizerParams().encoder_scale_0, 1.0):
+        loc = DuctLocalizer(STRAIGHT, ranger_mounts(SENSORS),
+                            LocalizerParams(encoder_scale_0=scale_0),
+                            STRAIGHT.to_map(1.0, 0.0, 0.0))
+        _run_straight(loc, 0.0, 0.0, 20.0, encoder_scale=true_scale)
+        errors[scale_0] = loc.x[0] - (1.0 + 0.05 * 20.0)
+        assert abs(errors[scale_0]) < 3.0 * math.sqrt(loc.P[0, 0])
+    assert abs(errors[LocalizerParams().encoder_scale_0]) < 0.005
+    assert abs(errors[1.0]) > 0.015
 
 
 def test_heading_observable_with_two_rangers_per_side_only():

@@ -5,6 +5,10 @@ Runs the three feedback modes (truth, wheel_odometry, localizer) x F_p in {20, 4
 four ranger faults (default, 40 N: one ranger dead (+inf), one stuck at 0.25 m, all rangers
 out for 2 s, NaN readings for 2 s; the scenario keys ``sensors.ranger_fault*``), all in one
 batch of the compiled closed loop (``offline.runner.run_batch``, as ``ductbot simulate``).
+A second batch runs both scenarios at 40 N on the true pose and on the localizer over the
+seeds ``SEEDS`` (the sensor and brush noise), and the encoder-scale calibration run (``default``
+on the true pose, seed ``CALIBRATION_SEED``, not an evaluated one: true / encoder distance
+after the start, what ``LocalizerParams.encoder_scale_0`` is set to).
 Every tracking figure is of the truth. Writes ``<out>/sensing_study.md`` (tables) and
 ``<out>/figures/sensing_*.png`` (true and estimated paths with the walls, the estimate errors
 and the ranges).
@@ -24,11 +28,16 @@ import numpy as np
 from ductbot_bringup.offline.runner import run_batch
 from ductbot_bringup.offline.scenario import load_scenario
 from ductbot_bringup.offline.scenario_schema import FEEDBACKS
+from ductbot_control.core.localizer import LocalizerParams
 
 SCENARIOS = ("default", "duct_bend")
 FORCES_N = (20.0, 40.0)
 TRANSIENT_S = 10.0
 FAULT_START_S, FAULT_DURATION_S = 20.0, 2.0
+SEEDS = (1, 2, 3, 4)
+SEED_FEEDBACKS = ("truth", "localizer")
+CALIBRATION_SEED = 0
+CALIBRATION_START_S = 2.0  # the start's acceleration slip is not the cruise's
 _WINDOW = [f"sensors.ranger_fault_start_s={FAULT_START_S}",
            f"sensors.ranger_fault_duration_s={FAULT_DURATION_S}"]
 FAULTS: dict[str, list[str]] = {
@@ -98,6 +107,32 @@ def run_study(duration_s: float) -> tuple[dict[tuple[str, float, str], Any], dic
     return runs, faults
 
 
+def encoder_scale(o: Mapping[str, np.ndarray], wheel_radius_m: float,
+                  start_s: float = CALIBRATION_START_S) -> float:
+    """True / encoder distance after ``start_s`` [s]: the body's v_x over r (w_L + w_R) / 2
+    (the driver's encoder speed), summed over the run [-]."""
+    after = o["t_s"] >= start_s
+    encoder = wheel_radius_m * 0.5 * (o["omega_L_radps"] + o["omega_R_radps"])
+    return float(np.sum(o["v_x_mps"][after]) / np.sum(encoder[after]))
+
+
+def run_seeds(duration_s: float) -> tuple[dict[tuple[str, int, str], dict[str, float]], float]:
+    """Both scenarios at 40 N on the true pose and the localizer over ``SEEDS``, and the
+    calibration run, one batch: ``(summary per (scenario, seed, feedback), encoder scale)``."""
+    keys = [(name, seed, feedback) for name in SCENARIOS for seed in SEEDS
+            for feedback in SEED_FEEDBACKS]
+    scenarios = [load_scenario(name, ["brush.F_p_n=40", f"duration_s={duration_s}",
+                                      f"feedback={feedback}", f"seed={seed}",
+                                      f"name={name}-seed{seed}-{feedback}"])
+                 for name, seed, feedback in keys]
+    calibration = load_scenario("default", ["brush.F_p_n=40", f"duration_s={duration_s}",
+                                            "feedback=truth", f"seed={CALIBRATION_SEED}",
+                                            "name=calibration"])
+    *results, cal = run_batch([*scenarios, calibration])
+    scale = encoder_scale(cal.series, calibration.build_platform_params().r_m)
+    return ({key: summarise(r.series) for key, r in zip(keys, results, strict=True)}, scale)
+
+
 def write_figures(runs: Mapping[tuple[str, float, str], Any], fig_dir: Path) -> list[Path]:
     """Paths (true, estimated, walls) and estimate errors of the 40 N runs."""
     import matplotlib
@@ -157,7 +192,29 @@ def write_figures(runs: Mapping[tuple[str, float, str], Any], fig_dir: Path) -> 
     return [*paths, path]
 
 
+def seed_lines(seeds: Mapping[tuple[str, int, str], Mapping[str, float]],
+               scale: float) -> list[str]:
+    """The seeds table and the calibration line of the report."""
+    lines = ["", "## Seeds (40 N, the localizer against the true pose of the same seed)", "",
+             "| scenario | seed | rms e_y mm: truth | localizer | localizer / truth | "
+             "loc lateral rms mm | loc yaw rms rad | wall contact steps |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for name in SCENARIOS:
+        for seed in SEEDS:
+            t, m = seeds[(name, seed, "truth")], seeds[(name, seed, "localizer")]
+            lines.append(f"| {name} | {seed} | {t['rms_e_y_mm']:.2f} | {m['rms_e_y_mm']:.2f} | "
+                         f"{m['rms_e_y_mm'] / t['rms_e_y_mm']:.2f} | "
+                         f"{m['loc_lateral_rms_mm']:.2f} | {m['loc_yaw_rms_rad']:.4f} | "
+                         f"{m['wall_contact_steps']} |")
+    lines += ["", f"Encoder-scale calibration (`default`, 40 N, true pose, seed "
+              f"{CALIBRATION_SEED}, after {CALIBRATION_START_S:g} s): true / encoder distance "
+              f"{scale:.4f}; the localizer starts from `encoder_scale_0` = "
+              f"{LocalizerParams().encoder_scale_0:g}."]
+    return lines
+
+
 def write_report(runs: Mapping[tuple[str, float, str], Any], faults: Mapping[str, Any],
+                 seeds: Mapping[tuple[str, int, str], Mapping[str, float]], scale: float,
                  out: Path, duration_s: float, wall_s: float, figures: list[Path]) -> Path:
     lines = ["# Sensing study (generated by `ductbot study sensing`; do not edit)", "",
              f"{duration_s:g} s per run, slip plant, PD-backstepping, errors after "
@@ -181,6 +238,7 @@ def write_report(runs: Mapping[tuple[str, float, str], Any], faults: Mapping[str
         lines.append(f"| {label} | {m['rms_e_y_mm']:.1f} | {m['loc_lateral_rms_mm']:.2f} | "
                      f"{m['loc_yaw_rms_rad']:.4f} | {m['max_std_y_d_mm']:.1f} | "
                      f"{m['warn_s']:.1f} | {m['wall_contact_steps']} |")
+    lines += seed_lines(seeds, scale)
     lines += ["", *[f"![{p.stem}](figures/{p.name})" for p in figures], ""]
     path = out / "sensing_study.md"
     out.mkdir(parents=True, exist_ok=True)
@@ -202,9 +260,10 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--duration must be > {TRANSIENT_S:g} s, got {args.duration}")
     start = time.perf_counter()
     runs, faults = run_study(args.duration)
+    seeds, scale = run_seeds(args.duration)
     wall = time.perf_counter() - start
     figures = write_figures(runs, args.out / "figures")
-    report = write_report(runs, faults, args.out, args.duration, wall, figures)
-    print(f"wrote {report} and {len(figures)} figures ({len(runs) + len(faults)} runs, "
-          f"{wall:.0f} s)")
+    report = write_report(runs, faults, seeds, scale, args.out, args.duration, wall, figures)
+    print(f"wrote {report} and {len(figures)} figures "
+          f"({len(runs) + len(faults) + len(seeds) + 1} runs, {wall:.0f} s)")
     return 0

@@ -22,7 +22,11 @@ with d kappa / ds). s is corrected where the curvature changes, at a bend's entr
 there the rangers, each predicted at its own station of the map, see s (dr/ds in H).
 In a bend the walls look the same at every s, but a wrong k_e makes the predicted psi_d drift
 by kappa (k_e - 1) v: the rangers' psi_d separates the encoder scale from the gyro bias
-(observable on straights only through the bias, in bends through both).
+(observable on straights only through the bias, in bends through both). On a straight
+nothing the rangers see depends on s, so s is dead reckoning on k_e v: k_e starts from the
+platform's odometry calibration ``encoder_scale_0`` (true / encoder distance on a straight,
+as a driver's wheel-radius multiplier is calibrated; 0.977 for the simulated skid-steer,
+whose wheels scrub while it turns) with the calibration's spread ``sigma_ke0``, not from 1.
 
 Measurement: each ranger reading r_i against :func:`range_model.predicted_range` (the cone's
 first echo at the sensor's own station of the map, H = [dr/ds, dr/dy_d, dr/dpsi_d, 0, 0, 0];
@@ -123,7 +127,9 @@ class LocalizerParams:
     sigma_psi0_rad: float = 0.05  # initial std of psi_d [rad]
     sigma_b0_radps: float = 0.01  # initial std of the gyro bias [rad/s]
     sigma_vc0_mps: float = 0.01  # initial std of the creep velocity [m/s]
-    sigma_ke0: float = 0.05  # initial std of the encoder scale [-]
+    # the odometry calibration: true / encoder distance on a straight (docs/sensing.md)
+    encoder_scale_0: float = 0.977  # initial encoder scale (calibrated) [-]
+    sigma_ke0: float = 0.02  # initial std of the encoder scale (the calibration's spread) [-]
     scale_walk: float = 0.002  # encoder-scale random walk [1/sqrt(s)]
 
     def __post_init__(self) -> None:
@@ -144,7 +150,7 @@ def localizer_row(params: LocalizerParams, mounts: tuple[RangerMount, ...],
         p.sigma_v_mps, p.sigma_v_frac, p.sigma_omega_radps, p.bias_walk_radps,
         p.creep_walk_mps, p.tau_c_s, p.scale_walk, p.gate_chi2, p.stuck_count, p.fault_count,
         p.recover_count, p.reacquire_s, p.range_timeout_s, p.max_lateral_std_m,
-        0.5 * duct_map.width_m, duct_map.step_m, len(mounts),
+        0.5 * duct_map.width_m, duct_map.step_m, len(mounts), p.encoder_scale_0,
         *np.square([p.sigma_s0_m, p.sigma_y0_m, p.sigma_psi0_rad, p.sigma_b0_radps,
                     p.sigma_vc0_mps, p.sigma_ke0]))
     for j, m in enumerate(mounts):
@@ -161,9 +167,9 @@ def initial_localizer_state(row: Array, duct_map: DuctMap,
                             initial_pose: tuple[float, float, float]
                             ) -> tuple[Array, Array, Array]:
     """``(x, P, ls)`` at the start: the duct-frame pose of ``initial_pose`` (map), no bias
-    and creep, encoder scale 1, the initial covariance, every ranger healthy."""
+    and creep, the calibrated encoder scale, the initial covariance, every ranger healthy."""
     x = np.array([*map_to_frenet(duct_map.table, duct_map.step_m, *initial_pose), 0.0, 0.0,
-                  1.0])
+                  row[lk.LR_KE0]])
     P = np.diag(row[lk.LR_P0:lk.LR_P0 + lk.N_STATES])
     ls = np.zeros(lk.N_LOCALIZER_STATE)
     ls[lk.LS_HEALTH + lk.LH_LAST::lk.N_LH] = math.nan

@@ -3,9 +3,9 @@ r"""The duct EKF as compiled kernels: prediction, gated range update, status, ou
 The equations are those of :mod:`ductbot_control.core.localizer` (its docstring); these
 kernels are their one implementation, called by the ``duct_localizer`` node (through
 ``localizer.DuctLocalizer``) and by the offline closed loop. Each element has a localizer row
-(``localizer.localizer_row``: noise model, gates, fault handling, the initial covariance,
-the map's width and table step, and one block of ``LM_*`` entries per ranger mount) and its
-state: ``x`` (6,) = [s, y_d, psi_d, b_g, v_c, k_e], ``P`` (6, 6) and the row ``ls``
+(``localizer.localizer_row``: noise model, gates, fault handling, the initial encoder scale
+and covariance, the map's width and table step, and one block of ``LM_*`` entries per ranger
+mount) and its state: ``x`` (6,) = [s, y_d, psi_d, b_g, v_c, k_e], ``P`` (6, 6) and the row ``ls``
 (``LS_*``: filter time, time of the last reading used, the NIS average, the last inputs, the
 outcome counters ``LS_COUNTS + OUTCOMES.index(...)`` and per ranger the health ``LH_*``:
 quarantined, unusable / usable / identical readings in a row, the last reading). The map is
@@ -46,8 +46,8 @@ DKAPPA_BASE_M = 0.025
 # localizer row
 (LR_SIGMA_V, LR_SIGMA_V_FRAC, LR_SIGMA_OMEGA, LR_BIAS_WALK, LR_CREEP_WALK, LR_TAU_C,
  LR_SCALE_WALK, LR_GATE, LR_STUCK, LR_FAULT, LR_RECOVER, LR_REACQUIRE, LR_TIMEOUT,
- LR_MAX_LAT_STD, LR_HALF_W, LR_STEP, LR_N_MOUNTS) = range(17)
-LR_P0 = 17  # initial variances of the 6 states
+ LR_MAX_LAT_STD, LR_HALF_W, LR_STEP, LR_N_MOUNTS, LR_KE0) = range(18)
+LR_P0 = 18  # initial variances of the 6 states
 LR_MOUNTS = LR_P0 + N_STATES
 (LM_X, LM_Y, LM_YAW, LM_R_VAR, LM_N_RAYS) = range(5)
 LM_ALPHAS = 5  # MAX_RAYS ray offsets in the cone [rad]
