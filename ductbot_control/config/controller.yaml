@@ -43,21 +43,21 @@ gain_sets:
   product:                      # Eq. (18') + integral, lateral loop tuned for the creep (docs/control.md)
     backstepping:               # same lateral loop as the PD below (switching stays bumpless)
       k1: 2.0
-      k2: 480.0                 # [1/m^2] omega_n = v_r sqrt(k2) = 1.1 rad/s at 0.05 m/s
-      k3: 84.0                  # [1/m]   k3/k2 = 0.175 m > 0.12 m, the creep slope (docs/control.md)
-      k4: 10.0
+      k2: 510.0                 # [1/m^2] omega_n = v_r sqrt(k2) = 1.1 rad/s at 0.05 m/s
+      k3: 86.0                  # [1/m]   k3/k2 = 0.169 m > 0.11 m, the creep slope (docs/control.md)
+      k4: 11.25
       resistance_velocity: commanded
     pd_backstepping:
-      kp: [2.0, 480.0, 84.0]    # = (k1, k2, k3) above
-      kd: [0.5, 10.0, 4.0]
-      k4: 10.0                  # a tighter yaw-rate loop (k4 40-140, or an observer) was worse
-      derivative_cutoff_hz: 1.0
+      kp: [2.0, 510.0, 86.0]    # = (k1, k2, k3) above; a lower kp_phi helps true pose, hurts the localizer
+      kd: [0.5, 6.5, 4.7]
+      k4: 11.25                 # a much tighter yaw-rate loop (k4 40-140, or an observer) was worse
+      derivative_cutoff_hz: 1.2
       resistance_velocity: commanded
     disturbance:                # integral on (e_x, e_y); both observers measured worse: off
       integral: true
       ki_x: 1.0                 # [1/s^2]   s^2 + k1 s + ki_x: zeta = k1 / (2 sqrt(ki_x)) = 1
-      ki_y: 120.0               # [1/(m^2 s)] creep-coupled Routh bound 200 (left turns); 200 grows
-      integral_band_m: 0.03     # integrate only while |e| <= 3 cm
+      ki_y: 131.0               # [1/(m^2 s)] creep-coupled Routh bound 178 (left turns); 200 grows
+      integral_band_m: 0.0285   # integrate only while |e| <= 2.85 cm (2.5 cm: localizer worse; 3 cm: settling at T = 1.5 s)
       creep_observer: false     # k3 ICR_x coupling turns it into positive feedback (docs/control.md)
       creep_bandwidth_radps: 2.0
       resistance_observer: false  # tightens the yaw-rate loop: raises rms e_y (docs/control.md)
