@@ -30,6 +30,7 @@ from rosgraph_msgs.msg import Clock
 
 from ductbot_control.ros import topics
 from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
+from ductbot_control.ros.hot_input import HotInput
 from ductbot_control.ros.lifecycle import run_node, wait_for_acks
 from ductbot_control.ros.parameters import (
     DeclaredParameters,
@@ -69,6 +70,8 @@ MAX_COMMANDS_PER_STEP = 100  # realtime: commands handled per step at most (boun
 
 
 class PlatformSim(Node):
+    message_info_callbacks = True
+
     def __init__(self) -> None:
         super().__init__("platform_sim")
         self.params = DeclaredParameters(self, default_parameters(), DOCS, build_config,
@@ -94,8 +97,8 @@ class PlatformSim(Node):
         self.deadlines = DeadlineCounter(cfg.dt_s)
         self.last_tau: tuple[float, float] | None = None  # newest valid command (realtime)
         self.started = self.finished = False
-        # odometry stamp -> wall time it was published; odom-to-command latencies [s]
-        self.odom_wall: dict[int, float] = {}
+        # odometry stamp -> system time it was published [ns]; odom-to-command latencies [s]
+        self.odom_published_ns: dict[int, int] = {}
         self.latencies_s: collections.deque[float] = collections.deque(maxlen=100_000)
         # No QoS event handlers on these hot entities: each one is re-added to the executor's
         # wait set on every wake-up (incompatible QoS still shows in the peers' logs).
@@ -107,16 +110,18 @@ class PlatformSim(Node):
                                topics.DUCT_MARKERS)}
         self.gaps = SequenceGaps()
         self.command_publishers = 0  # matched /wheel_torques publishers, updated by the timer
-        # Lockstep: each command steps the plant at once (a callback). Realtime: the step timer
-        # takes the waiting commands itself, at most MAX_COMMANDS_PER_STEP per step, from a
-        # subscription on a node the executor never wakes for, so a burst costs bounded work
-        # per step instead of one executor wake-up per message (the plant keeps up).
-        self.cmd_node = (rclpy.create_node("platform_sim_commands", context=self.context)
-                         if cfg.time_mode == "realtime" else None)
-        self.cmd_sub = (self.cmd_node or self).create_subscription(
-            WheelTorques, topics.WHEEL_TORQUES.name,
-            self._on_command_info if self.cmd_node is None else (lambda _: None),
+        # The commands come from a subscription on a node the executor never wakes for, taken
+        # with their DDS info (sequence gaps, reception time). Lockstep: the spin loop waits on
+        # it (hot_input) and each command steps the plant at once. Realtime: the step timer
+        # takes the waiting ones, at most MAX_COMMANDS_PER_STEP per step, so a burst costs
+        # bounded work per step instead of one wake-up per message (the plant keeps up).
+        self.cmd_node = rclpy.create_node("platform_sim_commands", context=self.context)
+        self.cmd_sub = self.cmd_node.create_subscription(
+            WheelTorques, topics.WHEEL_TORQUES.name, lambda _: None,
             qos_for(topics.WHEEL_TORQUES), event_callbacks=NO_SUBSCRIPTION_EVENTS)
+        self.hot_input = (HotInput(self.cmd_sub, self._on_command_info, self.context,
+                                   MAX_COMMANDS_PER_STEP)
+                          if cfg.time_mode == "lockstep" else None)
         self.commander = CommanderWatch(self, self.cmd_sub, cfg.commander_node,
                                         cfg.command_key, self._publish_diagnostics)
         self.driver: drv.DriverOutputs | None = None
@@ -170,8 +175,7 @@ class PlatformSim(Node):
                                         topics.DIAGNOSTICS.name)))
 
     def destroy_node(self) -> None:
-        if self.cmd_node is not None:
-            self.cmd_node.destroy_node()
+        self.cmd_node.destroy_node()
         super().destroy_node()
 
     def _take_commands(self) -> None:
@@ -228,18 +232,20 @@ class PlatformSim(Node):
 
     def _on_command_info(self, msg: WheelTorques, info: dict[str, Any]) -> None:
         self.gaps.seen(info.get("publication_sequence_number"), self.command_publishers)
-        self._on_command(msg)
+        self._on_command(msg, info.get("received_timestamp") or time.time_ns())
 
-    def _on_command(self, msg: WheelTorques) -> None:
+    def _on_command(self, msg: WheelTorques, received_ns: int) -> None:
+        """A command that reached this process at system time ``received_ns`` (its DDS
+        reception: in realtime the step timer takes it up to a period later)."""
         tau = (float(msg.left_nm), float(msg.right_nm))
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if not self.commander.admit(msg) or self.checker.check(tau, stamp_ns,
                                                                self._stamp_ns()) != ACCEPTED:
             return
         now = time.monotonic()
-        published = self.odom_wall.pop(stamp_ns, None)
-        if published is not None:
-            self.latencies_s.append(now - published)
+        published_ns = self.odom_published_ns.pop(stamp_ns, None)
+        if published_ns is not None:
+            self.latencies_s.append((received_ns - published_ns) * 1e-9)
         if self.cfg.time_mode == "realtime":
             self.last_tau = tau
             self._watchdog_changed(self.watchdog.feed(now))
@@ -289,9 +295,9 @@ class PlatformSim(Node):
                                             if self.driver is None
                                             else self.driver.odometry(stamp_ns))
         now = time.monotonic()
-        if len(self.odom_wall) > 1000:  # unanswered stamps: forget the oldest
-            self.odom_wall.pop(next(iter(self.odom_wall)))
-        self.odom_wall[stamp_ns] = now
+        if len(self.odom_published_ns) > 1000:  # unanswered stamps: forget the oldest
+            self.odom_published_ns.pop(next(iter(self.odom_published_ns)))
+        self.odom_published_ns[stamp_ns] = time.time_ns()
         if self.cfg.time_mode == "lockstep":
             if self.finished:
                 self.gate.finished(stamp_ns)
@@ -320,7 +326,8 @@ class PlatformSim(Node):
             self._publish_diagnostics()
 
     def _latency_values(self) -> dict[str, str]:
-        """Odometry-publish to command-arrival latency over the run so far [ms]."""
+        """Odometry-publish to command-arrival (DDS reception) latency over the run so far
+        [ms], both on the system clock."""
         if not self.latencies_s:
             return {"latency_samples": "0"}
         p50, p99 = np.percentile(np.asarray(self.latencies_s), [50.0, 99.0]) * 1e3

@@ -36,7 +36,7 @@ GRAPH_NODES: tuple[NodeContract, ...] = (
         t.CLOCK.name, t.ODOM.name, t.JOINT_STATES.name, t.BRUSH_STATE.name, t.SIM_TRUTH.name,
         t.DIAGNOSTICS.name, t.DUCT_MARKERS.name, t.IMU.name, t.SIM_TRUTH_ODOM.name, *RANGERS),
         subscribes=(t.WHEEL_TORQUES.name,)),
-    # realtime: the simulator takes its commands through a second node of its process
+    # the simulator takes its commands through a second node of its process (hot_input.py)
     NodeContract("platform_sim_commands", publishes=(), subscribes=(t.WHEEL_TORQUES.name,),
                  process="platform_sim"),
     NodeContract("tracking_controller",

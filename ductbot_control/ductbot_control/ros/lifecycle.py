@@ -28,10 +28,12 @@ from typing import Any
 
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from ductbot_control.ros.hot_input import HotInput
 from ductbot_control.ros.parameters import ParameterError
 from ductbot_control.ros.supervisor import exit_promptly, supervisor_gone
 
@@ -60,21 +62,34 @@ DRAIN_IDLE_S = 0.1
 DRAIN_MAX_S = 2.0
 ACK_TIMEOUT_S = 2.0
 PROMPT_ACK_TIMEOUT_S = 0.3  # live readers acknowledge within milliseconds
+HOT_WAIT_S = 0.005  # a node's hot input is waited on this long before the executor's turn
 
 
 def spin(node: Node, wake_period_s: float = 0.1) -> None:
     """``rclpy.spin`` until a stop signal: returns to Python every ``wake_period_s`` to look
     at the flag (a C-level wait never runs Python signal handlers).
 
+    rclpy's EventsExecutor: the SingleThreadedExecutor rebuilds its wait set from every entity
+    of the node in Python at each wake-up, which made up most of a lockstep step's time
+    (docs/interfaces.md, "Timing"). Its callbacks get the message only, never the message
+    info; a node that needs the info for its hot input sets ``hot_input`` (a
+    :class:`~ductbot_control.ros.hot_input.HotInput`): the loop then waits on that input for
+    up to ``HOT_WAIT_S`` and gives the executor a non-blocking turn after each wait.
+
     A node with ``drain_on_stop = True`` then handles what it had already received (until
     idle for ``DRAIN_IDLE_S``, at most ``DRAIN_MAX_S``): the reference publisher answers the
     final /clock of a lockstep run. Only for nodes without fast timers, which never idle.
     """
-    executor = SingleThreadedExecutor(context=node.context)
+    executor = EventsExecutor(context=node.context)
     executor.add_node(node)
+    hot: HotInput | None = getattr(node, "hot_input", None)
     try:
         while not _STOP.is_set():
-            executor.spin_once(timeout_sec=wake_period_s)
+            if hot is None:
+                executor.spin_once(timeout_sec=wake_period_s)
+            else:
+                hot.wait(HOT_WAIT_S)
+                executor.spin_once(timeout_sec=0.0)
             if supervisor_gone():
                 _STOP.set()
         if getattr(node, "drain_on_stop", False):
