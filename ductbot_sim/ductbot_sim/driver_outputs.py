@@ -4,8 +4,9 @@
 ``outputs: driver``: /odom is the motor driver's wheel odometry (frame ``odom``, v_y = 0,
 ductbot_sim.core.sensor_kernels), /imu the gyro, /ultrasonic/<name> each side ranger of
 the ``rangers`` layout at its own rate, and the true pose moves to /sim/truth/odom (frame
-``map``); /sim/truth keeps the true velocities, slip and contact. In lockstep the gyro and the
-rangers of a step are published before its /odom (the localizer processes a step on /odom).
+``map``); /sim/truth keeps the true velocities, slip and contact. The gyro of a step is
+published before its /odom (the localizer processes a step on /odom); in lockstep the rangers
+follow /odom (they are fused at the next step), in realtime they precede it.
 """
 
 from __future__ import annotations
@@ -21,7 +22,13 @@ from ductbot_control.ros.qos import NO_PUBLISHER_EVENTS, message_class, qos_for
 from ductbot_sim import sim_messages as sm
 from ductbot_sim.core.duct import Duct
 from ductbot_sim.core.plant import PlantState
-from ductbot_sim.core.sensors import RangerParams, SensorSuite, driver_noise, ranger_layout
+from ductbot_sim.core.sensors import (
+    RangerParams,
+    SensorSample,
+    SensorSuite,
+    driver_noise,
+    ranger_layout,
+)
 from ductbot_sim.driver_config import DriverConfig
 
 
@@ -45,14 +52,22 @@ class DriverOutputs:
             pubs[t.name] = node.create_publisher(message_class(t.type_name), t.name, qos_for(t),
                                                  event_callbacks=NO_PUBLISHER_EVENTS)
         self.pubs = pubs
+        self.smp: SensorSample  # the step's readings (sample())
 
-    def publish_sensors(self, state: PlantState, stamp_ns: int) -> None:
-        """Gyro, the rangers due now and the true pose of step ``stamp_ns`` (before /odom)."""
-        smp = self.suite.sample(float(state.x_m), float(state.y_m), float(state.yaw_rad),
-                                float(state.omega_radps), float(state.theta_L_rad),
-                                float(state.theta_R_rad))
-        self.pubs[topics.IMU.name].publish(sm.imu(smp.gyro_radps, self.cfg.gyro, stamp_ns))
-        for i, reading in smp.ranges:
+    def sample(self, state: PlantState) -> None:
+        """Samples the suite at ``state`` (gyro, rangers due now, encoders: /odom)."""
+        self.smp = self.suite.sample(float(state.x_m), float(state.y_m), float(state.yaw_rad),
+                                     float(state.omega_radps), float(state.theta_L_rad),
+                                     float(state.theta_R_rad))
+
+    def publish_gyro(self, stamp_ns: int) -> None:
+        """The sampled gyro rate of step ``stamp_ns`` (before /odom)."""
+        self.pubs[topics.IMU.name].publish(sm.imu(self.smp.gyro_radps, self.cfg.gyro, stamp_ns))
+
+    def publish_rangers_and_truth(self, state: PlantState, stamp_ns: int) -> None:
+        """The sampled rangers due now and the true pose of step ``stamp_ns`` (the localizer
+        fuses a step's readings at the next step: lockstep publishes them after /odom)."""
+        for i, reading in self.smp.ranges:
             self.pubs[self.ranger_topics[i].name].publish(
                 sm.range_message(self.suite.sensors[i], reading, stamp_ns))
         self.pubs[topics.SIM_TRUTH_ODOM.name].publish(sm.truth_odometry(state, stamp_ns))

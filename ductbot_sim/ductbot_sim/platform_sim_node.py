@@ -59,6 +59,7 @@ from ductbot_sim.core.command_gate import (
 from ductbot_sim.core.duct import default_sensors, footprint_contact, ranges
 from ductbot_sim.core.plant import (
     PlantInputs,
+    PlantOutputs,
     PlantState,
     initial_state,
     observe,
@@ -276,19 +277,41 @@ class PlatformSim(Node):
 
     # --- outputs ------------------------------------------------------------------------------
     def _publish_outputs(self) -> None:
-        """Publishes step k. Lockstep: /clock and /odom first, so the controller computes its
-        answer while the other outputs go out (throughput). Realtime: /odom last, so this node
-        is idle when the answer arrives (latency)."""
+        """Publishes step k. Lockstep: what the answer to it waits for first (the gyro and
+        /odom for the localizer or controller, the arm state for the controller's feed-forward),
+        then /clock and the rest while the answer is computed (throughput). Realtime: /odom
+        last, so this node is idle when the answer arrives (latency)."""
         stamp_ns = self._stamp_ns()
-        self.pubs[topics.CLOCK.name].publish(Clock(clock=sm.stamp(stamp_ns)))
-        if self.driver is not None:  # the step's gyro and rangers before its /odom
-            self.driver.publish_sensors(self.state, stamp_ns)
+        if self.driver is not None:
+            self.driver.sample(self.state)
         if self.cfg.time_mode == "lockstep":
+            if self.driver is not None:
+                self.driver.publish_gyro(stamp_ns)
             self._publish_odometry(stamp_ns)
-            self._publish_other_outputs(stamp_ns)
+            truth = self._publish_brush_state(stamp_ns)
+            self._publish_clock(stamp_ns)
+            if self.driver is not None:
+                self.driver.publish_rangers_and_truth(self.state, stamp_ns)
+            self._publish_other_outputs(truth, stamp_ns)
         else:
-            self._publish_other_outputs(stamp_ns)
+            self._publish_clock(stamp_ns)
+            if self.driver is not None:  # the step's gyro and rangers before its /odom
+                self.driver.publish_gyro(stamp_ns)
+                self.driver.publish_rangers_and_truth(self.state, stamp_ns)
+            self._publish_other_outputs(self._publish_brush_state(stamp_ns), stamp_ns)
             self._publish_odometry(stamp_ns)
+
+    def _publish_clock(self, stamp_ns: int) -> None:
+        self.pubs[topics.CLOCK.name].publish(Clock(clock=sm.stamp(stamp_ns)))
+
+    def _publish_brush_state(self, stamp_ns: int) -> PlantOutputs:
+        """The arm state of step k; returns the step's truth (the other outputs use it)."""
+        cfg = self.cfg
+        truth = observe(self.state, PlantInputs(tau_cmd_nm=np.asarray(self.applied_nm)),
+                        cfg.plant)
+        self.pubs[topics.BRUSH_STATE.name].publish(sm.brush_state(
+            truth, cfg.plant.brush, cfg.plant.platform.static_wheel_loads_n, stamp_ns))
+        return truth
 
     def _publish_odometry(self, stamp_ns: int) -> None:
         self.pubs[topics.ODOM.name].publish(sm.odometry(self.state, stamp_ns)
@@ -304,9 +327,8 @@ class PlatformSim(Node):
             else:
                 self.gate.published(stamp_ns, now)
 
-    def _publish_other_outputs(self, stamp_ns: int) -> None:
+    def _publish_other_outputs(self, truth: PlantOutputs, stamp_ns: int) -> None:
         cfg, state = self.cfg, self.state
-        truth = observe(state, PlantInputs(tau_cmd_nm=np.asarray(self.applied_nm)), cfg.plant)
         contact = False
         if cfg.duct is not None:
             pose = state.pose
@@ -317,8 +339,6 @@ class PlatformSim(Node):
                         topics.ULTRASONIC_LEFT, topics.ULTRASONIC_RIGHT), readings, strict=True):
                     self.pubs[topic.name].publish(sm.range_message(sensor, reading, stamp_ns))
         self.pubs[topics.JOINT_STATES.name].publish(sm.joint_states(state, stamp_ns))
-        self.pubs[topics.BRUSH_STATE.name].publish(sm.brush_state(
-            truth, cfg.plant.brush, cfg.plant.platform.static_wheel_loads_n, stamp_ns))
         self.pubs[topics.SIM_TRUTH.name].publish(
             sm.plant_truth(state, truth, self.applied_nm, contact, stamp_ns))
         steps_per_s = max(1, round(1e9 / cfg.period_ns))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -65,10 +66,18 @@ def wheel_odometry(odo: OdometryReading, stamp_ns: int) -> Odometry:
                          orientation=yaw_quaternion(odo.yaw_rad))
     msg.twist.twist.linear = Vector3(x=odo.v_x_mps, y=0.0, z=0.0)
     msg.twist.twist.angular = Vector3(x=0.0, y=0.0, z=odo.omega_radps)
-    pose_var, twist_var = odo.params.pose_variance, odo.params.twist_variance
-    msg.pose.covariance = np.diag([pose_var, pose_var, 1e6, 1e6, 1e6, pose_var]).ravel().tolist()
-    msg.twist.covariance = np.diag([twist_var, 1e6, 1e6, 1e6, 1e6, twist_var]).ravel().tolist()
+    msg.pose.covariance, msg.twist.covariance = _wheel_covariances(odo.params.pose_variance,
+                                                                   odo.params.twist_variance)
     return msg
+
+
+@functools.lru_cache(maxsize=8)
+def _wheel_covariances(pose_var: float, twist_var: float
+                       ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The constant pose and twist covariances of the wheel odometry (built once, not per
+    message)."""
+    return (tuple(np.diag([pose_var, pose_var, 1e6, 1e6, 1e6, pose_var]).ravel().tolist()),
+            tuple(np.diag([twist_var, 1e6, 1e6, 1e6, 1e6, twist_var]).ravel().tolist()))
 
 
 def imu(rate_radps: float, params: GyroParams, stamp_ns: int) -> Imu:
