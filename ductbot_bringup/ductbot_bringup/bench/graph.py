@@ -8,7 +8,8 @@
    time: the floor of a lockstep step): ``pingpong_exchanges_per_s``; ``ratio`` = 1 / 2.
    Goal: ratio >= 0.5 (RTF >= 10x).
 3. Realtime: the same graph on wall-clock timers for ``--realtime-duration-s``; the simulator
-   measures odometry-publish to command-arrival latency: ``realtime_latency_p50_ms`` and
+   measures odometry-publish to command-arrival (DDS reception) latency:
+   ``realtime_latency_p50_ms`` and
    ``realtime_latency_p99_ms`` (goal p99 <= 2 ms at 100 Hz); from its last /diagnostics status
    also ``realtime_stale_commands`` (rejected as stale), ``realtime_watchdog_trips`` and
    ``realtime_deadline_misses``.
