@@ -15,6 +15,8 @@ from ductbot_control.core.duct_map import (
     frenet_to_map_rows,
     make_duct_map,
     map_to_frenet_rows,
+    nearest_index,
+    nearest_index_from,
 )
 from ductbot_control.core.localizer import (
     ERROR,
@@ -66,6 +68,23 @@ def test_row_kernels_equal_the_per_sample_conversions(bend):
     assert np.array_equal(poses, [m.to_map(*row) for row in frenet])
     assert np.array_equal(map_to_frenet_rows(m.table, m.step_m, poses),
                           [m.to_duct(*row) for row in poses])
+
+
+def test_nearest_index_from_a_guess_is_the_full_pass_index(bend):
+    m, _ = bend
+    rng = np.random.default_rng(7)
+    points = np.stack([rng.uniform(-3.0, 8.0, 300), rng.uniform(-3.0, 6.0, 300)], axis=-1)
+    n = m.table.shape[0]
+    for (x, y), hint in zip(points, rng.integers(-5, n + 5, 300), strict=True):
+        assert nearest_index_from(m.table, m.step_m, x, y, int(hint)) == nearest_index(
+            m.table, x, y)
+    # ties (points 4 and 5 equally near, exactly): the first, as the full pass; a NaN point: 0
+    line = np.zeros((12, 4))
+    line[:, 0] = 0.25 * np.arange(12)
+    for hint in (0, 4, 5, 11):
+        assert nearest_index_from(line, 0.25, 1.125, 0.3, hint) == 4 == nearest_index(
+            line, 1.125, 0.3)
+        assert nearest_index_from(line, 0.25, math.nan, 0.3, hint) == 0
 
 
 def test_bad_map_is_refused():

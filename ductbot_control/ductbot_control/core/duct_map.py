@@ -35,7 +35,8 @@ from numpy.typing import ArrayLike, NDArray
 from ductbot_control.core.jit import kernel
 
 __all__ = ["DuctMap", "GRID_STEP_M", "frenet_to_map", "frenet_to_map_rows", "grid_lookup",
-           "make_duct_map", "map_to_frenet", "map_to_frenet_rows", "wrap_angle"]
+           "make_duct_map", "map_to_frenet", "map_to_frenet_rows", "nearest_index_from",
+           "wrap_angle"]
 
 Array = NDArray[np.float64]
 GRID_STEP_M = 0.005
@@ -192,6 +193,41 @@ def nearest_index(table: Array, x_m: float, y_m: float) -> int:
     return i_best
 
 
+# table points are at most one step apart (chords of step_m arcs); this margin covers rounding
+_STEP_MARGIN = 1.0 + 1e-9
+
+
+@kernel
+def nearest_index_from(table: Array, step_m: float, x_m: float, y_m: float, hint: int) -> int:
+    """:func:`nearest_index`'s index (the first of equals; 0 for a NaN point), found from a
+    guess ``hint`` (e.g. the previous sample's index) instead of one pass over the table.
+
+    Exact, not a local search: consecutive table points lie at most ``step_m`` apart, so when
+    point i is at distance d_i from (x, y) the next m points are at least d_i - m step_m away;
+    those that cannot come strictly closer than the best so far are skipped (one fewer than
+    the bound allows). A good ``hint`` makes the best distance small from the start, so a
+    series visits a few dozen of the table's points instead of all (``map_to_frenet_rows``).
+    """
+    n = table.shape[0]
+    if not (math.isfinite(x_m) and math.isfinite(y_m)):
+        return nearest_index(table, x_m, y_m)
+    hint = min(max(hint, 0), n - 1)
+    i_best = hint
+    best = (table[hint, 0] - x_m) ** 2 + (table[hint, 1] - y_m) ** 2
+    if not best < math.inf:  # a NaN table point: the plain pass decides
+        return nearest_index(table, x_m, y_m)
+    reach = step_m * _STEP_MARGIN
+    i = 0
+    while i < n:
+        d2 = (table[i, 0] - x_m) ** 2 + (table[i, 1] - y_m) ** 2
+        if d2 < best or (d2 == best and i < i_best):
+            best, i_best = d2, i
+        if d2 > best:  # NaN: no skip
+            i += max(int((math.sqrt(d2) - math.sqrt(best)) / reach) - 1, 0)
+        i += 1
+    return i_best
+
+
 @kernel
 def map_to_frenet(table: Array, step_m: float, x_m: float, y_m: float, yaw_rad: float
                   ) -> tuple[float, float, float]:
@@ -222,7 +258,13 @@ def map_to_frenet(table: Array, step_m: float, x_m: float, y_m: float, yaw_rad: 
     "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
     Platforms" (skid-steering PD-backstepping paper, /work/shared/paper).
     """
-    i = nearest_index(table, x_m, y_m)
+    return _frenet_at(table, step_m, x_m, y_m, yaw_rad, nearest_index(table, x_m, y_m))
+
+
+@kernel
+def _frenet_at(table: Array, step_m: float, x_m: float, y_m: float, yaw_rad: float, i: int
+               ) -> tuple[float, float, float]:
+    """:func:`map_to_frenet` given the nearest table point's index i."""
     th = table[i, 2]
     dx, dy = x_m - table[i, 0], y_m - table[i, 1]
     s_m = i * step_m + math.cos(th) * dx + math.sin(th) * dy
@@ -234,11 +276,14 @@ def map_to_frenet(table: Array, step_m: float, x_m: float, y_m: float, yaw_rad: 
 @kernel
 def map_to_frenet_rows(table: Array, step_m: float, poses: Array) -> Array:
     """:func:`map_to_frenet` of every row of ``poses`` (n, 3) [m, m, rad]: (n, 3) of
-    ``(s_m, y_d_m, psi_d_rad)`` (one compiled call for a series, not one per sample)."""
+    ``(s_m, y_d_m, psi_d_rad)`` (one compiled call for a series, not one per sample; the
+    nearest point found from the previous row's, :func:`nearest_index_from`: same result)."""
     out = np.empty((poses.shape[0], 3))
+    i = 0
     for k in range(poses.shape[0]):
-        out[k, 0], out[k, 1], out[k, 2] = map_to_frenet(table, step_m, poses[k, 0],
-                                                        poses[k, 1], poses[k, 2])
+        x, y = poses[k, 0], poses[k, 1]
+        i = nearest_index_from(table, step_m, x, y, i)
+        out[k, 0], out[k, 1], out[k, 2] = _frenet_at(table, step_m, x, y, poses[k, 2], i)
     return out
 
 
