@@ -4,10 +4,15 @@ Speed of the compiled core (warm cache; the first run of a new build compiles, w
 
 - ``single_rtf``: one default scenario (60 s, slip plant, 100 Hz control / 1 kHz physics)
   through ``run_scenario`` (loop, truth, sensing, series): simulated s / wall s;
-  ``single_loop_rtf`` the closed loop alone.
+  ``single_loop_rtf`` the closed loop alone. Every closed-loop figure runs the scenario's own
+  ``feedback`` (``default``: the localizer on the sensors and ray casting).
 - ``batch_scenario_s_per_s``: ``--batch-size`` copies (own seeds) in one parallel closed loop on
   all cores (numba threads): N * simulated s / wall s; ``batch_runner_scenario_s_per_s`` the
-  same batch through ``run_batch`` (series of every element).
+  same batch through ``run_batch`` (series of every element); ``batch_truth_scenario_s_per_s``
+  the same batch with the controllers on the truth (no sensors, no localizer).
+- ``cost_ns_per_scenario_s``: where one element's time goes (``bench.offline_costs``): each
+  component's kernels replayed on a recording of the scenario in compiled loops, ns per
+  scenario-second, alone (``single``) and in a block of 8 lanes (``batch``), one thread.
 - ``batch_one_lane_scenario_s_per_s``: the same batch with one lane per block (the scalar
   path, same results); ``lane_speedup`` = its wall time / the 8-lane batch's (same run).
 - ``rhs_ns``: one slip right-hand-side evaluation per element, 8 SIMD lanes at a time
@@ -46,10 +51,12 @@ import numba
 import numpy as np
 
 from ductbot_bringup.bench.kinds import kind_parser, print_result
+from ductbot_bringup.bench.offline_costs import COMPONENTS, component_costs
 from ductbot_bringup.offline.closed_loop import closed_loop
 from ductbot_bringup.offline.metrics import compute_metrics
 from ductbot_bringup.offline.runner import run_batch, run_scenario
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
+from ductbot_bringup.offline.sensing import scenario_sensing
 from ductbot_control.core.jit import kernel
 from ductbot_sim.core.plant import PlantParams, initial_state, plant_row
 from ductbot_sim.core.plant_kernels import (
@@ -126,9 +133,10 @@ def _copies(scenario: Scenario, n: int) -> list[Scenario]:
             for i in range(n)]
 
 
-def _loop_wall(scenarios: list[Scenario], lanes: int = LANES) -> float:
+def _loop_wall(scenarios: list[Scenario], lanes: int = LANES, sensed: bool = True) -> float:
     """Wall time of the closed loop alone for these scenarios (rows built beforehand), blocks
-    of ``lanes`` SIMD lanes."""
+    of ``lanes`` SIMD lanes; ``sensed``: with each scenario's sensors and localizer (its
+    ``feedback``), else on the truth."""
     s0 = scenarios[0]
     platform = s0.build_platform_params()
     plants = [s.build_plant_params(platform) for s in scenarios]
@@ -138,9 +146,22 @@ def _loop_wall(scenarios: list[Scenario], lanes: int = LANES) -> float:
     p = s0.initial_pose
     n = len(scenarios)
     init = initial_state(np.full(n, p.x_m), np.full(n, p.y_m), np.full(n, p.yaw_rad))
+    sensing = [scenario_sensing(s) for s in scenarios] if sensed else None
     start = time.perf_counter()
-    closed_loop(plants, ctrls, refs, init, r_n, s0.n_steps, s0.dt_s, lanes=lanes)
+    closed_loop(plants, ctrls, refs, init, r_n, s0.n_steps, s0.dt_s, lanes=lanes,
+                sensing=sensing)
     return time.perf_counter() - start
+
+
+def _costs(scenario: Scenario) -> dict[str, dict[str, float]]:
+    """``offline_costs.component_costs`` of the scenario's first element."""
+    platform = scenario.build_platform_params()
+    p = scenario.initial_pose
+    return component_costs(scenario.build_plant_params(platform),
+                           scenario.build_controller(platform), scenario.build_reference(),
+                           (p.x_m, p.y_m, p.yaw_rad),
+                           scenario.rngs()[0].uniform(0.0, 1.0, size=scenario.n_steps),
+                           scenario.n_steps, scenario.dt_s, scenario_sensing(scenario))
 
 
 def _metrics_batch(scenario: Scenario, n: int, chunk: int) -> float:
@@ -213,6 +234,7 @@ def run(args: argparse.Namespace) -> int:
     single_loop_wall = _loop_wall([scenario])
     batch = _copies(scenario, args.batch_size)
     batch_wall = _loop_wall(batch)
+    truth_wall = _loop_wall(batch, sensed=False)
     scalar_wall = _loop_wall(batch, lanes=1)
     start = time.perf_counter()
     run_batch(batch)
@@ -222,6 +244,7 @@ def run(args: argparse.Namespace) -> int:
     rss_peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     rhs = rhs_ns(2_000_000)
     rhs_one = rhs_ns(500_000, 1)
+    costs = _costs(scenario)
     second_out, second_wall, second_cpu = _child(_SECOND)
     base_out, _, _ = _child(_BASELINE, args.scenario, str(args.baseline_duration_s),
                          env={"NUMBA_DISABLE_JIT": "1"})
@@ -234,12 +257,14 @@ def run(args: argparse.Namespace) -> int:
         "batch_scenario_s_per_s": batch_rate,
         "batch_runner_scenario_s_per_s": args.batch_size * sim_s / runner_wall,
         "batch_one_lane_scenario_s_per_s": args.batch_size * sim_s / scalar_wall,
+        "batch_truth_scenario_s_per_s": args.batch_size * sim_s / truth_wall,
         "lane_speedup": scalar_wall / batch_wall,
         "rhs_ns": rhs,
         "rhs_one_lane_ns": rhs_one,
         "rhs_lane_speedup": rhs_one / rhs,
         "lanes": LANES,
         "period_us": single_loop_wall / scenario.n_steps * 1e6,
+        "cost_ns_per_scenario_s": costs,
         "batch_peak_rss_mb": rss_peak,
         "rss_before_metrics_batch_mb": rss_before,
         "metrics_batch_size": args.metrics_batch,
@@ -278,6 +303,10 @@ def run(args: argparse.Namespace) -> int:
             f"{r['lane_speedup']:.2f}x faster",
             f"rhs:    {rhs:.1f} ns per slip RHS and element in {LANES} lanes, {rhs_one:.1f} ns "
             f"in one (plain Python {py_rhs:.0f} ns); {r['period_us']:.2f} us per control period",
+            "costs:  CPU ns per scenario-second of one element, alone / in a block of "
+            f"{LANES} lanes (one thread; bench.offline_costs):",
+            *(f"        {name:18s} {costs['single'][name]:>12,.0f} {costs['batch'][name]:>12,.0f}"
+              for name in (*COMPONENTS, "measured_loop")),
             f"load:   {r['load_average_1min']:.2f} (1-min load average at the end; timings "
             f"above are inflated by other processes)",
             f"memory: peak RSS {rss_peak:.0f} MB after a metrics-only batch of "
