@@ -9,7 +9,9 @@ Speed of the compiled core (warm cache; the first run of a new build compiles, w
 - ``batch_scenario_s_per_s``: ``--batch-size`` copies (own seeds) in one parallel closed loop on
   all cores (numba threads): N * simulated s / wall s; ``batch_runner_scenario_s_per_s`` the
   same batch through ``run_batch`` (series of every element); ``batch_truth_scenario_s_per_s``
-  the same batch with the controllers on the truth (no sensors, no localizer).
+  the same batch with the controllers on the truth (no sensors, no localizer);
+  ``batch_cpu_ns_per_scenario_s`` the batch's process CPU time per element and scenario-second
+  (against the cost table's one-thread ``batch`` loop: what the threads add).
 - ``cost_ns_per_scenario_s``: where one element's time goes (``bench.offline_costs``): each
   component's kernels replayed on a recording of the scenario in compiled loops, ns per
   scenario-second, alone (``single``) and in a block of 8 lanes (``batch``), one thread.
@@ -133,10 +135,11 @@ def _copies(scenario: Scenario, n: int) -> list[Scenario]:
             for i in range(n)]
 
 
-def _loop_wall(scenarios: list[Scenario], lanes: int = LANES, sensed: bool = True) -> float:
-    """Wall time of the closed loop alone for these scenarios (rows built beforehand), blocks
-    of ``lanes`` SIMD lanes; ``sensed``: with each scenario's sensors and localizer (its
-    ``feedback``), else on the truth."""
+def _loop_times(scenarios: list[Scenario], lanes: int = LANES, sensed: bool = True
+                ) -> tuple[float, float]:
+    """Wall and process CPU time [s] of the closed loop alone for these scenarios (rows built
+    beforehand), blocks of ``lanes`` SIMD lanes; ``sensed``: with each scenario's sensors and
+    localizer (its ``feedback``), else on the truth."""
     s0 = scenarios[0]
     platform = s0.build_platform_params()
     plants = [s.build_plant_params(platform) for s in scenarios]
@@ -147,10 +150,10 @@ def _loop_wall(scenarios: list[Scenario], lanes: int = LANES, sensed: bool = Tru
     n = len(scenarios)
     init = initial_state(np.full(n, p.x_m), np.full(n, p.y_m), np.full(n, p.yaw_rad))
     sensing = [scenario_sensing(s) for s in scenarios] if sensed else None
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     closed_loop(plants, ctrls, refs, init, r_n, s0.n_steps, s0.dt_s, lanes=lanes,
                 sensing=sensing)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - cpu
 
 
 def _costs(scenario: Scenario) -> dict[str, dict[str, float]]:
@@ -231,11 +234,11 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     run_scenario(scenario)
     single_wall = time.perf_counter() - start
-    single_loop_wall = _loop_wall([scenario])
+    single_loop_wall = _loop_times([scenario])[0]
     batch = _copies(scenario, args.batch_size)
-    batch_wall = _loop_wall(batch)
-    truth_wall = _loop_wall(batch, sensed=False)
-    scalar_wall = _loop_wall(batch, lanes=1)
+    batch_wall, batch_cpu = _loop_times(batch)
+    truth_wall = _loop_times(batch, sensed=False)[0]
+    scalar_wall = _loop_times(batch, lanes=1)[0]
     start = time.perf_counter()
     run_batch(batch)
     runner_wall = time.perf_counter() - start
@@ -258,6 +261,7 @@ def run(args: argparse.Namespace) -> int:
         "batch_runner_scenario_s_per_s": args.batch_size * sim_s / runner_wall,
         "batch_one_lane_scenario_s_per_s": args.batch_size * sim_s / scalar_wall,
         "batch_truth_scenario_s_per_s": args.batch_size * sim_s / truth_wall,
+        "batch_cpu_ns_per_scenario_s": batch_cpu / (args.batch_size * sim_s) * 1e9,
         "lane_speedup": scalar_wall / batch_wall,
         "rhs_ns": rhs,
         "rhs_one_lane_ns": rhs_one,
@@ -307,6 +311,8 @@ def run(args: argparse.Namespace) -> int:
             f"{LANES} lanes (one thread; bench.offline_costs):",
             *(f"        {name:18s} {costs['single'][name]:>12,.0f} {costs['batch'][name]:>12,.0f}"
               for name in (*COMPONENTS, "measured_loop")),
+            f"        the parallel batch: {r['batch_cpu_ns_per_scenario_s']:,.0f} CPU ns per "
+            f"element and scenario-second on {r['threads']} threads",
             f"load:   {r['load_average_1min']:.2f} (1-min load average at the end; timings "
             f"above are inflated by other processes)",
             f"memory: peak RSS {rss_peak:.0f} MB after a metrics-only batch of "
