@@ -40,7 +40,7 @@ def test_replays_redo_the_recorded_periods(recorded):
     # the sensing replay gives the controller the feedback the loop gave it
     fb = np.ascontiguousarray(rec.fb[0])
     assert offline_costs._sensing_replay(
-        3, sen.sensor_row, sen.localizer_row, sen.walls, sen.table, rec_x, sen.sensor_state,
+        3, 2, sen.sensor_row, sen.localizer_row, sen.walls, sen.table, rec_x, sen.sensor_state,
         sen.x, sen.P, sen.localizer_state, sen.noise, s.dt_s) == sum(fb[:, 0].tolist())
     # the controller on that feedback asks for the recorded torques
     cs0 = offline_costs.initial_controller_state(
@@ -61,3 +61,17 @@ def test_cost_table_has_every_component_and_sums_to_the_loop(recorded):
         assert row["measured_loop"] > 0.0 and row["plant_rk4"] > 0.0
         assert sum(row[c] for c in offline_costs.COMPONENTS) == pytest.approx(
             row["measured_loop"])
+
+
+def test_cost_table_of_wheel_odometry_without_a_duct_has_no_localizer():
+    s = load_scenario("default", ["duration_s=0.3", "feedback=wheel_odometry",
+                                  "duct.enabled=false"])
+    p = s.build_platform_params()
+    q = s.initial_pose
+    table = offline_costs.component_costs(
+        s.build_plant_params(p), s.build_controller(p), s.build_reference(),
+        (q.x_m, q.y_m, q.yaw_rad), s.rngs()[0].uniform(0.0, 1.0, size=s.n_steps), s.n_steps,
+        s.dt_s, scenario_sensing(s))
+    for col in ("single", "batch"):
+        assert table[col]["localizer_update"] == table[col]["localizer_predict"] == 0.0
+        assert table[col]["sensors"] > 0.0

@@ -37,7 +37,13 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from ductbot_bringup.offline.closed_loop import Record, Sensing, closed_loop, sense_period
+from ductbot_bringup.offline.closed_loop import (
+    FEEDBACK_CODES,
+    Record,
+    Sensing,
+    closed_loop,
+    sense_period,
+)
 from ductbot_control.core.arm_feedforward import (
     ARM_F_S,
     ARM_THETA,
@@ -124,10 +130,11 @@ def _brush_replay(prow, rec_x, r_n, n_sub):
 
 
 @kernel
-def _sensing_replay(stage, srow, lrow, walls, table, rec_x, ss0, lx0, lP0, ls0, noise, dt_s):
+def _sensing_replay(stage, feedback, srow, lrow, walls, table, rec_x, ss0, lx0, lP0, ls0,
+                    noise, dt_s):
     """The sensors (and localizer) of every recorded period: ``stage`` 0 ``sensor_period``
-    alone, 1 and range updates, 2 and the prediction (no updates), 3 ``sense_period``
-    (everything); a checksum."""
+    alone, 1 and range updates, 2 and the prediction (no updates), 3 ``sense_period`` with the
+    element's ``feedback`` code (everything); a checksum."""
     ss, lx, lP, ls = ss0.copy(), lx0.copy(), lP0.copy(), ls0.copy()
     fb = np.empty(6)
     rec = np.empty(6 + MAX_RANGERS)
@@ -135,8 +142,8 @@ def _sensing_replay(stage, srow, lrow, walls, table, rec_x, ss0, lx0, lP0, ls0, 
     for k in range(rec_x.shape[0]):
         xs = rec_x[k]
         if stage == 3:
-            sense_period(srow, lrow, walls, table, 2, xs, ss, lx, lP, ls, noise[k], k, dt_s, fb,
-                         rec)
+            sense_period(srow, lrow, walls, table, feedback, xs, ss, lx, lP, ls, noise[k], k,
+                         dt_s, fb, rec)
             acc += fb[0]
             continue
         if stage == 1:
@@ -210,10 +217,15 @@ def component_costs(plant: PlantParams, controller: Any, reference: Any,
 
         def replay(stage: int, walls: Array) -> float:
             return _best_s(lambda: _sensing_replay(
-                stage, s.sensor_row, s.localizer_row, walls, s.table, rec_x, s.sensor_state,
-                s.x, s.P, s.localizer_state, s.noise, dt_s))
+                stage, FEEDBACK_CODES[s.feedback], s.sensor_row, s.localizer_row, walls,
+                s.table, rec_x, s.sensor_state, s.x, s.P, s.localizer_state, s.noise, dt_s))
 
-        stages = [replay(stage, s.walls) for stage in range(4)]
+        # no duct map (wheel odometry without a duct): no localizer runs, its rows are 0
+        localizes = s.table.shape[0] > 1
+        stages = [replay(stage, s.walls) if localizes or stage in (0, 3) else 0.0
+                  for stage in range(4)]
+        if not localizes:
+            stages[1] = stages[2] = stages[0]
         scalar["sensors"] = replay(0, np.zeros((0, 2, 2)))
         scalar["ray_casting"] = stages[0] - scalar["sensors"]
         scalar["localizer_update"] = stages[1] - stages[0]
