@@ -132,9 +132,10 @@ def _brush_replay(prow, rec_x, r_n, n_sub):
 @kernel
 def _sensing_replay(stage, feedback, srow, lrow, walls, table, rec_x, ss0, lx0, lP0, ls0,
                     noise, dt_s):
-    """The sensors (and localizer) of every recorded period: ``stage`` 0 ``sensor_period``
-    alone, 1 and range updates, 2 and the prediction (no updates), 3 ``sense_period`` with the
-    element's ``feedback`` code (everything); a checksum."""
+    """The sensors (and localizer) of every recorded period, cumulative in ``sense_period``'s
+    order: ``stage`` 0 ``sensor_period`` alone, 1 and the prediction, 2 and the range updates
+    (the filter as in the loop), 3 ``sense_period`` with the element's ``feedback`` code
+    (and the outputs); a checksum."""
     ss, lx, lP, ls = ss0.copy(), lx0.copy(), lP0.copy(), ls0.copy()
     fb = np.empty(6)
     rec = np.empty(6 + MAX_RANGERS)
@@ -146,13 +147,13 @@ def _sensing_replay(stage, feedback, srow, lrow, walls, table, rec_x, ss0, lx0, 
                          dt_s, fb, rec)
             acc += fb[0]
             continue
-        if stage == 1:
+        if stage == 2:
             for j in range(MAX_RANGERS):
                 if ss[SS_DUE + j] != 0.0:
                     localizer_update(lrow, table, lx, lP, ls, j, ss[SS_READING + j])
         sensor_period(srow, ss, walls, xs[X_X], xs[X_Y], xs[X_YAW], xs[X_W], xs[X_THL],
                       xs[X_THR], noise[k])
-        if stage == 2 and k > 0:
+        if stage >= 1 and k > 0:
             localizer_predict(lrow, table, lx, lP, ls, dt_s, ss[SS_V], ss[SS_GYRO])
         acc += ss[SS_GYRO] + lx[0]
     return acc
@@ -228,10 +229,9 @@ def component_costs(plant: PlantParams, controller: Any, reference: Any,
             stages[1] = stages[2] = stages[0]
         scalar["sensors"] = replay(0, np.zeros((0, 2, 2)))
         scalar["ray_casting"] = stages[0] - scalar["sensors"]
-        scalar["localizer_update"] = stages[1] - stages[0]
-        scalar["localizer_predict"] = stages[2] - stages[0]
-        scalar["localizer_outputs"] = (stages[3] - stages[0] - scalar["localizer_update"]
-                                       - scalar["localizer_predict"])
+        scalar["localizer_predict"] = stages[1] - stages[0]
+        scalar["localizer_update"] = stages[2] - stages[1]
+        scalar["localizer_outputs"] = stages[3] - stages[2]
         fb = np.ascontiguousarray(rec.fb[0])
     else:
         scalar.update(dict.fromkeys(COMPONENTS[2:7], 0.0))
