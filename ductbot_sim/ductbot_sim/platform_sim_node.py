@@ -355,7 +355,7 @@ class PlatformSim(Node):
                   **self._counts(), **self._latency_values()}
         self.pubs[topics.DIAGNOSTICS.name].publish(diagnostic_array(
             sm.stamp(self._stamp_ns()), "platform_sim: command", "ductbot_sim", level, message,
-            values))
+            values, key=self.cfg.command_key))  # tagged: only it can end a run (finished)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -16,6 +16,7 @@ from ductbot_control.core.command_auth import (
     CONTEXT,
     FORGED,
     REPLAYED,
+    STATUS_TAG_KEY,
     TAG_BYTES,
     CommandFields,
     CommandKey,
@@ -23,6 +24,9 @@ from ductbot_control.core.command_auth import (
     CommandVerifier,
     new_key,
     read_key,
+    status_authentic,
+    status_payload,
+    tag_status,
     write_key,
 )
 
@@ -119,3 +123,30 @@ def test_bad_key_files_are_refused_naming_the_file_not_the_content(tmp_path: Pat
             read_key(path)
         assert secret_text not in str(exc.value), name
         assert str(path) in str(exc.value), name
+
+
+STATUS = ("platform_sim: command", 0, "finished", [("sim_time_s", "60.000"), ("finished", "True")])
+
+
+def test_a_status_tagged_with_the_key_is_authentic_and_any_change_is_not() -> None:
+    key = new_key()
+    name, level, message, values = STATUS
+    signed = [*values, (STATUS_TAG_KEY, tag_status(key, name, level, message, values))]
+    assert status_authentic(key, name, level, message, signed)
+    assert not status_authentic(new_key(), name, level, message, signed)  # another run's key
+    assert not status_authentic(key, name, level, message, values)  # untagged
+    assert not status_authentic(key, name, 2, message, signed)
+    assert not status_authentic(key, name + "x", level, message, signed)
+    assert not status_authentic(key, name, level, "running", signed)
+    tampered = [("sim_time_s", "30.000"), *signed[1:]]
+    assert not status_authentic(key, name, level, message, tampered)
+    for bad in ("", "zz", "00" * 15, "00" * 16):
+        assert not status_authentic(key, name, level, message, [*values, (STATUS_TAG_KEY, bad)])
+
+
+def test_the_status_tag_is_not_a_command_tag() -> None:
+    """Each message kind has its own HMAC context: a tag never verifies as the other kind."""
+    key = new_key()
+    name, level, message, values = STATUS
+    payload = status_payload(name, level, message, values)
+    assert key.tag(payload).hex() != tag_status(key, name, level, message, values)

@@ -59,6 +59,7 @@ from ductbot_bringup.graph.summary import preload, print_summary
 from ductbot_bringup.offline.scenario import Scenario
 from ductbot_bringup.reports.foxglove import write_layout
 from ductbot_bringup.reports.outcome import Outcome, write_outcome
+from ductbot_control.core.command_auth import read_key
 from ductbot_control.ros.parameters import node_defaults
 from ductbot_control.ros.topics import ODOM, WHEEL_TORQUES, graph_topics
 
@@ -191,7 +192,9 @@ class Bringup:
             tau_max_nm = run.scenario.build_platform_params().tau_max_nm
             print(offer_driver_limits(run.robot, tau_max_nm, files["tracking_controller"].parent),
                   file=sys.stderr, flush=True)
-        probe = Probe(self.domain_id)
+        # the simulator tags its statuses with the key: only its own `finished` ends the run
+        probe = Probe(self.domain_id, read_key(key_file)
+                      if key_file is not None and not run.external_plant else None)
         self.probe = probe
         failed = True  # until the run ends normally (or is interrupted)
         try:
@@ -266,7 +269,23 @@ class Bringup:
             self.codes = self.stop(prompt=failed)
             probe.close()
             run_key.discard(run.directory)
+            self._report_forgeries(probe)
         return self.codes
+
+    def _report_forgeries(self, probe: Probe) -> None:
+        """Untagged simulator-named statuses (with a key): a WARN line and ``supervision.json``."""
+        counts = {"forged_statuses": probe.forged_statuses,
+                  "forged_finished": probe.forged_finished}
+        if probe.forged_statuses:
+            print(f"ductbot run: warning: ignored {probe.forged_statuses} platform_sim statuses "
+                  f"on /diagnostics without the run key's tag ({probe.forged_finished} claimed "
+                  "the run finished): another process publishes on the run's domain "
+                  "(docs/security.md)", file=sys.stderr, flush=True)
+        try:
+            (self.run.directory / "supervision.json").write_text(json.dumps(counts, indent=2))
+        except OSError as exc:
+            print(f"ductbot run: warning: cannot write {self.run.directory / 'supervision.json'}"
+                  f": {exc}", file=sys.stderr, flush=True)
 
     def stop(self, prompt: bool = False) -> dict[str, int]:
         """Stops the nodes, the recorder last (so the bag holds their last messages).

@@ -8,6 +8,7 @@ import time
 from collections.abc import Sequence
 
 from ductbot_bringup.graph import external as driver_side
+from ductbot_control.core.command_auth import CommandKey
 from ductbot_control.ros.topics import ODOM
 
 
@@ -18,14 +19,19 @@ class Probe:
 
     Any node may publish /diagnostics, so a status is untrusted: a ``sim_time_s`` that is no
     finite number is ignored, and progress is any change of it (not only an increase: one
-    stamp far ahead must not make the true ones look like a stall)."""
+    stamp far ahead must not make the true ones look like a stall). With the run's ``key``
+    (the simulator holds it) only statuses carrying its tag count, progress and ``finished``
+    alike; the others are counted (``forged_statuses``, ``forged_finished`` of them claiming
+    the finish) and ignored. Without a key (``--plant external`` without ``--command-key``:
+    the probe then ends the run on wall time, not on ``finished``) every status counts."""
 
-    def __init__(self, domain_id: int) -> None:
+    def __init__(self, domain_id: int, key: CommandKey | None = None) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
+        from ductbot_control.ros.diagnostics import authentic
         from ductbot_control.ros.qos import qos_for
         from ductbot_control.ros.topics import DIAGNOSTICS
 
@@ -42,12 +48,17 @@ class Probe:
         self.finished_wall: float | None = None  # wall time the plant reported its finish
         self.plant_finished = False
         self.anchored_s: float | None = None  # see watch_anchor
+        self.forged_statuses = self.forged_finished = 0
 
         def on_diagnostics(msg: DiagnosticArray) -> None:
             for status in msg.status:
                 if not status.name.startswith("platform_sim"):
                     continue
                 values = {kv.key: kv.value for kv in status.values}
+                if key is not None and not authentic(status, key):
+                    self.forged_statuses += 1
+                    self.forged_finished += values.get("finished") == "True"
+                    continue
                 now = time.monotonic()
                 if self.first_status_wall is None:
                     self.first_status_wall = now

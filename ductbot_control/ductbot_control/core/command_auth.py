@@ -13,6 +13,9 @@ directory and hands its *path* to the controller and the plant (parameter
   if its tag matches and its counter is above the last authentic one; a missing or wrong tag
   is :data:`FORGED` (someone without the key), a correct tag with an old counter
   :data:`REPLAYED` (a recorded command sent again).
+- :func:`tag_status` / :func:`status_authentic` (the plant / the supervisor): the same key and
+  HMAC, in their own context (:data:`STATUS_CONTEXT`), over a /diagnostics status, so that the
+  supervisor ends a run only on the plant's own ``finished`` status.
 """
 
 from __future__ import annotations
@@ -23,13 +26,16 @@ import os
 import secrets
 import stat
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 KEY_BYTES = 32
 TAG_BYTES = 16  # HMAC-SHA256 truncated to 128 bits (RFC 2104 section 5 allows truncation)
 KEY_FILE_MAX_BYTES = 256
-CONTEXT = b"ductbot/wheel_torques/v1\0"  # domain separation: this key tags nothing else
+CONTEXT = b"ductbot/wheel_torques/v1\0"  # domain separation: one context per tagged message
+STATUS_CONTEXT = b"ductbot/diagnostics/v1\0"
+STATUS_TAG_KEY = "auth_tag"  # the status value that carries the tag (hex)
 
 AUTHENTIC, FORGED, REPLAYED = "authentic", "forged", "replayed"
 
@@ -44,8 +50,8 @@ class CommandKey:
             raise ValueError(f"a command key has {KEY_BYTES} bytes, got {len(key)}")
         self._key = bytes(key)
 
-    def tag(self, payload: bytes) -> bytes:
-        return hmac.new(self._key, CONTEXT + payload, hashlib.sha256).digest()[:TAG_BYTES]
+    def tag(self, payload: bytes, context: bytes = CONTEXT) -> bytes:
+        return hmac.new(self._key, context + payload, hashlib.sha256).digest()[:TAG_BYTES]
 
     def __repr__(self) -> str:
         return "CommandKey(<secret>)"
@@ -149,3 +155,36 @@ class CommandVerifier:
         if verdict == AUTHENTIC:
             self.last_counter = counter
         return verdict
+
+
+def status_payload(name: str, level: int, message: str,
+                   values: Sequence[tuple[str, str]]) -> bytes:
+    """Canonical bytes of a DiagnosticStatus: each string UTF-8 and length-prefixed
+    (little-endian uint32), the level one byte, the key/values in order (the tag's own left out
+    by the caller)."""
+    def text(s: str) -> bytes:
+        raw = s.encode("utf-8", "surrogatepass")
+        return struct.pack("<I", len(raw)) + raw
+
+    return (text(name) + struct.pack("<BI", level & 0xFF, len(values)) + text(message)
+            + b"".join(text(k) + text(v) for k, v in values))
+
+
+def tag_status(key: CommandKey, name: str, level: int, message: str,
+               values: Sequence[tuple[str, str]]) -> str:
+    """The hex tag a status carries as its last value :data:`STATUS_TAG_KEY`."""
+    return key.tag(status_payload(name, level, message, values), STATUS_CONTEXT).hex()
+
+
+def status_authentic(key: CommandKey, name: str, level: int, message: str,
+                     values: Sequence[tuple[str, str]]) -> bool:
+    """True only if ``values`` end with :data:`STATUS_TAG_KEY` holding the key's tag over the
+    status and the values before it."""
+    if not values or values[-1][0] != STATUS_TAG_KEY:
+        return False
+    try:
+        tag = bytes.fromhex(values[-1][1])
+    except ValueError:
+        return False
+    expected = key.tag(status_payload(name, level, message, values[:-1]), STATUS_CONTEXT)
+    return len(tag) == TAG_BYTES and hmac.compare_digest(expected, tag)
