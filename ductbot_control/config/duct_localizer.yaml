@@ -24,6 +24,11 @@ duct_localizer:
       x_m: -0.02
       y_m: 0.05
       yaw_rad: 0.0
+    frame_ids:                    # what the inputs must carry, else rejected_frame
+      odom: odom                  # /odom header (REP 105)
+      base: base_link             # /odom child frame (its twist)
+      imu: imu_link               # /imu (REP 145)
+      ranger: ultrasonic_{name}_link  # /ultrasonic/<name>, {name} the ranger's
     required_subscribers:
       estimate: 1                 # subscribe the inputs once the estimate has this many
                                   # matched subscribers (the controller, +1 for a recorder)

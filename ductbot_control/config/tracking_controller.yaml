@@ -10,6 +10,10 @@ tracking_controller:
                                   # and tagged with it (ductbot run writes one); "": not signed
     feedback_topic: /odom         # odometry the law runs on (/localizer/odom: the localizer)
     arm_state_topic: /brush/state # measured arm angle, rate, normal force (arm-state feed-forward)
+    frame_ids:                    # what the inputs must carry, else rejected_frame
+      feedback: odom              # the feedback odometry's header (/localizer/odom: map)
+      feedback_child: base_link   # its child frame (the twist's)
+      arm_state: base_link        # /brush/state
     arm_state_wait_s: 0.1         # longest wait for the arm sample of an odometry's stamp [s]
     control_rate_hz: 100.0        # expected odometry rate: dt of the first sample
     odom_timeout_s: 0.5           # no odometry for this long -> zero torque, ERROR status

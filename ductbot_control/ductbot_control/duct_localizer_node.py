@@ -40,8 +40,9 @@ from visualization_msgs.msg import MarkerArray
 from ductbot_control import control_messages as cm
 from ductbot_control import localizer_messages as lm
 from ductbot_control.core.duct_map import DuctMap, make_duct_map
+from ductbot_control.core.frames import checked_frame
 from ductbot_control.core.localizer import DuctLocalizer, LocalizerParams, RangerMount
-from ductbot_control.core.localizer_inputs import LocalizerInputs
+from ductbot_control.core.localizer_inputs import LocalizerFrames, LocalizerInputs
 from ductbot_control.ros import topics
 from ductbot_control.ros.diagnostics import diagnostic_array
 from ductbot_control.ros.lifecycle import run_node
@@ -67,6 +68,10 @@ DOCS = {
     "rangers.noise_std_m": "range noise std of the rangers",
     "duct_map.centreline_xy": "duct centre-line vertices x0 y0 x1 y1 ... in map [m]",
     "duct_map.width_m": "duct width",
+    "frame_ids.odom": "frame id /odom must carry (header; docs/interfaces.md)",
+    "frame_ids.base": "child frame id /odom must carry",
+    "frame_ids.imu": "frame id /imu must carry",
+    "frame_ids.ranger": "frame id each /ultrasonic/<name> must carry ({name}: the ranger)",
     "required_subscribers.estimate": "subscribe the inputs once the estimate has this many "
                                      "matched subscribers",
     **dataclass_docs("localizer", LocalizerParams),
@@ -86,6 +91,7 @@ class LocalizerConfig:
     duct_map: DuctMap
     initial_pose: tuple[float, float, float]
     required_estimate: int
+    frames: LocalizerFrames
     params: LocalizerParams
 
 
@@ -113,6 +119,8 @@ def build_config(c: dict[str, Any]) -> LocalizerConfig:
                                                    "width_m": float(c["duct_map"]["width_m"])}),
         (float(p["x_m"]), float(p["y_m"]), float(p["yaw_rad"])),
         int(c["required_subscribers"]["estimate"]),
+        LocalizerFrames(**{k: checked_frame(f"frame_ids.{k}", v)
+                           for k, v in c["frame_ids"].items()}),
         build_section("localizer", LocalizerParams, c["localizer"]))
 
 
@@ -132,7 +140,8 @@ class DuctLocalizerNode(Node):
         self.cfg = cfg
         self.loc = DuctLocalizer(cfg.duct_map, cfg.mounts, cfg.params, cfg.initial_pose)
         self.counts = {"steps": 0, "imu_missing": 0, "late_readings": 0}
-        self.inputs = LocalizerInputs(cfg.first_dt_s)
+        self.inputs = LocalizerInputs(cfg.first_dt_s, tuple(m.name for m in cfg.mounts),
+                                      cfg.frames)
         self.last_stamp_ns: int | None = None
         self.waiting: tuple[int, Odometry] | None = None  # odometry waiting for its gyro
         self.imu: dict[int, float] = {}  # stamp -> gyro z rate
@@ -167,7 +176,7 @@ class DuctLocalizerNode(Node):
     # --- inputs -------------------------------------------------------------------------------
     def _on_range(self, i: int, msg: Range) -> None:
         stamp = cm.stamp_ns(msg.header.stamp)
-        if not self.inputs.range_stamp(stamp):
+        if not self.inputs.range_stamp(i, stamp, msg.header.frame_id):
             return
         if self.last_stamp_ns is not None and stamp < self.last_stamp_ns:
             self.counts["late_readings"] += 1  # the step after it was processed already
@@ -175,7 +184,7 @@ class DuctLocalizerNode(Node):
 
     def _on_imu(self, msg: Imu) -> None:
         stamp = cm.stamp_ns(msg.header.stamp)
-        if not self.inputs.imu(stamp, float(msg.angular_velocity.z)):
+        if not self.inputs.imu(stamp, msg.header.frame_id, float(msg.angular_velocity.z)):
             return
         self.imu[stamp] = float(msg.angular_velocity.z)
         while len(self.imu) > 100:
@@ -188,7 +197,8 @@ class DuctLocalizerNode(Node):
         p, tw = msg.pose.pose, msg.twist.twist
         used = (p.position.x, p.position.y, p.orientation.x, p.orientation.y, p.orientation.z,
                 p.orientation.w, tw.linear.x, tw.angular.z)
-        if not self.inputs.odometry(stamp, used, tw.linear.x, tw.angular.z, time.monotonic()):
+        if not self.inputs.odometry(stamp, (msg.header.frame_id, msg.child_frame_id), used,
+                                    tw.linear.x, tw.angular.z, time.monotonic()):
             return
         if self.waiting is not None:  # its gyro sample never came: newest rate instead
             self.counts["imu_missing"] += 1

@@ -47,6 +47,7 @@ from ductbot_control.core.controller import (
     load_controller_config,
     make_controller,
 )
+from ductbot_control.core.frames import FrameCheck, checked_frame
 from ductbot_control.core.odometry_gate import (
     ANSWER,
     ANSWERED_WITH_ZERO,
@@ -89,6 +90,10 @@ DOCS = {
                         "the feed-forward)",
     "icr_x_mode": "fixed (icr_x_m) or estimated online from odometry (Eq. 8)",
     "icr_x_m": "ICR_x of the nominal model in fixed mode",
+    "frame_ids.feedback": "frame id the feedback odometry must carry (odom; /localizer/odom: "
+                          "map), else rejected_frame, not answered; read-only",
+    "frame_ids.feedback_child": "child frame id the feedback odometry must carry; read-only",
+    "frame_ids.arm_state": "frame id the arm state must carry, else rejected_frame; read-only",
     "control_rate_hz": "expected odometry rate (dt of the first sample)",
     "odom_timeout_s": "no accepted odometry for this long -> zero torque and ERROR status; "
                       "also the largest stamp step accepted (a larger one: rejected_future)",
@@ -126,6 +131,8 @@ class ControlConfig:
     arm_state_topic: str
     arm_state_wait_s: float
     command_key: CommandKey | None  # from command_key_file; its repr hides the bytes
+    feedback_frames: tuple[str, str]  # (header, child) of the feedback odometry
+    arm_frame: str
 
     def law_key(self) -> tuple[object, ...]:
         """What the control law is built from: a change of anything else keeps the law."""
@@ -137,12 +144,16 @@ def build_config(c: dict[str, Any]) -> ControlConfig:
     if not (c["control_rate_hz"] > 0.0 and c["odom_timeout_s"] > 0.0
             and c["arm_state_wait_s"] > 0.0):
         raise ValueError("control_rate_hz, odom_timeout_s and arm_state_wait_s must be > 0")
+    f = c["frame_ids"]
     cfg = ControlConfig(c["controller"], platform, c["gains"], c["icr_x_mode"],
                         float(c["icr_x_m"]), 1.0 / float(c["control_rate_hz"]),
                         float(c["odom_timeout_s"]), int(c["required_subscribers"]["torques"]),
                         int(c["required_subscribers"]["errors"]), str(c["feedback_topic"]),
                         str(c["arm_state_topic"]), float(c["arm_state_wait_s"]),
-                        read_key(c["command_key_file"]) if c["command_key_file"] else None)
+                        read_key(c["command_key_file"]) if c["command_key_file"] else None,
+                        (checked_frame("frame_ids.feedback", f["feedback"]),
+                         checked_frame("frame_ids.feedback_child", f["feedback_child"])),
+                        checked_frame("frame_ids.arm_state", f["arm_state"]))
     make_controller(cfg.name, platform, cfg.gains, cfg.icr_x_mode, cfg.icr_x_m)  # validates
     return cfg
 
@@ -160,7 +171,9 @@ class TrackingControllerNode(Node):
         self.params = DeclaredParameters(self, default_parameters(), DOCS, build_config,
                                          on_change=self._on_params,
                                          read_only=("feedback_topic", "command_key_file",
-                                                    "arm_state_topic"))
+                                                    "arm_state_topic", "frame_ids.feedback",
+                                                    "frame_ids.feedback_child",
+                                                    "frame_ids.arm_state"))
         self.cfg: ControlConfig = self.params.built
         self.law: TrackingController = self._make_law(None)
         self.reference: Reference | None = None
@@ -169,6 +182,7 @@ class TrackingControllerNode(Node):
         self.horizon_s: float | None = None  # reference time of the trajectory's last sample
         self.beyond_horizon = 0
         self.rejected_trajectories = 0
+        self.frames = FrameCheck()  # odometry and arm samples in another frame
         self.gate = OdometryGate(self.cfg.first_dt_s, self.cfg.odom_timeout_s,
                                  self.cfg.odom_timeout_s)
         self.saturated = 0
@@ -284,6 +298,9 @@ class TrackingControllerNode(Node):
         return self.gate.last_stamp_ns or 0
 
     def _on_odom(self, msg: Odometry) -> None:
+        if not self.frames.admit((msg.header.frame_id, msg.child_frame_id),
+                                 self.cfg.feedback_frames):
+            return
         t_ns = cm.stamp_ns(msg.header.stamp)
         self.link.odometry(time.monotonic(), t_ns * 1e-9, time.time())
         state = cm.controller_input(msg)
@@ -316,6 +333,8 @@ class TrackingControllerNode(Node):
         return in_graph >= 1 and self.arm_sub.get_publisher_count() >= in_graph
 
     def _on_arm(self, msg: BrushState) -> None:
+        if not self.frames.admit((msg.header.frame_id,), (self.cfg.arm_frame,)):
+            return
         resolved = self.arm.offer(cm.stamp_ns(msg.header.stamp), float(msg.arm_angle_rad),
                                   float(msg.arm_rate_radps), float(msg.normal_force_n),
                                   self.gate.last_stamp_ns)
@@ -359,14 +378,15 @@ class TrackingControllerNode(Node):
             level, message = ERROR, "odometry stale: zero torque"
         elif self.odom_sub is None:
             level, message = WARN, "waiting for the reference trajectory and subscribers"
-        elif self.gate.rejected:
+        elif self.gate.rejected or self.frames.rejected:
             level, message = WARN, "odometry samples were rejected (see values)"
         elif link_warning is not None:
             level, message = WARN, link_warning
         else:
             level, message = OK, "tracking"
         values = {"controller": self.cfg.name, "icr_x_mode": self.cfg.icr_x_mode,
-                  **self.gate.counts, "saturated": self.saturated,
+                  **self.gate.counts, "rejected_frame": self.frames.rejected,
+                  "saturated": self.saturated,
                   "beyond_horizon": self.beyond_horizon,
                   "rejected_trajectories": self.rejected_trajectories,
                   "anchored": self.unanchored_spec is None, **link_values,

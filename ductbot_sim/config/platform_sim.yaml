@@ -13,6 +13,7 @@ platform_sim:
     command_timeout_s: 0.2       # realtime watchdog: no valid command for this long -> zero torque;
                                  # also the stale bound: a command stamped this much before now
     command_future_tolerance_s: 0.05  # a command stamped more than this after now: rejected
+    command_frame_id: base_link  # a command in another frame: rejected_frame
     seed: 1
     commander_node: ""           # the one node whose /wheel_torques are applied, e.g.
                                  # /tracking_controller (ductbot run sets it); "": any publisher

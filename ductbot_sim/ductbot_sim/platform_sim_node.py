@@ -88,7 +88,8 @@ class PlatformSim(Node):
         self.applied_nm = (0.0, 0.0)
         self.checker = CommandChecker(cfg.plant.platform.tau_max_nm,
                                       round(cfg.command_timeout_s * 1e9),
-                                      round(cfg.future_tolerance_s * 1e9))
+                                      round(cfg.future_tolerance_s * 1e9),
+                                      cfg.command_frame_id)
         self.gate = LockstepGate(cfg.lockstep_timeout_s)
         self.watchdog = Watchdog(cfg.command_timeout_s)
         self.deadlines = DeadlineCounter(cfg.dt_s)
@@ -233,8 +234,8 @@ class PlatformSim(Node):
     def _on_command(self, msg: WheelTorques) -> None:
         tau = (float(msg.left_nm), float(msg.right_nm))
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if not self.commander.admit(msg) or self.checker.check(tau, stamp_ns,
-                                                               self._stamp_ns()) != ACCEPTED:
+        if not self.commander.admit(msg) or self.checker.check(
+                tau, stamp_ns, self._stamp_ns(), msg.header.frame_id) != ACCEPTED:
             return
         now = time.monotonic()
         published = self.odom_wall.pop(stamp_ns, None)

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ductbot_control.core.command_auth import CommandKey, read_key
+from ductbot_control.core.frames import checked_frame
 from ductbot_control.core.params import PlatformParams, load_platform_params
 from ductbot_control.ros.parameters import (
     build_section,
@@ -23,7 +24,8 @@ from ductbot_sim.core.duct import Duct
 from ductbot_sim.core.plant import PlantParams
 
 TIME_MODES = ("lockstep", "realtime")
-READ_ONLY = ("time_mode", "command_key_file", "control_rate_hz", "physics_rate_hz", "seed",
+READ_ONLY = ("time_mode", "command_key_file", "command_frame_id", "control_rate_hz",
+             "physics_rate_hz", "seed",
              "initial_pose.x_m", "initial_pose.y_m", "initial_pose.yaw_rad", "plant.fidelity",
              *drv.default_parameters())
 DOCS = {
@@ -38,6 +40,8 @@ DOCS = {
     "command_key_file": "file holding the run's command key (0600, 64 hex digits): only "
                         "commands tagged with it are applied; empty: no tags checked "
                         "(docs/security.md)",
+    "command_frame_id": "frame id a /wheel_torques must carry, else rejected_frame "
+                        "(docs/interfaces.md)",
     "commander_node": "the one node whose /wheel_torques are applied (fully qualified, e.g. "
                       "/tracking_controller; empty: any publisher; docs/security.md)",
     "duration_s": "stop stepping at this sim time (0: never)",
@@ -75,6 +79,7 @@ class SimConfig:
     sensor_noise: tuple[float, float, float]
     commander_node: str
     command_key: CommandKey | None  # from command_key_file; its repr hides the bytes
+    command_frame_id: str
     driver: drv.DriverConfig | None  # outputs: driver
 
 
@@ -123,6 +128,7 @@ def build_config(c: dict[str, Any]) -> SimConfig:
                       float(s["ultrasonic_max_range_m"])),
         commander_node=str(c["commander_node"]),
         command_key=read_key(c["command_key_file"]) if c["command_key_file"] else None,
+        command_frame_id=checked_frame("command_frame_id", c["command_frame_id"]),
         driver=drv.build_driver_config(c))
 
 

@@ -35,6 +35,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ductbot_control.core.command_auth import CommandKey, read_key
+from ductbot_control.core.frames import BASE_FRAME, checked_frame
 from ductbot_control.ros import topics
 from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
 from ductbot_control.ros.lifecycle import run_node
@@ -59,6 +60,8 @@ DOCS = {
                       "empty: any publisher (docs/security.md) (read-only)",
     "command_key_file": "file holding the command key (0600, 64 hex digits): only commands "
                         "tagged with it are applied; empty: no tags checked (read-only)",
+    "command_frame_id": "frame id a /wheel_torques must carry, else rejected_frame "
+                        "(read-only)",
 }
 
 
@@ -72,6 +75,7 @@ class DriverConfig:
     motor: MotorParams
     commander_node: str
     command_key: CommandKey | None  # from command_key_file; its repr hides the bytes
+    command_frame_id: str
 
 
 def build_config(c: dict[str, Any]) -> DriverConfig:
@@ -87,13 +91,15 @@ def build_config(c: dict[str, Any]) -> DriverConfig:
     return DriverConfig(*(float(c[k]) for k in ("tau_max_nm", "command_timeout_s",
                                                 "command_future_tolerance_s", "rate_hz",
                                                 "odom_variance")), motor=motor,
-                        commander_node=str(c["commander_node"]), command_key=key)
+                        commander_node=str(c["commander_node"]), command_key=key,
+                        command_frame_id=checked_frame("command_frame_id",
+                                                       c["command_frame_id"]))
 
 
 def default_parameters() -> dict[str, Any]:
     return {"tau_max_nm": 0.95, "command_timeout_s": 0.2, "command_future_tolerance_s": 0.05,
             "rate_hz": 100.0, "odom_variance": 1e-4, "commander_node": "/tracking_controller",
-            "command_key_file": "",
+            "command_key_file": "", "command_frame_id": BASE_FRAME,
             **flatten({"motor": dataclasses.asdict(MotorParams())})}
 
 
@@ -103,10 +109,10 @@ class TemplateDriver(Node):
         self.params = DeclaredParameters(self, default_parameters(), DOCS, build_config,
                                          on_change=self._on_params,
                                          read_only=("rate_hz", "commander_node",
-                                                    "command_key_file"))
+                                                    "command_key_file", "command_frame_id"))
         self.cfg: DriverConfig = self.params.built
         self.model = MotorModel(self.cfg.motor)
-        self.checker = CommandChecker(0.0, 0, 0)  # limits set from the parameters below
+        self.checker = CommandChecker(0.0, 0, 0, self.cfg.command_frame_id)  # limits: below
         self.watchdog = Watchdog(self.cfg.command_timeout_s)
         self._configure(self.cfg)
         self.watchdog.start(self.now_s())
@@ -158,7 +164,7 @@ class TemplateDriver(Node):
             self.get_logger().warn("command not from the commander: rejected",
                                    throttle_duration_sec=1.0)
             return
-        verdict = self.checker.check(tau, stamp_ns, now_ns)
+        verdict = self.checker.check(tau, stamp_ns, now_ns, msg.header.frame_id)
         if verdict != ACCEPTED:
             self.get_logger().warn(f"command {verdict}", throttle_duration_sec=1.0)
             return

@@ -6,6 +6,7 @@ import math
 
 import pytest
 
+from ductbot_control.core.frames import REJECTED_FRAME
 from ductbot_sim.core.command_gate import (
     ACCEPTED,
     ADVANCE,
@@ -46,7 +47,7 @@ def checker() -> CommandChecker:
 ])
 def test_checker_verdicts(tau: tuple[float, float], stamp_ns: int, verdict: str) -> None:
     c = checker()
-    assert c.check(tau, stamp_ns, NOW_NS) == verdict
+    assert c.check(tau, stamp_ns, NOW_NS, "base_link") == verdict
     expected = {} if verdict == ACCEPTED else {verdict: 1}
     assert {k: v for k, v in c.counts.items() if v} == expected
     assert c.rejected == (verdict != ACCEPTED)
@@ -54,11 +55,25 @@ def test_checker_verdicts(tau: tuple[float, float], stamp_ns: int, verdict: str)
 
 def test_checker_counts_each_rejection_once_by_its_first_reason() -> None:
     c = checker()
-    c.check((math.nan, 5.0), WALL_CLOCK_NS, NOW_NS)  # non-finite wins over range and stamp
-    c.check((5.0, 0.0), WALL_CLOCK_NS, NOW_NS)       # out of range wins over the stamp
+    c.check((math.nan, 5.0), WALL_CLOCK_NS, NOW_NS, "x")  # the frame wins over everything
+    c.check((math.nan, 5.0), WALL_CLOCK_NS, NOW_NS, "base_link")  # then non-finite
+    c.check((5.0, 0.0), WALL_CLOCK_NS, NOW_NS, "base_link")  # out of range wins over the stamp
     c.reject(REJECTED_STALE)
-    assert c.counts == {REJECTED_NONFINITE: 1, REJECTED_OUT_OF_RANGE: 1, REJECTED_STALE: 1,
-                        REJECTED_FUTURE: 0}
+    assert c.counts == {REJECTED_FRAME: 1, REJECTED_NONFINITE: 1, REJECTED_OUT_OF_RANGE: 1,
+                        REJECTED_STALE: 1, REJECTED_FUTURE: 0}
+
+
+@pytest.mark.parametrize("frame_id", ["", "odom", "/base_link", "base_link ", "x" * 300])
+def test_a_command_in_another_frame_is_rejected_as_such(frame_id: str) -> None:
+    c = checker()
+    assert c.check((0.1, 0.1), NOW_NS, NOW_NS, frame_id) == REJECTED_FRAME
+    assert c.rejected == 1 == c.counts[REJECTED_FRAME]
+
+
+def test_a_driver_expecting_another_frame_is_configured() -> None:
+    c = CommandChecker(0.95, 200_000_000, 50_000_000, frame_id="chassis")
+    assert c.check((0.1, 0.1), NOW_NS, NOW_NS, "chassis") == ACCEPTED
+    assert c.check((0.1, 0.1), NOW_NS, NOW_NS, "base_link") == REJECTED_FRAME
 
 
 def test_lockstep_gate_advances_only_on_the_awaited_stamp() -> None:

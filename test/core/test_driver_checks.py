@@ -65,7 +65,7 @@ def synthetic_run(faults: Faults = Faults()) -> Recording:
                 stamp_ns = round((stamp + shift_s) * 1e9)
                 admitted = faults.no_commander_rule or guard.admit()
                 if admitted and (faults.apply_everything or checker.check(
-                        command, stamp_ns, round(t * 1e9)) == ACCEPTED):
+                        command, stamp_ns, round(t * 1e9), "base_link") == ACCEPTED):
                     last_tau = command
                     watchdog.feed(t)
             if not faults.no_watchdog:  # without it: the last valid command for ever

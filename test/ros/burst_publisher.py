@@ -31,6 +31,7 @@ def main() -> None:
             rclpy.spin_once(node, timeout_sec=0.02)
         for k in range(count):
             msg = WheelTorques(left_nm=0.001 * k, right_nm=-0.001 * k)
+            msg.header.frame_id = "base_link"  # the contract's: each is judged on its values
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000, 10**9)
             pub.publish(msg)
             if period_s:

@@ -9,6 +9,8 @@ from typing import Any
 
 import pytest
 
+RANGERS = ("front_left", "rear_left", "front_right", "rear_right")  # the node's defaults
+
 
 @pytest.fixture
 def node(ros_env: dict[str, str]) -> Iterator[Any]:
@@ -25,36 +27,38 @@ def node(ros_env: dict[str, str]) -> Iterator[Any]:
     rclpy.try_shutdown()
 
 
-def _odom(stamp_ns: int, v: float = 0.05, x: float = 0.0) -> Any:
+def _odom(stamp_ns: int, v: float = 0.05, x: float = 0.0, frame: str = "odom",
+          child: str = "base_link") -> Any:
     from nav_msgs.msg import Odometry
 
     from ductbot_control.control_messages import time_msg
 
-    msg = Odometry()
-    msg.header.stamp = time_msg(stamp_ns)
+    msg = Odometry(child_frame_id=child)
+    msg.header.stamp, msg.header.frame_id = time_msg(stamp_ns), frame
     msg.pose.pose.position.x, msg.pose.pose.orientation.w = x, 1.0
     msg.twist.twist.linear.x = v
     return msg
 
 
-def _imu(stamp_ns: int, rate: float = 0.0) -> Any:
+def _imu(stamp_ns: int, rate: float = 0.0, frame: str = "imu_link") -> Any:
     from sensor_msgs.msg import Imu
 
     from ductbot_control.control_messages import time_msg
 
     msg = Imu()
-    msg.header.stamp = time_msg(stamp_ns)
+    msg.header.stamp, msg.header.frame_id = time_msg(stamp_ns), frame
     msg.angular_velocity.z = rate
     return msg
 
 
-def _range(stamp_ns: int, value: float) -> Any:
+def _range(stamp_ns: int, value: float, ranger: int = 0) -> Any:
     from sensor_msgs.msg import Range
 
     from ductbot_control.control_messages import time_msg
 
     msg = Range()
     msg.header.stamp = time_msg(stamp_ns)
+    msg.header.frame_id = f"ultrasonic_{RANGERS[ranger]}_link"
     msg.range = value
     return msg
 
@@ -76,7 +80,7 @@ def test_hostile_inputs_are_counted_and_the_estimate_stays_finite(node: Any) -> 
     node._on_imu(_imu(0))
     node._on_odom(_odom(0))
     for k, value in enumerate((math.nan, math.inf, -math.inf), start=1):
-        node._on_range(1, _range(k * 10_000_000 - 1, value))
+        node._on_range(1, _range(k * 10_000_000 - 1, value, 1))
         node._on_imu(_imu(k * 10_000_000, value))  # rejected: the step takes the newest rate
         node._on_odom(_odom(k * 10_000_000, v=value))  # rejected: no step
         node._on_odom(_odom(k * 10_000_000))
@@ -87,6 +91,11 @@ def test_hostile_inputs_are_counted_and_the_estimate_stays_finite(node: Any) -> 
     node._on_imu(_imu(-1))
     node._on_range(0, _range(3_600 * 10**9, 0.235))  # would wait for a step that never comes
     node._on_range(0, _range(0, 0.235))  # 30 ms behind: fused late
+    # frames other than the contract's: rejected before anything else looks at them
+    node._on_odom(_odom(40_000_000, frame="map"))
+    node._on_odom(_odom(40_000_000, child="odom"))
+    node._on_imu(_imu(40_000_000, frame="base_link"))
+    node._on_range(1, _range(30_000_000, 0.235, 0))  # front_left's frame on rear_left's topic
     node._on_odom(_odom(40_000_000))  # steps the one waiting for its (rejected) gyro
     c, inputs, gate = node.loc.counts, node.inputs.counts, node.inputs.gate.counts
     assert (c["rejected_nan"], c["no_echo"], c["too_close"]) == (1, 1, 1)
@@ -94,7 +103,7 @@ def test_hostile_inputs_are_counted_and_the_estimate_stays_finite(node: Any) -> 
     assert (gate["rejected_nonfinite"], gate["rejected_stale"],
             gate["rejected_future"]) == (3, 1, 1)
     assert (inputs["rejected_out_of_range"], inputs["rejected_imu"],
-            inputs["rejected_range_stamps"]) == (1, 4, 1)
+            inputs["rejected_range_stamps"], inputs["rejected_frame"]) == (1, 4, 1, 4)
     assert node.counts["steps"] == 4 and node.counts["imu_missing"] == 3
     assert node.counts["late_readings"] == 1
     est = node.published[-1]

@@ -16,6 +16,7 @@ import yaml
 
 from ductbot_bringup.offline.scenario import Scenario
 from ductbot_bringup.offline.sensing import SensorConfig, sensor_config
+from ductbot_control.core.frames import MAP_FRAME
 from ductbot_control.core.nested import flatten
 from ductbot_control.ros.topics import LOCALIZER_ODOM, ODOM
 from ductbot_sim.core.sensors import ranger_layout
@@ -112,6 +113,8 @@ def node_parameters(scenario: Scenario, time_mode: str, recording: bool,
         "gains": scenario.build_controller_gains(),
         "feedback_topic": (LOCALIZER_ODOM.name if scenario.feedback == "localizer"
                            else ODOM.name),
+        # the localizer's estimate is in map (docs/interfaces.md, "Frame ids")
+        **({"frame_ids": {"feedback": MAP_FRAME}} if scenario.feedback == "localizer" else {}),
     }
     # With the simulator (lockstep or realtime) the reference runs on its /clock messages:
     # t = 0 is sim time 0 and every step gets its /reference/state. Next to a real driver:

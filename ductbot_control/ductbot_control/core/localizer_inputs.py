@@ -18,7 +18,10 @@ odometry sample. Every input is untrusted and checked against that time in both 
 - ranges: ``rejected_range_stamps`` for a stamp off the clock (the same reasons; one behind by
   less is fused late, counted ``late_readings`` by the node); the reading itself (NaN, +-inf
   "no echo / too close", a value the gate refuses) is judged and counted by the filter when
-  it is fused.
+  it is fused;
+- every input first: ``rejected_frame`` for a frame id other than the contract's
+  (:class:`LocalizerFrames`, ductbot_control.core.frames): odometry in ``odom`` with child
+  ``base_link``, the gyro in ``imu_link``, ranger ``<name>`` in ``ultrasonic_<name>_link``.
 """
 
 from __future__ import annotations
@@ -26,13 +29,34 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from ductbot_control.core.frames import (
+    BASE_FRAME,
+    IMU_FRAME,
+    ODOM_FRAME,
+    RANGER_FRAME,
+    REJECTED_FRAME,
+    ranger_frame,
+)
 from ductbot_control.core.odometry_gate import ANSWER, OdometryGate
 
 MAX_SPEED_MPS = 10.0    # |encoder speed| above this: not a measurement [m/s]
 MAX_RATE_RADPS = 35.0   # |yaw rate| above this (2000 deg/s, a MEMS gyro's full scale) [rad/s]
 FUTURE_TOLERANCE_S = 1.0  # largest stamp step ahead of the latest odometry [s]
 
-COUNTERS = ("rejected_out_of_range", "rejected_imu", "rejected_range_stamps")
+COUNTERS = (REJECTED_FRAME, "rejected_out_of_range", "rejected_imu", "rejected_range_stamps")
+
+
+@dataclass(frozen=True)
+class LocalizerFrames:
+    """The frame ids the localizer's inputs must carry (node parameters ``frame_ids.*``)."""
+
+    odom: str = ODOM_FRAME  # /odom header (the wheel odometry's frame)
+    base: str = BASE_FRAME  # /odom child (its twist's frame)
+    imu: str = IMU_FRAME
+    ranger: str = RANGER_FRAME  # ``{name}``: the ranger's name
+
+    def ranger_frames(self, names: tuple[str, ...]) -> tuple[str, ...]:
+        return tuple(ranger_frame(self.ranger, n) for n in names)
 
 
 @dataclass
@@ -43,6 +67,10 @@ class LocalizerInputs:
     ----------
     first_dt_s : float
         Nominal odometry period [s].
+    ranger_names : tuple of str
+        The rangers, in the index order of :meth:`range_stamp`.
+    frames : LocalizerFrames
+        Expected frame ids.
     future_tolerance_s : float
         Largest accepted stamp step ahead of the latest odometry stamp [s] (for gyro and
         range samples also behind it); also the wall time without accepted odometry after
@@ -50,6 +78,8 @@ class LocalizerInputs:
     """
 
     first_dt_s: float
+    ranger_names: tuple[str, ...] = ()
+    frames: LocalizerFrames = LocalizerFrames()
     future_tolerance_s: float = FUTURE_TOLERANCE_S
     gate: OdometryGate = field(init=False)
     counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNTERS, 0))
@@ -57,32 +87,48 @@ class LocalizerInputs:
     def __post_init__(self) -> None:
         self.gate = OdometryGate(self.first_dt_s, self.future_tolerance_s,
                                  self.future_tolerance_s)
+        self._ranger_frames = self.frames.ranger_frames(self.ranger_names)
+
+    def _in_frame(self, got: str, expected: str) -> bool:
+        if got != expected:
+            self.counts[REJECTED_FRAME] += 1
+            return False
+        return True
 
     def _off_clock(self, stamp_ns: int) -> bool:
         last = self.gate.last_stamp_ns
         return stamp_ns < 0 or (last is not None and not self.gate.stale
                                 and abs(stamp_ns - last) > self.future_tolerance_s * 1e9)
 
-    def odometry(self, stamp_ns: int, values: tuple[float, ...], v_mps: float,
-                 omega_radps: float, now_s: float) -> bool:
-        """Whether the odometry sample stamped ``stamp_ns`` with the used fields ``values``
-        (finite?) and speed / yaw rate is used; ``now_s``: monotonic arrival time [s]."""
+    def odometry(self, stamp_ns: int, frames: tuple[str, str], values: tuple[float, ...],
+                 v_mps: float, omega_radps: float, now_s: float) -> bool:
+        """Whether the odometry sample stamped ``stamp_ns`` in ``frames`` (header, child) with
+        the used fields ``values`` (finite?) and speed / yaw rate is used; ``now_s``:
+        monotonic arrival time [s]."""
+        if not self._in_frame(frames[0], self.frames.odom) or \
+                not self._in_frame(frames[1], self.frames.base):
+            return False
         finite = all(math.isfinite(v) for v in values)
         if finite and (abs(v_mps) > MAX_SPEED_MPS or abs(omega_radps) > MAX_RATE_RADPS):
             self.counts["rejected_out_of_range"] += 1
             return False
         return self.gate.offer(stamp_ns, finite, True, now_s)[0] == ANSWER
 
-    def imu(self, stamp_ns: int, rate_radps: float) -> bool:
+    def imu(self, stamp_ns: int, frame_id: str, rate_radps: float) -> bool:
         """Whether the gyro sample is kept."""
+        if not self._in_frame(frame_id, self.frames.imu):
+            return False
         if not (math.isfinite(rate_radps) and abs(rate_radps) <= MAX_RATE_RADPS) \
                 or self._off_clock(stamp_ns):
             self.counts["rejected_imu"] += 1
             return False
         return True
 
-    def range_stamp(self, stamp_ns: int) -> bool:
-        """Whether a range reading stamped ``stamp_ns`` is kept for fusion."""
+    def range_stamp(self, ranger: int, stamp_ns: int, frame_id: str) -> bool:
+        """Whether a reading of ranger index ``ranger`` stamped ``stamp_ns`` in ``frame_id`` is
+        kept for fusion."""
+        if not self._in_frame(frame_id, self._ranger_frames[ranger]):
+            return False
         if self._off_clock(stamp_ns):
             self.counts["rejected_range_stamps"] += 1
             return False

@@ -3,7 +3,8 @@
 The platform_sim node converts messages and calls these; every decision about a command is
 made here and unit-tested without ROS (test/core/test_command_gate.py).
 
-- :class:`CommandChecker`: a torque command is applied only if both torques are finite, within
+- :class:`CommandChecker`: a torque command is applied only if it is in the contract's frame
+  (``base_link`` by default, ``rejected_frame`` otherwise), both torques are finite, within
   the motor limit ``tau_max_nm`` (0.95 N·m, Table 1 of the paper), and its stamp lies in the
   window ``[now - stale_after_ns, now + future_tolerance_ns]`` of the node's own clock (sim
   time: the stamp of the latest published odometry). Checking both directions rejects a
@@ -25,12 +26,15 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from ductbot_control.core.frames import BASE_FRAME, REJECTED_FRAME
+
 ACCEPTED = "accepted"
 REJECTED_NONFINITE = "rejected_nonfinite"
 REJECTED_OUT_OF_RANGE = "rejected_out_of_range"
 REJECTED_STALE = "rejected_stale"
 REJECTED_FUTURE = "rejected_future"
-REJECTIONS = (REJECTED_NONFINITE, REJECTED_OUT_OF_RANGE, REJECTED_STALE, REJECTED_FUTURE)
+REJECTIONS = (REJECTED_FRAME, REJECTED_NONFINITE, REJECTED_OUT_OF_RANGE, REJECTED_STALE,
+              REJECTED_FUTURE)
 # Relative slack on the torque limit: a controller saturating at exactly tau_max_nm may round
 # its last bit up; anything beyond 1e-9 relative is out of range.
 LIMIT_SLACK = 1e-9
@@ -48,17 +52,23 @@ class CommandChecker:
         A stamp older than ``now_ns - stale_after_ns`` is stale [ns].
     future_tolerance_ns : int
         A stamp newer than ``now_ns + future_tolerance_ns`` is from the future [ns].
+    frame_id : str
+        The frame id a command must carry (the torques are about the body's axles).
     """
 
     tau_max_nm: float
     stale_after_ns: int
     future_tolerance_ns: int
+    frame_id: str = BASE_FRAME
     counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(REJECTIONS, 0))
 
-    def check(self, tau_nm: Sequence[float], stamp_ns: int, now_ns: int) -> str:
-        """The verdict on ``tau_nm`` = (left, right) [N·m] stamped ``stamp_ns`` at node time
-        ``now_ns``: :data:`ACCEPTED` or the rejection counter it was counted under."""
-        if not all(math.isfinite(x) for x in tau_nm):
+    def check(self, tau_nm: Sequence[float], stamp_ns: int, now_ns: int, frame_id: str) -> str:
+        """The verdict on ``tau_nm`` = (left, right) [N·m] stamped ``stamp_ns`` in ``frame_id``
+        at node time ``now_ns``: :data:`ACCEPTED` or the rejection counter it was counted
+        under."""
+        if frame_id != self.frame_id:
+            verdict = REJECTED_FRAME
+        elif not all(math.isfinite(x) for x in tau_nm):
             verdict = REJECTED_NONFINITE
         elif any(abs(x) > self.tau_max_nm * (1.0 + LIMIT_SLACK) for x in tau_nm):
             verdict = REJECTED_OUT_OF_RANGE

@@ -1,10 +1,12 @@
 """Randomised bad content on every topic the nodes of a live `ductbot run` subscribe: the
 simulator's /wheel_torques, the controller's /brush/state and /reference/trajectory, the duct
 localizer's /odom, /imu and every /ultrasonic/<name> (the recorder records them all), and the
-supervisor's /diagnostics (simulator-named statuses with garbage progress values). Every node
-stays alive, counts each bad message exactly once in its /diagnostics, the applied torque stays
-finite and within 0.95 N*m, the supervisor neither fails nor stops the run, and the interrupted
-run (exit 130) leaves a finalised, readable bag.
+supervisor's /diagnostics (simulator-named statuses with garbage progress values). A quarter
+of the messages also carry a frame id other than the contract's (docs/interfaces.md, "Frame
+ids"): counted ``rejected_frame`` instead. Every node stays alive, counts each bad message
+exactly once in its /diagnostics, the applied torque stays finite and within 0.95 N*m, the
+supervisor neither fails nor stops the run (it counts each untagged status as forged), and the
+interrupted run (exit 130) leaves a finalised, readable bag.
 
 N = 1000 per stream topic, CHUNK of each per simulator step (/clock): a node takes one message
 per subscription per executor round, so a whole burst ahead of the graph's own messages would
@@ -15,13 +17,13 @@ its few bad trajectories go one at a time, each after the previous one was count
 
 Not flooded: /clock (every sim-time node's time source: rclpy's, not a callback of ours) and
 the reference publisher's /reference/anchor (subscribed only next to a driver,
-``start: at_robot``; test_reference_anchor_graph.py); frame ids are random on every message
-but checked by no node (the topic contract fixes none a driver must use).
+``start: at_robot``; test_reference_anchor_graph.py).
 """
 
 from __future__ import annotations
 
 import copy
+import json
 import math
 import sys
 from pathlib import Path
@@ -43,15 +45,16 @@ CHUNK = 20  # messages per topic per simulator step
 N_TRAJECTORIES = 4
 HOUR_NS = 3_600 * 10**9
 WALL_NS = 1_797_398_580_881_000_000  # a wall-clock stamp on a sim-time graph
-FRAMES = ["", "odom", "map", "base_link", "x" * 300]
+WRONG_FRAMES = ["", "/odom", "map", "base_link ", "x" * 300]  # never a contract frame id
 SIM, CONTROLLER, LOCALIZER = "platform_sim: command", "tracking_controller", "duct_localizer"
 TAU_MAX_NM = 0.95
 TIMEOUT_S = 120.0  # start-up (kernels compiled after a change) and traffic on 2 shared cores
 
 
-def stamp(msg: Any, t_ns: int, rng: np.random.Generator) -> Any:
+def stamp(msg: Any, t_ns: int, rng: np.random.Generator, frame_id: str) -> Any:
+    """Stamps ``msg`` with ``t_ns``, in ``frame_id`` or (one in four) a wrong frame."""
     msg.header.stamp.sec, msg.header.stamp.nanosec = t_ns // 10**9, t_ns % 10**9
-    msg.header.frame_id = str(rng.choice(FRAMES))
+    msg.header.frame_id = str(rng.choice(WRONG_FRAMES)) if rng.uniform() < 0.25 else frame_id
     return msg
 
 
@@ -64,7 +67,7 @@ def bad_odometry(rng: np.random.Generator, now_ns: int) -> Any:
     """Non-finite or out of range somewhere (any stamp), or finite with a bad stamp."""
     from nav_msgs.msg import Odometry
 
-    msg = Odometry()
+    msg = Odometry(child_frame_id="base_link")
     msg.pose.pose.orientation.w = 1.0
     msg.twist.twist.linear.x = 0.05
     kind = rng.integers(3)
@@ -78,7 +81,7 @@ def bad_odometry(rng: np.random.Generator, now_ns: int) -> Any:
                         else (msg.twist.twist.angular, "z"))
         setattr(holder, name, float(rng.choice([1e308, -1e308, 50.0, -50.0])))
     t_ns = now_ns + 10**7 if kind < 2 else bad_stamp(rng, now_ns)
-    return stamp(msg, t_ns, rng)
+    return stamp(msg, t_ns, rng, "odom")
 
 
 def bad_imu(rng: np.random.Generator, now_ns: int) -> Any:
@@ -89,19 +92,22 @@ def bad_imu(rng: np.random.Generator, now_ns: int) -> Any:
     msg.orientation.w = 1.0
     if rng.uniform() < 0.5:
         msg.angular_velocity.z = float(rng.choice([*BAD_FLOATS[:5], 50.0]))
-        return stamp(msg, now_ns + 10**7, rng)
+        return stamp(msg, now_ns + 10**7, rng, "imu_link")
     msg.angular_velocity.z = 0.01
-    return stamp(msg, bad_stamp(rng, now_ns), rng)
+    return stamp(msg, bad_stamp(rng, now_ns), rng, "imu_link")
 
 
-def bad_range(rng: np.random.Generator, now_ns: int) -> Any:
-    """Any reading, good or not, stamped negative, in the future or two seconds late."""
+def bad_range(name: str) -> Any:
+    """Ranger ``name``'s messages: any reading, good or not, stamped negative, in the future or
+    two seconds late."""
     from sensor_msgs.msg import Range
 
-    msg = Range()
-    msg.range = float(rng.choice([*BAD_FLOATS, 0.235, 0.0]))
-    msg.min_range, msg.max_range = float(rng.choice([0.02, math.nan])), 4.0
-    return stamp(msg, bad_stamp(rng, now_ns), rng)
+    def make(rng: np.random.Generator, now_ns: int) -> Any:
+        msg = Range()
+        msg.range = float(rng.choice([*BAD_FLOATS, 0.235, 0.0]))
+        msg.min_range, msg.max_range = float(rng.choice([0.02, math.nan])), 4.0
+        return stamp(msg, bad_stamp(rng, now_ns), rng, f"ultrasonic_{name}_link")
+    return make
 
 
 def bad_arm(rng: np.random.Generator, now_ns: int) -> Any:
@@ -114,20 +120,20 @@ def bad_arm(rng: np.random.Generator, now_ns: int) -> Any:
         field = str(rng.choice(["arm_angle_rad", "arm_rate_radps", "normal_force_n"]))
         setattr(msg, field, float(rng.choice([*BAD_FLOATS[:5], -1.0 if field ==
                                               "normal_force_n" else 1e4])))
-        return stamp(msg, now_ns, rng)
-    return stamp(msg, int(rng.choice([-10**9, now_ns + HOUR_NS, WALL_NS])), rng)
+        return stamp(msg, now_ns, rng, "base_link")
+    return stamp(msg, int(rng.choice([-10**9, now_ns + HOUR_NS, WALL_NS])), rng, "base_link")
 
 
 def bad_status(rng: np.random.Generator, now_ns: int) -> Any:
     """A simulator-named status whose progress value is no number, not finite or far ahead
-    (never ``finished``: rclpy gives no publisher identity, so that one is not defended)."""
+    (``finished`` ones: test_forged_finish.py)."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
     value = str(rng.choice(["abc", "", "nan", "-inf", "1e308", "3600", "-1"]))
     status = DiagnosticStatus(name=str(rng.choice(["platform_sim", "platform_sim: hostile"])),
                               level=DiagnosticStatus.OK, message="x" * int(rng.integers(300)),
                               values=[KeyValue(key="sim_time_s", value=value)])
-    return stamp(DiagnosticArray(status=[status]), bad_stamp(rng, now_ns), rng)
+    return stamp(DiagnosticArray(status=[status]), bad_stamp(rng, now_ns), rng, "")
 
 
 def bad_trajectories(good: Any) -> list[Any]:
@@ -151,10 +157,12 @@ def rejected(values: dict[str, str], keys: tuple[str, ...]) -> int:
     return sum(int(values.get(k, 0)) for k in keys)
 
 
-SIM_KEYS = ("rejected_foreign", "rejected_future", "rejected_nonfinite", "rejected_out_of_range",
-            "rejected_replayed", "rejected_stale")
-ODOM_KEYS = ("rejected_nonfinite", "rejected_stale", "rejected_future", "rejected_out_of_range")
-RANGE_KEYS = ("rejected_range_stamps",)
+SIM_KEYS = ("rejected_frame", "rejected_foreign", "rejected_future", "rejected_nonfinite",
+            "rejected_out_of_range", "rejected_replayed", "rejected_stale")
+# the localizer's frame count covers all its inputs: its counters are checked as one sum
+LOC_KEYS = ("rejected_frame", "rejected_nonfinite", "rejected_stale", "rejected_future",
+            "rejected_out_of_range", "rejected_imu", "rejected_range_stamps")
+CTL_ARM_KEYS = ("rejected_frame", "arm_rejected")  # its odometry is /localizer/odom
 
 
 def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
@@ -175,8 +183,10 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
         log_path=tmp_path / "run.log")
     rangers = [topics.ultrasonic(name) for name in topics.RANGER_NAMES]
     floods = [(topics.WHEEL_TORQUES, lambda rng, now: bad_command(rng, now)),
-              (topics.ODOM, bad_odometry), (topics.IMU, bad_imu), (topics.BRUSH_STATE, bad_arm),
-              *((r, bad_range) for r in rangers), (topics.DIAGNOSTICS, bad_status)]
+              (topics.ODOM, bad_odometry),
+              (topics.IMU, bad_imu), (topics.BRUSH_STATE, bad_arm),
+              *((topics.ultrasonic(n), bad_range(n)) for n in topics.RANGER_NAMES),
+              (topics.DIAGNOSTICS, bad_status)]
     pubs = {t.name: ros_node.create_publisher(message_class(t.type_name), t.name, qos_for(t))
             for t, _ in floods + [(topics.REFERENCE_TRAJECTORY, None)]}
     # every subscriber of each topic matched (its node and the recorder; the trajectory's and
@@ -205,22 +215,25 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
 
     def counted() -> bool:
         sim, ctl, loc = latest(SIM), latest(CONTROLLER), latest(LOCALIZER)
-        return (rejected(sim, SIM_KEYS) >= N and rejected(ctl, ("arm_rejected",)) >= N
-                and rejected(loc, ODOM_KEYS) >= N and rejected(loc, ("rejected_imu",)) >= N
-                and rejected(loc, RANGE_KEYS) >= N * len(rangers))
+        return (rejected(sim, SIM_KEYS) >= N and rejected(ctl, CTL_ARM_KEYS) >= N
+                and rejected(loc, LOC_KEYS) >= N * (2 + len(rangers)))
     spin_until(ros_node, counted, TIMEOUT_S)
     sim, ctl, loc = latest(SIM), latest(CONTROLLER), latest(LOCALIZER)
     # exactly once each: the graph's own traffic is never rejected
     assert rejected(sim, SIM_KEYS) == N, sim
-    assert rejected(ctl, ("arm_rejected",)) == N, ctl
+    assert rejected(ctl, CTL_ARM_KEYS) == N, ctl
     assert rejected(ctl, ("rejected_trajectories",)) == N_TRAJECTORIES, ctl
-    assert rejected(loc, ODOM_KEYS) == N and rejected(loc, ("rejected_imu",)) == N, loc
-    assert rejected(loc, RANGE_KEYS) == N * len(rangers), loc
+    assert rejected(loc, LOC_KEYS) == N * (2 + len(rangers)), loc
+    # the simulator has the run's key: unsigned commands are foreign before their frame is
+    # looked at (its frame check: test_random_bad_input.py, no key)
+    assert int(ctl["rejected_frame"]) > 0 and int(loc["rejected_frame"]) > 0, (ctl, loc)
     assert int(loc["steps"]) > 0 and ctl["answered"] != "0"
     assert probe.applied and all(math.isfinite(a) and abs(a) <= TAU_MAX_NM
                                  for pair in probe.applied for a in pair)
     assert run.poll() is None, (tmp_path / "run.log").read_text()  # no node died
     assert processes.stop(run, grace_s=30.0) == 130, (tmp_path / "run.log").read_text()
+    supervision = json.loads((run_dir / "supervision.json").read_text())
+    assert supervision["forged_statuses"] == N, supervision  # none tagged with the run's key
     counts: dict[str, int] = {}
     with AnyReader([run_dir / "bag"], default_typestore=ductbot_typestore()) as reader:
         for conn, _, raw in reader.messages():

@@ -65,6 +65,7 @@ def bad_odometry(rng: np.random.Generator) -> Any:
 
     msg = Odometry()
     msg.header.frame_id = rng.choice(["", "map", "odom"])
+    msg.child_frame_id = "base_link"
     msg.pose.pose.orientation.w = 1.0
     if rng.uniform() < 0.5:
         msg.header.stamp.sec = int(rng.integers(-2**31, 0))
@@ -117,9 +118,11 @@ def test_random_bad_content_is_counted_and_never_applied(
     def total(v: dict[str, str], keys: tuple[str, ...]) -> int:
         return sum(int(v[k]) for k in keys)
 
-    sim_keys = ("rejected_nonfinite", "rejected_out_of_range", "rejected_stale",
-                "rejected_future")
-    ctl_keys = ("rejected_nonfinite", "rejected_stale", "rejected_future")
+    # the random frame ids (the contract's among them): each message counted once, by its
+    # first fault
+    sim_keys = ("rejected_frame", "rejected_nonfinite", "rejected_out_of_range",
+                "rejected_stale", "rejected_future")
+    ctl_keys = ("rejected_frame", "rejected_nonfinite", "rejected_stale", "rejected_future")
     assert spin_until(ros_node, lambda: any(
         total(v, sim_keys) >= N for v in statuses["platform_sim: command"]) and any(
         total(v, ctl_keys) >= N for v in statuses["tracking_controller"]), 60.0), (
@@ -127,6 +130,7 @@ def test_random_bad_content_is_counted_and_never_applied(
     sim_v, ctl_v = statuses["platform_sim: command"][-1], statuses["tracking_controller"][-1]
     assert total(sim_v, sim_keys) == N, sim_v  # only this test publishes commands
     assert total(ctl_v, ctl_keys) == N and ctl_v["answered"] == "0", ctl_v
+    assert int(sim_v["rejected_frame"]) > 0 and int(ctl_v["rejected_frame"]) > 0
     assert probe.applied and all(a == (0.0, 0.0) for a in probe.applied)  # nothing valid ever came
     assert sim.poll() is None and controller.poll() is None and recorder.poll() is None
     recorder.popen.send_signal(signal.SIGINT)
