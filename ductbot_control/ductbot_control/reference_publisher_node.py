@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -49,6 +50,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ductbot_control import control_messages as cm
+from ductbot_control.core.clock_watch import ClockWatch
 from ductbot_control.core.reference_anchor import anchor_spec
 from ductbot_control.core.references import Reference, make_reference
 from ductbot_control.ros import topics
@@ -130,7 +132,9 @@ class ReferencePublisher(Node):
         cfg: ReferenceConfig = self.params.built
         self.period_ns = round(1e9 / cfg.publish_rate_hz)
         self.on_clock = cfg.state_trigger == "clock"
-        self.clock_ns: int | None = None  # latest /clock message (on_clock)
+        self.clock_ns: int | None = None  # latest /clock message taken (on_clock)
+        # a bad /clock (negative, backwards, hours ahead) is refused and counted
+        self.clock_watch = ClockWatch(MAX_CATCH_UP_PERIODS * self.period_ns * 1e-9)
         self.last_k: int | None = None
         # run_node handles the /clock messages already received when a stop signal comes
         self.drain_on_stop = self.on_clock
@@ -142,6 +146,7 @@ class ReferencePublisher(Node):
         if cfg.spec.get("start") == "at_robot":
             self.create_subscription(PoseStamped, topics.REFERENCE_ANCHOR.name, self._on_anchor,
                                      qos_for(topics.REFERENCE_ANCHOR))
+        if cfg.spec.get("start") == "at_robot" or self.on_clock:
             self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
                                                   qos_for(topics.DIAGNOSTICS))
             self.create_timer(1.0, self._publish_diagnostics,
@@ -177,12 +182,22 @@ class ReferencePublisher(Node):
         self.get_logger().info(f"reference anchored at the robot, t = 0 at {anchor[0]} ns")
 
     def _publish_diagnostics(self) -> None:
-        anchored = self.anchor is not None
+        values: dict[str, object] = {}
+        level, message = 0, "running"
+        if self.params.built.spec.get("start") == "at_robot":
+            anchored = self.anchor is not None
+            values.update(anchored=anchored, rejected_anchors=self.rejected_anchors)
+            level, message = (0, "anchored at the robot") if anchored else (
+                1, "waiting for /reference/anchor")
+        if self.on_clock:
+            publishers = self.count_publishers(topics.CLOCK.name)
+            values.update(self.clock_watch.counts, clock_publishers=publishers)
+            if self.clock_watch.rejected or publishers > 1:
+                level, message = 1, ("/clock messages were refused or /clock has several "
+                                     "publishers (see values)")
         self.diag_pub.publish(diagnostic_array(
-            cm.time_msg(max(self._now_ns(), 0)), "reference_publisher",
-            "ductbot_control", bytes([0 if anchored else 1]),
-            "anchored at the robot" if anchored else "waiting for /reference/anchor",
-            {"anchored": anchored, "rejected_anchors": self.rejected_anchors}))
+            cm.time_msg(max(self._now_ns(), 0)), "reference_publisher", "ductbot_control",
+            bytes([level]), message, values))
 
     def _start_when_subscribed(self) -> None:
         cfg: ReferenceConfig = self.params.built
@@ -199,7 +214,12 @@ class ReferencePublisher(Node):
             self.create_timer(1.0 / cfg.publish_rate_hz, self._publish_states)
 
     def _on_clock(self, msg: ClockMsg) -> None:
-        self.clock_ns = cm.stamp_ns(msg.clock)
+        stamp_ns = cm.stamp_ns(msg.clock)
+        if not self.clock_watch.offer(stamp_ns, time.monotonic()):
+            self.get_logger().warning("ignored a /clock message (negative, backwards or too far "
+                                      "ahead)", throttle_duration_sec=1.0)
+            return
+        self.clock_ns = stamp_ns
         self._publish_states()
 
     def _publish_trajectory(self, cfg: ReferenceConfig) -> None:

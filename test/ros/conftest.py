@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,7 @@ from typing import Any
 import pytest
 
 from ductbot_bringup.graph.processes import DomainLease, ProcessGroup, ros_environment
+from ductbot_control.core.clock_watch import ClockWatch
 
 HERE = Path(__file__).resolve().parent
 
@@ -67,7 +69,8 @@ def python_argv(script: Path, *args: str) -> list[str]:
 
 class SimProbe:
     """Subscriptions on ``node`` recording the statuses named ``status_names``, the applied
-    torque of every step and the latest /clock [ns]."""
+    torque of every step and the latest /clock [ns] (through a ClockWatch: a test's own bad
+    /clock messages do not move it)."""
 
     def __init__(self, node: Any, status_names: Sequence[str]) -> None:
         import ductbot_control.ros.topics as topics
@@ -76,6 +79,7 @@ class SimProbe:
         self.statuses: dict[str, list[dict[str, str]]] = {name: [] for name in status_names}
         self.applied: list[tuple[float, float]] = []
         self.clock_ns = 0
+        self.clock_watch = ClockWatch(max_step_s=10.0)
         for topic, callback in ((topics.DIAGNOSTICS, self._on_diagnostics),
                                 (topics.SIM_TRUTH, self._on_truth),
                                 (topics.CLOCK, self._on_clock)):
@@ -91,4 +95,6 @@ class SimProbe:
         self.applied.append((msg.left_applied_nm, msg.right_applied_nm))
 
     def _on_clock(self, msg: Any) -> None:
-        self.clock_ns = msg.clock.sec * 10**9 + msg.clock.nanosec
+        stamp_ns = msg.clock.sec * 10**9 + msg.clock.nanosec
+        if self.clock_watch.offer(stamp_ns, time.monotonic()):
+            self.clock_ns = stamp_ns

@@ -15,9 +15,12 @@ they could no longer be told apart from ours; bursts: test_command_faults.py).
 /reference/trajectory is latched with depth 1, so a newer message may replace an unread one:
 its few bad trajectories go one at a time, each after the previous one was counted.
 
-Not flooded: /clock (every sim-time node's time source: rclpy's, not a callback of ours) and
-the reference publisher's /reference/anchor (subscribed only next to a driver,
-``start: at_robot``; test_reference_anchor_graph.py).
+/clock gets N bad stamps too (negative, two seconds back, an hour ahead, wall time), from a
+second publisher: the reference publisher, the one node that runs on /clock, refuses and counts
+each (core/clock_watch.py) and reports both publishers; the recorder keeps one timeline (the
+bag's metadata span is its log times' span, within the run's sim time). Not flooded here: the
+reference publisher's /reference/anchor (subscribed only next to a driver, ``start:
+at_robot``; test_reference_anchor_graph.py).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from rclpy.duration import Duration
 from rosbags.highlevel import AnyReader
 from test_random_bad_input import BAD_FLOATS, bad_command
@@ -136,6 +140,16 @@ def bad_status(rng: np.random.Generator, now_ns: int) -> Any:
     return stamp(DiagnosticArray(status=[status]), bad_stamp(rng, now_ns), rng, "")
 
 
+def bad_clock(rng: np.random.Generator, now_ns: int) -> Any:
+    """A /clock that is negative, goes back two seconds, jumps an hour or is wall time."""
+    from rosgraph_msgs.msg import Clock
+
+    t_ns = bad_stamp(rng, now_ns)
+    msg = Clock()
+    msg.clock.sec, msg.clock.nanosec = t_ns // 10**9, t_ns % 10**9
+    return msg
+
+
 def bad_trajectories(good: Any) -> list[Any]:
     """Copies of the real trajectory, each broken in one way."""
     broken = []
@@ -163,6 +177,8 @@ SIM_KEYS = ("rejected_frame", "rejected_foreign", "rejected_future", "rejected_n
 LOC_KEYS = ("rejected_frame", "rejected_nonfinite", "rejected_stale", "rejected_future",
             "rejected_out_of_range", "rejected_imu", "rejected_range_stamps")
 CTL_ARM_KEYS = ("rejected_frame", "arm_rejected")  # its odometry is /localizer/odom
+CLOCK_KEYS = ("clock_negative", "clock_backwards", "clock_jumps")
+REFERENCE = "reference_publisher"
 
 
 def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
@@ -171,7 +187,7 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
     import ductbot_control.ros.topics as topics
     from ductbot_control.ros.qos import message_class, qos_for
 
-    probe = SimProbe(ros_node, [SIM, CONTROLLER, LOCALIZER])
+    probe = SimProbe(ros_node, [SIM, CONTROLLER, LOCALIZER, REFERENCE])
     trajectories: list[Any] = []
     ros_node.create_subscription(message_class(topics.REFERENCE_TRAJECTORY.type_name),
                                  topics.REFERENCE_TRAJECTORY.name, trajectories.append,
@@ -186,12 +202,12 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
               (topics.ODOM, bad_odometry),
               (topics.IMU, bad_imu), (topics.BRUSH_STATE, bad_arm),
               *((topics.ultrasonic(n), bad_range(n)) for n in topics.RANGER_NAMES),
-              (topics.DIAGNOSTICS, bad_status)]
+              (topics.DIAGNOSTICS, bad_status), (topics.CLOCK, bad_clock)]
     pubs = {t.name: ros_node.create_publisher(message_class(t.type_name), t.name, qos_for(t))
             for t, _ in floods + [(topics.REFERENCE_TRAJECTORY, None)]}
     # every subscriber of each topic matched (its node and the recorder; the trajectory's and
     # /diagnostics' also ours), the graph stepping
-    ours = (topics.REFERENCE_TRAJECTORY.name, topics.DIAGNOSTICS.name)
+    ours = (topics.REFERENCE_TRAJECTORY.name, topics.DIAGNOSTICS.name, topics.CLOCK.name)
     assert spin_until(ros_node, lambda: probe.clock_ns > 3e9 and trajectories and all(
         p.get_subscription_count() >= 2 + (t in ours) for t, p in pubs.items()), TIMEOUT_S), \
         (tmp_path / "run.log").read_text()
@@ -216,7 +232,8 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
     def counted() -> bool:
         sim, ctl, loc = latest(SIM), latest(CONTROLLER), latest(LOCALIZER)
         return (rejected(sim, SIM_KEYS) >= N and rejected(ctl, CTL_ARM_KEYS) >= N
-                and rejected(loc, LOC_KEYS) >= N * (2 + len(rangers)))
+                and rejected(loc, LOC_KEYS) >= N * (2 + len(rangers))
+                and rejected(latest(REFERENCE), CLOCK_KEYS) >= N)
     spin_until(ros_node, counted, TIMEOUT_S)
     sim, ctl, loc = latest(SIM), latest(CONTROLLER), latest(LOCALIZER)
     # exactly once each: the graph's own traffic is never rejected
@@ -224,6 +241,9 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
     assert rejected(ctl, CTL_ARM_KEYS) == N, ctl
     assert rejected(ctl, ("rejected_trajectories",)) == N_TRAJECTORIES, ctl
     assert rejected(loc, LOC_KEYS) == N * (2 + len(rangers)), loc
+    ref = latest(REFERENCE)
+    assert rejected(ref, CLOCK_KEYS) == N and ref["clock_restarts"] == "0", ref
+    assert any(int(s["clock_publishers"]) >= 2 for s in probe.statuses[REFERENCE])
     # the simulator has the run's key: unsigned commands are foreign before their frame is
     # looked at (its frame check: test_random_bad_input.py, no key)
     assert int(ctl["rejected_frame"]) > 0 and int(loc["rejected_frame"]) > 0, (ctl, loc)
@@ -235,10 +255,18 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
     supervision = json.loads((run_dir / "supervision.json").read_text())
     assert supervision["forged_statuses"] == N, supervision  # none tagged with the run's key
     counts: dict[str, int] = {}
+    log_times: list[int] = []
     with AnyReader([run_dir / "bag"], default_typestore=ductbot_typestore()) as reader:
-        for conn, _, raw in reader.messages():
+        for conn, log_ns, raw in reader.messages():
             reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            log_times.append(log_ns)
+    # one timeline: the metadata span is the log times' span, on sim time (no hour, no wall)
+    info = yaml.safe_load((run_dir / "bag" / "metadata.yaml").read_text())[
+        "rosbag2_bagfile_information"]
+    assert info["starting_time"]["nanoseconds_since_epoch"] == min(log_times)
+    assert abs(info["duration"]["nanoseconds"] - (max(log_times) - min(log_times))) <= 10**9
+    assert 0 <= min(log_times) and max(log_times) <= probe.clock_ns + 60 * 10**9
     for topic, _ in floods:
         assert counts[topic.name] >= N, (topic.name, counts)
     assert counts[topics.REFERENCE_TRAJECTORY.name] >= 1 + N_TRAJECTORIES
