@@ -53,6 +53,7 @@ from ductbot_control import control_messages as cm
 from ductbot_control.core.clock_watch import ClockWatch
 from ductbot_control.core.reference_anchor import anchor_spec
 from ductbot_control.core.references import Reference, make_reference
+from ductbot_control.core.sequence_gaps import SequenceGaps
 from ductbot_control.ros import topics
 from ductbot_control.ros.diagnostics import diagnostic_array
 from ductbot_control.ros.lifecycle import run_node
@@ -143,9 +144,11 @@ class ReferencePublisher(Node):
         self.placement: tuple[ReferenceConfig, dict[str, Any], Reference] | None = None
         self._publish_trajectory(cfg)
         self.rejected_anchors = 0
+        self.anchor_gaps = SequenceGaps()  # anchors overwritten before this node took them
         if cfg.spec.get("start") == "at_robot":
-            self.create_subscription(PoseStamped, topics.REFERENCE_ANCHOR.name, self._on_anchor,
-                                     qos_for(topics.REFERENCE_ANCHOR))
+            self.anchor_sub = self.create_subscription(
+                PoseStamped, topics.REFERENCE_ANCHOR.name, self._on_anchor,
+                qos_for(topics.REFERENCE_ANCHOR))
         if cfg.spec.get("start") == "at_robot" or self.on_clock:
             self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
                                                   qos_for(topics.DIAGNOSTICS))
@@ -169,7 +172,9 @@ class ReferencePublisher(Node):
             self.placement = (cfg, spec, make_reference(spec))
         return self.placement[1], self.placement[2]
 
-    def _on_anchor(self, msg: PoseStamped) -> None:
+    def _on_anchor(self, msg: PoseStamped, info: Any) -> None:
+        self.anchor_gaps.seen(info.get("publication_sequence_number"),
+                              self.anchor_sub.get_publisher_count())
         anchor = cm.anchor_of(msg)
         if anchor is None or self.anchor is not None:
             self.rejected_anchors += 1
@@ -186,7 +191,11 @@ class ReferencePublisher(Node):
         level, message = 0, "running"
         if self.params.built.spec.get("start") == "at_robot":
             anchored = self.anchor is not None
-            values.update(anchored=anchored, rejected_anchors=self.rejected_anchors)
+            gaps = self.anchor_gaps
+            values.update(anchored=anchored, rejected_anchors=self.rejected_anchors,
+                          anchors_lost=gaps.lost if gaps.measured else "unmeasured",
+                          anchors_before_first=(gaps.before_first or 0) if gaps.measured
+                          else "unmeasured")
             level, message = (0, "anchored at the robot") if anchored else (
                 1, "waiting for /reference/anchor")
         if self.on_clock:

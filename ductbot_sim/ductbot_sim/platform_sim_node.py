@@ -28,6 +28,7 @@ import rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from ductbot_control.core.sequence_gaps import SequenceGaps
 from ductbot_control.ros import topics
 from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
 from ductbot_control.ros.lifecycle import run_node, wait_for_acks
@@ -52,7 +53,6 @@ from ductbot_sim.core.command_gate import (
     CommandChecker,
     DeadlineCounter,
     LockstepGate,
-    SequenceGaps,
     Watchdog,
 )
 from ductbot_sim.core.duct import default_sensors, footprint_contact, ranges

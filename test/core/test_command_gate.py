@@ -131,7 +131,7 @@ def test_deadline_counter_counts_steps_more_than_a_period_late() -> None:
 
 
 def test_sequence_gaps_count_commands_that_never_arrived() -> None:
-    from ductbot_sim.core.command_gate import SequenceGaps
+    from ductbot_control.core.sequence_gaps import SequenceGaps
 
     gaps = SequenceGaps()
     for sequence in (3, 4, 7, 8, 12):

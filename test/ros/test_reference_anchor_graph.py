@@ -24,6 +24,7 @@ from discovery import spin_until
 ROOT = Path(__file__).resolve().parents[2]
 POSE = (1.0, -2.0, 0.5)  # the robot: x [m], y [m], yaw [rad]
 HORIZON_S = 1.0
+FLOOD = 1000  # anchors per burst
 PERIOD_NS = 10_000_000
 SAMPLES = 150  # 1.49 s of stamps: 49 past the horizon
 
@@ -171,3 +172,67 @@ def test_bad_and_second_anchors_are_ignored_and_counted(
     assert status[-1]["anchored"] == "True"
     placed = trajectories[-1]
     assert stamp_ns(placed.header.stamp) == 7_000_000_000 and placed.samples[0].x_m == 2.0
+
+
+def test_a_flood_of_anchors_is_counted_whole_refused_or_lost(
+        ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any,
+        tmp_path: Path) -> None:
+    """1,000 refusable anchors at once (non-finite, stamped before 0), then a good one, then
+    1,000 well-formed later ones: the topic is latched with depth 1, so a burst overwrites
+    unread anchors; each is either refused (``rejected_anchors``) or counted lost from the
+    publication sequence numbers (``anchors_lost``), and only the good one places the
+    reference."""
+    from builtin_interfaces.msg import Time
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.duration import Duration
+
+    from ductbot_control.ros.qos import message_class, qos_for
+
+    spec = {"type": "line", "speed_mps": 0.05, "start": "at_robot"}
+    start(processes, ros_env, tmp_path, "reference_publisher",
+          {"spec_yaml": yaml.safe_dump(spec, default_flow_style=True), "duration_s": HORIZON_S})
+    trajectories: list[Any] = []
+    ros_node.create_subscription(message_class(topics.REFERENCE_TRAJECTORY.type_name),
+                                 topics.REFERENCE_TRAJECTORY.name, trajectories.append,
+                                 qos_for(topics.REFERENCE_TRAJECTORY))
+    status: list[dict[str, str]] = []
+    ros_node.create_subscription(
+        DiagnosticArray, topics.DIAGNOSTICS.name,
+        lambda m: status.extend({kv.key: kv.value for kv in s.values} for s in m.status
+                                if s.name == "reference_publisher"), qos_for(topics.DIAGNOSTICS))
+    anchor_pub = ros_node.create_publisher(PoseStamped, topics.REFERENCE_ANCHOR.name,
+                                           qos_for(topics.REFERENCE_ANCHOR))
+    assert spin_until(ros_node, lambda: anchor_pub.get_subscription_count() >= 1
+                      and bool(trajectories) and bool(status), 60.0), (
+        (tmp_path / "reference_publisher.log").read_text())
+
+    def anchor(stamp_s: int, x_m: float) -> PoseStamped:
+        msg = PoseStamped()
+        msg.header.stamp, msg.header.frame_id = Time(sec=stamp_s), "odom"
+        msg.pose.position.x, msg.pose.orientation.w = x_m, 1.0
+        return msg
+
+    def accounted() -> int:
+        return sum(int(status[-1][k]) for k in ("rejected_anchors", "anchors_lost",
+                                                 "anchors_before_first"))
+
+    bad = [anchor(5, math.nan), anchor(-1, 1.0), anchor(5, math.inf), anchor(-2**31, 0.0)]
+    for k in range(FLOOD):
+        anchor_pub.publish(bad[k % len(bad)])
+    assert anchor_pub.wait_for_all_acked(Duration(seconds=30))  # the last one delivered
+    # the last one is never overwritten (acknowledged): once it is refused, every earlier one
+    # is accounted for
+    assert spin_until(ros_node, lambda: accounted() >= FLOOD, 30.0), status[-1:]
+    assert accounted() == FLOOD and status[-1]["anchored"] == "False", status[-1]
+    anchor_pub.publish(anchor(7, 2.0))
+    assert spin_until(ros_node, lambda: status[-1]["anchored"] == "True", 10.0), status[-1]
+    for k in range(FLOOD):
+        anchor_pub.publish(anchor(9 + k, 3.0))  # well formed, but the reference is placed
+    assert anchor_pub.wait_for_all_acked(Duration(seconds=30))
+    assert spin_until(ros_node, lambda: accounted() >= 2 * FLOOD, 30.0), status[-1:]
+    print(f"anchor flood: {status[-1]}")
+    assert accounted() == 2 * FLOOD, status[-1]
+    placed = trajectories[-1]  # the one good anchor's, never moved by a later one
+    assert stamp_ns(placed.header.stamp) == 7_000_000_000 and placed.samples[0].x_m == 2.0
+    assert not any(9 <= m.header.stamp.sec < 9 + FLOOD for m in trajectories)
