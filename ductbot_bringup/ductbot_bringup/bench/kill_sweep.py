@@ -46,8 +46,8 @@ from ductbot_bringup.graph.processes import (
     wait_until,
 )
 
-TARGETS = ("recorder", "reference_publisher", "tracking_controller", "platform_sim",
-           "supervisor")
+TARGETS = ("recorder", "reference_publisher", "tracking_controller", "duct_localizer",
+           "platform_sim", "supervisor")  # every process of the default (localizer) scenario
 # "none": killed before the recorder created the bag; a node's death makes the supervisor stop
 # the recorder (finalised); the supervisor's, SIGTERM to the recorder (finalised, or recovered
 # after its hard exit); the recorder's own, what it had flushed (recovered)
