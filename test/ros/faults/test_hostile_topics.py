@@ -202,9 +202,9 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
               (topics.ODOM, bad_odometry),
               (topics.IMU, bad_imu), (topics.BRUSH_STATE, bad_arm),
               *((topics.ultrasonic(n), bad_range(n)) for n in topics.RANGER_NAMES),
-              (topics.DIAGNOSTICS, bad_status), (topics.CLOCK, bad_clock)]
+              (topics.DIAGNOSTICS, bad_status)]
     pubs = {t.name: ros_node.create_publisher(message_class(t.type_name), t.name, qos_for(t))
-            for t, _ in floods + [(topics.REFERENCE_TRAJECTORY, None)]}
+            for t in [*(t for t, _ in floods), topics.REFERENCE_TRAJECTORY, topics.CLOCK]}
     # every subscriber of each topic matched (its node and the recorder; the trajectory's and
     # /diagnostics' also ours), the graph stepping
     ours = (topics.REFERENCE_TRAJECTORY.name, topics.DIAGNOSTICS.name, topics.CLOCK.name)
@@ -212,14 +212,17 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
         p.get_subscription_count() >= 2 + (t in ours) for t, p in pubs.items()), TIMEOUT_S), \
         (tmp_path / "run.log").read_text()
     rng = np.random.default_rng(14)
-    for _ in range(N // CHUNK):
-        stepped_ns = probe.clock_ns
-        assert spin_until(ros_node, lambda t=stepped_ns: probe.clock_ns > t, TIMEOUT_S)
-        for topic, make in floods:
-            for _ in range(CHUNK):
-                pubs[topic.name].publish(make(rng, probe.clock_ns))
-    for topic, _ in floods:
-        assert pubs[topic.name].wait_for_all_acked(Duration(seconds=30)), topic.name
+
+    def flood(topics_and_makers: list[tuple[Any, Any]]) -> None:
+        for _ in range(N // CHUNK):
+            stepped_ns = probe.clock_ns
+            assert spin_until(ros_node, lambda t=stepped_ns: probe.clock_ns > t, TIMEOUT_S)
+            for topic, make in topics_and_makers:
+                for _ in range(CHUNK):
+                    pubs[topic.name].publish(make(rng, probe.clock_ns))
+        for topic, _ in topics_and_makers:
+            assert pubs[topic.name].wait_for_all_acked(Duration(seconds=30)), topic.name
+    flood(floods)
 
     def latest(name: str) -> dict[str, str]:
         return probe.statuses[name][-1] if probe.statuses[name] else {}
@@ -232,22 +235,25 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
     def counted() -> bool:
         sim, ctl, loc = latest(SIM), latest(CONTROLLER), latest(LOCALIZER)
         return (rejected(sim, SIM_KEYS) >= N and rejected(ctl, CTL_ARM_KEYS) >= N
-                and rejected(loc, LOC_KEYS) >= N * (2 + len(rangers))
-                and rejected(latest(REFERENCE), CLOCK_KEYS) >= N)
+                and rejected(loc, LOC_KEYS) >= N * (2 + len(rangers)))
     spin_until(ros_node, counted, TIMEOUT_S)
     sim, ctl, loc = latest(SIM), latest(CONTROLLER), latest(LOCALIZER)
     # exactly once each: the graph's own traffic is never rejected
     assert rejected(sim, SIM_KEYS) == N, sim
     assert rejected(ctl, CTL_ARM_KEYS) == N, ctl
     assert rejected(ctl, ("rejected_trajectories",)) == N_TRAJECTORIES, ctl
-    assert rejected(loc, LOC_KEYS) == N * (2 + len(rangers)), loc
-    ref = latest(REFERENCE)
-    assert rejected(ref, CLOCK_KEYS) == N and ref["clock_restarts"] == "0", ref
-    assert any(int(s["clock_publishers"]) >= 2 for s in probe.statuses[REFERENCE])
+    assert rejected(loc, LOC_KEYS) == N * (2 + len(rangers)), {k: loc[k] for k in LOC_KEYS}
     # the simulator has the run's key: unsigned commands are foreign before their frame is
     # looked at (its frame check: test_random_bad_input.py, no key)
     assert int(ctl["rejected_frame"]) > 0 and int(loc["rejected_frame"]) > 0, (ctl, loc)
     assert int(loc["steps"]) > 0 and ctl["answered"] != "0"
+    # then /clock, on its own (one more flood at once would starve the 2-core graph)
+    flood([(topics.CLOCK, bad_clock)])
+    assert spin_until(ros_node, lambda: rejected(latest(REFERENCE), CLOCK_KEYS) >= N,
+                      TIMEOUT_S), latest(REFERENCE)
+    ref = latest(REFERENCE)
+    assert rejected(ref, CLOCK_KEYS) == N and ref["clock_restarts"] == "0", ref
+    assert any(int(s["clock_publishers"]) >= 2 for s in probe.statuses[REFERENCE])
     assert probe.applied and all(math.isfinite(a) and abs(a) <= TAU_MAX_NM
                                  for pair in probe.applied for a in pair)
     assert run.poll() is None, (tmp_path / "run.log").read_text()  # no node died
