@@ -239,7 +239,9 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
     spin_until(ros_node, counted, TIMEOUT_S)
     sim, ctl, loc = latest(SIM), latest(CONTROLLER), latest(LOCALIZER)
     # exactly once each: the graph's own traffic is never rejected
-    assert rejected(sim, SIM_KEYS) == N, sim
+    # but the controller's late answer to a step the plant already ran with zero torque (a
+    # lockstep miss: the graph starved on a loaded machine), stale, one per miss
+    assert rejected(sim, SIM_KEYS) == N + int(sim["lockstep_misses"]), sim
     assert rejected(ctl, CTL_ARM_KEYS) == N, ctl
     assert rejected(ctl, ("rejected_trajectories",)) == N_TRAJECTORIES, ctl
     assert rejected(loc, LOC_KEYS) == N * (2 + len(rangers)), {k: loc[k] for k in LOC_KEYS}
