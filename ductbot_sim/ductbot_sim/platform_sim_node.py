@@ -28,6 +28,7 @@ import rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from ductbot_control.core.sequence_gaps import SequenceGaps
 from ductbot_control.ros import topics
 from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
 from ductbot_control.ros.hot_input import HotInput
@@ -53,7 +54,6 @@ from ductbot_sim.core.command_gate import (
     CommandChecker,
     DeadlineCounter,
     LockstepGate,
-    SequenceGaps,
     Watchdog,
 )
 from ductbot_sim.core.duct import default_sensors, footprint_contact, ranges
@@ -92,7 +92,8 @@ class PlatformSim(Node):
         self.applied_nm = (0.0, 0.0)
         self.checker = CommandChecker(cfg.plant.platform.tau_max_nm,
                                       round(cfg.command_timeout_s * 1e9),
-                                      round(cfg.future_tolerance_s * 1e9))
+                                      round(cfg.future_tolerance_s * 1e9),
+                                      cfg.command_frame_id)
         self.gate = LockstepGate(cfg.lockstep_timeout_s)
         self.watchdog = Watchdog(cfg.command_timeout_s)
         self.deadlines = DeadlineCounter(cfg.dt_s)
@@ -240,8 +241,8 @@ class PlatformSim(Node):
         reception: in realtime the step timer takes it up to a period later)."""
         tau = (float(msg.left_nm), float(msg.right_nm))
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if not self.commander.admit(msg) or self.checker.check(tau, stamp_ns,
-                                                               self._stamp_ns()) != ACCEPTED:
+        if not self.commander.admit(msg) or self.checker.check(
+                tau, stamp_ns, self._stamp_ns(), msg.header.frame_id) != ACCEPTED:
             return
         now = time.monotonic()
         published_ns = self.odom_published_ns.pop(stamp_ns, None)
@@ -382,7 +383,7 @@ class PlatformSim(Node):
                   **self._counts(), **self._latency_values()}
         self.pubs[topics.DIAGNOSTICS.name].publish(diagnostic_array(
             sm.stamp(self._stamp_ns()), "platform_sim: command", "ductbot_sim", level, message,
-            values))
+            values, key=self.cfg.command_key))  # tagged: only it can end a run (finished)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -19,10 +19,10 @@ def test_the_probe_starts_in_its_enclave_and_a_malformed_enclave_argument_is_ref
         ros_domain: int) -> None:
     assert os.environ.get("ROS_SECURITY_ENABLE", "") != "true"  # parsed, not enforced here
     secured = NetworkChoice("secured", "LOCALHOST", "")
-    probe = Probe(ros_domain, secured.ros_args("ductbot_bringup"))
+    probe = Probe(ros_domain, ros_args=secured.ros_args("ductbot_bringup"))
     try:
         assert probe.context.ok() and probe.node.get_name() == "ductbot_bringup"
     finally:
         probe.close()
     with pytest.raises(RuntimeError, match="enclave"):  # rclpy's RCLError
-        Probe(ros_domain, ["--enclave"])
+        Probe(ros_domain, ros_args=["--enclave"])
