@@ -120,7 +120,9 @@ def test_the_product_lateral_loop_is_damped_against_the_creep_it_meets() -> None
     from ductbot_bringup.offline.runner import run_scenario
     from ductbot_bringup.studies.control_physics import creep_slope
 
-    run = run_scenario(load_scenario("default", ["brush.F_p_n=40"])).series
+    # fitted on the true pose, as docs/control.md's table (the localizer's estimate noise
+    # flattens the fit: -0.093 m against -0.104 m on the truth)
+    run = run_scenario(load_scenario("default", ["brush.F_p_n=40", "feedback=truth"])).series
     _, slope, r = creep_slope(run, 2.0, 10.0)
     assert slope < 0.0 and r < -0.8  # the creep grows with the turn rate
     v_r = 0.05
