@@ -146,6 +146,7 @@ class ReferencePublisher(Node):
         self.rejected_anchors = 0
         self.anchor_gaps = SequenceGaps()  # anchors overwritten before this node took them
         if cfg.spec.get("start") == "at_robot":
+            self.message_info_callbacks = True  # _on_anchor takes the info (ros/lifecycle.py)
             self.anchor_sub = self.create_subscription(
                 PoseStamped, topics.REFERENCE_ANCHOR.name, self._on_anchor,
                 qos_for(topics.REFERENCE_ANCHOR))

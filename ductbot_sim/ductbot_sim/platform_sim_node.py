@@ -71,8 +71,6 @@ MAX_COMMANDS_PER_STEP = 100  # realtime: commands handled per step at most (boun
 
 
 class PlatformSim(Node):
-    message_info_callbacks = True
-
     def __init__(self) -> None:
         super().__init__("platform_sim")
         self.params = DeclaredParameters(self, default_parameters(), DOCS, build_config,

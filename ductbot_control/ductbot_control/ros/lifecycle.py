@@ -28,7 +28,7 @@ from typing import Any
 
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -74,13 +74,18 @@ def spin(node: Node, wake_period_s: float = 0.1) -> None:
     (docs/interfaces.md, "Timing"). Its callbacks get the message only, never the message
     info; a node that needs the info for its hot input sets ``hot_input`` (a
     :class:`~ductbot_control.ros.hot_input.HotInput`): the loop then waits on that input for
-    up to ``HOT_WAIT_S`` and gives the executor a non-blocking turn after each wait.
+    up to ``HOT_WAIT_S`` and gives the executor a non-blocking turn after each wait. A node
+    whose subscription callbacks take the info as a second argument sets
+    ``message_info_callbacks = True`` and is spun by the SingleThreadedExecutor (the
+    EventsExecutor fails such a callback: "SystemError: null argument to internal routine").
 
     A node with ``drain_on_stop = True`` then handles what it had already received (until
     idle for ``DRAIN_IDLE_S``, at most ``DRAIN_MAX_S``): the reference publisher answers the
     final /clock of a lockstep run. Only for nodes without fast timers, which never idle.
     """
-    executor = EventsExecutor(context=node.context)
+    executor = (SingleThreadedExecutor(context=node.context)
+                if getattr(node, "message_info_callbacks", False)
+                else EventsExecutor(context=node.context))
     executor.add_node(node)
     hot: HotInput | None = getattr(node, "hot_input", None)
     try:
