@@ -235,7 +235,10 @@ def test_bag_series_equal_the_offline_series(lockstep_run: dict[str, Any]) -> No
     for column in ("t_s", "x_m", "yaw_rad", "v_x_mps", "x_r_m", "y_r_m", "v_r_mps", "e_x_m",
                    "e_y_m", "e_yaw_rad", "e_v_c_mps", "tau_req_L_nm", "tau_R_nm", "slip_1",
                    "icr_x_m", "F_s_n", "theta_rad"):
-        np.testing.assert_allclose(recorded[column][:n], offline[column], rtol=0, atol=1e-6,
+        # icr_x = -v_y / omega runs to tens of metres where the path's yaw rate crosses zero
+        # (a CI run: 46.711321 m offline, 1.1e-6 m more in the bag): relative there
+        rtol = 1e-7 if column == "icr_x_m" else 0.0
+        np.testing.assert_allclose(recorded[column][:n], offline[column], rtol=rtol, atol=1e-6,
                                    err_msg=column)
 
 
