@@ -65,6 +65,12 @@ gain_sets:
       observer_damping: 1.0
     arm_feedforward:            # brush loads from the measured arm state into Eq. (7) (docs/control.md)
       mode: loads               # none | loads | sliding (stick-slip aware: measured worse)
+    feedback_overrides:         # per feedback mode (scenario key feedback); others keep the gains above
+      truth:                    # noise-free true pose (simulator only): less heading stiffness, more
+                                # integral; on the localizer these lose its heading damping (docs/control.md)
+        backstepping: {k3: 78.0}        # = kp_phi below (switching stays bumpless)
+        pd_backstepping: {kp: [2.0, 510.0, 78.0], kd: [0.5, 6.5, 6.0]}
+        disturbance: {ki_y: 140.0}      # creep-coupled Routh bound 164 with k3 = 78
 icr_estimator:                  # used when icr_x_mode = estimated; limit_m defaults to L/2
   omega_threshold_radps: 0.05   # update only while |omega| exceeds this
   time_constant_s: 2.0          # low-pass time constant of the estimate

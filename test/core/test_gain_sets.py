@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from numpy.testing import assert_allclose
 
+from ductbot_bringup.graph.node_params import node_parameters
 from ductbot_bringup.offline.scenario import load_scenario
+from ductbot_bringup.offline.scenario_schema import FEEDBACKS
 from ductbot_control.core.controller import (
     ControllerInput,
     gain_set_names,
@@ -16,6 +20,8 @@ from ductbot_control.core.controller import (
     make_controller,
 )
 from ductbot_control.core.disturbance import DS_Z_Y
+from ductbot_control.core.gain_sets import FEEDBACK_MODES
+from ductbot_control.core.nested import flatten
 from ductbot_control.core.params import PlatformParams
 from ductbot_control.core.references import PaperSineReference, make_reference
 
@@ -53,6 +59,51 @@ def test_the_paper_sets_leave_the_extension_off_the_product_turns_the_integral_o
         assert not ctrl.disturbance.enabled  # type: ignore[attr-defined]
     product = make_controller("pd_backstepping", PARAMS, load_controller_config())
     assert product.disturbance.integral  # type: ignore[attr-defined]
+
+
+def test_the_product_retunes_only_the_named_keys_and_only_for_the_true_pose() -> None:
+    plain = load_controller_config(gain_set="product")
+    assert FEEDBACK_MODES == FEEDBACKS  # the modes the scenario key accepts
+    for fb in ("localizer", "wheel_odometry"):  # the localizer's gains are today's
+        assert load_controller_config(gain_set="product", feedback=fb) == plain
+    truth = load_controller_config(gain_set="product", feedback="truth")
+    changed = {k for k, v in flatten(truth).items() if flatten(plain)[k] != v}
+    assert changed == {"backstepping.k3", "pd_backstepping.kp", "pd_backstepping.kd",
+                       "disturbance.ki_y"}
+    assert truth["pd_backstepping"]["kp"][2] == truth["backstepping"]["k3"]  # bumpless switch
+    for name in ("paper_printed", "paper_read"):  # the paper's laws do not depend on it
+        assert load_controller_config(gain_set=name, feedback="truth") == \
+            load_controller_config(gain_set=name)
+
+
+@pytest.mark.parametrize("feedback", ["truth", "localizer"])
+def test_the_offline_runner_and_the_graph_node_get_the_same_gains(feedback: str) -> None:
+    scenario = load_scenario("default", [f"feedback={feedback}"])
+    gains = flatten(scenario.build_controller_gains(), "gains.")
+    node = node_parameters(scenario, "lockstep", recording=True)["tracking_controller"]
+    assert {k: v for k, v in node.items() if k.startswith("gains.")} == gains
+    expected = load_controller_config(gain_set="product", feedback=feedback)
+    assert gains["gains.pd_backstepping.kp"] == expected["pd_backstepping"]["kp"]
+    # what the offline runner builds is that law
+    ctrl = scenario.build_controller()
+    ref = PaperSineReference().sample(7.0)
+    state = ControllerInput(0.3, 0.12, 0.2, 0.04, 0.0, 0.05)
+    tau, _ = ctrl.compute(state, ref, 0.01)
+    tau_direct, _ = make_controller("pd_backstepping", scenario.build_controller_params(),
+                                    expected).compute(state, ref, 0.01)
+    assert_allclose(tau, tau_direct, rtol=0.0, atol=0.0)
+
+
+def test_bad_feedback_overrides_are_one_clear_error(tmp_path: Path) -> None:
+    base = {"gain_set": "s", "gain_sets": {"s": {"pd_backstepping": {"kp": [1.0, 2.0, 3.0]}}}}
+    for bad, match in (({"truht": {"pd_backstepping": {"kp": [1.0, 2.0, 2.0]}}}, "feedback modes"),
+                       ({"truth": {"observer": {"l1": 1.0}}}, "'observer' must name a section"),
+                       ([1, 2], "feedback modes")):
+        base["gain_sets"]["s"]["feedback_overrides"] = bad  # type: ignore[index]
+        path = tmp_path / "c.yaml"
+        path.write_text(yaml.safe_dump(base))
+        with pytest.raises(ValueError, match=match):
+            load_controller_config(path, feedback="truth")
 
 
 def test_scenarios_select_their_sets() -> None:
@@ -132,10 +183,11 @@ def test_the_product_lateral_loop_is_damped_against_the_creep_it_meets() -> None
         a2, a1, a0 = v_r * (k3 + slope * k2), slope * v_r * ki + v_r**2 * k2, v_r**2 * ki
         return a2, a1, a2 * a1 - a0
 
-    cfg = load_controller_config(gain_set="product")
-    _, k2, k3 = cfg["pd_backstepping"]["kp"]
-    assert cfg["disturbance"]["integral"] and k3 / k2 > abs(slope)
-    assert min(left_turn_routh(k2, k3, cfg["disturbance"]["ki_y"])) > 0.0
+    for feedback in ("localizer", "truth"):  # both of the product's heading loops
+        cfg = load_controller_config(gain_set="product", feedback=feedback)
+        _, k2, k3 = cfg["pd_backstepping"]["kp"]
+        assert cfg["disturbance"]["integral"] and k3 / k2 > abs(slope)
+        assert min(left_turn_routh(k2, k3, cfg["disturbance"]["ki_y"])) > 0.0
     # the first product set (paper_read's lateral gains with ki_y = 20) fails it
     _, k2, k3 = load_controller_config(gain_set="paper_read")["pd_backstepping"]["kp"]
     assert left_turn_routh(k2, k3, 20.0)[2] < 0.0

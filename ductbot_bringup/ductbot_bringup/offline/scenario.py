@@ -142,10 +142,13 @@ class Scenario:
         )
 
     def build_controller_gains(self) -> dict[str, Any]:
-        """The gain set ``controller.gain_set`` of controller.yaml with ``controller.gains``
-        merged in: plain keys override the section of ``controller.type``, an
-        ``icr_estimator``, ``disturbance`` or ``arm_feedforward`` mapping overrides that section."""
-        config = load_controller_config(gain_set=self.controller.gain_set)
+        """The gain set ``controller.gain_set`` of controller.yaml for this ``feedback`` (the
+        set's ``feedback_overrides``) with ``controller.gains`` merged in: plain keys override
+        the section of ``controller.type``, an ``icr_estimator``, ``disturbance`` or
+        ``arm_feedforward`` mapping overrides that section. The one place the offline runner
+        and the graph's tracking_controller (graph/node_params.py) get their gains from."""
+        config = load_controller_config(gain_set=self.controller.gain_set,
+                                        feedback=self.feedback)
         merged = {k: dict(v or {}) for k, v in config.items()}
         for key, value in thaw(self.controller.gains).items():
             if key in ("icr_estimator", "disturbance", "arm_feedforward"):
