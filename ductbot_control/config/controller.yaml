@@ -69,7 +69,7 @@ gain_sets:
       truth:                    # noise-free true pose (simulator only): less heading stiffness, more
                                 # integral; on the localizer these lose its heading damping (docs/control.md)
         backstepping: {k3: 78.0}        # = kp_phi below (switching stays bumpless)
-        pd_backstepping: {kp: [2.0, 510.0, 78.0], kd: [0.5, 6.5, 6.0]}
+        pd_backstepping: {kp: [2.0, 510.0, 78.0], kd: [0.5, 6.5, 5.5]}
         disturbance: {ki_y: 140.0}      # creep-coupled Routh bound 164 with k3 = 78
 icr_estimator:                  # used when icr_x_mode = estimated; limit_m defaults to L/2
   omega_threshold_radps: 0.05   # update only while |omega| exceeds this
