@@ -60,8 +60,9 @@ def test_each_law_is_tuned_with_the_same_budget_and_reported_on_held_out_draws()
     assert set(pd.start_gains) == {"kp", "kd", "k4"} == set(product.start_gains)
     # the same search space, each from its own set's gains
     assert pd.start_gains["kp"] == [2.0, 100.0, 16.0]  # paper_read
-    product_set = tune.merged_start_gains("default", ["controller.gain_set=product"],
-                                          "pd_backstepping")
+    # the product's gains for the study's true pose (its feedback_overrides.truth)
+    product_set = tune.merged_start_gains("default", ["controller.gain_set=product",
+                                                      fair.TRUE_POSE], "pd_backstepping")
     assert product.start_gains["kp"] == product_set["kp"]
 
 
