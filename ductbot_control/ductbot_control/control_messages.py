@@ -11,9 +11,15 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Header
 
-from ductbot_control.core.command_auth import CommandFields, CommandSigner, CommandVerifier
+from ductbot_control.core.command_auth import (
+    TAG_BYTES,
+    CommandFields,
+    CommandSigner,
+    CommandVerifier,
+)
 from ductbot_control.core.controller import ControllerDiagnostics, ControllerInput
 from ductbot_control.core.references import ReferenceSample
+from ductbot_control.ros.cdr_template import CdrTemplate, split_stamp, stamp_fields
 from ductbot_msgs.msg import ReferenceState, ReferenceTrajectory, TrackingError, WheelTorques
 
 
@@ -64,12 +70,8 @@ def controller_input(odom: Odometry) -> ControllerInput | None:
 def wheel_torques(t_ns: int, diag: ControllerDiagnostics | None) -> WheelTorques:
     """The command answering the odometry stamped ``t_ns`` (zero torque when ``diag`` is None)."""
     msg = WheelTorques(header=Header(stamp=time_msg(t_ns), frame_id="base_link"))
-    if diag is not None:
-        tau, req, sat = (np.asarray(a) for a in (diag.tau_nm, diag.tau_requested_nm,
-                                                  diag.saturated))
-        msg.left_nm, msg.right_nm = float(tau[0]), float(tau[1])
-        msg.left_requested_nm, msg.right_requested_nm = float(req[0]), float(req[1])
-        msg.left_saturated, msg.right_saturated = bool(sat[0]), bool(sat[1])
+    (msg.left_nm, msg.right_nm, msg.left_requested_nm, msg.right_requested_nm,
+     msg.left_saturated, msg.right_saturated) = _torque_values(diag)
     return msg
 
 
@@ -146,3 +148,62 @@ def path(sample: ReferenceSample, start_ns: int) -> Path:
         pose.pose.orientation.z, pose.pose.orientation.w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
         msg.poses.append(pose)
     return msg
+
+
+def _torque_values(diag: ControllerDiagnostics | None
+                   ) -> tuple[float, float, float, float, bool, bool]:
+    """(left, right, left requested, right requested [N m], left, right saturated) of
+    :func:`wheel_torques` (zero torque when ``diag`` is None)."""
+    if diag is None:
+        return 0.0, 0.0, 0.0, 0.0, False, False
+    tau, req, sat = (np.asarray(a) for a in (diag.tau_nm, diag.tau_requested_nm, diag.saturated))
+    return (float(tau[0]), float(tau[1]), float(req[0]), float(req[1]), bool(sat[0]),
+            bool(sat[1]))
+
+
+_TORQUE_FIELDS = [*stamp_fields(), ("left_nm", "d"), ("right_nm", "d"),
+                  ("left_requested_nm", "d"), ("right_requested_nm", "d"),
+                  ("left_saturated", "?"), ("right_saturated", "?")]
+_ERROR_FIELDS = [*stamp_fields(), *((f, "d") for f in (
+    "e_x_m", "e_y_m", "e_yaw_rad", "e_v_r_mps", "e_v_c_mps", "e_omega_c_radps", "v_c_mps",
+    "omega_c_radps", "icr_x_m")), ("saturated", "?")]
+
+
+class StepMessages:
+    """The controller's per-step /wheel_torques (signed with ``signer`` if given) and
+    /controller/tracking_error as serialised bytes from templates made once by
+    :func:`wheel_torques`, :func:`sign` and :func:`tracking_error`
+    (ductbot_control.ros.cdr_template): the bytes ``serialize_message`` gives for their
+    messages (test/ros/test_cdr_template.py), without building Python messages."""
+
+    def __init__(self, signer: CommandSigner | None) -> None:
+        self.signer = signer
+        template = wheel_torques(0, None)
+        fields = list(_TORQUE_FIELDS)
+        if signer is not None:  # a tag of TAG_BYTES: every signed command's length
+            template.auth_tag = array.array("B", bytes(TAG_BYTES))
+            fields += [("auth_counter", "Q"), *((f"auth_tag[{i}]", "B")
+                                                for i in range(TAG_BYTES))]
+        self._torques = CdrTemplate(template, fields)
+        self._errors: dict[str, CdrTemplate] = {}  # by controller name (a string field)
+
+    def wheel_torques(self, t_ns: int, diag: ControllerDiagnostics | None) -> bytes:
+        """``sign(wheel_torques(t_ns, diag), signer)`` serialised (the signer counts it)."""
+        sec, nanosec = split_stamp(t_ns)
+        values = _torque_values(diag)
+        if self.signer is None:
+            return self._torques.fill(sec, nanosec, *values)
+        counter, tag = self.signer.sign(CommandFields(sec, nanosec, "base_link", *values))
+        return self._torques.fill(sec, nanosec, *values, counter, *tag)
+
+    def tracking_error(self, t_ns: int, diag: ControllerDiagnostics) -> bytes:
+        """:func:`tracking_error` serialised."""
+        template = self._errors.get(diag.controller)
+        if template is None:
+            msg = tracking_error(0, diag)
+            template = self._errors[diag.controller] = CdrTemplate(msg, _ERROR_FIELDS)
+        v_c, v_c_err = np.asarray(diag.v_c), np.asarray(diag.v_c_error)
+        return template.fill(
+            *split_stamp(t_ns), float(diag.e_x_m), float(diag.e_y_m), float(diag.e_yaw_rad),
+            float(diag.e_v_r_mps), float(v_c_err[0]), float(v_c_err[1]), float(v_c[0]),
+            float(v_c[1]), float(diag.icr_x_m), bool(np.any(diag.saturated)))

@@ -146,6 +146,7 @@ class DuctLocalizerNode(Node):
         self.waiting: tuple[int, Odometry] | None = None  # odometry waiting for its gyro
         self.imu: dict[int, float] = {}  # stamp -> gyro z rate
         self.pending: list[tuple[int, int, float]] = []  # (stamp, ranger, reading)
+        self.out = lm.StepMessages()  # /localizer/odom and /tf serialised from templates
         self.estimate_pub = self.create_publisher(Odometry, cfg.estimate_topic,
                                                   qos_for(topics.LOCALIZER_ODOM))
         self.tf_pub = self.create_publisher(TFMessage, topics.TF.name, qos_for(topics.TF))
@@ -225,11 +226,10 @@ class DuctLocalizerNode(Node):
             self.loc.predict((stamp - self.last_stamp_ns) * 1e-9, tw.linear.x, gyro)
         self.last_stamp_ns = stamp
         self.counts["steps"] += 1
-        self.estimate_pub.publish(lm.estimate_odometry(self.loc, stamp))
+        self.estimate_pub.publish(self.out.estimate(self.loc, stamp))
         p = msg.pose.pose
         odom_pose = (p.position.x, p.position.y, cm.yaw_of(p.orientation))  # finite: checked
-        self.tf_pub.publish(TFMessage(transforms=[
-            lm.map_to_odom(self.loc.map_pose(), odom_pose, stamp)]))
+        self.tf_pub.publish(self.out.map_to_odom(self.loc.map_pose(), odom_pose, stamp))
 
     def _publish_diagnostics(self) -> None:
         level, message = self.loc.status()

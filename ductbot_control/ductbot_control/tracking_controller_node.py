@@ -189,6 +189,8 @@ class TrackingControllerNode(Node):
         self.link = OdometryLink(1.0 / self.cfg.first_dt_s)
         self.signer = (CommandSigner(self.cfg.command_key)
                        if self.cfg.command_key is not None else None)
+        # the per-step messages, serialised from templates; signed and counted by self.signer
+        self.out = cm.StepMessages(self.signer)
         self.torque_pub = self.create_publisher(
             WheelTorques, topics.WHEEL_TORQUES.name, qos_for(topics.WHEEL_TORQUES))
         self.error_pub = self.create_publisher(
@@ -279,8 +281,7 @@ class TrackingControllerNode(Node):
         if self.gate.poll(time.monotonic()):
             self.get_logger().error("odometry stale: commanding zero torque")
             # Just after the last odometry stamp: never equal to an answered one.
-            self.torque_pub.publish(cm.sign(cm.wheel_torques(self._time_ns() + 1, None),
-                                            self.signer))
+            self.torque_pub.publish(self.out.wheel_torques(self._time_ns() + 1, None))
             self._publish_diagnostics()
 
     def _warm_up(self, reference: Reference) -> None:
@@ -307,7 +308,7 @@ class TrackingControllerNode(Node):
         verdict, dt_s = self.gate.offer(t_ns, state is not None, self.reference is not None,
                                         time.monotonic())
         if verdict in ANSWERED_WITH_ZERO:
-            self.torque_pub.publish(cm.sign(cm.wheel_torques(t_ns, None), self.signer))
+            self.torque_pub.publish(self.out.wheel_torques(t_ns, None))
         if verdict != ANSWER or state is None or self.reference is None:
             return
         if self.law.arm_ff.mode == "none":
@@ -364,12 +365,12 @@ class TrackingControllerNode(Node):
         t_s = cm.reference_time_s(t_ns, self.reference_start_ns)
         if self.horizon_s is not None and t_s > self.horizon_s + HORIZON_TOLERANCE_S:
             self.beyond_horizon += 1  # the path has ended: hold zero torque
-            self.torque_pub.publish(cm.sign(cm.wheel_torques(t_ns, None), self.signer))
+            self.torque_pub.publish(self.out.wheel_torques(t_ns, None))
             return
         _, diag = self.law.compute(state, self.reference.sample(t_s), dt_s, arm)
-        self.torque_pub.publish(cm.sign(cm.wheel_torques(t_ns, diag), self.signer))
+        self.torque_pub.publish(self.out.wheel_torques(t_ns, diag))
         self.link.command(t_ns * 1e-9, time.time())
-        self.error_pub.publish(cm.tracking_error(t_ns, diag))
+        self.error_pub.publish(self.out.tracking_error(t_ns, diag))
         self.saturated += bool(diag.saturated.any())
 
     def _publish_diagnostics(self) -> None:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from ductbot_control.core.params import PlatformParams
@@ -60,18 +59,20 @@ class DriverOutputs:
                                      float(state.omega_radps), float(state.theta_L_rad),
                                      float(state.theta_R_rad))
 
-    def publish_gyro(self, stamp_ns: int) -> None:
-        """The sampled gyro rate of step ``stamp_ns`` (before /odom)."""
-        self.pubs[topics.IMU.name].publish(sm.imu(self.smp.gyro_radps, self.cfg.gyro, stamp_ns))
+    def publish_gyro(self, out: sm.StepMessages, stamp_ns: int) -> None:
+        """The sampled gyro rate of step ``stamp_ns`` (before /odom), serialised by ``out``
+        (built with this suite's rangers and gyro)."""
+        self.pubs[topics.IMU.name].publish(out.imu(self.smp.gyro_radps, stamp_ns))
 
-    def publish_rangers_and_truth(self, state: PlantState, stamp_ns: int) -> None:
+    def publish_rangers_and_truth(self, out: sm.StepMessages, state: PlantState,
+                                  stamp_ns: int) -> None:
         """The sampled rangers due now and the true pose of step ``stamp_ns`` (the localizer
         fuses a step's readings at the next step: lockstep publishes them after /odom)."""
         for i, reading in self.smp.ranges:
             self.pubs[self.ranger_topics[i].name].publish(
-                sm.range_message(self.suite.sensors[i], reading, stamp_ns))
-        self.pubs[topics.SIM_TRUTH_ODOM.name].publish(sm.truth_odometry(state, stamp_ns))
+                out.range_message(i, reading, stamp_ns))
+        self.pubs[topics.SIM_TRUTH_ODOM.name].publish(out.odometry(state, stamp_ns, truth=True))
 
-    def odometry(self, stamp_ns: int) -> Odometry:
-        """The driver's /odom of the step just sampled."""
-        return sm.wheel_odometry(self.suite.odometry, stamp_ns)
+    def odometry(self, out: sm.StepMessages, stamp_ns: int) -> bytes:
+        """The driver's /odom of the step just sampled, serialised."""
+        return out.wheel_odometry(self.suite.odometry, stamp_ns)

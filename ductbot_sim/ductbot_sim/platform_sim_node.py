@@ -26,7 +26,6 @@ from typing import Any
 import numpy as np
 import rclpy
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 
 from ductbot_control.core.sequence_gaps import SequenceGaps
 from ductbot_control.ros import topics
@@ -130,6 +129,7 @@ class PlatformSim(Node):
                 self.destroy_publisher(self.pubs.pop(legacy.name))
             self.driver = drv.DriverOutputs(self, cfg.driver, cfg.plant.platform, cfg.duct,
                                             cfg.dt_s, cfg.initial_pose, cfg.seed, self.pubs)
+        self.out = self._step_messages(cfg)
         if cfg.duct is not None:
             self.pubs[topics.DUCT_MARKERS.name].publish(sm.duct_markers(cfg.duct, 0))
         # lockstep: a slow tick only for readiness and the command timeout (each executor wake-up
@@ -144,6 +144,14 @@ class PlatformSim(Node):
                                          max_range_m=max_range)
                      for s in default_sensors(cfg.plant.platform))
 
+    def _step_messages(self, cfg: SimConfig) -> sm.StepMessages:
+        """The per-step message templates (rebuilt when a parameter changes a constant)."""
+        if self.driver is None:
+            return sm.StepMessages(cfg.plant.brush, cfg.plant.platform.static_wheel_loads_n,
+                                   self.sensors, None)
+        return sm.StepMessages(cfg.plant.brush, cfg.plant.platform.static_wheel_loads_n,
+                               self.driver.suite.sensors, self.driver.cfg.gyro)
+
     def _on_params(self, old: SimConfig, cfg: SimConfig) -> None:
         """Post-set: rebuild only what the change touches (the plant state is kept)."""
         self.cfg = cfg
@@ -156,6 +164,7 @@ class PlatformSim(Node):
         self.watchdog.timeout_s = cfg.command_timeout_s
         if cfg.commander_node != old.commander_node:
             self.commander.set_commander(cfg.commander_node)
+        self.out = self._step_messages(cfg)
 
     # --- readiness and stepping ---------------------------------------------------------------
     def _matched(self, name: str, required: int) -> bool:
@@ -285,37 +294,36 @@ class PlatformSim(Node):
             self.driver.sample(self.state)
         if self.cfg.time_mode == "lockstep":
             if self.driver is not None:
-                self.driver.publish_gyro(stamp_ns)
+                self.driver.publish_gyro(self.out, stamp_ns)
             self._publish_odometry(stamp_ns)
             truth = self._publish_brush_state(stamp_ns)
             self._publish_clock(stamp_ns)
             if self.driver is not None:
-                self.driver.publish_rangers_and_truth(self.state, stamp_ns)
+                self.driver.publish_rangers_and_truth(self.out, self.state, stamp_ns)
             self._publish_other_outputs(truth, stamp_ns)
         else:
             self._publish_clock(stamp_ns)
             if self.driver is not None:  # the step's gyro and rangers before its /odom
-                self.driver.publish_gyro(stamp_ns)
-                self.driver.publish_rangers_and_truth(self.state, stamp_ns)
+                self.driver.publish_gyro(self.out, stamp_ns)
+                self.driver.publish_rangers_and_truth(self.out, self.state, stamp_ns)
             self._publish_other_outputs(self._publish_brush_state(stamp_ns), stamp_ns)
             self._publish_odometry(stamp_ns)
 
     def _publish_clock(self, stamp_ns: int) -> None:
-        self.pubs[topics.CLOCK.name].publish(Clock(clock=sm.stamp(stamp_ns)))
+        self.pubs[topics.CLOCK.name].publish(self.out.clock(stamp_ns))
 
     def _publish_brush_state(self, stamp_ns: int) -> PlantOutputs:
         """The arm state of step k; returns the step's truth (the other outputs use it)."""
         cfg = self.cfg
         truth = observe(self.state, PlantInputs(tau_cmd_nm=np.asarray(self.applied_nm)),
                         cfg.plant)
-        self.pubs[topics.BRUSH_STATE.name].publish(sm.brush_state(
-            truth, cfg.plant.brush, cfg.plant.platform.static_wheel_loads_n, stamp_ns))
+        self.pubs[topics.BRUSH_STATE.name].publish(self.out.brush_state(truth, stamp_ns))
         return truth
 
     def _publish_odometry(self, stamp_ns: int) -> None:
-        self.pubs[topics.ODOM.name].publish(sm.odometry(self.state, stamp_ns)
+        self.pubs[topics.ODOM.name].publish(self.out.odometry(self.state, stamp_ns)
                                             if self.driver is None
-                                            else self.driver.odometry(stamp_ns))
+                                            else self.driver.odometry(self.out, stamp_ns))
         now = time.monotonic()
         if len(self.odom_published_ns) > 1000:  # unanswered stamps: forget the oldest
             self.odom_published_ns.pop(next(iter(self.odom_published_ns)))
@@ -334,12 +342,12 @@ class PlatformSim(Node):
             contact = bool(footprint_contact(cfg.duct, pose, cfg.plant.platform))
             if self.driver is None:  # outputs: driver publishes its own rangers
                 readings = ranges(cfg.duct, pose, self.sensors, self.sensor_rng)
-                for sensor, topic, reading in zip(self.sensors, (
-                        topics.ULTRASONIC_LEFT, topics.ULTRASONIC_RIGHT), readings, strict=True):
-                    self.pubs[topic.name].publish(sm.range_message(sensor, reading, stamp_ns))
-        self.pubs[topics.JOINT_STATES.name].publish(sm.joint_states(state, stamp_ns))
+                for i, (topic, reading) in enumerate(zip((
+                        topics.ULTRASONIC_LEFT, topics.ULTRASONIC_RIGHT), readings, strict=True)):
+                    self.pubs[topic.name].publish(self.out.range_message(i, reading, stamp_ns))
+        self.pubs[topics.JOINT_STATES.name].publish(self.out.joint_states(state, stamp_ns))
         self.pubs[topics.SIM_TRUTH.name].publish(
-            sm.plant_truth(state, truth, self.applied_nm, contact, stamp_ns))
+            self.out.plant_truth(state, truth, self.applied_nm, contact, stamp_ns))
         steps_per_s = max(1, round(1e9 / cfg.period_ns))
         if self.k % steps_per_s == 0 and not self.finished:
             self._publish_diagnostics()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Sequence
@@ -10,10 +11,12 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
 from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, Range
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
+from ductbot_control.ros.cdr_template import CdrTemplate, split_stamp, stamp_fields
 from ductbot_msgs.msg import BrushState, PlantTruth
 from ductbot_sim.core.brush import BrushParams
 from ductbot_sim.core.duct import Duct, UltrasonicSensor
@@ -150,3 +153,119 @@ def duct_markers(duct: Duct, stamp_ns: int) -> MarkerArray:
     marker.points = [Point(x=float(p[0]), y=float(p[1]), z=0.0)
                      for segment in duct.walls_m for p in segment]
     return MarkerArray(markers=[marker])
+
+
+# --- serialised per-step messages -------------------------------------------------------------
+_ODOM_FIELDS = [*stamp_fields(), ("pose.pose.position.x", "d"), ("pose.pose.position.y", "d"),
+                ("pose.pose.orientation.z", "d"), ("pose.pose.orientation.w", "d"),
+                ("twist.twist.linear.x", "d"), ("twist.twist.linear.y", "d"),
+                ("twist.twist.angular.z", "d")]
+_WHEELS = range(len(WHEEL_JOINTS))
+
+
+def _zero_state() -> PlantState:
+    return PlantState(**{f.name: 0.0 for f in dataclasses.fields(PlantState)})
+
+
+class StepMessages:
+    """The simulator's per-step messages as serialised bytes, from templates made once by the
+    builders above (ductbot_control.ros.cdr_template): the bytes ``serialize_message`` gives
+    for the builders' messages (test/ros/test_cdr_template.py), without building a Python
+    message per step. Publishers take them as they are (``publish(bytes)``).
+
+    Parameters
+    ----------
+    brush
+        The brush parameters (``arm_period_s`` is constant in /brush/state).
+    static_loads_n
+        Each wheel's static vertical load [N] (subtracted in /brush/state).
+    sensors
+        The rangers, in the order of the readings' indices.
+    gyro
+        The gyro (``outputs: driver``; None without one).
+    """
+
+    def __init__(self, brush: BrushParams, static_loads_n: np.ndarray,
+                 sensors: Sequence[UltrasonicSensor], gyro: GyroParams | None) -> None:
+        zero = _zero_state()
+        self.static_loads_n = np.asarray(static_loads_n, float)
+        self._odom = CdrTemplate(odometry(zero, 0), _ODOM_FIELDS)
+        self._truth_odom = CdrTemplate(truth_odometry(zero, 0), _ODOM_FIELDS)
+        self._wheel_odom: dict[tuple[float, float], CdrTemplate] = {}
+        self._clock = CdrTemplate(Clock(), [("clock.sec", "i"), ("clock.nanosec", "I")])
+        self._joints = CdrTemplate(joint_states(zero, 0), [
+            *stamp_fields(), *((f"position[{i}]", "d") for i in _WHEELS),
+            *((f"velocity[{i}]", "d") for i in _WHEELS)])
+        self._brush = CdrTemplate(BrushState(header=header(0, BASE_FRAME),
+                                             arm_period_s=float(brush.arm_period_s)), [
+            *stamp_fields(), ("arm_angle_rad", "d"), ("arm_rate_radps", "d"),
+            ("normal_force_n", "d"), ("nominal_force_n", "d"),
+            *((f"wheel_vertical_load_change_n[{i}]", "d") for i in _WHEELS),
+            *((f"wheel_lateral_load_n[{i}]", "d") for i in _WHEELS),
+            ("lateral_push_n", "d"), ("cm_lateral_offset_m", "d")])
+        self._truth = CdrTemplate(PlantTruth(header=header(0, BASE_FRAME)), [
+            *stamp_fields(), ("v_x_mps", "d"), ("v_y_mps", "d"), ("omega_radps", "d"),
+            *((f"slip_ratio[{i}]", "d") for i in _WHEELS), ("icr_x_m", "d"), ("icr_y_m", "d"),
+            ("left_applied_nm", "d"), ("right_applied_nm", "d"), ("wall_contact", "?")])
+        self._ranges = [CdrTemplate(range_message(s, 0.0, 0), [*stamp_fields(), ("range", "f")])
+                        for s in sensors]
+        self._imu = (CdrTemplate(imu(0.0, gyro, 0), [*stamp_fields(),
+                                                      ("angular_velocity.z", "d")])
+                     if gyro is not None else None)
+
+    def odometry(self, state: PlantState, stamp_ns: int, truth: bool = False) -> bytes:
+        """:func:`odometry` (``truth``: :func:`truth_odometry`)."""
+        yaw = float(state.yaw_rad)
+        return (self._truth_odom if truth else self._odom).fill(
+            *split_stamp(stamp_ns), float(state.x_m), float(state.y_m), math.sin(0.5 * yaw),
+            math.cos(0.5 * yaw), float(state.v_x_mps), float(state.v_y_mps),
+            float(state.omega_radps))
+
+    def wheel_odometry(self, odo: OdometryReading, stamp_ns: int) -> bytes:
+        """:func:`wheel_odometry`."""
+        key = (odo.params.pose_variance, odo.params.twist_variance)
+        template = self._wheel_odom.get(key)
+        if template is None:
+            template = self._wheel_odom[key] = CdrTemplate(wheel_odometry(
+                dataclasses.replace(odo, x_m=0.0, y_m=0.0, yaw_rad=0.0, v_x_mps=0.0,
+                                    omega_radps=0.0), 0), _ODOM_FIELDS)
+        return template.fill(*split_stamp(stamp_ns), odo.x_m, odo.y_m,
+                             math.sin(0.5 * odo.yaw_rad), math.cos(0.5 * odo.yaw_rad),
+                             odo.v_x_mps, 0.0, odo.omega_radps)
+
+    def clock(self, stamp_ns: int) -> bytes:
+        return self._clock.fill(*split_stamp(stamp_ns))
+
+    def imu(self, rate_radps: float, stamp_ns: int) -> bytes:
+        """:func:`imu` with the gyro given at construction."""
+        assert self._imu is not None, "StepMessages built without a gyro"
+        return self._imu.fill(*split_stamp(stamp_ns), float(rate_radps))
+
+    def joint_states(self, state: PlantState, stamp_ns: int) -> bytes:
+        """:func:`joint_states`."""
+        left, right = float(state.theta_L_rad), float(state.theta_R_rad)
+        w_left, w_right = float(state.omega_L_radps), float(state.omega_R_radps)
+        return self._joints.fill(*split_stamp(stamp_ns), left, right, right, left,
+                                 w_left, w_right, w_right, w_left)
+
+    def range_message(self, index: int, reading_m: float, stamp_ns: int) -> bytes:
+        """:func:`range_message` of ranger ``index``."""
+        return self._ranges[index].fill(*split_stamp(stamp_ns), float(reading_m))
+
+    def brush_state(self, truth: PlantOutputs, stamp_ns: int) -> bytes:
+        """:func:`brush_state` with the brush and static loads given at construction."""
+        b = truth.brush
+        return self._brush.fill(
+            *split_stamp(stamp_ns), float(b.theta_rad), float(b.theta_dot_radps),
+            float(b.F_s_n), float(b.F_p_n),
+            *(np.asarray(b.F_z_n, float) - self.static_loads_n).tolist(),
+            *np.asarray(b.F_y_n, float).tolist(), -float(b.f_y_n), float(b.W_L_m))
+
+    def plant_truth(self, state: PlantState, truth: PlantOutputs, applied_nm: Sequence[float],
+                    wall_contact: bool, stamp_ns: int) -> bytes:
+        """:func:`plant_truth`."""
+        return self._truth.fill(
+            *split_stamp(stamp_ns), float(state.v_x_mps), float(state.v_y_mps),
+            float(state.omega_radps), *np.asarray(truth.slip_ratio, float).tolist(),
+            float(truth.icr_x_m), float(truth.icr_y_m), float(applied_nm[0]),
+            float(applied_nm[1]), bool(wall_contact))

@@ -15,13 +15,16 @@ RANGERS = ("front_left", "rear_left", "front_right", "rear_right")  # the node's
 @pytest.fixture
 def node(ros_env: dict[str, str]) -> Iterator[Any]:
     import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
 
     from ductbot_control.duct_localizer_node import DuctLocalizerNode
 
     rclpy.init(domain_id=int(ros_env["ROS_DOMAIN_ID"]))
     n = DuctLocalizerNode()
     n.published = []
-    n.estimate_pub.publish = n.published.append  # capture instead of DDS
+    # capture instead of DDS (the node publishes the estimate serialised: read it back)
+    n.estimate_pub.publish = lambda data: n.published.append(deserialize_message(data, Odometry))
     yield n
     n.destroy_node()
     rclpy.try_shutdown()

@@ -6,7 +6,11 @@
    step-0 status to its finish; ``rtf`` = sim s / that wall time.
 2. A bare rclpy ping-pong between two processes (Odometry out, WheelTorques back, one at a
    time: the floor of a lockstep step): ``pingpong_exchanges_per_s``; ``ratio`` = 1 / 2.
-   Goal: ratio >= 0.5 (RTF >= 10x).
+   Goal: ratio >= 0.5 (RTF >= 10x). The lockstep run's hops, from the publishers' DDS send
+   times of the samples of one stamp (ductbot_bringup.bench.hops): ``lockstep_hop_p50_ms``
+   and ``lockstep_hop_p99_ms`` by hop: ``odom_to_estimate`` (transport + localizer),
+   ``estimate_to_torque`` (transport + controller), ``odom_to_torque`` (both) and
+   ``torque_to_odom`` (transport + the simulator's step up to its next /odom).
 3. Realtime: the same graph on wall-clock timers for ``--realtime-duration-s``; the simulator
    measures odometry-publish to command-arrival (DDS reception) latency:
    ``realtime_latency_p50_ms`` and
@@ -38,6 +42,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from ductbot_bringup.bench.hops import HopProbe
 from ductbot_bringup.bench.kinds import kind_parser, print_result
 from ductbot_bringup.graph.bringup import Bringup, GraphRun, RunFailed
 from ductbot_bringup.graph.kernels import warm_node_kernels
@@ -94,6 +99,35 @@ class _RssBringup(Bringup):
             if rss is not None:
                 self.rss_start_mb.setdefault(proc.name, rss)
                 self.rss_end_mb[proc.name] = rss
+
+
+class _HopBringup(Bringup):
+    """A bringup whose probe also measures the lockstep hops (bench/hops.py) once the
+    simulator is stepping; ``hops`` holds the percentiles after the run."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.hop_probe: HopProbe | None = None
+        self.hops: dict[str, dict[str, float]] = {"p50": {}, "p99": {}}
+
+    def _check_alive(self) -> None:
+        super()._check_alive()
+        probe = getattr(self, "probe", None)
+        if probe is None or probe.first_status_wall is None:
+            return
+        if self.hop_probe is None:
+            scenario = self.run.scenario
+            self.hop_probe = HopProbe(probe.context, round(1e9 / scenario.control_rate_hz),
+                                      scenario.feedback == "localizer")
+        self.hop_probe.take()
+
+    def stop(self, prompt: bool = False) -> dict[str, int]:
+        if self.hop_probe is not None:  # before the probe's context goes
+            self.hop_probe.take()
+            self.hops = self.hop_probe.percentiles_ms()
+            self.hop_probe.close()
+            self.hop_probe = None
+        return super().stop(prompt)
 
 
 def _rss_mb(pid: int) -> float | None:
@@ -193,7 +227,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         with tempfile.TemporaryDirectory(prefix="ductbot-bench-") as tmp:
             root = Path(tmp)
-            lock = _graph(root / "lockstep", lease.domain_id, "lockstep", args.duration_s)
+            lock = _graph(root / "lockstep", lease.domain_id, "lockstep", args.duration_s,
+                          _HopBringup)
+            assert isinstance(lock, _HopBringup)
             probe = lock.probe
             assert probe.first_status_wall is not None and probe.finished_wall is not None
             wall = probe.finished_wall - probe.first_status_wall
@@ -206,6 +242,8 @@ def run(args: argparse.Namespace) -> int:
                 "rtf": args.duration_s / wall,
                 "lockstep_sim_s": args.duration_s,
                 "lockstep_wall_s": wall,
+                "lockstep_hop_p50_ms": lock.hops["p50"],
+                "lockstep_hop_p99_ms": lock.hops["p99"],
             })
             result.update(_realtime(root / "realtime", lease.domain_id,
                                     args.realtime_duration_s, ""))
@@ -235,6 +273,9 @@ def run(args: argparse.Namespace) -> int:
     def lines(r: Mapping[str, Any]) -> Iterator[str]:
         yield (f"lockstep:  {steps} steps in {wall:.1f} s wall -> "
                f"{r['lockstep_steps_per_s']:.0f} steps/s, real-time factor {r['rtf']:.1f}x")
+        hops = ", ".join(f"{hop} {ms:.2f}/{r['lockstep_hop_p99_ms'][hop]:.2f}"
+                         for hop, ms in r["lockstep_hop_p50_ms"].items())
+        yield f"hops:      p50/p99 [ms] {hops}"
         yield (f"ping-pong: {r['pingpong_exchanges_per_s']:.0f} exchanges/s -> ratio "
                f"{r['ratio']:.2f} (goal >= {RATIO_GOAL})")
         for suffix, what in (("", "quiet"), ("_loaded", f"{args.hogs} CPU hogs")):
