@@ -3,6 +3,7 @@ whether the kernels came from a cold cache, a warm one or ran as plain Python.""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -15,6 +16,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 from ductbot_bringup.offline.runner import run_batch, run_scenario
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
+from ductbot_bringup.offline.sensing import scenario_sensing
 
 SHORT = "duration_s=1.0"
 # every kind of scenario parameter differs between these elements
@@ -139,6 +141,14 @@ def test_closed_loop_rejects_inconsistent_inputs() -> None:
         closed_loop([plant], [ctrl], [ref], one, np.zeros((1, 1)), 0, 0.01)
     with pytest.raises(ValueError, match="not a multiple of physics_dt_s"):
         closed_loop([plant], [ctrl], [ref], one, np.zeros((1, 10)), 10, 0.0015)
+    # a sensing entry must name sensed feedback (its records are not NaN-filled: the loop
+    # writes every row of a sensed element); the truth is no entry (None)
+    sensing = scenario_sensing(load_scenario("default", ["duration_s=0.1",
+                                                         "feedback=localizer"]))
+    assert sensing is not None
+    with pytest.raises(ValueError, match="sensing feedback must be"):
+        closed_loop([plant], [ctrl], [ref], one, np.zeros((1, 10)), 10, 0.01,
+                    sensing=[dataclasses.replace(sensing, feedback="truth")])
 
 
 def test_the_cache_dir_applies_although_numba_was_imported_first() -> None:

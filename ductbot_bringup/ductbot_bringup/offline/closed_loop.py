@@ -115,7 +115,7 @@ from ductbot_sim.core.sensor_kernels import (
 
 __all__ = ["FEEDBACK_CODES", "RS_PSI_D", "RS_RANGE", "RS_S", "RS_STATUS", "RS_STD_PSI_D",
            "RS_STD_Y_D", "RS_Y_D", "Record", "Sensing", "closed_loop", "control_step",
-           "loop_batch", "loop_block", "sense_period"]
+           "duct_frame_batch", "duct_frames", "loop_batch", "loop_block", "sense_period"]
 
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
@@ -260,6 +260,19 @@ def loop_batch(prows, crows, rrows, srows, lrows, walls, n_walls, tables, n_tabl
                    dt_s, n_sub[i], rec_x, rec_ref, rec_d, rec_fb, rec_sense)
 
 
+@parallel_kernel
+def duct_frame_batch(tables, n_table, step_m, x, members, sense, truth, est):
+    """The duct-frame views of a batch's localizer runs, elements in parallel: ``truth[i]``
+    the recorded states ``x[members[i]]`` in the duct frame (``duct_map.map_to_frenet_rows``),
+    ``est[i]`` the localizer's (s, y_d, psi_d) of ``sense[i]`` in the map frame
+    (``frenet_to_map_rows``), on the map ``tables[i, :n_table[i]]`` of step ``step_m[i]``
+    [m]. Each element reads and writes its own rows: the same result in any batch."""
+    for i in prange(members.shape[0]):
+        table = tables[i, :n_table[i]]
+        truth[i] = duct_map.map_to_frenet_rows(table, step_m[i], x[members[i], :, X_X:X_YAW + 1])
+        est[i] = duct_map.frenet_to_map_rows(table, step_m[i], sense[i, :, RS_S:RS_PSI_D + 1])
+
+
 @dataclass(frozen=True)
 class Sensing:
     """The sensors and localizer of one element whose controller does not run on the truth
@@ -314,6 +327,20 @@ def _padded(rows: Sequence[Array]) -> Array:
     return out
 
 
+def duct_frames(rec: Record, members: Sequence[int], maps: Sequence[duct_map.DuctMap]
+                ) -> tuple[Array, Array]:
+    """:func:`duct_frame_batch` of the sensed elements ``members`` of ``rec`` on their duct
+    ``maps``: (truth, est), each (len(members), n, 3)."""
+    n = rec.x.shape[1]
+    truth, est = np.empty((len(members), n, 3)), np.empty((len(members), n, 3))
+    idx = np.array(members, dtype=np.int64)
+    duct_frame_batch(_padded([m.table for m in maps]),
+                     np.array([len(m.table) for m in maps], dtype=np.int64),
+                     np.array([m.step_m for m in maps], dtype=float), rec.x, idx,
+                     np.ascontiguousarray(rec.sense[rec.sensed[idx]]), truth, est)
+    return truth, est
+
+
 def _sensing_arrays(sensing: Sequence[Sensing | None], n_steps: int) -> dict[str, NDArray[Any]]:
     """The batch's sensing arguments of :func:`loop_batch` (one dummy row if none is sensed)."""
     n_el = len(sensing)
@@ -327,10 +354,18 @@ def _sensing_arrays(sensing: Sequence[Sensing | None], n_steps: int) -> dict[str
                     np.zeros((1, N_NOISE)))
     full = [s or dummy for s in sensing]
     for s in sensed_list:
+        if s.feedback not in ("wheel_odometry", "localizer"):
+            raise ValueError(f"sensing feedback must be wheel_odometry or localizer (None: the "
+                             f"truth), got {s.feedback!r}")
         if s.noise.shape != (n_steps, N_NOISE):
             raise ValueError(f"sensing noise must be ({n_steps}, {N_NOISE}), got {s.noise.shape}")
     some = sensed_list or [dummy]
     m = 1 if not sensed_list else n_steps
+    # a sensed element writes every row of its records (control_step): no NaN fill needed
+
+    def record(shape: tuple[int, ...]) -> Array:
+        return np.empty(shape) if sensed_list else np.full(shape, np.nan)
+
     return {
         "srows": np.stack([s.sensor_row for s in full]),
         "lrows": np.stack([s.localizer_row for s in full]),
@@ -346,8 +381,8 @@ def _sensing_arrays(sensing: Sequence[Sensing | None], n_steps: int) -> dict[str
         "lP": np.stack([s.P for s in full]),
         "ls": np.stack([s.localizer_state for s in full]),
         "noise": np.stack([s.noise for s in some]),
-        "rec_fb": np.full((len(some), m, 6), np.nan),
-        "rec_sense": np.full((len(some), m, N_SENSE), np.nan),
+        "rec_fb": record((len(some), m, 6)),
+        "rec_sense": record((len(some), m, N_SENSE)),
     }
 
 

@@ -23,19 +23,17 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from ductbot_bringup.offline.closed_loop import (
-    RS_PSI_D,
     RS_RANGE,
-    RS_S,
     RS_STATUS,
     RS_STD_Y_D,
     RS_Y_D,
     Record,
     closed_loop,
+    duct_frames,
 )
 from ductbot_bringup.offline.scenario import Scenario
 from ductbot_bringup.offline.sensing import scenario_sensing, sensor_config
@@ -54,10 +52,10 @@ from ductbot_control.core.control_law import (
     D_VC_ERR_W,
     D_VC_ERR_X,
 )
-from ductbot_control.core.duct_map import frenet_to_map_rows, map_to_frenet_rows
+from ductbot_control.core.duct_map import DuctMap
 from ductbot_control.core.references import SAMPLE_FIELDS
-from ductbot_sim.core.duct import footprint_contact, ranges
-from ductbot_sim.core.plant import PlantInputs, initial_state, observe
+from ductbot_sim.core.duct import Duct, footprint_contact, ranges
+from ductbot_sim.core.plant import PlantInputs, PlantParams, PlantState, initial_state, observe
 from ductbot_sim.core.sensors import ranger_layout
 
 Progress = Callable[[int, int], None]
@@ -108,6 +106,22 @@ def run_batch(scenarios: Sequence[Scenario], progress: Progress | None = None,
     return [r for r in results if r is not None]
 
 
+@dataclass(frozen=True)
+class _Parts:
+    """What a scenario's element and series need, built once per run."""
+
+    plant: PlantParams
+    duct_map: DuctMap | None
+    duct: Duct | None
+
+
+def _parts(scenario: Scenario) -> _Parts:
+    platform = scenario.build_platform_params()
+    duct_map = scenario.build_duct_map()
+    return _Parts(scenario.build_plant_params(platform), duct_map,
+                  scenario.build_duct(duct_map) if duct_map is not None else None)
+
+
 def _run_group(
     scenarios: Sequence[Scenario], progress: Progress | None, done: int, total: int,
     with_ranges: bool = True,
@@ -115,9 +129,9 @@ def _run_group(
     start = time.perf_counter()
     s0 = scenarios[0]
     n, dt = s0.n_steps, s0.dt_s
-    platforms = [s.build_platform_params() for s in scenarios]
-    plants = [s.build_plant_params(p) for s, p in zip(scenarios, platforms, strict=True)]
-    controllers = [s.build_controller(p) for s, p in zip(scenarios, platforms, strict=True)]
+    parts = [_parts(s) for s in scenarios]
+    plants = [p.plant for p in parts]
+    controllers = [s.build_controller(p.platform) for s, p in zip(scenarios, plants, strict=True)]
     rngs = [s.rngs() for s in scenarios]
     # Eq. (13)'s r_n, one per period: each brush generator's stream drawn up front
     r_n = np.stack([r[0].uniform(0.0, 1.0, size=n) for r in rngs])
@@ -125,40 +139,54 @@ def _run_group(
                      for s in scenarios])
     initial = initial_state(pose[:, 0], pose[:, 1], pose[:, 2])
     chunk_progress = None if progress is None else (lambda k, _n: progress(done + k, total))
+    sensing = [scenario_sensing(s, platform=p.plant.platform, duct_map=p.duct_map)
+               for s, p in zip(scenarios, parts, strict=True)]
     rec = closed_loop(plants, controllers, [s.build_reference() for s in scenarios], initial,
-                      r_n, n, dt, chunk_progress, [scenario_sensing(s) for s in scenarios])
+                      r_n, n, dt, chunk_progress, sensing)
     t_grid = np.arange(n) * dt
+    # the localizer runs' duct-frame truth and map-frame estimate: one parallel compiled call
+    located = {b: p.duct_map for b, p in enumerate(parts)
+               if rec.sensed[b] >= 0 and p.duct_map is not None}
+    truth, est = duct_frames(rec, list(located), list(located.values())) if located \
+        else (np.empty((0, n, 3)), np.empty((0, n, 3)))
+    frames = {b: (truth[i], est[i]) for i, b in enumerate(located)}
     results = []
     for b, s in enumerate(scenarios):
-        results.append(_series(s, plants[b], rec, b, t_grid, rngs[b][1] if with_ranges else None))
+        results.append(_series(s, parts[b], rec, b, t_grid, rngs[b][1] if with_ranges else None,
+                               frames.get(b)))
     wall = time.perf_counter() - start
     return [RunResult(scenario=s, series=series, wall_time_s=wall, batch_size=len(scenarios))
             for s, series in zip(scenarios, results, strict=True)]
 
 
-def _series(scenario: Scenario, params: Any, rec: Record, b: int, t_grid: np.ndarray,
-            sensor_rng: np.random.Generator | None) -> dict[str, np.ndarray]:
+def _series(scenario: Scenario, parts: _Parts, rec: Record, b: int, t_grid: np.ndarray,
+            sensor_rng: np.random.Generator | None,
+            frame: tuple[np.ndarray, np.ndarray] | None) -> dict[str, np.ndarray]:
     """Element b's series: recorded loop rows, then truth and sensing from its states (no
-    post-hoc ranges without ``sensor_rng``)."""
-    states = rec.state(b)
-    diag = rec.diag[b]
-    ref = {name: rec.ref[b][:, j] for j, name in enumerate(SAMPLE_FIELDS)}
-    tau_req = diag[:, [D_TAU_REQ_L, D_TAU_REQ_R]]
-    truth = observe(states, PlantInputs(tau_cmd_nm=tau_req), params)
+    post-hoc ranges without ``sensor_rng``; ``frame``: a localizer run's duct-frame truth
+    and map-frame estimate, ``closed_loop.duct_frames``). The records are transposed once
+    per element (rows of one quantity, contiguous), so a column is a view of its element's
+    block, not a copy, and the series keeps no other element's records alive."""
+    params = parts.plant
+    x, diag, ref_rows = (np.ascontiguousarray(a[b].T) for a in (rec.x, rec.diag, rec.ref))
+    states = PlantState(*x)
+    ref = dict(zip(SAMPLE_FIELDS, ref_rows, strict=True))
+    truth = observe(states, PlantInputs(tau_cmd_nm=np.stack(
+        [diag[D_TAU_REQ_L], diag[D_TAU_REQ_R]], axis=-1)), params)
     out: dict[str, np.ndarray] = {
         "t_s": t_grid, "x_m": states.x_m, "y_m": states.y_m, "yaw_rad": states.yaw_rad,
         "v_x_mps": states.v_x_mps, "v_y_mps": states.v_y_mps, "omega_radps": states.omega_radps,
         "omega_L_radps": states.omega_L_radps, "omega_R_radps": states.omega_R_radps,
         **{col: ref[name] for col, name in _REF_COLUMNS.items()},
         "e_omega_r_radps": ref["omega_radps"] - states.omega_radps,
-        **{col: diag[:, j] for col, j in _DIAG_COLUMNS.items()},
+        **{col: diag[j] for col, j in _DIAG_COLUMNS.items()},
         "tau_L_nm": truth.tau_applied_nm[:, 0], "tau_R_nm": truth.tau_applied_nm[:, 1],
         "slip_1": truth.slip_ratio[:, 0], "slip_2": truth.slip_ratio[:, 1],
         "slip_3": truth.slip_ratio[:, 2], "slip_4": truth.slip_ratio[:, 3],
         "icr_x_m": truth.icr_x_m, "icr_y_m": truth.icr_y_m,
         "F_s_n": truth.brush.F_s_n, "theta_rad": truth.brush.theta_rad,
     }
-    duct = scenario.build_duct()
+    duct = parts.duct
     if duct is not None:
         poses = states.pose  # (n, 3)
         out["wall_contact"] = footprint_contact(duct, poses, params.platform).astype(float)
@@ -167,38 +195,35 @@ def _series(scenario: Scenario, params: Any, rec: Record, b: int, t_grid: np.nda
             r = ranges(duct, poses, scenario.build_sensors(params.platform), sensor_rng)
             out["range_left_m"], out["range_right_m"] = r[:, 0], r[:, 1]
     if rec.sensed[b] >= 0:
-        out.update(_sensed_columns(scenario, rec, b, out))
-    return {name: np.array(v, dtype=float) for name in COLUMN_NAMES
+        out.update(_sensed_columns(scenario, parts, rec, b, out, frame))
+    # np.asarray: the float columns above are already the element's own arrays (no copy)
+    return {name: np.asarray(v, dtype=float) for name in COLUMN_NAMES
             if (v := out.get(name)) is not None}
 
 
-def _sensed_columns(scenario: Scenario, rec: Record, b: int,
-                    out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+def _sensed_columns(scenario: Scenario, parts: _Parts, rec: Record, b: int,
+                    out: dict[str, np.ndarray],
+                    frame: tuple[np.ndarray, np.ndarray] | None) -> dict[str, np.ndarray]:
     """A sensed element's columns: the true Eq. (16) errors (the controller's own are of its
-    feedback), the pose it ran on, the rangers' readings and, with a duct, the localizer's
-    estimate against the truth in the duct frame."""
-    fb, sense = rec.fb[rec.sensed[b]], rec.sense[rec.sensed[b]]
+    feedback), the pose it ran on, the rangers' readings and, with a duct map (``frame``:
+    the true pose in the duct frame, the localizer's estimate in the map frame), the
+    localizer's estimate against the truth."""
+    fb, sense = (np.ascontiguousarray(a[rec.sensed[b]].T) for a in (rec.fb, rec.sense))
     e_x, e_y, e_yaw = tracking_error(out["x_m"], out["y_m"], out["yaw_rad"], out["x_r_m"],
                                      out["y_r_m"], out["yaw_r_rad"])
-    cols = {"e_x_m": e_x, "e_y_m": e_y, "e_yaw_rad": e_yaw, "x_est_m": fb[:, 0],
-            "y_est_m": fb[:, 1], "yaw_est_rad": fb[:, 2]}
-    layout = ranger_layout(sensor_config(scenario).rangers, scenario.build_platform_params())
+    cols = {"e_x_m": e_x, "e_y_m": e_y, "e_yaw_rad": e_yaw, "x_est_m": fb[0],
+            "y_est_m": fb[1], "yaw_est_rad": fb[2]}
+    layout = ranger_layout(sensor_config(scenario).rangers, parts.plant.platform)
     for j, sensor in enumerate(layout):
-        cols[f"range_{sensor.name}_m"] = sense[:, RS_RANGE + j]
-    duct_map = scenario.build_duct_map()
-    if duct_map is not None:
-        table, step = duct_map.table, duct_map.step_m
-        # one compiled call per series (per-sample calls cost as much as the loop itself)
-        truth = map_to_frenet_rows(table, step, np.stack([out["x_m"], out["y_m"],
-                                                          out["yaw_rad"]], axis=-1))
-        est = frenet_to_map_rows(table, step, np.ascontiguousarray(
-            sense[:, [RS_S, RS_Y_D, RS_PSI_D]], dtype=float))
+        cols[f"range_{sensor.name}_m"] = sense[RS_RANGE + j]
+    if frame is not None:
+        truth, est = frame
         # the localizer's map-frame error: across the duct (normal at the true s), in yaw
         theta = out["yaw_rad"] - truth[:, 2]
         lateral = (-np.sin(theta) * (est[:, 0] - out["x_m"])
                    + np.cos(theta) * (est[:, 1] - out["y_m"]))
-        cols.update({"y_d_m": truth[:, 1], "y_d_est_m": sense[:, RS_Y_D],
-                     "std_y_d_m": sense[:, RS_STD_Y_D], "localizer_status": sense[:, RS_STATUS],
+        cols.update({"y_d_m": truth[:, 1].copy(), "y_d_est_m": sense[RS_Y_D],
+                     "std_y_d_m": sense[RS_STD_Y_D], "localizer_status": sense[RS_STATUS],
                      "lateral_est_error_m": lateral,
                      "yaw_est_error_rad": wrap_angle(est[:, 2] - out["yaw_rad"])})
     return cols

@@ -225,10 +225,11 @@ class Scenario:
         end = pts[-1] + ext * np.array([math.cos(yaw1), math.sin(yaw1)])
         return make_duct_map(np.vstack([start, pts, end]), self.duct.width_m)
 
-    def build_duct(self) -> Duct | None:
+    def build_duct(self, duct_map: DuctMap | None = None) -> Duct | None:
         """Duct walls of the :meth:`build_duct_map` centre line (mitred polyline); None if
-        the duct is disabled."""
-        duct_map = self.build_duct_map()
+        the duct is disabled. ``duct_map``: that map if already built (the runner's batches
+        build each scenario's map once)."""
+        duct_map = duct_map or self.build_duct_map()
         if duct_map is None:
             return None
         return polyline_duct(duct_map.centreline_m, duct_map.width_m)

@@ -19,12 +19,14 @@ import numpy as np
 from ductbot_bringup.offline.closed_loop import Sensing
 from ductbot_bringup.offline.scenario import Scenario
 from ductbot_control.core import localizer_kernels
+from ductbot_control.core.duct_map import DuctMap
 from ductbot_control.core.localizer import (
     LocalizerParams,
     RangerMount,
     initial_localizer_state,
     localizer_row,
 )
+from ductbot_control.core.params import PlatformParams
 from ductbot_sim.core.duct import UltrasonicSensor
 from ductbot_sim.core.sensors import (
     EncoderParams,
@@ -67,18 +69,21 @@ def ranger_mounts(sensors: tuple[UltrasonicSensor, ...]) -> tuple[RangerMount, .
                              max(s.noise_std_m, 1e-4)) for s in sensors)
 
 
-def scenario_sensing(scenario: Scenario, n_steps: int | None = None) -> Sensing | None:
+def scenario_sensing(scenario: Scenario, n_steps: int | None = None,
+                     platform: PlatformParams | None = None,
+                     duct_map: DuctMap | None = None) -> Sensing | None:
     """The closed loop's :class:`Sensing` of ``scenario`` (None for ``feedback: truth``) over
-    ``n_steps`` periods (default: the scenario's)."""
+    ``n_steps`` periods (default: the scenario's); ``platform`` and ``duct_map``: the
+    scenario's, if already built (default: built here)."""
     if scenario.feedback == "truth":
         return None
     n = scenario.n_steps if n_steps is None else n_steps
     cfg = sensor_config(scenario)
-    platform = scenario.build_platform_params()
+    platform = platform or scenario.build_platform_params()
     p0 = scenario.initial_pose
     pose = (p0.x_m, p0.y_m, p0.yaw_rad)
     srow = sensor_row(cfg.encoder, cfg.gyro, cfg.rangers, platform, scenario.dt_s)
-    duct_map = scenario.build_duct_map()
+    duct_map = duct_map or scenario.build_duct_map()
     mounts = ranger_mounts(ranger_layout(cfg.rangers, platform))
     if duct_map is None:  # wheel odometry without a duct: no localizer runs alongside
         lrow, table = np.zeros(localizer_kernels.N_LOCALIZER_ROW), np.zeros((1, 4))
@@ -88,5 +93,5 @@ def scenario_sensing(scenario: Scenario, n_steps: int | None = None) -> Sensing 
         lrow, table = localizer_row(cfg.localizer, mounts, duct_map), duct_map.table
         x, P, ls = initial_localizer_state(lrow, duct_map, pose)
     return Sensing(scenario.feedback, srow, initial_sensor_state(srow, pose),
-                   wall_array(scenario.build_duct()), lrow, np.array(table), x, P, ls,
+                   wall_array(scenario.build_duct(duct_map)), lrow, np.array(table), x, P, ls,
                    driver_noise(scenario.seed).draw(n))

@@ -217,12 +217,16 @@ def nearest_index_from(table: Array, step_m: float, x_m: float, y_m: float, hint
     if not best < math.inf:  # a NaN table point: the plain pass decides
         return nearest_index(table, x_m, y_m)
     reach = step_m * _STEP_MARGIN
+    # below d2 = (|best| + 2 reach)^2 the skip would be 0 (or 1 at a rounding edge): step on
+    # without the square roots (visiting a point more never changes the result)
+    near = (math.sqrt(best) + 2.0 * reach) ** 2
     i = 0
     while i < n:
         d2 = (table[i, 0] - x_m) ** 2 + (table[i, 1] - y_m) ** 2
         if d2 < best or (d2 == best and i < i_best):
             best, i_best = d2, i
-        if d2 > best:  # NaN: no skip
+            near = (math.sqrt(best) + 2.0 * reach) ** 2
+        if d2 > best and not d2 < near:  # NaN: no skip
             i += max(int((math.sqrt(d2) - math.sqrt(best)) / reach) - 1, 0)
         i += 1
     return i_best
