@@ -25,6 +25,7 @@ from ductbot_control.core.localizer import (
     DuctLocalizer,
     LocalizerParams,
 )
+from ductbot_control.core.localizer_kernels import ekf_scalar_update
 from ductbot_control.core.params import PlatformParams
 from ductbot_control.core.range_model import predicted_range, ray_offsets, sensor_range
 from ductbot_sim.core.duct import polyline_duct, ranges
@@ -206,6 +207,37 @@ def test_calibrated_encoder_scale_keeps_s_on_a_straight():
         assert abs(errors[scale_0]) < 3.0 * math.sqrt(loc.P[0, 0])
     assert abs(errors[LocalizerParams().encoder_scale_0]) < 0.005
     assert abs(errors[1.0]) > 0.015
+
+
+def test_partial_update_of_s_scales_its_gain_and_keeps_that_gains_covariance():
+    """With s_gain = beta the s correction is beta times the EKF's, every other state's is the
+    EKF's, and P is the Joseph covariance of that gain: s keeps more of its variance."""
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(6, 6))
+    P0 = a @ a.T * 1e-4 + np.eye(6) * 1e-5
+    h = np.array([0.07, -1.0, 0.1, 0.0, 0.0, 0.0])
+    nu, r_var, beta = 0.004, 6.4e-5, 0.05
+    out = {}
+    for gain in (1.0, beta):
+        x, P = np.zeros(6), P0.copy()
+        assert ekf_scalar_update(x, P, h[0], h[1], h[2], nu, r_var, 9.0, gain)[0]
+        out[gain] = x, P
+    k = P0 @ h / (h @ P0 @ h + r_var)
+    k_partial = k.copy()
+    k_partial[0] *= beta
+    np.testing.assert_allclose(out[1.0][0], k * nu, rtol=1e-12)
+    np.testing.assert_allclose(out[beta][0], k_partial * nu, rtol=1e-12)
+    ikh = np.eye(6) - np.outer(k_partial, h)
+    np.testing.assert_allclose(out[beta][1], ikh @ P0 @ ikh.T + r_var * np.outer(k_partial,
+                                                                                k_partial),
+                               rtol=1e-10, atol=1e-18)
+    assert out[1.0][1][0, 0] < out[beta][1][0, 0] < P0[0, 0]
+
+
+@pytest.mark.parametrize("s_gain", [0.0, -0.1, 1.5, math.nan])
+def test_s_gain_outside_0_1_is_refused(s_gain):
+    with pytest.raises(ValueError, match="s_gain"):
+        LocalizerParams(s_gain=s_gain)
 
 
 def test_heading_observable_with_two_rangers_per_side_only():

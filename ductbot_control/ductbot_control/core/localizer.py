@@ -114,6 +114,9 @@ class LocalizerParams:
     bias_walk_radps: float = 2e-4  # gyro bias random walk [rad/s/sqrt(s)]
     creep_walk_mps: float = 0.02  # creep-velocity random walk [m/s/sqrt(s)]
     tau_c_s: float = 1.0  # creep-velocity correlation time [s]
+    # a partial update of s (docs/sensing.md): successive readings' s information is not
+    # independent (the same wall-shape and station error), so each applies this much of it
+    s_gain: float = 0.05  # fraction of a reading's optimal gain applied to s [-]
     range_sigma_floor_m: float = 0.005  # added to each sensor's noise (model error) [m]
     gate_chi2: float = 9.0  # Mahalanobis gate nu^2/S (9: 3 sigma, 1 dof) [-]
     stuck_count: int = 10  # identical readings in a row -> stuck
@@ -137,6 +140,8 @@ class LocalizerParams:
             if isinstance(value, bool) or not isinstance(value, int | float) or not (
                     math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        if self.s_gain > 1.0:
+            raise ValueError(f"s_gain must be <= 1, got {self.s_gain!r}")
 
 
 def localizer_row(params: LocalizerParams, mounts: tuple[RangerMount, ...],
@@ -151,6 +156,7 @@ def localizer_row(params: LocalizerParams, mounts: tuple[RangerMount, ...],
         p.creep_walk_mps, p.tau_c_s, p.scale_walk, p.gate_chi2, p.stuck_count, p.fault_count,
         p.recover_count, p.reacquire_s, p.range_timeout_s, p.max_lateral_std_m,
         0.5 * duct_map.width_m, duct_map.step_m, len(mounts), p.encoder_scale_0,
+        p.s_gain,
         *np.square([p.sigma_s0_m, p.sigma_y0_m, p.sigma_psi0_rad, p.sigma_b0_radps,
                     p.sigma_vc0_mps, p.sigma_ke0]))
     for j, m in enumerate(mounts):

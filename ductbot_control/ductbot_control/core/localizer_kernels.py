@@ -46,8 +46,8 @@ DKAPPA_BASE_M = 0.025
 # localizer row
 (LR_SIGMA_V, LR_SIGMA_V_FRAC, LR_SIGMA_OMEGA, LR_BIAS_WALK, LR_CREEP_WALK, LR_TAU_C,
  LR_SCALE_WALK, LR_GATE, LR_STUCK, LR_FAULT, LR_RECOVER, LR_REACQUIRE, LR_TIMEOUT,
- LR_MAX_LAT_STD, LR_HALF_W, LR_STEP, LR_N_MOUNTS, LR_KE0) = range(18)
-LR_P0 = 18  # initial variances of the 6 states
+ LR_MAX_LAT_STD, LR_HALF_W, LR_STEP, LR_N_MOUNTS, LR_KE0, LR_S_GAIN) = range(19)
+LR_P0 = 19  # initial variances of the 6 states
 LR_MOUNTS = LR_P0 + N_STATES
 (LM_X, LM_Y, LM_YAW, LM_R_VAR, LM_N_RAYS) = range(5)
 LM_ALPHAS = 5  # MAX_RAYS ray offsets in the cone [rad]
@@ -144,16 +144,19 @@ def ekf_predict(x, P, dt_s, v_mps, omega_g_radps, kappa_1pm, dkappa_ds, q_v, q_o
 
 
 @kernel
-def ekf_scalar_update(x, P, h_s, h_y, h_psi, nu, r_var, gate_chi2):
+def ekf_scalar_update(x, P, h_s, h_y, h_psi, nu, r_var, gate_chi2, s_gain):
     r"""Gated scalar EKF update with H = [h_s, h_y, h_psi, 0, 0, 0], in place if accepted.
 
     .. math::
 
         S = H P H^T + \sigma_r^2,\quad d^2 = \nu^2 / S,\quad
-        K = P H^T / S,\quad \mathbf{x} \leftarrow \mathbf{x} + K\nu,\quad
+        K = P H^T / S,\quad K_s \leftarrow \beta_s K_s,\quad
+        \mathbf{x} \leftarrow \mathbf{x} + K\nu,\quad
         P \leftarrow (I - K H) P (I - K H)^T + K \sigma_r^2 K^T
 
-    (Joseph form: stays symmetric positive definite in float64).
+    The Joseph form is the covariance of any gain, so the partial update of s (its gain
+    scaled by ``s_gain`` = beta_s, a partial-update Schmidt-Kalman filter) keeps P that of the
+    estimate; it stays symmetric positive definite in float64.
 
     Parameters
     ----------
@@ -169,6 +172,8 @@ def ekf_scalar_update(x, P, h_s, h_y, h_psi, nu, r_var, gate_chi2):
         Measurement variance sigma_r^2 [m^2].
     gate_chi2 : float
         Gate on d^2 [-].
+    s_gain : float
+        beta_s, the fraction of the optimal gain applied to s [-] (1: the plain EKF).
 
     Returns
     -------
@@ -189,6 +194,7 @@ def ekf_scalar_update(x, P, h_s, h_y, h_psi, nu, r_var, gate_chi2):
     if not d2 <= gate_chi2:
         return False, d2
     k = ph / s_var
+    k[S] *= s_gain
     for i in range(N_STATES):
         x[i] += k[i] * nu
     ikh = np.eye(N_STATES)
@@ -244,7 +250,8 @@ def _range_outcome(lr, table, x, P, ls, j, z):
                 s_var += ha * P[a, b] * hb
         _record_health(lr, ls, j, (z - pred) ** 2 / s_var <= lr[LR_GATE])
         return QUARANTINED
-    accepted, d2 = ekf_scalar_update(x, P, h_s, h_y, h_psi, z - pred, r_var, lr[LR_GATE])
+    accepted, d2 = ekf_scalar_update(x, P, h_s, h_y, h_psi, z - pred, r_var, lr[LR_GATE],
+                                       lr[LR_S_GAIN])
     _record_health(lr, ls, j, accepted)
     if not accepted:
         return GATED
