@@ -234,6 +234,33 @@ def test_partial_update_of_s_scales_its_gain_and_keeps_that_gains_covariance():
     assert out[1.0][1][0, 0] < out[beta][1][0, 0] < P0[0, 0]
 
 
+def _s_step(duct_map, s, s_gain):
+    """The s correction of one front-left reading 1 cm shorter than predicted, from a
+    covariance in which s is correlated with y_d and psi_d, and that reading's dr/ds."""
+    loc = DuctLocalizer(duct_map, ranger_mounts(SENSORS), LocalizerParams(s_gain=s_gain),
+                        duct_map.to_map(s, 0.0, 0.0))
+    loc.P[0, 1] = loc.P[1, 0] = 0.5 * math.sqrt(loc.P[0, 0] * loc.P[1, 1])
+    loc.P[0, 2] = loc.P[2, 0] = 0.3 * math.sqrt(loc.P[0, 0] * loc.P[2, 2])
+    q = SENSORS[0]
+    pred, h_s, *_ = predicted_range(duct_map.table, duct_map.step_m, s, 0.0, 0.0,
+                                    0.5 * duct_map.width_m, q.x_m, q.y_m, q.yaw_rad,
+                                    ray_offsets(q.fov_rad, q.n_rays))
+    assert loc.update_range(0, pred - 0.01) == "accepted"
+    return loc.x[0] - s, h_s
+
+
+def test_partial_update_of_s_only_where_the_reading_is_blind_to_s(bend):
+    """On a straight (dr/ds = 0) a reading moves s by s_gain of the EKF's step; at the bend's
+    entry (dr/ds > 0.05) by the EKF's step, whatever s_gain."""
+    m, _ = bend
+    for duct_map, s, blind in ((STRAIGHT, 3.0, True), (m, 2.95, False)):
+        full, h_s = _s_step(duct_map, s, 1.0)
+        partial, _ = _s_step(duct_map, s, 0.05)
+        assert (abs(h_s) <= 1e-3) == blind
+        assert abs(full) > 1e-4
+        assert partial == pytest.approx(0.05 * full if blind else full, rel=1e-9)
+
+
 @pytest.mark.parametrize("s_gain", [0.0, -0.1, 1.5, math.nan])
 def test_s_gain_outside_0_1_is_refused(s_gain):
     with pytest.raises(ValueError, match="s_gain"):

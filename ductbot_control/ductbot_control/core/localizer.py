@@ -23,7 +23,9 @@ there the rangers, each predicted at its own station of the map, see s (dr/ds in
 In a bend the walls look the same at every s, but a wrong k_e makes the predicted psi_d drift
 by kappa (k_e - 1) v: the rangers' psi_d separates the encoder scale from the gyro bias
 (observable on straights only through the bias, in bends through both). On a straight
-nothing the rangers see depends on s, so s is dead reckoning on k_e v: k_e starts from the
+nothing the rangers see depends on s, so s is dead reckoning on k_e v (a reading there moves s
+only through the cross-covariances of s with y_d and psi_d, and applies ``s_gain`` of that
+gain: a partial update, docs/sensing.md): k_e starts from the
 platform's odometry calibration ``encoder_scale_0`` (true / encoder distance on a straight,
 as a driver's wheel-radius multiplier is calibrated; 0.977 for the simulated skid-steer,
 whose wheels scrub while it turns) with the calibration's spread ``sigma_ke0``, not from 1.
@@ -114,9 +116,9 @@ class LocalizerParams:
     bias_walk_radps: float = 2e-4  # gyro bias random walk [rad/s/sqrt(s)]
     creep_walk_mps: float = 0.02  # creep-velocity random walk [m/s/sqrt(s)]
     tau_c_s: float = 1.0  # creep-velocity correlation time [s]
-    # a partial update of s (docs/sensing.md): successive readings' s information is not
-    # independent (the same wall-shape and station error), so each applies this much of it
-    s_gain: float = 0.05  # fraction of a reading's optimal gain applied to s [-]
+    # partial update of s (docs/sensing.md): a reading that does not see s (|dr/ds| <= 1e-3)
+    # applies this fraction of its optimal s gain (it moves s through cross-covariances only)
+    s_gain: float = 0.05  # fraction of a blind reading's s gain applied [-]
     range_sigma_floor_m: float = 0.005  # added to each sensor's noise (model error) [m]
     gate_chi2: float = 9.0  # Mahalanobis gate nu^2/S (9: 3 sigma, 1 dof) [-]
     stuck_count: int = 10  # identical readings in a row -> stuck

@@ -42,6 +42,9 @@ STATUS_LEVEL = (0, 1, 1, 2, 2)
 # d kappa / ds by a central difference over +-this [m]: the sampled bends' curvature steps
 # over one 5 cm segment, so the slope is spread over about the same length
 DKAPPA_BASE_M = 0.025
+# a reading with |dr/ds| at most this does not see s (straights, constant arcs: 0 up to the
+# difference's rounding; a bend's entry: 0.05-0.09) [-]
+H_S_BLIND = 1e-3
 
 # localizer row
 (LR_SIGMA_V, LR_SIGMA_V_FRAC, LR_SIGMA_OMEGA, LR_BIAS_WALK, LR_CREEP_WALK, LR_TAU_C,
@@ -250,8 +253,10 @@ def _range_outcome(lr, table, x, P, ls, j, z):
                 s_var += ha * P[a, b] * hb
         _record_health(lr, ls, j, (z - pred) ** 2 / s_var <= lr[LR_GATE])
         return QUARANTINED
+    # a reading blind to s moves s only through its cross-covariances: partial update
+    s_gain = lr[LR_S_GAIN] if abs(h_s) <= H_S_BLIND else 1.0
     accepted, d2 = ekf_scalar_update(x, P, h_s, h_y, h_psi, z - pred, r_var, lr[LR_GATE],
-                                       lr[LR_S_GAIN])
+                                       s_gain)
     _record_health(lr, ls, j, accepted)
     if not accepted:
         return GATED
