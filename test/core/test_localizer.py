@@ -261,6 +261,22 @@ def test_partial_update_of_s_only_where_the_reading_is_blind_to_s(bend):
         assert partial == pytest.approx(0.05 * full if blind else full, rel=1e-9)
 
 
+def test_creep_walk_is_the_starts_until_startup_s():
+    """The creep variance grows by the start's walk for the first startup_s of filter time,
+    then by the run's: P_vc <- (1 - dt / tau_c)^2 P_vc + q dt (no readings, at rest)."""
+    params = LocalizerParams(startup_s=1.0)
+    loc = DuctLocalizer(STRAIGHT, ranger_mounts(SENSORS), params, STRAIGHT.to_map(1.0, 0.0, 0.0))
+    dt_s, decay = 0.01, (1.0 - 0.01 / params.tau_c_s) ** 2
+    for t_s in np.arange(0.0, 2.0, dt_s):
+        before = loc.P[4, 4]
+        loc.predict(dt_s, 0.0, 0.0)
+        if abs(t_s - 1.0) < 1e-6:  # the step at startup_s: either walk (rounding of time)
+            continue
+        walk = params.creep_walk_start_mps if t_s < 1.0 else params.creep_walk_mps
+        assert loc.P[4, 4] == pytest.approx(decay * before + walk ** 2 * dt_s, rel=1e-12)
+    assert params.creep_walk_start_mps > params.creep_walk_mps
+
+
 @pytest.mark.parametrize("s_gain", [0.0, -0.1, 1.5, math.nan])
 def test_s_gain_outside_0_1_is_refused(s_gain):
     with pytest.raises(ValueError, match="s_gain"):

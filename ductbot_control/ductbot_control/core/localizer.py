@@ -17,7 +17,8 @@ curvature kappa(s) of the map (bends), Euler over the period dt:
     \dot b_g = w_b,\quad \dot v_c = -v_c/\tau_c + w_c,\quad \dot k_e = w_k
 
 with white input noise on v (slip: ``sigma_v_mps`` + ``sigma_v_frac`` |v|) and omega_g, and
-random walks w_b, w_c, w_k; P <- F P F^T + G Q G^T with F = I + A dt (A the Jacobian above,
+random walks w_b, w_c, w_k (w_c larger for the first ``startup_s``: the start's sideways
+slide); P <- F P F^T + G Q G^T with F = I + A dt (A the Jacobian above,
 with d kappa / ds). s is corrected where the curvature changes, at a bend's entry and exit:
 there the rangers, each predicted at its own station of the map, see s (dr/ds in H).
 In a bend the walls look the same at every s, but a wrong k_e makes the predicted psi_d drift
@@ -116,6 +117,10 @@ class LocalizerParams:
     bias_walk_radps: float = 2e-4  # gyro bias random walk [rad/s/sqrt(s)]
     creep_walk_mps: float = 0.02  # creep-velocity random walk [m/s/sqrt(s)]
     tau_c_s: float = 1.0  # creep-velocity correlation time [s]
+    # the start: the first turn towards the reference slides the robot sideways at up to
+    # 0.2 m/s within 0.3 s (docs/sensing.md); the creep walk is larger until startup_s
+    creep_walk_start_mps: float = 0.05  # creep-velocity random walk at the start [m/s/sqrt(s)]
+    startup_s: float = 2.0  # length of the start (filter time) [s]
     # partial update of s (docs/sensing.md): a reading that does not see s (|dr/ds| <= 1e-3)
     # applies this fraction of its optimal s gain (it moves s through cross-covariances only)
     s_gain: float = 0.05  # fraction of a blind reading's s gain applied [-]
@@ -158,7 +163,7 @@ def localizer_row(params: LocalizerParams, mounts: tuple[RangerMount, ...],
         p.creep_walk_mps, p.tau_c_s, p.scale_walk, p.gate_chi2, p.stuck_count, p.fault_count,
         p.recover_count, p.reacquire_s, p.range_timeout_s, p.max_lateral_std_m,
         0.5 * duct_map.width_m, duct_map.step_m, len(mounts), p.encoder_scale_0,
-        p.s_gain,
+        p.s_gain, p.creep_walk_start_mps, p.startup_s,
         *np.square([p.sigma_s0_m, p.sigma_y0_m, p.sigma_psi0_rad, p.sigma_b0_radps,
                     p.sigma_vc0_mps, p.sigma_ke0]))
     for j, m in enumerate(mounts):

@@ -49,8 +49,9 @@ H_S_BLIND = 1e-3
 # localizer row
 (LR_SIGMA_V, LR_SIGMA_V_FRAC, LR_SIGMA_OMEGA, LR_BIAS_WALK, LR_CREEP_WALK, LR_TAU_C,
  LR_SCALE_WALK, LR_GATE, LR_STUCK, LR_FAULT, LR_RECOVER, LR_REACQUIRE, LR_TIMEOUT,
- LR_MAX_LAT_STD, LR_HALF_W, LR_STEP, LR_N_MOUNTS, LR_KE0, LR_S_GAIN) = range(19)
-LR_P0 = 19  # initial variances of the 6 states
+ LR_MAX_LAT_STD, LR_HALF_W, LR_STEP, LR_N_MOUNTS, LR_KE0, LR_S_GAIN, LR_CREEP_WALK_START,
+ LR_STARTUP) = range(21)
+LR_P0 = 21  # initial variances of the 6 states
 LR_MOUNTS = LR_P0 + N_STATES
 (LM_X, LM_Y, LM_YAW, LM_R_VAR, LM_N_RAYS) = range(5)
 LM_ALPHAS = 5  # MAX_RAYS ray offsets in the cone [rad]
@@ -290,8 +291,11 @@ def localizer_predict(lr, table, x, P, ls, dt_s, v_mps, omega_g_radps):
     dkappa = (grid_lookup(table, step, x[S] + DKAPPA_BASE_M)[3]
               - grid_lookup(table, step, x[S] - DKAPPA_BASE_M)[3]) / (2.0 * DKAPPA_BASE_M)
     sigma_v = lr[LR_SIGMA_V] + lr[LR_SIGMA_V_FRAC] * abs(v_mps)
+    # the start slides sideways faster than the run's creep walk follows (docs/sensing.md)
+    start = ls[LS_T] < lr[LR_STARTUP]
+    creep_walk = lr[LR_CREEP_WALK_START] if start else lr[LR_CREEP_WALK]
     ekf_predict(x, P, dt_s, v_mps, omega_g_radps, kappa, dkappa, sigma_v * sigma_v,
-                lr[LR_SIGMA_OMEGA] ** 2, lr[LR_BIAS_WALK] ** 2, lr[LR_CREEP_WALK] ** 2,
+                lr[LR_SIGMA_OMEGA] ** 2, lr[LR_BIAS_WALK] ** 2, creep_walk ** 2,
                 lr[LR_SCALE_WALK] ** 2, lr[LR_TAU_C])
     ls[LS_T] += dt_s
     if ls[LS_T] - ls[LS_LAST_USED] > lr[LR_REACQUIRE]:
