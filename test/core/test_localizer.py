@@ -25,6 +25,7 @@ from ductbot_control.core.localizer import (
     DuctLocalizer,
     LocalizerParams,
 )
+from ductbot_control.core.localizer_kernels import ekf_scalar_update
 from ductbot_control.core.params import PlatformParams
 from ductbot_control.core.range_model import predicted_range, ray_offsets, sensor_range
 from ductbot_sim.core.duct import polyline_duct, ranges
@@ -206,6 +207,80 @@ def test_calibrated_encoder_scale_keeps_s_on_a_straight():
         assert abs(errors[scale_0]) < 3.0 * math.sqrt(loc.P[0, 0])
     assert abs(errors[LocalizerParams().encoder_scale_0]) < 0.005
     assert abs(errors[1.0]) > 0.015
+
+
+def test_partial_update_of_s_scales_its_gain_and_keeps_that_gains_covariance():
+    """With s_gain = beta the s correction is beta times the EKF's, every other state's is the
+    EKF's, and P is the Joseph covariance of that gain: s keeps more of its variance."""
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(6, 6))
+    P0 = a @ a.T * 1e-4 + np.eye(6) * 1e-5
+    h = np.array([0.07, -1.0, 0.1, 0.0, 0.0, 0.0])
+    nu, r_var, beta = 0.004, 6.4e-5, 0.05
+    out = {}
+    for gain in (1.0, beta):
+        x, P = np.zeros(6), P0.copy()
+        assert ekf_scalar_update(x, P, h[0], h[1], h[2], nu, r_var, 9.0, gain)[0]
+        out[gain] = x, P
+    k = P0 @ h / (h @ P0 @ h + r_var)
+    k_partial = k.copy()
+    k_partial[0] *= beta
+    np.testing.assert_allclose(out[1.0][0], k * nu, rtol=1e-12)
+    np.testing.assert_allclose(out[beta][0], k_partial * nu, rtol=1e-12)
+    ikh = np.eye(6) - np.outer(k_partial, h)
+    np.testing.assert_allclose(out[beta][1], ikh @ P0 @ ikh.T + r_var * np.outer(k_partial,
+                                                                                k_partial),
+                               rtol=1e-10, atol=1e-18)
+    assert out[1.0][1][0, 0] < out[beta][1][0, 0] < P0[0, 0]
+
+
+def _s_step(duct_map, s, s_gain):
+    """The s correction of one front-left reading 1 cm shorter than predicted, from a
+    covariance in which s is correlated with y_d and psi_d, and that reading's dr/ds."""
+    loc = DuctLocalizer(duct_map, ranger_mounts(SENSORS), LocalizerParams(s_gain=s_gain),
+                        duct_map.to_map(s, 0.0, 0.0))
+    loc.P[0, 1] = loc.P[1, 0] = 0.5 * math.sqrt(loc.P[0, 0] * loc.P[1, 1])
+    loc.P[0, 2] = loc.P[2, 0] = 0.3 * math.sqrt(loc.P[0, 0] * loc.P[2, 2])
+    q = SENSORS[0]
+    pred, h_s, *_ = predicted_range(duct_map.table, duct_map.step_m, s, 0.0, 0.0,
+                                    0.5 * duct_map.width_m, q.x_m, q.y_m, q.yaw_rad,
+                                    ray_offsets(q.fov_rad, q.n_rays))
+    assert loc.update_range(0, pred - 0.01) == "accepted"
+    return loc.x[0] - s, h_s
+
+
+def test_partial_update_of_s_only_where_the_reading_is_blind_to_s(bend):
+    """On a straight (dr/ds = 0) a reading moves s by s_gain of the EKF's step; at the bend's
+    entry (dr/ds > 0.05) by the EKF's step, whatever s_gain."""
+    m, _ = bend
+    for duct_map, s, blind in ((STRAIGHT, 3.0, True), (m, 2.95, False)):
+        full, h_s = _s_step(duct_map, s, 1.0)
+        partial, _ = _s_step(duct_map, s, 0.05)
+        assert (abs(h_s) <= 1e-3) == blind
+        assert abs(full) > 1e-4
+        assert partial == pytest.approx(0.05 * full if blind else full, rel=1e-9)
+
+
+def test_creep_walk_is_the_starts_until_startup_s():
+    """The creep variance grows by the start's walk for the first startup_s of filter time,
+    then by the run's: P_vc <- (1 - dt / tau_c)^2 P_vc + q dt (no readings, at rest)."""
+    params = LocalizerParams(startup_s=1.0)
+    loc = DuctLocalizer(STRAIGHT, ranger_mounts(SENSORS), params, STRAIGHT.to_map(1.0, 0.0, 0.0))
+    dt_s, decay = 0.01, (1.0 - 0.01 / params.tau_c_s) ** 2
+    for t_s in np.arange(0.0, 2.0, dt_s):
+        before = loc.P[4, 4]
+        loc.predict(dt_s, 0.0, 0.0)
+        if abs(t_s - 1.0) < 1e-6:  # the step at startup_s: either walk (rounding of time)
+            continue
+        walk = params.creep_walk_start_mps if t_s < 1.0 else params.creep_walk_mps
+        assert loc.P[4, 4] == pytest.approx(decay * before + walk ** 2 * dt_s, rel=1e-12)
+    assert params.creep_walk_start_mps > params.creep_walk_mps
+
+
+@pytest.mark.parametrize("s_gain", [0.0, -0.1, 1.5, math.nan])
+def test_s_gain_outside_0_1_is_refused(s_gain):
+    with pytest.raises(ValueError, match="s_gain"):
+        LocalizerParams(s_gain=s_gain)
 
 
 def test_heading_observable_with_two_rangers_per_side_only():

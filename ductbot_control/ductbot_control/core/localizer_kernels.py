@@ -42,12 +42,16 @@ STATUS_LEVEL = (0, 1, 1, 2, 2)
 # d kappa / ds by a central difference over +-this [m]: the sampled bends' curvature steps
 # over one 5 cm segment, so the slope is spread over about the same length
 DKAPPA_BASE_M = 0.025
+# a reading with |dr/ds| at most this does not see s (straights, constant arcs: 0 up to the
+# difference's rounding; a bend's entry: 0.05-0.09) [-]
+H_S_BLIND = 1e-3
 
 # localizer row
 (LR_SIGMA_V, LR_SIGMA_V_FRAC, LR_SIGMA_OMEGA, LR_BIAS_WALK, LR_CREEP_WALK, LR_TAU_C,
  LR_SCALE_WALK, LR_GATE, LR_STUCK, LR_FAULT, LR_RECOVER, LR_REACQUIRE, LR_TIMEOUT,
- LR_MAX_LAT_STD, LR_HALF_W, LR_STEP, LR_N_MOUNTS, LR_KE0) = range(18)
-LR_P0 = 18  # initial variances of the 6 states
+ LR_MAX_LAT_STD, LR_HALF_W, LR_STEP, LR_N_MOUNTS, LR_KE0, LR_S_GAIN, LR_CREEP_WALK_START,
+ LR_STARTUP) = range(21)
+LR_P0 = 21  # initial variances of the 6 states
 LR_MOUNTS = LR_P0 + N_STATES
 (LM_X, LM_Y, LM_YAW, LM_R_VAR, LM_N_RAYS) = range(5)
 LM_ALPHAS = 5  # MAX_RAYS ray offsets in the cone [rad]
@@ -144,16 +148,19 @@ def ekf_predict(x, P, dt_s, v_mps, omega_g_radps, kappa_1pm, dkappa_ds, q_v, q_o
 
 
 @kernel
-def ekf_scalar_update(x, P, h_s, h_y, h_psi, nu, r_var, gate_chi2):
+def ekf_scalar_update(x, P, h_s, h_y, h_psi, nu, r_var, gate_chi2, s_gain):
     r"""Gated scalar EKF update with H = [h_s, h_y, h_psi, 0, 0, 0], in place if accepted.
 
     .. math::
 
         S = H P H^T + \sigma_r^2,\quad d^2 = \nu^2 / S,\quad
-        K = P H^T / S,\quad \mathbf{x} \leftarrow \mathbf{x} + K\nu,\quad
+        K = P H^T / S,\quad K_s \leftarrow \beta_s K_s,\quad
+        \mathbf{x} \leftarrow \mathbf{x} + K\nu,\quad
         P \leftarrow (I - K H) P (I - K H)^T + K \sigma_r^2 K^T
 
-    (Joseph form: stays symmetric positive definite in float64).
+    The Joseph form is the covariance of any gain, so the partial update of s (its gain
+    scaled by ``s_gain`` = beta_s, a partial-update Schmidt-Kalman filter) keeps P that of the
+    estimate; it stays symmetric positive definite in float64.
 
     Parameters
     ----------
@@ -169,6 +176,8 @@ def ekf_scalar_update(x, P, h_s, h_y, h_psi, nu, r_var, gate_chi2):
         Measurement variance sigma_r^2 [m^2].
     gate_chi2 : float
         Gate on d^2 [-].
+    s_gain : float
+        beta_s, the fraction of the optimal gain applied to s [-] (1: the plain EKF).
 
     Returns
     -------
@@ -189,6 +198,7 @@ def ekf_scalar_update(x, P, h_s, h_y, h_psi, nu, r_var, gate_chi2):
     if not d2 <= gate_chi2:
         return False, d2
     k = ph / s_var
+    k[S] *= s_gain
     for i in range(N_STATES):
         x[i] += k[i] * nu
     ikh = np.eye(N_STATES)
@@ -244,7 +254,10 @@ def _range_outcome(lr, table, x, P, ls, j, z):
                 s_var += ha * P[a, b] * hb
         _record_health(lr, ls, j, (z - pred) ** 2 / s_var <= lr[LR_GATE])
         return QUARANTINED
-    accepted, d2 = ekf_scalar_update(x, P, h_s, h_y, h_psi, z - pred, r_var, lr[LR_GATE])
+    # a reading blind to s moves s only through its cross-covariances: partial update
+    s_gain = lr[LR_S_GAIN] if abs(h_s) <= H_S_BLIND else 1.0
+    accepted, d2 = ekf_scalar_update(x, P, h_s, h_y, h_psi, z - pred, r_var, lr[LR_GATE],
+                                       s_gain)
     _record_health(lr, ls, j, accepted)
     if not accepted:
         return GATED
@@ -278,8 +291,11 @@ def localizer_predict(lr, table, x, P, ls, dt_s, v_mps, omega_g_radps):
     dkappa = (grid_lookup(table, step, x[S] + DKAPPA_BASE_M)[3]
               - grid_lookup(table, step, x[S] - DKAPPA_BASE_M)[3]) / (2.0 * DKAPPA_BASE_M)
     sigma_v = lr[LR_SIGMA_V] + lr[LR_SIGMA_V_FRAC] * abs(v_mps)
+    # the start slides sideways faster than the run's creep walk follows (docs/sensing.md)
+    start = ls[LS_T] < lr[LR_STARTUP]
+    creep_walk = lr[LR_CREEP_WALK_START] if start else lr[LR_CREEP_WALK]
     ekf_predict(x, P, dt_s, v_mps, omega_g_radps, kappa, dkappa, sigma_v * sigma_v,
-                lr[LR_SIGMA_OMEGA] ** 2, lr[LR_BIAS_WALK] ** 2, lr[LR_CREEP_WALK] ** 2,
+                lr[LR_SIGMA_OMEGA] ** 2, lr[LR_BIAS_WALK] ** 2, creep_walk ** 2,
                 lr[LR_SCALE_WALK] ** 2, lr[LR_TAU_C])
     ls[LS_T] += dt_s
     if ls[LS_T] - ls[LS_LAST_USED] > lr[LR_REACQUIRE]:
