@@ -9,8 +9,10 @@ for ``supervisor``; with ``--from stepping``: until the bag holds 100 flushed me
 simulator stepping), sleeps a random delay in ``[0, window_s)`` and SIGKILLs it. It then
 checks the issue-14 goals:
 
-- no orphan: every graph process has exited (``orphans_gone_s``: the supervisor killed, from the
-  kill until the last one did; a node killed, the same from the supervisor's exit for what it
+- no orphan: every graph process has exited (by PID: those in ``pids.json`` and any other whose
+  command line names the run directory; ``alive_at_kill``: how many besides the target were
+  running at the kill; ``orphans_gone_s``: the supervisor killed, from the kill until the last
+  one did; a node killed, the same from the supervisor's exit for what it
   left behind; a problem after ``ORPHAN_LIMIT_S``; the goal, 2 s, is ``within_goal``);
 - a node killed: the supervisor stops its peers (``graph_stopped_s``, from the kill), prints the
   summary and exits 1 with a ``FAILED`` line naming the target (``supervisor_exit_s``);
@@ -66,6 +68,7 @@ class Trial:
     target: str
     delay_s: float
     killed: bool = False  # False: the target was not running at the chosen moment
+    alive_at_kill: int = 0  # graph processes besides the target running at the kill
     graph_stopped_s: float | None = None  # a node killed: until its peers were stopped
     supervisor_exit_s: float | None = None  # a node killed: until the supervisor exited
     orphans_gone_s: float | None = None  # None: some process still alive at ORPHAN_LIMIT_S
@@ -108,6 +111,13 @@ def _graph_processes(run_dir: Path, exclude: int) -> dict[str, int]:
         if pid != exclude and any(marker in arg for arg in argv) and not process_gone(pid):
             found[Path(argv[1].decode()).name if len(argv) > 1 else str(pid)] = pid
     return found
+
+
+def _live_graph(run_dir: Path, exclude: int) -> dict[str, int]:
+    """The live processes of the graph by name: ``pids.json``'s and :func:`_graph_processes`'."""
+    listed = {name: pid for name, pid in _pids(run_dir).items()
+              if pid != exclude and not process_gone(pid)}
+    return {**_graph_processes(run_dir, exclude), **listed}
 
 
 def _bag_state(bag: Path) -> str:
@@ -160,10 +170,10 @@ def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False,
             trial.problems.append(f"{target} not running at the kill (supervisor code "
                                   f"{supervisor.poll()}; log {log})")
             return trial
-        before = _graph_processes(run_dir, exclude=supervisor.pid)
+        before = _live_graph(run_dir, exclude=supervisor.pid)
         before.pop(target, None)
         sigkill(victim)
-        trial.killed = True
+        trial.killed, trial.alive_at_kill = True, len(before)
         killed = time.monotonic()
         if target == "supervisor":  # every process left is an orphan from now on
             trial.orphans_gone_s = _exit_times(before, killed, trial)
@@ -175,13 +185,13 @@ def run_trial(target: str, delay_s: float, work: Path, stepping: bool = False,
             except subprocess.TimeoutExpired:
                 trial.problems.append("supervisor did not exit within 60 s of the kill")
             # anything it started after the kill and left behind is an orphan
-            late = _graph_processes(run_dir, exclude=supervisor.pid)
+            late = _live_graph(run_dir, exclude=supervisor.pid)
             late.pop(target, None)
             trial.orphans_gone_s = _exit_times(late, time.monotonic(), trial)
         stuck = trial.orphans_gone_s is None or (target != "supervisor"
                                                  and trial.graph_stopped_s is None)
         if stuck:
-            left = {**before, **_graph_processes(run_dir, exclude=supervisor.pid)}
+            left = {**before, **_live_graph(run_dir, exclude=supervisor.pid)}
             alive = [name for name, pid in left.items()
                      if name != target and not process_gone(pid)]
             trial.problems.append(f"alive {ORPHAN_LIMIT_S:.0f} s after the kill: "
