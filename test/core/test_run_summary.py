@@ -41,3 +41,18 @@ def test_a_defect_in_the_summary_is_one_line_not_an_exception(
     summary.print_summary(_graph(tmp_path))  # does not raise
     err = capsys.readouterr().err
     assert err.strip() == "summary unavailable: IndexError: boolean index did not match"
+
+
+COUNTERS = {"steps": "1000", "rejected_stale": "0", "lockstep_misses": "0",
+            "watchdog_trips": "0", "watchdog_time_s": "0.000", "deadline_misses": "0",
+            "worst_lateness_s": "0.004", "latency_p99_ms": "3.1"}
+
+
+@pytest.mark.parametrize("counter, value", [("deadline_misses", "210"), ("watchdog_trips", "2")])
+def test_a_run_that_could_not_keep_up_is_reported_and_warned(counter: str, value: str) -> None:
+    """Issue 14, case 11: a realtime run with late steps or zero-torque watchdog time says so."""
+    clean = summary.simulator_summary(COUNTERS)
+    assert "warning" not in clean and "deadline misses 0" in clean and "watchdog trips 0" in clean
+    late = summary.simulator_summary({**COUNTERS, counter: value, "watchdog_time_s": "2.000"})
+    assert late.splitlines()[1].startswith("warning: the run could not keep up")
+    assert f"{counter.replace('_', ' ')} {value}" in late and "2.000 s of zero torque" in late
