@@ -29,6 +29,7 @@ import math
 import time
 from typing import Any
 
+import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
@@ -52,11 +53,13 @@ from ductbot_control.core.odometry_gate import (
     ANSWER,
     ANSWERED_WITH_ZERO,
     OdometryGate,
+    in_range,
 )
 from ductbot_control.core.odometry_link import OdometryLink
 from ductbot_control.core.params import PlatformParams, load_platform_params
 from ductbot_control.core.reference_anchor import anchor_spec
 from ductbot_control.core.references import Reference, make_reference
+from ductbot_control.core.sequence_gaps import SequenceGaps
 from ductbot_control.ros import topics
 from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
 from ductbot_control.ros.lifecycle import run_node
@@ -67,7 +70,7 @@ from ductbot_control.ros.parameters import (
     flatten,
     node_defaults,
 )
-from ductbot_control.ros.qos import qos_for
+from ductbot_control.ros.qos import NO_SUBSCRIPTION_EVENTS, qos_for
 from ductbot_control.ros.readiness import matched
 from ductbot_msgs.msg import BrushState, ReferenceTrajectory, TrackingError, WheelTorques
 
@@ -182,6 +185,7 @@ class TrackingControllerNode(Node):
         self.horizon_s: float | None = None  # reference time of the trajectory's last sample
         self.beyond_horizon = 0
         self.rejected_trajectories = 0
+        self.trajectory_gaps = SequenceGaps()  # trajectories overwritten before they were taken
         self.frames = FrameCheck()  # odometry and arm samples in another frame
         self.gate = OdometryGate(self.cfg.first_dt_s, self.cfg.odom_timeout_s,
                                  self.cfg.odom_timeout_s)
@@ -197,8 +201,14 @@ class TrackingControllerNode(Node):
             DiagnosticArray, topics.DIAGNOSTICS.name, qos_for(topics.DIAGNOSTICS))
         self.anchor_pub = self.create_publisher(
             PoseStamped, topics.REFERENCE_ANCHOR.name, qos_for(topics.REFERENCE_ANCHOR))
-        self.create_subscription(ReferenceTrajectory, topics.REFERENCE_TRAJECTORY.name,
-                                 self._on_trajectory, qos_for(topics.REFERENCE_TRAJECTORY))
+        # Taken with their DDS info (sequence numbers: a newer one replaces an unread one in
+        # the depth-1 queue) by the watchdog timer, from a node no executor spins: the
+        # EventsExecutor cannot hand a callback the info (ros/hot_input.py).
+        self.trajectory_node = rclpy.create_node("tracking_controller_reference",
+                                                 context=self.context)
+        self.trajectory_sub = self.trajectory_node.create_subscription(
+            ReferenceTrajectory, topics.REFERENCE_TRAJECTORY.name, lambda _: None,
+            qos_for(topics.REFERENCE_TRAJECTORY), event_callbacks=NO_SUBSCRIPTION_EVENTS)
         self.odom_sub: Any = None
         self.arm = ArmStateLink(self.cfg.arm_state_wait_s, self.cfg.odom_timeout_s)
         # subscribed at once: discovered long before /odom is subscribed (a lockstep plant's
@@ -226,6 +236,20 @@ class TrackingControllerNode(Node):
             self.law = self._make_law(self.law)
         if cfg.name != old.name:
             self.get_logger().info(f"switched to {cfg.name}")
+
+    def destroy_node(self) -> None:
+        self.trajectory_node.destroy_node()
+        super().destroy_node()
+
+    def _take_trajectories(self) -> None:
+        """Handles the waiting trajectory (depth 1: at most one), counting the ones a newer
+        one replaced unread from the publication sequence numbers."""
+        with self.trajectory_sub.handle:
+            taken = self.trajectory_sub.handle.take_message(ReferenceTrajectory, False)
+        if taken is not None:
+            self.trajectory_gaps.seen(taken[1].get("publication_sequence_number"),
+                                      self.trajectory_sub.get_publisher_count())
+            self._on_trajectory(taken[0])
 
     def _on_trajectory(self, msg: ReferenceTrajectory) -> None:
         try:
@@ -262,6 +286,7 @@ class TrackingControllerNode(Node):
                                f"m, yaw {yaw_rad:.3f} rad, t = 0 at stamp {stamp_ns} ns")
 
     def _on_watchdog(self) -> None:
+        self._take_trajectories()
         outputs_ready = (
             matched(self, self.torque_pub, self.cfg.required_torque_subscribers)
             and matched(self, self.error_pub, self.cfg.required_error_subscribers))
@@ -304,8 +329,9 @@ class TrackingControllerNode(Node):
         t_ns = cm.stamp_ns(msg.header.stamp)
         self.link.odometry(time.monotonic(), t_ns * 1e-9, time.time())
         state = cm.controller_input(msg)
+        plausible = state is None or in_range(state.v_x_mps, state.v_y_mps, state.omega_radps)
         verdict, dt_s = self.gate.offer(t_ns, state is not None, self.reference is not None,
-                                        time.monotonic())
+                                        time.monotonic(), plausible)
         if verdict in ANSWERED_WITH_ZERO:
             self.torque_pub.publish(cm.sign(cm.wheel_torques(t_ns, None), self.signer))
         if verdict != ANSWER or state is None or self.reference is None:
@@ -384,11 +410,15 @@ class TrackingControllerNode(Node):
             level, message = WARN, link_warning
         else:
             level, message = OK, "tracking"
+        gaps = self.trajectory_gaps
         values = {"controller": self.cfg.name, "icr_x_mode": self.cfg.icr_x_mode,
                   **self.gate.counts, "rejected_frame": self.frames.rejected,
                   "saturated": self.saturated,
                   "beyond_horizon": self.beyond_horizon,
                   "rejected_trajectories": self.rejected_trajectories,
+                  "trajectories_lost": gaps.lost if gaps.measured else "unmeasured",
+                  "trajectories_before_first": (gaps.before_first or 0) if gaps.measured
+                  else "unmeasured",
                   "anchored": self.unanchored_spec is None, **link_values,
                   "arm_feedforward": self.law.arm_ff.mode, **self.arm.counts}
         self.diag_pub.publish(diagnostic_array(cm.time_msg(self._time_ns()),

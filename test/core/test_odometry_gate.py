@@ -9,8 +9,10 @@ from ductbot_control.core.odometry_gate import (
     REJECTED_FUTURE,
     REJECTED_NO_REFERENCE,
     REJECTED_NONFINITE,
+    REJECTED_OUT_OF_RANGE,
     REJECTED_STALE,
     OdometryGate,
+    in_range,
 )
 
 PERIOD_NS = 10_000_000
@@ -44,6 +46,22 @@ def test_rejections_are_counted_and_keep_the_clock(stamp_ns: int, finite: bool,
     assert g.counts[verdict] == 1 and g.rejected == 1
     assert g.last_stamp_ns == 5 * PERIOD_NS
     assert g.offer(6 * PERIOD_NS, True, True, now_s=0.02)[0] == ANSWER  # the true next sample
+
+
+@pytest.mark.parametrize("twist, plausible", [
+    ((0.05, 0.0, 0.1), True), ((10.0, -10.0, 35.0), True),  # at the bounds
+    ((50.0, 0.0, 0.0), False), ((0.0, -1e308, 0.0), False), ((0.0, 0.0, -50.0), False),
+])
+def test_an_impossible_twist_is_rejected_and_keeps_the_clock(
+        twist: tuple[float, float, float], plausible: bool) -> None:
+    """A finite speed or yaw rate no duct robot reaches (a rogue's or a broken driver's
+    odometry) is not steered by: counted, answered with zero torque, the clock kept."""
+    assert in_range(*twist) is plausible
+    g = gate()
+    g.offer(5 * PERIOD_NS, True, True, now_s=0.0)
+    verdict, _ = g.offer(6 * PERIOD_NS, True, True, 0.01, in_range(*twist))
+    assert verdict == (ANSWER if plausible else REJECTED_OUT_OF_RANGE)
+    assert g.last_stamp_ns == (6 if plausible else 5) * PERIOD_NS
 
 
 def test_stale_odometry_is_one_event_and_the_gate_restarts() -> None:

@@ -37,10 +37,13 @@ from ductbot_control.core.frames import (
     REJECTED_FRAME,
     ranger_frame,
 )
-from ductbot_control.core.odometry_gate import ANSWER, OdometryGate
+from ductbot_control.core.odometry_gate import (
+    ANSWER,
+    MAX_RATE_RADPS,
+    MAX_SPEED_MPS,
+    OdometryGate,
+)
 
-MAX_SPEED_MPS = 10.0    # |encoder speed| above this: not a measurement [m/s]
-MAX_RATE_RADPS = 35.0   # |yaw rate| above this (2000 deg/s, a MEMS gyro's full scale) [rad/s]
 FUTURE_TOLERANCE_S = 1.0  # largest stamp step ahead of the latest odometry [s]
 
 COUNTERS = (REJECTED_FRAME, "rejected_out_of_range", "rejected_imu", "rejected_range_stamps")

@@ -4,6 +4,9 @@ The controller runs on its plant's clock: its time is the stamp of the latest od
 answered. Each arriving sample is checked against that time in both directions:
 
 - non-finite pose or twist: ``rejected_nonfinite`` (answered with zero torque);
+- a speed or yaw rate no duct robot reaches (:data:`MAX_SPEED_MPS`, :data:`MAX_RATE_RADPS`;
+  the localizer's bounds too): ``rejected_out_of_range`` (answered with zero torque: a sample
+  the law must not steer by, as a non-finite one);
 - a negative stamp, or one not after the latest answered one: ``rejected_stale`` (not
   answered: the plant already has that answer, or the stamp is on no clock);
 - a stamp more than ``future_tolerance_s`` after the latest answered one: ``rejected_future``
@@ -22,15 +25,25 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+MAX_SPEED_MPS = 10.0    # |encoder speed| above this: not a measurement [m/s]
+MAX_RATE_RADPS = 35.0   # |yaw rate| above this (2000 deg/s, a MEMS gyro's full scale) [rad/s]
+
 ANSWER = "answered"
 REJECTED_NONFINITE = "rejected_nonfinite"
+REJECTED_OUT_OF_RANGE = "rejected_out_of_range"
 REJECTED_STALE = "rejected_stale"
 REJECTED_FUTURE = "rejected_future"
 REJECTED_NO_REFERENCE = "rejected_no_reference"
-COUNTERS = (ANSWER, REJECTED_NONFINITE, REJECTED_STALE, REJECTED_FUTURE, REJECTED_NO_REFERENCE,
-            "stale_odom_events")
+COUNTERS = (ANSWER, REJECTED_NONFINITE, REJECTED_OUT_OF_RANGE, REJECTED_STALE, REJECTED_FUTURE,
+            REJECTED_NO_REFERENCE, "stale_odom_events")
 # Rejections the plant still gets an answer to (zero torque, stamped with the sample's stamp).
-ANSWERED_WITH_ZERO = (REJECTED_NONFINITE, REJECTED_NO_REFERENCE)
+ANSWERED_WITH_ZERO = (REJECTED_NONFINITE, REJECTED_OUT_OF_RANGE, REJECTED_NO_REFERENCE)
+
+
+def in_range(v_x_mps: float, v_y_mps: float, omega_radps: float) -> bool:
+    """A twist a duct robot can have: body speeds [m/s] and yaw rate [rad/s] within bounds."""
+    return (abs(v_x_mps) <= MAX_SPEED_MPS and abs(v_y_mps) <= MAX_SPEED_MPS
+            and abs(omega_radps) <= MAX_RATE_RADPS)
 
 
 @dataclass
@@ -56,8 +69,9 @@ class OdometryGate:
     counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNTERS, 0))
 
     def offer(self, stamp_ns: int, finite: bool, have_reference: bool,
-              now_s: float) -> tuple[str, float]:
-        """Verdict on a sample stamped ``stamp_ns`` arriving at wall time ``now_s``.
+              now_s: float, plausible: bool = True) -> tuple[str, float]:
+        """Verdict on a sample stamped ``stamp_ns`` arriving at wall time ``now_s``
+        (``plausible``: its twist is :func:`in_range`).
 
         Returns
         -------
@@ -69,6 +83,8 @@ class OdometryGate:
         last = None if self.stale else self.last_stamp_ns
         if not finite:
             verdict = REJECTED_NONFINITE
+        elif not plausible:
+            verdict = REJECTED_OUT_OF_RANGE
         elif stamp_ns < 0 or (last is not None and stamp_ns <= last):
             verdict = REJECTED_STALE
         elif last is not None and stamp_ns - last > self.future_tolerance_s * 1e9:

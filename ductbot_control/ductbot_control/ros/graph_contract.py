@@ -47,8 +47,11 @@ GRAPH_NODES: tuple[NodeContract, ...] = (
     NodeContract("tracking_controller",
                  publishes=(t.WHEEL_TORQUES.name, t.TRACKING_ERROR.name, t.DIAGNOSTICS.name,
                             t.REFERENCE_ANCHOR.name),  # reference.start: at_robot
-                 subscribes=(t.ODOM.name, t.LOCALIZER_ODOM.name, t.REFERENCE_TRAJECTORY.name,
+                 subscribes=(t.ODOM.name, t.LOCALIZER_ODOM.name,
                              t.BRUSH_STATE.name)),  # the arm state (feed-forward)
+    # the controller takes its trajectory with the DDS info through a second node
+    NodeContract("tracking_controller_reference", publishes=(),
+                 subscribes=(t.REFERENCE_TRAJECTORY.name,), process="tracking_controller"),
     NodeContract("reference_publisher", publishes=(
         t.REFERENCE_TRAJECTORY.name, t.REFERENCE_PATH.name, t.REFERENCE_STATE.name,
         t.DIAGNOSTICS.name),  # reference.start: at_robot (its anchor)

@@ -13,14 +13,18 @@ per subscription per executor round, so a whole burst ahead of the graph's own m
 delay those past the localizer's 1 s stamp tolerance, which then rejects them too (rightly, but
 they could no longer be told apart from ours; bursts: test_command_faults.py).
 /reference/trajectory is latched with depth 1, so a newer message may replace an unread one:
-its few bad trajectories go one at a time, each after the previous one was counted.
+its few bad trajectories go one at a time, each after the previous one was counted (a flood of
+1,000 is counted from the sequence numbers only with one publisher: test_trajectory_flood.py).
 
 /clock gets N bad stamps too (negative, two seconds back, an hour ahead, wall time), from a
 second publisher: the reference publisher, the one node that runs on /clock, refuses and counts
 each (core/clock_watch.py) and reports both publishers; the recorder keeps one timeline (the
 bag's metadata span is its log times' span, within the run's sim time). Not flooded here: the
 reference publisher's /reference/anchor (subscribed only next to a driver, ``start:
-at_robot``; test_reference_anchor_graph.py).
+at_robot``; test_reference_anchor_graph.py), and the controller's /localizer/odom: the
+controller answers a non-finite or impossible (``rejected_out_of_range``) sample with zero
+torque at the sample's stamp, so a flood of them would reach the simulator as commands at
+stamps it does not await, counted there too (the accounting of that: not done yet).
 """
 
 from __future__ import annotations
