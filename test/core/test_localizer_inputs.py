@@ -19,8 +19,7 @@ def test_stamps_off_the_odometry_clock_are_rejected_both_ways() -> None:
     assert inputs.imu(10 * S + S // 2, IMU, 0.0) and inputs.range_stamp(0, 10 * S - S // 2, LEFT)
     for stamp_ns in (12 * S, 8 * S):  # 2 s ahead, 2 s behind
         assert not inputs.imu(stamp_ns, IMU, 0.0) and not inputs.range_stamp(0, stamp_ns, LEFT)
-    assert inputs.counts == {"rejected_frame": 0, "rejected_out_of_range": 0, "rejected_imu": 3,
-                             "rejected_range_stamps": 3}
+    assert inputs.counts == {"rejected_frame": 0, "rejected_imu": 3, "rejected_range_stamps": 3}
     assert not inputs.odometry(12 * S, OK, (0.0,), 0.1, 0.0, now_s=0.1)
     assert not inputs.odometry(10 * S, OK, (0.0,), 0.1, 0.0, now_s=0.1)
     assert (inputs.gate.counts["rejected_future"], inputs.gate.counts["rejected_stale"]) == (1, 1)
@@ -33,7 +32,7 @@ def test_values_no_sensor_gives_are_rejected() -> None:
     assert not inputs.odometry(S, OK, (0.0,), 0.1, -50.0, now_s=0.0)
     assert not inputs.imu(S, IMU, math.inf) and not inputs.imu(S, IMU, 50.0)
     assert inputs.gate.counts["rejected_nonfinite"] == 1
-    assert inputs.counts["rejected_out_of_range"] == 2 and inputs.counts["rejected_imu"] == 2
+    assert inputs.gate.counts["rejected_out_of_range"] == 2 and inputs.counts["rejected_imu"] == 2
 
 
 def test_a_wrong_frame_id_is_its_own_rejection_before_any_other_check() -> None:

@@ -100,10 +100,10 @@ def test_hostile_inputs_are_counted_and_the_estimate_stays_finite(node: Any) -> 
     c, inputs, gate = node.loc.counts, node.inputs.counts, node.inputs.gate.counts
     assert (c["rejected_nan"], c["no_echo"], c["too_close"]) == (1, 1, 1)
     assert c["rejected_inputs"] == 0  # nothing non-finite reached the filter
-    assert (gate["rejected_nonfinite"], gate["rejected_stale"],
-            gate["rejected_future"]) == (3, 1, 1)
-    assert (inputs["rejected_out_of_range"], inputs["rejected_imu"],
-            inputs["rejected_range_stamps"], inputs["rejected_frame"]) == (1, 4, 1, 4)
+    assert (gate["rejected_nonfinite"], gate["rejected_stale"], gate["rejected_future"],
+            gate["rejected_out_of_range"]) == (3, 1, 1, 1)
+    assert (inputs["rejected_imu"], inputs["rejected_range_stamps"],
+            inputs["rejected_frame"]) == (4, 1, 4)
     assert node.counts["steps"] == 4 and node.counts["imu_missing"] == 3
     assert node.counts["late_readings"] == 1
     est = node.published[-1]

@@ -7,10 +7,9 @@ odometry sample. Every input is untrusted and checked against that time in both 
 - odometry: :class:`ductbot_control.core.odometry_gate.OdometryGate` (``rejected_nonfinite``,
   ``rejected_stale``: a negative stamp or one not after the latest, ``rejected_future``: more
   than ``future_tolerance_s`` after it; no accepted sample for ``timeout_s`` of wall time and
-  the next one is a new start, e.g. a driver restarted on a new clock), plus
-  ``rejected_out_of_range`` for a speed or yaw rate beyond :data:`MAX_SPEED_MPS` /
-  :data:`MAX_RATE_RADPS` (a value no duct robot reaches; one such sample fed to the filter
-  would leave its estimate non-finite for good);
+  the next one is a new start, e.g. a driver restarted on a new clock; its
+  ``rejected_out_of_range``: a speed or yaw rate beyond its bounds, a value no duct robot
+  reaches; one such sample fed to the filter would leave its estimate non-finite for good);
 - gyro: ``rejected_imu`` for a non-finite or out-of-range rate or a stamp off the clock:
   negative, or more than ``future_tolerance_s`` ahead of or behind the latest odometry (ahead,
   it would wait in the buffer for an odometry sample that never comes; behind, no step is
@@ -37,16 +36,11 @@ from ductbot_control.core.frames import (
     REJECTED_FRAME,
     ranger_frame,
 )
-from ductbot_control.core.odometry_gate import (
-    ANSWER,
-    MAX_RATE_RADPS,
-    MAX_SPEED_MPS,
-    OdometryGate,
-)
+from ductbot_control.core.odometry_gate import ANSWER, MAX_RATE_RADPS, OdometryGate, in_range
 
 FUTURE_TOLERANCE_S = 1.0  # largest stamp step ahead of the latest odometry [s]
 
-COUNTERS = (REJECTED_FRAME, "rejected_out_of_range", "rejected_imu", "rejected_range_stamps")
+COUNTERS = (REJECTED_FRAME, "rejected_imu", "rejected_range_stamps")
 
 
 @dataclass(frozen=True)
@@ -112,10 +106,8 @@ class LocalizerInputs:
                 not self._in_frame(frames[1], self.frames.base):
             return False
         finite = all(math.isfinite(v) for v in values)
-        if finite and (abs(v_mps) > MAX_SPEED_MPS or abs(omega_radps) > MAX_RATE_RADPS):
-            self.counts["rejected_out_of_range"] += 1
-            return False
-        return self.gate.offer(stamp_ns, finite, True, now_s)[0] == ANSWER
+        return self.gate.offer(stamp_ns, finite, True, now_s,
+                               in_range(v_mps, 0.0, omega_radps))[0] == ANSWER
 
     def imu(self, stamp_ns: int, frame_id: str, rate_radps: float) -> bool:
         """Whether the gyro sample is kept."""
