@@ -51,3 +51,20 @@ def test_graph_parameters_follow_the_feedback(feedback, outputs, topic, localize
         assert loc["required_subscribers.estimate"] == 2  # controller + recorder
         assert len(loc["rangers.mounts_xyyaw"]) == 12
         assert len(loc["duct_map.centreline_xy"]) > 4  # the bend's sampled centre line
+
+
+def test_the_localizer_is_calibrated_for_the_rigid_plant_it_runs_on() -> None:
+    """The encoder scale the localizer starts from matches the plant's encoders: the rigid
+    plant's measure the distance travelled (scale 1; the slip plant's over-read it, 0.977).
+    With the slip plant's scale on the rigid plant the estimate drifts 2.3 % of the distance
+    (35 mm in 30 s at 0.05 m/s); calibrated, the pose estimate error stays within 10 mm."""
+    import numpy as np
+
+    from ductbot_bringup.offline.runner import run_scenario
+    from ductbot_bringup.offline.sensing import sensor_config
+
+    scenario = load_scenario("default", ["plant.fidelity=rigid", "duration_s=30"])
+    assert sensor_config(scenario).localizer.encoder_scale_0 == 1.0
+    s = run_scenario(scenario).series
+    error_m = np.hypot(s["x_est_m"] - s["x_m"], s["y_est_m"] - s["y_m"])
+    assert np.nanmax(error_m) < 0.010

@@ -52,11 +52,19 @@ class SensorConfig:
     localizer: LocalizerParams = field(default_factory=LocalizerParams)
 
 
+# The localizer's odometry calibration by plant fidelity: true / encoder distance on a straight
+# at the operating speed (docs/sensing.md, "The encoder scale"). The rigid plant does not slip,
+# so its encoders measure the distance travelled; the slip plant's over-read it by 2.3 %
+# (LocalizerParams' 0.977, calibrated on `default`). A real robot's is measured on the robot.
+ENCODER_SCALE_0 = {"rigid": 1.0, "slip": LocalizerParams().encoder_scale_0}
+
+
 def sensor_config(scenario: Scenario) -> SensorConfig:
     """The default driver models with the scenario's ``sensors`` noise, dropout, range and
-    ranger fault."""
+    ranger fault, and the localizer calibrated for the scenario's plant fidelity."""
     s = scenario.sensors
-    return SensorConfig(rangers=RangerParams(
+    localizer = LocalizerParams(encoder_scale_0=ENCODER_SCALE_0[scenario.plant.fidelity])
+    return SensorConfig(localizer=localizer, rangers=RangerParams(
         noise_std_m=s.ultrasonic_noise_std_m, dropout_prob=s.ultrasonic_dropout_prob,
         max_range_m=s.ultrasonic_max_range_m, fault=s.ranger_fault,
         fault_ranger=s.ranger_fault_ranger, fault_value_m=s.ranger_fault_value_m,

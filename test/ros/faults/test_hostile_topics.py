@@ -50,6 +50,7 @@ from discovery import spin_until
 
 N = 1000
 CHUNK = 20  # messages per topic per simulator step
+CLOCK_BLOCK = 200  # bad /clock messages (a multiple of CHUNK) sent before they must be counted
 N_TRAJECTORIES = 4
 HOUR_NS = 3_600 * 10**9
 WALL_NS = 1_797_398_580_881_000_000  # a wall-clock stamp on a sim-time graph
@@ -217,8 +218,8 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
         (tmp_path / "run.log").read_text()
     rng = np.random.default_rng(14)
 
-    def flood(topics_and_makers: list[tuple[Any, Any]]) -> None:
-        for _ in range(N // CHUNK):
+    def flood(topics_and_makers: list[tuple[Any, Any]], n: int = N) -> None:
+        for _ in range(n // CHUNK):
             stepped_ns = probe.clock_ns
             assert spin_until(ros_node, lambda t=stepped_ns: probe.clock_ns > t, TIMEOUT_S)
             for topic, make in topics_and_makers:
@@ -254,9 +255,13 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
     assert int(ctl["rejected_frame"]) > 0 and int(loc["rejected_frame"]) > 0, (ctl, loc)
     assert int(loc["steps"]) > 0 and ctl["answered"] != "0"
     # then /clock, on its own (one more flood at once would starve the 2-core graph)
-    flood([(topics.CLOCK, bad_clock)])
-    assert spin_until(ros_node, lambda: rejected(latest(REFERENCE), CLOCK_KEYS) >= N,
-                      TIMEOUT_S), latest(REFERENCE)
+    # in blocks, each counted before the next: the reference publisher also takes the graph's
+    # own /clock, and a reader more than its history depth (1000) behind loses the oldest
+    # unread ones (a CI run on a loaded machine counted 925 of one unpaced flood)
+    for sent in range(CLOCK_BLOCK, N + 1, CLOCK_BLOCK):
+        flood([(topics.CLOCK, bad_clock)], CLOCK_BLOCK)
+        assert spin_until(ros_node, lambda s=sent: rejected(latest(REFERENCE), CLOCK_KEYS) >= s,
+                          TIMEOUT_S), latest(REFERENCE)
     ref = latest(REFERENCE)
     assert rejected(ref, CLOCK_KEYS) == N and ref["clock_restarts"] == "0", ref
     assert any(int(s["clock_publishers"]) >= 2 for s in probe.statuses[REFERENCE])
