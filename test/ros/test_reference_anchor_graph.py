@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -121,12 +122,12 @@ def test_the_controller_anchors_the_reference_and_holds_zero_past_its_horizon(
     assert status[-1]["anchored"] == "True"
 
 
-def test_bad_and_second_anchors_are_ignored_and_counted(
-        ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any,
-        tmp_path: Path) -> None:
-    """The test node plays the controller's /reference/anchor: a non-finite pose and a stamp
-    before 0 are refused, the first good anchor places the reference, a second one does not
-    move it; each refusal is counted on /diagnostics."""
+def anchor_graph(processes: ProcessGroup, ros_env: dict[str, str], tmp_path: Path,
+                 ros_node: Any) -> tuple[list[Any], list[dict[str, str]], Any,
+                                         Callable[[int, float], Any]]:
+    """A reference publisher with ``start: at_robot`` and the test node as its controller:
+    the trajectories and reference_publisher statuses received, the anchor publisher (its
+    subscriber discovered), and a builder of anchors stamped ``stamp_s`` at ``x_m``."""
     from builtin_interfaces.msg import Time
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped
@@ -156,6 +157,17 @@ def test_bad_and_second_anchors_are_ignored_and_counted(
         msg.header.stamp, msg.header.frame_id = Time(sec=stamp_s), "odom"
         msg.pose.position.x, msg.pose.orientation.w = x_m, 1.0
         return msg
+    return trajectories, status, anchor_pub, anchor
+
+
+def test_bad_and_second_anchors_are_ignored_and_counted(
+        ros_env: dict[str, str], processes: ProcessGroup, ros_node: Any,
+        tmp_path: Path) -> None:
+    """The test node plays the controller's /reference/anchor: a non-finite pose and a stamp
+    before 0 are refused, the first good anchor places the reference, a second one does not
+    move it; each refusal is counted on /diagnostics."""
+    trajectories, status, anchor_pub, anchor = anchor_graph(processes, ros_env, tmp_path,
+                                                            ros_node)
 
     def counted(n: int) -> bool:
         return bool(status) and status[-1]["rejected_anchors"] == str(n)
@@ -182,36 +194,10 @@ def test_a_flood_of_anchors_is_counted_whole_refused_or_lost(
     unread anchors; each is either refused (``rejected_anchors``) or counted lost from the
     publication sequence numbers (``anchors_lost``), and only the good one places the
     reference."""
-    from builtin_interfaces.msg import Time
-    from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import PoseStamped
     from rclpy.duration import Duration
 
-    from ductbot_control.ros.qos import message_class, qos_for
-
-    spec = {"type": "line", "speed_mps": 0.05, "start": "at_robot"}
-    start(processes, ros_env, tmp_path, "reference_publisher",
-          {"spec_yaml": yaml.safe_dump(spec, default_flow_style=True), "duration_s": HORIZON_S})
-    trajectories: list[Any] = []
-    ros_node.create_subscription(message_class(topics.REFERENCE_TRAJECTORY.type_name),
-                                 topics.REFERENCE_TRAJECTORY.name, trajectories.append,
-                                 qos_for(topics.REFERENCE_TRAJECTORY))
-    status: list[dict[str, str]] = []
-    ros_node.create_subscription(
-        DiagnosticArray, topics.DIAGNOSTICS.name,
-        lambda m: status.extend({kv.key: kv.value for kv in s.values} for s in m.status
-                                if s.name == "reference_publisher"), qos_for(topics.DIAGNOSTICS))
-    anchor_pub = ros_node.create_publisher(PoseStamped, topics.REFERENCE_ANCHOR.name,
-                                           qos_for(topics.REFERENCE_ANCHOR))
-    assert spin_until(ros_node, lambda: anchor_pub.get_subscription_count() >= 1
-                      and bool(trajectories) and bool(status), 60.0), (
-        (tmp_path / "reference_publisher.log").read_text())
-
-    def anchor(stamp_s: int, x_m: float) -> PoseStamped:
-        msg = PoseStamped()
-        msg.header.stamp, msg.header.frame_id = Time(sec=stamp_s), "odom"
-        msg.pose.position.x, msg.pose.orientation.w = x_m, 1.0
-        return msg
+    trajectories, status, anchor_pub, anchor = anchor_graph(processes, ros_env, tmp_path,
+                                                            ros_node)
 
     def accounted() -> int:
         return sum(int(status[-1][k]) for k in ("rejected_anchors", "anchors_lost",
