@@ -151,6 +151,19 @@ def test_study_robustness_runs_on_the_sweep_engine_and_writes_the_doc(tmp_path: 
         "robustness_rms_e_y.png"}
 
 
+def test_the_default_sweep_directory_changes_with_the_code(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A rerun after a change of the compiled core reads back no rows of the old code (they
+    would be reported as this version's results)."""
+    from ductbot_control.core import jit
+
+    ids = "".join(s.run_id for s in study.build_robustness_design(4, 0, 20.0, False).runs)
+    before = study.default_sweep_out(ids)
+    assert study.default_sweep_out(ids) == before  # the same command resumes
+    monkeypatch.setattr(jit, "cache_dir", lambda: Path("/cache/src-0123456789abcdef"))
+    assert study.default_sweep_out(ids) != before
+
+
 @pytest.mark.parametrize(("argv", "message"), [
     (["--runs", "0"], "--runs must be >= 1"),
     (["--duration", "5"], "--duration must be > 10"),

@@ -15,7 +15,9 @@ localizer``) over two Monte-Carlo parts, each with ``--runs`` draws per feedback
 
 Both parts run as one design through the sweep engine (``sweep.execute``: the code path of
 ``ductbot sweep``, embedded ``LocalCluster`` or ``--scheduler``), into ``runs/robustness-<hash>``
-(resumable like a sweep). A run is classed (:func:`outcome`) as a failure of the sweep
+(resumable like a sweep; the hash covers the runs and the code that computes them, so a changed
+core or config never reads back rows of another version: :func:`default_sweep_out`).
+A run is classed (:func:`outcome`) as a failure of the sweep
 (wall contact, divergence, error, invalid) or, when it finished, as above the goal if rms e_y >
 :data:`GOAL_RMS_E_Y_M`. ``studies.robustness_report`` writes ``<out>/robustness.md`` and
 ``<out>/figures/robustness_*.png`` from the table.
@@ -169,10 +171,24 @@ def add_study(kinds: Any) -> None:
     q.add_argument("--batch-size", type=int, default=DEFAULT_BATCH,
                    help="runs per Dask task (default %(default)s)")
     q.add_argument("--sweep-out", type=Path, default=None,
-                   help="the sweep's directory (default runs/robustness-<hash of the design>; "
-                        "the same command resumes)")
+                   help="the sweep's directory (default runs/robustness-<hash of the design "
+                        "and the code>; the same command resumes)")
     add_engine_arguments(q)
     q.set_defaults(run=run)
+
+
+def default_sweep_out(design_ids: str) -> Path:
+    """``runs/robustness-<hash>`` of the run ids, the compiled core's sources (the kernel
+    cache's key, core/jit.py) and every config file of the three packages."""
+    from ductbot_control.core import jit
+    from ductbot_control.core.config_files import config_path
+
+    h = hashlib.sha256(design_ids.encode())
+    h.update(jit.cache_dir().name.encode())
+    for package in ("ductbot_bringup", "ductbot_control", "ductbot_sim"):
+        for path in sorted(config_path(package, "").rglob("*.yaml")):
+            h.update(path.read_bytes())
+    return Path("runs") / f"robustness-{h.hexdigest()[:10]}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -188,8 +204,7 @@ def run(args: argparse.Namespace) -> int:
     load_before = os.getloadavg()
     design = build_robustness_design(args.runs, args.seed, args.duration, args.truth)
     ids = "".join(s.run_id for s in design.runs)
-    sweep_out: Path = (args.sweep_out or Path("runs")
-                       / f"robustness-{hashlib.sha256(ids.encode()).hexdigest()[:10]}")
+    sweep_out: Path = args.sweep_out or default_sweep_out(ids)
     start = time.perf_counter()
     with open_client(args.scheduler, args.workers, args.connect_timeout_s) as client:
         summary = execute(design, sweep_out, client, args.batch_size, TRANSIENT_S,
