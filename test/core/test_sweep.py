@@ -157,6 +157,18 @@ def test_writer_dedups_drops_a_torn_line_and_refuses_another_sweep(tmp_path: Pat
         output.ResultsWriter(tmp_path, ["run_id", "y", "status"])
 
 
+def test_a_sweep_directory_of_another_code_version_is_not_resumed(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Rows computed by another version of the core or config are never read back as this
+    version's: the design file records the code fingerprint, a mismatch is refused."""
+    d = dsg.build_design(["straight_no_brush"], SHORT, [], (), runs=1)
+    sweep._check_design_file(tmp_path, d)
+    sweep._check_design_file(tmp_path, d)  # the same code resumes
+    monkeypatch.setattr(sweep, "code_fingerprint", lambda: "another-version")
+    with pytest.raises(ValueError, match="another version of the code"):
+        sweep._check_design_file(tmp_path, d)
+
+
 def test_metric_stats_median_percentiles_worst_and_flags() -> None:
     rows = [{"m": float(v), "f": v > 7} for v in range(1, 11)] + [{"m": math.inf, "f": None}]
     s = output.metric_stats(rows, "m")

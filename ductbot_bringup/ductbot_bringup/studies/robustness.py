@@ -178,17 +178,11 @@ def add_study(kinds: Any) -> None:
 
 
 def default_sweep_out(design_ids: str) -> Path:
-    """``runs/robustness-<hash>`` of the run ids, the compiled core's sources (the kernel
-    cache's key, core/jit.py) and every config file of the three packages."""
-    from ductbot_control.core import jit
-    from ductbot_control.core.config_files import config_path
+    """``runs/robustness-<hash>`` of the run ids and the code (``sweep.code_fingerprint``)."""
+    from ductbot_bringup.studies.sweep import code_fingerprint
 
-    h = hashlib.sha256(design_ids.encode())
-    h.update(jit.cache_dir().name.encode())
-    for package in ("ductbot_bringup", "ductbot_control", "ductbot_sim"):
-        for path in sorted(config_path(package, "").rglob("*.yaml")):
-            h.update(path.read_bytes())
-    return Path("runs") / f"robustness-{h.hexdigest()[:10]}"
+    digest = hashlib.sha256((design_ids + code_fingerprint()).encode()).hexdigest()[:10]
+    return Path("runs") / f"robustness-{digest}"
 
 
 def run(args: argparse.Namespace) -> int:

@@ -24,6 +24,7 @@ tail). docs/sweeps.md "Where the time goes" has the measured budget.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import math
 import os
@@ -241,15 +242,34 @@ class Progress:
               f"{rate:.2f} runs/s, ETA {eta}", file=self.stream, flush=True)
 
 
+def code_fingerprint() -> str:
+    """What computes a run besides its scenario: the compiled core's sources (the kernel
+    cache's key, core/jit.py) and every config file of the three packages, hashed."""
+    from ductbot_control.core import jit
+    from ductbot_control.core.config_files import config_path
+
+    h = hashlib.sha256(jit.cache_dir().name.encode())
+    for package in ("ductbot_bringup", "ductbot_control", "ductbot_sim"):
+        for path in sorted(config_path(package, "").rglob("*.yaml")):
+            h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _check_design_file(out: Path, design: Design) -> None:
+    """A resumed sweep reads back rows only of the same design computed by the same code."""
     path = out / DESIGN
     ids = [s.run_id for s in design.runs]
+    code = code_fingerprint()
     if path.exists():
-        stored = json.loads(path.read_text()).get("run_ids")
-        if stored != ids:
+        stored = json.loads(path.read_text())
+        if stored.get("run_ids") != ids:
             raise ValueError(f"{out} holds another sweep (its design differs): use another --out")
+        if stored.get("code") != code:
+            raise ValueError(f"{out} holds rows computed by another version of the code (core "
+                             "or config changed since): use another --out")
     else:
-        path.write_text(json.dumps({"keys": list(design.keys), "run_ids": ids}) + "\n")
+        path.write_text(json.dumps({"keys": list(design.keys), "run_ids": ids,
+                                    "code": code}) + "\n")
 
 
 def execute(design: Design, out: Path, client: Any, batch_size: int, transient_s: float,
