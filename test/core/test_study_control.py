@@ -72,3 +72,27 @@ def test_push_exceeds_capacity_only_where_the_friction_cannot_hold() -> None:
     assert rho == pytest.approx(push / (0.3 * weight)) and over == 0.0
     rho, over = push_to_capacity(series, 0.9 * push / weight, 7.823, 9.81, 10.0)
     assert rho == pytest.approx(1 / 0.9) and over == 1.0
+
+
+def test_the_stroke_bound_brackets_the_ratio_a_run_measures() -> None:
+    """``stroke_push_to_capacity`` (Eq. 13's noise at its largest) bounds the ratio measured on
+    a run of the same draw, from above and within the noise's 5 % from below; it scales as
+    1/μ_y, and a heavier platform or no brush lowers it."""
+    import dataclasses
+
+    from ductbot_bringup.offline.runner import run_scenario
+    from ductbot_bringup.offline.scenario import load_scenario
+    from ductbot_bringup.studies.control_physics import push_to_capacity, stroke_push_to_capacity
+
+    scenario = load_scenario("default", ["brush.F_p_n=40", "duration_s=20",
+                                         "plant.overrides.mu_y=0.25"])
+    platform, brush = scenario.build_platform_params(), scenario.brush
+    bound = stroke_push_to_capacity(brush, platform)
+    measured, _ = push_to_capacity(run_scenario(scenario).series, platform.mu_y,
+                                   platform.m_kg, platform.g_mps2, 0.0)
+    assert bound / (1.0 + brush.noise_fraction) * 0.99 <= measured <= bound
+    half_mu = dataclasses.replace(platform, mu_y=0.5 * platform.mu_y)
+    assert stroke_push_to_capacity(brush, half_mu) == pytest.approx(2.0 * bound, rel=1e-12)
+    heavier = dataclasses.replace(platform, m_kg=1.5 * platform.m_kg)
+    assert stroke_push_to_capacity(brush, heavier) < bound
+    assert stroke_push_to_capacity(dataclasses.replace(brush, enabled=False), platform) == 0.0

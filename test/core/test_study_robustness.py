@@ -129,6 +129,39 @@ def test_report_is_generated_from_the_rows() -> None:
         2, 1, 1, 0, 0, 0, 0]
 
 
+def _class_counts(text: str) -> dict[tuple[str, str], list[int]]:
+    out = {}
+    for line in text.splitlines():
+        m = re.match(r"\| (training|wrong_model) \| localizer \| ([a-z, ]+) \| (\d+) \| "
+                     r"(\d+) \| (\d+) \| (\d+) \| (\d+) \|", line)
+        if m:
+            out[(m[1], m[2])] = [int(v) for v in m.groups()[2:]]
+    return out
+
+
+def test_the_report_splits_the_draws_by_what_the_platform_can_hold() -> None:
+    """A slip draw whose push exceeds the lateral friction capacity, a rigid one and one
+    within capacity land in their own rows of the capacity table, with their outcomes."""
+    d = study.build_robustness_design(3, duration_s=11.0, truth=False)
+    training = _by_part(d.runs, "training")
+    rows = [{"run_id": s.run_id, **s.params, "status": "ok", "reason": "",
+             "rms_e_y_m": 0.001, "saturation_fraction": 0.5} for s in training]
+    rows[0].update({"plant.fidelity": "slip", "plant.overrides.mu_y": 0.2, "brush.F_p_n": 40.0,
+                    "status": "failed", "reason": "wall_contact"})
+    rows[1].update({"plant.fidelity": "rigid", "status": "failed", "reason": "diverged"})
+    rows[2].update({"plant.fidelity": "slip", "plant.overrides.mu_y": 0.4, "brush.F_p_n": 20.0})
+    assert [study.capacity_class(r) for r in rows] == ["beyond_capacity", "rigid",
+                                                       "within_capacity"]
+    assert study.push_ratio(rows[0]) > 1.0 > study.push_ratio(rows[2])
+    # a heavier platform has more friction to resist the same push
+    assert study.push_ratio({**rows[0], "plant.overrides.m_kg": 12.0}) < study.push_ratio(rows[0])
+    meta = study.Meta(3, 0, 11.0, 1.0, 1.0, 3.0, (1.0, 1.0, 1.0), (2.0, 2.0, 2.0), 2, 0, "x")
+    counts = _class_counts(report.render(rows, meta, []))  # runs, ok, above, wall, diverged
+    assert counts[("training", "slip, beyond capacity")] == [1, 0, 0, 1, 0]
+    assert counts[("training", "rigid")] == [1, 0, 0, 0, 1]
+    assert counts[("training", "slip, within capacity")] == [1, 1, 0, 0, 0]
+
+
 def test_study_robustness_runs_on_the_sweep_engine_and_writes_the_doc(tmp_path: Path) -> None:
     sweep_out, docs = tmp_path / "sweep", tmp_path / "docs"
     assert cli.main(["study", "robustness", "--runs", "2", "--duration", "11", "--workers", "2",

@@ -18,7 +18,9 @@ Two measurements from recorded series, both used in docs/control.md:
   .. math:: \\rho = \\frac{F_s \\cos\\theta}{\\mu_y (m g + F_s \\sin\\theta)}
 
   exceeds 1 no controller of the platform's own torques can stop the lateral slide: the
-  traction acts along the body, the push across it.
+  traction acts along the body, the push across it. :func:`stroke_push_to_capacity` gives
+  the largest ρ of a draw before it runs (one stroke of the brush model at Eq. 13's largest
+  noise, r_n = 1): the robustness study splits its draws by it.
 
 References
 ----------
@@ -32,7 +34,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-__all__ = ["creep_slope", "push_to_capacity"]
+from ductbot_control.core.params import PlatformParams
+from ductbot_sim.core.brush import BrushParams, brush_loads
+
+__all__ = ["creep_slope", "push_to_capacity", "stroke_push_to_capacity"]
 
 
 def creep_slope(series: Mapping[str, np.ndarray], period_s: float, transient_s: float
@@ -70,3 +75,17 @@ def push_to_capacity(series: Mapping[str, np.ndarray], mu_y: float, m_kg: float,
         return float("nan"), float("nan")
     rho = F_s * np.cos(theta) / (mu_y * (m_kg * g_mps2 + F_s * np.sin(theta)))
     return float(np.max(rho)), float(np.mean(rho > 1.0))
+
+
+def stroke_push_to_capacity(brush: BrushParams, platform: PlatformParams,
+                            samples: int = 2000) -> float:
+    """Largest ρ (module docstring) over one arm stroke of ``brush`` on ``platform`` (its mass
+    and μ_y), at ``samples`` equally spaced phases with Eq. (13)'s noise at its largest
+    (r_n = 1); 0 for a disabled brush. The arm's motion does not depend on the platform's, so
+    this bounds what :func:`push_to_capacity` can measure on any run of the draw."""
+    if not brush.enabled:
+        return 0.0
+    t = np.linspace(0.0, brush.arm_period_s, samples, endpoint=False)
+    loads = brush_loads(brush, platform, t, np.ones_like(t))
+    series = {"t_s": t, "F_s_n": loads.F_s_n, "theta_rad": loads.theta_rad}
+    return push_to_capacity(series, platform.mu_y, platform.m_kg, platform.g_mps2, 0.0)[0]

@@ -19,22 +19,31 @@ Both parts run as one design through the sweep engine (``sweep.execute``: the co
 core or config never reads back rows of another version: :func:`default_sweep_out`).
 A run is classed (:func:`outcome`) as a failure of the sweep
 (wall contact, divergence, error, invalid) or, when it finished, as above the goal if rms e_y >
-:data:`GOAL_RMS_E_Y_M`. ``studies.robustness_report`` writes ``<out>/robustness.md`` and
+:data:`GOAL_RMS_E_Y_M`; and by what the platform can do (:func:`capacity_class`): a slip-plant
+draw whose brush push exceeds the lateral friction capacity cannot be held by any torque law
+(docs/control.md "Lateral friction capacity"), the rigid fidelity cannot slide sideways at
+all. ``studies.robustness_report`` writes ``<out>/robustness.md`` and
 ``<out>/figures/robustness_*.png`` from the table.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
 import hashlib
 import os
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ductbot_bringup.studies.design import Design, RunSpec, build_design
+
+if TYPE_CHECKING:
+    from ductbot_control.core.params import PlatformParams
+    from ductbot_sim.core.brush import BrushParams
 
 SCENARIO = "default"
 FEEDBACKS = ("localizer", "truth")
@@ -53,6 +62,8 @@ WRONG_MODEL: dict[str, tuple[float, float, str | None]] = {
     "plant.overrides.c_rr": (0.5, 2.0, "c_rr"),
     "controller.icr_x_m": (-0.05, 0.05, None),
 }
+# a draw's class by the platform's limits (capacity_class), in report order
+CAPACITY_CLASSES = ("within_capacity", "beyond_capacity", "rigid")
 DEFAULT_RUNS = 250
 DEFAULT_BATCH = 25
 
@@ -137,6 +148,44 @@ def outcome(row: Mapping[str, Any], goal_m: float = GOAL_RMS_E_Y_M) -> str:
     if not isinstance(rms, float) or not rms <= goal_m:
         return "above_goal"
     return "ok"
+
+
+@functools.lru_cache(maxsize=1)
+def _nominal_parts() -> tuple[PlatformParams, BrushParams]:
+    from ductbot_bringup.offline.scenario import load_scenario
+
+    base = load_scenario(SCENARIO)
+    return base.build_platform_params(), base.brush
+
+
+def push_ratio(row: Mapping[str, Any]) -> float:
+    """Largest push-to-capacity ratio ρ of the row's draw over an arm stroke
+    (``control_physics.stroke_push_to_capacity``): :data:`SCENARIO`'s platform and brush with
+    the row's brush force and arm period, plant μ_y and mass (the nominal ones where the row
+    has none)."""
+    from ductbot_bringup.studies.control_physics import stroke_push_to_capacity
+
+    platform, brush = _nominal_parts()
+
+    def value(key: str, nominal: float) -> float:
+        drawn = row.get(key)
+        return nominal if drawn is None else float(drawn)
+
+    brush = dataclasses.replace(brush, F_p_n=value("brush.F_p_n", brush.F_p_n),
+                                arm_period_s=value("brush.arm_period_s", brush.arm_period_s))
+    platform = dataclasses.replace(platform, mu_y=value("plant.overrides.mu_y", platform.mu_y),
+                                   m_kg=value("plant.overrides.m_kg", platform.m_kg))
+    return stroke_push_to_capacity(brush, platform)
+
+
+def capacity_class(row: Mapping[str, Any]) -> str:
+    """``rigid`` for the rigid fidelity (v_y = −ICR_x ω: the push cannot slide it sideways, so
+    its limit is the motors' torque), else ``beyond_capacity`` if the draw's brush push
+    exceeds the lateral friction capacity somewhere in the stroke (:func:`push_ratio` > 1: no
+    torque law holds the path), else ``within_capacity`` (the draws the gains should hold)."""
+    if row.get("plant.fidelity") == "rigid":
+        return "rigid"
+    return "beyond_capacity" if push_ratio(row) > 1.0 else "within_capacity"
 
 
 @dataclass(frozen=True)

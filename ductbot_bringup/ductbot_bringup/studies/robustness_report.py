@@ -1,7 +1,10 @@
 """The robustness study's report: ``robustness.md`` and ``figures/robustness_*.png``, generated
 from the sweep's rows (``sweep_output.read_results``) and nothing else.
 
-Tables: the outcome of every (part, feedback) group; median / P10 / P90 / worst (largest
+Tables: the outcome of every (part, feedback) group, and again split by the draw's class
+(``robustness.capacity_class``: within / beyond the lateral friction capacity on the slip
+plant, rigid fidelity) so that the failures a reader sees are told apart from what no torque
+law can hold; median / P10 / P90 / worst (largest
 magnitude) per metric over the runs where the metric is finite, failures included (as the
 sweep's summary); the share of runs that miss (fail or end above the goal) per parameter bin.
 Figures: the failure map (parameter pairs, coloured by outcome) per feedback mode, and rms e_y
@@ -18,12 +21,14 @@ from typing import Any
 import numpy as np
 
 from ductbot_bringup.studies.robustness import (
+    CAPACITY_CLASSES,
     FEEDBACKS,
     GOAL_RMS_E_Y_M,
     PARTS,
     TRANSIENT_S,
     WRONG_MODEL,
     Meta,
+    capacity_class,
     outcome,
     part_of,
     training_random,
@@ -104,6 +109,33 @@ def outcome_table(by_group: Mapping[tuple[str, str], Sequence[Mapping[str, Any]]
                      + " | ".join(str(counts[o]) for o in OUTCOMES)
                      + f" | {100 * failed / len(members):.1f} | "
                        f"{100 * miss / len(members):.1f} |")
+    return lines
+
+
+CLASS_LABELS = {"within_capacity": "slip, within capacity",
+                 "beyond_capacity": "slip, beyond capacity", "rigid": "rigid"}
+
+
+def capacity_table(by_group: Mapping[tuple[str, str], Sequence[Mapping[str, Any]]]
+                   ) -> list[str]:
+    """Outcomes per (part, feedback, capacity class), with the median saturation of the
+    class's failed runs (a torque-limited failure saturates most of the time)."""
+    lines = ["| part | feedback | draws | runs | " + " | ".join(OUTCOMES)
+             + " | failed % | saturation of the failed runs, median [%] |",
+             "| --- | --- | --- | --- |" + " --- |" * (len(OUTCOMES) + 2)]
+    for (part, feedback), members in by_group.items():
+        classes = [capacity_class(r) for r in members]
+        for cls in CAPACITY_CLASSES:
+            inside = [r for r, c in zip(members, classes, strict=True) if c == cls]
+            if not inside:
+                continue
+            kinds = [outcome(r) for r in inside]
+            failed = [r for r, k in zip(inside, kinds, strict=True)
+                      if k not in ("ok", "above_goal")]
+            sat = metric_stats(failed, "saturation_fraction").get("median") if failed else None
+            lines.append(f"| {part} | {feedback} | {CLASS_LABELS[cls]} | {len(inside)} | "
+                         + " | ".join(str(kinds.count(o)) for o in OUTCOMES)
+                         + f" | {100 * len(failed) / len(inside):.1f} | {_fmt(sat, 100.0)} |")
     return lines
 
 
@@ -295,6 +327,17 @@ def render(rows: Sequence[Mapping[str, Any]], meta: Meta, figures: Sequence[Path
         "control study's for the wrong models and the bend, used for every force here); "
         "`ok` otherwise. *failed %* counts the failures, *miss %* failures and above-goal.", "",
         "## Outcomes", "", *outcome_table(by_group), "",
+        "## Outcomes by what the platform can hold", "",
+        "The same runs by the draw's class. *slip, beyond capacity*: the brush's lateral push "
+        "F_s cos θ exceeds the most the wheels can resist, μ_y (m g + F_s sin θ), somewhere in "
+        "the stroke (ρ > 1 at the stroke's largest force, Eq. 13's noise at its largest; "
+        "`control_physics.stroke_push_to_capacity` with the draw's F_p, μ_y and mass): no "
+        "torque law holds the path there (docs/control.md \"Lateral friction capacity\"). "
+        "*rigid*: the rigid fidelity cannot slide sideways (v_y = −ICR_x ω), so the push is no "
+        "limit; what limits it is the motors' torque (the skid's yaw friction grows with the "
+        "loads), which the saturation of its failed runs shows. *slip, within capacity*: the "
+        "draws the gains should hold.", "",
+        *capacity_table(by_group), "",
     ]
     for part in PARTS:
         members = [r for (p, _), m in by_group.items() if p == part for r in m]
