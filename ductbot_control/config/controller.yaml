@@ -66,11 +66,11 @@ gain_sets:
     arm_feedforward:            # brush loads from the measured arm state into Eq. (7) (docs/control.md)
       mode: loads               # none | loads | sliding (stick-slip aware: measured worse)
     feedback_overrides:         # per feedback mode (scenario key feedback); others keep the gains above
-      truth:                    # noise-free true pose (simulator only): less heading stiffness, more
-                                # integral; on the localizer these lose its heading damping (docs/control.md)
-        backstepping: {k3: 78.0}        # = kp_phi below (switching stays bumpless)
-        pd_backstepping: {kp: [2.0, 510.0, 78.0], kd: [0.5, 6.5, 5.5]}
-        disturbance: {ki_y: 140.0}      # creep-coupled Routh bound 164 with k3 = 78
+      truth:                    # noise-free true pose (simulator only): tuned on the robustness draws
+                                # with the nominal goals as constraints (docs/control.md "Round 3")
+        backstepping: {k2: 601.0, k3: 93.5}   # = kp_y, kp_phi below (switching stays bumpless)
+        pd_backstepping: {kp: [2.0, 601.0, 93.5], kd: [0.5, 7.6, 6.5]}
+        disturbance: {ki_y: 169.0}      # creep-coupled Routh bound ~220 with k2 = 601, k3 = 93.5
 icr_estimator:                  # used when icr_x_mode = estimated; limit_m defaults to L/2
   omega_threshold_radps: 0.05   # update only while |omega| exceeds this
   time_constant_s: 2.0          # low-pass time constant of the estimate

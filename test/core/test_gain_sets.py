@@ -68,9 +68,11 @@ def test_the_product_retunes_only_the_named_keys_and_only_for_the_true_pose() ->
         assert load_controller_config(gain_set="product", feedback=fb) == plain
     truth = load_controller_config(gain_set="product", feedback="truth")
     changed = {k for k, v in flatten(truth).items() if flatten(plain)[k] != v}
-    assert changed == {"backstepping.k3", "pd_backstepping.kp", "pd_backstepping.kd",
-                       "disturbance.ki_y"}
-    assert truth["pd_backstepping"]["kp"][2] == truth["backstepping"]["k3"]  # bumpless switch
+    assert changed == {"backstepping.k2", "backstepping.k3", "pd_backstepping.kp",
+                       "pd_backstepping.kd", "disturbance.ki_y"}
+    # bumpless switch: the backstepping law keeps the PD's lateral P gains
+    assert truth["pd_backstepping"]["kp"][1:] == [truth["backstepping"]["k2"],
+                                                  truth["backstepping"]["k3"]]
     for name in ("paper_printed", "paper_read"):  # the paper's laws do not depend on it
         assert load_controller_config(gain_set=name, feedback="truth") == \
             load_controller_config(gain_set=name)

@@ -333,8 +333,8 @@ def write_report(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]], out_
         "(`paper_printed`), `PD as read` = Eq. (18') (`paper_read`), `product` = Eq. (18') "
         "with the lateral loop tuned for the creep coupling + integral action (`product`, "
         "docs/control.md \"Product default\"), here with its true-pose gains "
-        "(`feedback_overrides.truth`: kp_φ, kd_φ, ki_y; docs/control.md \"Gains per feedback "
-        "mode\"). ✓/✗: the issue's goal met or not.", "",
+        "(`feedback_overrides.truth`: kp_y, kp_φ, kd_y, kd_φ, ki_y; docs/control.md \"Gains "
+        "per feedback mode\", \"Round 3\"). ✓/✗: the issue's goal met or not.", "",
     ]
     for T in periods:
         parts += [f"## Arm period {T:g} s", "", goal_table(outcomes, T, transient), ""]
