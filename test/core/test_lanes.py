@@ -3,16 +3,31 @@
 ``plant_kernels.block_period`` integrates up to LANES slip elements together; the vectorised
 loop body and its scalar remainder must do the same IEEE operations per lane. A batch larger
 than a block, whose elements all differ, is compared bit for bit with single runs and with the
-same batch reversed (other lanes, other remainder)."""
+same batch reversed (other lanes, other remainder); the brush loads of a block of lanes are
+compared with the scalar kernel."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 from numpy.testing import assert_array_equal
 
 from ductbot_bringup.offline.runner import run_batch, run_scenario
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
-from ductbot_sim.core.plant_kernels import LANES, lane_blocks
+from ductbot_sim.core.brush import BrushParams
+from ductbot_sim.core.plant import PlantParams, plant_row
+from ductbot_sim.core.plant_kernels import (
+    K_PHYSICS_DT,
+    LANES,
+    W_LOADS,
+    W_RN,
+    W_T0,
+    lane_blocks,
+    lane_workspace,
+    loads_lanes,
+    substep_loads,
+)
 
 
 def _slip_batch(n: int) -> list[Scenario]:
@@ -42,3 +57,21 @@ def test_full_and_partial_blocks_equal_single_runs_bit_for_bit() -> None:
             assert_array_equal(rb.series[name], single[name], err_msg=f"{s.name}: {name}")
     assert len({float(r.series["y_m"][-1]) for r in batch}) == len(scenarios)
     assert np.ptp(batch[0].series["x_m"]) > 0.0
+
+
+def test_brush_loads_in_lanes_equal_the_scalar_kernel_bit_for_bit() -> None:
+    rng = np.random.default_rng(1)
+    plants = [replace(PlantParams(), brush=BrushParams(
+        F_p_n=rng.uniform(20.0, 40.0), arm_period_s=rng.uniform(1.0, 2.0), enabled=i != 3))
+        for i in range(LANES)]
+    prows = np.stack([plant_row(p) for p in plants])
+    par, _ = lane_workspace(prows, np.arange(LANES), LANES)
+    par[W_T0 * LANES:(W_T0 + 1) * LANES] = rng.uniform(0.0, 100.0, LANES)
+    par[W_RN * LANES:(W_RN + 1) * LANES] = rng.uniform(0.0, 1.0, LANES)
+    for n_lanes in (LANES, 5, 1):
+        par[W_LOADS * LANES:(W_LOADS + 7) * LANES] = np.nan
+        loads_lanes(par, 3, n_lanes)
+        for j in range(n_lanes):
+            t_s = par[W_T0 * LANES + j] + prows[j, K_PHYSICS_DT] * 3
+            scalar = substep_loads(prows[j], t_s, par[W_RN * LANES + j])
+            assert_array_equal(par[(W_LOADS + np.arange(7)) * LANES + j], scalar)

@@ -10,7 +10,7 @@ scenario-second. Rows (:data:`COMPONENTS`):
 
 - ``plant_rk4``: ``plant_kernels.block_period`` minus the brush loads: 4 slip right-hand sides
   per substep (``rhs_lanes``), the RK4 stages and sum, wheel angles, the yaw's cos/sin/atan2;
-- ``plant_brush_loads``: ``substep_loads`` once per substep (Eqs. (10)-(14), scalar libm);
+- ``plant_brush_loads``: ``loads_lanes`` once per substep (Eqs. (10)-(14), SIMD over the lanes);
 - ``sensors``: ``sensor_kernels.sensor_period`` without the rangers (encoders, odometry, gyro);
 - ``ray_casting``: the rangers that fire (the cone's rays against the walls, noise, REP 117);
 - ``localizer_update``: the EKF's range updates (``localizer_update`` of each reading: the
@@ -64,9 +64,11 @@ from ductbot_control.core.references import N_SAMPLE, reference_sample
 from ductbot_sim.core.brush import brush_components
 from ductbot_sim.core.plant import PlantParams, initial_state, plant_row
 from ductbot_sim.core.plant_kernels import (
-    K_PHYSICS_DT,
     LANES,
     N_STATE,
+    W_LOADS,
+    W_RN,
+    W_T0,
     X_RN,
     X_T,
     X_THL,
@@ -79,7 +81,7 @@ from ductbot_sim.core.plant_kernels import (
     X_YAW,
     block_period,
     lane_workspace,
-    substep_loads,
+    loads_lanes,
 )
 from ductbot_sim.core.sensor_kernels import (
     MAX_RANGERS,
@@ -120,12 +122,17 @@ def _plant_replay(prows, rec_x, tau, r_n, n_sub, n_lanes):
 
 
 @kernel
-def _brush_replay(prow, rec_x, r_n, n_sub):
-    """``substep_loads`` of every substep of the recording; a checksum."""
+def _brush_replay(prows, rec_x, r_n, n_sub, n_lanes):
+    """``loads_lanes`` of every substep of the recording in each of ``n_lanes`` lanes; a
+    checksum."""
+    par, _ = lane_workspace(prows, np.arange(LANES), n_lanes)
     acc = 0.0
     for k in range(rec_x.shape[0]):
+        for j in range(n_lanes):
+            par[W_T0 * LANES + j], par[W_RN * LANES + j] = rec_x[k, X_T], r_n[k]
         for i in range(n_sub):
-            acc += substep_loads(prow, rec_x[k, X_T] + prow[K_PHYSICS_DT] * i, r_n[k])[0]
+            loads_lanes(par, i, n_lanes)
+            acc += par[W_LOADS * LANES]
     return acc
 
 
@@ -212,7 +219,7 @@ def component_costs(plant: PlantParams, controller: Any, reference: Any,
     tau = np.ascontiguousarray(rec.diag[0][:, [D_TAU_REQ_L, D_TAU_REQ_R]])
     prow = np.array(plant_row(plant))
     prows = np.tile(prow, (LANES, 1))
-    scalar = {"plant_brush_loads": _best_s(lambda: _brush_replay(prow, rec_x, r_n, n_sub))}
+    scalar: dict[str, float] = {}
     if sensing is not None:
         s = sensing
 
@@ -248,8 +255,9 @@ def component_costs(plant: PlantParams, controller: Any, reference: Any,
         for col, lanes in (("single", 1), ("batch", LANES)):
             plant_s = _best_s(partial(_plant_replay, prows, rec_x, tau, r_n, n_sub, lanes))
             plant_s /= lanes
+            brush_s = _best_s(partial(_brush_replay, prows, rec_x, r_n, n_sub, lanes)) / lanes
             loop_s = _best_s(partial(loop, lanes)) / lanes
-            row = {"plant_rk4": plant_s - scalar["plant_brush_loads"], **scalar}
+            row = {"plant_rk4": plant_s - brush_s, "plant_brush_loads": brush_s, **scalar}
             row["loop_rest"] = loop_s - sum(row.values())
             row["measured_loop"] = loop_s
             # s per run -> ns per scenario-second

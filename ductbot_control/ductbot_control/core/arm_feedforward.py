@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ductbot_control.core.jit import kernel
+from ductbot_control.core.jit import inline_kernel, kernel
 from ductbot_control.core.model import resistances
 from ductbot_control.core.params import (
     P_L,
@@ -58,9 +58,10 @@ from ductbot_control.core.params import (
     P_w,
     P_x_joint,
 )
+from ductbot_control.core.vector_math import sincos
 
 __all__ = ["ARM_FEEDFORWARD_MODES", "N_ARM", "ArmFeedforwardConfig", "ArmMeasurement",
-           "arm_feedforward_resistance", "arm_loads", "arm_row", "creep_balance"]
+           "arm_feedforward_resistance", "arm_loads", "arm_row", "arm_terms", "creep_balance"]
 
 FloatArray = NDArray[np.float64]
 ARM_FEEDFORWARD_MODES = ("none", "loads", "sliding")  # "off" would read as false in YAML
@@ -109,6 +110,24 @@ def arm_row(arm: ArmMeasurement | None, shape: tuple[int, ...]) -> FloatArray:
     return out
 
 
+@inline_kernel
+def arm_terms(w, m, g, m_b, m_1, r_b, l_arm, theta, F_s):
+    """:func:`arm_loads` on the platform numbers themselves (track width w [m], masses m, m_b,
+    m_1 [kg], g [m/s^2], joint height r_b [m], arm length l_arm [m]): the form a loop over
+    batch lanes inlines and vectorises (sin and cos from ``vector_math.sincos``, the clips as
+    selects)."""
+    t = 0.5 * w
+    half_weight = 0.5 * m * g
+    arm = m_b + 0.5 * m_1
+    s, c = sincos(theta)
+    common = half_weight + 0.5 * F_s * s
+    roll = (c / (2.0 * t)) * (F_s * r_b - arm * (g * l_arm))
+    W_L = t - arm * l_arm * c / m
+    z_l, z_r = common - roll, common + roll
+    # the built-in max(z, 0.0) as a select (a NaN z is kept)
+    return 0.0 if z_l < 0.0 else z_l, 0.0 if z_r < 0.0 else z_r, F_s * c, W_L
+
+
 @kernel
 def arm_loads(pp, theta, F_s):
     """Side loads, lateral push and CM shift of the arm at θ pressing with F_s, Eqs. (10)-(11).
@@ -136,14 +155,8 @@ def arm_loads(pp, theta, F_s):
     z_l, z_r, f_y, W_L : float
         Side loads [N] (clipped at 0), lateral push toward -y [N], left side to CM [m].
     """
-    t = 0.5 * pp[P_w]
-    half_weight = 0.5 * pp[P_m] * pp[P_g]
-    arm = pp[P_m_b] + 0.5 * pp[P_m_1]
-    c, s = np.cos(theta), np.sin(theta)
-    common = half_weight + 0.5 * F_s * s
-    roll = (c / (2.0 * t)) * (F_s * pp[P_r_b] - arm * (pp[P_g] * pp[P_l_arm]))
-    W_L = t - arm * pp[P_l_arm] * c / pp[P_m]
-    return max(common - roll, 0.0), max(common + roll, 0.0), F_s * c, W_L
+    return arm_terms(pp[P_w], pp[P_m], pp[P_g], pp[P_m_b], pp[P_m_1], pp[P_r_b], pp[P_l_arm],
+                     theta, F_s)
 
 
 @kernel

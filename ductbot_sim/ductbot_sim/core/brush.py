@@ -28,19 +28,24 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ductbot_control.core.arm_feedforward import arm_loads
-from ductbot_control.core.jit import kernel
+from ductbot_control.core.arm_feedforward import arm_terms
+from ductbot_control.core.jit import inline_kernel, kernel
 from ductbot_control.core.params import (
     N_PLATFORM,
     P_g,
+    P_l_arm,
     P_m,
+    P_m_1,
+    P_m_b,
+    P_r_b,
     P_w,
     PlatformParams,
     platform_row,
 )
+from ductbot_control.core.vector_math import atan, sincos
 
 __all__ = ["N_BRUSH", "BrushLoads", "BrushParams", "brush_components", "brush_loads",
-           "brush_row"]
+           "brush_row", "brush_terms"]
 
 Array = NDArray[np.float64]
 
@@ -112,6 +117,33 @@ def brush_row(brush: BrushParams) -> np.ndarray:
                      brush.theta_0_rad, brush.delta_theta_rad, float(brush.enabled)])
 
 
+@inline_kernel
+def brush_terms(row, n, j, t_s, r_n):
+    """:func:`brush_components` of lane j of a transposed block of rows (entry i of the lane
+    at ``row[i * n + j]``; n = 1, j = 0: one plain row): the form a loop over batch lanes
+    inlines and vectorises (``vector_math.sincos`` and ``atan``, the disabled brush a select).
+
+    The phase f t_s is reduced to [0, 1) before the factor 2 pi, so the sine's argument stays
+    in [0, 2 pi) at any time (``vector_math.sincos`` is accurate below 1.6e6 rad).
+    """
+    phase = row[B_f * n + j] * t_s
+    s_wt, c_wt = sincos((2.0 * math.pi) * (phase - np.floor(phase)))
+    theta = row[B_theta_0 * n + j] - row[B_dtheta * n + j] * c_wt
+    theta_dot = 2.0 * math.pi * row[B_f * n + j] * row[B_dtheta * n + j] * s_wt
+    F_s = abs(row[B_F_p * n + j] * (2.0 / math.pi) * atan(row[B_k_s * n + j] * s_wt)
+              * (1.0 + row[B_noise * n + j] * r_n))
+    # Eqs. (10)-(11): the one kernel the controller's arm-state feed-forward uses too. Paper's
+    # z_r prints +m_1 g l/2: the arm weight's roll moment loads the left side (like the brush
+    # weight), so it enters z_r with a minus; then z_l + z_r = m g + F_s sin(theta).
+    z_l, z_r, f_y, W_L = arm_terms(row[P_w * n + j], row[P_m * n + j], row[P_g * n + j],
+                                   row[P_m_b * n + j], row[P_m_1 * n + j], row[P_r_b * n + j],
+                                   row[P_l_arm * n + j], theta, F_s)
+    if row[B_enabled * n + j] != 0.0:
+        return theta, theta_dot, F_s, z_l, z_r, f_y, W_L
+    half_weight = 0.5 * row[P_m * n + j] * row[P_g * n + j]
+    return 0.5 * math.pi, 0.0, 0.0, half_weight, half_weight, 0.0, 0.5 * row[P_w * n + j]
+
+
 @kernel
 def brush_components(row, t_s, r_n):
     """Eqs. (10)-(14) at time ``t_s`` with the period's ``r_n``.
@@ -146,20 +178,7 @@ def brush_components(row, t_s, r_n):
     .. [1] "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
        Platforms" (skid-steering PD-backstepping paper), Eqs. (10)-(15).
     """
-    t = 0.5 * row[P_w]
-    half_weight = 0.5 * row[P_m] * row[P_g]
-    if row[B_enabled] == 0.0:
-        return 0.5 * math.pi, 0.0, 0.0, half_weight, half_weight, 0.0, t
-    wt = (2.0 * math.pi * row[B_f]) * t_s
-    theta = row[B_theta_0] - row[B_dtheta] * np.cos(wt)
-    theta_dot = 2.0 * math.pi * row[B_f] * row[B_dtheta] * np.sin(wt)
-    F_s = abs(row[B_F_p] * (2.0 / math.pi) * np.arctan(row[B_k_s] * np.sin(wt))
-              * (1.0 + row[B_noise] * r_n))
-    # Eqs. (10)-(11): the one kernel the controller's arm-state feed-forward uses too. Paper's
-    # z_r prints +m_1 g l/2: the arm weight's roll moment loads the left side (like the brush
-    # weight), so it enters z_r with a minus; then z_l + z_r = m g + F_s sin(theta).
-    z_l, z_r, f_y, W_L = arm_loads(row, theta, F_s)
-    return theta, theta_dot, F_s, z_l, z_r, f_y, W_L
+    return brush_terms(row, 1, 0, t_s, r_n)
 
 
 @kernel

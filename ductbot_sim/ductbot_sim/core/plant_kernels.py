@@ -53,11 +53,11 @@ from ductbot_control.core.params import (
     P_x_joint,
 )
 from ductbot_control.core.vector_math import max3, tanh
-from ductbot_sim.core.brush import N_BRUSH, N_PLATFORM, brush_components
+from ductbot_sim.core.brush import N_BRUSH, N_PLATFORM, brush_components, brush_terms
 
 __all__ = ["LANES", "N_PAR", "N_PLANT", "N_STATE", "N_Y", "block_period", "lane_blocks",
-           "lane_workspace", "rhs_lanes", "saturate", "step_all", "substep_loads", "truth",
-           "truth_all"]
+           "lane_workspace", "loads_lanes", "rhs_lanes", "saturate", "step_all", "substep_loads",
+           "truth", "truth_all"]
 
 # Eq. (9) slip ratio reported as truth: regularised only in a +-1 mm/s band around r omega = 0.
 _SLIP_REPORT_REG_MPS = 1e-3
@@ -72,11 +72,11 @@ N_Y = 9
 # lanes of a block (two AVX2 vectors of float64)
 LANES = 8
 # par rows: the plant row, the held substep loads (substep_loads), the saturated torques, the
-# wheel speeds and angles of the last substep, the period's r_n
+# wheel speeds and angles of the last substep, the period's r_n, the period's start time
 W_LOADS = N_PLANT
 W_TAU_L, W_TAU_R = W_LOADS + 7, W_LOADS + 8
-W_WL, W_WR, W_THL, W_THR, W_RN = range(W_LOADS + 9, W_LOADS + 14)
-N_PAR = W_LOADS + 14
+W_WL, W_WR, W_THL, W_THR, W_RN, W_T0 = range(W_LOADS + 9, W_LOADS + 15)
+N_PAR = W_LOADS + 15
 # ys rows (N_Y each): y, the stage argument, k1..k4
 S_Y, S_TMP, S_K1, S_K2, S_K3, S_K4 = (i * N_Y for i in range(6))
 N_YS = 6 * N_Y
@@ -89,14 +89,32 @@ def saturate(tau_nm, tau_max_nm):
     return min(max(tau_nm, -tau_max_nm), tau_max_nm)
 
 
+@inline_kernel
+def _held_loads(row, n, j, t_s, r_n):
+    """:func:`substep_loads` of lane j of a transposed block of rows (``brush.brush_terms``)."""
+    _, _, _, z_l, z_r, f_y, W_L = brush_terms(row, n, j, t_s, r_n)
+    z = z_l + z_r
+    L, a = row[P_L * n + j], row[P_a * n + j]
+    return z_l, z_r, (L - a) / L * z, a / L * z, -f_y, -row[P_x_joint * n + j] * f_y, W_L
+
+
 @kernel
 def substep_loads(row, t_s, r_n):
     """Held inputs of one physics substep: side loads z_l, z_r, axle loads z_f, z_b [N], the
     brush body force F_y [N] and yaw moment M_z [N m], the left wheel line y_L = W_L [m]."""
-    _, _, _, z_l, z_r, f_y, W_L = brush_components(row, t_s, r_n)
-    z = z_l + z_r
-    L, a = row[P_L], row[P_a]
-    return z_l, z_r, (L - a) / L * z, a / L * z, -f_y, -row[P_x_joint] * f_y, W_L
+    return _held_loads(row, 1, 0, t_s, r_n)
+
+
+@kernel
+def loads_lanes(par, k, n_lanes):
+    """:func:`substep_loads` of substep k of every lane into par's load rows (a SIMD loop: the
+    same operations as the scalar kernel, so the same numbers)."""
+    n = LANES
+    for j in range(n_lanes):
+        t_s = par[W_T0 * n + j] + par[K_PHYSICS_DT * n + j] * k
+        (par[W_LOADS * n + j], par[(W_LOADS + 1) * n + j], par[(W_LOADS + 2) * n + j],
+         par[(W_LOADS + 3) * n + j], par[(W_LOADS + 4) * n + j], par[(W_LOADS + 5) * n + j],
+         par[(W_LOADS + 6) * n + j]) = _held_loads(par, n, j, t_s, par[W_RN * n + j])
 
 
 @inline_kernel
@@ -249,6 +267,7 @@ def block_period(prows, members, n_lanes, par, ys, xs, tau_cmd, r_n, n_sub):
         par[W_TAU_L * n + j] = saturate(tau_cmd[j, 0], tau_max)
         par[W_TAU_R * n + j] = saturate(tau_cmd[j, 1], tau_max)
         par[W_RN * n + j] = r_n[j]
+        par[W_T0 * n + j] = xs_j[X_T]
         phi0 = xs_j[X_YAW]
         y[j], y[n + j], y[2 * n + j], y[3 * n + j] = xs_j[X_X], xs_j[X_Y], np.cos(phi0), np.sin(
             phi0)
@@ -257,12 +276,7 @@ def block_period(prows, members, n_lanes, par, ys, xs, tau_cmd, r_n, n_sub):
         par[W_THL * n + j], par[W_THR * n + j] = xs_j[X_THL], xs_j[X_THR]
     _wheels(par, y, n_lanes, True)
     for k in range(n_sub):
-        for j in range(n_lanes):
-            row = prows[members[j]]
-            loads = substep_loads(row, xs[members[j], X_T] + row[K_PHYSICS_DT] * k,
-                                  par[W_RN * n + j])
-            for i in range(7):
-                par[(W_LOADS + i) * n + j] = loads[i]
+        loads_lanes(par, k, n_lanes)
         _stage(prows, members, n_lanes, par, y, k1)
         _axpy(par, y, k1, tmp, 0.5, n_lanes)
         _stage(prows, members, n_lanes, par, tmp, k2)
