@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from ductbot_control.core import jit
 
 
@@ -32,3 +34,16 @@ def test_numba_imported_first_still_caches_in_the_keyed_folder(tmp_path: Path) -
     again = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                            text=True, check=True).stdout.split()
     assert again == out
+
+
+def test_the_compile_stamp_reads_its_sources_once_per_process(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    src = tmp_path / "kernel_module.py"
+    src.write_text("x = 1\n")
+    first = jit._stamp([str(src)])
+
+    def unreadable(self: Path) -> bytes:
+        raise OSError(f"{self} read again")
+
+    monkeypatch.setattr(Path, "read_bytes", unreadable)
+    assert jit._stamp([str(src)]) == first

@@ -260,30 +260,6 @@ def loop_batch(prows, crows, rrows, srows, lrows, walls, n_walls, tables, n_tabl
                    dt_s, n_sub[i], rec_x, rec_ref, rec_d, rec_fb, rec_sense)
 
 
-@kernel
-def _loop_one_block(prows, crows, rrows, srows, lrows, walls, n_walls, tables, n_table, sensed,
-                    feedback, xs, cs, ss, lx, lP, ls, r_n, noise, members, n_lanes, k0, k1,
-                    dt_s, n_sub, rec_x, rec_ref, rec_d, rec_fb, rec_sense):
-    """:func:`loop_batch` of a batch of one block, on the calling thread (same kernel)."""
-    loop_block(prows, crows, rrows, srows, lrows, walls, n_walls, tables, n_table, sensed,
-               feedback, xs, cs, ss, lx, lP, ls, r_n, noise, members[0], n_lanes[0], k0, k1,
-               dt_s, n_sub[0], rec_x, rec_ref, rec_d, rec_fb, rec_sense)
-
-
-@kernel
-def _duct_frame(tables, n_table, step_m, x, members, sense, truth, est, i):
-    """Element i of :func:`duct_frame_batch`."""
-    table = tables[i, :n_table[i]]
-    truth[i] = duct_map.map_to_frenet_rows(table, step_m[i], x[members[i], :, X_X:X_YAW + 1])
-    est[i] = duct_map.frenet_to_map_rows(table, step_m[i], sense[i, :, RS_S:RS_PSI_D + 1])
-
-
-@kernel
-def _duct_frame_one(tables, n_table, step_m, x, members, sense, truth, est):
-    """:func:`duct_frame_batch` of one element, on the calling thread (same kernel)."""
-    _duct_frame(tables, n_table, step_m, x, members, sense, truth, est, 0)
-
-
 @parallel_kernel
 def duct_frame_batch(tables, n_table, step_m, x, members, sense, truth, est):
     """The duct-frame views of a batch's localizer runs, elements in parallel: ``truth[i]``
@@ -292,7 +268,9 @@ def duct_frame_batch(tables, n_table, step_m, x, members, sense, truth, est):
     (``frenet_to_map_rows``), on the map ``tables[i, :n_table[i]]`` of step ``step_m[i]``
     [m]. Each element reads and writes its own rows: the same result in any batch."""
     for i in prange(members.shape[0]):
-        _duct_frame(tables, n_table, step_m, x, members, sense, truth, est, i)
+        table = tables[i, :n_table[i]]
+        truth[i] = duct_map.map_to_frenet_rows(table, step_m[i], x[members[i], :, X_X:X_YAW + 1])
+        est[i] = duct_map.frenet_to_map_rows(table, step_m[i], sense[i, :, RS_S:RS_PSI_D + 1])
 
 
 @dataclass(frozen=True)
@@ -356,7 +334,7 @@ def duct_frames(rec: Record, members: Sequence[int], maps: Sequence[duct_map.Duc
     n = rec.x.shape[1]
     truth, est = np.empty((len(members), n, 3)), np.empty((len(members), n, 3))
     idx = np.array(members, dtype=np.int64)
-    (duct_frame_batch if len(idx) > 1 else _duct_frame_one)(_padded([m.table for m in maps]),
+    duct_frame_batch(_padded([m.table for m in maps]),
                      np.array([len(m.table) for m in maps], dtype=np.int64),
                      np.array([m.step_m for m in maps], dtype=float), rec.x, idx,
                      np.ascontiguousarray(rec.sense[rec.sensed[idx]]), truth, est)
@@ -457,11 +435,9 @@ def closed_loop(
     done = jit.announce_compile([*(str(m.__file__) for m in _KERNEL_MODULES), __file__],
                                 "the ductbot closed loop", 15.0)
     chunk = n_steps if progress is None else max(1, n_steps // 20)
-    # one block (a single run): on this thread, no OpenMP team to start and spin-wait for
-    run = loop_batch if members.shape[0] > 1 else _loop_one_block
     for k0 in range(0, n_steps, chunk):
         k1 = min(n_steps, k0 + chunk)
-        run(prows, crows, rrows, sa["srows"], sa["lrows"], sa["walls"], sa["n_walls"],
+        loop_batch(prows, crows, rrows, sa["srows"], sa["lrows"], sa["walls"], sa["n_walls"],
                    sa["tables"], sa["n_table"], sa["sensed"], sa["feedback"], xs, cs, sa["ss"],
                    sa["lx"], sa["lP"], sa["ls"], r_n, sa["noise"], members, n_lanes, k0, k1,
                    float(dt_s), block_n_sub, rec_x, rec_ref, rec_d, sa["rec_fb"],

@@ -94,11 +94,20 @@ def cache_dir() -> Path:
     return Path(os.environ["NUMBA_CACHE_DIR"])
 
 
+_stamps: dict[tuple[str, ...], str] = {}
+
+
 def _stamp(sources: Iterable[str]) -> str:
-    h = hashlib.sha256(f"{numba.__version__} {sys.version}".encode())
-    for src in sorted(sources):
-        h.update(Path(src).read_bytes())
-    return h.hexdigest()[:16]
+    """Hash of numba's and Python's versions and the sources' bytes, once per process and set
+    of sources (the cache folder, :data:`KERNEL_SOURCES`' hash, is fixed at import too; a run
+    re-reading ~20 files cost ~1.4 ms CPU of a 70 ms single run)."""
+    key = tuple(sorted(sources))
+    if key not in _stamps:
+        h = hashlib.sha256(f"{numba.__version__} {sys.version}".encode())
+        for src in key:
+            h.update(Path(src).read_bytes())
+        _stamps[key] = h.hexdigest()[:16]
+    return _stamps[key]
 
 
 _announced: set[str] = set()
