@@ -62,6 +62,7 @@ from ductbot_control.core.references import Reference, make_reference
 from ductbot_control.core.sequence_gaps import SequenceGaps
 from ductbot_control.ros import topics
 from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
+from ductbot_control.ros.hot_input import take
 from ductbot_control.ros.lifecycle import run_node
 from ductbot_control.ros.parameters import (
     DeclaredParameters,
@@ -246,8 +247,7 @@ class TrackingControllerNode(Node):
     def _take_trajectories(self) -> None:
         """Handles the waiting trajectory (depth 1: at most one), counting the ones a newer
         one replaced unread from the publication sequence numbers."""
-        with self.trajectory_sub.handle:
-            taken = self.trajectory_sub.handle.take_message(ReferenceTrajectory, False)
+        taken = take(self.trajectory_sub)
         if taken is not None:
             self.trajectory_gaps.seen(taken[1].get("publication_sequence_number"),
                                       self.trajectory_sub.get_publisher_count())
@@ -371,8 +371,7 @@ class TrackingControllerNode(Node):
     def _drain_arm(self) -> None:
         """Take the arm samples already received (before a timeout decides without them)."""
         while self.arm.waiting is not None:
-            with self.arm_sub.handle:
-                taken = self.arm_sub.handle.take_message(BrushState, False)
+            taken = take(self.arm_sub)
             if taken is None:
                 return
             self._on_arm(taken[0])

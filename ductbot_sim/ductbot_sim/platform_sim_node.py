@@ -30,7 +30,7 @@ from rclpy.node import Node
 from ductbot_control.core.sequence_gaps import SequenceGaps
 from ductbot_control.ros import topics
 from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
-from ductbot_control.ros.hot_input import HotInput
+from ductbot_control.ros.hot_input import HotInput, take_waiting
 from ductbot_control.ros.lifecycle import run_node, wait_for_acks
 from ductbot_control.ros.parameters import (
     DeclaredParameters,
@@ -190,12 +190,7 @@ class PlatformSim(Node):
     def _take_commands(self) -> None:
         """Realtime: handles up to MAX_COMMANDS_PER_STEP waiting commands, oldest first (the
         rest wait for the next step; an overflowing queue shows as ``commands_lost``)."""
-        for _ in range(MAX_COMMANDS_PER_STEP):
-            with self.cmd_sub.handle:
-                taken = self.cmd_sub.handle.take_message(WheelTorques, False)
-            if taken is None:
-                return
-            self._on_command_info(*taken)
+        take_waiting(self.cmd_sub, self._on_command_info, MAX_COMMANDS_PER_STEP)
 
     def _on_timer(self) -> None:
         self.command_publishers = self.cmd_sub.get_publisher_count()

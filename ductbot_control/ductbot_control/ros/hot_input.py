@@ -20,6 +20,27 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 
 
+def take(subscription: Subscription) -> tuple[Any, dict[str, Any]] | None:
+    """The oldest waiting message of a subscription no executor spins, with its info dict
+    (``publication_sequence_number``, ``source_timestamp``, ``received_timestamp``), or None."""
+    with subscription.handle:
+        return subscription.handle.take_message(subscription.msg_type, subscription.raw)
+
+
+def take_waiting(subscription: Subscription, handler: Callable[[Any, dict[str, Any]], None],
+                 max_n: int) -> int:
+    """Hands up to ``max_n`` waiting messages, oldest first, to ``handler(msg, info)``;
+    returns how many (the rest stay queued)."""
+    handled = 0
+    while handled < max_n:
+        taken = take(subscription)
+        if taken is None:
+            break
+        handler(*taken)
+        handled += 1
+    return handled
+
+
 class HotInput:
     """Waits for ``subscription`` and hands each message with its info dict to ``handler``.
 
@@ -54,12 +75,4 @@ class HotInput:
             self._wait_set.wait(round(timeout_s * 1e9))
             if not self._wait_set.get_ready_entities("subscription"):
                 return 0
-        handled = 0
-        while handled < self.max_per_wait:
-            with handle:
-                taken = handle.take_message(self.subscription.msg_type, self.subscription.raw)
-            if taken is None:
-                break
-            self.handler(*taken)
-            handled += 1
-        return handled
+        return take_waiting(self.subscription, self.handler, self.max_per_wait)
