@@ -13,7 +13,10 @@ stalled (the message names it, its log and its last error line); 2 bad input, re
 anything is created; 130 interrupted (the bag is still finalised). The nodes die with the
 supervisor (ductbot_bringup.graph.processes), the leased domain stays taken while any of them
 lives, and a run restarted on the same ``--out`` first stops the stale nodes listed in its
-``pids.json``.
+``pids.json``. In a realtime run the nodes on the odometry -> command path (simulator,
+localizer, controller) run at SCHED_FIFO ``REALTIME_PRIORITY`` unless
+``DUCTBOT_SCHED_FIFO_PRIORITY`` is set (0: normal scheduling); never in lockstep, whose chain
+runs flat out (ductbot_control.ros.scheduling).
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import shutil
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
@@ -61,10 +64,13 @@ from ductbot_bringup.reports.foxglove import write_layout
 from ductbot_bringup.reports.outcome import Outcome, write_outcome
 from ductbot_control.core.command_auth import read_key
 from ductbot_control.ros.parameters import node_defaults
+from ductbot_control.ros.scheduling import PRIORITY_ENV, REALTIME_PRIORITY, requested_priority
 from ductbot_control.ros.topics import ODOM, WHEEL_TORQUES, graph_topics
 
 NODES = (("ductbot_control", "reference_publisher"), ("ductbot_control", "tracking_controller"),
          ("ductbot_control", "duct_localizer"), ("ductbot_sim", "platform_sim"))
+# realtime runs: these wake once per hop of every step, at SCHED_FIFO (ros/scheduling.py)
+REALTIME_NODES = ("platform_sim", "duct_localizer", "tracking_controller")
 STALL_TIMEOUT_S = 30.0  # no sim-time progress for this long (wall) -> the run failed
 
 
@@ -103,6 +109,18 @@ class GraphRun:
         return self.directory / "logs" / f"{name}.log"
 
 
+def node_environment(env: Mapping[str, str], name: str, time_mode: str) -> dict[str, str]:
+    """``env`` for process ``name``: ``DUCTBOT_SCHED_FIFO_PRIORITY`` defaults to
+    ``REALTIME_PRIORITY`` for the REALTIME_NODES of a realtime run (a value already set is kept:
+    0 turns it off) and is removed for every other process and in lockstep."""
+    child = dict(env)
+    if time_mode == "realtime" and name in REALTIME_NODES:
+        child.setdefault(PRIORITY_ENV, str(REALTIME_PRIORITY))
+    else:
+        child.pop(PRIORITY_ENV, None)
+    return child
+
+
 def last_error_line(log: Path | None) -> str:
     """The last line of a node's log that reports an error (else its last line), or ''."""
     try:
@@ -136,7 +154,8 @@ class Bringup:
     def _start(self, name: str, argv: list[str]) -> ManagedProcess:
         # if we die, the kernel kills the nodes, and asks the recorder to finalise (processes)
         death = signal.SIGTERM if name == "recorder" else signal.SIGKILL
-        proc = self.group.start(name, argv, self.env, self.run.log(name), death_signal=death)
+        proc = self.group.start(name, argv, node_environment(self.env, name, self.run.time_mode),
+                                self.run.log(name), death_signal=death)
         write_pids(self.run.directory / "pids.json", self.group.processes)
         return proc
 
@@ -339,6 +358,7 @@ def run(args: argparse.Namespace) -> int:
     chosen, source = driver_side.resolve_domain(args.domain_id, os.environ)
     network = choose_network(args.network, os.environ)
     key = run_key.checked(args.command_key)
+    requested_priority(os.environ)  # an invalid DUCTBOT_SCHED_FIFO_PRIORITY: refused here
     for package, name in (*NODES, ("ductbot_bringup", "recorder")):
         executable(package, name)
     directory = run_directory(scenario, args.out)

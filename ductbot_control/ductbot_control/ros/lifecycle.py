@@ -12,12 +12,14 @@ expires) never acknowledges, and the bringup stops a failed run with SIGTERM. Af
 clean stop the process exits 0 without the interpreter's teardown (:func:`exit_promptly`:
 0.4-2 s of module and DDS finalisation per node on a loaded machine, measured); after a
 prompt one it also skips destroying the node and its DDS participant. Refused parameters
-end the process with exit code 2 and the message. The spin loop also stops, as on SIGTERM,
+(or an invalid ``DUCTBOT_SCHED_FIFO_PRIORITY``, ductbot_control.ros.scheduling) end the
+process with exit code 2 and the message. The spin loop also stops, as on SIGTERM,
 once the node's supervisor died (ductbot_control.ros.supervisor).
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -35,6 +37,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ductbot_control.ros.hot_input import HotInput
 from ductbot_control.ros.parameters import ParameterError
+from ductbot_control.ros.scheduling import apply_priority
 from ductbot_control.ros.supervisor import exit_promptly, supervisor_gone
 
 
@@ -136,7 +139,16 @@ def prompt_stop_requested() -> bool:
 
 def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
     """Creates the node with ``factory`` and spins it until SIGINT/SIGTERM (see module doc);
-    after a clean stop the process exits with 0 (:func:`exit_promptly`: its process ends here)."""
+    after a clean stop the process exits with 0 (:func:`exit_promptly`: its process ends here).
+    The scheduling policy comes first (ductbot_control.ros.scheduling: the threads rclpy starts
+    inherit it); an invalid ``DUCTBOT_SCHED_FIFO_PRIORITY`` ends the process with code 2."""
+    try:
+        warning = apply_priority(os.environ)
+    except ValueError as exc:
+        print(f"{name}: refused scheduling: {exc}", file=sys.stderr)
+        sys.exit(2)
+    if warning is not None:
+        print(f"{name}: {warning}", file=sys.stderr)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop_on_signals()
     node = None
