@@ -1,13 +1,14 @@
 """Realtime scheduling of a node process: SCHED_FIFO at ``DUCTBOT_SCHED_FIFO_PRIORITY``.
 
 A realtime run's latency was dominated by the operating system, not by the nodes: measured
-(issue 11, 20 s realtime runs, load 7-10 from other users' processes on 2 cores), the
-odometry-to-command p99 was 8.8-14.4 ms at normal priority with no garbage collection over
-1 ms and the step timer up to 20 ms late, and 1.9 ms (1.5 ms with 2 CPU hogs added) with the
-simulator, localizer and controller at SCHED_FIFO 10. The woken node waited for a CPU behind
-other runnable processes at each of the three hops. A robot's control stack runs this way
-(ros2_control's ``configure_sched_fifo``). The bringup sets the variable for those three nodes
-in realtime runs only: a lockstep graph runs flat out and would starve the machine.
+(issue 11, `ductbot bench graph`, 20 s realtime runs at load 9.6-10.3 on 2 cores), the
+odometry-to-command p99 was 28.6 ms (76.8 ms with 2 CPU hogs) at normal priority, with no
+garbage collection over 1 ms in any node, and 1.49 ms (1.77 ms with the hogs) with the
+simulator, localizer and controller at SCHED_FIFO 10 (docs/interfaces.md). The woken node
+waited for a CPU behind other runnable processes at each of the three hops. A robot's control
+stack runs this way (ros2_control's ``configure_sched_fifo``). The bringup sets the variable
+for those three nodes in realtime runs only: a lockstep graph runs flat out and would starve
+the machine.
 
 The policy is set before ``rclpy.init`` so that every thread of the process (the DDS
 participant's too) inherits it. Values: unset, empty or ``0``: normal scheduling; 1-99: that
