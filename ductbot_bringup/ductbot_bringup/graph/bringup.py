@@ -234,6 +234,7 @@ class Bringup:
             while not self.interrupted:
                 self._check_alive()
                 probe.spin(0.05)
+                probe.note_clock_publishers()
                 now = time.monotonic()
                 if watch is not None:
                     # no simulator: wall time, from the reference's t = 0 when it is anchored
@@ -272,20 +273,28 @@ class Bringup:
         finally:
             # the probe stays until the nodes flushed their last messages
             self.codes = self.stop(prompt=failed)
+            probe.drain()  # what arrived while the nodes stopped (a rogue's statuses too)
             probe.close()
             run_key.discard(run.directory)
             self._report_forgeries(probe)
         return self.codes
 
     def _report_forgeries(self, probe: Probe) -> None:
-        """Untagged simulator-named statuses (with a key): a WARN line and ``supervision.json``."""
+        """Untagged simulator-named statuses (with a key) and a second /clock publisher: a
+        WARN line each and ``supervision.json``."""
         counts = {"forged_statuses": probe.forged_statuses,
-                  "forged_finished": probe.forged_finished}
+                  "forged_finished": probe.forged_finished,
+                  "clock_publishers": probe.clock_publishers}
         if probe.forged_statuses:
             print(f"ductbot run: warning: ignored {probe.forged_statuses} platform_sim statuses "
                   f"on /diagnostics without the run key's tag ({probe.forged_finished} claimed "
                   "the run finished): another process publishes on the run's domain "
                   "(docs/security.md)", file=sys.stderr, flush=True)
+        if probe.clock_publishers > 1:
+            print(f"ductbot run: warning: /clock had {probe.clock_publishers} publishers (one "
+                  "expected): another process publishes a clock on the run's domain; the "
+                  "reference publisher took only a monotonic /clock without jumps, the control "
+                  "loop does not run on /clock (docs/faults.md)", file=sys.stderr, flush=True)
         try:
             (self.run.directory / "supervision.json").write_text(json.dumps(counts, indent=2))
         except OSError as exc:

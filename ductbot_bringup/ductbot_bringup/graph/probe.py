@@ -9,7 +9,7 @@ from collections.abc import Sequence
 
 from ductbot_bringup.graph import external as driver_side
 from ductbot_control.core.command_auth import CommandKey
-from ductbot_control.ros.topics import ODOM
+from ductbot_control.ros.topics import CLOCK, ODOM
 
 
 class Probe:
@@ -23,7 +23,15 @@ class Probe:
     (the simulator holds it) only statuses carrying its tag count, progress and ``finished``
     alike; the others are counted (``forged_statuses``, ``forged_finished`` of them claiming
     the finish) and ignored. Without a key (``--plant external`` without ``--command-key``:
-    the probe then ends the run on wall time, not on ``finished``) every status counts."""
+    the probe then ends the run on wall time, not on ``finished``) every status counts.
+    The probe stops spinning while the nodes stop (seconds); ``drain`` then counts the statuses
+    that arrived meanwhile, so none that reached it is lost uncounted.
+
+    /clock has one publisher in a run (the simulator; a driver at most next to one):
+    ``clock_publishers`` is the most the graph showed at any :meth:`note_clock_publishers`
+    (a graph query, no subscription). More is another process on the run's domain; a
+    plausible /clock from it (monotonic, near the run's) cannot be told apart per message
+    (rclpy gives no publisher identity), so it is reported, not refused (docs/faults.md)."""
 
     def __init__(self, domain_id: int, key: CommandKey | None = None,
                  ros_args: Sequence[str] = ()) -> None:
@@ -52,6 +60,7 @@ class Probe:
         self.plant_finished = False
         self.anchored_s: float | None = None  # see watch_anchor
         self.forged_statuses = self.forged_finished = 0
+        self.clock_publishers = 0
 
         def on_diagnostics(msg: DiagnosticArray) -> None:
             for status in msg.status:
@@ -74,8 +83,9 @@ class Probe:
                 if values.get("finished") == "True" and not self.plant_finished:
                     self.plant_finished, self.finished_wall = True, now
 
-        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS.name, on_diagnostics,
-                                      qos_for(DIAGNOSTICS))
+        self._on_diagnostics = on_diagnostics
+        self._diagnostics = self.node.create_subscription(
+            DiagnosticArray, DIAGNOSTICS.name, on_diagnostics, qos_for(DIAGNOSTICS))
 
     def watch_odometry(self, watch: driver_side.OdometryWatch) -> None:
         """Feeds ``watch`` from /odom (external plant: the supervisor sees a driver die)."""
@@ -100,11 +110,26 @@ class Probe:
         self.node.create_subscription(PoseStamped, REFERENCE_ANCHOR.name, on_anchor,
                                       qos_for(REFERENCE_ANCHOR))
 
+    def note_clock_publishers(self) -> None:
+        self.clock_publishers = max(self.clock_publishers,
+                                    self.node.count_publishers(CLOCK.name))
+
     def spin(self, timeout_s: float) -> None:
         self.executor.spin_once(timeout_sec=timeout_s)
 
     def subscribed(self, topics: Sequence[str], count: int = 1) -> bool:
         return all(self.node.count_subscribers(t) >= count for t in topics)
+
+    def drain(self) -> None:
+        """Handles every /diagnostics message waiting in the subscription's queue."""
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        while True:
+            with self._diagnostics.handle:
+                taken = self._diagnostics.handle.take_message(DiagnosticArray, False)
+            if taken is None:
+                return
+            self._on_diagnostics(taken[0])
 
     def close(self) -> None:
         self.executor.shutdown()

@@ -2,7 +2,12 @@
 the supervisor ends a run only on the simulator's own ``finished`` status, tagged with the run's
 key (docs/security.md, "Authenticated commands"), so the run goes to its full duration and
 reports the forgeries (a WARN line, ``RUN/supervision.json``). Before the tag, the first forged
-status ended the run at once."""
+status ended the run at once.
+
+No race: the rogue publishes once its publisher matched the supervisor's subscription, and the
+test checks that every forgery was acknowledged before the run began to stop (the supervisor
+listening); the supervisor counts what arrived after its last spin too (``Probe.drain``; before
+it, forgeries that arrived while the nodes stopped were acknowledged but never counted)."""
 
 from __future__ import annotations
 
@@ -13,7 +18,7 @@ from pathlib import Path
 from ductbot_bringup.graph.processes import ProcessGroup, wait_until
 
 HERE = Path(__file__).resolve().parents[1]
-FORGED = 20  # statuses at 20 Hz: the run is still at its start when they are all sent
+FORGED = 20  # statuses in one burst, once the rogue saw the simulator's first status
 DURATION_S = 10.0
 TIMEOUT_S = 300.0  # a 10 s lockstep run on 2 shared cores, kernels compiled after a change
 
@@ -31,11 +36,17 @@ def test_forged_finished_statuses_do_not_end_the_run_and_are_reported(
                                       str(FORGED)], ros_env, log_path=rogue_log)
     assert wait_until(lambda: run.poll() is not None, TIMEOUT_S), log.read_text()
     assert run.poll() == 0, log.read_text()
-    assert f"ACKED {FORGED}" in rogue_log.read_text(), rogue_log.read_text()  # all delivered
+    assert wait_until(lambda: "ACKED" in rogue_log.read_text(), 30.0), rogue_log.read_text()
+    acked = next(ln for ln in rogue_log.read_text().splitlines() if "ACKED" in ln).split()
+    assert acked[:2] == ["ACKED", str(FORGED)], acked  # all delivered to every matched reader
     processes.stop(rogue, grace_s=5.0)
+    timeline = json.loads((run_dir / "stop_timeline.json").read_text())
+    # delivered while the run was running: they were forgeries of a run in progress
+    assert float(acked[2]) < timeline["stop_started_monotonic_s"], (acked, timeline)
     outcome = json.loads((run_dir / "outcome.json").read_text())
     assert not outcome["cut_short"] and outcome["reached_s"] == DURATION_S, outcome
     counts = json.loads((run_dir / "supervision.json").read_text())
     # the rogue's and nothing else: the simulator's own statuses are all authentic
-    assert counts == {"forged_statuses": FORGED, "forged_finished": FORGED}, counts
+    assert counts == {"forged_statuses": FORGED, "forged_finished": FORGED,
+                      "clock_publishers": 1}, counts
     assert f"ignored {FORGED} platform_sim statuses" in log.read_text()
