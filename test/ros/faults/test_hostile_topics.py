@@ -19,12 +19,18 @@ its few bad trajectories go one at a time, each after the previous one was count
 /clock gets N bad stamps too (negative, two seconds back, an hour ahead, wall time), from a
 second publisher: the reference publisher, the one node that runs on /clock, refuses and counts
 each (core/clock_watch.py) and reports both publishers; the recorder keeps one timeline (the
-bag's metadata span is its log times' span, within the run's sim time). Not flooded here: the
+bag's metadata span is its log times' span, within the run's sim time).
+
+The controller's /localizer/odom (its feedback in this localizer run) gets N bad samples too,
+after the first flood: wrong header or child frames (``rejected_frame``), finite ones stamped
+negative, two seconds back, an hour ahead or on wall time (``rejected_stale`` /
+``rejected_future``, not answered), and non-finite or impossible ones (``rejected_nonfinite``,
+``rejected_out_of_range``), which the controller answers with zero torque at the sample's
+stamp. Those stamps are never one the plant awaits, so each answer reaches the simulator as
+one more counted rejection (an awaited stamp would let the rogue's zero answer take that step
+and the real answer be counted stale: safe, but not told apart). Not flooded here: the
 reference publisher's /reference/anchor (subscribed only next to a driver, ``start:
-at_robot``; test_reference_anchor_graph.py), and the controller's /localizer/odom: the
-controller answers a non-finite or impossible (``rejected_out_of_range``) sample with zero
-torque at the sample's stamp, so a flood of them would reach the simulator as commands at
-stamps it does not await, counted there too (the accounting of that: not done yet).
+at_robot``; test_reference_anchor_graph.py).
 """
 
 from __future__ import annotations
@@ -91,6 +97,40 @@ def bad_odometry(rng: np.random.Generator, now_ns: int) -> Any:
         setattr(holder, name, float(rng.choice([1e308, -1e308, 50.0, -50.0])))
     t_ns = now_ns + 10**7 if kind < 2 else bad_stamp(rng, now_ns)
     return stamp(msg, t_ns, rng, "odom")
+
+
+def bad_feedback(rng: np.random.Generator, now_ns: int) -> tuple[Any, str]:
+    """A bad /localizer/odom sample and the controller's counter for it (its frames: ``map``
+    and ``base_link``): one in four in a wrong header or child frame, else non-finite,
+    impossible or stamped wrong; every stamp one the plant never awaits (:func:`bad_stamp`)."""
+    from nav_msgs.msg import Odometry
+
+    msg = Odometry(child_frame_id="base_link")
+    msg.pose.pose.orientation.w = 1.0
+    msg.twist.twist.linear.x = 0.05
+    msg.header.frame_id = "map"
+    t_ns = bad_stamp(rng, now_ns)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = t_ns // 10**9, t_ns % 10**9
+    kind = rng.integers(4)
+    if kind == 0:
+        wrong = str(rng.choice([f for f in [*WRONG_FRAMES, "odom"] if f != "map"]))
+        if rng.uniform() < 0.5:
+            msg.header.frame_id = wrong
+        else:
+            msg.child_frame_id = wrong
+        return msg, "rejected_frame"
+    if kind == 1:
+        holder, name = [(msg.pose.pose.position, "y"), (msg.pose.pose.orientation, "z"),
+                        (msg.twist.twist.linear, "x"), (msg.twist.twist.angular, "z")][
+            rng.integers(4)]
+        setattr(holder, name, float(rng.choice(BAD_FLOATS[:3])))
+        return msg, "rejected_nonfinite"
+    if kind == 2:  # beyond any robot's speed or yaw rate
+        holder, name = ((msg.twist.twist.linear, "y") if rng.uniform() < 0.5
+                        else (msg.twist.twist.angular, "z"))
+        setattr(holder, name, float(rng.choice([1e308, -1e308, 50.0, -50.0])))
+        return msg, "rejected_out_of_range"
+    return msg, "rejected_stale" if t_ns < now_ns else "rejected_future"
 
 
 def bad_imu(rng: np.random.Generator, now_ns: int) -> Any:
@@ -182,6 +222,9 @@ SIM_KEYS = ("rejected_frame", "rejected_foreign", "rejected_future", "rejected_n
 LOC_KEYS = ("rejected_frame", "rejected_nonfinite", "rejected_stale", "rejected_future",
             "rejected_out_of_range", "rejected_imu", "rejected_range_stamps")
 CTL_ARM_KEYS = ("rejected_frame", "arm_rejected")  # its odometry is /localizer/odom
+CTL_FEEDBACK_KEYS = ("rejected_frame", "rejected_nonfinite", "rejected_out_of_range",
+                     "rejected_stale", "rejected_future")
+ANSWERED_WITH_ZERO = ("rejected_nonfinite", "rejected_out_of_range")  # odometry_gate.py
 CLOCK_KEYS = ("clock_negative", "clock_backwards", "clock_jumps")
 REFERENCE = "reference_publisher"
 
@@ -209,7 +252,8 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
               *((topics.ultrasonic(n), bad_range(n)) for n in topics.RANGER_NAMES),
               (topics.DIAGNOSTICS, bad_status)]
     pubs = {t.name: ros_node.create_publisher(message_class(t.type_name), t.name, qos_for(t))
-            for t in [*(t for t, _ in floods), topics.REFERENCE_TRAJECTORY, topics.CLOCK]}
+            for t in [*(t for t, _ in floods), topics.REFERENCE_TRAJECTORY, topics.CLOCK,
+                      topics.LOCALIZER_ODOM]}
     # every subscriber of each topic matched (its node and the recorder; the trajectory's and
     # /diagnostics' also ours), the graph stepping
     ours = (topics.REFERENCE_TRAJECTORY.name, topics.DIAGNOSTICS.name, topics.CLOCK.name)
@@ -254,6 +298,29 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
     # looked at (its frame check: test_random_bad_input.py, no key)
     assert int(ctl["rejected_frame"]) > 0 and int(loc["rejected_frame"]) > 0, (ctl, loc)
     assert int(loc["steps"]) > 0 and ctl["answered"] != "0"
+    # then the controller's feedback, on its own (into the critical path of every step)
+    before = {k: int(ctl[k]) for k in (*CTL_FEEDBACK_KEYS, "stale_odom_events")}
+    sent: dict[str, int] = dict.fromkeys(CTL_FEEDBACK_KEYS, 0)
+
+    def bad_feedback_counted(rng: np.random.Generator, now_ns: int) -> Any:
+        msg, counter = bad_feedback(rng, now_ns)
+        sent[counter] += 1
+        return msg
+    flood([(topics.LOCALIZER_ODOM, bad_feedback_counted)])
+    answered = sum(sent[k] for k in ANSWERED_WITH_ZERO)
+    assert all(sent.values()), sent  # every kind among them
+
+    def feedback_counted() -> bool:
+        ctl, sim = latest(CONTROLLER), latest(SIM)
+        return (sum(int(ctl[k]) - before[k] for k in CTL_FEEDBACK_KEYS) >= N
+                and rejected(sim, SIM_KEYS) >= N + answered)
+    spin_until(ros_node, feedback_counted, TIMEOUT_S)
+    ctl, sim = latest(CONTROLLER), latest(SIM)
+    # a stale-odometry timeout (a starved graph) would take the next sample as a new start
+    assert int(ctl["stale_odom_events"]) == before["stale_odom_events"], ctl
+    assert {k: int(ctl[k]) - before[k] for k in CTL_FEEDBACK_KEYS} == sent, (sent, ctl)
+    # each zero answer: a command at a stamp the plant does not await, rejected there
+    assert rejected(sim, SIM_KEYS) == N + answered + int(sim["lockstep_misses"]), (answered, sim)
     # then /clock, on its own (one more flood at once would starve the 2-core graph)
     # in blocks, each counted before the next: the reference publisher also takes the graph's
     # own /clock, and a reader more than its history depth (1000) behind loses the oldest
@@ -284,6 +351,6 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
     assert info["starting_time"]["nanoseconds_since_epoch"] == min(log_times)
     assert abs(info["duration"]["nanoseconds"] - (max(log_times) - min(log_times))) <= 10**9
     assert 0 <= min(log_times) and max(log_times) <= probe.clock_ns + 60 * 10**9
-    for topic, _ in floods:
+    for topic in [*(t for t, _ in floods), topics.LOCALIZER_ODOM]:
         assert counts[topic.name] >= N, (topic.name, counts)
     assert counts[topics.REFERENCE_TRAJECTORY.name] >= 1 + N_TRAJECTORIES
