@@ -35,6 +35,8 @@ TAG_BYTES = 16  # HMAC-SHA256 truncated to 128 bits (RFC 2104 section 5 allows t
 KEY_FILE_MAX_BYTES = 256
 CONTEXT = b"ductbot/wheel_torques/v1\0"  # domain separation: one context per tagged message
 STATUS_CONTEXT = b"ductbot/diagnostics/v1\0"
+RUN_KEY_CONTEXT = b"ductbot/run-key/v1\0"  # a run's key from a given one (derive_run_key)
+NONCE_BYTES = 16
 STATUS_TAG_KEY = "auth_tag"  # the status value that carries the tag (hex)
 
 AUTHENTIC, FORGED, REPLAYED = "authentic", "forged", "replayed"
@@ -65,6 +67,15 @@ class CommandKey:
 
 def new_key() -> CommandKey:
     return CommandKey(secrets.token_bytes(KEY_BYTES))
+
+
+def derive_run_key(root: CommandKey, nonce: bytes) -> CommandKey:
+    """One run's key from a given ``root`` key and that run's random ``nonce``: the full
+    HMAC-SHA256(root, :data:`RUN_KEY_CONTEXT` || nonce). Commands and statuses tagged in one
+    run are then forged in every other run started from the same root (a replayed bag's)."""
+    if len(nonce) != NONCE_BYTES:
+        raise ValueError(f"a run nonce has {NONCE_BYTES} bytes, got {len(nonce)}")
+    return CommandKey(hmac.new(root._key, RUN_KEY_CONTEXT + nonce, hashlib.sha256).digest())
 
 
 def write_key(path: Path, key: CommandKey) -> Path:
