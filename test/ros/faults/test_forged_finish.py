@@ -19,8 +19,10 @@ from ductbot_bringup.graph.processes import ProcessGroup, wait_until
 
 HERE = Path(__file__).resolve().parents[1]
 FORGED = 20  # statuses in one burst, once the rogue saw the simulator's first status
+# realtime: the run lasts 10 s of wall time however fast the graph steps (a lockstep run took
+# 4.7 s on the loaded machine, and the rogue's burst was acknowledged 3.2 s after its start)
 DURATION_S = 10.0
-TIMEOUT_S = 300.0  # a 10 s lockstep run on 2 shared cores, kernels compiled after a change
+TIMEOUT_S = 300.0  # a 10 s run on 2 shared cores, kernels compiled after a change
 
 
 def test_forged_finished_statuses_do_not_end_the_run_and_are_reported(
@@ -28,8 +30,9 @@ def test_forged_finished_statuses_do_not_end_the_run_and_are_reported(
         tmp_path: Path) -> None:
     run_dir, log = tmp_path / "run", tmp_path / "run.log"
     run = processes.start("ductbot run", [
-        sys.executable, "-m", "ductbot_bringup.cli", "run", "default", "--duration",
-        str(DURATION_S), "--domain-id", str(ros_domain), "--out", str(run_dir), "--quiet"],
+        sys.executable, "-m", "ductbot_bringup.cli", "run", "default", "--time-mode", "realtime",
+        "--duration", str(DURATION_S), "--domain-id", str(ros_domain), "--out", str(run_dir),
+        "--quiet"],
         ros_env, log_path=log)
     rogue_log = tmp_path / "rogue.log"
     rogue = processes.start("rogue", [sys.executable, str(HERE / "rogue_status.py"),
