@@ -23,12 +23,15 @@ bag's metadata span is its log times' span, within the run's sim time).
 
 The controller's /localizer/odom (its feedback in this localizer run) gets N bad samples too,
 after the first flood: wrong header or child frames (``rejected_frame``), finite ones stamped
-negative, two seconds back, an hour ahead or on wall time (``rejected_stale`` /
-``rejected_future``, not answered), and non-finite or impossible ones (``rejected_nonfinite``,
-``rejected_out_of_range``), which the controller answers with zero torque at the sample's
+negative (``rejected_stale``, not answered), and non-finite or impossible ones
+(``rejected_nonfinite``, ``rejected_out_of_range``) stamped negative, two seconds back, an
+hour ahead or on wall time, which the controller answers with zero torque at the sample's
 stamp. Those stamps are never one the plant awaits, so each answer reaches the simulator as
 one more counted rejection (an awaited stamp would let the rogue's zero answer take that step
-and the real answer be counted stale: safe, but not told apart). Not flooded here: the
+and the real answer be counted stale: safe, but not told apart). Finite samples stamped ahead
+or back are left to core/test_odometry_gate.py: after a stale-odometry timeout the controller
+takes the next sample whatever its stamp, so a rogue's could restart its clock (a starved
+graph decides whether one does: not a verdict a test can pin). Not flooded here: the
 reference publisher's /reference/anchor (subscribed only next to a driver, ``start:
 at_robot``; test_reference_anchor_graph.py).
 """
@@ -102,7 +105,10 @@ def bad_odometry(rng: np.random.Generator, now_ns: int) -> Any:
 def bad_feedback(rng: np.random.Generator, now_ns: int) -> tuple[Any, str]:
     """A bad /localizer/odom sample and the controller's counter for it (its frames: ``map``
     and ``base_link``): one in four in a wrong header or child frame, else non-finite,
-    impossible or stamped wrong; every stamp one the plant never awaits (:func:`bad_stamp`)."""
+    impossible or finite with a negative stamp; every stamp one the plant never awaits
+    (:func:`bad_stamp`). Not finite ones stamped ahead or back: after a stale-odometry timeout
+    (a starved graph) the controller takes the next sample whatever its stamp
+    (core/odometry_gate.py), so their verdict would depend on timing."""
     from nav_msgs.msg import Odometry
 
     msg = Odometry(child_frame_id="base_link")
@@ -130,7 +136,9 @@ def bad_feedback(rng: np.random.Generator, now_ns: int) -> tuple[Any, str]:
                         else (msg.twist.twist.angular, "z"))
         setattr(holder, name, float(rng.choice([1e308, -1e308, 50.0, -50.0])))
         return msg, "rejected_out_of_range"
-    return msg, "rejected_stale" if t_ns < now_ns else "rejected_future"
+    t_ns = int(rng.choice([-10**9, -1]))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = t_ns // 10**9, t_ns % 10**9
+    return msg, "rejected_stale"
 
 
 def bad_imu(rng: np.random.Generator, now_ns: int) -> Any:
@@ -223,7 +231,7 @@ LOC_KEYS = ("rejected_frame", "rejected_nonfinite", "rejected_stale", "rejected_
             "rejected_out_of_range", "rejected_imu", "rejected_range_stamps")
 CTL_ARM_KEYS = ("rejected_frame", "arm_rejected")  # its odometry is /localizer/odom
 CTL_FEEDBACK_KEYS = ("rejected_frame", "rejected_nonfinite", "rejected_out_of_range",
-                     "rejected_stale", "rejected_future")
+                     "rejected_stale")
 ANSWERED_WITH_ZERO = ("rejected_nonfinite", "rejected_out_of_range")  # odometry_gate.py
 CLOCK_KEYS = ("clock_negative", "clock_backwards", "clock_jumps")
 REFERENCE = "reference_publisher"
@@ -316,11 +324,12 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
                 and rejected(sim, SIM_KEYS) >= N + answered)
     spin_until(ros_node, feedback_counted, TIMEOUT_S)
     ctl, sim = latest(CONTROLLER), latest(SIM)
-    # a stale-odometry timeout (a starved graph) would take the next sample as a new start
-    assert int(ctl["stale_odom_events"]) == before["stale_odom_events"], ctl
     assert {k: int(ctl[k]) - before[k] for k in CTL_FEEDBACK_KEYS} == sent, (sent, ctl)
-    # each zero answer: a command at a stamp the plant does not await, rejected there
-    assert rejected(sim, SIM_KEYS) == N + answered + int(sim["lockstep_misses"]), (answered, sim)
+    # each zero answer: a command at a stamp the plant does not await, rejected there; so is
+    # the zero command of a stale-odometry timeout (stamped just after the last answered one)
+    stale_events = int(ctl["stale_odom_events"]) - before["stale_odom_events"]
+    assert rejected(sim, SIM_KEYS) == N + answered + stale_events + int(
+        sim["lockstep_misses"]), (answered, stale_events, sim)
     # then /clock, on its own (one more flood at once would starve the 2-core graph)
     # in blocks, each counted before the next: the reference publisher also takes the graph's
     # own /clock, and a reader more than its history depth (1000) behind loses the oldest
