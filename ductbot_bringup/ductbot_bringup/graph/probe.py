@@ -27,7 +27,7 @@ class Probe:
     The probe stops spinning while the nodes stop (seconds); ``drain`` then counts the statuses
     that arrived meanwhile, so none that reached it is lost uncounted.
 
-    /clock has one publisher in a run (the simulator; a driver at most next to one):
+    /clock has at most one publisher in a run (the simulator, or a driver that publishes one):
     ``clock_publishers`` is the most the graph showed at any :meth:`note_clock_publishers`
     (a graph query, no subscription). More is another process on the run's domain; a
     plausible /clock from it (monotonic, near the run's) cannot be told apart per message

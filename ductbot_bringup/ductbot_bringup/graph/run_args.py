@@ -57,7 +57,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "default SUBNET; ROS_STATIC_PEERS): trusted = a network you control, "
                         "secured = SROS2 enforced (docs/security.md); without it: LOCALHOST")
     p.add_argument("--command-key", type=Path, default=None, metavar="FILE",
-                   help="command key file (0600) instead of a fresh one per run (docs/security.md)")
+                   help="command key file (0600): the key a --plant external driver holds; with "
+                        "the simulator the root of each run's own key (docs/security.md)")
     p.add_argument("--robot", type=Path, default=None, metavar="FILE",
                    help="robot description YAML: the controller's nominal model and the "
                         "driver's limits (docs/robot.md)")

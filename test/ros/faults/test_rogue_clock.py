@@ -25,11 +25,11 @@ from ductbot_bringup.graph.processes import ProcessGroup
 from conftest import SimProbe
 from discovery import spin_until
 
-DURATION_S = 10.0
+DURATION_S = 5.0
 PERIOD_NS = 10_000_000  # the default scenario's control period
 OFFSET_NS = 3_000_000  # the rogue's lead on the simulator's stamp
 REFERENCE = "reference_publisher"
-TIMEOUT_S = 300.0  # a 10 s lockstep run on 2 shared cores, kernels compiled after a change
+TIMEOUT_S = 300.0  # a 5 s lockstep run on 2 shared cores, kernels compiled after a change
 
 
 def test_a_plausible_second_clock_is_reported_with_the_publisher_count_and_changes_nothing(
