@@ -60,6 +60,8 @@ def test_a_driver_with_other_frame_names_is_configured_not_rejected() -> None:
 def test_after_a_silence_the_next_odometry_is_a_new_start() -> None:
     inputs = LocalizerInputs(first_dt_s=0.01, future_tolerance_s=1.0)
     assert inputs.odometry(100 * S, OK, (0.0,), 0.0, 0.0, now_s=0.0)
-    inputs.poll(now_s=1.5)  # a driver restarted on a new clock
-    assert inputs.imu(S, IMU, 0.0) and inputs.odometry(S, OK, (0.0,), 0.0, 0.0, now_s=1.6)
+    inputs.poll(now_s=1.5)  # a driver restarted on a new clock: taken from its second sample
+    assert inputs.imu(S, IMU, 0.0) and not inputs.odometry(S, OK, (0.0,), 0.0, 0.0, now_s=1.6)
+    assert inputs.odometry(2 * S, OK, (0.0,), 0.0, 0.0, now_s=1.61)
+    assert inputs.gate.counts["rejected_unconfirmed"] == 1
     assert inputs.gate.counts["stale_odom_events"] == 1

@@ -11,6 +11,7 @@ from ductbot_control.core.odometry_gate import (
     REJECTED_NONFINITE,
     REJECTED_OUT_OF_RANGE,
     REJECTED_STALE,
+    REJECTED_UNCONFIRMED,
     OdometryGate,
     in_range,
 )
@@ -72,9 +73,37 @@ def test_stale_odometry_is_one_event_and_the_gate_restarts() -> None:
     assert g.poll(now_s=0.51) and g.stale
     assert not g.poll(now_s=2.0)
     assert g.counts["stale_odom_events"] == 1
-    # a plant restarted on a new clock: taken as a new start with the nominal period
-    assert g.offer(PERIOD_NS, True, True, now_s=3.0) == (ANSWER, 0.01)
-    assert not g.stale
+    # a plant restarted on a new clock: its first sample is answered with zero torque, its
+    # second, continuing the first, is taken as a new start with the nominal period
+    assert g.offer(PERIOD_NS, True, True, now_s=3.0) == (REJECTED_UNCONFIRMED, 0.0)
+    assert g.stale
+    assert g.offer(2 * PERIOD_NS, True, True, now_s=3.01) == (ANSWER, 0.01)
+    assert not g.stale and g.last_stamp_ns == 2 * PERIOD_NS
+
+
+def test_after_a_timeout_the_clock_before_it_continues_at_once() -> None:
+    """A starved graph (no sample for longer than the timeout, then the same clock goes on)
+    restarts on its first sample."""
+    g = gate()
+    g.offer(5 * PERIOD_NS, True, True, now_s=0.0)
+    assert g.poll(now_s=0.6)
+    assert g.offer(6 * PERIOD_NS, True, True, now_s=0.61) == (ANSWER, 0.01)
+
+
+def test_after_a_timeout_one_sample_far_ahead_does_not_take_the_clock() -> None:
+    """A rogue's sample an hour ahead, right after a timeout, is refused, and the true
+    clock's samples are taken from the second one on (before the fix the rogue's became the
+    clock and every true sample was refused as stale until the next timeout)."""
+    g = gate()
+    g.offer(5 * PERIOD_NS, True, True, now_s=0.0)
+    assert g.poll(now_s=0.6)
+    hour_ns = 3_600_000_000_000
+    assert g.offer(5 * PERIOD_NS + hour_ns, True, True, now_s=0.61)[0] == REJECTED_UNCONFIRMED
+    true_ns = 5 * PERIOD_NS + 700_000_000  # the true clock went on 0.7 s, beyond the tolerance
+    assert g.offer(true_ns, True, True, now_s=0.62)[0] == REJECTED_UNCONFIRMED
+    assert g.offer(true_ns + PERIOD_NS, True, True, now_s=0.63) == (ANSWER, 0.01)
+    assert g.offer(true_ns + 2 * PERIOD_NS, True, True, now_s=0.64)[0] == ANSWER
+    assert g.counts[REJECTED_UNCONFIRMED] == 2 and g.last_stamp_ns == true_ns + 2 * PERIOD_NS
 
 
 def test_rejected_samples_do_not_feed_the_timeout() -> None:

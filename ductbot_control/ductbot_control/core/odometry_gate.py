@@ -12,8 +12,13 @@ answered. Each arriving sample is checked against that time in both directions:
 - a stamp more than ``future_tolerance_s`` after the latest answered one: ``rejected_future``
   (a wrong clock, e.g. wall time on a sim-time graph; accepting it would make every later
   true sample stale). The tolerance defaults to ``odom_timeout_s``: a gap longer than that
-  trips the stale-odometry timeout anyway, and after such a timeout the gate restarts, so the
-  first sample after it is taken whatever its stamp (a plant restarted on a new clock);
+  trips the stale-odometry timeout anyway;
+- after such a timeout the gate restarts on the first sample that continues a clock: the one
+  before the timeout, or the previous sample's (a plant restarted on a new clock); any other
+  sample is ``rejected_unconfirmed`` (answered with zero torque) and becomes the clock the next
+  one is checked against. One sample, a rogue's stamped an hour ahead, can no longer take
+  the clock over and make every true sample stale; a rogue that keeps a consistent clock of
+  its own can, which only the sample's origin could tell (docs/faults.md);
 - no reference trajectory yet: ``rejected_no_reference`` (answered with zero torque).
 
 Accepted samples are ``answered``; the law's time step is the stamp difference (the first
@@ -34,10 +39,12 @@ REJECTED_OUT_OF_RANGE = "rejected_out_of_range"
 REJECTED_STALE = "rejected_stale"
 REJECTED_FUTURE = "rejected_future"
 REJECTED_NO_REFERENCE = "rejected_no_reference"
+REJECTED_UNCONFIRMED = "rejected_unconfirmed"
 COUNTERS = (ANSWER, REJECTED_NONFINITE, REJECTED_OUT_OF_RANGE, REJECTED_STALE, REJECTED_FUTURE,
-            REJECTED_NO_REFERENCE, "stale_odom_events")
+            REJECTED_UNCONFIRMED, REJECTED_NO_REFERENCE, "stale_odom_events")
 # Rejections the plant still gets an answer to (zero torque, stamped with the sample's stamp).
-ANSWERED_WITH_ZERO = (REJECTED_NONFINITE, REJECTED_OUT_OF_RANGE, REJECTED_NO_REFERENCE)
+ANSWERED_WITH_ZERO = (REJECTED_NONFINITE, REJECTED_OUT_OF_RANGE, REJECTED_UNCONFIRMED,
+                      REJECTED_NO_REFERENCE)
 
 
 def in_range(v_x_mps: float, v_y_mps: float, omega_radps: float) -> bool:
@@ -66,6 +73,7 @@ class OdometryGate:
     last_stamp_ns: int | None = None
     last_accept_s: float | None = None
     stale: bool = False
+    restart_candidate_ns: int | None = None
     counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNTERS, 0))
 
     def offer(self, stamp_ns: int, finite: bool, have_reference: bool,
@@ -89,6 +97,9 @@ class OdometryGate:
             verdict = REJECTED_STALE
         elif last is not None and stamp_ns - last > self.future_tolerance_s * 1e9:
             verdict = REJECTED_FUTURE
+        elif self.stale and not self._continues_a_clock(stamp_ns):
+            verdict = REJECTED_UNCONFIRMED
+            self.restart_candidate_ns = stamp_ns
         elif not have_reference:
             verdict = REJECTED_NO_REFERENCE
         else:
@@ -98,11 +109,19 @@ class OdometryGate:
             return verdict, 0.0
         dt_s = self.first_dt_s if last is None else (stamp_ns - last) * 1e-9
         self.last_stamp_ns, self.last_accept_s, self.stale = stamp_ns, now_s, False
+        self.restart_candidate_ns = None
         return verdict, dt_s
+
+    def _continues_a_clock(self, stamp_ns: int) -> bool:
+        """After a timeout: ``stamp_ns`` lies within the tolerance after the stamp answered
+        before it or after the previous restart candidate's."""
+        tolerance_ns = self.future_tolerance_s * 1e9
+        return any(ref is not None and 0 < stamp_ns - ref <= tolerance_ns
+                   for ref in (self.last_stamp_ns, self.restart_candidate_ns))
 
     def poll(self, now_s: float) -> bool:
         """True once (a ``stale_odom_events`` event) when no sample was accepted for
-        ``timeout_s``; the next sample is then taken as a new start."""
+        ``timeout_s``; the next sample that continues a clock is then taken as a new start."""
         if self.stale or self.last_accept_s is None:
             return False
         if now_s - self.last_accept_s <= self.timeout_s:

@@ -29,9 +29,9 @@ hour ahead or on wall time, which the controller answers with zero torque at the
 stamp. Those stamps are never one the plant awaits, so each answer reaches the simulator as
 one more counted rejection (an awaited stamp would let the rogue's zero answer take that step
 and the real answer be counted stale: safe, but not told apart). Finite samples stamped ahead
-or back are left to core/test_odometry_gate.py: after a stale-odometry timeout the controller
-takes the next sample whatever its stamp, so a rogue's could restart its clock (a starved
-graph decides whether one does: not a verdict a test can pin). Not flooded here: the
+or back are left to core/test_odometry_gate.py: whether one arrives after a stale-odometry
+timeout (where the gate restarts on the first sample that continues a clock) depends on how
+starved the graph is, not a verdict a live test can pin. Not flooded here: the
 reference publisher's /reference/anchor (subscribed only next to a driver, ``start:
 at_robot``; test_reference_anchor_graph.py).
 """
