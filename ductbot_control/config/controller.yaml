@@ -70,7 +70,9 @@ gain_sets:
                                 # with the nominal goals as constraints (docs/control.md "Round 3")
         backstepping: {k2: 601.0, k3: 93.5}   # = kp_y, kp_phi below (switching stays bumpless)
         pd_backstepping: {kp: [2.0, 601.0, 93.5], kd: [0.5, 7.6, 6.5]}
-        disturbance: {ki_y: 169.0}      # creep-coupled Routh bound ~220 with k2 = 601, k3 = 93.5
+        disturbance: {ki_y: 169.0,      # creep-coupled Routh bound ~220 with k2 = 601, k3 = 93.5
+                      error_limit_m: 0.03, error_limit_s: 6.0}  # start-up: the law sees e_x,
+                                # e_y within +-3 cm for the first 6 s (docs/control.md "Round 4")
 icr_estimator:                  # used when icr_x_mode = estimated; limit_m defaults to L/2
   omega_threshold_radps: 0.05   # update only while |omega| exceeds this
   time_constant_s: 2.0          # low-pass time constant of the estimate

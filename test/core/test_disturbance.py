@@ -142,6 +142,35 @@ def test_observer_gains_and_their_bounds() -> None:
         dist.observer_gains(2.0, -1.0, DT)
 
 
+def _row(**config: float) -> np.ndarray:
+    return dist.disturbance_row(dist.DisturbanceConfig(**config))  # type: ignore[arg-type]
+
+
+def test_the_start_up_error_limit_clamps_beyond_the_limit_and_is_released_for_good() -> None:
+    row = _row(error_limit_m=0.03, error_limit_s=1.0)
+    ds = np.zeros(dist.N_DIST_STATE)  # a controller that has not run
+
+    def step(e_x: float, e_y: float) -> tuple[float, float, float, float]:
+        out = dist.limited_error(row, ds, e_x, e_y, 0.2, -0.3, 0.5)
+        ds[dist.DS_STARTED] = 1.0  # as disturbance_command marks the first period
+        return out
+
+    assert step(-0.05, 0.08) == (-0.03, 0.03, 0.0, 0.0)  # t = 0: both clamped, rates held
+    assert step(0.01, -0.029) == (0.01, -0.029, 0.2, -0.3)  # within: passes
+    assert step(0.04, 0.0) == (0.03, 0.0, 0.05, -0.3)  # t = T, e_x beyond: b grows at r
+    assert step(0.01, 0.0) == (0.01, 0.0, 0.2, -0.3)  # after the window and within: released
+    assert step(0.5, -0.5) == (0.5, -0.5, 0.2, -0.3)  # ... for good: Eq. (16)'s errors
+    # off (the default): every error passes, and the limit alone switches the extension on
+    assert dist.limited_error(_row(), np.zeros(dist.N_DIST_STATE), 5.0, -7.0, 1.0, 2.0,
+                              0.01) == (5.0, -7.0, 1.0, 2.0)
+    assert not dist.DisturbanceConfig().enabled
+    assert dist.DisturbanceConfig(error_limit_m=0.03).enabled
+    for key in ("error_limit_m", "error_limit_s"):
+        for bad in (0.0, -0.03, math.nan):
+            with pytest.raises(ValueError, match=key):
+                dist.DisturbanceConfig(**{key: bad})  # type: ignore[arg-type]
+
+
 def test_the_step_functions_are_compiled_kernels_that_agree_with_their_python() -> None:
     if JIT_DISABLED:
         pytest.skip("NUMBA_DISABLE_JIT=1: the kernels run as plain Python")
@@ -150,6 +179,8 @@ def test_the_step_functions_are_compiled_kernels_that_agree_with_their_python() 
         (dist.creep_observer_step, (0.001, 0.002, 0.01, 0.004, 0.05, 0.03, 0.05, DT, 4.0, 4.0)),
         (dist.acceleration_observer_step, (0.05, -0.1, 0.051, 0.2, DT, 10.0, 25.0)),
         (dist.integral_command_rate, (0.01, 0.02, 0.3, 1.0, 0.0, 0.05, 0.0, 1.5, 20.0)),
+        (dist.limited_error, (_row(error_limit_m=0.03), np.zeros(dist.N_DIST_STATE), 0.05,
+                              -0.01, 0.1, 0.2, DT)),
     ]
     for fn, args in cases:
         assert hasattr(fn, "py_func"), fn

@@ -11,6 +11,7 @@ import yaml
 from numpy.testing import assert_allclose
 
 from ductbot_bringup.graph.node_params import node_parameters
+from ductbot_bringup.offline.runner import run_batch
 from ductbot_bringup.offline.scenario import load_scenario
 from ductbot_bringup.offline.scenario_schema import FEEDBACKS
 from ductbot_control.core.controller import (
@@ -67,9 +68,10 @@ def test_the_product_retunes_only_the_named_keys_and_only_for_the_true_pose() ->
     for fb in ("localizer", "wheel_odometry"):  # the localizer's gains are today's
         assert load_controller_config(gain_set="product", feedback=fb) == plain
     truth = load_controller_config(gain_set="product", feedback="truth")
-    changed = {k for k, v in flatten(truth).items() if flatten(plain)[k] != v}
+    changed = {k for k, v in flatten(truth).items() if flatten(plain).get(k) != v}
     assert changed == {"backstepping.k2", "backstepping.k3", "pd_backstepping.kp",
-                       "pd_backstepping.kd", "disturbance.ki_y"}
+                       "pd_backstepping.kd", "disturbance.ki_y", "disturbance.error_limit_m",
+                       "disturbance.error_limit_s"}
     # bumpless switch: the backstepping law keeps the PD's lateral P gains
     assert truth["pd_backstepping"]["kp"][1:] == [truth["backstepping"]["k2"],
                                                   truth["backstepping"]["k3"]]
@@ -193,3 +195,25 @@ def test_the_product_lateral_loop_is_damped_against_the_creep_it_meets() -> None
     # the first product set (paper_read's lateral gains with ki_y = 20) fails it
     _, k2, k3 = load_controller_config(gain_set="paper_read")["pd_backstepping"]["kp"]
     assert left_turn_routh(k2, k3, 20.0)[2] < 0.0
+
+
+def test_the_true_pose_error_limit_keeps_a_hand_placed_start_off_the_wall() -> None:
+    """A within-capacity draw of the robustness study (training draw 70) placed 32 mm ahead
+    and 33 mm to the side of the reference: without the start-up limit the turn slides the
+    platform into the wall; with it (the product's true-pose set) it stays off and is back
+    within the limit 4 s after the limit's window (docs/control.md "Round 4")."""
+    draw = ["feedback=truth", "duration_s=12", "seed=71", "brush.F_p_n=29.48",
+            "brush.arm_period_s=1.864", "plant.overrides.mu_y=0.2934",
+            "plant.overrides.c_rr=0.02677", "plant.overrides.C_s=4.436",
+            "initial_pose.x_m=0.0316", "initial_pose.y_m=0.03267"]
+    limits = load_controller_config(gain_set="product", feedback="truth")["disturbance"]
+    limit, window_s = limits["error_limit_m"], limits["error_limit_s"]
+    limited, unlimited = (r.series for r in run_batch(
+        [load_scenario("default", draw + extra)
+         for extra in ([], ["controller.gains.disturbance.error_limit_m=1000.0"])],
+        with_ranges=False))
+    assert np.any(unlimited["wall_contact"] > 0)
+    assert not np.any(limited["wall_contact"] > 0)
+    late = limited["t_s"] >= window_s + 4.0
+    assert np.all(np.abs(limited["e_x_m"][late]) < limit)
+    assert np.all(np.abs(limited["e_y_m"][late]) < limit)

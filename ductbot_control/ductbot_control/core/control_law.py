@@ -55,6 +55,7 @@ from ductbot_control.core.disturbance import (
     disturbance_acceleration,
     disturbance_command,
     disturbance_row,
+    limited_error,
     resistance_update,
 )
 from ductbot_control.core.icr_estimator import IcrEstimatorConfig, icr_update
@@ -140,6 +141,12 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, arm, dt_s, o
     else:
         icr = cr[C_ICR_X]
     k1, k2, k3 = cr[C_KP], cr[C_KP + 1], cr[C_KP + 2]
+    # disturbance rejection (docs/control.md): off = the paper's laws exactly
+    ext = cr[C_EXT] != 0.0
+    dr, ds = cr[C_DIST:C_DIST + N_DIST_ROW], cs[CS_DIST:CS_DIST + N_DIST_STATE]
+    e_meas_x, e_meas_y = e_x, e_y  # reported; the law may see them clamped
+    if ext:  # bounded start-up (docs/control.md "Round 4")
+        e_x, e_y, ex_dot, ey_dot = limited_error(dr, ds, e_x, e_y, ex_dot, ey_dot, dt_s)
     if cr[C_TYPE] == 0.0:  # backstepping, Eq. (16)
         vc_x, vc_w = velocity_command(k1, k2, k3, e_x, e_y, e_yaw, v_r, omega_r)
         vcd_x, vcd_w = velocity_command_dot(k1, k2, k3, e_y, e_yaw, ex_dot, ey_dot, eyaw_dot,
@@ -157,9 +164,6 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, arm, dt_s, o
         vcd_x, vcd_w = velocity_command_pd_dot(e_yaw, eyaw_dot, v_r, v_r_dot, omega_r_dot,
                                                u_dot[0], cs[CS_U + 1], cs[CS_U + 2], u_dot[1],
                                                u_dot[2])
-    # disturbance rejection (docs/control.md): off = the paper's laws exactly
-    ext = cr[C_EXT] != 0.0
-    dr, ds = cr[C_DIST:C_DIST + N_DIST_ROW], cs[CS_DIST:CS_DIST + N_DIST_STATE]
     if ext:
         dvc_x, dvc_w, dvcd_x, dvcd_w = disturbance_command(
             dr, ds, e_x, e_y, e_yaw, v_x, omega, v_r, v_r_dot, k3, cs[CS_SAT_L], cs[CS_SAT_R],
@@ -197,7 +201,8 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, arm, dt_s, o
         a_nom_w = u_w + (R_w - Rv_w + 0.5 * cr[P_w] * (dtau_R - dtau_L) / cr[P_r]) / (
             cr[P_I] + m * icr * icr)
         resistance_update(dr, ds, v_x, omega, a_nom_x, a_nom_w, dt_s)
-    out[D_E_X], out[D_E_Y], out[D_E_YAW], out[D_E_V_R] = e_x, e_y, e_yaw, v_r - v_x
+    out[D_E_X], out[D_E_Y], out[D_E_YAW] = e_meas_x, e_meas_y, e_yaw
+    out[D_E_V_R] = v_r - v_x
     out[D_VC_ERR_X], out[D_VC_ERR_W] = vc_x - v_x, vc_w - omega
     out[D_VC_X], out[D_VC_W], out[D_U_X], out[D_U_W] = vc_x, vc_w, u_x, u_w
     out[D_ICR_X] = icr

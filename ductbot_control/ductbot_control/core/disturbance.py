@@ -88,6 +88,7 @@ __all__ = [
     "disturbance_row",
     "resistance_update",
     "acceleration_observer_step",
+    "limited_error",
     "creep_compensation",
     "creep_observer_step",
     "integral_command",
@@ -280,14 +281,15 @@ def acceleration_observer_step(
 
 # extension row (after the controller's own entries): flags as 0.0 / 1.0
 (D_INTEGRAL, D_KI_X, D_KI_Y, D_BAND, D_CREEP, D_CREEP_BW, D_RESIST, D_RESIST_BW,
- D_DAMPING) = range(9)
-N_DIST_ROW = 9
+ D_DAMPING, D_ERROR_LIMIT, D_ERROR_LIMIT_S, D_ERROR_LIMIT_RATE) = range(12)
+N_DIST_ROW = 12
 # extension state (after the controller's own state entries)
 (DS_Z_X, DS_Z_Y, DS_EY_HAT, DS_VY_HAT, DS_VHAT_X, DS_VHAT_W, DS_AHAT_X, DS_AHAT_W,
- DS_STARTED) = range(9)
-N_DIST_STATE = 9
+ DS_STARTED, DS_LIMIT_T, DS_LIMIT_ON) = range(11)
+N_DIST_STATE = 11
 _CONFIG_POSITIVE = ("creep_bandwidth_radps", "resistance_bandwidth_radps", "observer_damping",
-                    "integral_band_m")
+                    "integral_band_m", "error_limit_m", "error_limit_s",
+                    "error_limit_rate_mps")
 
 
 @dataclass(frozen=True)
@@ -305,6 +307,9 @@ class DisturbanceConfig:
     resistance_observer: bool = False
     resistance_bandwidth_radps: float = 5.0
     observer_damping: float = 1.0
+    error_limit_m: float = math.inf  # [m] the law sees e_x, e_y clamped to +- this ...
+    error_limit_s: float = math.inf  # [s] ... for this long from the start, then the limit ...
+    error_limit_rate_mps: float = 0.05  # [m/s] ... grows at this until |e| is within it
 
     def __post_init__(self) -> None:
         for name in ("integral", "creep_observer", "resistance_observer"):
@@ -322,7 +327,8 @@ class DisturbanceConfig:
 
     @property
     def enabled(self) -> bool:
-        return self.integral or self.creep_observer or self.resistance_observer
+        return (self.integral or self.creep_observer or self.resistance_observer
+                or math.isfinite(self.error_limit_m))
 
 
 def disturbance_row(config: DisturbanceConfig) -> np.ndarray:
@@ -331,7 +337,8 @@ def disturbance_row(config: DisturbanceConfig) -> np.ndarray:
     return np.array([float(c.integral), c.ki_x, c.ki_y, c.integral_band_m,
                      float(c.creep_observer), c.creep_bandwidth_radps,
                      float(c.resistance_observer), c.resistance_bandwidth_radps,
-                     c.observer_damping])
+                     c.observer_damping, c.error_limit_m,
+                     c.error_limit_s, c.error_limit_rate_mps])
 
 
 @kernel
@@ -384,6 +391,56 @@ def disturbance_command(dr, ds, e_x, e_y, e_yaw, v_x, omega, v_r, v_r_dot, k3, s
         if not np.isfinite(ds[j]):
             ds[j] = 0.0
     return dvc_x, dvc_w, dvcd_x, dvcd_w
+
+
+@kernel
+def limited_error(dr, ds, e_x, e_y, ex_dot, ey_dot, dt_s):
+    """The position error the law acts on in the start-up: e_x, e_y each clamped to ±b(t),
+    the rate where clamped ḃ (the bounded start-up, docs/control.md "Round 4"):
+
+    .. math:: b(t) = b_0 + r \\max(0, t - T)
+
+    (b_0 ``error_limit_m``, T ``error_limit_s``, r ``error_limit_rate_mps``; t since the first
+    period after a reset, a runtime switch carries the state). Released for good at the first
+    period after T in which both errors are within b(t): bumpless, and the law is Eq. (16)'s
+    from then on.
+
+    Parameters
+    ----------
+    dr : (N_DIST_ROW,) float64
+        Extension row (:func:`disturbance_row`).
+    ds : (N_DIST_STATE,) float64
+        Extension state (``DS_LIMIT_*`` updated in place).
+    e_x, e_y : float
+        Tracking error, Eq. (16) [m].
+    ex_dot, ey_dot : float
+        Its rate [m/s].
+    dt_s : float
+        Control period [s].
+
+    Returns
+    -------
+    e_x, e_y, ex_dot, ey_dot : float
+        [m, m, m/s, m/s].
+    """
+    limit = dr[D_ERROR_LIMIT]
+    if ds[DS_STARTED] == 0.0:
+        ds[DS_LIMIT_T], ds[DS_LIMIT_ON] = 0.0, 1.0
+    else:
+        ds[DS_LIMIT_T] += dt_s
+    if ds[DS_LIMIT_ON] == 0.0:
+        return e_x, e_y, ex_dot, ey_dot
+    late_s = ds[DS_LIMIT_T] - dr[D_ERROR_LIMIT_S]
+    rate = dr[D_ERROR_LIMIT_RATE] if late_s >= 0.0 else 0.0
+    limit += rate * max(late_s, 0.0)
+    if late_s >= 0.0 and abs(e_x) <= limit and abs(e_y) <= limit:
+        ds[DS_LIMIT_ON] = 0.0
+        return e_x, e_y, ex_dot, ey_dot
+    if abs(e_x) > limit:
+        e_x, ex_dot = math.copysign(limit, e_x), math.copysign(rate, e_x)
+    if abs(e_y) > limit:
+        e_y, ey_dot = math.copysign(limit, e_y), math.copysign(rate, e_y)
+    return e_x, e_y, ex_dot, ey_dot
 
 
 @kernel
