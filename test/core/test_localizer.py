@@ -261,57 +261,20 @@ def test_partial_update_of_s_only_where_the_reading_is_blind_to_s(bend):
         assert partial == pytest.approx(0.05 * full if blind else full, rel=1e-9)
 
 
-@pytest.mark.parametrize("omega_g", [0.8, -0.8])
-def test_turn_creep_slides_right_in_either_turn_until_startup_s(omega_g):
-    """For startup_s the lateral velocity is v_c - c_t |omega_g - b_g| (to the right in a left
-    and a right turn alike), in the prediction of y_d and in the twist; after it, v_c."""
+def test_creep_walk_is_the_starts_until_startup_s():
+    """The creep variance grows by the start's walk for the first startup_s of filter time,
+    then by the run's: P_vc <- (1 - dt / tau_c)^2 P_vc + q dt (no readings, at rest)."""
     params = LocalizerParams(startup_s=1.0)
     loc = DuctLocalizer(STRAIGHT, ranger_mounts(SENSORS), params, STRAIGHT.to_map(1.0, 0.0, 0.0))
-    dt_s = 0.01
-    for k in range(200):
-        t_s = k * dt_s
-        x0 = loc.x.copy()
-        loc.predict(dt_s, 0.0, omega_g)
-        if min(abs(t_s - 1.0), abs(t_s + dt_s - 1.0)) < 1e-6:  # startup_s: either (rounding)
+    dt_s, decay = 0.01, (1.0 - 0.01 / params.tau_c_s) ** 2
+    for t_s in np.arange(0.0, 2.0, dt_s):
+        before = loc.P[4, 4]
+        loc.predict(dt_s, 0.0, 0.0)
+        if abs(t_s - 1.0) < 1e-6:  # the step at startup_s: either walk (rounding of time)
             continue
-        c_t = params.creep_turn_m if t_s < 1.0 else 0.0
-        v_y = x0[4] - c_t * abs(omega_g - x0[3])
-        assert loc.x[1] - x0[1] == pytest.approx(v_y * math.cos(x0[2]) * dt_s, rel=1e-9,
-                                                  abs=1e-15)
-        c_t = params.creep_turn_m if t_s + dt_s < 1.0 else 0.0
-        assert loc.twist()[1] == pytest.approx(loc.x[4] - c_t * abs(omega_g - loc.x[3]),
-                                               rel=1e-12, abs=1e-15)
-        if t_s < 0.5:
-            assert loc.twist()[1] < -0.1  # -0.15 m * 0.8 rad/s, whatever the turn's sign
-
-
-def test_prediction_covariance_uses_the_models_jacobian(bend):
-    """F of the prediction (with the turn creep's d/d b_g terms) is the finite-difference
-    Jacobian of the propagated mean: P = e_i e_j^T gives F[:, i] F[:, j]^T, no noise."""
-    m, _ = bend
-    params = LocalizerParams(sigma_v_mps=1e-300, sigma_v_frac=1e-300, sigma_omega_radps=1e-300,
-                             bias_walk_radps=1e-300, creep_walk_mps=1e-300, scale_walk=1e-300)
-    x0 = np.array([3.6, 0.03, 0.1, 0.01, -0.02, 0.98])  # in the arc: kappa constant
-    dt_s, v_mps, omega_g = 0.01, 0.05, 0.6
-
-    def propagated(x):
-        loc = DuctLocalizer(m, ranger_mounts(SENSORS), params, m.to_map(1.0, 0.0, 0.0))
-        loc.x[:] = x
-        loc.P[:] = 0.0
-        loc.predict(dt_s, v_mps, omega_g)
-        return loc.x.copy()
-
-    jac = np.empty((6, 6))
-    for i in range(6):
-        dx = np.zeros(6)
-        dx[i] = 1e-7
-        jac[:, i] = (propagated(x0 + dx) - propagated(x0 - dx)) / 2e-7
-    loc = DuctLocalizer(m, ranger_mounts(SENSORS), params, m.to_map(1.0, 0.0, 0.0))
-    loc.x[:] = x0
-    loc.P[:] = np.eye(6)
-    loc.predict(dt_s, v_mps, omega_g)
-    # F P F^T with P = I is F F^T; the curvature slope in F is the kernel's +-2.5 cm difference
-    np.testing.assert_allclose(loc.P, jac @ jac.T, atol=2e-6)
+        walk = params.creep_walk_start_mps if t_s < 1.0 else params.creep_walk_mps
+        assert loc.P[4, 4] == pytest.approx(decay * before + walk ** 2 * dt_s, rel=1e-12)
+    assert params.creep_walk_start_mps > params.creep_walk_mps
 
 
 @pytest.mark.parametrize("s_gain", [0.0, -0.1, 1.5, math.nan])

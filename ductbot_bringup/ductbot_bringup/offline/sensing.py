@@ -57,19 +57,13 @@ class SensorConfig:
 # so its encoders measure the distance travelled; the slip plant's over-read it by 2.3 %
 # (LocalizerParams' 0.977, calibrated on `default`). A real robot's is measured on the robot.
 ENCODER_SCALE_0 = {"rigid": 1.0, "slip": LocalizerParams().encoder_scale_0}
-# The start's turn-driven creep c_t by plant fidelity (docs/sensing.md, "The start"): the rigid
-# plant has no lateral slip (v_y = 0); the slip plant's v_y = -0.15 m |omega| in its first 2 s.
-CREEP_TURN_M = {"rigid": 0.0, "slip": LocalizerParams().creep_turn_m}
 
 
 def sensor_config(scenario: Scenario) -> SensorConfig:
     """The default driver models with the scenario's ``sensors`` noise, dropout, range and
-    ranger fault, and the localizer calibrated for the scenario's plant fidelity (encoder
-    scale, start's creep)."""
+    ranger fault, and the localizer calibrated for the scenario's plant fidelity."""
     s = scenario.sensors
-    fidelity = scenario.plant.fidelity
-    localizer = LocalizerParams(encoder_scale_0=ENCODER_SCALE_0[fidelity],
-                                creep_turn_m=CREEP_TURN_M[fidelity])
+    localizer = LocalizerParams(encoder_scale_0=ENCODER_SCALE_0[scenario.plant.fidelity])
     return SensorConfig(localizer=localizer, rangers=RangerParams(
         noise_std_m=s.ultrasonic_noise_std_m, dropout_prob=s.ultrasonic_dropout_prob,
         max_range_m=s.ultrasonic_max_range_m, fault=s.ranger_fault,

@@ -11,18 +11,15 @@ curvature kappa(s) of the map (bends), Euler over the period dt:
 
 .. math::
 
-    v_y = v_c - c_t |\omega_g - b_g|,\quad
-    \dot s = \frac{k_e v\cos\psi_d - v_y\sin\psi_d}{1 - \kappa y_d},\quad
-    \dot y_d = k_e v\sin\psi_d + v_y\cos\psi_d,\quad
+    \dot s = \frac{k_e v\cos\psi_d - v_c\sin\psi_d}{1 - \kappa y_d},\quad
+    \dot y_d = k_e v\sin\psi_d + v_c\cos\psi_d,\quad
     \dot\psi_d = (\omega_g - b_g) - \kappa(s)\dot s,\quad
     \dot b_g = w_b,\quad \dot v_c = -v_c/\tau_c + w_c,\quad \dot k_e = w_k
 
 with white input noise on v (slip: ``sigma_v_mps`` + ``sigma_v_frac`` |v|) and omega_g, and
-random walks w_b, w_c, w_k; P <- F P F^T + G Q G^T with F = I + A dt (A the Jacobian above,
-with d kappa / ds). The turn-driven creep c_t = ``creep_turn_m`` holds for the first
-``startup_s`` of filter time (the start's hard turn: the slip plant slides at v_y = -0.15 m
-|omega|, Eq. (2) with the brush's push, Eq. (10); docs/sensing.md), 0 after.
-s is corrected where the curvature changes, at a bend's entry and exit:
+random walks w_b, w_c, w_k (w_c larger for the first ``startup_s``: the start's sideways
+slide); P <- F P F^T + G Q G^T with F = I + A dt (A the Jacobian above,
+with d kappa / ds). s is corrected where the curvature changes, at a bend's entry and exit:
 there the rangers, each predicted at its own station of the map, see s (dr/ds in H).
 In a bend the walls look the same at every s, but a wrong k_e makes the predicted psi_d drift
 by kappa (k_e - 1) v: the rangers' psi_d separates the encoder scale from the gyro bias
@@ -121,8 +118,8 @@ class LocalizerParams:
     creep_walk_mps: float = 0.02  # creep-velocity random walk [m/s/sqrt(s)]
     tau_c_s: float = 1.0  # creep-velocity correlation time [s]
     # the start: the first turn towards the reference slides the robot sideways at up to
-    # 0.2 m/s, v_y = -c_t |omega| (docs/sensing.md "The start"), modelled until startup_s
-    creep_turn_m: float = 0.15  # c_t, turn-driven creep at the start (calibrated) [m]
+    # 0.2 m/s within 0.3 s (docs/sensing.md); the creep walk is larger until startup_s
+    creep_walk_start_mps: float = 0.05  # creep-velocity random walk at the start [m/s/sqrt(s)]
     startup_s: float = 2.0  # length of the start (filter time) [s]
     # partial update of s (docs/sensing.md): a reading that does not see s (|dr/ds| <= 1e-3)
     # applies this fraction of its optimal s gain (it moves s through cross-covariances only)
@@ -147,8 +144,6 @@ class LocalizerParams:
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
-            if name == "creep_turn_m" and value == 0.0:  # a platform that does not creep
-                continue
             if isinstance(value, bool) or not isinstance(value, int | float) or not (
                     math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
@@ -168,7 +163,7 @@ def localizer_row(params: LocalizerParams, mounts: tuple[RangerMount, ...],
         p.creep_walk_mps, p.tau_c_s, p.scale_walk, p.gate_chi2, p.stuck_count, p.fault_count,
         p.recover_count, p.reacquire_s, p.range_timeout_s, p.max_lateral_std_m,
         0.5 * duct_map.width_m, duct_map.step_m, len(mounts), p.encoder_scale_0,
-        p.s_gain, p.creep_turn_m, p.startup_s,
+        p.s_gain, p.creep_walk_start_mps, p.startup_s,
         *np.square([p.sigma_s0_m, p.sigma_y0_m, p.sigma_psi0_rad, p.sigma_b0_radps,
                     p.sigma_vc0_mps, p.sigma_ke0]))
     for j, m in enumerate(mounts):
@@ -256,9 +251,8 @@ class DuctLocalizer:
     def twist_variances(self) -> tuple[float, float, float]:
         p = self.params
         sigma_v = p.sigma_v_mps + p.sigma_v_frac * abs(float(self.ls[lk.LS_LAST_V]))
-        var_omega = p.sigma_omega_radps ** 2 + float(self.P[lk.B, lk.B])
-        c_t = p.creep_turn_m if self.ls[lk.LS_T] < p.startup_s else 0.0  # v_y = v_c - c_t |w|
-        return sigma_v ** 2, float(self.P[lk.VC, lk.VC]) + c_t ** 2 * var_omega, var_omega
+        return (sigma_v ** 2, float(self.P[lk.VC, lk.VC]),
+                p.sigma_omega_radps ** 2 + float(self.P[lk.B, lk.B]))
 
     def status(self) -> tuple[int, str]:
         """(level OK/WARN/ERROR, message) for /diagnostics."""

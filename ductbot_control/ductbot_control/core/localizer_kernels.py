@@ -49,7 +49,7 @@ H_S_BLIND = 1e-3
 # localizer row
 (LR_SIGMA_V, LR_SIGMA_V_FRAC, LR_SIGMA_OMEGA, LR_BIAS_WALK, LR_CREEP_WALK, LR_TAU_C,
  LR_SCALE_WALK, LR_GATE, LR_STUCK, LR_FAULT, LR_RECOVER, LR_REACQUIRE, LR_TIMEOUT,
- LR_MAX_LAT_STD, LR_HALF_W, LR_STEP, LR_N_MOUNTS, LR_KE0, LR_S_GAIN, LR_CREEP_TURN,
+ LR_MAX_LAT_STD, LR_HALF_W, LR_STEP, LR_N_MOUNTS, LR_KE0, LR_S_GAIN, LR_CREEP_WALK_START,
  LR_STARTUP) = range(21)
 LR_P0 = 21  # initial variances of the 6 states
 LR_MOUNTS = LR_P0 + N_STATES
@@ -86,7 +86,7 @@ def _sandwich(A, P):
 
 @kernel
 def ekf_predict(x, P, dt_s, v_mps, omega_g_radps, kappa_1pm, dkappa_ds, q_v, q_omega, q_b,
-                q_c, q_k, tau_c_s, creep_turn_m):
+                q_c, q_k, tau_c_s):
     r"""EKF prediction over ``dt_s`` in place (equations: ``localizer`` module docstring).
 
     Parameters
@@ -107,9 +107,6 @@ def ekf_predict(x, P, dt_s, v_mps, omega_g_radps, kappa_1pm, dkappa_ds, q_v, q_o
         Random-walk intensities of b_g [(rad/s)^2/s], v_c [(m/s)^2/s] and k_e [1/s].
     tau_c_s : float
         Creep correlation time [s].
-    creep_turn_m : float
-        c_t of the turn-driven creep, lateral velocity v_y = v_c - c_t |omega_g - b_g| [m]
-        (0: v_y = v_c).
 
     References
     ----------
@@ -122,36 +119,29 @@ def ekf_predict(x, P, dt_s, v_mps, omega_g_radps, kappa_1pm, dkappa_ds, q_v, q_o
     if den < 0.1:  # beyond the bend's centre of curvature: not a pose inside a duct
         den = 0.1
     v = ke * v_mps
-    omega = omega_g_radps - b
-    vy = vc - creep_turn_m * abs(omega)
-    dvy_domega = -creep_turn_m if omega >= 0.0 else creep_turn_m
-    s_dot = (v * c - vy * sn) / den
-    ds_dy, ds_dpsi = s_dot * kappa_1pm / den, (-v * sn - vy * c) / den
+    s_dot = (v * c - vc * sn) / den
+    ds_dy, ds_dpsi = s_dot * kappa_1pm / den, (-v * sn - vc * c) / den
     ds_dvc, ds_dke = -sn / den, v_mps * c / den
     x[S] += s_dot * dt_s
-    x[Y] += (v * sn + vy * c) * dt_s
+    x[Y] += (v * sn + vc * c) * dt_s
     x[PSI] += (omega_g_radps - b - kappa_1pm * s_dot) * dt_s
     x[VC] -= vc / tau_c_s * dt_s
     F = np.eye(N_STATES)
     F[S, Y], F[S, PSI], F[S, VC], F[S, KE] = (ds_dy * dt_s, ds_dpsi * dt_s, ds_dvc * dt_s,
                                               ds_dke * dt_s)
-    F[S, B] = -dvy_domega * ds_dvc * dt_s  # the turn creep's: d v_y / d b_g = -d v_y / d omega
-    F[Y, PSI], F[Y, VC], F[Y, KE] = (v * c - vy * sn) * dt_s, c * dt_s, v_mps * sn * dt_s
-    F[Y, B] = -dvy_domega * c * dt_s
+    F[Y, PSI], F[Y, VC], F[Y, KE] = (v * c - vc * sn) * dt_s, c * dt_s, v_mps * sn * dt_s
     F[PSI, S] = -dkappa_ds * s_dot * dt_s
     F[PSI, Y], F[PSI, PSI] = -kappa_1pm * ds_dy * dt_s, 1.0 - kappa_1pm * ds_dpsi * dt_s
-    F[PSI, B], F[PSI, VC] = -dt_s - kappa_1pm * F[S, B], -kappa_1pm * ds_dvc * dt_s
+    F[PSI, B], F[PSI, VC] = -dt_s, -kappa_1pm * ds_dvc * dt_s
     F[PSI, KE] = -kappa_1pm * ds_dke * dt_s
     F[VC, VC] = 1.0 - dt_s / tau_c_s
     _sandwich(F, P)
-    g = np.zeros(N_STATES)  # d(s, y_d, psi_d) over the period / dv and / d omega_g
+    g = np.zeros(N_STATES)
     g[S], g[Y], g[PSI] = c / den * ke * dt_s, sn * ke * dt_s, -kappa_1pm * c / den * ke * dt_s
-    gw = np.zeros(N_STATES)
-    gw[S], gw[Y] = dvy_domega * ds_dvc * dt_s, dvy_domega * c * dt_s
-    gw[PSI] = dt_s - kappa_1pm * gw[S]
     for i in range(3):
         for j in range(3):
-            P[i, j] += q_v * g[i] * g[j] + q_omega * gw[i] * gw[j]
+            P[i, j] += q_v * g[i] * g[j]
+    P[PSI, PSI] += q_omega * dt_s * dt_s
     P[B, B] += q_b * dt_s
     P[VC, VC] += q_c * dt_s
     P[KE, KE] += q_k * dt_s
@@ -286,13 +276,6 @@ def localizer_update(lr, table, x, P, ls, j, z):
 
 
 @kernel
-def _creep_turn(lr, ls):
-    """c_t of the turn-driven creep [m]: the start's (``startup_s`` of filter time), 0 after.
-    The start's hard turn slides the robot sideways at v_y = -c_t |omega| (docs/sensing.md)."""
-    return lr[LR_CREEP_TURN] if ls[LS_T] < lr[LR_STARTUP] else 0.0
-
-
-@kernel
 def localizer_predict(lr, table, x, P, ls, dt_s, v_mps, omega_g_radps):
     """Propagate over ``dt_s`` [s] with encoder speed [m/s] and gyro rate [rad/s]; a
     non-finite input is replaced by the previous one, a bad period skipped (both counted)."""
@@ -308,9 +291,12 @@ def localizer_predict(lr, table, x, P, ls, dt_s, v_mps, omega_g_radps):
     dkappa = (grid_lookup(table, step, x[S] + DKAPPA_BASE_M)[3]
               - grid_lookup(table, step, x[S] - DKAPPA_BASE_M)[3]) / (2.0 * DKAPPA_BASE_M)
     sigma_v = lr[LR_SIGMA_V] + lr[LR_SIGMA_V_FRAC] * abs(v_mps)
+    # the start slides sideways faster than the run's creep walk follows (docs/sensing.md)
+    start = ls[LS_T] < lr[LR_STARTUP]
+    creep_walk = lr[LR_CREEP_WALK_START] if start else lr[LR_CREEP_WALK]
     ekf_predict(x, P, dt_s, v_mps, omega_g_radps, kappa, dkappa, sigma_v * sigma_v,
-                lr[LR_SIGMA_OMEGA] ** 2, lr[LR_BIAS_WALK] ** 2, lr[LR_CREEP_WALK] ** 2,
-                lr[LR_SCALE_WALK] ** 2, lr[LR_TAU_C], _creep_turn(lr, ls))
+                lr[LR_SIGMA_OMEGA] ** 2, lr[LR_BIAS_WALK] ** 2, creep_walk ** 2,
+                lr[LR_SCALE_WALK] ** 2, lr[LR_TAU_C])
     ls[LS_T] += dt_s
     if ls[LS_T] - ls[LS_LAST_USED] > lr[LR_REACQUIRE]:
         failing = False
@@ -347,9 +333,6 @@ def localizer_status(lr, x, P, ls):
 @kernel
 def localizer_feedback(lr, table, x, ls):
     """What the controller runs on: the CM pose in ``map`` (x, y, yaw) [m, m, rad] and the
-    body twist (v_x, v_y, omega) = (k_e v, v_c - c_t |omega|, omega_g - b_g) [m/s, m/s,
-    rad/s] (c_t: ``_creep_turn``)."""
+    body twist (v_x, v_y, omega) = (k_e v, v_c, omega_g - b_g) [m/s, m/s, rad/s]."""
     px, py, pyaw = frenet_to_map(table, lr[LR_STEP], x[S], x[Y], x[PSI])
-    omega = ls[LS_LAST_W] - x[B]
-    return (px, py, pyaw, x[KE] * ls[LS_LAST_V], x[VC] - _creep_turn(lr, ls) * abs(omega),
-            omega)
+    return px, py, pyaw, x[KE] * ls[LS_LAST_V], x[VC], ls[LS_LAST_W] - x[B]
