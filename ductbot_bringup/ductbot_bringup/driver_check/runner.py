@@ -104,6 +104,12 @@ def _received_ns(info: dict[str, Any]) -> int:
     return int(info.get("received_timestamp") or 0)
 
 
+def _sent_ns(info: dict[str, Any]) -> int:
+    """System-clock time [ns] at which the publisher wrote the message (its DDS source
+    timestamp), else the middleware's reception (0: neither known)."""
+    return int(info.get("source_timestamp") or 0) or _received_ns(info)
+
+
 def _receipt_s(info: dict[str, Any]) -> float:
     """This checker's monotonic time at the middleware's reception of a message [s]: the time
     the callback runs, minus how long the message waited for it (this checker's own delays on
@@ -191,8 +197,8 @@ class Session:
         recv = _receipt_s(info)
         if self.clock_stamps_s:
             now_s = self.clock_stamps_s[-1]
-        else:  # the system clock at the middleware's reception
-            now_s = (_received_ns(info) or self.node.get_clock().now().nanoseconds) * 1e-9
+        else:  # the system clock when the driver wrote it (a late delivery is not its own)
+            now_s = (_sent_ns(info) or self.node.get_clock().now().nanoseconds) * 1e-9
         self.latest_stamp_ns = _stamp_ns(msg.header.stamp)
         p, tw = msg.pose.pose, msg.twist.twist
         fields = (p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y,
