@@ -101,14 +101,20 @@ def test_failures_are_rows_with_reasons_and_outcomes() -> None:
     assert study.outcome({**good, "status": "failed", "reason": "error: X: y"}) == "error"
 
 
-def _outcome_counts(text: str) -> dict[tuple[str, str], list[int]]:
+def _table_counts(text: str, row: str) -> dict[tuple[str, str], list[int]]:
+    """The integer cells of the report's rows matching ``row`` (two key groups, then the
+    integer groups), by (first key, second key)."""
     out = {}
     for line in text.splitlines():
-        m = re.match(r"\| (training|wrong_model) \| (localizer|truth) \| (\d+) \| "
-                     r"(\d+) \| (\d+) \| (\d+) \| (\d+) \| (\d+) \| (\d+) \|", line)
+        m = re.match(row, line)
         if m:
             out[(m[1], m[2])] = [int(v) for v in m.groups()[2:]]
     return out
+
+
+def _outcome_counts(text: str) -> dict[tuple[str, str], list[int]]:
+    return _table_counts(text, r"\| (training|wrong_model) \| (localizer|truth)"
+                               + r" \| (\d+)" * 7 + r" \|")
 
 
 def test_report_is_generated_from_the_rows() -> None:
@@ -130,13 +136,8 @@ def test_report_is_generated_from_the_rows() -> None:
 
 
 def _class_counts(text: str) -> dict[tuple[str, str], list[int]]:
-    out = {}
-    for line in text.splitlines():
-        m = re.match(r"\| (training|wrong_model) \| localizer \| ([a-z, ]+) \| (\d+) \| "
-                     r"(\d+) \| (\d+) \| (\d+) \| (\d+) \|", line)
-        if m:
-            out[(m[1], m[2])] = [int(v) for v in m.groups()[2:]]
-    return out
+    return _table_counts(text, r"\| (training|wrong_model) \| localizer \| ([a-z, ]+)"
+                               + r" \| (\d+)" * 5 + r" \|")
 
 
 def test_the_report_splits_the_draws_by_what_the_platform_can_hold() -> None:

@@ -122,13 +122,9 @@ class Probe:
 
     def drain(self) -> None:
         """Handles every /diagnostics message waiting in the subscription's queue."""
-        from diagnostic_msgs.msg import DiagnosticArray
+        from ductbot_control.ros.hot_input import take
 
-        while True:
-            with self._diagnostics.handle:
-                taken = self._diagnostics.handle.take_message(DiagnosticArray, False)
-            if taken is None:
-                return
+        while (taken := take(self._diagnostics)) is not None:
             self._on_diagnostics(taken[0])
 
     def close(self) -> None:
