@@ -7,7 +7,8 @@ odometry sample. Every input is untrusted and checked against that time in both 
 - odometry: :class:`ductbot_control.core.odometry_gate.OdometryGate` (``rejected_nonfinite``,
   ``rejected_stale``: a negative stamp or one not after the latest, ``rejected_future``: more
   than ``future_tolerance_s`` after it; no accepted sample for ``timeout_s`` of wall time and
-  the next one is a new start, e.g. a driver restarted on a new clock; its
+  the next one that continues a clock is a new start, e.g. a driver restarted on a new clock,
+  others ``rejected_unconfirmed``; its
   ``rejected_out_of_range``: a speed or yaw rate beyond its bounds, a value no duct robot
   reaches; one such sample fed to the filter would leave its estimate non-finite for good);
 - gyro: ``rejected_imu`` for a non-finite or out-of-range rate or a stamp off the clock:
