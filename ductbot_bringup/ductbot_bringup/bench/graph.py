@@ -23,8 +23,10 @@
    ms), ``realtime_stale_commands_loaded``, ``realtime_watchdog_trips_loaded`` (goals 0, 0),
    ``realtime_deadline_misses_loaded``.
 5. Memory (``--rss-duration-s S`` > 0; 3600 for the goal's hour): a lockstep run of S sim
-   seconds; every node's resident memory at its first status and at the end:
-   ``rss_start_mb``, ``rss_end_mb``, ``rss_growth_pct`` by node (goal: growth <= 5 %).
+   seconds; every node's resident memory at its first status, at half the run's sim time and
+   at the end: ``rss_start_mb``, ``rss_mid_mb``, ``rss_end_mb``, ``rss_growth_pct`` (start to
+   end; goal <= 5 %) and ``rss_second_half_growth_pct`` (mid to end: what a leak shows and a
+   warm-up, such as a bounded buffer filling, does not) by node.
 ``load_average_1min`` is the machine's load at the end (timings scale with it).
 """
 
@@ -79,11 +81,14 @@ def add_kind(kinds: Any) -> None:
 
 class _RssBringup(Bringup):
     """A bringup that samples every node's resident memory while it runs (the run loop's
-    liveness check, about every 50 ms, samples at most once a second)."""
+    liveness check, about every 50 ms, samples at most once a second): the first sample, the
+    first at or after half the scenario's sim time, and the last."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
+        self.mid_sim_s = 0.5 * self.run.scenario.duration_s
         self.rss_start_mb: dict[str, float] = {}
+        self.rss_mid_mb: dict[str, float] = {}
         self.rss_end_mb: dict[str, float] = {}
         self._sampled = 0.0
 
@@ -98,6 +103,8 @@ class _RssBringup(Bringup):
             rss = _rss_mb(proc.pid)
             if rss is not None:
                 self.rss_start_mb.setdefault(proc.name, rss)
+                if probe.sim_time_s >= self.mid_sim_s:
+                    self.rss_mid_mb.setdefault(proc.name, rss)
                 self.rss_end_mb[proc.name] = rss
 
 
@@ -128,6 +135,12 @@ class _HopBringup(Bringup):
             self.hop_probe.close()
             self.hop_probe = None
         return super().stop(prompt)
+
+
+def _growth_pct(before_mb: Mapping[str, float], after_mb: Mapping[str, float]) -> dict[str, float]:
+    """Growth of each node's RSS from ``before_mb`` to ``after_mb`` [%]."""
+    return {name: 100.0 * (after_mb[name] / mb - 1.0)
+            for name, mb in before_mb.items() if name in after_mb}
 
 
 def _rss_mb(pid: int) -> float | None:
@@ -260,9 +273,10 @@ def run(args: argparse.Namespace) -> int:
                 result["rss_duration_s"] = args.rss_duration_s
                 result["rss_start_mb"] = mem.rss_start_mb
                 result["rss_end_mb"] = mem.rss_end_mb
-                result["rss_growth_pct"] = {
-                    name: 100.0 * (mem.rss_end_mb[name] / start - 1.0)
-                    for name, start in mem.rss_start_mb.items()}
+                result["rss_mid_mb"] = mem.rss_mid_mb
+                result["rss_growth_pct"] = _growth_pct(mem.rss_start_mb, mem.rss_end_mb)
+                result["rss_second_half_growth_pct"] = _growth_pct(mem.rss_mid_mb,
+                                                                   mem.rss_end_mb)
     finally:
         lease.release()
     result.update({"ratio_goal": RATIO_GOAL, "realtime_latency_p99_goal_ms": P99_GOAL_MS,
@@ -290,8 +304,10 @@ def run(args: argparse.Namespace) -> int:
                    f"{r[f'realtime_deadline_misses{suffix}']:.0f}")
         for name, start in r.get("rss_start_mb", {}).items():
             yield (f"memory ({r['rss_duration_s']:.0f} sim s lockstep): {name} RSS {start:.1f} "
-                   f"-> {r['rss_end_mb'][name]:.1f} MB ({r['rss_growth_pct'][name]:+.1f} %, "
-                   f"goal <= {RSS_GROWTH_GOAL_PCT:.0f} %)")
+                   f"-> {r['rss_mid_mb'].get(name, float('nan')):.1f} (half-way) -> "
+                   f"{r['rss_end_mb'][name]:.1f} MB ({r['rss_growth_pct'][name]:+.1f} %, "
+                   f"goal <= {RSS_GROWTH_GOAL_PCT:.0f} %; second half "
+                   f"{r['rss_second_half_growth_pct'].get(name, float('nan')):+.1f} %)")
         yield f"load:      {r['load_average_1min']:.2f} (1-min load average at the end)"
 
     print_result(result, args.json, lines)
