@@ -8,7 +8,7 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Odometry, Path
+from nav_msgs.msg import Path
 from std_msgs.msg import Header
 
 from ductbot_control.core.command_auth import (
@@ -19,6 +19,7 @@ from ductbot_control.core.command_auth import (
 )
 from ductbot_control.core.controller import ControllerDiagnostics, ControllerInput
 from ductbot_control.core.references import ReferenceSample
+from ductbot_control.ros.cdr_read import OdometryFields
 from ductbot_control.ros.cdr_template import CdrTemplate, split_stamp, stamp_fields
 from ductbot_msgs.msg import ReferenceState, ReferenceTrajectory, TrackingError, WheelTorques
 
@@ -32,10 +33,14 @@ def time_msg(t_ns: int) -> Time:
     return Time(sec=sec, nanosec=nanosec)
 
 
-def yaw_of(q: object) -> float:
-    """Yaw of a quaternion (x, y, z, w) about +z."""
-    x, y, z, w = (float(getattr(q, k)) for k in ("x", "y", "z", "w"))
+def quaternion_yaw(x: float, y: float, z: float, w: float) -> float:
+    """Yaw of the quaternion (x, y, z, w) about +z [rad]."""
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def yaw_of(q: object) -> float:
+    """Yaw of a geometry_msgs/Quaternion about +z [rad]."""
+    return quaternion_yaw(*(float(getattr(q, k)) for k in ("x", "y", "z", "w")))
 
 
 def anchor_pose(t_ns: int, x_m: float, y_m: float, yaw_rad: float) -> PoseStamped:
@@ -56,15 +61,16 @@ def anchor_of(msg: PoseStamped) -> tuple[int, float, float, float] | None:
     return stamp_ns(msg.header.stamp), float(p.x), float(p.y), yaw_of(q)
 
 
-def controller_input(odom: Odometry) -> ControllerInput | None:
-    """Odometry -> ControllerInput; None if any used field is not finite."""
-    p, tw = odom.pose.pose, odom.twist.twist
-    values = (p.position.x, p.position.y, p.orientation.x, p.orientation.y, p.orientation.z,
-              p.orientation.w, tw.linear.x, tw.linear.y, tw.angular.z)
+def controller_input(odom: OdometryFields) -> ControllerInput | None:
+    """An odometry sample's fields -> ControllerInput; None if any used one is not finite."""
+    values = (odom.x_m, odom.y_m, odom.q_x, odom.q_y, odom.q_z, odom.q_w, odom.v_x_mps,
+              odom.v_y_mps, odom.omega_radps)
     if not all(math.isfinite(v) for v in values):
         return None
-    return ControllerInput(x_m=p.position.x, y_m=p.position.y, yaw_rad=yaw_of(p.orientation),
-                           v_x_mps=tw.linear.x, v_y_mps=tw.linear.y, omega_radps=tw.angular.z)
+    return ControllerInput(x_m=odom.x_m, y_m=odom.y_m,
+                           yaw_rad=quaternion_yaw(odom.q_x, odom.q_y, odom.q_z, odom.q_w),
+                           v_x_mps=odom.v_x_mps, v_y_mps=odom.v_y_mps,
+                           omega_radps=odom.omega_radps)
 
 
 def wheel_torques(t_ns: int, diag: ControllerDiagnostics | None) -> WheelTorques:

@@ -15,7 +15,10 @@ taken, by which time it has arrived even in lockstep; one arriving later still i
 the next step, counted ``late_readings``), predicts over the stamp difference and publishes
 the estimate with the odometry's stamp. Every input is checked first
 (ductbot_control.core.localizer_inputs: non-finite, out-of-range, stale and future samples
-are rejected and counted, never fed to the filter).
+are rejected and counted, never fed to the filter). The inputs are subscribed raw and only
+their used fields are read from the bytes (ductbot_control.ros.cdr_read: rclpy's message
+objects were most of a step's Python); bytes that do not decode as the topic's type are
+counted ``rejected_undecodable``.
 The inputs are subscribed only once the estimate has its required subscribers (so "/odom has a
 subscriber" means "the chain is ready", as for the controller). Parameters are read-only: a
 running filter is not rebuilt.
@@ -43,7 +46,8 @@ from ductbot_control.core.duct_map import DuctMap, make_duct_map
 from ductbot_control.core.frames import checked_frame
 from ductbot_control.core.localizer import DuctLocalizer, LocalizerParams, RangerMount
 from ductbot_control.core.localizer_inputs import LocalizerFrames, LocalizerInputs
-from ductbot_control.ros import topics
+from ductbot_control.ros import cdr_read, topics
+from ductbot_control.ros.cdr_read import OdometryFields
 from ductbot_control.ros.diagnostics import diagnostic_array
 from ductbot_control.ros.lifecycle import run_node
 from ductbot_control.ros.parameters import (
@@ -139,11 +143,12 @@ class DuctLocalizerNode(Node):
         cfg: LocalizerConfig = self.params.built
         self.cfg = cfg
         self.loc = DuctLocalizer(cfg.duct_map, cfg.mounts, cfg.params, cfg.initial_pose)
-        self.counts = {"steps": 0, "imu_missing": 0, "late_readings": 0}
+        self.counts = {"steps": 0, "imu_missing": 0, "late_readings": 0,
+                       "rejected_undecodable": 0}
         self.inputs = LocalizerInputs(cfg.first_dt_s, tuple(m.name for m in cfg.mounts),
                                       cfg.frames)
         self.last_stamp_ns: int | None = None
-        self.waiting: tuple[int, Odometry] | None = None  # odometry waiting for its gyro
+        self.waiting: tuple[int, OdometryFields] | None = None  # odometry waiting for its gyro
         self.imu: dict[int, float] = {}  # stamp -> gyro z rate
         self.pending: list[tuple[int, int, float]] = []  # (stamp, ranger, reading)
         self.out = lm.StepMessages()  # /localizer/odom and /tf serialised from templates
@@ -168,67 +173,79 @@ class DuctLocalizerNode(Node):
         for i, m in enumerate(self.cfg.mounts):
             topic = topics.ultrasonic(m.name)
             self.create_subscription(Range, topic.name,
-                                     lambda msg, i=i: self._on_range(i, msg), qos_for(topic))
+                                     lambda data, i=i: self._on_range(i, data), qos_for(topic),
+                                     raw=True)
         if self.cfg.use_imu:
-            self.create_subscription(Imu, self.cfg.imu_topic, self._on_imu, qos_for(topics.IMU))
+            self.create_subscription(Imu, self.cfg.imu_topic, self._on_imu, qos_for(topics.IMU),
+                                     raw=True)
         self.create_subscription(Odometry, self.cfg.odom_topic, self._on_odom,
-                                 qos_for(topics.ODOM))
+                                 qos_for(topics.ODOM), raw=True)
 
-    # --- inputs -------------------------------------------------------------------------------
-    def _on_range(self, i: int, msg: Range) -> None:
-        stamp = cm.stamp_ns(msg.header.stamp)
-        if not self.inputs.range_stamp(i, stamp, msg.header.frame_id):
+    # --- inputs (serialised: ductbot_control.ros.cdr_read) ---------------------------------------
+    def _on_range(self, i: int, data: bytes) -> None:
+        reading = cdr_read.range_reading(data)
+        if reading is None:
+            self.counts["rejected_undecodable"] += 1
+            return
+        stamp = reading.stamp_ns
+        if not self.inputs.range_stamp(i, stamp, reading.frame_id):
             return
         if self.last_stamp_ns is not None and stamp < self.last_stamp_ns:
             self.counts["late_readings"] += 1  # the step after it was processed already
-        self.pending.append((stamp, i, float(msg.range)))
+        self.pending.append((stamp, i, reading.range_m))
 
-    def _on_imu(self, msg: Imu) -> None:
-        stamp = cm.stamp_ns(msg.header.stamp)
-        if not self.inputs.imu(stamp, msg.header.frame_id, float(msg.angular_velocity.z)):
+    def _on_imu(self, data: bytes) -> None:
+        sample = cdr_read.imu(data)
+        if sample is None:
+            self.counts["rejected_undecodable"] += 1
             return
-        self.imu[stamp] = float(msg.angular_velocity.z)
+        stamp = sample.stamp_ns
+        if not self.inputs.imu(stamp, sample.frame_id, sample.omega_z_radps):
+            return
+        self.imu[stamp] = sample.omega_z_radps
         while len(self.imu) > 100:
             self.imu.pop(next(iter(self.imu)))
         if self.waiting is not None and self.waiting[0] == stamp:
             self._step(*self.waiting)
 
-    def _on_odom(self, msg: Odometry) -> None:
-        stamp = cm.stamp_ns(msg.header.stamp)
-        p, tw = msg.pose.pose, msg.twist.twist
-        used = (p.position.x, p.position.y, p.orientation.x, p.orientation.y, p.orientation.z,
-                p.orientation.w, tw.linear.x, tw.angular.z)
-        if not self.inputs.odometry(stamp, (msg.header.frame_id, msg.child_frame_id), used,
-                                    tw.linear.x, tw.angular.z, time.monotonic()):
+    def _on_odom(self, data: bytes) -> None:
+        odo = cdr_read.odometry(data)
+        if odo is None:
+            self.counts["rejected_undecodable"] += 1
+            return
+        stamp = odo.stamp_ns
+        used = (odo.x_m, odo.y_m, odo.q_x, odo.q_y, odo.q_z, odo.q_w, odo.v_x_mps,
+                odo.omega_radps)
+        if not self.inputs.odometry(stamp, (odo.frame_id, odo.child_frame_id), used,
+                                    odo.v_x_mps, odo.omega_radps, time.monotonic()):
             return
         if self.waiting is not None:  # its gyro sample never came: newest rate instead
             self.counts["imu_missing"] += 1
             self._step(*self.waiting)
         if not self.cfg.use_imu or stamp in self.imu:
-            self._step(stamp, msg)
+            self._step(stamp, odo)
         else:
-            self.waiting = (stamp, msg)
+            self.waiting = (stamp, odo)
 
     # --- one step -----------------------------------------------------------------------------
-    def _step(self, stamp: int, msg: Odometry) -> None:
+    def _step(self, stamp: int, odo: OdometryFields) -> None:
         self.waiting = None
-        tw = msg.twist.twist
         if self.cfg.use_imu:
             gyro = self.imu.get(stamp, self.imu[max(self.imu)] if self.imu else math.nan)
         else:
-            gyro = tw.angular.z
+            gyro = odo.omega_radps
         due = sorted(r for r in self.pending if r[0] < stamp)
         self.pending = [r for r in self.pending if r[0] >= stamp]
         for _, i, reading in due:
             self.loc.update_range(i, reading)
         # the first sample (or the first on a new clock: LocalizerInputs) only anchors the time
         if self.last_stamp_ns is not None and stamp > self.last_stamp_ns:
-            self.loc.predict((stamp - self.last_stamp_ns) * 1e-9, tw.linear.x, gyro)
+            self.loc.predict((stamp - self.last_stamp_ns) * 1e-9, odo.v_x_mps, gyro)
         self.last_stamp_ns = stamp
         self.counts["steps"] += 1
         self.estimate_pub.publish(self.out.estimate(self.loc, stamp))
-        p = msg.pose.pose
-        odom_pose = (p.position.x, p.position.y, cm.yaw_of(p.orientation))  # finite: checked
+        odom_pose = (odo.x_m, odo.y_m,  # finite: checked
+                     cm.quaternion_yaw(odo.q_x, odo.q_y, odo.q_z, odo.q_w))
         self.tf_pub.publish(self.out.map_to_odom(self.loc.map_pose(), odom_pose, stamp))
 
     def _publish_diagnostics(self) -> None:

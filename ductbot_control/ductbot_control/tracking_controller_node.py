@@ -13,6 +13,9 @@ With the gain set's arm-state feed-forward on, the measurable fields of ``arm_st
 (ductbot_msgs/BrushState: arm_angle_rad, arm_rate_radps, normal_force_n; nothing else) feed it;
 which arm sample answers which odometry: ductbot_control.core.arm_state_link (without one the
 feed-forward is off for that sample, counted ``arm_missing``).
+Both inputs are subscribed raw and only their used fields are read from the bytes
+(ductbot_control.ros.cdr_read: rclpy's message objects were most of a lockstep step's Python);
+bytes that do not decode as the topic's type are counted ``rejected_undecodable``.
 
 A reference with ``start: at_robot`` (next to a driver) is anchored at the first odometry the
 node answers: that stamp becomes t = 0 and the reference is moved to the robot's pose there
@@ -60,7 +63,7 @@ from ductbot_control.core.params import PlatformParams, load_platform_params
 from ductbot_control.core.reference_anchor import anchor_spec
 from ductbot_control.core.references import Reference, make_reference
 from ductbot_control.core.sequence_gaps import SequenceGaps
-from ductbot_control.ros import topics
+from ductbot_control.ros import cdr_read, topics
 from ductbot_control.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
 from ductbot_control.ros.hot_input import take
 from ductbot_control.ros.lifecycle import run_node
@@ -191,6 +194,7 @@ class TrackingControllerNode(Node):
         self.gate = OdometryGate(self.cfg.first_dt_s, self.cfg.odom_timeout_s,
                                  self.cfg.odom_timeout_s)
         self.saturated = 0
+        self.undecodable = 0  # odometry or arm samples whose bytes are not of the topic's type
         self.link = OdometryLink(1.0 / self.cfg.first_dt_s)
         self.signer = (CommandSigner(self.cfg.command_key)
                        if self.cfg.command_key is not None else None)
@@ -217,7 +221,8 @@ class TrackingControllerNode(Node):
         # subscribed at once: discovered long before /odom is subscribed (a lockstep plant's
         # first arm sample must not go into the void)
         self.arm_sub = self.create_subscription(BrushState, self.cfg.arm_state_topic,
-                                                self._on_arm, qos_for(topics.BRUSH_STATE))
+                                                self._on_arm, qos_for(topics.BRUSH_STATE),
+                                                raw=True)
         self.outputs_ready_since: float | None = None
         # Wall-clock (steady) timers: under use_sim_time a stopped /clock must not stop them.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -297,7 +302,8 @@ class TrackingControllerNode(Node):
             self._warm_up(self.reference)
             # Subscribing only now makes "/odom has a subscriber" mean "controller ready".
             self.odom_sub = self.create_subscription(Odometry, self.cfg.feedback_topic,
-                                                     self._on_odom, qos_for(topics.ODOM))
+                                                     self._on_odom, qos_for(topics.ODOM),
+                                                     raw=True)
         if self.arm.waiting is not None:  # arm samples already in the queue count first
             self._drain_arm()
             overdue = self.arm.overdue(time.monotonic())
@@ -323,13 +329,17 @@ class TrackingControllerNode(Node):
         subscription would wake it once more at every lockstep step, on the critical path."""
         return self.gate.last_stamp_ns or 0
 
-    def _on_odom(self, msg: Odometry) -> None:
-        if not self.frames.admit((msg.header.frame_id, msg.child_frame_id),
+    def _on_odom(self, data: bytes) -> None:
+        odom = cdr_read.odometry(data)
+        if odom is None:
+            self.undecodable += 1
+            return
+        if not self.frames.admit((odom.frame_id, odom.child_frame_id),
                                  self.cfg.feedback_frames):
             return
-        t_ns = cm.stamp_ns(msg.header.stamp)
+        t_ns = odom.stamp_ns
         self.link.odometry(time.monotonic(), t_ns * 1e-9, time.time())
-        state = cm.controller_input(msg)
+        state = cm.controller_input(odom)
         plausible = state is None or in_range(state.v_x_mps, state.v_y_mps, state.omega_radps)
         verdict, dt_s = self.gate.offer(t_ns, state is not None, self.reference is not None,
                                         time.monotonic(), plausible)
@@ -359,12 +369,15 @@ class TrackingControllerNode(Node):
             return True
         return in_graph >= 1 and self.arm_sub.get_publisher_count() >= in_graph
 
-    def _on_arm(self, msg: BrushState) -> None:
-        if not self.frames.admit((msg.header.frame_id,), (self.cfg.arm_frame,)):
+    def _on_arm(self, data: bytes) -> None:
+        arm = cdr_read.arm_state(data)
+        if arm is None:
+            self.undecodable += 1
             return
-        resolved = self.arm.offer(cm.stamp_ns(msg.header.stamp), float(msg.arm_angle_rad),
-                                  float(msg.arm_rate_radps), float(msg.normal_force_n),
-                                  self.gate.last_stamp_ns)
+        if not self.frames.admit((arm.frame_id,), (self.cfg.arm_frame,)):
+            return
+        resolved = self.arm.offer(arm.stamp_ns, arm.arm_angle_rad, arm.arm_rate_radps,
+                                  arm.normal_force_n, self.gate.last_stamp_ns)
         if resolved is not None:
             self._answer_waiting(resolved)
 
@@ -413,6 +426,7 @@ class TrackingControllerNode(Node):
         gaps = self.trajectory_gaps
         values = {"controller": self.cfg.name, "icr_x_mode": self.cfg.icr_x_mode,
                   **self.gate.counts, "rejected_frame": self.frames.rejected,
+                  "rejected_undecodable": self.undecodable,
                   "saturated": self.saturated,
                   "beyond_horizon": self.beyond_horizon,
                   "rejected_trajectories": self.rejected_trajectories,

@@ -1,5 +1,6 @@
 """The duct_localizer node in-process: hostile inputs give counted rejections and a finite
-estimate; steps wait for their gyro sample; readings are fused on the next step."""
+estimate; steps wait for their gyro sample; readings are fused on the next step. The node's
+inputs are serialised (raw subscriptions): the helpers give the bytes of a typed message."""
 
 from __future__ import annotations
 
@@ -31,8 +32,9 @@ def node(ros_env: dict[str, str]) -> Iterator[Any]:
 
 
 def _odom(stamp_ns: int, v: float = 0.05, x: float = 0.0, frame: str = "odom",
-          child: str = "base_link") -> Any:
+          child: str = "base_link") -> bytes:
     from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
 
     from ductbot_control.control_messages import time_msg
 
@@ -40,10 +42,11 @@ def _odom(stamp_ns: int, v: float = 0.05, x: float = 0.0, frame: str = "odom",
     msg.header.stamp, msg.header.frame_id = time_msg(stamp_ns), frame
     msg.pose.pose.position.x, msg.pose.pose.orientation.w = x, 1.0
     msg.twist.twist.linear.x = v
-    return msg
+    return serialize_message(msg)
 
 
-def _imu(stamp_ns: int, rate: float = 0.0, frame: str = "imu_link") -> Any:
+def _imu(stamp_ns: int, rate: float = 0.0, frame: str = "imu_link") -> bytes:
+    from rclpy.serialization import serialize_message
     from sensor_msgs.msg import Imu
 
     from ductbot_control.control_messages import time_msg
@@ -51,10 +54,11 @@ def _imu(stamp_ns: int, rate: float = 0.0, frame: str = "imu_link") -> Any:
     msg = Imu()
     msg.header.stamp, msg.header.frame_id = time_msg(stamp_ns), frame
     msg.angular_velocity.z = rate
-    return msg
+    return serialize_message(msg)
 
 
-def _range(stamp_ns: int, value: float, ranger: int = 0) -> Any:
+def _range(stamp_ns: int, value: float, ranger: int = 0) -> bytes:
+    from rclpy.serialization import serialize_message
     from sensor_msgs.msg import Range
 
     from ductbot_control.control_messages import time_msg
@@ -63,7 +67,7 @@ def _range(stamp_ns: int, value: float, ranger: int = 0) -> Any:
     msg.header.stamp = time_msg(stamp_ns)
     msg.header.frame_id = f"ultrasonic_{RANGERS[ranger]}_link"
     msg.range = value
-    return msg
+    return serialize_message(msg)
 
 
 def test_a_step_waits_for_its_gyro_and_fuses_readings_on_the_next(node: Any) -> None:
@@ -109,6 +113,20 @@ def test_hostile_inputs_are_counted_and_the_estimate_stays_finite(node: Any) -> 
             inputs["rejected_frame"]) == (4, 1, 4)
     assert node.counts["steps"] == 4 and node.counts["imu_missing"] == 3
     assert node.counts["late_readings"] == 1
+    assert node.counts["rejected_undecodable"] == 0
+
+
+def test_bytes_of_another_shape_are_counted_undecodable(node: Any) -> None:
+    good = _odom(0)
+    node._on_imu(_imu(0))
+    node._on_odom(good[:-1])  # one byte short
+    node._on_odom(b"\x00\x07" + good[2:])  # an encapsulation it does not read
+    node._on_imu(_range(0, 0.235))  # a Range on the gyro's topic: too short for an Imu
+    node._on_range(0, b"")
+    assert node.counts["rejected_undecodable"] == 4
+    assert node.counts["steps"] == 0 and node.published == []
+    node._on_odom(good)
+    assert node.counts["steps"] == 1 and len(node.published) == 1
     est = node.published[-1]
     assert all(math.isfinite(v) for v in (est.pose.pose.position.x, est.pose.pose.position.y,
                                           *est.pose.covariance))
