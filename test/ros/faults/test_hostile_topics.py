@@ -13,8 +13,9 @@ per subscription per executor round, so a whole burst ahead of the graph's own m
 delay those past the localizer's 1 s stamp tolerance, which then rejects them too (rightly, but
 they could no longer be told apart from ours; bursts: test_command_faults.py).
 /reference/trajectory is latched with depth 1, so a newer message may replace an unread one:
-its few bad trajectories go one at a time, each after the previous one was counted (a flood of
-1,000 is counted from the sequence numbers only with one publisher: test_trajectory_flood.py).
+its few bad trajectories go one at a time, each after the previous one was counted, one with
+each block of the /clock flood below (a flood of 1,000 is counted from the sequence numbers
+only with one publisher: test_trajectory_flood.py).
 
 /clock gets N bad stamps too (negative, two seconds back, an hour ahead, wall time), from a
 second publisher: the reference publisher, the one node that runs on /clock, refuses and counts
@@ -60,7 +61,7 @@ from discovery import spin_until
 N = 1000
 CHUNK = 20  # messages per topic per simulator step
 CLOCK_BLOCK = 200  # bad /clock messages (a multiple of CHUNK) sent before they must be counted
-N_TRAJECTORIES = 4
+N_TRAJECTORIES = 4  # at most N // CLOCK_BLOCK: one with each /clock block
 HOUR_NS = 3_600 * 10**9
 WALL_NS = 1_797_398_580_881_000_000  # a wall-clock stamp on a sim-time graph
 WRONG_FRAMES = ["", "/odom", "map", "base_link ", "x" * 300]  # never a contract frame id
@@ -284,11 +285,6 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
     def latest(name: str) -> dict[str, str]:
         return probe.statuses[name][-1] if probe.statuses[name] else {}
 
-    for k, msg in enumerate(bad_trajectories(trajectories[0]), start=1):
-        pubs[topics.REFERENCE_TRAJECTORY.name].publish(msg)
-        assert spin_until(ros_node, lambda k=k: rejected(
-            latest(CONTROLLER), ("rejected_trajectories",)) >= k, TIMEOUT_S), latest(CONTROLLER)
-
     def counted() -> bool:
         sim, ctl, loc = latest(SIM), latest(CONTROLLER), latest(LOCALIZER)
         return (rejected(sim, SIM_KEYS) >= N and rejected(ctl, CTL_ARM_KEYS) >= N
@@ -300,7 +296,6 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
     # lockstep miss: the graph starved on a loaded machine), stale, one per miss
     assert rejected(sim, SIM_KEYS) == N + int(sim["lockstep_misses"]), sim
     assert rejected(ctl, CTL_ARM_KEYS) == N, ctl
-    assert rejected(ctl, ("rejected_trajectories",)) == N_TRAJECTORIES, ctl
     assert rejected(loc, LOC_KEYS) == N * (2 + len(rangers)), {k: loc[k] for k in LOC_KEYS}
     # the simulator has the run's key: unsigned commands are foreign before their frame is
     # looked at (its frame check: test_random_bad_input.py, no key)
@@ -333,11 +328,20 @@ def test_bad_content_on_every_subscribed_topic_is_counted_and_never_applied(
     # then /clock, on its own (one more flood at once would starve the 2-core graph)
     # in blocks, each counted before the next: the reference publisher also takes the graph's
     # own /clock, and a reader more than its history depth (1000) behind loses the oldest
-    # unread ones (a CI run on a loaded machine counted 925 of one unpaced flood)
-    for sent in range(CLOCK_BLOCK, N + 1, CLOCK_BLOCK):
+    # unread ones (a CI run on a loaded machine counted 925 of one unpaced flood); with the
+    # first blocks, one bad trajectory each, counted by the controller before the next one
+    # (depth 1: one at a time; each wait is for both nodes' 1 Hz /diagnostics at once)
+    broken = bad_trajectories(trajectories[0])
+    for k, sent in enumerate(range(CLOCK_BLOCK, N + 1, CLOCK_BLOCK), start=1):
+        if k <= N_TRAJECTORIES:
+            pubs[topics.REFERENCE_TRAJECTORY.name].publish(broken[k - 1])
         flood([(topics.CLOCK, bad_clock)], CLOCK_BLOCK)
         assert spin_until(ros_node, lambda s=sent: rejected(latest(REFERENCE), CLOCK_KEYS) >= s,
                           TIMEOUT_S), latest(REFERENCE)
+        assert spin_until(ros_node, lambda k=k: rejected(latest(CONTROLLER), (
+            "rejected_trajectories",)) >= min(k, N_TRAJECTORIES), TIMEOUT_S), latest(CONTROLLER)
+    assert rejected(latest(CONTROLLER), ("rejected_trajectories",)) == N_TRAJECTORIES, \
+        latest(CONTROLLER)
     ref = latest(REFERENCE)
     assert rejected(ref, CLOCK_KEYS) == N and ref["clock_restarts"] == "0", ref
     assert any(int(s["clock_publishers"]) >= 2 for s in probe.statuses[REFERENCE])
