@@ -30,6 +30,10 @@ from typing import IO
 from ductbot_control.ros.supervisor import SUPERVISOR_ENV
 
 LEASE_DIR = Path("/tmp/ductbot-ros-domains")
+# Fast DDS writer defaults (a 0.1 s heartbeat instead of 3 s: see the file) for every process
+# started with ros_environment; the variable is the one Fast DDS 2.x (Jazzy) reads
+FASTDDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")
+FASTDDS_PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 ESCALATION = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)  # orderly, prompt, forced
 
@@ -102,7 +106,8 @@ def ros_environment(domain_id: int, base: Mapping[str, str] | None = None,
                     log_dir: Path | None = None,
                     discovery_range: str = "LOCALHOST") -> dict[str, str]:
     """Environment for a ROS process: its own domain, discovery on loopback only (another
-    ``discovery_range`` only as ``ductbot run --network`` chose it: graph/network.py)."""
+    ``discovery_range`` only as ``ductbot run --network`` chose it: graph/network.py), and
+    the Fast DDS profile :data:`FASTDDS_PROFILE` unless the caller's environment names one."""
     check_domain_id(domain_id)
     env = dict(os.environ if base is None else base)
     env["ROS_DOMAIN_ID"] = str(domain_id)
@@ -111,6 +116,7 @@ def ros_environment(domain_id: int, base: Mapping[str, str] | None = None,
         env.pop("ROS_STATIC_PEERS", None)  # peers reach beyond this computer
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; would conflict
     env["PYTHONUNBUFFERED"] = "1"
+    env.setdefault(FASTDDS_PROFILE_ENV, str(FASTDDS_PROFILE))
     if log_dir is not None:
         env["ROS_LOG_DIR"] = str(log_dir)
     return env
