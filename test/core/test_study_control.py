@@ -40,7 +40,8 @@ def test_study_control_writes_the_goal_table_and_figures(tmp_path: Path) -> None
                 *study.WRONG_MODELS,
                 "duct_bend at 40 N, clothoid-eased", "duct_bend at 40 N, exact arc",
                 "`v_slip_reg_mps`", "`C_s`", "## Creep coupling",
-                "max push / capacity", "model keeps 0.3"):
+                "max push / capacity", "model keeps 0.3", "## Sliding crab",
+                "rms e_y, crab held [mm]"):
         assert row in text, row
     assert {p.name for p in (tmp_path / "figures").iterdir()} == {
         "control_errors_40n.png", "control_duct_bend.png"}
@@ -96,3 +97,32 @@ def test_the_stroke_bound_brackets_the_ratio_a_run_measures() -> None:
     heavier = dataclasses.replace(platform, m_kg=1.5 * platform.m_kg)
     assert stroke_push_to_capacity(brush, heavier) < bound
     assert stroke_push_to_capacity(dataclasses.replace(brush, enabled=False), platform) == 0.0
+
+
+def test_the_crab_bound_is_the_creep_within_capacity_and_a_slide_beyond_it() -> None:
+    """``stroke_slide``: within the capacity (μ_y 0.3, 40 N) the body only creeps (a few mm/s,
+    sub-mm e_y with the heading held); beyond it (0.21) the mean slide is several times larger,
+    the crab angle that carries it is asin(−v̄_y / v_r), the slide grows with the arm period
+    (a longer push beyond the capacity) and with the draw r_n, and no brush means no slide."""
+    import dataclasses
+    import math
+
+    from ductbot_bringup.studies.control_physics import stroke_slide
+    from ductbot_control.core.params import PlatformParams
+    from ductbot_sim.core.brush import BrushParams
+
+    nominal, slippery = PlatformParams(), dataclasses.replace(PlatformParams(), mu_y=0.21)
+    brush = BrushParams(F_p_n=40.0, arm_period_s=2.0)
+    held = stroke_slide(brush, nominal, 0.05)
+    assert -0.006 < held.mean_v_y_mps < 0.0 and held.crab_rms_e_y_m < 1e-3
+    beyond = stroke_slide(brush, slippery, 0.05)
+    assert beyond.mean_v_y_mps < 4.0 * held.mean_v_y_mps
+    assert beyond.crab_angle_rad == pytest.approx(math.asin(-beyond.mean_v_y_mps / 0.05))
+    assert beyond.crab_rms_e_y_m > 5.0 * held.crab_rms_e_y_m
+    shorter = stroke_slide(dataclasses.replace(brush, arm_period_s=1.0), slippery, 0.05)
+    assert shorter.mean_v_y_mps > beyond.mean_v_y_mps
+    assert shorter.crab_rms_e_y_m < beyond.crab_rms_e_y_m
+    assert stroke_slide(brush, slippery, 0.05, r_n=1.0).mean_v_y_mps < beyond.mean_v_y_mps
+    assert math.isnan(stroke_slide(brush, slippery, 0.01).crab_angle_rad)  # |v̄_y| > v_r
+    off = stroke_slide(dataclasses.replace(brush, enabled=False), slippery, 0.05)
+    assert off.mean_v_y_mps == 0.0 and off.crab_rms_e_y_m == 0.0

@@ -9,13 +9,14 @@ run that starts on the reference), saturation after the transient, the wrong-mod
 (its clothoid-eased reference and the exact arc). Plus a sensitivity table of the plant's
 regularisation constants. Every run goes through one ``run_batch`` call (one parallel batch
 per duration). Writes ``<out>/control-study.md`` and ``<out>/figures/control_*.png``; metrics
-as in docs/metrics.md. The creep-slope and lateral friction capacity tables come from
+as in docs/metrics.md. The creep-slope, lateral friction capacity and sliding-crab tables come from
 ``studies.control_physics``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -28,7 +29,7 @@ from ductbot_bringup.cli.simulate import Progress
 from ductbot_bringup.offline.metrics import compute_metrics
 from ductbot_bringup.offline.runner import RunResult, run_batch
 from ductbot_bringup.offline.scenario import Scenario, load_scenario
-from ductbot_bringup.studies.control_physics import creep_slope, push_to_capacity
+from ductbot_bringup.studies.control_physics import creep_slope, push_to_capacity, stroke_slide
 
 # label -> (controller.type, controller.gain_set)
 LAWS: dict[str, tuple[str, str]] = {
@@ -255,6 +256,33 @@ def friction_table(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]],
     return "\n".join(lines)
 
 
+def crab_table(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]],
+               periods: Sequence[float], transient_s: float) -> str:
+    """The slide a constant crab angle would have to carry at mu_y -30 % (``stroke_slide`` at
+    Eq. 13's mean and largest draw) next to what the product does there (docs/control.md,
+    "Sliding crab")."""
+    scenario = load_scenario("default")
+    platform = scenario.build_platform_params()
+    platform = dataclasses.replace(platform, mu_y=0.7 * platform.mu_y)
+    v_r = float(scenario.reference.get("v_r_mps", 0.05))
+    lines = ["| arm period [s] | mean slide v̄_y [mm/s] (r_n 0.5 / 1) | crab angle [°] | "
+             "rms e_y, crab held [mm] | product: rms e_y [mm] | product: mean v_y, mean \\|ω\\| "
+             "[mm/s, rad/s] |", "| --- | --- | --- | --- | --- | --- |"]
+    for T in periods:
+        brush = dataclasses.replace(scenario.brush, F_p_n=40.0, arm_period_s=T)
+        mean, worst = (stroke_slide(brush, platform, v_r, r_n) for r_n in (0.5, 1.0))
+        result, metrics = outcomes[Case("product", T, 40.0, "mu_y -30 %")]
+        s = result.series
+        steady = s["t_s"] >= s["t_s"][0] + transient_s
+        lines.append(
+            f"| {T:g} | {1e3 * mean.mean_v_y_mps:.1f} / {1e3 * worst.mean_v_y_mps:.1f} | "
+            f"{np.degrees(mean.crab_angle_rad):.0f} / {np.degrees(worst.crab_angle_rad):.0f} | "
+            f"{_mm(mean.crab_rms_e_y_m)} / {_mm(worst.crab_rms_e_y_m)} | "
+            f"{_mm(metrics['rms_e_y_m'])} | {1e3 * np.mean(s['v_y_mps'][steady]):.0f}, "
+            f"{np.mean(np.abs(s['omega_radps'][steady])):.2f} |")
+    return "\n".join(lines)
+
+
 def creep_lines(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]],
                 transient_s: float) -> list[str]:
     """The creep slope of each law's 40 N, T = 2 s run and its k3/k2 (docs/control.md)."""
@@ -350,7 +378,14 @@ def write_report(outcomes: Mapping[Case, tuple[RunResult, dict[str, Any]]], out_
               "## Lateral friction capacity (product, 40 N, T = 2 s)", "",
               "The brush's lateral push F_s cos θ against the most the wheels can resist, "
               "μ_y (m g + F_s sin θ); above 1 the platform slides sideways whatever its "
-              "torques do (docs/control.md).", "", friction_table(outcomes, transient), ""]
+              "torques do (docs/control.md).", "", friction_table(outcomes, transient), "",
+              "## Sliding crab: what a heading into the push could hold (μ_y −30 %, 40 N)", "",
+              "No torque acts on the body's lateral motion; a heading turned into the push by "
+              "the crab angle asin(−v̄_y / v_r) lets the path's motion carry the mean slide "
+              "v̄_y. With that angle held (ω = 0) the slide's fluctuation within the stroke "
+              "stays in e_y: the bound below (`control_physics.stroke_slide`), against the "
+              "product's run (docs/control.md, \"Sliding crab\").", "",
+              crab_table(outcomes, periods, transient), ""]
     path = out_dir / "control-study.md"
     out_dir.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(parts) + "\n")

@@ -22,6 +22,16 @@ Two measurements from recorded series, both used in docs/control.md:
   the largest ρ of a draw before it runs (one stroke of the brush model at Eq. 13's largest
   noise, r_n = 1): the robustness study splits its draws by it.
 
+* **Sliding crab**: beyond the capacity the body's lateral equation,
+  m (v̇_y + ω v_x) = −f_y − R_y(v_y, ω), holds no torque at all (the traction acts along x), so
+  no law can stop the slide; a heading turned into the push by α (e_φ = −α) only makes the
+  path's motion carry it, ė_y = v_r sin e_φ − ω e_x − v_y. :func:`stroke_slide` integrates
+  the slide of one stroke at ω = 0 (the plant's lateral law, ``model.resistances``) and gives
+  its mean v̄_y, the constant crab angle that cancels it, α = asin(−v̄_y / v_r), and the
+  e_y that is left with that angle held, e_y(t) = ∫(v̄_y − v_y) dt: the best a constant crab
+  can do, a lower bound for any law that turns the heading slowly (docs/control.md,
+  "Sliding crab").
+
 References
 ----------
 "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile Platforms"
@@ -30,14 +40,18 @@ References
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
+from ductbot_control.core.model import resistances
 from ductbot_control.core.params import PlatformParams
 from ductbot_sim.core.brush import BrushParams, brush_loads
 
-__all__ = ["creep_slope", "push_to_capacity", "stroke_push_to_capacity"]
+__all__ = ["SlideBound", "creep_slope", "push_to_capacity", "stroke_push_to_capacity",
+           "stroke_slide"]
 
 
 def creep_slope(series: Mapping[str, np.ndarray], period_s: float, transient_s: float
@@ -89,3 +103,63 @@ def stroke_push_to_capacity(brush: BrushParams, platform: PlatformParams,
     loads = brush_loads(brush, platform, t, np.ones_like(t))
     series = {"t_s": t, "F_s_n": loads.F_s_n, "theta_rad": loads.theta_rad}
     return push_to_capacity(series, platform.mu_y, platform.m_kg, platform.g_mps2, 0.0)[0]
+
+
+@dataclass(frozen=True)
+class SlideBound:
+    """:func:`stroke_slide`'s result: mean body slide v̄_y [m/s] (negative: toward the push),
+    its largest |v_y| [m/s], the crab angle α = asin(−v̄_y / v_r) [rad] (NaN where
+    |v̄_y| > v_r: no heading carries it) and, with α held, the rms and peak-to-peak of e_y [m]."""
+
+    mean_v_y_mps: float
+    peak_v_y_mps: float
+    crab_angle_rad: float
+    crab_rms_e_y_m: float
+    crab_ptp_e_y_m: float
+
+
+def stroke_slide(brush: BrushParams, platform: PlatformParams, v_r_mps: float,
+                 r_n: float = 0.5, strokes: int = 6, dt_s: float = 2e-4) -> SlideBound:
+    """The lateral slide under the brush with the heading held (module docstring, "Sliding
+    crab").
+
+    Integrates m v̇_y = −f_y − R_y(v_y) at ω = 0 (explicit Euler, ``dt_s`` well below the
+    friction law's time constant m v_sy / (μ_y Σ F_z) ≈ 1.7 ms) over ``strokes`` arm periods
+    from rest, with Eq. (13)'s draw held at ``r_n`` (0.5: the mean push, 1: the largest), and
+    evaluates the last stroke (periodic by then: the slide stops between the pushes).
+
+    Parameters
+    ----------
+    brush, platform : BrushParams, PlatformParams
+        The plant's brush and platform (its μ_y, v_sy, mass and geometry).
+    v_r_mps : float
+        Reference path speed [m/s] (> 0).
+    r_n : float
+        Eq. (13)'s uniform draw, held [-].
+    strokes : int
+        Arm periods integrated (>= 2).
+    dt_s : float
+        Integration step [s].
+    """
+    t = np.arange(0.0, strokes * brush.arm_period_s, dt_s)
+    loads = brush_loads(brush, platform, t, np.full(t.shape, r_n))
+    F_z = loads.F_z_n
+    z_l, z_r = F_z[:, 0] + F_z[:, 3], F_z[:, 1] + F_z[:, 2]
+    z_f, z_b = F_z[:, 0] + F_z[:, 1], F_z[:, 2] + F_z[:, 3]
+    f_y, y_l = loads.f_y_n, loads.W_L_m
+    p, b = platform, platform.L_m - platform.a_m
+    v_y = np.empty(t.size)
+    v = 0.0
+    for i in range(t.size):
+        v_y[i] = v
+        R_y = resistances(p.c_rr, p.mu_y, p.v_sx_mps, p.v_sy_mps, p.a_m, b, v_r_mps, v, 0.0,
+                          z_l[i], z_r[i], z_f[i], z_b[i], y_l[i], y_l[i] - p.w_m)[1]
+        v += dt_s * (-f_y[i] - R_y) / p.m_kg
+    last = v_y[t >= (strokes - 1) * brush.arm_period_s]
+    mean = float(np.mean(last))
+    e_y = np.cumsum(mean - last) * dt_s
+    e_y -= np.mean(e_y)
+    ratio = -mean / v_r_mps
+    return SlideBound(mean, float(np.max(np.abs(last))),
+                      math.asin(ratio) if abs(ratio) <= 1.0 else math.nan,
+                      float(np.sqrt(np.mean(e_y ** 2))), float(np.ptp(e_y)))
