@@ -63,6 +63,7 @@ gain_sets:
       resistance_observer: false  # tightens the yaw-rate loop: raises rms e_y (docs/control.md)
       resistance_bandwidth_radps: 5.0
       observer_damping: 1.0
+      crab: false               # sliding crab beyond the lateral capacity: built, measured, off (docs/control.md "Sliding crab")
     arm_feedforward:            # brush loads from the measured arm state into Eq. (7) (docs/control.md)
       mode: loads               # none | loads | sliding (stick-slip aware: measured worse)
     feedback_overrides:         # per feedback mode (scenario key feedback); others keep the gains above

@@ -171,6 +171,91 @@ def test_the_start_up_error_limit_clamps_beyond_the_limit_and_is_released_for_go
                 dist.DisturbanceConfig(**{key: bad})  # type: ignore[arg-type]
 
 
+def test_the_sliding_crab_engages_on_a_sustained_slide_and_steers_into_it() -> None:
+    """``crab_command``: nothing before ``crab_after_s`` or while the mean slide is below the
+    threshold; once engaged the heading target is the crab angle asin(-v̄_y / v_r) (bumpless:
+    the first command is ω_r, the angle taken from the heading it finds), the turn towards it
+    is clipped at the rate limit, it stays engaged, and a reset starts over."""
+    row = _row(crab=True, crab_engage_mps=0.015, crab_time_constant_s=1.0, crab_after_s=1.0,
+               crab_kp_radpm=10.0, crab_ki_radpms=1.0, crab_heading_gain_1ps=2.5,
+               crab_rate_limit_radps=0.15)
+    ds = np.zeros(dist.N_DIST_STATE)
+    ds[dist.DS_STARTED] = 1.0
+    v_r, w_r, dt = 0.05, 0.01, 0.01
+
+    def step(t_s: float, v_y: float, e_y: float = 0.0, e_yaw: float = 0.0
+             ) -> tuple[float, float, float]:
+        ds[dist.DS_LIMIT_T] = t_s  # the extension's clock (limited_error advances it)
+        return dist.crab_command(row, ds, e_y, e_yaw, 0.0, 0.0, v_y, v_r, w_r, 0.0, dt)
+
+    for k in range(300):  # 3 s sliding at 30 mm/s, but the first second is the start-up
+        t = k * dt
+        engaged = step(t, -0.03, e_yaw=-0.1)
+        if t < 1.0 or ds[dist.DS_CRAB_VY] > -0.015:
+            assert engaged == (0.0, 0.0, 0.0)
+        else:
+            break
+    assert t >= 1.0 and engaged[0] == 1.0
+    assert engaged[1] == pytest.approx(w_r, abs=1e-12)  # bumpless: α = −e_φ on engaging
+    # far from the crab angle the turn is the rate limit, in the direction of the angle
+    assert step(t, -0.03, e_yaw=0.5)[1] == pytest.approx(w_r + 0.15)
+    assert step(t, -0.03, e_yaw=-1.5)[1] == pytest.approx(w_r - 0.15)
+    assert step(t, 0.0)[0] == 1.0  # engaged for good, whatever the slide does next
+    ds[:] = 0.0  # a reset: the start-up again
+    assert step(0.5, -0.05)[0] == 0.0
+    # within the threshold, a creep of a few mm/s never engages it
+    ds[:] = 0.0
+    assert all(step(k * dt, -0.005)[0] == 0.0 for k in range(2000))
+    assert dist.DisturbanceConfig(crab=True).enabled
+    for key in ("crab_engage_mps", "crab_time_constant_s", "crab_rate_limit_radps"):
+        for bad in (0.0, -1.0, math.nan):
+            with pytest.raises(ValueError, match=key):
+                dist.DisturbanceConfig(**{key: bad})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="crab"):
+        dist.DisturbanceConfig(crab=1)  # type: ignore[arg-type]
+
+
+def _mu_y_minus_30(crab: bool, period_s: float, duration_s: float) -> dict[str, np.ndarray]:
+    from ductbot_bringup.offline.runner import run_scenario
+    from ductbot_bringup.offline.scenario import load_scenario
+
+    return run_scenario(load_scenario("default", [
+        "controller.gain_set=product", "feedback=truth", "brush.F_p_n=40",
+        f"brush.arm_period_s={period_s}", f"duration_s={duration_s}",
+        "plant.overrides.mu_y=0.21", "controller.nominal_model=true",
+        f"controller.gains.disturbance.crab={str(crab).lower()}"])).series
+
+
+def test_the_sliding_crab_keeps_the_platform_off_the_wall_where_the_law_alone_slides() -> None:
+    """The plant's μ_y 30 % below the model's (beyond the lateral capacity at 40 N, T = 1.5 s):
+    the product without the crab spins and slides into the wall; with it the platform settles
+    on a crab angle into the push, stays off the wall and its lateral error is a fraction."""
+    off, on = (_mu_y_minus_30(c, 1.5, 60.0) for c in (False, True))
+    steady = off["t_s"] >= 10.0
+    rms = {k: float(np.sqrt(np.mean(s["e_y_m"][steady] ** 2))) for k, s in (("off", off),
+                                                                             ("on", on))}
+    assert np.any(off["wall_contact"] > 0.5) and not np.any(on["wall_contact"] > 0.5)
+    assert rms["on"] < 0.5 * rms["off"]
+    late = on["t_s"] >= 40.0  # crabbing: heading turned into the push, no spin
+    assert np.mean(on["e_yaw_rad"][late]) < -0.3
+    spin = {k: float(np.mean(np.abs(s["omega_radps"][late]))) for k, s in (("off", off),
+                                                                             ("on", on))}
+    assert spin["on"] < 0.2 < spin["off"]
+
+
+def test_within_the_capacity_the_crab_never_engages_and_changes_nothing() -> None:
+    """At the nominal μ_y the product with the crab switched on runs bit for bit the run
+    without it (the mean slide stays the creep, below the threshold)."""
+    from ductbot_bringup.offline.runner import run_batch
+    from ductbot_bringup.offline.scenario import load_scenario
+
+    runs = run_batch([load_scenario("default", [
+        "controller.gain_set=product", "feedback=truth", "brush.F_p_n=40", "duration_s=30",
+        f"controller.gains.disturbance.crab={c}"]) for c in ("false", "true")])
+    for key in ("x_m", "y_m", "yaw_rad", "tau_L_nm", "tau_R_nm"):
+        np.testing.assert_array_equal(runs[0].series[key], runs[1].series[key])
+
+
 def test_the_step_functions_are_compiled_kernels_that_agree_with_their_python() -> None:
     if JIT_DISABLED:
         pytest.skip("NUMBA_DISABLE_JIT=1: the kernels run as plain Python")

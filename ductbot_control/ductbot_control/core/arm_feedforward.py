@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ductbot_control.core.jit import inline_kernel, kernel
-from ductbot_control.core.model import resistances
+from ductbot_control.core.model import resistances, static_side_loads
 from ductbot_control.core.params import (
     P_L,
     P_a,
@@ -61,7 +61,8 @@ from ductbot_control.core.params import (
 from ductbot_control.core.vector_math import sincos
 
 __all__ = ["ARM_FEEDFORWARD_MODES", "N_ARM", "ArmFeedforwardConfig", "ArmMeasurement",
-           "arm_feedforward_resistance", "arm_loads", "arm_row", "arm_terms", "creep_balance"]
+           "arm_axle_loads", "arm_feedforward_resistance", "arm_loads", "arm_row", "arm_terms",
+           "creep_balance", "sliding_resistance"]
 
 FloatArray = NDArray[np.float64]
 ARM_FEEDFORWARD_MODES = ("none", "loads", "sliding")  # "off" would read as false in YAML
@@ -184,6 +185,38 @@ def creep_balance(mu_y, v_sy, a, b, omega, z_f, z_b, F_y):
 
 
 @kernel
+def arm_axle_loads(pp, arm, dt_s):
+    """Side and axle loads [N], left side to CM W_L [m] and the push's body force F_y [N] and
+    moment M_z [N m] of the measured arm state (``arm``, valid), θ extrapolated by θ̇ dt/2 to
+    the middle of the period (Eqs. (10)-(11) through :func:`arm_loads`)."""
+    theta = arm[ARM_THETA] + 0.5 * dt_s * arm[ARM_THETA_DOT]
+    z_l, z_r, f_y, W_L = arm_loads(pp, theta, max(arm[ARM_F_S], 0.0))
+    L, a = pp[P_L], pp[P_a]
+    b = L - a
+    z = z_l + z_r
+    return z_l, z_r, b / L * z, a / L * z, W_L, -f_y, -pp[P_x_joint] * f_y
+
+
+@kernel
+def sliding_resistance(pp, arm, v_x, omega, v_y, icr_x_m, dt_s):
+    """R̄ - S^T F_ext of Eq. (7) at a given body lateral velocity v_y [m/s] (the sliding crab's
+    mean slide, docs/control.md "Sliding crab") instead of the constraint v_y = -ICR_x ω:
+    with both axles sliding the lateral friction's yaw moment collapses, as the plant's does.
+    The brush's loads where ``arm`` is valid, the static loads otherwise; other arguments as
+    :func:`arm_feedforward_resistance`."""
+    a = pp[P_a]
+    b = pp[P_L] - a
+    if arm[ARM_VALID] != 0.0:
+        z_l, z_r, z_f, z_b, W_L, F_y, M_z = arm_axle_loads(pp, arm, dt_s)
+    else:
+        z_l, z_r, z_f, z_b = static_side_loads(pp)
+        W_L, F_y, M_z = 0.5 * pp[P_w], 0.0, 0.0
+    R_x, R_y, M_r = resistances(pp[P_c_rr], pp[P_mu_y], pp[P_v_sx], pp[P_v_sy], a, b, v_x, v_y,
+                                omega, z_l, z_r, z_f, z_b, W_L, W_L - pp[P_w])
+    return R_x, M_r - icr_x_m * R_y - (M_z - icr_x_m * F_y)
+
+
+@kernel
 def arm_feedforward_resistance(pp, arm, mode, v_x, omega, icr_x_m, dt_s):
     """R̄ - S^T F_ext of Eq. (7) with the brush loads of the measured arm state (module docstring).
 
@@ -207,13 +240,9 @@ def arm_feedforward_resistance(pp, arm, mode, v_x, omega, icr_x_m, dt_s):
     R_x, R_w : float
         [N], [N m] to use in place of :func:`model.reduced_resistance`.
     """
-    theta = arm[ARM_THETA] + 0.5 * dt_s * arm[ARM_THETA_DOT]
-    z_l, z_r, f_y, W_L = arm_loads(pp, theta, max(arm[ARM_F_S], 0.0))
-    L, a = pp[P_L], pp[P_a]
-    b = L - a
-    z = z_l + z_r
-    z_f, z_b = b / L * z, a / L * z
-    F_y, M_z = -f_y, -pp[P_x_joint] * f_y
+    z_l, z_r, z_f, z_b, W_L, F_y, M_z = arm_axle_loads(pp, arm, dt_s)
+    a = pp[P_a]
+    b = pp[P_L] - a
     if mode == 2.0:  # steady lateral balance m ω v_x = F_y - R_y (v̇_y = 0)
         v_y = creep_balance(pp[P_mu_y], pp[P_v_sy], a, b, omega, z_f, z_b,
                             F_y - pp[P_m] * omega * v_x)

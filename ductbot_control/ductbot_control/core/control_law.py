@@ -40,6 +40,7 @@ from ductbot_control.core.arm_feedforward import (
     N_ARM,
     ArmFeedforwardConfig,
     arm_feedforward_resistance,
+    sliding_resistance,
 )
 from ductbot_control.core.backstepping import (
     BacksteppingGains,
@@ -49,9 +50,12 @@ from ductbot_control.core.backstepping import (
     velocity_command_dot,
 )
 from ductbot_control.core.disturbance import (
+    D_CRAB,
+    DS_CRAB_VY,
     N_DIST_ROW,
     N_DIST_STATE,
     DisturbanceConfig,
+    crab_command,
     disturbance_acceleration,
     disturbance_command,
     disturbance_row,
@@ -145,6 +149,7 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, arm, dt_s, o
     ext = cr[C_EXT] != 0.0
     dr, ds = cr[C_DIST:C_DIST + N_DIST_ROW], cs[CS_DIST:CS_DIST + N_DIST_STATE]
     e_meas_x, e_meas_y = e_x, e_y  # reported; the law may see them clamped
+    crab = 0.0  # the sliding crab engaged this period
     if ext:  # bounded start-up (docs/control.md "Round 4")
         e_x, e_y, ex_dot, ey_dot = limited_error(dr, ds, e_x, e_y, ex_dot, ey_dot, dt_s)
     if cr[C_TYPE] == 0.0:  # backstepping, Eq. (16)
@@ -169,13 +174,21 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, arm, dt_s, o
             dr, ds, e_x, e_y, e_yaw, v_x, omega, v_r, v_r_dot, k3, cs[CS_SAT_L], cs[CS_SAT_R],
             dt_s)
         vc_x, vc_w, vcd_x, vcd_w = vc_x + dvc_x, vc_w + dvc_w, vcd_x + dvcd_x, vcd_w + dvcd_w
+        if dr[D_CRAB] != 0.0:  # beyond the lateral capacity (docs/control.md "Sliding crab")
+            ey_meas_dot = -omega * e_meas_x + v_r * math.sin(e_yaw) - v_y
+            crab, w_c, w_c_dot = crab_command(dr, ds, e_meas_y, e_yaw, ey_meas_dot, eyaw_dot,
+                                              v_y, v_r, omega_r, omega_r_dot, dt_s)
+            if crab != 0.0:
+                vc_w, vcd_w = w_c, w_c_dot
     k4 = cr[C_K4]
     u_x, u_w = vcd_x + k4 * (vc_x - v_x), vcd_w + k4 * (vc_w - omega)  # Eq. (17)
     if ext:
         a_x, a_w = disturbance_acceleration(dr, ds)
         u_x, u_w = u_x - a_x, u_w - a_w
     r_vx, r_w = (vc_x, vc_w) if cr[C_COMMANDED] != 0.0 else (v_x, omega)  # R̄ at v_c or v
-    if cr[C_ARM_FF] != 0.0 and arm[ARM_VALID] != 0.0:  # the brush's loads (docs/control.md)
+    if crab != 0.0:  # sliding: R̄ at the mean slide (docs/control.md "Sliding crab")
+        R_x, R_w = sliding_resistance(cr, arm, r_vx, r_w, ds[DS_CRAB_VY], icr, dt_s)
+    elif cr[C_ARM_FF] != 0.0 and arm[ARM_VALID] != 0.0:  # the brush's loads (docs/control.md)
         R_x, R_w = arm_feedforward_resistance(cr, arm, cr[C_ARM_FF], r_vx, r_w, icr, dt_s)
     else:
         R_x, R_w = reduced_resistance(cr, r_vx, r_w, icr)

@@ -58,6 +58,10 @@ rejection"):
   and Eq. (17) becomes :math:`u = \\dot v_c + k_4 (v_c - v) - \\hat a_d`; the estimated
   resistance force and moment are :math:`-\\bar M \\hat a_d`.
 
+Two more, off unless set: the **start-up error limit** (:func:`limited_error`) and the
+**sliding crab** (:func:`crab_command`: beyond the lateral friction capacity, the heading turned
+into the measured mean slide; docs/control.md "Sliding crab").
+
 Observer gains from a bandwidth ω_o and damping ζ: l_1 = 2 ζ ω_o, l_2 = ω_o² (forward-Euler
 discretisation, stable for ω_o dt << 1; :func:`observer_gains` checks ω_o dt <= 0.5).
 
@@ -88,6 +92,7 @@ __all__ = [
     "disturbance_row",
     "resistance_update",
     "acceleration_observer_step",
+    "crab_command",
     "limited_error",
     "creep_compensation",
     "creep_observer_step",
@@ -281,15 +286,19 @@ def acceleration_observer_step(
 
 # extension row (after the controller's own entries): flags as 0.0 / 1.0
 (D_INTEGRAL, D_KI_X, D_KI_Y, D_BAND, D_CREEP, D_CREEP_BW, D_RESIST, D_RESIST_BW,
- D_DAMPING, D_ERROR_LIMIT, D_ERROR_LIMIT_S, D_ERROR_LIMIT_RATE) = range(12)
-N_DIST_ROW = 12
+ D_DAMPING, D_ERROR_LIMIT, D_ERROR_LIMIT_S, D_ERROR_LIMIT_RATE, D_CRAB, D_CRAB_ENGAGE,
+ D_CRAB_TAU, D_CRAB_AFTER, D_CRAB_KP, D_CRAB_KI, D_CRAB_KH, D_CRAB_RATE,
+ D_CRAB_MAX) = range(21)
+N_DIST_ROW = 21
 # extension state (after the controller's own state entries)
 (DS_Z_X, DS_Z_Y, DS_EY_HAT, DS_VY_HAT, DS_VHAT_X, DS_VHAT_W, DS_AHAT_X, DS_AHAT_W,
- DS_STARTED, DS_LIMIT_T, DS_LIMIT_ON) = range(11)
-N_DIST_STATE = 11
+ DS_STARTED, DS_LIMIT_T, DS_LIMIT_ON, DS_CRAB_VY, DS_CRAB_ON, DS_CRAB_Z) = range(14)
+N_DIST_STATE = 14
 _CONFIG_POSITIVE = ("creep_bandwidth_radps", "resistance_bandwidth_radps", "observer_damping",
                     "integral_band_m", "error_limit_m", "error_limit_s",
-                    "error_limit_rate_mps")
+                    "error_limit_rate_mps", "crab_engage_mps", "crab_time_constant_s",
+                    "crab_after_s", "crab_heading_gain_1ps", "crab_rate_limit_radps",
+                    "crab_max_rad")
 
 
 @dataclass(frozen=True)
@@ -310,13 +319,22 @@ class DisturbanceConfig:
     error_limit_m: float = math.inf  # [m] the law sees e_x, e_y clamped to +- this ...
     error_limit_s: float = math.inf  # [s] ... for this long from the start, then the limit ...
     error_limit_rate_mps: float = 0.05  # [m/s] ... grows at this until |e| is within it
+    crab: bool = False  # sliding crab beyond the lateral capacity (docs/control.md)
+    crab_engage_mps: float = 0.015  # [m/s] engage once |mean v_y| exceeds this ...
+    crab_time_constant_s: float = 6.0  # [s] ... the mean: a low-pass of the measured v_y ...
+    crab_after_s: float = 3.0  # [s] ... not before this time after a reset (the start-up)
+    crab_kp_radpm: float = 10.0  # [rad/m] e_y -> crab angle
+    crab_ki_radpms: float = 1.0  # [rad/(m s)] integral of e_y -> crab angle
+    crab_heading_gain_1ps: float = 2.5  # [1/s] heading error to the crab angle -> ω_c - ω_r
+    crab_rate_limit_radps: float = 0.15  # [rad/s] bound on ω_c - ω_r (turning adds slide)
+    crab_max_rad: float = 1.0  # [rad] bound on the crab angle
 
     def __post_init__(self) -> None:
-        for name in ("integral", "creep_observer", "resistance_observer"):
+        for name in ("integral", "creep_observer", "resistance_observer", "crab"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"disturbance.{name} must be true or false, "
                                  f"got {getattr(self, name)!r}")
-        for name in ("ki_x", "ki_y"):
+        for name in ("ki_x", "ki_y", "crab_kp_radpm", "crab_ki_radpms"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"disturbance.{name} must be finite and >= 0, got {value!r}")
@@ -328,7 +346,7 @@ class DisturbanceConfig:
     @property
     def enabled(self) -> bool:
         return (self.integral or self.creep_observer or self.resistance_observer
-                or math.isfinite(self.error_limit_m))
+                or math.isfinite(self.error_limit_m) or self.crab)
 
 
 def disturbance_row(config: DisturbanceConfig) -> np.ndarray:
@@ -338,7 +356,9 @@ def disturbance_row(config: DisturbanceConfig) -> np.ndarray:
                      float(c.creep_observer), c.creep_bandwidth_radps,
                      float(c.resistance_observer), c.resistance_bandwidth_radps,
                      c.observer_damping, c.error_limit_m,
-                     c.error_limit_s, c.error_limit_rate_mps])
+                     c.error_limit_s, c.error_limit_rate_mps, float(c.crab), c.crab_engage_mps,
+                     c.crab_time_constant_s, c.crab_after_s, c.crab_kp_radpm, c.crab_ki_radpms,
+                     c.crab_heading_gain_1ps, c.crab_rate_limit_radps, c.crab_max_rad])
 
 
 @kernel
@@ -369,6 +389,7 @@ def disturbance_command(dr, ds, e_x, e_y, e_yaw, v_x, omega, v_r, v_r_dot, k3, s
     """
     if ds[DS_STARTED] == 0.0:
         ds[DS_Z_X] = ds[DS_Z_Y] = ds[DS_VY_HAT] = ds[DS_AHAT_X] = ds[DS_AHAT_W] = 0.0
+        ds[DS_CRAB_VY] = ds[DS_CRAB_ON] = ds[DS_CRAB_Z] = 0.0
         ds[DS_EY_HAT], ds[DS_VHAT_X], ds[DS_VHAT_W] = e_y, v_x, omega
         ds[DS_STARTED] = 1.0
     dvc_x = dvc_w = dvcd_x = dvcd_w = 0.0
@@ -466,3 +487,63 @@ def resistance_update(dr, ds, v_x, omega, a_nom_x, a_nom_w, dt_s):
     for j in (DS_VHAT_X, DS_VHAT_W, DS_AHAT_X, DS_AHAT_W):
         if not np.isfinite(ds[j]):
             ds[j] = 0.0
+
+
+@kernel
+def crab_command(dr, ds, e_y, e_yaw, ey_dot, eyaw_dot, v_y, v_r, omega_r, omega_r_dot, dt_s):
+    """The sliding crab beyond the lateral capacity (docs/control.md, "Sliding crab"):
+    (engaged, ω_c, ω̇_c); advances its state in ``ds``.
+
+    The mean slide v̄_y is a first-order low-pass (``crab_time_constant_s``) of the measured
+    body lateral velocity. From ``crab_after_s`` after a reset (``limited_error``'s clock), the
+    first period with |v̄_y| > ``crab_engage_mps`` engages the crab for good (a reset starts
+    over). Engaged, the heading is steered to a crab angle into the slide,
+
+    .. math::
+
+        \\alpha = \\mathrm{clip}(\\operatorname{asin}(-\\bar v_y / v_r) + k_p e_y + k_i z,
+                                 \\pm\\alpha_{max}), \\quad \\dot z = e_y, \\qquad
+        \\omega_c = \\omega_r + \\mathrm{clip}(k_h (e_\\phi + \\alpha), \\pm\\omega_{max})
+
+    (e_φ* = −α: the body turned by α from the reference heading; the yaw-rate bound keeps the
+    turning from adding slide). z starts where α equals the heading offset of the engaging
+    period (bumpless in ω_c up to the clip) and is held where α is clipped (anti-wind-up).
+
+    Parameters
+    ----------
+    dr, ds : (N_DIST_ROW,), (N_DIST_STATE,) float64
+        Extension row and state (``DS_CRAB_*`` updated in place).
+    e_y, e_yaw, ey_dot, eyaw_dot : float
+        Measured lateral and heading error and rates (Eq. 16 with the slip) [m, rad, m/s,
+        rad/s].
+    v_y : float
+        Measured body lateral velocity [m/s].
+    v_r, omega_r, omega_r_dot : float
+        Reference speed [m/s], yaw rate [rad/s] and its rate [rad/s²].
+    dt_s : float
+        Control period [s].
+
+    Returns
+    -------
+    engaged, omega_c, omega_c_dot : float
+        1.0 / 0.0, [rad/s], [rad/s²] (the last two 0 while not engaged).
+    """
+    ds[DS_CRAB_VY] += (v_y - ds[DS_CRAB_VY]) * min(dt_s / dr[D_CRAB_TAU], 1.0)
+    kp, ki, a_max = dr[D_CRAB_KP], dr[D_CRAB_KI], dr[D_CRAB_MAX]
+    ratio = -ds[DS_CRAB_VY] / v_r if v_r > 0.0 else 0.0
+    alpha_0 = math.asin(min(max(ratio, -0.95), 0.95))
+    if ds[DS_CRAB_ON] == 0.0:
+        if ds[DS_LIMIT_T] < dr[D_CRAB_AFTER] or abs(ds[DS_CRAB_VY]) <= dr[D_CRAB_ENGAGE]:
+            return 0.0, 0.0, 0.0
+        ds[DS_CRAB_ON] = 1.0
+        ds[DS_CRAB_Z] = (-e_yaw - alpha_0 - kp * e_y) / ki if ki > 0.0 else 0.0
+    alpha = alpha_0 + kp * e_y + ki * ds[DS_CRAB_Z]
+    if abs(alpha) < a_max or alpha * e_y < 0.0:  # hold z where the angle is clipped
+        ds[DS_CRAB_Z] += e_y * dt_s
+    alpha = min(max(alpha, -a_max), a_max)
+    turn = dr[D_CRAB_KH] * (e_yaw + alpha)
+    limit = dr[D_CRAB_RATE]
+    if abs(turn) >= limit:
+        return 1.0, omega_r + math.copysign(limit, turn), omega_r_dot
+    return 1.0, omega_r + turn, omega_r_dot + dr[D_CRAB_KH] * (eyaw_dot + kp * ey_dot
+                                                                + ki * e_y)
