@@ -109,22 +109,26 @@ class RangerMount:
 
 @dataclass(frozen=True)
 class LocalizerParams:
-    """Noise model, gates and fault handling of the duct EKF."""
+    """Noise model, gates and fault handling of the duct EKF.
+
+    The noise terms marked (tuned) are issue 10 round 4's Optuna trial 18 on the robustness
+    study's design-seed-1 draws with the nominal seeds as the constraint (docs/sensing.md
+    "Round 4"), kept to the trial's three digits."""
 
     sigma_v_mps: float = 0.005  # encoder speed noise (slip) [m/s]
-    sigma_v_frac: float = 0.05  # ... plus this fraction of |v| [-]
-    sigma_omega_radps: float = 0.003  # gyro rate noise [rad/s]
+    sigma_v_frac: float = 0.0237  # ... plus this fraction of |v| [-] (tuned)
+    sigma_omega_radps: float = 0.00543  # gyro rate noise [rad/s] (tuned)
     bias_walk_radps: float = 2e-4  # gyro bias random walk [rad/s/sqrt(s)]
-    creep_walk_mps: float = 0.02  # creep-velocity random walk [m/s/sqrt(s)]
-    tau_c_s: float = 1.0  # creep-velocity correlation time [s]
+    creep_walk_mps: float = 0.0126  # creep-velocity random walk [m/s/sqrt(s)] (tuned)
+    tau_c_s: float = 0.984  # creep-velocity correlation time [s] (tuned)
     # the start: the first turn towards the reference slides the robot sideways at up to
     # 0.2 m/s within 0.3 s (docs/sensing.md); the creep walk is larger until startup_s
-    creep_walk_start_mps: float = 0.05  # creep-velocity random walk at the start [m/s/sqrt(s)]
-    startup_s: float = 2.0  # length of the start (filter time) [s]
+    creep_walk_start_mps: float = 0.0378  # creep random walk at the start [m/s/sqrt(s)] (tuned)
+    startup_s: float = 1.23  # length of the start (filter time) [s] (tuned)
     # partial update of s (docs/sensing.md): a reading that does not see s (|dr/ds| <= 1e-3)
     # applies this fraction of its optimal s gain (it moves s through cross-covariances only)
-    s_gain: float = 0.05  # fraction of a blind reading's s gain applied [-]
-    range_sigma_floor_m: float = 0.005  # added to each sensor's noise (model error) [m]
+    s_gain: float = 0.126  # fraction of a blind reading's s gain applied [-] (tuned)
+    range_sigma_floor_m: float = 0.00495  # added to each sensor's noise (model error) [m] (tuned)
     gate_chi2: float = 9.0  # Mahalanobis gate nu^2/S (9: 3 sigma, 1 dof) [-]
     stuck_count: int = 10  # identical readings in a row -> stuck
     fault_count: int = 10  # unusable readings in a row -> sensor quarantined
@@ -139,8 +143,8 @@ class LocalizerParams:
     sigma_vc0_mps: float = 0.01  # initial std of the creep velocity [m/s]
     # the odometry calibration: true / encoder distance on a straight (docs/sensing.md)
     encoder_scale_0: float = 0.977  # initial encoder scale (calibrated) [-]
-    sigma_ke0: float = 0.02  # initial std of the encoder scale (the calibration's spread) [-]
-    scale_walk: float = 0.002  # encoder-scale random walk [1/sqrt(s)]
+    sigma_ke0: float = 0.0107  # initial std of the encoder scale [-] (tuned)
+    scale_walk: float = 0.000166  # encoder-scale random walk [1/sqrt(s)] (tuned)
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
