@@ -1,4 +1,5 @@
-"""Domain leases: exclusive, and a domain just released is not handed out again at once."""
+"""Domain leases: exclusive, a domain just released is not handed out again at once, and a
+chosen domain is leased when free."""
 
 from __future__ import annotations
 
@@ -21,3 +22,27 @@ def test_a_held_domain_is_not_leased_twice() -> None:
     finally:
         for lease in held:
             lease.release()
+
+
+def test_a_chosen_domain_is_leased_when_free_and_kept_off_automatic_leases() -> None:
+    probe = DomainLease()  # a free domain to choose
+    chosen_id = probe.domain_id
+    probe.release()
+    chosen = DomainLease.of(chosen_id)
+    assert chosen is not None and chosen.domain_id == chosen_id
+    others = []
+    try:
+        assert DomainLease.of(chosen_id) is None  # held: not taken twice
+        while True:  # every other free domain of 1..101
+            try:
+                others.append(DomainLease())
+            except RuntimeError:
+                break
+        assert others and chosen_id not in {lease.domain_id for lease in others}
+    finally:
+        chosen.release()
+        for lease in others:
+            lease.release()
+    again = DomainLease.of(chosen_id)  # released: free again
+    assert again is not None
+    again.release()

@@ -374,8 +374,13 @@ def run(args: argparse.Namespace) -> int:
     node_parameters(scenario, time_mode, not args.no_record, external)
     graph = GraphRun(scenario, directory, time_mode, external, not args.no_record, key, robot)
     warm_node_kernels()  # a cold cache compiles here, not inside the stall timeout
-    lease = DomainLease() if chosen is None else None
-    domain_id = lease.domain_id if lease is not None else int(chosen or 0)
+    lease: DomainLease | None
+    if chosen is None:
+        lease = DomainLease()
+        domain_id = lease.domain_id
+    else:  # leased too when free, so that automatic leases keep off it
+        domain_id = int(chosen)
+        lease = DomainLease.of(domain_id)
     try:
         directory.mkdir(parents=True, exist_ok=True)
         (directory / "scenario.yaml").write_text(

@@ -48,24 +48,33 @@ class DomainLease:
     """
 
     def __init__(self, first: int = 1, last: int = 101) -> None:
-        LEASE_DIR.mkdir(parents=True, exist_ok=True)
         # spread concurrent callers (pid); a process's next lease starts after the domain it
         # leased last, so a domain just released is the last it hands out again and processes of
         # the previous lease that are still exiting never share a graph with the next one
         start = _last_leased[0] + 1 if _last_leased else first + os.getpid() % (last - first + 1)
         for k in range(last - first + 1):
             domain_id = first + (start - first + k) % (last - first + 1)
-            handle = open(LEASE_DIR / f"{domain_id}.lock", "w")  # noqa: SIM115
-            try:
-                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                handle.close()
+            handle = _locked(domain_id)
+            if handle is None:
                 continue
             self.domain_id = domain_id
             self._handle: IO[str] | None = handle
             _last_leased[:] = [domain_id]
             return
         raise RuntimeError(f"no free ROS_DOMAIN_ID in {first}..{last}")
+
+    @classmethod
+    def of(cls, domain_id: int) -> DomainLease | None:
+        """The lease of one chosen domain (``--domain-id``) if no other process holds it, so
+        automatic leases (other runs, tests) skip it while this one runs; None if it is held
+        (by the caller's own lease, e.g. a test's, or by another ductbot process)."""
+        check_domain_id(domain_id)
+        handle = _locked(domain_id)
+        if handle is None:
+            return None
+        lease = cls.__new__(cls)
+        lease.domain_id, lease._handle = domain_id, handle
+        return lease
 
     def fileno(self) -> int:
         """The locked file's descriptor: a child that inherits it holds the lease too (flock
@@ -79,6 +88,18 @@ class DomainLease:
         if self._handle is not None:
             self._handle.close()
             self._handle = None
+
+
+def _locked(domain_id: int) -> IO[str] | None:
+    """The lock file of ``domain_id``, locked exclusively; None if another holder has it."""
+    LEASE_DIR.mkdir(parents=True, exist_ok=True)
+    handle = open(LEASE_DIR / f"{domain_id}.lock", "w")  # noqa: SIM115
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.close()
+        return None
+    return handle
 
 
 def die_with_parent(parent_pid: int, death_signal: int = signal.SIGTERM) -> Callable[[], None]:
