@@ -248,6 +248,10 @@ class DuctLocalizerNode(Node):
                      cm.quaternion_yaw(odo.q_x, odo.q_y, odo.q_z, odo.q_w))
         self.tf_pub.publish(self.out.map_to_odom(self.loc.map_pose(), odom_pose, stamp))
 
+    def publish_final_status(self) -> None:
+        """The last /diagnostics status, after the spin loop stopped (ros/lifecycle.py)."""
+        self._publish_diagnostics()
+
     def _publish_diagnostics(self) -> None:
         level, message = self.loc.status()
         if not self.subscribed:

@@ -187,6 +187,10 @@ class ReferencePublisher(Node):
         self._publish_trajectory(self.params.built)
         self.get_logger().info(f"reference anchored at the robot, t = 0 at {anchor[0]} ns")
 
+    def publish_final_status(self) -> None:
+        """The last /diagnostics status, after the spin loop stopped (ros/lifecycle.py)."""
+        self._publish_diagnostics()
+
     def _publish_diagnostics(self) -> None:
         values: dict[str, object] = {}
         level, message = 0, "running"

@@ -411,6 +411,10 @@ class TrackingControllerNode(Node):
         self.error_pub.publish(self.out.tracking_error(t_ns, diag))
         self.saturated += bool(diag.saturated.any())
 
+    def publish_final_status(self) -> None:
+        """The last /diagnostics status, after the spin loop stopped (ros/lifecycle.py)."""
+        self._publish_diagnostics()
+
     def _publish_diagnostics(self) -> None:
         link_values, link_warning = self.link.report(time.monotonic())
         if self.gate.stale:

@@ -14,7 +14,10 @@ clean stop the process exits 0 without the interpreter's teardown (:func:`exit_p
 prompt one it also skips destroying the node and its DDS participant. Refused parameters
 (or an invalid ``DUCTBOT_SCHED_FIFO_PRIORITY``, ductbot_control.ros.scheduling) end the
 process with exit code 2 and the message. The spin loop also stops, as on SIGTERM,
-once the node's supervisor died (ductbot_control.ros.supervisor).
+once the node's supervisor died (ductbot_control.ros.supervisor). A node with a
+``publish_final_status()`` method publishes its /diagnostics status once more after the spin
+loop stopped, so a bag holds its final counters even when the run ended before the 1 Hz
+status timer fired again (a 3 s lockstep run takes well under a second of wall time).
 """
 
 from __future__ import annotations
@@ -155,6 +158,9 @@ def run_node(factory: Callable[[], Node], name: str, args: list[str] | None = No
     try:
         node = factory()
         spin(node)
+        final_status: Callable[[], None] | None = getattr(node, "publish_final_status", None)
+        if final_status is not None:  # the final counters reach the recorder, however short the run
+            final_status()
     except ParameterError as exc:
         print(f"{name}: refused parameters: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
