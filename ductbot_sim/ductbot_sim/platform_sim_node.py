@@ -18,7 +18,6 @@ only converts messages and wires them to those classes.
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 import time
 from typing import Any
@@ -64,9 +63,11 @@ from ductbot_sim.core.plant import (
     observe,
     step,
 )
+from ductbot_sim.latency_window import LatencyWindow
 from ductbot_sim.sim_config import DOCS, READ_ONLY, SimConfig, build_config, default_parameters
 
 MAX_COMMANDS_PER_STEP = 100  # realtime: commands handled per step at most (bounded work)
+LATENCY_WINDOW_SAMPLES = 100_000  # the latency percentiles are over the last this many
 
 
 class PlatformSim(Node):
@@ -98,7 +99,7 @@ class PlatformSim(Node):
         self.started = self.finished = False
         # odometry stamp -> system time it was published [ns]; odom-to-command latencies [s]
         self.odom_published_ns: dict[int, int] = {}
-        self.latencies_s: collections.deque[float] = collections.deque(maxlen=100_000)
+        self.latencies_s = LatencyWindow(LATENCY_WINDOW_SAMPLES)
         # No QoS event handlers on these hot entities: each one is re-added to the executor's
         # wait set on every wake-up (incompatible QoS still shows in the peers' logs).
         self.pubs = {t.name: self.create_publisher(message_class(t.type_name), t.name, qos_for(t),
@@ -352,7 +353,7 @@ class PlatformSim(Node):
         [ms], both on the system clock."""
         if not self.latencies_s:
             return {"latency_samples": "0"}
-        p50, p99 = np.percentile(np.asarray(self.latencies_s), [50.0, 99.0]) * 1e3
+        p50, p99 = self.latencies_s.percentiles([50.0, 99.0]) * 1e3
         return {"latency_samples": str(len(self.latencies_s)), "latency_p50_ms": f"{p50:.3f}",
                 "latency_p99_ms": f"{p99:.3f}"}
 
