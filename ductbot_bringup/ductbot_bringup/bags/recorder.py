@@ -47,6 +47,7 @@ from rosbags.interfaces import (
     QosTime,
 )
 
+from ductbot_bringup.bags.heap import release_free_heap
 from ductbot_bringup.bags.writer import BagWriter, TopicStats
 from ductbot_bringup.errors import RUNTIME_FAILURE
 from ductbot_bringup.errors import report as report_error
@@ -159,9 +160,12 @@ class Recorder(Node):
                                         "counted as unwritable")
 
     def flush(self, flush_period_s: float) -> None:
-        """Makes the bag durable so far and notes the publisher counts (loss accounting)."""
+        """Makes the bag durable so far, notes the publisher counts (loss accounting) and hands
+        the C heap's free pages back to the system (bags.heap: the resident memory stays at
+        what is in use, not at the high-water mark of the recording's transient peaks)."""
         self.writer.note_publishers({t.name: self.count_publishers(t.name) for t in self.topics})
         self.writer.flush(flush_period_s)
+        release_free_heap()
 
     def maybe_split(self) -> None:
         if not self.split:
