@@ -25,8 +25,9 @@
 5. Memory (``--rss-duration-s S`` > 0; 3600 for the goal's hour): a lockstep run of S sim
    seconds; every node's resident memory at its first status, at half the run's sim time and
    at the end: ``rss_start_mb``, ``rss_mid_mb``, ``rss_end_mb``, ``rss_growth_pct`` (start to
-   end; goal <= 5 %) and ``rss_second_half_growth_pct`` (mid to end: what a leak shows and a
-   warm-up, such as a bounded buffer filling, does not) by node.
+   end; goal <= 5 %), ``rss_second_half_growth_pct`` (mid to end: what a leak shows and a
+   warm-up, such as a bounded buffer filling, does not) and ``rss_peak_mb`` (the kernel's
+   high-water mark, VmHWM: a transient peak the end figure no longer shows) by node.
 ``load_average_1min`` is the machine's load at the end (timings scale with it).
 """
 
@@ -82,7 +83,7 @@ def add_kind(kinds: Any) -> None:
 class _RssBringup(Bringup):
     """A bringup that samples every node's resident memory while it runs (the run loop's
     liveness check, about every 50 ms, samples at most once a second): the first sample, the
-    first at or after half the scenario's sim time, and the last."""
+    first at or after half the scenario's sim time, the last, and the last high-water mark."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -90,6 +91,7 @@ class _RssBringup(Bringup):
         self.rss_start_mb: dict[str, float] = {}
         self.rss_mid_mb: dict[str, float] = {}
         self.rss_end_mb: dict[str, float] = {}
+        self.rss_peak_mb: dict[str, float] = {}
         self._sampled = 0.0
 
     def _check_alive(self) -> None:
@@ -100,12 +102,14 @@ class _RssBringup(Bringup):
             return
         self._sampled = now
         for proc in self.group.processes:
-            rss = _rss_mb(proc.pid)
-            if rss is not None:
+            memory = _memory_mb(proc.pid)
+            if memory is not None:
+                rss, peak = memory
                 self.rss_start_mb.setdefault(proc.name, rss)
                 if probe.sim_time_s >= self.mid_sim_s:
                     self.rss_mid_mb.setdefault(proc.name, rss)
                 self.rss_end_mb[proc.name] = rss
+                self.rss_peak_mb[proc.name] = peak
 
 
 class _HopBringup(Bringup):
@@ -143,15 +147,18 @@ def _growth_pct(before_mb: Mapping[str, float], after_mb: Mapping[str, float]) -
             for name, mb in before_mb.items() if name in after_mb}
 
 
-def _rss_mb(pid: int) -> float | None:
-    """VmRSS of a live process [MB] (None once it is gone)."""
+def _memory_mb(pid: int) -> tuple[float, float] | None:
+    """Resident memory of a live process and its high-water mark (VmRSS, VmHWM) [MB]; None
+    once it is gone."""
     try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
+        kib = {key: int(value.split()[0]) for key, _, value in
+               (line.partition(":") for line in Path(f"/proc/{pid}/status").read_text()
+                .splitlines()) if key in ("VmRSS", "VmHWM")}
     except OSError:
-        pass
-    return None
+        return None
+    if len(kib) < 2:  # a zombie has no memory figures
+        return None
+    return kib["VmRSS"] / 1024.0, kib["VmHWM"] / 1024.0
 
 
 @contextmanager
@@ -274,6 +281,7 @@ def run(args: argparse.Namespace) -> int:
                 result["rss_start_mb"] = mem.rss_start_mb
                 result["rss_end_mb"] = mem.rss_end_mb
                 result["rss_mid_mb"] = mem.rss_mid_mb
+                result["rss_peak_mb"] = mem.rss_peak_mb
                 result["rss_growth_pct"] = _growth_pct(mem.rss_start_mb, mem.rss_end_mb)
                 result["rss_second_half_growth_pct"] = _growth_pct(mem.rss_mid_mb,
                                                                    mem.rss_end_mb)
@@ -307,7 +315,8 @@ def run(args: argparse.Namespace) -> int:
                    f"-> {r['rss_mid_mb'].get(name, float('nan')):.1f} (half-way) -> "
                    f"{r['rss_end_mb'][name]:.1f} MB ({r['rss_growth_pct'][name]:+.1f} %, "
                    f"goal <= {RSS_GROWTH_GOAL_PCT:.0f} %; second half "
-                   f"{r['rss_second_half_growth_pct'].get(name, float('nan')):+.1f} %)")
+                   f"{r['rss_second_half_growth_pct'].get(name, float('nan')):+.1f} %; peak "
+                   f"{r['rss_peak_mb'][name]:.1f} MB)")
         yield f"load:      {r['load_average_1min']:.2f} (1-min load average at the end)"
 
     print_result(result, args.json, lines)
