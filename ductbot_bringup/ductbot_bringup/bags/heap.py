@@ -1,11 +1,17 @@
 """Handing the C heap's free pages back to the system (glibc ``malloc_trim``).
 
-glibc keeps the pages of freed heap memory mapped (only the top of the heap is returned, past
-128 KiB), so a process's resident memory (RSS) stays at the high-water mark of its transient
-peaks although that memory is free and reused. The recorder's peaks are the closed MCAP chunks
-(each chunk's buffer and its copy, 1-3 MB, every flush) and a backlog's samples once taken:
-over a 1 h run its RSS rose by their high-water mark (issue 11). ``malloc_trim(0)`` releases
-every free page of every arena (0.2-0.9 ms measured for a 70 MB heap).
+glibc keeps the pages of freed heap memory mapped (only the top of the heap goes back on its
+own), so a process's resident memory (RSS) keeps the high-water mark of its transient peaks
+although that memory is free. ``malloc_trim(0)`` releases every free page of every arena
+(0.2-0.9 ms measured in a 70 MB ROS reader process). The recorder calls it at each flush for
+the peaks of its own chunk cycle (rosbags' in-memory MCAP chunk, grown to 1 MB, and its copy
+when written).
+
+What it does not release (issue 11, measured): a backlog's samples stay in Fast DDS's history
+pools (rmw_fastrtps's PREALLOCATED_WITH_REALLOC keeps them allocated for the next backlog),
+which is what the recorder's RSS grows by when it lags (+4.7 to +8.3 MB over 600 sim s with
+a 2 s stall every 20 s, three runs). With and without the trim the runs differed by about
+1 MB, within their spread.
 """
 
 from __future__ import annotations
