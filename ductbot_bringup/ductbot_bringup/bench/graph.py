@@ -26,8 +26,11 @@
    seconds; every node's resident memory at its first status, at half the run's sim time and
    at the end: ``rss_start_mb``, ``rss_mid_mb``, ``rss_end_mb``, ``rss_growth_pct`` (start to
    end; goal <= 5 %), ``rss_second_half_growth_pct`` (mid to end: what a leak shows and a
-   warm-up, such as a bounded buffer filling, does not) and ``rss_peak_mb`` (the kernel's
-   high-water mark, VmHWM: a transient peak the end figure no longer shows) by node.
+   warm-up, such as a bounded buffer filling, does not), ``rss_settled_mb`` and
+   ``rss_settled_growth_pct`` (from the first sample at or after ``RSS_SETTLE_SIM_S``, or half
+   the run if earlier, to the end: without the first seconds of recording, in which the
+   recorder's RSS rose about 10 MB over its start sample in the 1 h runs) and ``rss_peak_mb``
+   (the kernel's high-water mark, VmHWM, start-up included) by node.
 ``load_average_1min`` is the machine's load at the end (timings scale with it).
 """
 
@@ -61,6 +64,7 @@ RATIO_GOAL = 0.5
 P99_GOAL_MS = 2.0
 P99_LOADED_GOAL_MS = 5.0
 RSS_GROWTH_GOAL_PCT = 5.0
+RSS_SETTLE_SIM_S = 60.0  # the settled sample's sim time (or half the run if that is earlier)
 # the simulator's counters of a realtime run (its /diagnostics values) reported by the benchmark
 _COUNTERS = {"stale_commands": "rejected_stale", "watchdog_trips": "watchdog_trips",
              "deadline_misses": "deadline_misses"}
@@ -83,11 +87,14 @@ def add_kind(kinds: Any) -> None:
 class _RssBringup(Bringup):
     """A bringup that samples every node's resident memory while it runs (the run loop's
     liveness check, about every 50 ms, samples at most once a second): the first sample, the
-    first at or after half the scenario's sim time, the last, and the last high-water mark."""
+    first at or after ``RSS_SETTLE_SIM_S`` and at or after half the scenario's sim time, the
+    last, and the last high-water mark."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.mid_sim_s = 0.5 * self.run.scenario.duration_s
+        self.settled_sim_s = min(RSS_SETTLE_SIM_S, self.mid_sim_s)
+        self.rss_settled_mb: dict[str, float] = {}
         self.rss_start_mb: dict[str, float] = {}
         self.rss_mid_mb: dict[str, float] = {}
         self.rss_end_mb: dict[str, float] = {}
@@ -106,6 +113,8 @@ class _RssBringup(Bringup):
             if memory is not None:
                 rss, peak = memory
                 self.rss_start_mb.setdefault(proc.name, rss)
+                if probe.sim_time_s >= self.settled_sim_s:
+                    self.rss_settled_mb.setdefault(proc.name, rss)
                 if probe.sim_time_s >= self.mid_sim_s:
                     self.rss_mid_mb.setdefault(proc.name, rss)
                 self.rss_end_mb[proc.name] = rss
@@ -282,6 +291,9 @@ def run(args: argparse.Namespace) -> int:
                 result["rss_end_mb"] = mem.rss_end_mb
                 result["rss_mid_mb"] = mem.rss_mid_mb
                 result["rss_peak_mb"] = mem.rss_peak_mb
+                result["rss_settled_mb"] = mem.rss_settled_mb
+                result["rss_settled_growth_pct"] = _growth_pct(mem.rss_settled_mb,
+                                                               mem.rss_end_mb)
                 result["rss_growth_pct"] = _growth_pct(mem.rss_start_mb, mem.rss_end_mb)
                 result["rss_second_half_growth_pct"] = _growth_pct(mem.rss_mid_mb,
                                                                    mem.rss_end_mb)
@@ -315,7 +327,9 @@ def run(args: argparse.Namespace) -> int:
                    f"-> {r['rss_mid_mb'].get(name, float('nan')):.1f} (half-way) -> "
                    f"{r['rss_end_mb'][name]:.1f} MB ({r['rss_growth_pct'][name]:+.1f} %, "
                    f"goal <= {RSS_GROWTH_GOAL_PCT:.0f} %; second half "
-                   f"{r['rss_second_half_growth_pct'].get(name, float('nan')):+.1f} %; peak "
+                   f"{r['rss_second_half_growth_pct'].get(name, float('nan')):+.1f} %; from "
+                   f"{min(RSS_SETTLE_SIM_S, 0.5 * r['rss_duration_s']):.0f} sim s "
+                   f"{r['rss_settled_growth_pct'].get(name, float('nan')):+.1f} %; peak "
                    f"{r['rss_peak_mb'][name]:.1f} MB)")
         yield f"load:      {r['load_average_1min']:.2f} (1-min load average at the end)"
 
