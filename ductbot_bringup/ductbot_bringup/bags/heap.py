@@ -10,8 +10,8 @@ when written).
 What it does not release (issue 11, measured): a backlog's samples stay in Fast DDS's history
 pools (rmw_fastrtps's PREALLOCATED_WITH_REALLOC keeps them allocated for the next backlog),
 which is what the recorder's RSS grows by when it lags (+4.7 to +8.3 MB over 600 sim s with
-a 2 s stall every 20 s, three runs). With and without the trim the runs differed by about
-1 MB, within their spread.
+a 2 s stall every 20 s, three runs); beyond the C heap in use it grew 1.1 MB with the trim,
+1.7 and 2.7 MB without.
 """
 
 from __future__ import annotations
