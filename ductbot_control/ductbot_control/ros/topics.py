@@ -35,8 +35,10 @@ DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
 IMU = Topic("/imu", "sensor_msgs/msg/Imu")
 SIM_TRUTH_ODOM = Topic("/sim/truth/odom", "nav_msgs/msg/Odometry")
 LOCALIZER_ODOM = Topic("/localizer/odom", "nav_msgs/msg/Odometry")
-# the map -> odom correction (REP 105); tf2_msgs is vendored (vendor/README.md)
-TF = Topic("/tf", "tf2_msgs/msg/TFMessage", depth=100)
+# the map -> odom correction (REP 105); tf2_msgs is vendored (vendor/README.md). Depth 1000 like
+# every stream (tf2's broadcasters use 100; the depth is the writer's own, matching ignores it):
+# at 100 a recorder stalled 2 s lost /tf samples first (docs/interfaces.md, "Memory")
+TF = Topic("/tf", "tf2_msgs/msg/TFMessage")
 RANGER_NAMES = ("front_left", "rear_left", "front_right", "rear_right")
 # every name a ranger layout uses (two per side: RANGER_NAMES; one per side: left, right)
 RANGER_LAYOUT_NAMES = (*RANGER_NAMES, "left", "right")
