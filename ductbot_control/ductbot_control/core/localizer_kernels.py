@@ -21,10 +21,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ductbot_control.core.duct_map import frenet_to_map, grid_lookup
-from ductbot_control.core.jit import kernel
+from ductbot_control.core.jit import inline_kernel, kernel
 from ductbot_control.core.range_model import predicted_range
 
 S, Y, PSI, B, VC, KE = range(6)
@@ -66,22 +64,56 @@ N_LH = 5
 N_LOCALIZER_STATE = LS_HEALTH + MAX_MOUNTS * N_LH
 
 
-@kernel
-def _sandwich(A, P):
-    """A P A^T of 6 x 6 matrices, into P (loops: no BLAS in the compiled core)."""
-    AP = np.zeros((N_STATES, N_STATES))
+@inline_kernel
+def _dot_row(f, P, i):
+    """f . P[i, :] of a 6-tuple f, skipping f's zeros."""
+    acc = 0.0
+    for k in range(N_STATES):
+        if f[k] != 0.0:
+            acc += f[k] * P[i, k]
+    return acc
+
+
+@inline_kernel
+def _row_times_p(f, P):
+    """f^T P of a 6-tuple f, as a tuple, skipping f's zeros."""
+    a0 = a1 = a2 = a3 = a4 = a5 = 0.0
+    for k in range(N_STATES):
+        fk = f[k]
+        if fk != 0.0:
+            a0 += fk * P[k, 0]
+            a1 += fk * P[k, 1]
+            a2 += fk * P[k, 2]
+            a3 += fk * P[k, 3]
+            a4 += fk * P[k, 4]
+            a5 += fk * P[k, 5]
+    return a0, a1, a2, a3, a4, a5
+
+
+@inline_kernel
+def propagate_covariance(P, f_s, f_y, f_psi, f_vc, g, q_g):
+    r"""P <- F P F^T + q_g g g^T in place for ekf_predict's F: rows s, y_d, psi_d the 6-tuples
+    ``f_s``, ``f_y``, ``f_psi``, row v_c ``f_vc`` e_vc, rows b_g and k_e the identity's; g a
+    6-tuple.
+
+    No allocation (the three full rows of F P are tuples), no work for F's zeros: F P's rows are
+    those three, P's b_g and k_e rows and f_vc times its v_c row; then each row of F P times
+    F^T in place (its s, y_d and psi_d columns, f_vc its v_c column). The upper triangle is
+    mirrored, so P stays exactly symmetric.
+    """
+    r_s, r_y, r_psi = _row_times_p(f_s, P), _row_times_p(f_y, P), _row_times_p(f_psi, P)
+    for k in range(N_STATES):
+        P[S, k], P[Y, k], P[PSI, k] = r_s[k], r_y[k], r_psi[k]
+        P[VC, k] *= f_vc
     for i in range(N_STATES):
-        for k in range(N_STATES):
-            a = A[i, k]
-            if a != 0.0:
-                for j in range(N_STATES):
-                    AP[i, j] += a * P[k, j]
+        c_s, c_y, c_psi = _dot_row(f_s, P, i), _dot_row(f_y, P, i), _dot_row(f_psi, P, i)
+        P[i, S], P[i, Y], P[i, PSI] = c_s, c_y, c_psi
+        P[i, VC] *= f_vc
     for i in range(N_STATES):
-        for j in range(N_STATES):
-            acc = 0.0
-            for k in range(N_STATES):
-                acc += AP[i, k] * A[j, k]
-            P[i, j] = acc
+        for j in range(i, N_STATES):
+            p_ij = P[i, j] + q_g * g[i] * g[j]
+            P[i, j] = p_ij
+            P[j, i] = p_ij
 
 
 @kernel
@@ -126,25 +158,36 @@ def ekf_predict(x, P, dt_s, v_mps, omega_g_radps, kappa_1pm, dkappa_ds, q_v, q_o
     x[Y] += (v * sn + vc * c) * dt_s
     x[PSI] += (omega_g_radps - b - kappa_1pm * s_dot) * dt_s
     x[VC] -= vc / tau_c_s * dt_s
-    F = np.eye(N_STATES)
-    F[S, Y], F[S, PSI], F[S, VC], F[S, KE] = (ds_dy * dt_s, ds_dpsi * dt_s, ds_dvc * dt_s,
-                                              ds_dke * dt_s)
-    F[Y, PSI], F[Y, VC], F[Y, KE] = (v * c - vc * sn) * dt_s, c * dt_s, v_mps * sn * dt_s
-    F[PSI, S] = -dkappa_ds * s_dot * dt_s
-    F[PSI, Y], F[PSI, PSI] = -kappa_1pm * ds_dy * dt_s, 1.0 - kappa_1pm * ds_dpsi * dt_s
-    F[PSI, B], F[PSI, VC] = -dt_s, -kappa_1pm * ds_dvc * dt_s
-    F[PSI, KE] = -kappa_1pm * ds_dke * dt_s
-    F[VC, VC] = 1.0 - dt_s / tau_c_s
-    _sandwich(F, P)
-    g = np.zeros(N_STATES)
-    g[S], g[Y], g[PSI] = c / den * ke * dt_s, sn * ke * dt_s, -kappa_1pm * c / den * ke * dt_s
-    for i in range(3):
-        for j in range(3):
-            P[i, j] += q_v * g[i] * g[j]
+    # F = I + A dt: its rows s, y_d, psi_d and F[v_c, v_c] (the other rows: the identity's)
+    f_s = (1.0, ds_dy * dt_s, ds_dpsi * dt_s, 0.0, ds_dvc * dt_s, ds_dke * dt_s)
+    f_y = (0.0, 1.0, (v * c - vc * sn) * dt_s, 0.0, c * dt_s, v_mps * sn * dt_s)
+    f_psi = (-dkappa_ds * s_dot * dt_s, -kappa_1pm * ds_dy * dt_s,
+             1.0 - kappa_1pm * ds_dpsi * dt_s, -dt_s, -kappa_1pm * ds_dvc * dt_s,
+             -kappa_1pm * ds_dke * dt_s)
+    g = (c / den * ke * dt_s, sn * ke * dt_s, -kappa_1pm * c / den * ke * dt_s, 0.0, 0.0, 0.0)
+    propagate_covariance(P, f_s, f_y, f_psi, 1.0 - dt_s / tau_c_s, g, q_v)
     P[PSI, PSI] += q_omega * dt_s * dt_s
     P[B, B] += q_b * dt_s
     P[VC, VC] += q_c * dt_s
     P[KE, KE] += q_k * dt_s
+
+
+@kernel
+def _p_h(P, h_s, h_y, h_psi):
+    """P H^T for H = [h_s, h_y, h_psi, 0, 0, 0], a tuple (no allocation)."""
+    return (P[0, S] * h_s + P[0, Y] * h_y + P[0, PSI] * h_psi,
+            P[1, S] * h_s + P[1, Y] * h_y + P[1, PSI] * h_psi,
+            P[2, S] * h_s + P[2, Y] * h_y + P[2, PSI] * h_psi,
+            P[3, S] * h_s + P[3, Y] * h_y + P[3, PSI] * h_psi,
+            P[4, S] * h_s + P[4, Y] * h_y + P[4, PSI] * h_psi,
+            P[5, S] * h_s + P[5, Y] * h_y + P[5, PSI] * h_psi)
+
+
+@kernel
+def _gain(ph, i, s_var, s_gain):
+    """Gain K_i = (P H^T)_i / S, times beta_s for s."""
+    k = ph[i] / s_var
+    return k * s_gain if i == S else k
 
 
 @kernel
@@ -157,10 +200,14 @@ def ekf_scalar_update(x, P, h_s, h_y, h_psi, nu, r_var, gate_chi2, s_gain):
         K = P H^T / S,\quad K_s \leftarrow \beta_s K_s,\quad
         \mathbf{x} \leftarrow \mathbf{x} + K\nu,\quad
         P \leftarrow (I - K H) P (I - K H)^T + K \sigma_r^2 K^T
+          = P - K (P H^T)^T - (P H^T) K^T + S K K^T
 
     The Joseph form is the covariance of any gain, so the partial update of s (its gain
     scaled by ``s_gain`` = beta_s, a partial-update Schmidt-Kalman filter) keeps P that of the
-    estimate; it stays symmetric positive definite in float64.
+    estimate; it stays symmetric positive definite in float64. It is evaluated expanded (the
+    right-hand side above, exact for any K since P is symmetric): O(n^2) with P H^T in
+    registers, no matrix products and no allocation; the upper triangle is computed and
+    mirrored, so P stays exactly symmetric.
 
     Parameters
     ----------
@@ -190,26 +237,21 @@ def ekf_scalar_update(x, P, h_s, h_y, h_psi, nu, r_var, gate_chi2, s_gain):
     "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
     Platforms" (skid-steering PD-backstepping paper, /work/shared/paper).
     """
-    ph = np.empty(N_STATES)
-    for i in range(N_STATES):
-        ph[i] = P[i, S] * h_s + P[i, Y] * h_y + P[i, PSI] * h_psi
+    ph = _p_h(P, h_s, h_y, h_psi)
     s_var = h_s * ph[S] + h_y * ph[Y] + h_psi * ph[PSI] + r_var
     d2 = nu * nu / s_var
     if not d2 <= gate_chi2:
         return False, d2
-    k = ph / s_var
-    k[S] *= s_gain
     for i in range(N_STATES):
-        x[i] += k[i] * nu
-    ikh = np.eye(N_STATES)
+        x[i] += _gain(ph, i, s_var, s_gain) * nu
+    # the Joseph form expanded (P H^T = ph, H P H^T + r_var = s_var), upper triangle mirrored
     for i in range(N_STATES):
-        ikh[i, S] -= k[i] * h_s
-        ikh[i, Y] -= k[i] * h_y
-        ikh[i, PSI] -= k[i] * h_psi
-    _sandwich(ikh, P)
-    for i in range(N_STATES):
-        for j in range(N_STATES):
-            P[i, j] += r_var * k[i] * k[j]
+        k_i = _gain(ph, i, s_var, s_gain)
+        for j in range(i, N_STATES):
+            k_j = _gain(ph, j, s_var, s_gain)
+            p_ij = P[i, j] - k_i * ph[j] - ph[i] * k_j + s_var * k_i * k_j
+            P[i, j] = p_ij
+            P[j, i] = p_ij
     return True, d2
 
 

@@ -29,10 +29,22 @@ up to 6.5 mm, and it could not say which s the rangers see: at duct_bend's entry
 rangers saw the curving walls as a heading error, which the filter's kappa(s) correlation
 turned into an 80 mm run of s the wrong way (docs/sensing.md "Results"). Evaluated at each
 sensor's own station the prediction depends on s exactly where the walls change, so
-dr/ds enters H. The Jacobian is by central differences (the projection and the map's
-tabulated curve have no convenient closed form): over ``JAC_STEP`` in y_d and psi_d, over half
-the map's table step in s (the slope over one 5 mm table cell, not the cell's own
-interpolation ripple).
+dr/ds enters H.
+
+Jacobian. dr/dy_d and dr/dpsi_d are analytic: forward-mode derivatives carried through the
+evaluation above, so they are the derivatives of the function computed (to rounding), not of
+an idealised curve. The CM's map point c(s) does not move with y_d or psi_d; the sensor's does,
+dq = n(theta(s)) dy_d + R'(theta(s) + psi_d) (x_i, y_i) dpsi_d; each foot-point step
+s_i <- s_i + t(theta_i).(q - c(s_i)) is differentiated as written, with the table's
+interpolation in s_i's cell (dc/ds its chord, dtheta/ds its slope); then
+d eta_i = n(theta_i).(dq - dc) - (t(theta_i).(q - c)) d theta_i, d beta = d psi_d - d theta_i
+and the chosen ray's r = gap / sin beta + sagitta differentiated in gap and beta (kappa is
+constant in a cell). At the converged foot point this is the textbook d eta_i = n.dq,
+d s_i = t.dq / (1 - kappa eta_i); after the two steps the difference is the steps' residual.
+dr/ds stays a central difference over half the map's table step: the tabulated curve is
+linear in each 5 mm cell, so its derivative in s is the cell's (a step in theta's slope at each
+cell edge where the curvature changes); the slope over half a cell is the walls' change along
+the duct that the filter should see, not one cell's interpolation ripple.
 """
 
 from __future__ import annotations
@@ -45,9 +57,7 @@ from numpy.typing import NDArray
 from ductbot_control.core.duct_map import grid_lookup
 from ductbot_control.core.jit import kernel
 
-__all__ = ["JAC_STEP", "predicted_range", "ray_offsets", "sensor_range"]
-
-JAC_STEP = 1e-6  # central-difference step of dr/dy_d [m] and dr/dpsi_d [rad]
+__all__ = ["predicted_range", "ray_offsets", "sensor_range"]
 
 
 def ray_offsets(fov_rad: float, n_rays: int) -> NDArray[np.float64]:
@@ -55,6 +65,116 @@ def ray_offsets(fov_rad: float, n_rays: int) -> NDArray[np.float64]:
     if n_rays <= 1:
         return np.zeros(1)
     return np.linspace(-0.5 * fov_rad, 0.5 * fov_rad, n_rays)
+
+
+@kernel
+def _curve(table: NDArray[np.float64], step_m: float, s_m: float
+           ) -> tuple[float, float, float, float, float, float, float]:
+    """``grid_lookup``'s (x, y, theta, kappa) at ``s_m`` and the slopes of its interpolation
+    there (dx/ds, dy/ds [-], dtheta/ds [1/m]): the cell's chord and theta step over the step;
+    beyond the ends the straight continuation (cos theta, sin theta, 0)."""
+    n = table.shape[0]
+    u = s_m / step_m
+    if u <= 0.0 or u >= n - 1:
+        x, y, th, kappa = grid_lookup(table, step_m, s_m)
+        return x, y, th, kappa, math.cos(th), math.sin(th), 0.0
+    i = int(u)
+    f = u - i
+    a, b = table[i], table[i + 1]
+    dx, dy, dth = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    return (a[0] + f * dx, a[1] + f * dy, a[2] + f * dth, a[3], dx / step_m, dy / step_m,
+            dth / step_m)
+
+
+@kernel
+def _rays(gamma_i_rad: float, alphas_rad: NDArray[np.float64]) -> NDArray[np.float64]:
+    """cos and sin of each ray's direction gamma_i + alpha_j in the body frame, (2, R)."""
+    rays = np.empty((2, alphas_rad.shape[0]))
+    for j in range(alphas_rad.shape[0]):
+        rays[0, j], rays[1, j] = math.cos(gamma_i_rad + alphas_rad[j]), math.sin(
+            gamma_i_rad + alphas_rad[j])
+    return rays
+
+
+@kernel
+def _echo_slope(ex_d: float, ey_d: float, th_d: float, yaw_d: float, c_i: float, s_n: float,
+                along_m: float, side: float, sb: float, cb: float, gap_m: float,
+                kappa_wall: float) -> float:
+    """Derivative of the chosen ray's range along one direction, from the derivatives of the
+    sensor's offset from its foot point (ex_d, ey_d [m per unit]), of theta_i (th_d) and of
+    the yaw (yaw_d); c_i, s_n: cos, sin theta_i; along_m: t(theta_i).(q - c) [m]; side +1
+    (left wall) or -1; sb = |sin beta|, cb = cos beta; gap_m = W/2 -+ eta [m]."""
+    eta_d = -along_m * th_d - s_n * ex_d + c_i * ey_d
+    beta_d = yaw_d - th_d
+    gap_d = -side * eta_d
+    sb_d = side * cb * beta_d  # |sin beta| = side sin beta
+    cb_d = -side * sb * beta_d
+    # r = gap / sb + kappa_wall gap^2 cb^2 / (2 sb^3)
+    return (gap_d / sb - gap_m * sb_d / (sb * sb)
+            + 0.5 * kappa_wall * gap_m / (sb * sb * sb)
+            * (2.0 * gap_d * cb * cb + 2.0 * gap_m * cb * cb_d - 3.0 * gap_m * cb * cb * sb_d / sb))
+
+
+@kernel
+def _first_echo(table: NDArray[np.float64], step_m: float, s_m: float, y_d_m: float,
+                c_psi: float, s_psi: float, half_width_m: float, x_i_m: float, y_i_m: float,
+                rays: NDArray[np.float64], slopes: bool) -> tuple[float, float, float]:
+    """(r [m], dr/dy_d [-], dr/dpsi_d [m/rad]) of one ranger (module docstring) at heading
+    cos, sin psi_d = ``c_psi``, ``s_psi``, its rays given as cos and sin of gamma_i + alpha_j
+    (``rays`` (2, R)); the derivatives (forward mode, two directions: _y and _p) only with
+    ``slopes``, else 0. Angles are added as products of their cosines and sines: 8 trig calls
+    per evaluation instead of 14 + 2R."""
+    cx, cy, th, _ = grid_lookup(table, step_m, s_m)
+    sn_th, cs_th = math.sin(th), math.cos(th)
+    cw, sw = cs_th * c_psi - sn_th * s_psi, sn_th * c_psi + cs_th * s_psi  # of the yaw
+    qx = cx - y_d_m * sn_th + x_i_m * cw - y_i_m * sw
+    qy = cy + y_d_m * cs_th + x_i_m * sw + y_i_m * cw
+    qx_y, qy_y = -sn_th, cs_th
+    qx_p, qy_p = -x_i_m * sw - y_i_m * cw, x_i_m * cw - y_i_m * sw
+    s_i = s_m + x_i_m * c_psi - y_i_m * s_psi
+    si_y, si_p = 0.0, -x_i_m * s_psi - y_i_m * c_psi
+    for _ in range(2):  # the sensor's foot point on the centre line
+        ax, ay, th_i, _, ax_s, ay_s, th_s = _curve(table, step_m, s_i)
+        c_i, s_n = math.cos(th_i), math.sin(th_i)
+        ex, ey = qx - ax, qy - ay
+        if slopes:  # d(t.e) = (n.e) d theta_i + t.(dq - dc)
+            eta_n = -s_n * ex + c_i * ey
+            si_y += (eta_n * th_s * si_y + c_i * (qx_y - ax_s * si_y)
+                     + s_n * (qy_y - ay_s * si_y))
+            si_p += (eta_n * th_s * si_p + c_i * (qx_p - ax_s * si_p)
+                     + s_n * (qy_p - ay_s * si_p))
+        s_i += c_i * ex + s_n * ey
+    ax, ay, th_i, kappa, ax_s, ay_s, th_s = _curve(table, step_m, s_i)
+    c_i, s_n = math.cos(th_i), math.sin(th_i)
+    ex, ey = qx - ax, qy - ay
+    eta = -s_n * ex + c_i * ey
+    c_rel, s_rel = cw * c_i + sw * s_n, sw * c_i - cw * s_n  # of yaw - theta_i
+    kappa_left = kappa / (1.0 - kappa * half_width_m)
+    kappa_right = kappa / (1.0 + kappa * half_width_m)
+    best = math.inf
+    # the chosen ray: side (+1 left wall, -1 right), |sin beta|, cos beta, gap, wall curvature
+    side = sb_best = cb_best = gap_best = kw_best = 0.0
+    for j in range(rays.shape[1]):  # beta_j = yaw - theta_i + gamma_i + alpha_j
+        sb = s_rel * rays[0, j] + c_rel * rays[1, j]
+        cb = c_rel * rays[0, j] - s_rel * rays[1, j]
+        if sb > 1e-9:
+            gap, kappa_wall, sd = half_width_m - eta, kappa_left, 1.0
+        elif sb < -1e-9:
+            gap, kappa_wall, sb, sd = half_width_m + eta, -kappa_right, -sb, -1.0
+        else:
+            continue
+        r = gap / sb
+        if 0.0 <= r < best:
+            best = r + 0.5 * kappa_wall * gap * gap * cb * cb / (sb * sb * sb)
+            side, sb_best, cb_best, gap_best, kw_best = sd, sb, cb, gap, kappa_wall
+    if not (slopes and best < math.inf):
+        return best, 0.0, 0.0
+    along = c_i * ex + s_n * ey
+    d_y = _echo_slope(qx_y - ax_s * si_y, qy_y - ay_s * si_y, th_s * si_y, 0.0, c_i, s_n, along,
+                      side, sb_best, cb_best, gap_best, kw_best)
+    d_psi = _echo_slope(qx_p - ax_s * si_p, qy_p - ay_s * si_p, th_s * si_p, 1.0, c_i, s_n,
+                        along, side, sb_best, cb_best, gap_best, kw_best)
+    return best, d_y, d_psi
 
 
 @kernel
@@ -85,34 +205,8 @@ def sensor_range(table: NDArray[np.float64], step_m: float, s_m: float, y_d_m: f
     Platforms" (skid-steering PD-backstepping paper, /work/shared/paper): the side
     ultrasonic sensors measuring the distance to the duct walls.
     """
-    cx, cy, th, _ = grid_lookup(table, step_m, s_m)
-    yaw = th + psi_d_rad
-    cw, sw = math.cos(yaw), math.sin(yaw)
-    qx = cx - y_d_m * math.sin(th) + x_i_m * cw - y_i_m * sw
-    qy = cy + y_d_m * math.cos(th) + x_i_m * sw + y_i_m * cw
-    s_i = s_m + x_i_m * math.cos(psi_d_rad) - y_i_m * math.sin(psi_d_rad)
-    for _ in range(2):  # the sensor's foot point on the centre line
-        ax, ay, th_i, _ = grid_lookup(table, step_m, s_i)
-        s_i += math.cos(th_i) * (qx - ax) + math.sin(th_i) * (qy - ay)
-    ax, ay, th_i, kappa = grid_lookup(table, step_m, s_i)
-    eta = -math.sin(th_i) * (qx - ax) + math.cos(th_i) * (qy - ay)
-    base = yaw + gamma_i_rad - th_i
-    kappa_left = kappa / (1.0 - kappa * half_width_m)
-    kappa_right = kappa / (1.0 + kappa * half_width_m)
-    best = math.inf
-    for alpha in alphas_rad:
-        sb = math.sin(base + alpha)
-        cb = math.cos(base + alpha)
-        if sb > 1e-9:
-            gap, kappa_wall = half_width_m - eta, kappa_left
-        elif sb < -1e-9:
-            gap, kappa_wall, sb = half_width_m + eta, -kappa_right, -sb
-        else:
-            continue
-        r = gap / sb
-        if 0.0 <= r < best:
-            best = r + 0.5 * kappa_wall * gap * gap * cb * cb / (sb * sb * sb)
-    return best
+    return _first_echo(table, step_m, s_m, y_d_m, math.cos(psi_d_rad), math.sin(psi_d_rad),
+                       half_width_m, x_i_m, y_i_m, _rays(gamma_i_rad, alphas_rad), False)[0]
 
 
 @kernel
@@ -121,8 +215,8 @@ def predicted_range(table: NDArray[np.float64], step_m: float, s_m: float, y_d_m
                     gamma_i_rad: float, alphas_rad: NDArray[np.float64]
                     ) -> tuple[float, float, float, float]:
     r"""Predicted reading of one ranger (:func:`sensor_range`, same parameters) and its
-    Jacobian by central differences (over half the table step in s, ``JAC_STEP`` in y_d and
-    psi_d).
+    Jacobian: dr/dy_d and dr/dpsi_d analytic, dr/ds a central difference over half the table
+    step (module docstring).
 
     Returns
     -------
@@ -135,19 +229,14 @@ def predicted_range(table: NDArray[np.float64], step_m: float, s_m: float, y_d_m
     "Advanced Backstepping Trajectory Control for Skid-Steered Duct-Cleaning Mobile
     Platforms" (skid-steering PD-backstepping paper, /work/shared/paper).
     """
-    w, xi, yi, gi, al = half_width_m, x_i_m, y_i_m, gamma_i_rad, alphas_rad
-    r = sensor_range(table, step_m, s_m, y_d_m, psi_d_rad, w, xi, yi, gi, al)
+    w, xi, yi, y = half_width_m, x_i_m, y_i_m, y_d_m
+    c, sn, rays = math.cos(psi_d_rad), math.sin(psi_d_rad), _rays(gamma_i_rad, alphas_rad)
+    r, d_y, d_psi = _first_echo(table, step_m, s_m, y, c, sn, w, xi, yi, rays, True)
     if not math.isfinite(r):
         return r, 0.0, 0.0, 0.0
     h = 0.5 * step_m
-    d_s = (sensor_range(table, step_m, s_m + h, y_d_m, psi_d_rad, w, xi, yi, gi, al)
-           - sensor_range(table, step_m, s_m - h, y_d_m, psi_d_rad, w, xi, yi, gi, al)) / (2 * h)
-    h = JAC_STEP
-    d_y = (sensor_range(table, step_m, s_m, y_d_m + h, psi_d_rad, w, xi, yi, gi, al)
-           - sensor_range(table, step_m, s_m, y_d_m - h, psi_d_rad, w, xi, yi, gi, al)) / (2 * h)
-    d_psi = (sensor_range(table, step_m, s_m, y_d_m, psi_d_rad + h, w, xi, yi, gi, al)
-             - sensor_range(table, step_m, s_m, y_d_m, psi_d_rad - h, w, xi, yi, gi, al)
-             ) / (2 * h)
+    d_s = (_first_echo(table, step_m, s_m + h, y, c, sn, w, xi, yi, rays, False)[0]
+           - _first_echo(table, step_m, s_m - h, y, c, sn, w, xi, yi, rays, False)[0]) / (2 * h)
     if not (math.isfinite(d_s) and math.isfinite(d_y) and math.isfinite(d_psi)):
         return r, 0.0, 0.0, 0.0
     return r, d_s, d_y, d_psi
