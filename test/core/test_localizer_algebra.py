@@ -28,7 +28,8 @@ def test_analytic_range_jacobian_matches_central_differences():
     """dr/dy_d and dr/dpsi_d (forward mode through the range model) equal central differences
     of ``sensor_range`` over 1e-6 within 1e-6 at 900 random poses per ranger, a third of them
     across duct_bend's entry and a third across its exit (where the curvature steps from 0 to
-    1.25 1/m within the sensors' stations), including poses beyond the map's ends.
+    1.25 1/m within the sensors' stations), including poses beyond the map's ends; dr/ds is
+    the central difference over half the table step, or 0 where that is rounding (< 1e-9).
 
     Tolerance: the difference's rounding is ~eps r / h = 3e-10 and its truncation
     h^2 r''' / 6 < 1e-12; a table cell edge within +-h (the interpolation's slope jumps there)
@@ -42,7 +43,7 @@ def test_analytic_range_jacobian_matches_central_differences():
     y = rng.uniform(-0.15, 0.15, 3 * n)
     psi = rng.uniform(-0.25, 0.25, 3 * n)
     h = 1e-6
-    sees_s = 0
+    sees_s = skipped = 0
     for q in SENSORS:
         al = ray_offsets(q.fov_rad, q.n_rays)
 
@@ -57,11 +58,15 @@ def test_analytic_range_jacobian_matches_central_differences():
                                         abs=1e-6)
             assert d_psi == pytest.approx((f(ss, yy, pp + h) - f(ss, yy, pp - h)) / (2 * h),
                                           abs=1e-6)
-            # dr/ds stays the central difference over half the table step
+            # dr/ds: the central difference over half the table step (0 where the map is
+            # uniform around the stations: the difference is rounding there)
             half = 0.5 * m.step_m
-            assert d_s == (f(ss + half, yy, pp) - f(ss - half, yy, pp)) / (2 * half)
+            d_s_cd = (f(ss + half, yy, pp) - f(ss - half, yy, pp)) / (2 * half)
+            assert d_s == d_s_cd or (d_s == 0.0 and abs(d_s_cd) < 1e-9)
             sees_s += abs(d_s) > 0.05
+            skipped += d_s == 0.0 != d_s_cd
     assert sees_s > 100  # the bend's entry and exit poses do see s
+    assert skipped > 100  # the arc's and the straights' poses
 
 
 def test_analytic_range_jacobian_on_a_straight_is_the_wall_geometry():

@@ -356,12 +356,16 @@ def localizer_status(lr, x, P, ls):
     """Status code ``ST_*`` (its level: ``STATUS_LEVEL``): ERROR for a non-finite estimate or
     a lateral std above ``max_lateral_std_m``, WARN for a quarantined ranger or no reading
     used for ``range_timeout_s``."""
+    # 0 * v is 0 for a finite v and NaN for inf or NaN: one test, no branch per entry (a sum
+    # per row: short dependency chains)
+    zero = 0.0
     for i in range(N_STATES):
-        if not math.isfinite(x[i]):
-            return ST_NOT_FINITE
+        row = 0.0 * x[i]
         for j in range(N_STATES):
-            if not math.isfinite(P[i, j]):
-                return ST_NOT_FINITE
+            row += 0.0 * P[i, j]
+        zero += row
+    if zero != 0.0:
+        return ST_NOT_FINITE
     if math.sqrt(max(P[Y, Y], 0.0)) > lr[LR_MAX_LAT_STD]:
         return ST_LATERAL_STD
     for j in range(int(lr[LR_N_MOUNTS])):

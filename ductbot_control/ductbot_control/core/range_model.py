@@ -41,10 +41,14 @@ d eta_i = n(theta_i).(dq - dc) - (t(theta_i).(q - c)) d theta_i, d beta = d psi_
 and the chosen ray's r = gap / sin beta + sagitta differentiated in gap and beta (kappa is
 constant in a cell). At the converged foot point this is the textbook d eta_i = n.dq,
 d s_i = t.dq / (1 - kappa eta_i); after the two steps the difference is the steps' residual.
-dr/ds stays a central difference over half the map's table step: the tabulated curve is
-linear in each 5 mm cell, so its derivative in s is the cell's (a step in theta's slope at each
-cell edge where the curvature changes); the slope over half a cell is the walls' change along
-the duct that the filter should see, not one cell's interpolation ripple.
+dr/ds stays a central difference over +- half the map's table step: the tabulated curve is
+linear in each 5 mm cell, so its derivative in s is the cell's (with a step in theta's slope
+at each cell edge where the curvature changes, and the chords' ripple); the slope over one
+whole cell is the walls' change along the duct that the filter should see, and the ripple,
+periodic over a cell, cancels in it. Where the map is one uniform arc or straight over every
+station the difference looks up (``_uniform``), shifting s by one cell moves the whole
+configuration rigidly along the curve, so the difference is 0 in exact arithmetic: there it
+is 0 without the two evaluations (on straights and in constant arcs, most readings).
 """
 
 from __future__ import annotations
@@ -57,7 +61,17 @@ from numpy.typing import NDArray
 from ductbot_control.core.duct_map import grid_lookup
 from ductbot_control.core.jit import kernel
 
-__all__ = ["predicted_range", "ray_offsets", "sensor_range"]
+__all__ = ["UNIFORM_KAPPA_TOL", "UNIFORM_REACH_STEPS", "predicted_range", "ray_offsets",
+           "sensor_range"]
+
+# dr/ds is 0 where the map is one uniform arc or straight over all the central difference
+# looks up: the stations of the evaluation at s +- this many table steps (a half-step shift
+# of s moves a foot-point iterate by 1 / (1 - kappa eta) half steps, at most 2 steps for
+# kappa eta <= 0.75; the lookup's cell is checked whole) ...
+UNIFORM_REACH_STEPS = 4.0
+# ... with the cells' curvature equal within this [1/m] (rounding of the tabulation; a step
+# that small changes dr/ds by far less than H_S_BLIND)
+UNIFORM_KAPPA_TOL = 1e-9
 
 
 def ray_offsets(fov_rad: float, n_rays: int) -> NDArray[np.float64]:
@@ -84,6 +98,25 @@ def _curve(table: NDArray[np.float64], step_m: float, s_m: float
     dx, dy, dth = b[0] - a[0], b[1] - a[1], b[2] - a[2]
     return (a[0] + f * dx, a[1] + f * dy, a[2] + f * dth, a[3], dx / step_m, dy / step_m,
             dth / step_m)
+
+
+@kernel
+def _uniform(table: NDArray[np.float64], step_m: float, lo_m: float, hi_m: float) -> bool:
+    """Whether the tabulated curve is one uniform arc (or straight) on [lo_m, hi_m]: every
+    cell's curvature and theta step that of the first within ``UNIFORM_KAPPA_TOL``, and
+    straight if the interval reaches beyond an end (where the curve continues straight)."""
+    if not lo_m <= hi_m:  # NaN
+        return False
+    n = table.shape[0]
+    i0 = int(min(max(lo_m / step_m, 0.0), n - 1.0))
+    i1 = int(min(max(hi_m / step_m + 1.0, 0.0), n - 1.0))
+    kappa = table[i0, 3] if i0 < n - 1 else 0.0
+    tol = UNIFORM_KAPPA_TOL * step_m
+    for j in range(i0, i1):
+        if (abs(table[j, 3] - kappa) > UNIFORM_KAPPA_TOL
+                or abs(table[j + 1, 2] - table[j, 2] - kappa * step_m) > tol):
+            return False
+    return abs(kappa) <= UNIFORM_KAPPA_TOL or (lo_m >= 0.0 and hi_m <= (n - 1) * step_m)
 
 
 @kernel
@@ -118,8 +151,10 @@ def _echo_slope(ex_d: float, ey_d: float, th_d: float, yaw_d: float, c_i: float,
 @kernel
 def _first_echo(table: NDArray[np.float64], step_m: float, s_m: float, y_d_m: float,
                 c_psi: float, s_psi: float, half_width_m: float, x_i_m: float, y_i_m: float,
-                rays: NDArray[np.float64], slopes: bool) -> tuple[float, float, float]:
-    """(r [m], dr/dy_d [-], dr/dpsi_d [m/rad]) of one ranger (module docstring) at heading
+                rays: NDArray[np.float64], slopes: bool
+                ) -> tuple[float, float, float, float, float]:
+    """(r [m], dr/dy_d [-], dr/dpsi_d [m/rad], s_lo, s_hi [m]) of one ranger (module docstring;
+    s_lo, s_hi: the lowest and highest arc length it looked the map up at) at heading
     cos, sin psi_d = ``c_psi``, ``s_psi``, its rays given as cos and sin of gamma_i + alpha_j
     (``rays`` (2, R)); the derivatives (forward mode, two directions: _y and _p) only with
     ``slopes``, else 0. Angles are added as products of their cosines and sines: 8 trig calls
@@ -133,6 +168,7 @@ def _first_echo(table: NDArray[np.float64], step_m: float, s_m: float, y_d_m: fl
     qx_p, qy_p = -x_i_m * sw - y_i_m * cw, x_i_m * cw - y_i_m * sw
     s_i = s_m + x_i_m * c_psi - y_i_m * s_psi
     si_y, si_p = 0.0, -x_i_m * s_psi - y_i_m * c_psi
+    s_lo, s_hi = min(s_m, s_i), max(s_m, s_i)
     for _ in range(2):  # the sensor's foot point on the centre line
         ax, ay, th_i, _, ax_s, ay_s, th_s = _curve(table, step_m, s_i)
         c_i, s_n = math.cos(th_i), math.sin(th_i)
@@ -144,6 +180,7 @@ def _first_echo(table: NDArray[np.float64], step_m: float, s_m: float, y_d_m: fl
             si_p += (eta_n * th_s * si_p + c_i * (qx_p - ax_s * si_p)
                      + s_n * (qy_p - ay_s * si_p))
         s_i += c_i * ex + s_n * ey
+        s_lo, s_hi = min(s_lo, s_i), max(s_hi, s_i)
     ax, ay, th_i, kappa, ax_s, ay_s, th_s = _curve(table, step_m, s_i)
     c_i, s_n = math.cos(th_i), math.sin(th_i)
     ex, ey = qx - ax, qy - ay
@@ -168,13 +205,13 @@ def _first_echo(table: NDArray[np.float64], step_m: float, s_m: float, y_d_m: fl
             best = r + 0.5 * kappa_wall * gap * gap * cb * cb / (sb * sb * sb)
             side, sb_best, cb_best, gap_best, kw_best = sd, sb, cb, gap, kappa_wall
     if not (slopes and best < math.inf):
-        return best, 0.0, 0.0
+        return best, 0.0, 0.0, s_lo, s_hi
     along = c_i * ex + s_n * ey
     d_y = _echo_slope(qx_y - ax_s * si_y, qy_y - ay_s * si_y, th_s * si_y, 0.0, c_i, s_n, along,
                       side, sb_best, cb_best, gap_best, kw_best)
     d_psi = _echo_slope(qx_p - ax_s * si_p, qy_p - ay_s * si_p, th_s * si_p, 1.0, c_i, s_n,
                         along, side, sb_best, cb_best, gap_best, kw_best)
-    return best, d_y, d_psi
+    return best, d_y, d_psi, s_lo, s_hi
 
 
 @kernel
@@ -216,7 +253,8 @@ def predicted_range(table: NDArray[np.float64], step_m: float, s_m: float, y_d_m
                     ) -> tuple[float, float, float, float]:
     r"""Predicted reading of one ranger (:func:`sensor_range`, same parameters) and its
     Jacobian: dr/dy_d and dr/dpsi_d analytic, dr/ds a central difference over half the table
-    step (module docstring).
+    step, 0 where the map is one uniform arc or straight over everything the difference looks
+    up (module docstring).
 
     Returns
     -------
@@ -231,12 +269,17 @@ def predicted_range(table: NDArray[np.float64], step_m: float, s_m: float, y_d_m
     """
     w, xi, yi, y = half_width_m, x_i_m, y_i_m, y_d_m
     c, sn, rays = math.cos(psi_d_rad), math.sin(psi_d_rad), _rays(gamma_i_rad, alphas_rad)
-    r, d_y, d_psi = _first_echo(table, step_m, s_m, y, c, sn, w, xi, yi, rays, True)
+    r, d_y, d_psi, s_lo, s_hi = _first_echo(table, step_m, s_m, y, c, sn, w, xi, yi, rays, True)
     if not math.isfinite(r):
         return r, 0.0, 0.0, 0.0
     h = 0.5 * step_m
-    d_s = (_first_echo(table, step_m, s_m + h, y, c, sn, w, xi, yi, rays, False)[0]
-           - _first_echo(table, step_m, s_m - h, y, c, sn, w, xi, yi, rays, False)[0]) / (2 * h)
+    if _uniform(table, step_m, s_lo - UNIFORM_REACH_STEPS * step_m,
+                s_hi + UNIFORM_REACH_STEPS * step_m):
+        d_s = 0.0
+    else:
+        d_s = (_first_echo(table, step_m, s_m + h, y, c, sn, w, xi, yi, rays, False)[0]
+               - _first_echo(table, step_m, s_m - h, y, c, sn, w, xi, yi, rays, False)[0]
+               ) / (2 * h)
     if not (math.isfinite(d_s) and math.isfinite(d_y) and math.isfinite(d_psi)):
         return r, 0.0, 0.0, 0.0
     return r, d_s, d_y, d_psi
