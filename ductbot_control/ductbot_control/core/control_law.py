@@ -157,11 +157,10 @@ def control_period(cr, cs, x_m, y_m, yaw_rad, v_x, v_y, omega, ref, arm, dt_s, o
         vcd_x, vcd_w = velocity_command_dot(k1, k2, k3, e_y, e_yaw, ex_dot, ey_dot, eyaw_dot,
                                             v_r, v_r_dot, omega_r_dot)
     else:  # PD-backstepping, Eq. (18')
-        sig = np.empty(3)
-        sig_dot = np.empty(3)
+        # the channels' signal and rate as tuples (no allocation per period)
+        sig = (e_x, e_y, np.sin(e_yaw))
+        sig_dot = (ex_dot, ey_dot, np.cos(e_yaw) * eyaw_dot)
         u_dot = np.empty(3)
-        sig[0], sig[1], sig[2] = e_x, e_y, np.sin(e_yaw)
-        sig_dot[0], sig_dot[1], sig_dot[2] = ex_dot, ey_dot, np.cos(e_yaw) * eyaw_dot
         pd_channels(cr[C_KP:C_KP + 3], cr[C_KD:C_KD + 3], cr[C_CUTOFF], cs, sig, sig_dot, dt_s,
                     cs[CS_SAT_L], cs[CS_SAT_R], v_r, u_dot)
         vc_x, vc_w = velocity_command_pd(e_yaw, v_r, omega_r, cs[CS_U], cs[CS_U + 1],
