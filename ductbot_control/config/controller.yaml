@@ -74,6 +74,15 @@ gain_sets:
         disturbance: {ki_y: 169.0,      # creep-coupled Routh bound ~220 with k2 = 601, k3 = 93.5
                       error_limit_m: 0.03, error_limit_s: 6.0}  # start-up: the law sees e_x,
                                 # e_y within +-3 cm for the first 6 s (docs/control.md "Round 4")
+      localizer:                # the duct localizer's estimate: tuned on the robustness draws with the
+                                # nominal seeds as a penalty (docs/control.md "Round 5, the localizer's gains")
+        backstepping: {k2: 539.2, k3: 98.73, k4: 9.594}   # = kp_y, kp_phi, k4 below (bumpless)
+        pd_backstepping: {kp: [2.0, 539.2, 98.73],   # k3/k2 = 0.183 m > 0.11 m, the creep slope
+                          kd: [0.5, 6.437, 2.374],   # half the heading D: the estimate's heading noise
+                          k4: 9.594, derivative_cutoff_hz: 1.666}  # (the best trials, k4 8.5-8.8, diverged on rigid draws)
+        disturbance: {ki_y: 146.0,      # creep-coupled Routh bound 199 at the creep slope 0.11 m
+                                        # (181 at 0.12 m): ki_y at 73 % / 81 % of it
+                      integral_band_m: 0.03258}  # start-up error limit off (searched: 3 of 171 trials, all worse)
 icr_estimator:                  # used when icr_x_mode = estimated; limit_m defaults to L/2
   omega_threshold_radps: 0.05   # update only while |omega| exceeds this
   time_constant_s: 2.0          # low-pass time constant of the estimate

@@ -62,22 +62,36 @@ def test_the_paper_sets_leave_the_extension_off_the_product_turns_the_integral_o
     assert product.disturbance.integral  # type: ignore[attr-defined]
 
 
-def test_the_product_retunes_only_the_named_keys_and_only_for_the_true_pose() -> None:
+def test_the_product_retunes_only_the_named_keys_per_feedback() -> None:
     plain = load_controller_config(gain_set="product")
     assert FEEDBACK_MODES == FEEDBACKS  # the modes the scenario key accepts
-    for fb in ("localizer", "wheel_odometry"):  # the localizer's gains are today's
-        assert load_controller_config(gain_set="product", feedback=fb) == plain
-    truth = load_controller_config(gain_set="product", feedback="truth")
-    changed = {k for k, v in flatten(truth).items() if flatten(plain).get(k) != v}
-    assert changed == {"backstepping.k2", "backstepping.k3", "pd_backstepping.kp",
-                       "pd_backstepping.kd", "disturbance.ki_y", "disturbance.error_limit_m",
-                       "disturbance.error_limit_s"}
-    # bumpless switch: the backstepping law keeps the PD's lateral P gains
-    assert truth["pd_backstepping"]["kp"][1:] == [truth["backstepping"]["k2"],
-                                                  truth["backstepping"]["k3"]]
+    # wheel odometry keeps the set's own gains
+    assert load_controller_config(gain_set="product", feedback="wheel_odometry") == plain
+
+    def changed(feedback: str) -> set[str]:
+        tuned = flatten(load_controller_config(gain_set="product", feedback=feedback))
+        return {k for k, v in tuned.items() if flatten(plain).get(k) != v}
+
+    assert changed("truth") == {"backstepping.k2", "backstepping.k3", "pd_backstepping.kp",
+                                "pd_backstepping.kd", "disturbance.ki_y",
+                                "disturbance.error_limit_m", "disturbance.error_limit_s"}
+    # the localizer's override: the lateral / heading loop only (docs/control.md "Round 5")
+    assert changed("localizer") == {"backstepping.k2", "backstepping.k3", "backstepping.k4",
+                                    "pd_backstepping.kp", "pd_backstepping.kd",
+                                    "pd_backstepping.k4", "pd_backstepping.derivative_cutoff_hz",
+                                    "disturbance.ki_y", "disturbance.integral_band_m"}
+    for feedback in FEEDBACK_MODES:
+        tuned = load_controller_config(gain_set="product", feedback=feedback)
+        pd, bs = tuned["pd_backstepping"], tuned["backstepping"]
+        # the e_x channel is the set's own
+        assert pd["kp"][0] == plain["pd_backstepping"]["kp"][0] == bs["k1"]
+        assert pd["kd"][0] == plain["pd_backstepping"]["kd"][0]
+        # bumpless switch: the backstepping law keeps the PD's lateral P gains and k4
+        assert pd["kp"][1:] == [bs["k2"], bs["k3"]] and pd["k4"] == bs["k4"]
     for name in ("paper_printed", "paper_read"):  # the paper's laws do not depend on it
-        assert load_controller_config(gain_set=name, feedback="truth") == \
-            load_controller_config(gain_set=name)
+        for feedback in FEEDBACK_MODES:
+            assert load_controller_config(gain_set=name, feedback=feedback) == \
+                load_controller_config(gain_set=name)
 
 
 @pytest.mark.parametrize("feedback", ["truth", "localizer"])
@@ -187,11 +201,16 @@ def test_the_product_lateral_loop_is_damped_against_the_creep_it_meets() -> None
         a2, a1, a0 = v_r * (k3 + slope * k2), slope * v_r * ki + v_r**2 * k2, v_r**2 * ki
         return a2, a1, a2 * a1 - a0
 
-    for feedback in ("localizer", "truth"):  # both of the product's heading loops
+    # each of the product's heading loops (its own, the localizer's and the true pose's
+    # overrides): k3/k2 above the slope, ki_y below 90 % of the left-turn Routh bound
+    for feedback in FEEDBACK_MODES:
         cfg = load_controller_config(gain_set="product", feedback=feedback)
         _, k2, k3 = cfg["pd_backstepping"]["kp"]
         assert cfg["disturbance"]["integral"] and k3 / k2 > abs(slope)
         assert min(left_turn_routh(k2, k3, cfg["disturbance"]["ki_y"])) > 0.0
+        # the bound on ki_y at this slope: a2 a1 = a0
+        d = k3 + slope * k2
+        assert cfg["disturbance"]["ki_y"] < 0.9 * d * v_r * k2 / (1.0 - slope * d)
     # the first product set (paper_read's lateral gains with ki_y = 20) fails it
     _, k2, k3 = load_controller_config(gain_set="paper_read")["pd_backstepping"]["kp"]
     assert left_turn_routh(k2, k3, 20.0)[2] < 0.0
