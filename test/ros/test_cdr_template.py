@@ -4,6 +4,7 @@ ductbot_sim.sim_messages, ductbot_control.control_messages and localizer_message
 
 from __future__ import annotations
 
+import array
 import dataclasses
 import math
 
@@ -23,7 +24,7 @@ from ductbot_control.core.command_auth import (
 )
 from ductbot_control.core.controller import ControllerDiagnostics
 from ductbot_control.core.params import load_platform_params
-from ductbot_control.ros.cdr_template import CdrTemplate, stamp_fields, wire_bytes
+from ductbot_control.ros.cdr_template import CdrTemplate, _offset, stamp_fields, wire_bytes
 from ductbot_msgs.msg import WheelTorques
 from ductbot_sim import sim_messages as sm
 from ductbot_sim.core.brush import BrushLoads, BrushParams
@@ -110,6 +111,33 @@ def test_a_field_that_is_not_of_the_named_kind_is_refused() -> None:
     sensor = default_sensors(load_platform_params())[0]
     with pytest.raises(ValueError, match="range: no d field"):  # a float32 is 4 bytes, not 8
         CdrTemplate(sm.range_message(sensor, 0.0, 0), [*stamp_fields(), ("range", "d")])
+
+
+def _deserialises_to(data: bytes, msg: WheelTorques) -> bool:
+    try:
+        return bool(deserialize_message(data, WheelTorques) == msg)
+    except Exception:  # noqa: BLE001 - a changed length field: not padding
+        return False
+
+
+def test_a_padding_byte_holding_a_byte_sentinel_by_chance_is_not_taken_for_the_field() -> None:
+    # rclpy leaves CDR padding uninitialised: a padding byte may hold the uint8 sentinel (0x5A)
+    # in the marked serialisation by chance (a controller once failed to start on it)
+    msg = cm.wheel_torques(0, None)
+    msg.auth_tag = array.array("B", bytes(16))
+    template = CdrTemplate(msg, [("auth_tag[0]", "B")])
+    base = template.base
+    padding = [i for i in range(4, len(base))
+               if _deserialises_to(base[:i] + bytes([0x5A]) + base[i + 1:], msg)]
+    assert padding  # the 6 bytes between the bools and the uint64 counter at least
+    msg.auth_tag[0] = 0x5A
+    lucky = bytearray(wire_bytes(msg))
+    field = lucky.index(0x5A)
+    lucky[padding[0]] = 0x5A
+    def reads_back(i: int) -> bool:
+        return template._reads_back(i, "auth_tag[0]", "<B", WheelTorques)
+    assert _offset(base, bytes(lucky), "<B", 0x5A, lambda i: True) is None  # ambiguous by bytes
+    assert _offset(base, bytes(lucky), "<B", 0x5A, reads_back) == field
 
 
 def _diag(name: str) -> ControllerDiagnostics:

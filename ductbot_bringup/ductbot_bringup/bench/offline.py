@@ -7,9 +7,13 @@ Speed of the compiled core (warm cache; the first run of a new build compiles, w
   ``single_loop_rtf`` the closed loop alone. Every closed-loop figure runs the scenario's own
   ``feedback`` (``default``: the localizer on the sensors and ray casting).
 - ``batch_scenario_s_per_s``: ``--batch-size`` copies (own seeds) in one parallel closed loop on
-  all cores (numba threads): N * simulated s / wall s; ``batch_runner_scenario_s_per_s`` the
-  same batch through ``run_batch`` (series of every element); ``batch_truth_scenario_s_per_s``
-  the same batch with the controllers on the truth (no sensors, no localizer);
+  all cores (numba threads): N * simulated s / wall s, the fastest of ``BATCH_REPEATS`` runs
+  (as are the other ``batch_*`` loop figures); ``batch_first_scenario_s_per_s`` the first run
+  of this batch size in the process (slower: 4,750 against 5,500-5,950 scenario-s/s in the three
+  after it on the quiet 2-core machine, with 3x their page faults; not further attributed);
+  ``batch_runner_scenario_s_per_s`` the same batch through ``run_batch`` (series of every
+  element, one run); ``batch_truth_scenario_s_per_s`` the same batch with the controllers
+  on the truth (no sensors, no localizer);
   ``batch_cpu_ns_per_scenario_s`` the batch's process CPU time per element and scenario-second
   (against the cost table's one-thread ``batch`` loop: what the threads add).
 - ``cost_ns_per_scenario_s``: where one element's time goes (``bench.offline_costs``): each
@@ -75,6 +79,7 @@ from ductbot_sim.core.plant_kernels import (
 SINGLE_GOAL_RTF = 1_000.0
 BATCH_GOAL_SCENARIO_S_PER_S = 10_000.0
 START_GOAL_S = 1.0
+BATCH_REPEATS = 3  # batch loop figures: the fastest of this many runs
 
 
 def add_parser(subparsers: Any) -> None:
@@ -135,11 +140,16 @@ def _copies(scenario: Scenario, n: int) -> list[Scenario]:
             for i in range(n)]
 
 
-def _loop_times(scenarios: list[Scenario], lanes: int = LANES, sensed: bool = True
-                ) -> tuple[float, float]:
+def _loop_times(scenarios: list[Scenario], lanes: int = LANES, sensed: bool = True,
+                repeats: int = 1) -> tuple[float, float]:
     """Wall and process CPU time [s] of the closed loop alone for these scenarios (rows built
     beforehand), blocks of ``lanes`` SIMD lanes; ``sensed``: with each scenario's sensors and
-    localizer (its ``feedback``), else on the truth."""
+    localizer (its ``feedback``), else on the truth. With ``repeats`` > 1: the fastest run's
+    (as ``timeit``)."""
+    return min(_loop_time(scenarios, lanes, sensed) for _ in range(repeats))
+
+
+def _loop_time(scenarios: list[Scenario], lanes: int, sensed: bool) -> tuple[float, float]:
     s0 = scenarios[0]
     platform = s0.build_platform_params()
     plants = [s.build_plant_params(platform) for s in scenarios]
@@ -236,9 +246,10 @@ def run(args: argparse.Namespace) -> int:
     single_wall = time.perf_counter() - start
     single_loop_wall = _loop_times([scenario])[0]
     batch = _copies(scenario, args.batch_size)
-    batch_wall, batch_cpu = _loop_times(batch)
-    truth_wall = _loop_times(batch, sensed=False)[0]
-    scalar_wall = _loop_times(batch, lanes=1)[0]
+    first_wall = _loop_times(batch)[0]
+    batch_wall, batch_cpu = _loop_times(batch, repeats=BATCH_REPEATS)
+    truth_wall = _loop_times(batch, sensed=False, repeats=BATCH_REPEATS)[0]
+    scalar_wall = _loop_times(batch, lanes=1, repeats=BATCH_REPEATS)[0]
     start = time.perf_counter()
     run_batch(batch)
     runner_wall = time.perf_counter() - start
@@ -258,6 +269,7 @@ def run(args: argparse.Namespace) -> int:
         "single_rtf": single_rtf,
         "single_loop_rtf": sim_s / single_loop_wall,
         "batch_scenario_s_per_s": batch_rate,
+        "batch_first_scenario_s_per_s": args.batch_size * sim_s / first_wall,
         "batch_runner_scenario_s_per_s": args.batch_size * sim_s / runner_wall,
         "batch_one_lane_scenario_s_per_s": args.batch_size * sim_s / scalar_wall,
         "batch_truth_scenario_s_per_s": args.batch_size * sim_s / truth_wall,

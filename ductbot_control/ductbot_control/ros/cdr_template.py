@@ -17,8 +17,9 @@ an unbounded sequence) cannot be patched: it stays as the template has it.
 
 from __future__ import annotations
 
+import functools
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from rclpy.serialization import deserialize_message, serialize_message
@@ -33,6 +34,10 @@ _KINDS: dict[str, tuple[str, float | int | bool]] = {
     "B": ("<B", 0x5A),
     "?": ("<?", True),
 }
+
+# a value each kind reads back exactly, unlike a zero or a sentinel (CdrTemplate._reads_back)
+PROBE: dict[str, float | int | bool] = {"<d": 0.75, "<f": 0.75, "<i": 7, "<I": 7, "<Q": 7,
+                                        "<B": 7, "<?": True}
 
 
 def wire_bytes(msg: Any) -> bytes:
@@ -52,14 +57,24 @@ def wire_bytes(msg: Any) -> bytes:
     return data[:length]
 
 
-def _offset(base: bytes, marked: bytes, fmt: str, sentinel: float | int | bool) -> int | None:
+def _offset(base: bytes, marked: bytes, fmt: str, sentinel: float | int | bool,
+            reads_back: Callable[[int], bool]) -> int | None:
     """Where ``marked`` holds the packed sentinel and ``base`` the packed zero, if that is one
-    place. Only the field's bytes are compared: rclpy leaves CDR padding uninitialised, so
-    two serialisations of one message may differ there."""
+    place at which ``reads_back`` (a value written there deserialises as the field) holds.
+    Only the field's bytes are compared: rclpy leaves CDR padding uninitialised, so two
+    serialisations of one message may differ there, and a padding byte can hold a one-byte
+    sentinel (uint8 0x5A, bool 0x01) by chance (a controller once failed to start on it:
+    ``WheelTorques.auth_tag[0]``); writing there does not change the field."""
     want, zero = struct.pack(fmt, sentinel), bytes(struct.calcsize(fmt))
     places = [i for i in range(4, len(marked) - len(want) + 1)
-              if marked[i:i + len(want)] == want and base[i:i + len(want)] == zero]
+              if marked[i:i + len(want)] == want and base[i:i + len(want)] == zero
+              and reads_back(i)]
     return places[0] if len(places) == 1 else None
+
+
+def _get(msg: Any, path: str) -> Any:
+    obj, key = _resolve(msg, path)
+    return obj[key] if isinstance(key, int) else getattr(obj, key)
 
 
 def _part(obj: Any, part: str) -> tuple[Any, str | int]:
@@ -117,11 +132,22 @@ class CdrTemplate:
             _set(msg, path, sentinel)
             marked = wire_bytes(msg)
             _set(msg, path, _zero(kind))
-            offset = _offset(self.base, marked, fmt, sentinel) \
+            reads_back = functools.partial(self._reads_back, path=path, fmt=fmt,
+                                           msg_type=type(msg))
+            offset = _offset(self.base, marked, fmt, sentinel, reads_back) \
                 if len(marked) == len(self.base) else None
             if offset is None:
                 raise ValueError(f"{type(msg).__name__}.{path}: no {kind} field at one offset")
             self._packs.append((offset, struct.Struct(fmt)))
+
+    def _reads_back(self, offset: int, path: str, fmt: str, msg_type: type) -> bool:
+        """Whether ``PROBE`` written at ``offset`` of the template deserialises as ``path``."""
+        buf = bytearray(self.base)
+        struct.pack_into(fmt, buf, offset, PROBE[fmt])
+        try:
+            return bool(_get(deserialize_message(bytes(buf), msg_type), path) == PROBE[fmt])
+        except Exception:  # noqa: BLE001 - bytes that do not deserialise: not the field
+            return False
 
     def fill(self, *values: float | int | bool) -> bytes:
         """The serialised message with ``values`` in the template's fields (their order)."""
