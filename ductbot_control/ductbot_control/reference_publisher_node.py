@@ -65,6 +65,7 @@ STATE_TRIGGERS = ("timer", "clock")
 # A jump of more periods than this (a clock reset, a replay starting late) restarts the
 # stream at the current period instead of publishing the whole gap.
 MAX_CATCH_UP_PERIODS = 1000
+CLOCK_COUNT_EVERY = 100  # /clock messages between two counts of its publishers (a graph query)
 
 DOCS = {
     "spec_yaml": "reference as a YAML mapping for references.make_reference [-]",
@@ -136,6 +137,10 @@ class ReferencePublisher(Node):
         self.clock_ns: int | None = None  # latest /clock message taken (on_clock)
         # a bad /clock (negative, backwards, hours ahead) is refused and counted
         self.clock_watch = ClockWatch(MAX_CATCH_UP_PERIODS * self.period_ns * 1e-9)
+        # the most /clock publishers seen (each status, and every CLOCK_COUNT_EVERY messages):
+        # the final status comes after the simulator may have gone
+        self.clock_publishers = 0
+        self.clock_messages = 0
         self.last_k: int | None = None
         # run_node handles the /clock messages already received when a stop signal comes
         self.drain_on_stop = self.on_clock
@@ -204,9 +209,9 @@ class ReferencePublisher(Node):
             level, message = (0, "anchored at the robot") if anchored else (
                 1, "waiting for /reference/anchor")
         if self.on_clock:
-            publishers = self.count_publishers(topics.CLOCK.name)
-            values.update(self.clock_watch.counts, clock_publishers=publishers)
-            if self.clock_watch.rejected or publishers > 1:
+            self._count_clock_publishers()
+            values.update(self.clock_watch.counts, clock_publishers=self.clock_publishers)
+            if self.clock_watch.rejected or self.clock_publishers > 1:
                 level, message = 1, ("/clock messages were refused or /clock has several "
                                      "publishers (see values)")
         self.diag_pub.publish(diagnostic_array(
@@ -227,7 +232,14 @@ class ReferencePublisher(Node):
         else:
             self.create_timer(1.0 / cfg.publish_rate_hz, self._publish_states)
 
+    def _count_clock_publishers(self) -> None:
+        self.clock_publishers = max(self.clock_publishers,
+                                    self.count_publishers(topics.CLOCK.name))
+
     def _on_clock(self, msg: ClockMsg) -> None:
+        self.clock_messages += 1
+        if self.clock_messages % CLOCK_COUNT_EVERY == 1:
+            self._count_clock_publishers()
         stamp_ns = cm.stamp_ns(msg.clock)
         if not self.clock_watch.offer(stamp_ns, time.monotonic()):
             self.get_logger().warning("ignored a /clock message (negative, backwards or too far "

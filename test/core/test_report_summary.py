@@ -118,8 +118,9 @@ def test_identity_of_an_offline_run(tmp_path: Path) -> None:
     assert ident.scenario.startswith("default: ")
     assert ident.controller == "pd_backstepping, ICR_x fixed 0 m"
     kp = load_scenario("default").build_controller_gains()["pd_backstepping"]["kp"]
-    shipped_kp = "kp=[" + ", ".join(f"{v:g}" for v in kp) + "]"
-    assert "k4=12" in ident.gains and shipped_kp in ident.gains  # merged with the yaml
+    shipped_kp = "kp=[" + ", ".join(f"{v:.3g}" for v in kp) + "]"
+    # merged with the yaml; floats shown to 3 significant digits (reports/identity.py)
+    assert "k4=12" in ident.gains and shipped_kp in ident.gains
     assert ident.brush == "F_p = 35 N, arm period 2 s"
     assert ident.seed == "7" and ident.plant == "slip (parameter set default)"
     assert ident.duration.startswith("2.0 s (")

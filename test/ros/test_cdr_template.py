@@ -121,19 +121,19 @@ def _deserialises_to(data: bytes, msg: WheelTorques) -> bool:
 
 
 def test_a_padding_byte_holding_a_byte_sentinel_by_chance_is_not_taken_for_the_field() -> None:
-    # rclpy leaves CDR padding uninitialised: a padding byte may hold the uint8 sentinel (0x5A)
-    # in the marked serialisation by chance (a controller once failed to start on it)
+    # rclpy leaves CDR padding uninitialised: a padding byte that is zero in the template may
+    # hold the uint8 sentinel (0x5A) in the marked serialisation (a controller once failed to
+    # start on it)
     msg = cm.wheel_torques(0, None)
     msg.auth_tag = array.array("B", bytes(16))
     template = CdrTemplate(msg, [("auth_tag[0]", "B")])
-    base = template.base
-    padding = [i for i in range(4, len(base))
-               if _deserialises_to(base[:i] + bytes([0x5A]) + base[i + 1:], msg)]
+    base, field = template.base, template._packs[0][0]
+    padding = [i for i in range(4, len(base)) if base[i] == 0 and i != field
+               and _deserialises_to(base[:i] + bytes([0x5A]) + base[i + 1:], msg)]
     assert padding  # the 6 bytes between the bools and the uint64 counter at least
-    msg.auth_tag[0] = 0x5A
-    lucky = bytearray(wire_bytes(msg))
-    field = lucky.index(0x5A)
-    lucky[padding[0]] = 0x5A
+    lucky = bytearray(base)
+    lucky[field] = lucky[padding[0]] = 0x5A
+
     def reads_back(i: int) -> bool:
         return template._reads_back(i, "auth_tag[0]", "<B", WheelTorques)
     assert _offset(base, bytes(lucky), "<B", 0x5A, lambda i: True) is None  # ambiguous by bytes

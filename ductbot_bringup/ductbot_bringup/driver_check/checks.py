@@ -288,8 +288,10 @@ def check_stamp_age(rec: Recording) -> CheckResult:
     every answer stale on arrival. Without /clock the age is taken when the driver wrote the
     sample (its DDS source timestamp, on the system clock): what the driver does, not how
     late the middleware delivered it to this checker (measured at reception, one CI run gave
-    p50 0.4 ms and p99 380 ms against the template driver, cause not found); with /clock, at
-    receipt against the latest /clock."""
+    p50 0.4 ms and p99 380 ms against the template driver, cause not found); with /clock,
+    against the latest /clock the middleware had received when it received the sample (not the
+    latest this checker has taken: after a stall of its own it takes the waiting /clock
+    messages first; p99 330 ms in one CI run against the simulator)."""
     ages = [s.now_s - s.stamp_s for s in rec.odom]
     limit = rec.command_timeout_s
     p50, p99 = (_percentile(ages, 50.0), _percentile(ages, 99.0)) if ages else (math.nan,) * 2

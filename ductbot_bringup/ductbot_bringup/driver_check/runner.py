@@ -31,6 +31,7 @@ with a command key it tags them (ductbot_control.core.command_auth).
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from collections.abc import Callable
@@ -154,16 +155,17 @@ class Session:
         self.executor.add_node(self.node)
         self.rec = Recording(command_timeout_s=plan.command_timeout_s)
         self.clock_stamps_s: list[float] = []
+        self.clock_received_ns: list[int] = []  # each /clock's DDS reception (0: not known)
         self.latest_stamp_ns: int | None = None
         self.repeated = 0  # windows played again (starved of odometry)
         self.torque_qos = qos_for(topics.WHEEL_TORQUES)
         self.pub = self.node.create_publisher(WheelTorques, topics.WHEEL_TORQUES.name,
                                               self.torque_qos)
         node = self.node
-        node.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, qos_for(topics.CLOCK))
         # rclpy passes the message info (reception time) to a two-argument callback; its type
         # hint names only the one-argument form
         with_info: Any = node.create_subscription
+        with_info(Clock, CLOCK_TOPIC, self._on_clock, qos_for(topics.CLOCK))
         with_info(Odometry, plan.odom_topic, self._on_odom, qos_for(topics.ODOM))
         with_info(JointState, topics.JOINT_STATES.name, self._on_joints,
                   qos_for(topics.JOINT_STATES))
@@ -190,13 +192,24 @@ class Session:
         self.rec.command_timeout_s = plan.command_timeout_s
 
     # --- recording ----------------------------------------------------------------------------
-    def _on_clock(self, msg: Any) -> None:
+    def _on_clock(self, msg: Any, info: dict[str, Any]) -> None:
         self.clock_stamps_s.append(_stamp_ns(msg.clock) * 1e-9)
+        self.clock_received_ns.append(_received_ns(info))
+
+    def _clock_at(self, received_ns: int) -> float:
+        """The driver's /clock [s] when a message was received: the latest /clock the
+        middleware had received by then (a stall of this checker, after which it takes the
+        waiting /clock messages before the waiting odometry, is not the driver's delay; one CI
+        run gave p99 330 ms that way); the latest taken when reception times are not known."""
+        if received_ns and self.clock_received_ns[-1]:
+            i = bisect.bisect_right(self.clock_received_ns, received_ns)
+            return self.clock_stamps_s[max(i - 1, 0)]
+        return self.clock_stamps_s[-1]
 
     def _on_odom(self, msg: Any, info: dict[str, Any]) -> None:
         recv = _receipt_s(info)
         if self.clock_stamps_s:
-            now_s = self.clock_stamps_s[-1]
+            now_s = self._clock_at(_received_ns(info))
         else:  # the system clock when the driver wrote it (a late delivery is not its own)
             now_s = (_sent_ns(info) or self.node.get_clock().now().nanoseconds) * 1e-9
         self.latest_stamp_ns = _stamp_ns(msg.header.stamp)

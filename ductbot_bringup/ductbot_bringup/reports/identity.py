@@ -51,8 +51,10 @@ class RunIdentity:
 
 
 def _number(value: Any) -> str:
+    """A number for the report's first screen: floats to 3 significant digits, as its metrics
+    (the exact values are in the run directory's ``params/`` and ``scenario.yaml``)."""
     if isinstance(value, float):
-        return f"{value:g}"
+        return f"{value:.3g}"
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_number(v) for v in value) + "]"
     return str(value)
