@@ -87,17 +87,13 @@ def _curve(table: NDArray[np.float64], step_m: float, s_m: float
     """``grid_lookup``'s (x, y, theta, kappa) at ``s_m`` and the slopes of its interpolation
     there (dx/ds, dy/ds [-], dtheta/ds [1/m]): the cell's chord and theta step over the step;
     beyond the ends the straight continuation (cos theta, sin theta, 0)."""
-    n = table.shape[0]
+    x, y, th, kappa = grid_lookup(table, step_m, s_m)
     u = s_m / step_m
-    if u <= 0.0 or u >= n - 1:
-        x, y, th, kappa = grid_lookup(table, step_m, s_m)
+    if u <= 0.0 or u >= table.shape[0] - 1:
         return x, y, th, kappa, math.cos(th), math.sin(th), 0.0
-    i = int(u)
-    f = u - i
-    a, b = table[i], table[i + 1]
-    dx, dy, dth = b[0] - a[0], b[1] - a[1], b[2] - a[2]
-    return (a[0] + f * dx, a[1] + f * dy, a[2] + f * dth, a[3], dx / step_m, dy / step_m,
-            dth / step_m)
+    a, b = table[int(u)], table[int(u) + 1]
+    return (x, y, th, kappa, (b[0] - a[0]) / step_m, (b[1] - a[1]) / step_m,
+            (b[2] - a[2]) / step_m)
 
 
 @kernel
